@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Sets up every environment the tests use, idempotently, outside the repository:
+#   $CACHE/venv-core        numpy + test tools (scipy, tslearn) for the pure-numpy core
+#   $CACHE/venv-bpy-<ver>   the PyPI bpy module (embedded Blender) at 4.2.0, 4.5.x, 5.0.1
+#   $CACHE/trixie           a Debian trixie chroot with the real blender 4.3.2 binary
+# Usage: tools/setup_env.sh [core] [bpy] [chroot]   (default: all)
+set -euo pipefail
+CACHE="${AVERAGE_ACTIONS_CACHE:-$HOME/.cache/average-actions}"
+PY="${PYTHON:-python3.11}"
+BPY_VERSIONS="${BPY_VERSIONS:-4.2.0 4.5.4 5.0.1}"
+mkdir -p "$CACHE"
+what="${*:-core bpy chroot}"
+
+log() { echo "[setup] $*" >&2; }
+
+make_venv() {  # make_venv DIR PACKAGES...
+  local dir="$1"; shift
+  local stamp="$dir/.installed"
+  local want="$*"
+  if [[ -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; then
+    log "$dir ready"; return
+  fi
+  log "creating $dir ($want)"
+  rm -rf "$dir"
+  "$PY" -m venv "$dir"
+  "$dir/bin/python" -m pip install -q "$@"
+  echo "$want" > "$stamp"
+}
+
+if [[ "$what" == *core* ]]; then
+  make_venv "$CACHE/venv-core" "numpy>=1.26" scipy pytest "tslearn==0.6.3" numba
+fi
+
+if [[ "$what" == *bpy* ]]; then
+  for v in $BPY_VERSIONS; do
+    make_venv "$CACHE/venv-bpy-$v" "bpy==$v" pytest scipy
+  done
+fi
+
+if [[ "$what" == *chroot* ]]; then
+  root="$CACHE/trixie"
+  if [[ -x "$root/usr/bin/blender" && -f "$root/.installed" ]]; then
+    log "$root ready"
+  else
+    if ! command -v debootstrap >/dev/null; then
+      apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq debootstrap >/dev/null
+    fi
+    if [[ ! -x "$root/usr/bin/apt-get" ]]; then
+      rm -rf "$root"
+      log "debootstrap trixie into $root"
+      debootstrap --variant=minbase trixie "$root" >"$CACHE/debootstrap.log" 2>&1
+    fi
+    log "installing blender in the chroot"
+    for m in proc sys dev; do mountpoint -q "$root/$m" || mount --bind "/$m" "$root/$m"; done
+    chroot "$root" /usr/bin/env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+    chroot "$root" /usr/bin/env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+      --no-install-recommends blender python3-numpy libegl-mesa0 libgl1-mesa-dri >"$CACHE/chroot-apt.log" 2>&1
+    touch "$root/.installed"
+  fi
+fi
+log "done"
