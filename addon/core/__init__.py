@@ -1,0 +1,1 @@
+"""The numpy core of Average Actions (no ``bpy``, no ``mathutils``)."""
