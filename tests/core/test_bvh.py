@@ -1,0 +1,510 @@
+"""Tests of the pure-Python BVH reader and writer (addon/core/bvh.py)."""
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from addon.core.bvh import BvhData, BvhError, BvhJoint, BvhWarning, read_bvh, write_bvh
+
+DATA = Path(
+    os.environ.get("AVERAGE_ACTIONS_DATA")
+    or Path(__file__).resolve().parents[2].parent / "shared/data/karate"
+)
+MAE_GERI = DATA / "ShoriunRiu_1" / "mae_geri_right"
+KARATE_FILES = sorted(MAE_GERI.glob("sample*.bvh"))
+
+needs_data = pytest.mark.skipif(not KARATE_FILES, reason=f"karate data not found in {DATA}")
+
+# A small valid file: root with 6 channels, a chain with an End Site, a leaf without one.
+SMALL = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT Spine
+  {
+    OFFSET 0 0 10
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT Head
+    {
+      OFFSET 0 0 20
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      End Site
+      {
+        OFFSET 0 0 5
+      }
+    }
+  }
+  JOINT Leg
+  {
+    OFFSET 5 0 -3
+    CHANNELS 3 Xrotation Yrotation Zrotation
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.04
+1 2 3 4 5 6 7 8 9 10 11 12 13 14 15
+16 17 18 19 20 21 22 23 24 25 26 27 28 29 30
+"""
+SMALL_LINES = SMALL.splitlines()
+
+
+def line_of(text: str, needle: str, occurrence: int = 1) -> int:
+    """1-based line number of the n-th line containing ``needle``."""
+    seen = 0
+    for number, line in enumerate(text.splitlines(), start=1):
+        if needle in line:
+            seen += 1
+            if seen == occurrence:
+                return number
+    raise AssertionError(f"{needle!r} not in text")
+
+
+def write(tmp_path, text: str, name: str = "bad.bvh", newline: str = "\n") -> Path:
+    path = tmp_path / name
+    path.write_bytes(text.replace("\n", newline).encode("utf-8"))
+    return path
+
+
+def expect_error(path: Path, line: int, *words: str) -> BvhError:
+    with pytest.raises(BvhError) as info:
+        read_bvh(path)
+    message = str(info.value)
+    assert message.startswith(f"{path.name}, line {line}:"), message
+    assert info.value.line == line
+    assert info.value.path == str(path)
+    for word in words:
+        assert word.lower() in message.lower(), message
+    return info.value
+
+
+# --------------------------------------------------------------------------------------------
+# Valid files
+# --------------------------------------------------------------------------------------------
+
+
+def test_small_file_structure(tmp_path):
+    data = read_bvh(write(tmp_path, SMALL, "small.bvh"))
+    assert isinstance(data, BvhData)
+    assert data.joint_names == ["Hips", "Spine", "Head", "Leg"]
+    assert [j.parent for j in data.joints] == [-1, 0, 1, 0]
+    assert data.joints[0].children == [1, 3]
+    assert data.joints[1].children == [2]
+    assert data.joints[3].children == []
+    np.testing.assert_array_equal(data.joints[3].offset, [5.0, 0.0, -3.0])
+    np.testing.assert_array_equal(data.joints[2].end_site, [0.0, 0.0, 5.0])
+    assert data.joints[0].end_site is None and data.joints[3].end_site is None
+    assert data.n_frames == 2
+    assert data.motion.shape == (2, 15) and data.motion.dtype == np.float64
+    np.testing.assert_array_equal(data.motion[1], np.arange(16, 31, dtype=float))
+    assert data.frame_time == pytest.approx(0.04)
+    assert data.fps == pytest.approx(25.0)
+    assert data.warnings == []
+    assert data.joint_index("Head") == 2
+    with pytest.raises(KeyError):
+        data.joint_index("Tail")
+    assert data.channel_columns(0) == slice(0, 6)
+    assert data.channel_columns(3) == slice(12, 15)
+    np.testing.assert_array_equal(data.motion[0, data.channel_columns(2)], [10, 11, 12])
+    assert data.rotation_channels(0) == ["Zrotation", "Yrotation", "Xrotation"]
+    assert data.position_channels(0) == ["Xposition", "Yposition", "Zposition"]
+    assert data.rotation_channels(3) == ["Xrotation", "Yrotation", "Zrotation"]
+    assert data.position_channels(3) == []
+    np.testing.assert_array_equal(data.rotation_columns(0), [3, 4, 5])
+    np.testing.assert_array_equal(data.position_columns(0), [0, 1, 2])
+    # rotations_deg reorders file columns to X, Y, Z.
+    np.testing.assert_array_equal(data.rotations_deg(0)[0], [6, 5, 4])
+    np.testing.assert_array_equal(data.rotations_deg(3)[1], [28, 29, 30])
+
+
+def test_crlf_tabs_blank_lines_and_extra_whitespace(tmp_path):
+    reference = read_bvh(write(tmp_path, SMALL, "ref.bvh"))
+    messy = "\n\n".join(
+        "\t " + line.replace(" ", " \t  ") + "  \t" for line in SMALL_LINES
+    ) + "\n\n\n"
+    data = read_bvh(write(tmp_path, messy, "messy.bvh", newline="\r\n"))
+    assert data.joint_names == reference.joint_names
+    assert [j.parent for j in data.joints] == [j.parent for j in reference.joints]
+    np.testing.assert_array_equal(data.motion, reference.motion)
+    np.testing.assert_array_equal(data.joints[2].end_site, reference.joints[2].end_site)
+    assert data.frame_time == reference.frame_time
+
+
+def test_braces_on_the_name_line_are_accepted(tmp_path):
+    text = SMALL.replace("ROOT Hips\n{", "ROOT Hips {").replace("JOINT Leg\n  {", "JOINT Leg{")
+    data = read_bvh(write(tmp_path, text, "braces.bvh"))
+    assert data.joint_names == ["Hips", "Spine", "Head", "Leg"]
+    assert data.joints[3].parent == 0
+
+
+def test_frame_values_spread_over_lines(tmp_path):
+    head, values = SMALL.split("Frame Time: 0.04\n")
+    spread = "1 2 3 4 5 6\n7 8 9\n10 11 12 13 14 15\n16 17 18 19 20 21 22 23 24 25 26 27\n28 29 30\n"
+    data = read_bvh(write(tmp_path, head + "Frame Time: 0.04\n" + spread, "spread.bvh"))
+    np.testing.assert_array_equal(data.motion.ravel(), np.arange(1, 31, dtype=float))
+
+
+@pytest.mark.parametrize(
+    "root_channels, joint_channels",
+    [
+        ("Xposition Yposition Zposition Zrotation Yrotation Xrotation", "Zrotation Yrotation Xrotation"),
+        ("Zrotation Xrotation Yrotation Xposition Yposition Zposition", "Yrotation Xrotation Zrotation"),
+        ("Yposition Xrotation Zposition Yrotation Xposition Zrotation", "Xrotation Zrotation Yrotation"),
+        ("Xrotation Yrotation Zrotation Xposition Yposition Zposition", "Zrotation Xrotation Yrotation"),
+    ],
+)
+def test_channel_orders(tmp_path, root_channels, joint_channels):
+    text = (
+        "HIERARCHY\nROOT R\n{\n OFFSET 0 0 0\n CHANNELS 6 " + root_channels + "\n"
+        " JOINT J\n {\n  OFFSET 1 2 3\n  CHANNELS 3 " + joint_channels + "\n"
+        "  End Site\n  {\n   OFFSET 0 1 0\n  }\n }\n}\n"
+        "MOTION\nFrames: 1\nFrame Time: 0.01\n" + " ".join(str(v) for v in range(9)) + "\n"
+    )
+    data = read_bvh(write(tmp_path, text, "orders.bvh"))
+    assert data.joints[0].channels == root_channels.split()
+    assert data.joints[1].channels == joint_channels.split()
+    assert data.rotation_channels(0) == [c for c in root_channels.split() if "rotation" in c]
+    assert data.position_channels(0) == [c for c in root_channels.split() if "position" in c]
+    assert data.rotation_channels(1) == joint_channels.split()
+    # Each column holds the value of its own channel.
+    cols = data.rotation_columns(0)
+    assert [root_channels.split()[c] for c in cols] == data.rotation_channels(0)
+    # Writing and reading back keeps the orders and the values.
+    out = tmp_path / "orders_out.bvh"
+    write_bvh(out, data)
+    back = read_bvh(out)
+    assert [j.channels for j in back.joints] == [j.channels for j in data.joints]
+    np.testing.assert_array_equal(back.motion, data.motion)
+
+
+def test_rotation_only_root_and_no_end_sites(tmp_path):
+    text = (
+        "HIERARCHY\nROOT A\n{\nOFFSET 1 2 3\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+        "JOINT B\n{\nOFFSET 0 0 1\nCHANNELS 3 Zrotation Xrotation Yrotation\n}\n}\n"
+        "MOTION\nFrames: 3\nFrame Time: 0.0333333\n1 2 3 4 5 6\n1 2 3 4 5 6\n1 2 3 4 5 6\n"
+    )
+    data = read_bvh(write(tmp_path, text, "noend.bvh"))
+    assert all(j.end_site is None for j in data.joints)
+    assert data.position_channels(0) == []
+    assert data.n_frames == 3
+    out = tmp_path / "noend_out.bvh"
+    write_bvh(out, data)
+    assert "End Site" not in out.read_text()
+    assert all(j.end_site is None for j in read_bvh(out).joints)
+
+
+def test_end_site_presence_is_kept(tmp_path):
+    data = read_bvh(write(tmp_path, SMALL, "small.bvh"))
+    out = tmp_path / "small_out.bvh"
+    write_bvh(out, data)
+    back = read_bvh(out)
+    assert [j.end_site is not None for j in back.joints] == [False, False, True, False]
+    assert out.read_text().count("End Site") == 1
+
+
+# --------------------------------------------------------------------------------------------
+# Frame Time 0.0
+# --------------------------------------------------------------------------------------------
+
+
+def zero_time_text():
+    return SMALL.replace("Frame Time: 0.04", "Frame Time: 0.0")
+
+
+def test_frame_time_zero_warns_and_falls_back_to_100hz(tmp_path):
+    path = write(tmp_path, zero_time_text(), "zero.bvh")
+    with pytest.warns(BvhWarning) as record:
+        data = read_bvh(path)
+    assert data.frame_time == pytest.approx(0.01)
+    assert data.fps == pytest.approx(100.0)
+    assert data.file_frame_time == 0.0
+    assert len(data.warnings) == 1
+    line = line_of(zero_time_text(), "Frame Time")
+    assert f"zero.bvh, line {line}" in data.warnings[0]
+    assert "Frame Time" in str(record[0].message)
+
+
+@pytest.mark.parametrize("value", ["0.0", "0", "-0.01"])
+def test_frame_time_invalid_uses_given_fps(tmp_path, value):
+    path = write(tmp_path, SMALL.replace("Frame Time: 0.04", f"Frame Time: {value}"), "neg.bvh")
+    with pytest.warns(BvhWarning):
+        data = read_bvh(path, fps=30)
+    assert data.fps == pytest.approx(30.0)
+    assert data.warnings and "30" in data.warnings[0]
+
+
+def test_given_fps_does_not_override_a_valid_frame_time(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        data = read_bvh(write(tmp_path, SMALL, "ok.bvh"), fps=30)
+    assert data.fps == pytest.approx(25.0)
+    assert data.warnings == []
+
+
+def test_writing_a_file_read_with_frame_time_zero_writes_a_valid_frame_time(tmp_path):
+    with pytest.warns(BvhWarning):
+        data = read_bvh(write(tmp_path, zero_time_text(), "zero.bvh"))
+    out = tmp_path / "zero_out.bvh"
+    write_bvh(out, data)
+    assert "Frame Time: 0.01\n" in out.read_text()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: the written file is valid
+        back = read_bvh(out)
+    assert back.fps == pytest.approx(100.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Round trips
+# --------------------------------------------------------------------------------------------
+
+
+def assert_same(a: BvhData, b: BvhData, tol: float = 1e-6):
+    assert a.joint_names == b.joint_names
+    assert [j.parent for j in a.joints] == [j.parent for j in b.joints]
+    assert [j.children for j in a.joints] == [j.children for j in b.joints]
+    assert [j.channels for j in a.joints] == [j.channels for j in b.joints]
+    for ja, jb in zip(a.joints, b.joints):
+        np.testing.assert_allclose(ja.offset, jb.offset, atol=tol, rtol=0)
+        assert (ja.end_site is None) == (jb.end_site is None)
+        if ja.end_site is not None:
+            np.testing.assert_allclose(ja.end_site, jb.end_site, atol=tol, rtol=0)
+    assert a.motion.shape == b.motion.shape
+    np.testing.assert_allclose(a.motion, b.motion, atol=tol, rtol=0)
+    assert a.frame_time == pytest.approx(b.frame_time, abs=1e-12)
+
+
+@needs_data
+@pytest.mark.parametrize("path", KARATE_FILES, ids=[p.name for p in KARATE_FILES])
+def test_round_trip_karate(tmp_path, path):
+    with pytest.warns(BvhWarning):  # every karate file says Frame Time: 0.0
+        data = read_bvh(path)
+    assert len(data.joints) == 20
+    assert data.motion.shape[1] == 63
+    assert 100 <= data.n_frames <= 200
+    assert data.joints[0].name == "Hips"
+    assert [j.name for j in data.joints if j.end_site is not None] == ["Head"]
+    out = tmp_path / path.name
+    write_bvh(out, data)
+    back = read_bvh(out)
+    assert_same(data, back)
+    # Values come back exactly (round-trip formatting), not only to 1e-6.
+    np.testing.assert_array_equal(back.motion, data.motion)
+    # The first frame equals the file's first frame line.
+    lines = path.read_text().splitlines()
+    first = lines[line_of(path.read_text(), "Frame Time")].split()
+    if not first:
+        first = lines[line_of(path.read_text(), "Frame Time") + 1].split()
+    np.testing.assert_array_equal(data.motion[0], [float(v) for v in first])
+
+
+def test_round_trip_precision(tmp_path):
+    rng = np.random.default_rng(7)
+    data = read_bvh(write(tmp_path, SMALL, "small.bvh"))
+    data.motion = rng.normal(scale=200.0, size=(50, 15)) * 10.0 ** rng.integers(-9, 4, size=(50, 15))
+    data.motion[0, 0] = 1e-12
+    data.motion[0, 1] = -0.0
+    data.frame_time = 1.0 / 120.0
+    out = tmp_path / "precise.bvh"
+    write_bvh(out, data)
+    text = out.read_text()
+    assert "e-" not in text and "e+" not in text  # positional notation only
+    back = read_bvh(out)
+    np.testing.assert_array_equal(back.motion, data.motion)
+    assert back.frame_time == data.frame_time
+
+
+def test_written_layout(tmp_path):
+    data = read_bvh(write(tmp_path, SMALL, "small.bvh"))
+    out = tmp_path / "layout.bvh"
+    write_bvh(out, data)
+    lines = out.read_text().split("\n")
+    assert lines[0] == "HIERARCHY"
+    assert lines[1] == "ROOT Hips"
+    assert lines[2] == "{"
+    assert lines[3] == "\tOFFSET 0.0 0.0 0.0"
+    assert lines[4] == "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
+    assert lines[5] == "\tJOINT Spine"
+    assert "\t\t\tEnd Site" in lines
+    motion = lines.index("MOTION")
+    assert lines[motion + 1] == "Frames: 2"
+    assert lines[motion + 2] == "Frame Time: 0.04"
+    assert lines[motion + 3].split() == [f"{float(v)!r}" for v in range(1, 16)]
+    assert "\r" not in out.read_text()
+
+
+def test_write_reorders_joints_depth_first(tmp_path):
+    joints = [
+        BvhJoint("Root", -1, [0, 0, 0], ["Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"], children=[1, 2]),
+        BvhJoint("A", 0, [1, 0, 0], ["Zrotation", "Yrotation", "Xrotation"], children=[]),
+        BvhJoint("B", 0, [0, 1, 0], ["Zrotation", "Yrotation", "Xrotation"], children=[3]),
+        BvhJoint("B2", 2, [0, 2, 0], ["Zrotation", "Yrotation", "Xrotation"], end_site=[0, 1, 0]),
+    ]
+    motion = np.arange(15, dtype=float).reshape(1, 15)
+    out = tmp_path / "made.bvh"
+    write_bvh(out, BvhData(None, joints, motion, 1 / 60))
+    back = read_bvh(out)
+    assert back.joint_names == ["Root", "A", "B", "B2"]
+    np.testing.assert_array_equal(back.motion, motion)
+    assert back.fps == pytest.approx(60.0)
+
+
+def test_write_rejects_bad_data(tmp_path):
+    data = read_bvh(write(tmp_path, SMALL, "small.bvh"))
+    bad = data.copy()
+    bad.motion = bad.motion[:, :-1]
+    with pytest.raises(BvhError, match="shape"):
+        write_bvh(tmp_path / "x.bvh", bad)
+    bad = data.copy()
+    bad.motion[0, 0] = np.nan
+    with pytest.raises(BvhError, match="NaN"):
+        write_bvh(tmp_path / "x.bvh", bad)
+
+
+# --------------------------------------------------------------------------------------------
+# Malformed files: the message names the file and the right line
+# --------------------------------------------------------------------------------------------
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nowhere.bvh"
+    expect_error(path, 0, "does not exist")
+
+
+def test_empty_file(tmp_path):
+    expect_error(write(tmp_path, "", "empty.bvh"), 1, "empty")
+    expect_error(write(tmp_path, "\n  \n\t\n", "blank.bvh"), 1, "empty")
+
+
+def test_missing_hierarchy(tmp_path):
+    text = SMALL.replace("HIERARCHY\n", "\n")
+    expect_error(write(tmp_path, text), 2, "HIERARCHY")
+
+
+def test_missing_root(tmp_path):
+    text = SMALL.replace("ROOT Hips", "Hips")
+    expect_error(write(tmp_path, text), 2, "ROOT")
+
+
+def test_missing_motion(tmp_path):
+    text = SMALL.split("MOTION")[0]
+    expect_error(write(tmp_path, text), len(text.splitlines()), "MOTION")
+
+
+def test_missing_closing_brace(tmp_path):
+    # Drop the brace closing "Leg": the root is still open when MOTION comes.
+    lines = SMALL_LINES.copy()
+    leg_close = line_of(SMALL, "CHANNELS 3 Xrotation Yrotation Zrotation")  # next line is "  }"
+    assert lines[leg_close].strip() == "}"
+    del lines[leg_close]
+    text = "\n".join(lines) + "\n"
+    error = expect_error(write(tmp_path, text), line_of(text, "MOTION"), "unbalanced braces")
+    assert "line 3" in error.reason  # where the unclosed "{" of Hips is
+
+
+def test_extra_closing_brace(tmp_path):
+    text = SMALL.replace("}\nMOTION", "}\n}\nMOTION")
+    expect_error(write(tmp_path, text), line_of(text, "MOTION") - 1, "unbalanced braces")
+
+
+def test_missing_offset(tmp_path):
+    text = SMALL.replace("    OFFSET 0 0 10\n", "")
+    expect_error(write(tmp_path, text), line_of(text, "JOINT Spine") + 2, "OFFSET", "Spine")
+
+
+def test_missing_channels(tmp_path):
+    text = SMALL.replace("    CHANNELS 3 Zrotation Yrotation Xrotation\n", "", 1)
+    expect_error(write(tmp_path, text), line_of(text, "JOINT Spine") + 3, "CHANNELS", "Spine")
+
+
+def test_unknown_channel_name(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 3 Xrotation Wrotation Zrotation")
+    expect_error(write(tmp_path, text), line_of(text, "Wrotation"), "Wrotation", "Leg")
+
+
+def test_duplicate_joint_name(tmp_path):
+    text = SMALL.replace("JOINT Leg", "JOINT Spine")
+    error = expect_error(write(tmp_path, text), line_of(text, "JOINT Spine", 2), "duplicate", "Spine")
+    assert f"line {line_of(text, 'JOINT Spine')}" in error.reason
+
+
+def test_non_numeric_offset(tmp_path):
+    text = SMALL.replace("OFFSET 5 0 -3", "OFFSET 5 zero -3")
+    expect_error(write(tmp_path, text), line_of(text, "OFFSET 5 zero"), "zero", "not a number")
+
+
+def test_frame_with_too_few_values(tmp_path):
+    text = SMALL.replace("\n16 17 18 19 20", "\n16 17 18 20")
+    path = write(tmp_path, text, "walk.bvh")
+    error = expect_error(path, line_of(text, "16 17 18 20"), "frame 2 has 14 values, expected 15")
+    assert str(error) == f"walk.bvh, line {line_of(text, '16 17 18 20')}: frame 2 has 14 values, expected 15"
+
+
+def test_frame_with_too_many_values(tmp_path):
+    text = SMALL.replace("13 14 15\n", "13 14 15 99\n")
+    expect_error(write(tmp_path, text), line_of(text, "13 14 15 99"), "frame 1 has 16 values, expected 15")
+
+
+def test_short_frame_followed_by_a_full_frame(tmp_path):
+    # A short line can not be joined with the next full line: the error names the short one.
+    text = SMALL.replace("Frames: 2", "Frames: 3").replace("13 14 15\n", "13\n") + "1 2 3 4 5 6 7 8 9 10 11 12 13 14 15\n"
+    expect_error(write(tmp_path, text), line_of(text, "Frame Time") + 1, "frame 1", "expected 15")
+
+
+def test_non_numeric_value(tmp_path):
+    text = SMALL.replace("16 17 18", "16 abc 18")
+    expect_error(write(tmp_path, text), line_of(text, "16 abc 18"), "'abc'", "not a number")
+
+
+@pytest.mark.parametrize("token", ["nan", "NaN", "inf", "-inf", "Infinity", "1e999"])
+def test_nan_or_inf_value(tmp_path, token):
+    text = SMALL.replace("16 17 18", f"16 {token} 18")
+    expect_error(write(tmp_path, text), line_of(text, f"16 {token} 18"), "finite")
+
+
+def test_nan_offset(tmp_path):
+    text = SMALL.replace("OFFSET 0 0 20", "OFFSET 0 nan 20")
+    expect_error(write(tmp_path, text), line_of(text, "OFFSET 0 nan 20"), "finite")
+
+
+@pytest.mark.parametrize("declared", [1, 3, 10])
+def test_frames_count_disagrees(tmp_path, declared):
+    text = SMALL.replace("Frames: 2", f"Frames: {declared}")
+    expect_error(write(tmp_path, text), line_of(text, "Frames:"), f"Frames: says {declared}", "2 frames")
+
+
+def test_zero_frames(tmp_path):
+    text = SMALL.split("Frames:")[0] + "Frames: 0\nFrame Time: 0.04\n"
+    expect_error(write(tmp_path, text), line_of(text, "Frames:"), "no frames")
+    text = SMALL.split("Frame Time:")[0] + "Frame Time: 0.04\n"  # Frames: 2 but no values
+    expect_error(write(tmp_path, text), line_of(text, "Frames:"), "no frames")
+
+
+def test_missing_frames_line(tmp_path):
+    text = SMALL.replace("Frames: 2\n", "")
+    expect_error(write(tmp_path, text), line_of(text, "Frame Time"), "Frames:")
+
+
+def test_missing_frame_time_line(tmp_path):
+    text = SMALL.replace("Frame Time: 0.04\n", "")
+    expect_error(write(tmp_path, text), line_of(text, "Frames:") + 1, "Frame Time")
+
+
+def test_non_numeric_frames_count(tmp_path):
+    text = SMALL.replace("Frames: 2", "Frames: two")
+    expect_error(write(tmp_path, text), line_of(text, "Frames:"), "two")
+
+
+def test_errors_are_value_errors(tmp_path):
+    assert issubclass(BvhError, ValueError)
+    with pytest.raises(ValueError):
+        read_bvh(write(tmp_path, "HIERARCHY\n"))
+
+
+def test_error_line_with_crlf(tmp_path):
+    text = SMALL.replace("16 17 18", "16 x 18")
+    path = write(tmp_path, text, "crlf.bvh", newline="\r\n")
+    expect_error(path, line_of(text, "16 x 18"), "'x'")
