@@ -1,0 +1,79 @@
+"""Markley's weighted quaternion average, batched.
+
+The average of unit quaternions ``q_i`` with weights ``w_i`` is the eigenvector of the largest
+eigenvalue of ``M = sum_i w_i q_i q_i^T`` (Markley, Cheng, Crassidis and Oshman, 2007). It is
+the rotation that minimises the weighted sum of squared chordal distances, and it does not
+depend on the signs of the inputs (``q`` and ``-q`` give the same ``q q^T``).
+
+Everything here is one ``numpy.linalg.eigh`` over a stack of 4x4 matrices: no Python loop over
+frames or bones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import canonical_sign
+
+
+def outer_products(q) -> np.ndarray:
+    """``q q^T`` for every quaternion: ``(..., 4)`` -> ``(..., 4, 4)``."""
+    q = np.asarray(q, dtype=np.float64)
+    return q[..., :, None] * q[..., None, :]
+
+
+def average_from_matrices(m, reference=None) -> np.ndarray:
+    """Dominant unit eigenvectors ``(..., 4)`` of symmetric matrices ``(..., 4, 4)``.
+
+    The sign is deterministic: the result has a non-negative dot product with ``reference``
+    (``(..., 4)``) where one is given and the dot product is not zero, else ``w > 0``
+    (see :func:`rotations.canonical_sign`).
+    """
+    m = np.asarray(m, dtype=np.float64)
+    _, vecs = np.linalg.eigh(m)
+    q = canonical_sign(vecs[..., :, -1])
+    if reference is not None:
+        d = np.sum(q * np.asarray(reference, dtype=np.float64), axis=-1, keepdims=True)
+        q = np.where(d < 0, -q, q)
+    return q
+
+
+def markley_mean(q, weights=None, axis: int = -2, reference=None) -> np.ndarray:
+    """Weighted Markley average of quaternions along ``axis``.
+
+    Parameters
+    ----------
+    q : array ``(..., N, ..., 4)``
+        Unit quaternions (w, x, y, z); ``axis`` indexes the ``N`` quaternions to average
+        (default: the axis just before the quaternion axis).
+    weights : array broadcastable to ``q.shape[:-1]``, optional
+        Non-negative weights (default: all ones).
+    reference : array, optional
+        Quaternions the result's sign is aligned to (see :func:`average_from_matrices`).
+
+    Returns
+    -------
+    array ``q.shape`` without ``axis``: the unit average quaternions.
+
+    Raises
+    ------
+    ValueError
+        If the weights are negative or sum to zero for any average.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quaternions must have a last axis of 4, got shape {q.shape}")
+    ax = axis if axis >= 0 else q.ndim + axis
+    if ax >= q.ndim - 1:
+        raise ValueError("the averaging axis cannot be the quaternion axis")
+    if weights is None:
+        w = np.ones(q.shape[:-1])
+    else:
+        w = np.broadcast_to(np.asarray(weights, dtype=np.float64), q.shape[:-1])
+        if np.any(w < 0) or not np.all(np.isfinite(w)):
+            raise ValueError("quaternion weights must be finite and non-negative")
+    total = w.sum(axis=ax)
+    if np.any(total <= 0):
+        raise ValueError("quaternion weights sum to zero: there is nothing to average")
+    m = np.sum(outer_products(q) * w[..., None, None], axis=ax)
+    return average_from_matrices(m / total[..., None, None], reference=reference)

@@ -1,0 +1,68 @@
+"""How close an average is to its takes (the paper's section 3, Table 1 and Fig. 9).
+
+The normalized DTW distance between two sequences is their DTW cost divided by the sum of their
+lengths. It is computed per bone (every bone aligned on its own, as in the paper) and for the
+whole body (one alignment per take over all bones, divided by the number of bones as well, so
+that it reads on the same scale as the per-bone values).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import dtw as _dtw
+from .dba import align
+from .rotations import quat_angle
+
+
+@dataclass
+class Measures:
+    normalized_distance: np.ndarray  # (K, B)
+    bone_mean: np.ndarray  # (B,)
+    bone_std: np.ndarray  # (B,)
+    whole_body_distance: np.ndarray  # (K,)
+    paths: list  # K arrays (n, 2) [average frame, take frame], whole-body alignment
+    spread_deg: np.ndarray  # (L, B) mean angle between the average and the frames aligned to it
+
+
+def bone_statistics(distances):
+    """Mean and sample standard deviation over takes (0 with a single take)."""
+    d = np.asarray(distances, dtype=np.float64)
+    mean = d.mean(axis=0)
+    std = d.std(axis=0, ddof=1) if d.shape[0] > 1 else np.zeros(d.shape[1])
+    return mean, std
+
+
+def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone", should_stop=None,
+            chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES) -> Measures:
+    """Distances of ``average`` ``(L, B, 4)`` to every take ``(K, T, B, 4)``."""
+    average = np.asarray(average, dtype=np.float64)
+    takes = np.asarray(takes, dtype=np.float64)
+    n_k, n_t, n_b = takes.shape[:3]
+    n_l = average.shape[0]
+    kw = dict(cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes)
+    per_bone = align(average, takes, mode="per-bone", **kw)
+    whole = align(average, takes, mode="whole-body", **kw)
+    nd = _dtw.normalized_distance(per_bone.cost, n_l, n_t)
+    mean, std = bone_statistics(nd)
+    wb = _dtw.normalized_distance(whole.cost, n_l, n_t) / n_b
+    paths = []
+    for k in range(n_k):
+        sel = whole.take == k
+        pair = np.stack([whole.i[sel], whole.j[sel]], axis=1)
+        paths.append(pair[np.lexsort((pair[:, 1], pair[:, 0]))].astype(np.int64))
+    src = per_bone if spread_mode == "per-bone" else whole
+    if src.bone is not None:
+        bone = src.bone
+        ang = quat_angle(average[src.i, bone], takes[src.take, src.j, bone])
+        idx = src.i * n_b + bone
+        sums = np.bincount(idx, weights=ang, minlength=n_l * n_b)
+        counts = np.bincount(idx, minlength=n_l * n_b)
+    else:
+        ang = quat_angle(average[src.i], takes[src.take, src.j])  # (n, B)
+        sums = np.stack([np.bincount(src.i, weights=ang[:, b], minlength=n_l) for b in range(n_b)], axis=1).ravel()
+        counts = np.repeat(np.bincount(src.i, minlength=n_l), n_b)
+    spread = np.degrees(sums / np.maximum(counts, 1)).reshape(n_l, n_b)
+    return Measures(nd, mean, std, wb, paths, spread)

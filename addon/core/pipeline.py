@@ -1,0 +1,271 @@
+"""The whole averaging pipeline in one call: :func:`average_takes`.
+
+takes (quaternions per frame and bone)
+  -> sign continuity and sign agreement between takes
+  -> nearest-neighbour resampling to the longest take       (paper 2.4)
+  -> DBA with the cost 1 - |q . p| and Markley averaging     (paper 2.2)
+  -> Gaussian Markley smoothing                              (paper 2.3)
+  -> normalized DTW distances to every take                  (paper 3, Table 1, Fig. 9)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import dtw as _dtw
+from .dba import INITS, MODES, dba
+from .measures import measure
+from .resample import resample_nearest
+from .rotations import make_continuous
+from .smoothing import smooth_positions, smooth_quaternions
+
+Cancelled = _dtw.Cancelled
+
+
+@dataclass
+class AverageResult:
+    """Everything one averaging run produced. Shapes: K takes, L frames, B bones."""
+
+    raw: np.ndarray  # (L, B, 4) DBA average before smoothing
+    smoothed: np.ndarray  # (L, B, 4)
+    root_raw: np.ndarray | None  # (L, 3)
+    root_smoothed: np.ndarray | None  # (L, 3)
+    resampled: np.ndarray  # (K, L, B, 4) sign-aligned takes after resampling
+    root_resampled: np.ndarray | None  # (K, L, 3)
+    bone_names: list
+    take_names: list
+    take_lengths: list
+    frames: int
+    mode: str
+    iterations: int
+    converged: bool
+    cost_history: list
+    normalized_distance: np.ndarray  # (K, B) smoothed average to every take
+    normalized_distance_raw: np.ndarray  # (K, B) raw average to every take
+    bone_mean: np.ndarray  # (B,)
+    bone_std: np.ndarray  # (B,)
+    bone_mean_raw: np.ndarray  # (B,)
+    bone_std_raw: np.ndarray  # (B,)
+    whole_body_distance: np.ndarray  # (K,)
+    paths: list  # K arrays (n, 2): [average frame, take frame]
+    spread_deg: np.ndarray  # (L, B)
+    seconds: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+    initial_take: int = 0
+
+    @property
+    def worst_bone(self) -> str:
+        """The bone whose mean normalized distance to the takes is the largest."""
+        return self.bone_names[int(np.argmax(self.bone_mean))]
+
+    @property
+    def mean_distance(self) -> float:
+        """Mean normalized distance over every take and bone."""
+        return float(np.mean(self.normalized_distance))
+
+    def take_frame_for(self, take: int) -> np.ndarray:
+        """For every average frame, the first frame of take ``take`` (resampled) aligned to it."""
+        path = self.paths[take]
+        out = np.zeros(self.frames, dtype=np.int64)
+        first = np.ones(path.shape[0], dtype=bool)
+        first[1:] = path[1:, 0] != path[:-1, 0]
+        out[path[first, 0]] = path[first, 1]
+        return out
+
+    def to_metrics(self) -> dict:
+        """The JSON-ready ``metrics.json`` document."""
+
+        def arr(a):
+            return np.round(np.asarray(a, dtype=np.float64), 12).tolist()
+
+        return {
+            "mode": self.mode,
+            "takes": list(self.take_names),
+            "take_frames": [int(n) for n in self.take_lengths],
+            "bones": list(self.bone_names),
+            "frames": int(self.frames),
+            "iterations": int(self.iterations),
+            "converged": bool(self.converged),
+            "initial_take": int(self.initial_take),
+            "normalized_distance": arr(self.normalized_distance),
+            "normalized_distance_raw": arr(self.normalized_distance_raw),
+            "bone_mean": arr(self.bone_mean),
+            "bone_std": arr(self.bone_std),
+            "bone_mean_raw": arr(self.bone_mean_raw),
+            "bone_std_raw": arr(self.bone_std_raw),
+            "worst_bone": self.worst_bone,
+            "mean_distance": float(np.round(self.mean_distance, 12)),
+            "whole_body_distance": arr(self.whole_body_distance),
+            "cost_history": arr(self.cost_history),
+            "seconds": {k: round(float(v), 6) for k, v in self.seconds.items()},
+            "settings": dict(self.settings),
+        }
+
+
+def _validate(takes, root_positions, bone_names, take_names):
+    if takes is None or len(takes) == 0:
+        raise ValueError("no takes to average")
+    arrays = []
+    for k, t in enumerate(takes):
+        name = take_names[k] if take_names else f"take {k}"
+        a = np.asarray(t, dtype=np.float64)
+        if a.ndim == 2 and a.shape[-1] == 4:
+            a = a[:, None, :]
+        if a.ndim != 3 or a.shape[-1] != 4:
+            raise ValueError(f"{name}: quaternions must be (frames, bones, 4), got shape {a.shape}")
+        if a.shape[0] == 0:
+            raise ValueError(f"{name}: has no frames")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name}: contains NaN or infinite rotations")
+        n = np.linalg.norm(a, axis=-1)
+        if np.any(n < 1e-8):
+            f, b = np.argwhere(n < 1e-8)[0]
+            bone = bone_names[b] if bone_names else f"bone {b}"
+            raise ValueError(f"{name}: zero quaternion at frame {f}, {bone}")
+        arrays.append(a / n[..., None])
+    n_b = arrays[0].shape[1]
+    for k, a in enumerate(arrays):
+        if a.shape[1] != n_b:
+            name = take_names[k] if take_names else f"take {k}"
+            raise ValueError(f"{name}: has {a.shape[1]} bones, the first take has {n_b}")
+    roots = None
+    if root_positions is not None:
+        if len(root_positions) != len(arrays):
+            raise ValueError(f"{len(root_positions)} root position tracks for {len(arrays)} takes")
+        roots = []
+        for k, (r, a) in enumerate(zip(root_positions, arrays)):
+            name = take_names[k] if take_names else f"take {k}"
+            r = np.asarray(r, dtype=np.float64)
+            if r.shape != (a.shape[0], 3):
+                raise ValueError(f"{name}: root positions must be ({a.shape[0]}, 3), got {r.shape}")
+            if not np.all(np.isfinite(r)):
+                raise ValueError(f"{name}: root positions contain NaN or infinite values")
+            roots.append(r)
+    return arrays, roots
+
+
+def prepare_takes(takes):
+    """Sign continuity along time, then every take's bones flipped to agree with the first take.
+
+    Both leave the rotations unchanged (``q`` and ``-q`` are one rotation); they matter for the
+    paper's literal cost ``1 - q . p`` and for anything that blends quaternions linearly.
+    """
+    out = [make_continuous(t, axis=0) for t in takes]
+    ref = out[0]
+    for k in range(1, len(out)):
+        n = min(len(ref), len(out[k]))
+        agree = np.sum(out[k][:n] * ref[:n], axis=(0, 2))  # (B,)
+        out[k] = out[k] * np.where(agree < 0, -1.0, 1.0)[None, :, None]
+    return out
+
+
+def average_takes(
+    takes,
+    *,
+    root_positions=None,
+    mode: str = "per-bone",
+    iterations: int = 100,
+    tolerance: float = 1e-5,
+    window: int = 10,
+    init: str = "medoid",
+    seed: int = 0,
+    band: float | None = None,
+    cost: str = "abs",
+    bone_names=None,
+    take_names=None,
+    root_index: int = 0,
+    progress=None,
+    should_stop=None,
+    chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
+) -> AverageResult:
+    """Average several takes of one motion into one.
+
+    Parameters
+    ----------
+    takes : list of arrays ``(T_k, B, 4)``
+        Every take's rotations as unit quaternions (w, x, y, z), one per frame and bone; the
+        bones in the same order in every take. Lengths may differ.
+    root_positions : list of arrays ``(T_k, 3)``, optional
+        The root bone's position per frame; averaged along the root's warping paths.
+    mode : ``"per-bone"`` (the paper) or ``"whole-body"`` (one timing per take for all bones).
+    iterations, tolerance : DBA's stopping rule (see :func:`dba.dba`); ``tolerance=0`` runs
+        every iteration.
+    window : Gaussian smoothing window in frames (0 or 1: no smoothing).
+    init : ``"medoid"``, ``"longest"``, ``"first"`` or ``"random"`` (with ``seed``).
+    band : Sakoe-Chiba band as a fraction of the length, or None.
+    cost : ``"abs"`` (1 - |q . p|, sign-invariant) or ``"dot"`` (the paper's literal 1 - q . p).
+    bone_names, take_names : labels for the result and for error messages.
+    root_index : index of the root bone (for root positions and warnings).
+    progress : ``progress(iteration, iterations, total_cost)`` after every DBA iteration.
+    should_stop : returns True to cancel; the run then raises :class:`Cancelled`.
+
+    Returns
+    -------
+    AverageResult
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+    if init not in INITS:
+        raise ValueError(f"unknown initial average {init!r}; expected one of {', '.join(INITS)}")
+    if cost not in _dtw.COSTS:
+        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
+    if int(window) < 0:
+        raise ValueError(f"smoothing window must be >= 0 frames, got {window}")
+    seconds = {}
+    t0 = time.perf_counter()
+    arrays, roots = _validate(takes, root_positions, bone_names, take_names)
+    n_b = arrays[0].shape[1]
+    bone_names = list(bone_names) if bone_names is not None else [f"bone_{b}" for b in range(n_b)]
+    if len(bone_names) != n_b:
+        raise ValueError(f"{len(bone_names)} bone names for {n_b} bones")
+    take_names = list(take_names) if take_names is not None else [f"take_{k}" for k in range(len(arrays))]
+    if len(take_names) != len(arrays):
+        raise ValueError(f"{len(take_names)} take names for {len(arrays)} takes")
+    if not 0 <= root_index < n_b:
+        raise ValueError(f"root bone index {root_index} is not one of the {n_b} bones")
+    lengths = [a.shape[0] for a in arrays]
+    prepared = prepare_takes(arrays)
+    n_l = max(lengths)
+    resampled = np.stack([resample_nearest(a, n_l) for a in prepared])
+    root_res = None if roots is None else np.stack([resample_nearest(r, n_l) for r in roots])
+    seconds["prepare"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    res = dba(
+        resampled, mode=mode, iterations=iterations, tolerance=tolerance, init=init, lengths=lengths,
+        seed=seed, band=band, cost=cost, root_positions=root_res, root_index=root_index,
+        progress=progress, should_stop=should_stop, chunk_bytes=chunk_bytes,
+    )
+    seconds["dba"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    raw = make_continuous(res.average, axis=0)
+    smoothed = make_continuous(smooth_quaternions(raw, window), axis=0)
+    root_smoothed = None if res.root is None else smooth_positions(res.root, window)
+    seconds["smoothing"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    kw = dict(cost=cost, band=band, spread_mode=mode, should_stop=should_stop, chunk_bytes=chunk_bytes)
+    m = measure(smoothed, resampled, **kw)
+    m_raw = measure(raw, resampled, **kw)
+    seconds["measures"] = time.perf_counter() - t0
+    seconds["total"] = sum(seconds.values())
+
+    settings = {
+        "mode": mode, "iterations": int(iterations), "tolerance": float(tolerance), "window": int(window),
+        "init": init, "seed": int(seed), "band": None if band is None else float(band), "cost": cost,
+        "root_index": int(root_index),
+    }
+    return AverageResult(
+        raw=raw, smoothed=smoothed, root_raw=res.root, root_smoothed=root_smoothed,
+        resampled=resampled, root_resampled=root_res, bone_names=bone_names, take_names=take_names,
+        take_lengths=lengths, frames=n_l, mode=mode, iterations=res.iterations, converged=res.converged,
+        cost_history=list(res.cost_history), normalized_distance=m.normalized_distance,
+        normalized_distance_raw=m_raw.normalized_distance, bone_mean=m.bone_mean, bone_std=m.bone_std,
+        bone_mean_raw=m_raw.bone_mean, bone_std_raw=m_raw.bone_std,
+        whole_body_distance=m.whole_body_distance, paths=m.paths, spread_deg=m.spread_deg,
+        seconds=seconds, settings=settings, initial_take=res.initial_take,
+    )

@@ -1,0 +1,296 @@
+"""Rotations as arrays: Euler angles, axis-angle and unit quaternions, batched.
+
+Conventions (the same as Blender's):
+
+- Quaternions are ``(..., 4)`` arrays ``(w, x, y, z)``.
+- Euler angles are ``(..., 3)`` arrays in radians; component 0 is the angle about X, 1 about Y,
+  2 about Z, whatever the order (like ``mathutils.Euler.x/.y/.z``).
+- An order string is Blender's ``rotation_mode``: ``"XYZ"`` applies X first, then Y, then Z, so
+  the matrix is ``Rz @ Ry @ Rx`` (scipy's extrinsic ``"xyz"``).
+- A BVH joint with channels ``Zrotation Yrotation Xrotation`` has the matrix ``Rz @ Ry @ Rx``,
+  which is order ``"XYZ"``: the BVH channel order read backwards.
+
+Every function works on any leading axes and never loops over frames in Python, except
+:func:`quat_to_euler` with ``continuous=True``, which walks the time axis once (vectorised over
+every other axis) to pick, frame by frame, the Euler solution nearest to the previous one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+TWO_PI = 2.0 * np.pi
+
+
+def _check_order(order: str) -> str:
+    o = str(order).upper()
+    if o not in EULER_ORDERS:
+        raise ValueError(f"unknown Euler order {order!r}; expected one of {', '.join(EULER_ORDERS)}")
+    return o
+
+
+def _as_quat(q) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quaternions must have a last axis of 4 (w, x, y, z), got shape {q.shape}")
+    return q
+
+
+def normalize(q) -> np.ndarray:
+    """Unit quaternions ``(..., 4)``; a zero quaternion is an error."""
+    q = _as_quat(q)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise ValueError("cannot normalize a zero quaternion")
+    return q / n
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcast over leading axes."""
+    a = _as_quat(a)
+    b = _as_quat(b)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        axis=-1,
+    )
+
+
+def quat_conjugate(q) -> np.ndarray:
+    """The inverse of a unit quaternion."""
+    q = _as_quat(q).copy()
+    q[..., 1:] *= -1.0
+    return q
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of (not necessarily unit) quaternions ``(..., 4)``."""
+    w, x, y, z = np.moveaxis(normalize(q), -1, 0)
+    m = np.empty(w.shape + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def matrix_to_quat(m) -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` of rotation matrices ``(..., 3, 3)`` (w >= 0)."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape[-2:] != (3, 3):
+        raise ValueError(f"rotation matrices must be (..., 3, 3), got shape {m.shape}")
+    # Build the symmetric 4x4 matrix whose dominant eigenvector is the quaternion (Bar-Itzhack);
+    # robust for every rotation, including 180 degrees.
+    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    k = np.empty(m.shape[:-2] + (4, 4))
+    k[..., 0, 0] = m00 + m11 + m22
+    k[..., 0, 1] = k[..., 1, 0] = m21 - m12
+    k[..., 0, 2] = k[..., 2, 0] = m02 - m20
+    k[..., 0, 3] = k[..., 3, 0] = m10 - m01
+    k[..., 1, 1] = m00 - m11 - m22
+    k[..., 1, 2] = k[..., 2, 1] = m01 + m10
+    k[..., 1, 3] = k[..., 3, 1] = m02 + m20
+    k[..., 2, 2] = m11 - m00 - m22
+    k[..., 2, 3] = k[..., 3, 2] = m12 + m21
+    k[..., 3, 3] = m22 - m00 - m11
+    _, vecs = np.linalg.eigh(k / 3.0)
+    return canonical_sign(vecs[..., :, -1])
+
+
+def canonical_sign(q) -> np.ndarray:
+    """``q`` or ``-q``, whichever has ``w > 0`` (ties broken by the first non-zero component)."""
+    q = _as_quat(q)
+    # The first component whose magnitude is not negligible decides the sign.
+    significant = np.abs(q) > 1e-12
+    first = np.argmax(significant, axis=-1)
+    lead = np.take_along_axis(q, first[..., None], axis=-1)
+    return np.where(lead < 0, -q, q)
+
+
+def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
+    q = np.zeros(angle.shape + (4,))
+    q[..., 0] = np.cos(angle / 2)
+    q[..., 1 + axis] = np.sin(angle / 2)
+    return q
+
+
+def euler_to_quat(angles, order: str = "XYZ") -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` of Euler angles ``(..., 3)`` (radians, X/Y/Z components)."""
+    o = _check_order(order)
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.shape[-1:] != (3,):
+        raise ValueError(f"Euler angles must have a last axis of 3, got shape {angles.shape}")
+    q = None
+    for letter in o:  # first applied axis first; later ones multiply on the left
+        ax = _AXIS[letter]
+        qa = _axis_quat(ax, angles[..., ax])
+        q = qa if q is None else quat_multiply(qa, q)
+    return q
+
+
+def _euler_from_matrix(m: np.ndarray, o: str) -> np.ndarray:
+    i, j, k = (_AXIS[c] for c in o)
+    even = (j - i) % 3 == 1
+    s = 1.0 if even else -1.0
+    sin_b = np.clip(-s * m[..., k, i], -1.0, 1.0)
+    b = np.arcsin(sin_b)
+    cos_b = np.hypot(m[..., i, i], m[..., j, i])
+    a = np.arctan2(s * m[..., k, j], m[..., k, k])
+    c = np.arctan2(s * m[..., j, i], m[..., i, i])
+    lock = cos_b < 1e-9
+    if np.any(lock):  # gimbal lock: put the whole rotation about the first axis
+        a = np.where(lock, np.arctan2(-s * m[..., j, k], m[..., j, j]), a)
+        c = np.where(lock, 0.0, c)
+    out = np.empty(m.shape[:-2] + (3,))
+    out[..., i] = a
+    out[..., j] = b
+    out[..., k] = c
+    return out
+
+
+def unwrap_angles(angles, axis: int = 0) -> np.ndarray:
+    """Angles (radians) with every jump between neighbours along ``axis`` brought under pi."""
+    return np.unwrap(np.asarray(angles, dtype=np.float64), axis=axis)
+
+
+def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0) -> np.ndarray:
+    """Euler angles ``(..., 3)`` (radians) of quaternions ``(..., 4)``.
+
+    With ``continuous=False`` every angle set is the principal one (first and last angles in
+    (-pi, pi], the middle one in [-pi/2, pi/2]). With ``continuous=True`` (default) the angles
+    are made continuous along ``axis`` (time): for every frame, of the two Euler solutions of
+    the rotation and their 2*pi shifts, the one nearest to the previous frame's angles is chosen,
+    like Blender's ``to_euler(order, compat)``. No jump of 2*pi remains between frames.
+    """
+    o = _check_order(order)
+    q = _as_quat(q)
+    e = _euler_from_matrix(quat_to_matrix(q), o)
+    if not continuous or e.ndim < 2 or e.shape[axis if axis >= 0 else axis - 1] < 2:
+        return e
+    i, j, k = (_AXIS[c] for c in o)
+    alt = e.copy()  # the second solution (a + pi, pi - b, c + pi)
+    alt[..., i] = e[..., i] + np.pi
+    alt[..., j] = np.pi - e[..., j]
+    alt[..., k] = e[..., k] + np.pi
+    ax = axis if axis >= 0 else e.ndim - 1 + axis
+    e = np.moveaxis(e, ax, 0)
+    alt = np.moveaxis(alt, ax, 0)
+    out = np.empty_like(e)
+    out[0] = e[0]
+    for t in range(1, e.shape[0]):
+        prev = out[t - 1]
+        best = None
+        best_d = None
+        for cand in (e[t], alt[t]):
+            shifted = cand + TWO_PI * np.round((prev - cand) / TWO_PI)
+            d = np.abs(shifted - prev).sum(axis=-1)
+            if best is None:
+                best, best_d = shifted, d
+            else:
+                take = d < best_d - 1e-12
+                best = np.where(take[..., None], shifted, best)
+                best_d = np.where(take, d, best_d)
+        out[t] = best
+    return np.moveaxis(out, 0, ax)
+
+
+def axis_angle_to_quat(aa) -> np.ndarray:
+    """Unit quaternions of Blender axis-angle values ``(..., 4)`` = (angle, x, y, z).
+
+    A zero axis gives the identity rotation (as Blender does).
+    """
+    aa = np.asarray(aa, dtype=np.float64)
+    if aa.shape[-1:] != (4,):
+        raise ValueError(f"axis-angle values must be (angle, x, y, z), got shape {aa.shape}")
+    angle = aa[..., 0]
+    axis = aa[..., 1:]
+    n = np.linalg.norm(axis, axis=-1)
+    safe = np.where(n > 1e-12, n, 1.0)
+    unit = axis / safe[..., None]
+    q = np.empty(aa.shape)
+    q[..., 0] = np.cos(angle / 2)
+    q[..., 1:] = unit * np.sin(angle / 2)[..., None]
+    q[n <= 1e-12] = (1.0, 0.0, 0.0, 0.0)
+    return q
+
+
+def quat_to_axis_angle(q) -> np.ndarray:
+    """Blender axis-angle values ``(..., 4)`` = (angle, x, y, z) of quaternions, angle in [0, pi]."""
+    q = canonical_sign(normalize(q))
+    w = np.clip(q[..., 0], -1.0, 1.0)
+    s = np.linalg.norm(q[..., 1:], axis=-1)
+    angle = 2.0 * np.arctan2(s, w)
+    axis = np.where((s > 1e-12)[..., None], q[..., 1:] / np.where(s > 1e-12, s, 1.0)[..., None], 0.0)
+    axis[s <= 1e-12] = (0.0, 1.0, 0.0)  # Blender's default axis for a zero rotation
+    out = np.empty(q.shape)
+    out[..., 0] = angle
+    out[..., 1:] = axis
+    return out
+
+
+def make_continuous(q, axis: int = 0) -> np.ndarray:
+    """Flip signs along ``axis`` so that neighbouring quaternions have a non-negative dot product.
+
+    ``q`` and ``-q`` are the same rotation; this picks, frame after frame, the sign nearest to the
+    previous frame, so curves and averages do not jump between the two covers.
+    """
+    q = _as_quat(q)
+    ax = axis if axis >= 0 else q.ndim + axis
+    if ax == q.ndim - 1:
+        raise ValueError("the continuity axis cannot be the quaternion axis")
+    qm = np.moveaxis(q, ax, 0)
+    if qm.shape[0] < 2:
+        return q.copy()
+    dots = np.sum(qm[1:] * qm[:-1], axis=-1)
+    flips = np.where(dots < 0, -1.0, 1.0)
+    signs = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
+    return np.moveaxis(qm * signs[..., None], 0, ax)
+
+
+def align_signs(q, reference) -> np.ndarray:
+    """``q`` with every quaternion's sign flipped where its dot product with ``reference`` is < 0."""
+    q = _as_quat(q)
+    d = np.sum(q * _as_quat(reference), axis=-1, keepdims=True)
+    return np.where(d < 0, -q, q)
+
+
+def quat_angle(a, b) -> np.ndarray:
+    """Angle (radians, in [0, pi]) of the rotation between unit quaternions ``a`` and ``b``."""
+    d = np.abs(np.sum(_as_quat(a) * _as_quat(b), axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+_BVH_ROT = {"XROTATION": "X", "YROTATION": "Y", "ZROTATION": "Z"}
+
+
+def bvh_channels_to_order(channels) -> str:
+    """The Euler order of a BVH joint's rotation channels, e.g. Z, Y, X -> ``"XYZ"``.
+
+    BVH applies the listed rotations from left to right to the frame (intrinsic), so the
+    first-listed axis is the last one applied in Blender's (extrinsic) naming.
+    """
+    letters = [_BVH_ROT[c.upper()] for c in channels if c.upper() in _BVH_ROT]
+    if sorted(letters) != ["X", "Y", "Z"]:
+        raise ValueError(f"BVH rotation channels must name X, Y and Z once each, got {list(channels)}")
+    return "".join(reversed(letters))
+
+
+def order_to_bvh_channels(order: str) -> list:
+    """The BVH rotation channel names for an Euler order, e.g. ``"XYZ"`` -> Z, Y, X rotation."""
+    o = _check_order(order)
+    return [f"{c}rotation" for c in reversed(o)]

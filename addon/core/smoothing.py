@@ -1,0 +1,66 @@
+"""Gaussian smoothing of quaternion signals (the paper's section 2.3) and of positions.
+
+Every frame is replaced by Markley's weighted average of the frames in a window centred on it,
+with Gaussian weights. The window spans -2 to +2 standard deviations. The ends are padded with
+the end frames, so the length is kept and the first and last frames are smoothed too.
+
+A window of ``W`` frames: for odd ``W`` the taps sit at offsets ``-(W-1)/2 .. (W-1)/2``; for
+even ``W`` (the default 10) a centred window of ``W`` frames needs ``W + 1`` taps at offsets
+``-W/2 .. W/2`` with the two end taps at half weight, so the result has no half-frame lag.
+``W = 0`` or ``1`` turns smoothing off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .markley import average_from_matrices, outer_products
+
+
+def gaussian_window(window: int):
+    """Offsets (int frames) and normalised weights of the smoothing window."""
+    window = int(window)
+    if window < 0:
+        raise ValueError(f"smoothing window must be >= 0 frames, got {window}")
+    if window <= 1:
+        return np.zeros(1, dtype=np.intp), np.ones(1)
+    if window % 2:
+        half = (window - 1) // 2
+        offsets = np.arange(-half, half + 1)
+        span = window - 1
+        ends = np.ones(offsets.size)
+    else:
+        half = window // 2
+        offsets = np.arange(-half, half + 1)
+        span = window
+        ends = np.ones(offsets.size)
+        ends[0] = ends[-1] = 0.5
+    sigma = span / 4.0
+    w = np.exp(-0.5 * (offsets / sigma) ** 2) * ends
+    return offsets, w / w.sum()
+
+
+def _windows(signal, offsets):
+    n = signal.shape[0]
+    idx = np.clip(np.arange(n)[:, None] + offsets[None, :], 0, n - 1)  # edge padding
+    return signal[idx]  # (T, W, ...)
+
+
+def smooth_quaternions(q, window: int = 10) -> np.ndarray:
+    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (time on axis 0)."""
+    q = np.asarray(q, dtype=np.float64)
+    offsets, w = gaussian_window(window)
+    if offsets.size == 1 or q.shape[0] < 2:
+        return q.copy()
+    outer = outer_products(q)  # (T, ..., 4, 4)
+    m = np.tensordot(w, _windows(outer, offsets), axes=([0], [1]))
+    return average_from_matrices(m, reference=q)
+
+
+def smooth_positions(p, window: int = 10) -> np.ndarray:
+    """Smoothed copy of a position signal ``(T, ...)`` with the same Gaussian window."""
+    p = np.asarray(p, dtype=np.float64)
+    offsets, w = gaussian_window(window)
+    if offsets.size == 1 or p.shape[0] < 2:
+        return p.copy()
+    return np.tensordot(w, _windows(p, offsets), axes=([0], [1]))
