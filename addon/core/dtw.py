@@ -151,7 +151,8 @@ def dtw(
     return_paths : bool
         Also backtrack the warping paths (needs one byte per cell of a chunk).
     chunk_bytes : int
-        Upper bound on the step storage of one chunk of problems.
+        Upper bound on the working memory (skewed costs and steps) of one chunk of problems
+        (a single problem is always processed, however large).
     should_stop : callable, optional
         Polled between chunks and row blocks; returning True raises :class:`Cancelled`.
 
@@ -167,8 +168,10 @@ def dtw(
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
     n_problems, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
     limits = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))
-    cells = n_x * n_y
-    per_chunk = max(1, int(chunk_bytes // max(cells, 1)))
+    # Working memory of one problem: its skewed float64 cost (n_x by n_x + n_y - 1) and, with
+    # paths, its int8 steps (the same shape).
+    cells = n_x * (n_x + n_y - 1)
+    per_chunk = max(1, int(chunk_bytes // (cells * (8 + (1 if return_paths else 0)))))
     costs = np.empty(n_problems)
     if return_paths:
         n_steps = n_x + n_y - 1
