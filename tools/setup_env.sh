@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Sets up every environment the tests use, idempotently, outside the repository:
-#   $CACHE/venv-core        numpy + test tools (scipy, tslearn) for the pure-numpy core
+#   system packages         Mesa EGL (headless Workbench renders), Chromium (report), debootstrap
+#   $CACHE/venv-core        numpy 2 + test tools (scipy, tslearn) for the pure-numpy core
+#   $CACHE/venv-core-np126  the same with numpy 1.26 (what Blender's own builds bundle)
 #   $CACHE/venv-bpy-<ver>   the PyPI bpy module (embedded Blender) at 4.2.0, 4.5.x, 5.0.1
 #   $CACHE/trixie           a Debian trixie chroot with the real blender 4.3.2 binary
-# Usage: tools/setup_env.sh [core] [bpy] [chroot]   (default: all)
+# Usage: tools/setup_env.sh [system] [core] [bpy] [chroot]   (default: all)
 set -euo pipefail
 CACHE="${AVERAGE_ACTIONS_CACHE:-$HOME/.cache/average-actions}"
 PY="${PYTHON:-python3.11}"
 BPY_VERSIONS="${BPY_VERSIONS:-4.2.0 4.5.4 5.0.1}"
 mkdir -p "$CACHE"
-what="${*:-core bpy chroot}"
+what="${*:-system core bpy chroot}"
 
 log() { echo "[setup] $*" >&2; }
 
@@ -27,8 +29,22 @@ make_venv() {  # make_venv DIR PACKAGES...
   echo "$want" > "$stamp"
 }
 
+SYSTEM_PACKAGES="libegl1 libegl-mesa0 libgl1-mesa-dri libxkbcommon0 libsm6 libxi6 libxxf86vm1 libxfixes3 libxrender1 chromium debootstrap"
+if [[ "$what" == *system* ]]; then
+  missing=$(dpkg-query -W -f='${Package} ${Status}\n' $SYSTEM_PACKAGES 2>/dev/null | grep -c "install ok installed" || true)
+  if [[ "$missing" -lt $(echo $SYSTEM_PACKAGES | wc -w) ]]; then
+    log "installing system packages: $SYSTEM_PACKAGES"
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $SYSTEM_PACKAGES >"$CACHE/apt.log" 2>&1 \
+      || { cat "$CACHE/apt.log" >&2; exit 1; }
+  else
+    log "system packages ready"
+  fi
+fi
+
 if [[ "$what" == *core* ]]; then
-  make_venv "$CACHE/venv-core" "numpy>=1.26" scipy pytest "tslearn==0.6.3" numba
+  make_venv "$CACHE/venv-core" "numpy>=2" scipy pytest "tslearn==0.6.3" numba
+  make_venv "$CACHE/venv-core-np126" "numpy==1.26.4" "scipy<1.14" pytest "tslearn==0.6.3" numba
 fi
 
 if [[ "$what" == *bpy* ]]; then
