@@ -1,0 +1,35 @@
+"""Renders of the average and its takes: kick frames + contact sheet, comparison turntable.
+
+Everything runs in a child process (``runner``) so an engine that cannot start becomes a
+``RenderError``. Importing this package does not import ``bpy``.
+
+- ``render(out_dir, kinds=("kick-frames", "turntable"), ...)``: the entry for CLI and panel.
+- ``register()`` / ``unregister()`` / ``draw_panel_section(layout, context)``: the operators
+  "Render Kick Frames" and "Render Turntable" and their panel section.
+"""
+from .runner import KINDS, RenderCancelled, RenderError, render_in_child  # noqa: F401
+
+
+def render(*args, **kwargs):
+    from .api import render as _render
+    return _render(*args, **kwargs)
+
+
+def start_render(*args, **kwargs):
+    from .api import start_render as _start
+    return _start(*args, **kwargs)
+
+
+def register():
+    from . import operators
+    operators.register()
+
+
+def unregister():
+    from . import operators
+    operators.unregister()
+
+
+def draw_panel_section(layout, context):
+    from . import operators
+    operators.draw_panel_section(layout, context)

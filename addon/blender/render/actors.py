@@ -1,0 +1,237 @@
+"""The armatures a render shows: the average and its takes, the takes time-aligned to the average.
+
+Each shown armature is a COPY of the input object (sharing its armature data) under an offset
+empty; a take's copy plays a retimed COPY of the take's action, keyed on the average's frames
+through the warping path, so the input objects and actions are never modified.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from . import figure, stage
+
+
+def action_of(obj):
+    ad = obj.animation_data
+    return ad.action if ad else None
+
+
+def action_fcurves(action, slot=None) -> list:
+    """F-curves of an action: layered (4.4+, the only kind in 5.0) or legacy."""
+    layers = getattr(action, "layers", None)
+    if layers is not None and len(layers):
+        out = []
+        slots = [slot] if slot is not None else list(action.slots)
+        for layer in layers:
+            for strip in layer.strips:
+                for s in slots:
+                    cb = strip.channelbag(s) if hasattr(strip, "channelbag") else None
+                    if cb is not None:
+                        out.extend(cb.fcurves)
+        return out
+    return list(getattr(action, "fcurves", []))
+
+
+def frame_range(obj) -> tuple[int, int]:
+    act = action_of(obj)
+    if act is None:
+        s = bpy.context.scene
+        return s.frame_start, s.frame_end
+    a, b = act.frame_range
+    return int(round(a)), int(round(b))
+
+
+def aligned_take_frames(path, n_average: int, take_length: int, take_start: float):
+    """For each average frame i, the take frame aligned to it: the mean of the path's j for i,
+    mapped from the resampled index (0..n_average-1) onto the take's own frames."""
+    n_average = max(int(n_average), 1)
+    if path is None or len(path) == 0:
+        j = np.arange(n_average, dtype=float)
+    else:
+        p = np.asarray(path, dtype=float).reshape(-1, 2)
+        n_path = int(p[:, 0].max()) + 1
+        sums = np.bincount(p[:, 0].astype(int), weights=p[:, 1], minlength=n_path)
+        cnt = np.bincount(p[:, 0].astype(int), minlength=n_path)
+        jm = np.where(cnt > 0, sums / np.maximum(cnt, 1), np.nan)
+        idx = np.arange(n_path)
+        ok = ~np.isnan(jm)
+        jm = np.interp(idx, idx[ok], jm[ok])
+        # the path indexes the average's frames; rescale if the baked average is longer/shorter
+        j = np.interp(np.linspace(0, n_path - 1, n_average), idx, jm)
+        n_res = max(int(p[:, 1].max()) + 1, n_path)
+        j = j * (n_average - 1) / max(n_res - 1, 1)
+    scale = (take_length - 1) / max(n_average - 1, 1)
+    return take_start + j * scale
+
+
+def retimed_action(take_obj, average_frames, take_frames, name=None):
+    """A copy of ``take_obj``'s action whose key at average_frames[i] holds the take's value at
+    take_frames[i] (fractional frames are interpolated by the original curves)."""
+    src = action_of(take_obj)
+    if src is None:
+        return None
+    slot = getattr(take_obj.animation_data, "action_slot", None)
+    new = src.copy()
+    new.name = name or f"{src.name} aligned"
+    src_curves = {(fc.data_path, fc.array_index): fc for fc in action_fcurves(src, slot)}
+    avg = np.asarray(average_frames, dtype=float)
+    for fc in action_fcurves(new, _matching_slot(new, slot)):
+        orig = src_curves.get((fc.data_path, fc.array_index), fc)
+        values = [orig.evaluate(float(t)) for t in take_frames]
+        kp = fc.keyframe_points
+        if hasattr(kp, "clear"):
+            kp.clear()
+        else:
+            while len(kp):
+                kp.remove(kp[-1], fast=True)
+        kp.add(len(avg))
+        co = np.empty(2 * len(avg))
+        co[0::2], co[1::2] = avg, values
+        kp.foreach_set("co", co.tolist())
+        kp.foreach_set("interpolation", [1] * len(avg))  # LINEAR
+        fc.update()
+    return new
+
+
+def _matching_slot(action, slot):
+    if slot is None or not hasattr(action, "slots"):
+        return None
+    for s in action.slots:
+        if s.identifier == slot.identifier:
+            return s
+    return None
+
+
+def _assign(obj, action, slot_identifier=None):
+    ad = obj.animation_data or obj.animation_data_create()
+    ad.action = action
+    if slot_identifier and hasattr(ad, "action_slot") and hasattr(action, "slots"):
+        for s in action.slots:
+            if s.identifier == slot_identifier:
+                ad.action_slot = s
+                break
+
+
+def root_bone(obj):
+    for pb in obj.pose.bones:
+        if pb.parent is None:
+            return pb
+    return None
+
+
+@dataclass
+class Actor:
+    source: str
+    armature: object
+    offset: object
+    figure: object = None
+    is_average: bool = False
+    index: int = 0
+
+
+@dataclass
+class Cast:
+    average: Actor
+    takes: list = field(default_factory=list)
+    frames: tuple = (1, 1)
+
+    @property
+    def all(self):
+        return [self.average, *self.takes]
+
+
+def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
+         layout: str = "overlay", align_roots: bool = True, ghost_alpha: float | None = None):
+    """Build the shown copies, their figures and layout; returns a ``Cast``."""
+    coll = stage.render_collection(scene)
+    avg_src = bpy.data.objects[average_name]
+    f0, f1 = frame_range(avg_src)
+    n_avg = f1 - f0 + 1
+    avg_frames = np.arange(f0, f1 + 1, dtype=float)
+
+    def shown_copy(src, label):
+        empty = bpy.data.objects.new(f"{label} offset", None)
+        coll.objects.link(empty)
+        cp = src.copy()
+        cp.name = f"{label} shown"
+        coll.objects.link(cp)
+        basis = src.matrix_world.copy()
+        cp.parent = empty
+        cp.matrix_parent_inverse.identity()
+        cp.matrix_basis = basis
+        src.hide_render = True
+        src.hide_viewport = True
+        return cp, empty
+
+    a_cp, a_off = shown_copy(avg_src, "Average")
+    average = Actor(average_name, a_cp, a_off, is_average=True)
+    average.figure = figure.build_figure(a_cp, name="Average body", color=figure.AVERAGE_COLOR,
+                                         collection=coll)
+    takes = []
+    ghost = layout == "overlay"
+    alpha = ghost_alpha if ghost_alpha is not None else (figure.GHOST_ALPHA if ghost else 1.0)
+    for k, name in enumerate(take_names):
+        src = bpy.data.objects[name]
+        t0, t1 = frame_range(src)
+        length = int(take_lengths[k]) if take_lengths and take_lengths[k] else t1 - t0 + 1
+        path = paths[k] if paths is not None and k < len(paths) else None
+        t_frames = aligned_take_frames(path, n_avg, length, t0)
+        cp, off = shown_copy(src, f"Take {k + 1}")
+        slot = getattr(src.animation_data, "action_slot", None) if src.animation_data else None
+        act = retimed_action(src, avg_frames, t_frames, name=f"{src.name} aligned to average")
+        if act is not None:
+            _assign(cp, act, slot.identifier if slot is not None else None)
+        actor = Actor(name, cp, off, index=k)
+        actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body",
+                                           color=figure.take_color(k, alpha), collection=coll)
+        if not ghost:
+            r, g, b, _ = figure.take_color(k, 1.0)
+            lighter = tuple(0.55 * c + 0.45 for c in (r, g, b))
+            actor.figure.active_material.diffuse_color = (*lighter, 1.0)
+            figure.make_material(actor.figure.active_material.name, (*lighter, 1.0))
+        takes.append(actor)
+    result = Cast(average, takes, (f0, f1))
+    if align_roots and takes:
+        scene.frame_set(f0)
+        ref = _root_xy(a_cp)
+        for t in takes:
+            d = ref - _root_xy(t.armature)
+            t.offset.location = (d[0], d[1], 0.0)
+    if layout == "row" and takes:
+        lo, hi = stage.motion_bounds(scene, [average.figure], range(f0, f1 + 1, max(1, n_avg // 24)))
+        spacing = 1.15 * float(max(hi[0] - lo[0], hi[1] - lo[1], 0.3 * (hi[2] - lo[2])))
+        order = _row_order(len(result.all))
+        for slot_index, actor in zip(order, result.all):
+            actor.offset.location.x += (slot_index - (len(order) - 1) / 2) * spacing
+    scene.frame_set(f0)
+    return result
+
+
+def _row_order(n):
+    """Slots left-to-right with the average (actor 0) in the middle."""
+    mid = (n - 1) // 2
+    slots = [mid] + [i for i in range(n) if i != mid]
+    return slots
+
+
+def _root_xy(obj):
+    bpy.context.view_layer.update()
+    pb = root_bone(obj)
+    if pb is None:
+        return np.array(tuple(obj.matrix_world.translation))[:2]
+    return np.array(tuple(obj.matrix_world @ pb.head))[:2]
+
+
+def effector_trajectories(scene, arm_obj, frames):
+    """World positions ``(F, E, 3)`` of the end effectors (tails of leaf bones) over frames."""
+    leaves = [pb for pb in arm_obj.pose.bones if not pb.children]
+    out = np.zeros((len(frames), len(leaves), 3))
+    for i, f in enumerate(frames):
+        scene.frame_set(int(f))
+        mw = arm_obj.matrix_world
+        for e, pb in enumerate(leaves):
+            out[i, e] = tuple(mw @ pb.tail)
+    return [pb.name for pb in leaves], out

@@ -1,0 +1,67 @@
+"""Entry script of the render child.
+
+Run by a Blender binary:  blender -b FILE --factory-startup --python-exit-code 1 --python job.py -- JOB.json
+or, with the bpy module:  python job.py --blend FILE -- JOB.json
+
+It loads this folder as a package by file location (so it works whatever the extension's
+package is called, and from a copy inside a chroot), runs each requested kind on a fresh load of
+the .blend, prints ``AA-PROGRESS kind done total label`` lines, and writes the manifest JSON.
+Any failure leaves through a traceback and a non-zero exit code.
+"""
+import importlib
+import importlib.util
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+PACKAGE = "_average_actions_render"
+
+
+def _package():
+    here = Path(__file__).resolve().parent
+    if PACKAGE not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            PACKAGE, here / "__init__.py", submodule_search_locations=[str(here)])
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[PACKAGE] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[PACKAGE]
+
+
+def main(argv):
+    args = argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
+    job = json.loads(Path(args[0]).read_text())
+    import bpy
+
+    blend = job["blend"]
+    pre = argv[:argv.index("--")] if "--" in argv else argv
+    if "--blend" in pre or Path(bpy.data.filepath or "/nonexistent").resolve() != Path(blend).resolve():
+        bpy.ops.wm.open_mainfile(filepath=blend)
+    _package()
+    modules = {"kick-frames": "kick_frames", "turntable": "turntable"}
+    manifest = {"blender": bpy.app.version_string, "kinds": {}}
+    for n, kind in enumerate(job["kinds"]):
+        if n:
+            bpy.ops.wm.open_mainfile(filepath=blend)
+        mod = importlib.import_module(f"{PACKAGE}.{modules[kind]}")
+
+        def progress(done, total, label, _kind=kind):
+            print(f"AA-PROGRESS {_kind} {done} {total} {label}", flush=True)
+
+        t = time.perf_counter()
+        result = mod.run(dict(job, kind=kind), progress)
+        result["seconds"] = round(time.perf_counter() - t, 3)
+        manifest["kinds"][kind] = result
+    Path(job["manifest"]).write_text(json.dumps(manifest, indent=1))
+    print("AA-DONE", flush=True)
+
+
+if __name__ == "__main__":
+    try:
+        main(sys.argv)
+    except BaseException:
+        traceback.print_exc()
+        sys.stderr.flush()
+        raise

@@ -1,0 +1,133 @@
+"""Kick frames: stills of the average at chosen frames or where the motion peaks, plus a
+contact sheet with the frame numbers (runs inside the render child)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import actors, png, stage
+
+SUBDIR = "kick_frames"
+
+
+def pick_frames(scene, arm_obj, f0: int, f1: int):
+    """Start, end, and for the fastest end effector: its highest point and its maximum speed.
+
+    Returns ``(frames, info)``; ``info`` names the effector and why each frame was chosen."""
+    frames = list(range(f0, f1 + 1))
+    names, traj = actors.effector_trajectories(scene, arm_obj, frames)
+    if not names or len(frames) < 3:
+        return sorted({f0, f1}), {"effector": None}
+    vel = np.linalg.norm(np.diff(traj, axis=0), axis=2)           # (F-1, E)
+    k = max(1, len(frames) // 40)
+    if k > 1:  # light smoothing so one noisy frame cannot win
+        kern = np.ones(k) / k
+        vel = np.stack([np.convolve(vel[:, e], kern, mode="same") for e in range(vel.shape[1])], 1)
+    e = int(np.argmax(vel.max(axis=0)))
+    speed_frame = frames[int(np.argmax(vel[:, e])) + 1]
+    high_frame = frames[int(np.argmax(traj[:, e, 2]))]
+    chosen = sorted({f0, speed_frame, high_frame, f1})
+    info = {"effector": names[e], "max_speed_frame": speed_frame, "highest_frame": high_frame,
+            "start": f0, "end": f1}
+    return chosen, info
+
+
+def motion_azimuth(traj_xy) -> float:
+    """Azimuth (degrees) of the camera: 60 degrees off the effector's main horizontal motion,
+    so the motion runs across the picture and slightly toward the viewer."""
+    p = np.asarray(traj_xy, float)
+    p = p - p.mean(0)
+    if len(p) < 2 or not np.any(p):
+        return -60.0
+    _, _, vt = np.linalg.svd(p, full_matrices=False)
+    a = vt[0]
+    far = p[int(np.argmax(np.linalg.norm(p, axis=1)))]
+    if far @ a < 0:
+        a = -a
+    return math.degrees(math.atan2(a[1], a[0])) + 60.0
+
+
+def _clear_old(folder: Path, patterns) -> None:
+    for pat in patterns:
+        for f in folder.glob(pat):
+            f.unlink()
+
+
+def image_pixels(path) -> np.ndarray:
+    """(H, W, 3) uint8 top-down pixels of a PNG, read through Blender's image loader."""
+    img = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        w, h = img.size
+        buf = np.empty(w * h * img.channels, dtype=np.float32)
+        img.pixels.foreach_get(buf)
+        px = buf.reshape(h, w, img.channels)[::-1, :, :3]
+        return np.clip(np.round(px * 255), 0, 255).astype(np.uint8)
+    finally:
+        bpy.data.images.remove(img)
+
+
+def run(job: dict, progress) -> dict:
+    scene = bpy.context.scene
+    out = Path(job["out_dir"]) / "renders" / SUBDIR
+    out.mkdir(parents=True, exist_ok=True)
+    _clear_old(out, ["frame_*.png", "contact_sheet.png"])
+    ghosts = bool(job.get("kick_ghosts", False))
+    cast = actors.cast(scene, job["average"], job.get("takes", []) if ghosts else [],
+                       job.get("paths"), job.get("take_lengths"), layout="overlay")
+    f0, f1 = cast.frames
+    avg = cast.average.armature
+    frames_all = list(range(f0, f1 + 1))
+    names, traj = actors.effector_trajectories(scene, avg, frames_all)
+    if job.get("frames"):
+        frames = sorted({int(f) for f in job["frames"]})
+        info = {"chosen_by": "user"}
+    else:
+        frames, info = pick_frames(scene, avg, f0, f1)
+        info["chosen_by"] = "peaks"
+    bad = [f for f in frames if not f0 <= f <= f1]
+    if bad:
+        raise ValueError(f"frames {bad} lie outside the average's frames {f0}..{f1}")
+
+    figures = [a.figure for a in cast.all]
+    stage.isolate(scene, {o.name for o in stage.render_collection(scene).objects})
+    ident = stage.setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
+                               job.get("samples"))
+    step = max(1, len(frames_all) // 60)
+    pts = []
+    lo, hi = stage.motion_bounds(scene, figures, frames_all[::step] + [f1], pts)
+    coll = stage.render_collection(scene)
+    stage.add_world(scene)
+    stage.add_ground(scene, coll, lo, hi)
+    stage.add_lights(scene, coll, lo, hi)
+    cam = stage.add_camera(scene, coll)
+    e = int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0))) if names else 0
+    az = float(job.get("azimuth", motion_azimuth(traj[:, e, :2]) if names else -60.0))
+    el = float(job.get("elevation", 12.0))
+    d = stage.view_direction(az, el)
+    aspect = job["resolution"][0] / job["resolution"][1]
+    dist = stage.fit_distance(cam.data, aspect, lo, hi, d, points=pts)
+    center = (lo + hi) / 2
+    stage.place_camera(cam, center, d, dist)
+
+    files = []
+    for i, f in enumerate(frames):
+        progress(i, len(frames) + 1, f"frame {f}")
+        scene.frame_set(f)
+        path = out / f"frame_{f:04d}.png"
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        if not path.exists():
+            raise RuntimeError(f"{ident} wrote no image for frame {f}")
+        files.append(str(path))
+    progress(len(frames), len(frames) + 1, "contact sheet")
+    sheet = png.contact_sheet([image_pixels(p) for p in files], [f"F {f}" for f in frames],
+                              columns=job.get("columns"))
+    sheet_path = png.write_png(out / "contact_sheet.png", sheet)
+    progress(len(frames) + 1, len(frames) + 1, "done")
+    return {"kind": "kick-frames", "engine": ident, "frames": frames, "files": files,
+            "contact_sheet": str(sheet_path), "picks": info,
+            "camera": {"location": list(cam.location), "azimuth": az, "elevation": el},
+            "bounds": [lo.tolist(), hi.tolist()]}

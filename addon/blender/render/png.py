@@ -1,0 +1,175 @@
+"""A small PNG reader/writer and a built-in bitmap font, numpy + stdlib only (no bpy, no PIL).
+
+Used for the contact sheet (composed with numpy) and by the tests to inspect renders.
+Arrays are ``(H, W, C)`` uint8, row 0 at the top, C = 3 (RGB) or 4 (RGBA).
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+_SIG = b"\x89PNG\r\n\x1a\n"
+
+
+def write_png(path, pixels) -> Path:
+    """Write ``(H, W, 3|4)`` uint8 pixels (top row first) as an 8-bit PNG."""
+    px = np.ascontiguousarray(pixels, dtype=np.uint8)
+    if px.ndim != 3 or px.shape[2] not in (3, 4):
+        raise ValueError(f"expected (H, W, 3|4) pixels, got {px.shape}")
+    h, w, c = px.shape
+    raw = np.empty((h, 1 + w * c), dtype=np.uint8)
+    raw[:, 0] = 0  # filter type None
+    raw[:, 1:] = px.reshape(h, w * c)
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + tag + data
+                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 6 if c == 4 else 2, 0, 0, 0)
+    data = _SIG + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) \
+        + chunk(b"IEND", b"")
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+    return path
+
+
+def read_png(path) -> np.ndarray:
+    """Read an 8/16-bit, non-interlaced grey/RGB/RGBA PNG into ``(H, W, C)`` uint8."""
+    data = Path(path).read_bytes()
+    if data[:8] != _SIG:
+        raise ValueError(f"{path}: not a PNG file")
+    pos, idat, hdr = 8, [], None
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos:pos + 4])
+        tag = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if tag == b"IHDR":
+            hdr = struct.unpack(">IIBBBBB", body)
+        elif tag == b"IDAT":
+            idat.append(body)
+        elif tag == b"IEND":
+            break
+    if hdr is None:
+        raise ValueError(f"{path}: no IHDR chunk")
+    w, h, depth, ctype, _, _, interlace = hdr
+    channels = {0: 1, 2: 3, 4: 2, 6: 4}.get(ctype)
+    if channels is None or depth not in (8, 16) or interlace:
+        raise ValueError(f"{path}: unsupported PNG (colour type {ctype}, depth {depth}, "
+                         f"interlace {interlace})")
+    bpp = channels * depth // 8
+    stride = w * bpp
+    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8).reshape(h, stride + 1)
+    out = np.zeros((h, stride), dtype=np.uint8)
+    prev = np.zeros(stride, dtype=np.int32)
+    for y in range(h):
+        ftype = raw[y, 0]
+        line = raw[y, 1:].astype(np.int32)
+        if ftype == 0:
+            cur = line
+        elif ftype == 2:
+            cur = (line + prev) & 0xFF
+        elif ftype == 1:
+            cur = (np.cumsum(line.reshape(w, bpp), axis=0) & 0xFF).reshape(stride)
+        elif ftype in (3, 4):
+            cur = np.zeros(stride, dtype=np.int32)
+            for x in range(stride):  # sequential by nature; PNGs here are small
+                a = cur[x - bpp] if x >= bpp else 0
+                b = prev[x]
+                if ftype == 1:
+                    p = a
+                elif ftype == 3:
+                    p = (a + b) >> 1
+                else:
+                    c = prev[x - bpp] if x >= bpp else 0
+                    pa, pb, pc = abs(b - c), abs(a - c), abs(a + b - 2 * c)
+                    p = a if (pa <= pb and pa <= pc) else (b if pb <= pc else c)
+                cur[x] = (line[x] + p) & 0xFF
+        else:
+            raise ValueError(f"{path}: bad filter type {ftype} on row {y}")
+        out[y] = cur
+        prev = cur
+    px = out.reshape(h, w, bpp)
+    if depth == 16:
+        px = px.reshape(h, w, channels, 2)[..., 0]
+    return np.ascontiguousarray(px.reshape(h, w, channels))
+
+
+# 5x7 bitmap glyphs: digits and the few letters the contact sheet writes.
+_GLYPHS = {
+    "0": ["01110", "10001", "10011", "10101", "11001", "10001", "01110"],
+    "1": ["00100", "01100", "00100", "00100", "00100", "00100", "01110"],
+    "2": ["01110", "10001", "00001", "00010", "00100", "01000", "11111"],
+    "3": ["11111", "00010", "00100", "00010", "00001", "10001", "01110"],
+    "4": ["00010", "00110", "01010", "10010", "11111", "00010", "00010"],
+    "5": ["11111", "10000", "11110", "00001", "00001", "10001", "01110"],
+    "6": ["00110", "01000", "10000", "11110", "10001", "10001", "01110"],
+    "7": ["11111", "00001", "00010", "00100", "01000", "01000", "01000"],
+    "8": ["01110", "10001", "10001", "01110", "10001", "10001", "01110"],
+    "9": ["01110", "10001", "10001", "01111", "00001", "00010", "01100"],
+    "F": ["11111", "10000", "10000", "11110", "10000", "10000", "10000"],
+    "R": ["11110", "10001", "10001", "11110", "10100", "10010", "10001"],
+    "A": ["01110", "10001", "10001", "11111", "10001", "10001", "10001"],
+    "M": ["10001", "11011", "10101", "10101", "10001", "10001", "10001"],
+    "E": ["11111", "10000", "10000", "11110", "10000", "10000", "11111"],
+    " ": ["00000"] * 7,
+    "-": ["00000", "00000", "00000", "11111", "00000", "00000", "00000"],
+}
+
+
+def text_mask(text: str, scale: int = 2) -> np.ndarray:
+    """Boolean ``(7*scale, (6*n-1)*scale)`` mask of ``text`` in the built-in 5x7 font."""
+    cols = []
+    for i, ch in enumerate(text.upper()):
+        glyph = _GLYPHS.get(ch, _GLYPHS[" "])
+        g = np.array([[c == "1" for c in row] for row in glyph], dtype=bool)
+        if i:
+            cols.append(np.zeros((7, 1), dtype=bool))
+        cols.append(g)
+    mask = np.concatenate(cols, axis=1) if cols else np.zeros((7, 0), dtype=bool)
+    return np.kron(mask, np.ones((scale, scale), dtype=bool)).astype(bool)
+
+
+def draw_label(img: np.ndarray, text: str, x: int, y: int, scale: int = 2,
+               fg=(255, 255, 255), bg=(30, 30, 30), pad: int = 3) -> None:
+    """Draw ``text`` with a filled background box, top-left corner at (x, y), in place."""
+    mask = text_mask(text, scale)
+    h, w = mask.shape
+    H, W = img.shape[:2]
+    x0, y0 = max(0, x), max(0, y)
+    x1, y1 = min(W, x + w + 2 * pad), min(H, y + h + 2 * pad)
+    if x1 <= x0 or y1 <= y0:
+        return
+    img[y0:y1, x0:x1, :3] = bg
+    if img.shape[2] == 4:
+        img[y0:y1, x0:x1, 3] = 255
+    sub = mask[: max(0, y1 - (y + pad)), : max(0, x1 - (x + pad))]
+    region = img[y + pad:y + pad + sub.shape[0], x + pad:x + pad + sub.shape[1], :3]
+    region[sub[: region.shape[0], : region.shape[1]]] = fg
+
+
+def contact_sheet(images, labels, columns: int | None = None, gap: int = 6,
+                  background=(245, 245, 245)) -> np.ndarray:
+    """Tile same-sized RGB(A) images in a grid with a label on each; returns RGB uint8."""
+    if not images:
+        raise ValueError("contact sheet needs at least one image")
+    imgs = [np.asarray(i, dtype=np.uint8)[..., :3] for i in images]
+    h = max(i.shape[0] for i in imgs)
+    w = max(i.shape[1] for i in imgs)
+    n = len(imgs)
+    cols = columns or min(n, 4 if n > 4 else n)
+    rows = (n + cols - 1) // cols
+    sheet = np.empty((rows * h + (rows + 1) * gap, cols * w + (cols + 1) * gap, 3), np.uint8)
+    sheet[:] = background
+    scale = max(1, min(h, w) // 60)
+    for k, (img, label) in enumerate(zip(imgs, labels)):
+        r, c = divmod(k, cols)
+        y, x = gap + r * (h + gap), gap + c * (w + gap)
+        sheet[y:y + img.shape[0], x:x + img.shape[1]] = img
+        draw_label(sheet, str(label), x + 2 * scale, y + 2 * scale, scale=scale)
+    return sheet

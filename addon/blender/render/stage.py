@@ -1,0 +1,251 @@
+"""The stage around the figures: engine settings, world, checker ground, light rig, camera.
+
+All sizes follow the motion's bounding box, evaluated through the depsgraph over all frames, so
+a rig in centimetres and one in metres frame the same way.
+"""
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+ENGINES = ("WORKBENCH", "CYCLES", "EEVEE")
+COLLECTION = "Average Actions Render"
+
+
+def engine_identifier(name: str) -> str:
+    """Map a product engine name to this Blender's identifier (EEVEE changed names twice)."""
+    n = (name or "WORKBENCH").upper()
+    if n in ("WORKBENCH", "BLENDER_WORKBENCH"):
+        return "BLENDER_WORKBENCH"
+    if n == "CYCLES":
+        return "CYCLES"
+    if n in ("EEVEE", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT"):
+        if (4, 2, 0) <= bpy.app.version < (5, 0, 0):
+            return "BLENDER_EEVEE_NEXT"
+        return "BLENDER_EEVEE"
+    return name  # a raw identifier; setting it fails loudly if this build lacks it
+
+
+def render_collection(scene):
+    coll = bpy.data.collections.get(COLLECTION)
+    if coll is None:
+        coll = bpy.data.collections.new(COLLECTION)
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def isolate(scene, keep) -> None:
+    """Hide from the render every object of the scene that is not in ``keep``."""
+    keep = set(keep)
+    for obj in scene.objects:
+        if obj.name not in keep and obj.type not in ("ARMATURE",):
+            obj.hide_render = True
+
+
+def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None = None) -> str:
+    ident = engine_identifier(engine)
+    try:
+        scene.render.engine = ident
+    except TypeError as exc:
+        raise RuntimeError(f"render engine {engine!r} ({ident}) is not available in this "
+                           f"Blender {bpy.app.version_string}: {exc}") from None
+    r = scene.render
+    r.resolution_x, r.resolution_y = int(resolution[0]), int(resolution[1])
+    r.resolution_percentage = 100
+    r.film_transparent = False
+    r.use_stamp = False
+    img = r.image_settings
+    if hasattr(img, "media_type"):
+        img.media_type = "IMAGE"
+    img.file_format = "PNG"
+    img.color_mode = "RGB"
+    img.color_depth = "8"
+    img.compression = 15
+    vs = scene.view_settings
+    if ident == "BLENDER_WORKBENCH":
+        sh = scene.display.shading
+        sh.light = "STUDIO"
+        names = {l.name for l in bpy.context.preferences.studio_lights}
+        if "paint.sl" in names:  # bright and even from above; readable colours
+            sh.studio_light = "paint.sl"
+        sh.color_type = "MATERIAL"
+        sh.show_shadows = True
+        sh.shadow_intensity = 0.45
+        sh.show_cavity = True
+        sh.cavity_type = "WORLD"
+        sh.show_specular_highlight = True
+        scene.display.light_direction = (0.3, 0.8, 0.5)  # view space: above, camera side
+        aa = "8" if samples is None else ("FXAA" if samples <= 1 else
+                                          min(("5", "8", "11", "16", "32"),
+                                              key=lambda s: abs(int(s) - samples)))
+        scene.display.render_aa = aa
+        try:
+            vs.view_transform = "Standard"
+        except TypeError:
+            pass
+    elif ident == "CYCLES":
+        c = scene.cycles
+        c.device = "CPU"
+        c.samples = int(samples or 32)
+        c.use_adaptive_sampling = True
+        c.max_bounces = 4
+        try:
+            c.use_denoising = True
+            c.denoiser = "OPENIMAGEDENOISE"
+        except (AttributeError, TypeError):
+            c.use_denoising = False
+    else:
+        e = scene.eevee
+        e.taa_render_samples = int(samples or 16)
+    try:
+        vs.look = "None"
+    except TypeError:
+        pass
+    return ident
+
+
+def motion_bounds(scene, objs, frames, points=None):
+    """World-space (min, max) of the evaluated ``objs`` over ``frames`` (depsgraph); the
+    per-frame box corners are appended to ``points`` when given (a tighter camera fit)."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    current = scene.frame_current
+    for f in frames:
+        scene.frame_set(int(f))
+        dg = bpy.context.evaluated_depsgraph_get()
+        for o in objs:
+            oe = o.evaluated_get(dg)
+            mw = oe.matrix_world
+            pts = np.array([tuple(mw @ Vector(c)) for c in oe.bound_box])
+            if points is not None:
+                points.extend(pts)
+            lo = np.minimum(lo, pts.min(0))
+            hi = np.maximum(hi, pts.max(0))
+    scene.frame_set(current)
+    if not np.all(np.isfinite(lo)):
+        lo, hi = np.full(3, -1.0), np.full(3, 1.0)
+    return lo, hi
+
+
+def _corners(lo, hi):
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])
+
+
+def view_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    """Unit vector from the target to the camera."""
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
+def fit_distance(cam_data, aspect: float, lo, hi, to_camera, margin: float = 1.08,
+                 points=None) -> float:
+    """Distance from the box centre along ``to_camera`` that fits the whole box (or the given
+    ``points``) in view."""
+    fov = cam_data.angle
+    t = math.tan(fov / 2)
+    tx, ty = (t, t / aspect) if aspect >= 1 else (t * aspect, t)
+    tx, ty = tx / margin, ty / margin
+    center = (lo + hi) / 2
+    back = np.asarray(to_camera, float)
+    back /= np.linalg.norm(back)
+    fwd = -back
+    right = np.cross(fwd, (0.0, 0.0, 1.0))
+    if np.linalg.norm(right) < 1e-6:
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    q = (np.asarray(points, float) if points is not None and len(points) else
+         _corners(lo, hi)) - center
+    qx, qy, qz = q @ right, q @ up, q @ back
+    return float(max(np.max(np.abs(qx) / tx + qz), np.max(np.abs(qy) / ty + qz)))
+
+
+def place_camera(cam, target, to_camera, distance) -> None:
+    back = Vector(tuple(np.asarray(to_camera, float) / np.linalg.norm(to_camera)))
+    cam.location = Vector(tuple(target)) + back * distance
+    cam.rotation_mode = "QUATERNION"
+    cam.rotation_quaternion = back.to_track_quat("Z", "Y")
+    cam.data.clip_start = max(distance * 0.005, 1e-4)
+    cam.data.clip_end = distance * 20
+
+
+def add_camera(scene, coll, name="Average Actions Camera", lens=50.0):
+    data = bpy.data.cameras.new(name)
+    data.lens = lens
+    data.sensor_fit = "AUTO"
+    cam = bpy.data.objects.new(name, data)
+    coll.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def add_world(scene):
+    world = bpy.data.worlds.new("Average Actions World")
+    top = (0.80, 0.83, 0.88)
+    world.color = top
+    try:
+        world.use_nodes = True
+    except (AttributeError, TypeError):
+        pass
+    if world.node_tree is not None:
+        bg = next((n for n in world.node_tree.nodes if n.type == "BACKGROUND"), None)
+        if bg is not None:
+            bg.inputs["Color"].default_value = (*top, 1.0)
+            bg.inputs["Strength"].default_value = 0.6
+    scene.world = world
+    return world
+
+
+def add_ground(scene, coll, lo, hi, tiles: int = 48):
+    """A checker floor under the motion: two materials on a grid of quads."""
+    from . import figure
+    size = float(max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]))
+    tile = size / 4.0
+    center = (lo + hi) / 2
+    z = float(lo[2]) - 1e-4 * size
+    n = tiles
+    x0 = center[0] - n * tile / 2
+    y0 = center[1] - n * tile / 2
+    verts = [(x0 + i * tile, y0 + j * tile, z) for j in range(n + 1) for i in range(n + 1)]
+    faces = [(j * (n + 1) + i, j * (n + 1) + i + 1, (j + 1) * (n + 1) + i + 1,
+              (j + 1) * (n + 1) + i) for j in range(n) for i in range(n)]
+    mesh = bpy.data.meshes.new("Average Actions Ground")
+    mesh.from_pydata(verts, [], faces)
+    mesh.materials.append(figure.make_material("Average Actions Ground A", (0.80, 0.80, 0.80, 1)))
+    mesh.materials.append(figure.make_material("Average Actions Ground B", (0.70, 0.71, 0.73, 1)))
+    idx = [(i + j) % 2 for j in range(n) for i in range(n)]
+    mesh.polygons.foreach_set("material_index", idx)
+    mesh.update()
+    obj = bpy.data.objects.new("Average Actions Ground", mesh)
+    coll.objects.link(obj)
+    return obj
+
+
+def add_lights(scene, coll, lo, hi):
+    """Key sun, large soft fill and a rim light (used by Cycles/EEVEE; Workbench uses studio)."""
+    size = float(np.linalg.norm(hi - lo)) or 1.0
+    center = Vector(tuple((lo + hi) / 2))
+    made = []
+    specs = [("Key", "SUN", 3.0, (45, -35), 0.0), ("Fill", "AREA", 0.0, (-60, 20), 1.0),
+             ("Rim", "AREA", 0.0, (160, 35), 0.6)]
+    for name, kind, strength, (az, el), rel in specs:
+        data = bpy.data.lights.new(f"Average Actions {name}", kind)
+        obj = bpy.data.objects.new(f"Average Actions {name}", data)
+        coll.objects.link(obj)
+        d = Vector(tuple(view_direction(az, abs(el) + 20)))
+        obj.location = center + d * size * 1.5
+        obj.rotation_mode = "QUATERNION"
+        obj.rotation_quaternion = d.to_track_quat("Z", "Y")
+        if kind == "SUN":
+            data.energy = strength
+            data.angle = math.radians(8)
+        else:
+            data.size = size * 0.8
+            data.energy = rel * 60.0 * (size * 1.5) ** 2  # watts scaled with distance^2
+        made.append(obj)
+    return made
