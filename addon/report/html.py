@@ -123,6 +123,7 @@ class _Data:
 
     def __init__(self, result):
         self.result = result
+        self.orders = None
         try:
             m = result.to_metrics() if hasattr(result, "to_metrics") else {}
         except Exception:  # a broken metrics dump must not lose the report
@@ -159,6 +160,8 @@ class _Data:
         self.whole = self._vector(get("whole_body_distance"), self.K)
         self.cost = [float(c) if finite(c) else math.nan for c in (get("cost_history") or [])]
         self.seconds = get("seconds") or {}
+        md = self.metrics.get("mean_distance")
+        self.mean_distance = float(md) if finite(md) else None
         self.mode = str(get("mode") or "per-bone")
         self.iterations = get("iterations")
         conv = get("converged")
@@ -247,19 +250,21 @@ def _summary(d: _Data) -> str:
     worst = _worst(d)
     if worst:
         b = worst[0]
-        worst_html = (f'<a href="#bone-{b}">{esc(d.bones[b])}</a> '
-                      f'<span class="num" data-v="{_dv(d.mean_exact[b])}">'
-                      f'{fmt_e3(d.mean_exact[b])}</span> <span class="unit">x10<sup>-3</sup>'
-                      '</span>')
+        worst_html = f'<a href="#bone-{b}">{esc(d.bones[b])}</a>'
+        worst_sub = (f'mean distance <span class="num" data-v="{_dv(d.mean_exact[b])}">'
+                     f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>')
     else:
-        worst_html = NA
+        worst_html, worst_sub = NA, "highest mean distance"
     its = d.iterations if finite(d.iterations) else NA
     frames = d.frames if d.frames is not None else NA
     cards = [
         ("Takes", f'<span id="sum-takes">{d.K}</span>', "recordings averaged"),
         ("Average", f'<span id="sum-frames">{esc(frames)}</span> frames', "length of the result"),
         ("DBA", f'<span id="sum-iterations">{esc(its)}</span> iterations', conv),
-        ("Least consistent bone", worst_html, "highest mean distance"),
+        ("Least consistent bone", worst_html, worst_sub),
+        ("Mean distance", f'<span class="num" id="sum-mean" data-v="{_dv(d.mean_distance)}">'
+                          f'{fmt_e3(d.mean_distance)}</span> <span class="unit">x10<sup>-3</sup>'
+                          '</span>', "all takes and bones"),
     ]
     html = ['<section id="summary"><div class="cards">']
     for label, value, sub in cards:
@@ -287,8 +292,10 @@ def _takes_table(d: _Data) -> str:
         n = d.lengths[k]
         w = d.whole_exact[k]
         bar = _bar(d.whole[k], wmax)
+        sw = TAKE_COLOURS[k % len(TAKE_COLOURS)]
         rows.append(f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(d.takes[k])}">'
-                    f'{esc(d.takes[k])}</td><td class="num" data-v="{n if n is not None else ""}">'
+                    f'<span class="swatch" style="background:{sw}"></span>'
+                    f'<span class="name">{esc(d.takes[k])}</span></td><td class="num" data-v="{n if n is not None else ""}">'
                     f'{n if n is not None else NA}</td><td class="num barcell" data-v="{_dv(w)}">'
                     f'{bar}<span class="v">{fmt_e3(w)}</span></td></tr>')
     return ('<table class="sortable" id="takes-table"><thead><tr>'
@@ -397,7 +404,7 @@ def _heatmap(d: _Data) -> str:
             if show_text:
                 out.append(f'<text class="celltext" x="{x + cell_w / 2:.1f}" '
                            f'y="{y + cell_h / 2:.1f}" text-anchor="middle" '
-                           f'dominant-baseline="middle" fill="{text_colour(t)}">{fmt_e3(v)}</text>')
+                           f'dominant-baseline="middle" style="fill:{text_colour(t)}">{fmt_e3(v)}</text>')
     out.append('</svg>')
     legend = legend_bar(vmax * 1e3, width=300, label="distance x10^-3", gid="hm-grad")
     return ('<section id="fig9"><h2>Fig. 9 &middot; Distance per take and bone</h2>'
@@ -547,7 +554,12 @@ def _euler_section(d: _Data) -> str:
     if any(getattr(r, a, None) is None for a in ("smoothed", "raw", "resampled")):
         return ('<section id="euler"><h2>Euler angles per bone</h2><p class="muted">No '
                 'rotations in the result.</p></section>')
-    curves = _euler.euler_curves(r)
+    names0 = d.bones[: np.asarray(r.smoothed).shape[1]]
+    if d.orders is not None:
+        orders = _euler.bone_orders({"orders": d.orders}, names0)
+    else:
+        orders = _euler.bone_orders(d.settings, names0)
+    curves = _euler.euler_curves(r, orders)
     sm, raw, tk, orders = curves["smoothed"], curves["raw"], curves["takes"], curves["orders"]
     L, B = sm.shape[:2]
     K = tk.shape[0]
@@ -663,11 +675,13 @@ h2{font-size:17px;margin:0 0 6px}h3{font-size:15px;margin:0 0 6px}
 h4{font-size:14px;margin:10px 0 4px}
 .help{color:var(--muted);margin:0 0 10px;max-width:95ch}
 .muted{color:var(--muted);font-weight:normal}
-.cards{display:grid;grid-template-columns:repeat(4,1fr);gap:12px}
+.cards{display:grid;grid-template-columns:repeat(5,1fr);gap:12px}
 .card{border:1px solid var(--line);border-radius:8px;padding:10px 14px;background:#fbfcfe}
 .card .label{color:var(--muted);font-size:12px;text-transform:uppercase;letter-spacing:.04em}
 .card .value{font-size:22px;font-weight:650;margin:2px 0}
 .card .value .num{font-size:18px}.card .sub{color:var(--muted);font-size:12px}
+.swatch{display:inline-block;width:14px;height:4px;border-radius:2px;margin-right:8px;
+vertical-align:middle}
 .unit{font-size:12px;color:var(--muted);font-weight:normal}
 .mode{margin:10px 0 0}
 .pill{display:inline-block;padding:1px 8px;border-radius:99px;font-size:12px;font-weight:600;
@@ -689,7 +703,7 @@ td.num{text-align:right}
 tr.worst td{background:#fff4ed}tr.worst td:first-child{box-shadow:inset 3px 0 0 #e04f16}
 .badge{display:inline-block;margin-left:6px;padding:0 6px;border-radius:99px;background:#e04f16;
 color:#fff;font-size:11px;font-weight:600;vertical-align:1px}
-td.barcell .track{display:inline-block;width:64px;height:9px;margin-right:8px;background:#f2f4f7;
+td.barcell .track{display:inline-block;width:48px;height:9px;margin-right:8px;background:#f2f4f7;
 border-radius:2px;vertical-align:middle;text-align:left;overflow:hidden}
 td.barcell .bar{display:block;height:100%;background:#f79009;border-radius:2px}
 td.barcell .v{display:inline-block;min-width:3.6em}
@@ -757,9 +771,10 @@ def _section(fn, *args) -> str:
                 f'could not be drawn: {esc(type(exc).__name__)}: {esc(exc)}</p></section>')
 
 
-def render_report(result, images=None, title=None, out_dir=".") -> str:
+def render_report(result, images=None, title=None, out_dir=".", orders=None) -> str:
     """The report page as a string (see ``write_report``)."""
     d = _Data(result)
+    d.orders = orders
     out_dir = Path(out_dir)
     title = title or "Average Actions report"
     stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -811,16 +826,20 @@ def write_distances_csv(path, result) -> Path:
     return path
 
 
-def write_report(out_dir, result, images=None, title=None) -> Path:
+def write_report(out_dir, result, images=None, title=None, orders=None) -> Path:
     """Write ``out_dir/report.html`` and ``out_dir/distances.csv``; return the page's path.
 
     ``result`` is an ``AverageResult`` (docs/CONTRACTS.md). ``images``: paths of renders
     (relative to ``out_dir`` or absolute) shown under "Key frames". ``title``: the page title.
+    ``orders``: the Euler order of every bone for the plots (a list per bone, a dict
+    bone -> order or one string, e.g. ``take.orders``); default ``result.settings["orders"]``
+    if present, else "XYZ".
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     page = out_dir / "report.html"
-    page.write_text(render_report(result, images=images, title=title, out_dir=out_dir),
+    page.write_text(render_report(result, images=images, title=title, out_dir=out_dir,
+                                  orders=orders),
                     encoding="utf-8")
     write_distances_csv(out_dir / "distances.csv", result)
     return page

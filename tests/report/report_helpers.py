@@ -52,13 +52,15 @@ class FakeResult:
                 float(x) if math.isfinite(x) else None for x in a]
         return {
             "mode": self.mode, "takes": list(self.take_names), "bones": list(self.bone_names),
-            "frames": int(self.frames), "take_lengths": list(self.take_lengths),
+            "frames": int(self.frames),
             "iterations": int(self.iterations), "converged": bool(self.converged),
             "normalized_distance": clean(self.normalized_distance),
             "normalized_distance_raw": clean(self.normalized_distance_raw),
             "bone_mean": clean(self.bone_mean), "bone_std": clean(self.bone_std),
             "whole_body_distance": clean(self.whole_body_distance),
             "cost_history": [float(c) for c in self.cost_history],
+            "mean_distance": float(np.mean(self.normalized_distance)),
+            "take_frames": [int(n) for n in self.take_lengths],
             "seconds": dict(self.seconds), "settings": dict(self.settings),
         }
 

@@ -444,3 +444,96 @@ def test_fmt_rule():
     assert fmt_e3(0.000713) == "0.713"
     assert fmt_e3(None) == "n/a" and fmt_e3(float("nan")) == "n/a"
     assert math.isclose(float(fmt_e3(6.1534e-3)), 6.153)
+
+
+# ----------------------------------------------------------------------------- real runs
+
+def _check_page_against_metrics(tree, m, take_names):
+    rows = tree.find("table", id="bone-table").find("tbody").find_all("tr")
+    assert [row.attrs["data-bone"] for row in rows] == m["bones"]
+    for b, row in enumerate(rows):
+        _check_e3(_cell_text(row.find("td", cls="mean")), m["bone_mean"][b])
+        _check_e3(_cell_text(row.find("td", cls="std")), m["bone_std"][b])
+    cells = tree.find("svg", id="heatmap").find_all("rect", cls="cell")
+    assert len(cells) == len(m["takes"]) * len(m["bones"])
+    for c in cells:
+        v = m["normalized_distance"][int(c.attrs["data-take"])][int(c.attrs["data-bone"])]
+        assert float(c.attrs["data-v"]) == v
+        _check_e3(c.child_text("title").split(": ")[1].split()[0], v)
+    assert len(tree.find_all("svg", cls="euler")) == 3 * len(m["bones"])
+    pts = tree.find("svg", id="convergence-plot").find_all("circle", cls="costpt")
+    assert [float(p.attrs["data-v"]) for p in pts] == m["cost_history"]
+    assert tree.find(id="sum-iterations").text == str(m["iterations"])
+    assert tree.find(id="sum-frames").text == str(m["frames"])
+    _check_e3(tree.find(id="sum-mean").text, m["mean_distance"])
+    rows = tree.find("table", id="takes-table").find("tbody").find_all("tr")
+    for k, row in enumerate(rows):
+        tds = row.find_all("td")
+        assert tds[1].text == take_names[k] and tds[2].text == str(m["take_frames"][k])
+    assert (tree.find(id="not-converged") is None) == m["converged"]
+
+
+def _file_wraps(path):
+    """(bone index, largest jump) of every joint whose stored Euler channels jump > 180."""
+    import warnings
+    from addon.core.bvh import read_bvh
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = read_bvh(path, fps=100.0)
+    out = []
+    for b in range(len(data.joint_names)):
+        r = data.rotations_deg(b)
+        if r is not None and len(r) > 1 and np.abs(np.diff(r, axis=0)).max() > 180.0:
+            out.append(b)
+    return out
+
+
+def test_sample_bvh_report(sample_report):
+    page, m = sample_report["page"], sample_report["metrics"]
+    text = page.read_text(encoding="utf-8")
+    tree = parse_html(text)
+    _assert_clean(text, tree)
+    _check_page_against_metrics(tree, m, sample_report["result"].take_names)
+    with (page.parent / "distances.csv").open(newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["take"] + m["bones"]
+    assert [[float(v) for v in r[1:]] for r in rows[1:]] == m["normalized_distance"]
+
+
+def test_sample_bvh_wrap_draws_no_jump(sample_report):
+    takes, tree = sample_report["takes"], parse_html(sample_report["page"].read_text())
+    bones = takes[0].bones
+    from conftest import sample_files
+    wrapped = [(k, b) for k, f in enumerate(sample_files()) for b in _file_wraps(f)]
+    assert wrapped, "sample_bvh/ should hold a take whose Euler angles wrap"
+    for svg in tree.find_all("svg", cls="euler"):
+        _assert_no_jump(svg)
+    for k, b in wrapped:
+        for axis in "XYZ":
+            svg = [p for p in tree.find_all("svg", cls="euler")
+                   if p.attrs["data-bone"] == bones[b] and p.attrs["data-axis"] == axis][0]
+            lines = svg.find_all("polyline", cls="take", data_take=str(k))
+            assert len(lines) == 1, (bones[b], axis, k)  # never broken: drawn continuously
+            smooth = np.array(plot_values(svg, svg.find("polyline", cls="smooth"))[1])
+            deg = np.array(plot_values(svg, lines[0])[1])
+            assert np.median(np.abs(deg - smooth)) < 90.0, (bones[b], axis, k)
+
+
+KARATE = REPO.parent / "shared" / "data" / "karate" / "ShoriunRiu_1" / "mae_geri_right"
+
+
+@pytest.mark.skipif(not KARATE.is_dir(), reason="real karate recordings not available")
+def test_real_recordings_report(tmp_path):
+    from conftest import run_core
+    result, takes = run_core(sorted(KARATE.glob("*.bvh")), iterations=5, mode="whole-body")
+    page = write_report(tmp_path, result, orders=takes[0].orders)
+    m = _metrics(result)
+    text = page.read_text(encoding="utf-8")
+    tree = parse_html(text)
+    _assert_clean(text, tree)
+    _check_page_against_metrics(tree, m, result.take_names)
+    bars = tree.find("svg", id="wholebody-plot").find_all("rect", cls="wbbar")
+    assert [float(b.attrs["data-v"]) for b in bars] == m["whole_body_distance"]
+    assert any(_file_wraps(f) for f in sorted(KARATE.glob("*.bvh")))
+    for svg in tree.find_all("svg", cls="euler"):
+        _assert_no_jump(svg)
