@@ -281,6 +281,21 @@ class _Tokens:
         return value
 
 
+def _offset_values(tok: _Tokens, line: int, what: str) -> list[float]:
+    """The three numbers after OFFSET; they must be on the OFFSET line."""
+    values: list[float] = []
+    for _ in range(3):
+        token, tline = tok.peek()
+        if token is None or tline != line:
+            raise tok.error(line, f"{what} has {len(values)} values, expected 3")
+        values.append(tok.number(what))
+    extra, eline = tok.peek()
+    if extra is not None and eline == line and extra not in "{}":
+        listed = 3 + len(tok.rest_of_line(line))
+        raise tok.error(line, f"{what} has {listed} values, expected 3")
+    return values
+
+
 def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
     token, line = tok.peek()
     if token is None or token.upper() != "HIERARCHY":
@@ -310,7 +325,7 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
         token, tline = tok.next(f"OFFSET of joint {name!r}")
         if token.upper() != "OFFSET":
             raise tok.error(tline, f"missing OFFSET in joint {name!r}, found {token!r}")
-        offset = [tok.number(f"OFFSET value of joint {name!r}") for _ in range(3)]
+        offset = _offset_values(tok, tline, f"OFFSET of joint {name!r}")
 
         token, tline = tok.next(f"CHANNELS of joint {name!r}")
         if token.upper() != "CHANNELS":
@@ -323,7 +338,12 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
             raise tok.error(cline, f"joint {name!r} has {count} channels; at most 6 are possible")
         channels: list[str] = []
         for _ in range(count):
-            ctoken, ctline = tok.next(f"channel name of joint {name!r} ({count} declared)")
+            ctoken, ctline = tok.peek()
+            if ctoken is None or (ctline != cline and ctoken.lower() not in _CANONICAL_CHANNELS):
+                raise tok.error(
+                    cline, f"CHANNELS of joint {name!r} declares {count} channels but lists {len(channels)}"
+                )
+            tok.next("channel name")
             canonical = _CANONICAL_CHANNELS.get(ctoken.lower())
             if canonical is None:
                 raise tok.error(
@@ -335,6 +355,12 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
                 raise tok.error(ctline, f"channel {canonical} appears twice in joint {name!r}")
             channels.append(canonical)
 
+        extra, eline = tok.peek()
+        if extra is not None and eline == cline and extra.lower() in _CANONICAL_CHANNELS:
+            listed = count + len(tok.rest_of_line(cline))
+            raise tok.error(
+                cline, f"CHANNELS of joint {name!r} declares {count} channels but lists {listed}"
+            )
         index = len(joints)
         joints.append(BvhJoint(name, parent, np.array(offset), channels))
         if parent >= 0:
@@ -369,7 +395,7 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
                 token, oline = tok.next(f"OFFSET of the End Site of {name!r}")
                 if token.upper() != "OFFSET":
                     raise tok.error(oline, f"missing OFFSET in the End Site of joint {name!r}, found {token!r}")
-                end = [tok.number(f"End Site OFFSET value of joint {name!r}") for _ in range(3)]
+                end = _offset_values(tok, oline, f"End Site OFFSET of joint {name!r}")
                 close, cl = tok.next("'}' closing the End Site")
                 if close != "}":
                     raise tok.error(

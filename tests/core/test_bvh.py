@@ -431,6 +431,37 @@ def test_duplicate_joint_name(tmp_path):
     assert f"line {line_of(text, 'JOINT Spine')}" in error.reason
 
 
+def test_channel_count_larger_than_the_list(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 6 Xrotation Yrotation Zrotation")
+    expect_error(write(tmp_path, text), line_of(text, "CHANNELS 6 Xrotation"), "declares 6 channels but lists 3")
+
+
+def test_channel_count_smaller_than_the_list(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 2 Xrotation Yrotation Zrotation")
+    expect_error(write(tmp_path, text), line_of(text, "CHANNELS 2"), "declares 2 channels but lists 3")
+
+
+def test_more_than_six_channels(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 7 Xrotation Yrotation Zrotation")
+    expect_error(write(tmp_path, text), line_of(text, "CHANNELS 7"), "at most 6")
+
+
+def test_duplicate_channel(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 3 Xrotation Yrotation Xrotation")
+    expect_error(write(tmp_path, text), line_of(text, "Xrotation Yrotation Xrotation"), "twice")
+
+
+@pytest.mark.parametrize("values, count", [("5 0", 2), ("5 0 -3 1", 4)])
+def test_offset_with_wrong_number_of_values(tmp_path, values, count):
+    text = SMALL.replace("OFFSET 5 0 -3", f"OFFSET {values}")
+    expect_error(write(tmp_path, text), line_of(text, f"OFFSET {values}"), f"has {count} values, expected 3")
+
+
+def test_end_site_without_offset(tmp_path):
+    text = SMALL.replace("        OFFSET 0 0 5\n", "")
+    expect_error(write(tmp_path, text), line_of(text, "End Site") + 2, "OFFSET", "End Site")
+
+
 def test_non_numeric_offset(tmp_path):
     text = SMALL.replace("OFFSET 5 0 -3", "OFFSET 5 zero -3")
     expect_error(write(tmp_path, text), line_of(text, "OFFSET 5 zero"), "zero", "not a number")
