@@ -81,9 +81,11 @@ def band_radius(n_x: int, n_y: int, band: float | None) -> float | None:
     band = float(band)
     if not np.isfinite(band) or band <= 0:
         raise ValueError(f"band must be a fraction of the length in (0, 1], got {band}")
-    if band >= 1:
-        return None
-    return max(1.0, band * max(n_x, n_y))
+    if band >= 1 or n_x < 2:
+        return None  # a single row: every cell of it is on the path anyway
+    # consecutive rows' ranges must touch: 2 * radius >= slope + 1
+    slope = (n_y - 1) / (n_x - 1)
+    return max(1.0, band * max(n_x, n_y), (slope + 1.0) / 2.0)
 
 
 def _band_limits(n_x: int, n_y: int, radius: float | None):
