@@ -40,7 +40,7 @@ from .svg import (NA, TAKE_COLOURS, Frame, colour, decimate_index, esc, finite, 
                   nice_ticks, scale_max, text_colour)
 
 IMAGE_INLINE_MAX = 1_500_000
-MAX_PLOT_POINTS = 600
+MAX_PLOT_POINTS = 400
 MAX_SPREAD_COLUMNS = 240
 WORST_COUNT = 3
 

@@ -408,7 +408,11 @@ def test_long_takes_are_decimated_but_keep_no_jumps(tmp_path):
     r = make_result(K=2, B=1, L=3000, bones=["Hips"], wrap=True)
     page, text, tree = _write(tmp_path, r)
     svg = _z_plot(tree, "Hips")
-    assert len(polyline_points(svg.find("polyline", cls="smooth"))) <= 600
+    from addon.report.html import MAX_PLOT_POINTS
+    n = len(polyline_points(svg.find("polyline", cls="smooth")))
+    assert n <= MAX_PLOT_POINTS
+    frames, _ = plot_values(svg, svg.find("polyline", cls="smooth"))
+    assert abs(frames[0]) < 0.5 and abs(frames[-1] - 2999) < 0.5  # first and last frame kept
     _assert_no_jump(svg)
 
 

@@ -143,3 +143,12 @@ def test_edge_case_reports_render(browser, tmp_path, case):
     assert not js_errors(err), js_errors(err)
     img = decode_png(png.read_bytes())[..., :3].astype(int).reshape(-1, 3)
     assert (np.abs(img - img[0]).sum(axis=1) > 30).mean() > 0.02
+
+
+def test_browser_errors_are_detected(browser, tmp_path):
+    """The error check can fail: a page with a broken script is caught."""
+    page = tmp_path / "broken.html"
+    page.write_text("<!DOCTYPE html><html><body><p>broken</p><script>notDefined();</script>"
+                    "</body></html>")
+    err = screenshot(browser, page, tmp_path / "broken.png")
+    assert js_errors(err)
