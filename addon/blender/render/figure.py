@@ -119,10 +119,8 @@ def make_material(name: str, color, *, ghost: bool = False):
             mat.use_backface_culling = True
         except AttributeError:
             pass
-    try:
+    if bpy.app.version < (5, 0, 0):  # always on from 5.0
         mat.use_nodes = True
-    except (AttributeError, TypeError):
-        pass
     nt = mat.node_tree
     if nt is not None:
         bsdf = next((n for n in nt.nodes if n.type == "BSDF_PRINCIPLED"), None)

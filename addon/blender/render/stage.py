@@ -188,10 +188,8 @@ def add_world(scene):
     world = bpy.data.worlds.new("Average Actions World")
     top = (0.80, 0.83, 0.88)
     world.color = top
-    try:
+    if bpy.app.version < (5, 0, 0):  # always on from 5.0
         world.use_nodes = True
-    except (AttributeError, TypeError):
-        pass
     if world.node_tree is not None:
         bg = next((n for n in world.node_tree.nodes if n.type == "BACKGROUND"), None)
         if bg is not None:

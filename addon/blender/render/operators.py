@@ -1,0 +1,299 @@
+"""Operators "Render Kick Frames" and "Render Turntable", their settings
+(``scene.average_actions_render``) and their panel section.
+
+In the UI the operators are modal: the render child runs while a timer polls its progress
+(panel bar + status bar), and Esc cancels it. In background mode (scripts, batch) they render
+synchronously. What to render comes from ``remember_result`` (called after an average is baked:
+it stores the takes and warping paths on the average object), else the active armature is the
+average and the other selected armatures are its takes, aligned by uniform retiming.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
+
+from . import api
+from .runner import RenderCancelled, RenderError
+
+PROP = "average_actions_render"   # custom property on the average object
+ENGINE_ITEMS = (
+    ("WORKBENCH", "Workbench", "Fast, solid shading; works through software OpenGL"),
+    ("CYCLES", "Cycles (CPU)", "Path traced on the CPU; slower, soft light and shadows"),
+    ("EEVEE", "EEVEE", "Real-time engine; needs a working GPU context"),
+)
+LAYOUT_ITEMS = (
+    ("overlay", "Overlay", "Takes as translucent ghosts over the average"),
+    ("row", "Row", "Average and takes side by side in a row"),
+)
+
+
+def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> None:
+    """Store what the render operators need on the average object (saved with the file)."""
+    average_obj[PROP] = json.dumps({
+        "takes": [o if isinstance(o, str) else o.name for o in take_objs],
+        "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
+        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
+    })
+
+
+class AverageActionsRenderSettings(bpy.types.PropertyGroup):
+    engine: EnumProperty(name="Engine", items=ENGINE_ITEMS, default="WORKBENCH")
+    resolution_x: IntProperty(name="Width", default=960, min=16, max=8192)
+    resolution_y: IntProperty(name="Height", default=540, min=16, max=8192)
+    samples: IntProperty(name="Samples", default=0, min=0, max=4096,
+                         description="Render samples (0: the engine's default for this product)")
+    layout: EnumProperty(name="Layout", items=LAYOUT_ITEMS, default="overlay")
+    frames: StringProperty(name="Frames", default="",
+                           description="Kick frames to render, e.g. '1,40,62' (empty: where the "
+                                       "motion peaks)")
+    frame_step: IntProperty(name="Turntable Step", default=1, min=1, max=100,
+                            description="Render every n-th frame of the turntable")
+    output_dir: StringProperty(name="Output", default="//average_actions", subtype="DIR_PATH",
+                               description="Folder for the renders (they go in its renders/)")
+    running: StringProperty(name="Running", default="", options={"SKIP_SAVE"})
+    progress: IntProperty(name="Progress", default=0, min=0, max=100, subtype="PERCENTAGE",
+                          options={"SKIP_SAVE"})
+    last_output: StringProperty(name="Last Output", default="", options={"SKIP_SAVE"})
+
+
+def parse_frames(text: str):
+    text = (text or "").replace(";", ",").strip()
+    if not text:
+        return None
+    frames = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part[1:]:
+            a, b = part.split("-", 1)
+            frames.extend(range(int(a), int(b) + 1))
+        elif part:
+            frames.append(int(part))
+    return frames
+
+
+def render_inputs(context):
+    """``(average_obj, take_objs, paths, take_lengths)`` for the render operators."""
+    scene = context.scene
+    candidates = []
+    aa = getattr(scene, "average_actions", None)
+    if aa is not None and getattr(aa, "has_result", False) and aa.last_object:
+        candidates.append(bpy.data.objects.get(aa.last_object))
+    candidates.append(context.active_object)
+    for obj in candidates:
+        if obj is not None and obj.type == "ARMATURE" and PROP in obj:
+            data = json.loads(obj[PROP])
+            takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
+            paths, lengths = data.get("paths"), data.get("take_lengths")
+            if len(takes) != len(data["takes"]):
+                paths = lengths = None
+            return obj, takes, paths, lengths
+    avg = context.active_object
+    if avg is None or avg.type != "ARMATURE":
+        raise RenderError("Make the averaged armature active (or run Average Actions first)")
+    takes = [o for o in context.selected_objects if o.type == "ARMATURE" and o != avg]
+    return avg, takes, None, None
+
+
+def output_dir(settings) -> Path:
+    raw = settings.output_dir or "//average_actions"
+    if raw.startswith("//") and not bpy.data.filepath:
+        return Path(tempfile.gettempdir()) / "average_actions"
+    return Path(bpy.path.abspath(raw))
+
+
+def options_for(settings, kind: str, context) -> dict:
+    avg, takes, paths, lengths = render_inputs(context)
+    return dict(
+        kinds=(kind,), resolution=(settings.resolution_x, settings.resolution_y),
+        engine=settings.engine, samples=settings.samples or None, layout=settings.layout,
+        average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths,
+        frames=parse_frames(settings.frames) if kind == "kick-frames" else None,
+        frame_step=settings.frame_step,
+    )
+
+
+def _redraw(context):
+    for window in context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
+
+class _RenderOperator:
+    bl_options = {"REGISTER"}
+    kind = "kick-frames"
+    _child = None
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        s = getattr(context.scene, "average_actions_render", None)
+        return s is not None and not s.running
+
+    def _outputs_text(self, manifest):
+        m = manifest[self.kind]
+        first = m.get("contact_sheet") or (m["files"][0] if m["files"] else "")
+        return str(Path(first).parent) if first else ""
+
+    def execute(self, context):
+        settings = context.scene.average_actions_render
+        try:
+            out = api.render(output_dir(settings), **options_for(settings, self.kind, context))
+        except RenderError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        settings.last_output = self._outputs_text(out)
+        self.report({"INFO"}, f"Rendered {len(out[self.kind]['files'])} images to "
+                              f"{settings.last_output}")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        settings = context.scene.average_actions_render
+        try:
+            self._child = api.start_render(output_dir(settings),
+                                           **options_for(settings, self.kind, context))
+        except RenderError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        settings.running = self.kind
+        settings.progress = 0
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.25, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _finish(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        settings = context.scene.average_actions_render
+        settings.running = ""
+        settings.progress = 0
+        context.workspace.status_text_set(None)
+        _redraw(context)
+
+    def modal(self, context, event):
+        settings = context.scene.average_actions_render
+        if event.type == "ESC":
+            self._child.cancel()
+            self._finish(context)
+            self.report({"WARNING"}, "Render cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            done = self._child.poll()
+        except RenderError as exc:
+            self._finish(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        pct = int(100 * self._child.fraction())
+        settings.progress = pct
+        context.window_manager.progress_update(pct)
+        context.workspace.status_text_set(
+            f"Average Actions: rendering {self.kind} ({self._child.progress[3]}), Esc to cancel")
+        _redraw(context)
+        if not done:
+            return {"RUNNING_MODAL"}
+        self._finish(context)
+        try:
+            manifest = self._child.result()
+        except RenderCancelled:
+            return {"CANCELLED"}
+        except RenderError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        try:
+            os.unlink(self._child.blend_path)
+        except OSError:
+            pass
+        settings.last_output = self._outputs_text(manifest["kinds"])
+        self.report({"INFO"}, f"Rendered to {settings.last_output}")
+        return {"FINISHED"}
+
+
+class RENDER_OT_average_actions_kick_frames(_RenderOperator, bpy.types.Operator):
+    """Render stills of the average where the motion peaks (or the chosen frames) and a
+    contact sheet"""
+    bl_idname = "render.average_actions_kick_frames"
+    bl_label = "Render Kick Frames"
+    kind = "kick-frames"
+
+
+class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
+    """Render the average and its time-aligned takes while the camera orbits 360 degrees"""
+    bl_idname = "render.average_actions_turntable"
+    bl_label = "Render Turntable"
+    kind = "turntable"
+
+
+def draw_panel_section(layout, context, settings=None):
+    s = getattr(context.scene, "average_actions_render", None)
+    if s is None:
+        return
+    box = layout.box()
+    box.label(text="Render", icon="RENDER_STILL")
+    col = box.column(align=True)
+    col.use_property_split = True
+    col.use_property_decorate = False
+    col.prop(s, "engine")
+    row = col.row(align=True)
+    row.prop(s, "resolution_x", text="Size")
+    row.prop(s, "resolution_y", text="")
+    if s.engine != "WORKBENCH":
+        col.prop(s, "samples")
+    col.prop(s, "layout")
+    col.prop(s, "frames")
+    col.prop(s, "frame_step")
+    col.prop(s, "output_dir")
+    if s.running:
+        if hasattr(box, "progress"):
+            box.progress(factor=s.progress / 100.0, type="BAR",
+                         text=f"Rendering {s.running}: {s.progress}%")
+        else:
+            box.label(text=f"Rendering {s.running}: {s.progress}%")
+        box.label(text="Press Esc to cancel", icon="CANCEL")
+    else:
+        row = box.row(align=True)
+        row.operator(RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
+        row.operator(RENDER_OT_average_actions_turntable.bl_idname, icon="RENDER_ANIMATION")
+    if s.last_output:
+        box.label(text=f"Last: {s.last_output}", icon="FILE_FOLDER")
+
+
+CLASSES = (AverageActionsRenderSettings, RENDER_OT_average_actions_kick_frames,
+           RENDER_OT_average_actions_turntable)
+_panel_hooked = []
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(
+        type=AverageActionsRenderSettings)
+    try:  # join the sidebar panel when the package has one
+        from .. import panel
+    except ImportError:
+        return
+    if hasattr(panel, "add_section"):
+        panel.add_section(draw_panel_section)
+        _panel_hooked.append(panel)
+
+
+def unregister():
+    while _panel_hooked:
+        _panel_hooked.pop().remove_section(draw_panel_section)
+    if hasattr(bpy.types.Scene, "average_actions_render"):
+        del bpy.types.Scene.average_actions_render
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
