@@ -13,13 +13,14 @@ The accumulated cost follows the usual recursion with steps (1, 1), (1, 0) and (
 
     D[i, j] = C[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])
 
-It is computed one row at a time for every problem at once: within a row the dependency on the
-left neighbour is a min-plus prefix scan, ``D[i, j] = S[j] + min_{k<=j}(m[k] - S[k])`` with ``S``
-the running sum of the row's costs and ``m`` the best of the diagonal and upper predecessors, so
-the row is one ``numpy.minimum.accumulate``. No Python loop runs over cells.
+It is computed one anti-diagonal at a time for every problem at once: the cells of the
+anti-diagonal ``d = i + j`` depend only on the diagonals ``d - 1`` and ``d - 2``, so a diagonal
+is a handful of element-wise operations over all its cells of all problems, with the problems on
+the last (contiguous) axis. No Python loop runs over cells.
 
-Memory stays bounded: problems are processed in chunks, the local cost is built a block of rows
-at a time, and the steps are stored as ``int8`` (one byte per cell of a chunk) for backtracking.
+Memory stays bounded: problems are processed in chunks, the local costs are computed a block of
+a few diagonals at a time (never stored whole), and the steps are stored as ``int8`` (one byte
+per cell) for backtracking. 10 takes x 19 bones x 4000 frames fit in well under 2 GB.
 """
 
 from __future__ import annotations
@@ -153,8 +154,10 @@ def dtw(
     return_paths : bool
         Also backtrack the warping paths (needs one byte per cell of a chunk).
     chunk_bytes : int
-        Upper bound on the working memory (skewed costs and steps) of one chunk of problems
-        (a single problem is always processed, however large).
+        Upper bound on the working memory of one chunk of problems: their int8 steps (one byte
+        per cell of an ``L x (L + T - 1)`` layout) and frame copies; the local costs are never
+        stored whole, only in blocks of a few anti-diagonals of at most ``chunk_bytes / 8``
+        (and 4 MiB) each. A single problem is always processed, however large.
     should_stop : callable, optional
         Polled between chunks and row blocks; returning True raises :class:`Cancelled`.
 
@@ -170,10 +173,14 @@ def dtw(
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
     n_problems, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
     limits = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))
-    # Working memory of one problem: its skewed float64 cost (n_x by n_x + n_y - 1) and, with
-    # paths, its int8 steps (the same shape).
+    # Working memory of one problem: its int8 steps (one per cell of the n_x by n_x + n_y - 1
+    # anti-diagonal layout, only with paths), its copies of the frames (float64, time-reversed
+    # and padded) and the recursion state. Cost blocks come on top: at most 3 x block_bytes.
+    n_ch = x.shape[2]
     cells = n_x * (n_x + n_y - 1)
-    per_chunk = max(1, int(chunk_bytes // (cells * (8 + (1 if return_paths else 0)))))
+    per_problem = (cells if return_paths else 0) + 32 * n_ch * (n_y + 3 * n_x) + 48 * (n_x + 1)
+    per_chunk = max(1, int(chunk_bytes // per_problem))
+    block_bytes = max(64 * 1024, min(4 * 1024 * 1024, int(chunk_bytes) // 8))
     costs = np.empty(n_problems)
     if return_paths:
         n_steps = n_x + n_y - 1
@@ -182,7 +189,8 @@ def dtw(
         path_valid = np.zeros((n_steps, n_problems), dtype=bool)
     for start in range(0, n_problems, per_chunk):
         stop = min(n_problems, start + per_chunk)
-        c, steps = _accumulate(x[start:stop], y[start:stop], cost, limits, return_paths, should_stop)
+        c, steps = _accumulate(x[start:stop], y[start:stop], cost, limits, return_paths, should_stop,
+                                block_bytes)
         costs[start:stop] = c
         if return_paths:
             i, j, v = _backtrack(steps)
@@ -194,25 +202,41 @@ def dtw(
     return DTWResult(costs, path_i, path_j, path_valid)
 
 
-def _skewed_cost(x, y, cost):
-    """Local costs with every row shifted by its index: ``out[p, i, i + j] = C[p, i, j]``.
+class _DiagonalCosts:
+    """Local costs of blocks of anti-diagonals, problems last: ``block[k, r, p] = C[p, i, j]``
+    for the cell ``(i, j) = (r0 + r, d0 + k - i)`` of diagonal ``d0 + k``.
 
-    Anti-diagonal ``d`` of the cost matrix is then the column ``out[p, :, d]``, so the recursion
-    reads one strided column per diagonal while the rows are written as contiguous blocks.
-    Cells outside the matrix are never read.
+    Along an anti-diagonal the frames ``y[d - i]`` run backwards, so over the reversed,
+    zero-padded ``y`` every diagonal of a block is a contiguous window: a block is a strided view
+    times ``x``, computed a few diagonals at a time so that it stays in cache. Cells outside the
+    matrix get meaningless values and are never read.
     """
-    n_p, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
-    n_d = n_x + n_y - 1
-    out = np.empty((n_p, n_x, n_d))
-    item = out.itemsize
-    rows_view = np.lib.stride_tricks.as_strided(
-        out, shape=(n_p, n_x, n_y), strides=(out.strides[0], (n_d + 1) * item, item), writeable=True
-    )
-    block = max(1, min(n_x, int(32 * 1024 * 1024 // (8 * max(n_p * n_y, 1)))))
-    for b0 in range(0, n_x, block):
-        b1 = min(n_x, b0 + block)
-        rows_view[:, b0:b1, :] = local_cost(x, y, cost, slice(b0, b1))
-    return out
+
+    def __init__(self, x, y, cost):
+        n_p, n_x, n_ch = x.shape[0], x.shape[1], x.shape[2]
+        n_y = y.shape[1]
+        self.n_x, self.n_y, self.n_ch, self.cost = n_x, n_y, n_ch, cost
+        self.xt = np.ascontiguousarray(x.transpose(1, 2, 3, 0))  # (L, B, 4, P)
+        yt = y.transpose(1, 2, 3, 0)[::-1]  # (T, B, 4, P), reversed in time
+        self.yrp = np.zeros((n_y + 2 * n_x,) + yt.shape[1:])
+        self.yrp[n_x : n_x + n_y] = yt  # yrp[T - 1 + L - j] = y[j]
+
+    def block(self, d0: int, d1: int, r0: int, r1: int) -> np.ndarray:
+        nb, nr = d1 - d0, r1 - r0 + 1
+        base = self.n_y - 1 + self.n_x - (d1 - 1) + r0
+        src = self.yrp[base:]
+        st = src.strides
+        windows = np.lib.stride_tricks.as_strided(
+            src, shape=(nb, nr) + src.shape[1:], strides=(st[0], st[0]) + st[1:], writeable=False
+        )[::-1]  # windows[k, r] = yrp[base + nb - 1 - k + r] = y[d0 + k - (r0 + r)]
+        xs = self.xt[r0 : r1 + 1]
+        acc = None
+        for b in range(self.n_ch):
+            dots = np.einsum("krcp,rcp->krp", windows[:, :, b], xs[:, b])
+            if self.cost == "abs":
+                np.abs(dots, out=dots)
+            acc = dots if acc is None else np.add(acc, dots, out=acc)
+        return np.subtract(float(self.n_ch), acc, out=acc)
 
 
 def _diagonal_ranges(n_x: int, n_y: int, limits):
@@ -230,64 +254,73 @@ def _diagonal_ranges(n_x: int, n_y: int, limits):
     return lo, hi
 
 
-def _accumulate(x, y, cost, limits, return_paths, should_stop):
+def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1024 * 1024):
     """Accumulated costs and step codes, one anti-diagonal at a time for every problem.
 
     Cells of anti-diagonal ``d = i + j`` depend only on diagonals ``d - 1`` and ``d - 2``, so each
-    diagonal is a handful of element-wise operations over all problems. Step codes:
+    diagonal is a handful of element-wise operations over all problems at once. Step codes:
     0 diagonal, 1 up (from ``(i-1, j)``), 2 or 3 left (from ``(i, j-1)``).
+    Returns the costs ``(P,)`` and the steps ``(n_d, L, P)`` (or None).
     """
     if should_stop is not None and should_stop():
         raise Cancelled()
     n_p, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
     n_d = n_x + n_y - 1
     inf = np.inf
-    skew = _skewed_cost(x, y, cost)
+    costs = _DiagonalCosts(x, y, cost)
     lo_all, hi_all = _diagonal_ranges(n_x, n_y, limits)
-    steps = np.zeros((n_p, n_d, n_x), dtype=np.int8) if return_paths else None
+    if np.any(hi_all < lo_all):
+        raise ValueError("the DTW band leaves no path")
+    # diagonals per cost block: about block_bytes of float64 per block (it stays in cache)
+    per_block = max(1, int(block_bytes // (8 * n_p * n_x)))
+    steps = np.zeros((n_d, n_x, n_p), dtype=np.int8) if return_paths else None
     # D of the last three diagonals, indexed by row i + 1 (index 0 stands for row -1).
-    d2 = np.full((n_p, n_x + 1), inf)
-    d1 = np.full((n_p, n_x + 1), inf)
-    d0 = np.full((n_p, n_x + 1), inf)
-    d2[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
-    mn = np.empty((n_p, n_x))
-    up = np.empty((n_p, n_x), dtype=bool)
-    left = np.empty((n_p, n_x), dtype=bool)
+    d2 = np.full((n_x + 1, n_p), inf)
+    d1 = np.full((n_x + 1, n_p), inf)
+    d0 = np.full((n_x + 1, n_p), inf)
+    d2[0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
+    mn = np.empty((n_x, n_p))
+    up = np.empty((n_x, n_p), dtype=bool)
+    left = np.empty((n_x, n_p), dtype=bool)
     check_every = max(1, n_d // 16)
+    block = None
+    d_start = r_start = 0
     for d in range(n_d):
         if should_stop is not None and d % check_every == 0 and should_stop():
             raise Cancelled()
         lo = int(lo_all[d])
         hi = int(hi_all[d])
         n = hi - lo + 1
-        if n <= 0:
-            raise ValueError("the DTW band leaves no path")
-        diag = d2[:, lo : hi + 1]
-        upper = d1[:, lo : hi + 1]
-        lft = d1[:, lo + 1 : hi + 2]
-        m = mn[:, :n]
+        if block is None or d - d_start >= block.shape[0]:
+            d_start, d_end = d, min(n_d, d + per_block)
+            r_start = int(lo_all[d_start:d_end].min())
+            block = costs.block(d_start, d_end, r_start, int(hi_all[d_start:d_end].max()))
+        local = block[d - d_start, lo - r_start : hi - r_start + 1]
+        diag = d2[lo : hi + 1]
+        upper = d1[lo : hi + 1]
+        lft = d1[lo + 1 : hi + 2]
+        m = mn[:n]
         np.minimum(diag, upper, out=m)
         if steps is not None:
-            u = up[:, :n]
-            lf = left[:, :n]
+            u = up[:n]
+            lf = left[:n]
             np.greater(diag, upper, out=u)
-        if steps is not None:
             np.less(lft, m, out=lf)
         np.minimum(m, lft, out=m)
-        np.add(skew[:, lo : hi + 1, d], m, out=d0[:, lo + 1 : hi + 2])
-        d0[:, lo] = inf
+        np.add(local, m, out=d0[lo + 1 : hi + 2])
+        d0[lo] = inf
         if hi + 2 <= n_x:
-            d0[:, hi + 2] = inf
+            d0[hi + 2] = inf
         if steps is not None:
-            row = steps[:, d, lo : hi + 1]
+            row = steps[d, lo : hi + 1]
             np.multiply(lf, LEFT, out=row, casting="unsafe")
             row += u
         d2, d1, d0 = d1, d0, d2
-    return d1[:, n_x].copy(), steps
+    return d1[n_x].copy(), steps
 
 
 def _backtrack(steps):
-    n_p, n_d, n_x = steps.shape
+    n_d, n_x, n_p = steps.shape
     out_i = np.zeros((n_d, n_p), dtype=np.int32)
     out_j = np.zeros((n_d, n_p), dtype=np.int32)
     valid = np.zeros((n_d, n_p), dtype=bool)
@@ -296,7 +329,7 @@ def _backtrack(steps):
     j = np.full(n_p, n_y - 1, dtype=np.intp)
     active = np.ones(n_p, dtype=bool)
     problems = np.arange(n_p)
-    flat = steps.reshape(n_p, -1)
+    flat = steps.reshape(-1)
     for s in range(n_d):
         out_i[s] = i
         out_j[s] = j
@@ -304,7 +337,7 @@ def _backtrack(steps):
         active &= ~((i == 0) & (j == 0))
         if not active.any():
             break
-        code = flat[problems, (i + j) * n_x + i]
+        code = flat[((i + j) * n_x + i) * n_p + problems]
         move_i = active & (code < LEFT)
         move_j = active & (code != UP)
         i = i - move_i
