@@ -204,8 +204,11 @@ def progress_printer(quiet: bool):
     return report
 
 
-def write_outputs(out_dir: Path, result, metrics_extra: dict, images=None) -> dict:
-    """metrics.json, distances.csv and report.html for a result (shared by every backend)."""
+def write_outputs(out_dir: Path, result, metrics_extra: dict, images=None, orders=None) -> dict:
+    """metrics.json, distances.csv and report.html for a result (shared by every backend).
+
+    ``orders``: every bone's Euler order, for the report's Euler plots.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     metrics = result.to_metrics()
     metrics.update(metrics_extra)
@@ -216,7 +219,7 @@ def write_outputs(out_dir: Path, result, metrics_extra: dict, images=None) -> di
     except ImportError:  # the report module is optional in minimal installs
         write_report = None
     if write_report is not None:
-        written["report"] = write_report(out_dir, result, images=images)
+        written["report"] = write_report(out_dir, result, images=images, orders=orders)
         written["distances"] = out_dir / "distances.csv"
     return written
 
@@ -268,7 +271,7 @@ def run_numpy(inputs, out_dir: Path, options: dict) -> int:
     write_bvh(out_dir / "average.bvh", bvh_from_average(first, result.smoothed, root))
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": takes[0].fps,
              "warnings": caught}
-    write_outputs(out_dir, result, extra)
+    write_outputs(out_dir, result, extra, orders=takes[0].orders)
     if options.get("render"):
         print(f"[{PROG}] warning: --render needs Blender; run the command in Blender to render",
               file=sys.stderr)
