@@ -378,7 +378,7 @@ def _heatmap(d: _Data) -> str:
     height = int(math.ceil(top + cell_h * K + 6))
     show_text = cell_w >= 38 and cell_h >= 16
     worst = set(_worst(d))
-    out = [f'<svg class="heatmap" id="heatmap" xmlns="http://www.w3.org/2000/svg" '
+    out = [f'<svg class="heatmap" id="heatmap" '
            f'viewBox="0 0 {width} {height}" width="{width}" height="{height}" role="img" '
            f'aria-label="normalized DTW distance, takes by bones">']
     for b in range(B):
@@ -454,7 +454,7 @@ def _whole_body(d: _Data) -> str:
     bar_h = 22
     width, height = 760, 20 + bar_h * K + 10
     plot_w = width - label_w - 90
-    out = [f'<svg class="wholebody" id="wholebody-plot" xmlns="http://www.w3.org/2000/svg" '
+    out = [f'<svg class="wholebody" id="wholebody-plot" '
            f'viewBox="0 0 {width} {height}" width="{width}" height="{height}" role="img" '
            'aria-label="whole-body distance per take">']
     for k in range(K):
@@ -509,7 +509,7 @@ def _spread(d: _Data) -> str:
     height = int(18 + ch * B + 28)
     fr = Frame(int(label_w + plot_w + 10), height, (0, max(L, 1)), (0, 1),
                margin=(label_w, 10, 18, 28))
-    out = [f'<svg class="spreadmap" id="spread-map" xmlns="http://www.w3.org/2000/svg" '
+    out = [f'<svg class="spreadmap" id="spread-map" '
            f'viewBox="0 0 {fr.width} {height}" width="{fr.width}" height="{height}" role="img" '
            f'aria-label="spread in degrees, bones by frames" {fr.attrs()}>']
     bones = d.bones[:B] + [f"bone {i}" for i in range(len(d.bones), B)]
@@ -717,7 +717,7 @@ svg .celltext{font-size:10px}
 svg .plotbg{fill:#fff;stroke:#d0d5dd;stroke-width:.6}
 svg .grid{stroke:#eaecf0;stroke-width:.6}
 svg polyline{fill:none;stroke-linejoin:round;stroke-linecap:round}
-svg .take{stroke-width:.9;opacity:.85}svg circle.take{fill:#98a2b3}
+svg .take{stroke-width:.9;opacity:.85}svg polyline.take:hover{stroke-width:2.4;opacity:1}svg circle.take{fill:#98a2b3}
 svg .raw{stroke:#2f6fdb;stroke-width:1.3}svg circle.raw{fill:#2f6fdb}
 svg .smooth{stroke:#d92d20;stroke-width:2}svg circle.smooth{fill:#d92d20}
 svg .cost{stroke:#2f6fdb;stroke-width:1.6}svg .costpt{fill:#2f6fdb}

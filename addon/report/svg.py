@@ -164,7 +164,7 @@ class Frame:
                 f'data-y0="{self.y0!r}" data-yscale="{self.yscale!r}"')
 
     def open(self, cls, label, extra="") -> str:
-        return (f'<svg class="{cls}" xmlns="http://www.w3.org/2000/svg" '
+        return (f'<svg class="{cls}" '
                 f'viewBox="0 0 {self.width} {self.height}" width="{self.width}" '
                 f'height="{self.height}" role="img" aria-label="{esc(label)}" '
                 f'{self.attrs()}{(" " + extra) if extra else ""}>')
@@ -218,7 +218,7 @@ def legend_bar(vmax: float, width=260, label="", fmt=lambda v: f"{v:.3f}", gid="
         anchor = "start" if f == 0 else ("end" if f == 1 else "middle")
         ticks.append(f'<text class="tick" x="{_num(x)}" y="{h - 2}" text-anchor="{anchor}">'
                      f'{esc(fmt(f * vmax))}</text>')
-    return (f'<svg class="legend" xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {width} {h}" '
+    return (f'<svg class="legend" viewBox="0 0 {width} {h}" '
             f'width="{width}" height="{h}" role="img" aria-label="colour scale {esc(label)}">'
             f'<defs><linearGradient id="{gid}" x1="0" x2="1" y1="0" y2="0">{stops}'
             f'</linearGradient></defs>'

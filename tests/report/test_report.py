@@ -64,8 +64,7 @@ def test_page_is_balanced_self_contained_html(standard):
     # nothing fetched from anywhere: no links, no external scripts, no url() but fragments
     assert not tree.find_all("link")
     assert all("src" not in s.attrs for s in tree.find_all("script"))
-    urls = re.findall(r"(?:https?:)?//[^\s\"'<>)]+", text)
-    assert set(urls) <= {"http://www.w3.org/2000/svg"}, set(urls)
+    assert not re.search(r"https?:|//[a-z0-9.-]+\.[a-z]{2,}/", text, re.I)
     assert not re.search(r"url\((?!#)", text)
     assert "@import" not in text and "@font-face" not in text
     assert not tree.find_all(cls="section-error")
