@@ -100,6 +100,7 @@ class AverageResult:
             "mean_distance": float(np.round(self.mean_distance, 12)),
             "whole_body_distance": arr(self.whole_body_distance),
             "cost_history": arr(self.cost_history),
+            "paths": [np.asarray(p, dtype=np.int64).tolist() for p in self.paths],
             "seconds": {k: round(float(v), 6) for k, v in self.seconds.items()},
             "settings": dict(self.settings),
         }
