@@ -79,7 +79,11 @@ class AverageResult:
         """The JSON-ready ``metrics.json`` document."""
 
         def arr(a):
-            return np.round(np.asarray(a, dtype=np.float64), 12).tolist()
+            a = np.round(np.asarray(a, dtype=np.float64), 12)
+            if np.all(np.isfinite(a)):
+                return a.tolist()
+            # JSON has no NaN or infinity: a value that is not finite is written as null
+            return np.where(np.isfinite(a), a, None).tolist()
 
         return {
             "mode": self.mode,
@@ -97,7 +101,7 @@ class AverageResult:
             "bone_mean_raw": arr(self.bone_mean_raw),
             "bone_std_raw": arr(self.bone_std_raw),
             "worst_bone": self.worst_bone,
-            "mean_distance": float(np.round(self.mean_distance, 12)),
+            "mean_distance": arr(self.mean_distance),
             "whole_body_distance": arr(self.whole_body_distance),
             "cost_history": arr(self.cost_history),
             "paths": [np.asarray(p, dtype=np.int64).tolist() for p in self.paths],
