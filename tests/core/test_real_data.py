@@ -1,0 +1,94 @@
+"""Real data: the average of ShoriunRiu_1/mae_geri_right against tslearn's DBA, bone by bone.
+
+Both methods start from the same initial average (the first take, sign-aligned and resampled),
+run 100 iterations on the same sign-aligned, resampled quaternions and are measured the same
+way: our normalized DTW distance (cost 1 - |q . p|) of the average to every take, averaged over
+the takes. tslearn averages 4-vectors (Euclidean DTW, arithmetic means), so its result is
+renormalised to unit quaternions before it is measured.
+"""
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from addon.core import average_takes
+from addon.core.bvh import read_bvh
+from addon.core.dtw import dtw, normalized_distance
+from addon.core.takes import take_from_bvh
+
+try:
+    from conftest import DATA
+except ImportError:  # pragma: no cover - conftest is always importable under pytest
+    from pathlib import Path
+
+    DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "karate"
+
+FOLDER = DATA / "ShoriunRiu_1" / "mae_geri_right"
+ITERATIONS = 100
+SLACK = 1.01
+
+
+def _tslearn_dba():
+    try:
+        from tslearn.barycenters import dtw_barycenter_averaging
+    except ImportError:
+        if os.environ.get("AVERAGE_ACTIONS_ALLOW_NO_TSLEARN") == "1":
+            pytest.skip("tslearn is not installed (AVERAGE_ACTIONS_ALLOW_NO_TSLEARN=1)")
+        pytest.fail("tslearn is needed for the real-data comparison (set "
+                    "AVERAGE_ACTIONS_ALLOW_NO_TSLEARN=1 to skip it where tslearn is unavailable)")
+    return dtw_barycenter_averaging
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    tslearn_dba = _tslearn_dba()
+    files = sorted(FOLDER.glob("sample*.bvh"))
+    assert len(files) == 10, f"expected 10 takes in {FOLDER}, found {len(files)}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
+        takes = [take_from_bvh(read_bvh(f), f.stem) for f in files]
+    result = average_takes(
+        [t.quats for t in takes], mode="per-bone", iterations=ITERATIONS, tolerance=0, window=0,
+        init="first", bone_names=takes[0].bones, take_names=[t.name for t in takes],
+    )
+    n_k, n_l, n_b = result.resampled.shape[:3]
+    theirs = np.empty(n_b)
+    for b in range(n_b):
+        series = np.ascontiguousarray(result.resampled[:, :, b])  # (K, L, 4)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            bary = tslearn_dba(series, init_barycenter=series[0].copy(), max_iter=ITERATIONS, tol=-1)
+        bary = bary / np.linalg.norm(bary, axis=-1, keepdims=True)
+        cost = dtw(np.broadcast_to(bary, (n_k, n_l, 4)), series, cost="abs", return_paths=False).cost
+        theirs[b] = normalized_distance(cost, n_l, n_l).mean()
+    return takes, result, theirs
+
+
+def test_run_settings_are_honoured(comparison):
+    takes, result, _ = comparison
+    assert result.take_lengths == [t.n_frames for t in takes]
+    assert result.frames == max(result.take_lengths)
+    assert result.iterations == ITERATIONS and not result.converged
+    assert len(result.cost_history) == ITERATIONS + 1
+    assert result.initial_take == 0
+    # no smoothing: the smoothed average is the raw one
+    np.testing.assert_allclose(np.abs(np.sum(result.smoothed * result.raw, axis=-1)), 1.0, atol=1e-12)
+    np.testing.assert_allclose(result.bone_mean, result.bone_mean_raw, rtol=0, atol=1e-15)
+    # our distances are measured exactly as tslearn's are: normalized DTW of the raw average
+    n_k, n_l, n_b = result.resampled.shape[:3]
+    b = 0
+    cost = dtw(np.broadcast_to(result.raw[:, b], (n_k, n_l, 4)), result.resampled[:, :, b],
+               return_paths=False).cost
+    np.testing.assert_allclose(normalized_distance(cost, n_l, n_l).mean(), result.bone_mean[b], rtol=1e-12)
+
+
+def test_every_bone_is_no_worse_than_tslearn(comparison):
+    _, result, theirs = comparison
+    ours = result.bone_mean
+    rows = [f"{name:14s} ours {o * 1e3:8.4f}e-3  tslearn {t * 1e3:8.4f}e-3  ratio {o / t:6.3f}"
+            for name, o, t in zip(result.bone_names, ours, theirs)]
+    worse = [row for row, o, t in zip(rows, ours, theirs) if o > SLACK * t]
+    assert not worse, "bones worse than tslearn by more than 1 %:\n" + "\n".join(worse) + \
+        "\nall bones:\n" + "\n".join(rows)
