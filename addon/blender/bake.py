@@ -1,0 +1,122 @@
+"""Bake an ``AverageResult`` into a new armature object with a new action.
+
+The new armature copies the first take's armature data (its rest pose) and object transform;
+each bone gets the first take's rotation mode and is keyed on every frame, written in bulk.
+Pose-bone locations are in the bone's rest-local frame; the takes' root-location F-curves are in
+the same frame, so the averaged root location is written back as is (consistent as long as all
+takes share the first armature's rest pose).
+"""
+import numpy as np
+
+from ..core import rotations
+from . import action_compat
+
+
+def rotation_channels(quats, mode):
+    """``(L, n)`` channel values of the ``(L, 4)`` quaternions in rotation ``mode``:
+    quaternions with sign continuity, Euler angles continuous frame to frame, or axis-angle."""
+    quats = np.asarray(quats, dtype=np.float64)
+    if mode == "QUATERNION":
+        return "rotation_quaternion", rotations.make_continuous(quats, axis=0)
+    if mode == "AXIS_ANGLE":
+        q = rotations.make_continuous(quats, axis=0)
+        return "rotation_axis_angle", rotations.quat_to_axis_angle(q)
+    return "rotation_euler", rotations.quat_to_euler(quats, mode, continuous=True)
+
+
+def write_fcurve(action, obj, data_path, index, frames, values, group):
+    """One F-curve with a LINEAR key on every frame, written with ``foreach_set``."""
+    fc = action_compat.new_fcurve(action, obj, data_path, index, group)
+    n = len(frames)
+    fc.keyframe_points.add(n)
+    co = np.empty(2 * n, dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    fc.keyframe_points.foreach_set("co", co)
+    fc.keyframe_points.foreach_set("interpolation", [_LINEAR] * n)
+    fc.update()
+    return fc
+
+
+def _linear_enum():
+    import bpy
+    items = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+    return items["LINEAR"].value
+
+
+_LINEAR = _linear_enum()
+
+
+def _link(obj, source, scene):
+    for coll in source.users_collection:
+        if coll == scene.collection or coll in scene.collection.children_recursive:
+            coll.objects.link(obj)
+            return
+    scene.collection.objects.link(obj)
+
+
+def remove_created(obj=None, armature=None, action=None):
+    """Remove data made by ``bake_result`` (used when a run fails half way)."""
+    import bpy
+    for coll, item in ((bpy.data.objects, obj), (bpy.data.actions, action),
+                       (bpy.data.armatures, armature)):
+        if item is not None:
+            try:
+                coll.remove(item)
+            except ReferenceError:
+                pass
+
+
+def bake_result(context, first, inputs, result, root_translation=True, name=None):
+    """Create the averaged armature for ``result`` next to ``first`` (the first take's object).
+
+    ``inputs`` is the ``read_actions.Inputs`` the result was computed from. Returns the new
+    object; selects it, makes it active and sets the scene's frame range to its action.
+    """
+    import bpy
+    scene = context.scene
+    view_layer = context.view_layer
+    base = name or f"{first.name}_average"
+    arm = first.data.copy()
+    arm.name = base
+    obj = action = None
+    try:
+        obj = bpy.data.objects.new(base, arm)
+        obj.matrix_world = first.matrix_world.copy()
+        _link(obj, first, scene)
+        view_layer.update()  # builds obj.pose
+        for pb in obj.pose.bones:
+            pb.rotation_mode = first.pose.bones[pb.name].rotation_mode
+
+        action = action_compat.ensure_action(obj, base)
+        quats = np.asarray(result.smoothed, dtype=np.float64)
+        length = quats.shape[0]
+        start = inputs.takes[0].frame_start
+        frames = np.arange(start, start + length, dtype=np.float64)
+        for b, bone in enumerate(inputs.bone_names):
+            pb = obj.pose.bones[bone]
+            prop, values = rotation_channels(quats[:, b], pb.rotation_mode)
+            path = pb.path_from_id(prop)
+            for i in range(values.shape[1]):
+                write_fcurve(action, obj, path, i, frames, values[:, i], bone)
+        root_loc = getattr(result, "root_smoothed", None)
+        if root_translation and root_loc is not None:
+            pb = obj.pose.bones[inputs.root_name]
+            path = pb.path_from_id("location")
+            root_loc = np.asarray(root_loc, dtype=np.float64)
+            for i in range(3):
+                write_fcurve(action, obj, path, i, frames, root_loc[:, i], inputs.root_name)
+
+        for o in list(context.selected_objects):
+            o.select_set(False)
+        obj.select_set(True)
+        view_layer.objects.active = obj
+        scene.frame_start = start
+        scene.frame_end = start + length - 1
+        if not (scene.frame_start <= scene.frame_current <= scene.frame_end):
+            scene.frame_current = start
+        view_layer.update()
+        return obj
+    except BaseException:
+        remove_created(obj, arm, action)
+        raise

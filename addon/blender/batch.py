@@ -1,0 +1,229 @@
+"""Headless batch runs inside Blender: import BVH takes, average them with the same code path as
+the button, and write ``average.blend``, ``average.bvh`` and ``metrics.json``.
+
+Called by ``addon/cli.py`` when ``bpy`` is importable::
+
+    run_batch(inputs, out_dir, options) -> int   # 0 on success
+
+``options`` keys: mode, iterations, tolerance, window, init, seed, band, fps, root_translation.
+"""
+import json
+import os
+import re
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import bpy
+
+from ..core import bvh as core_bvh
+from . import operators
+from .read_actions import InputError
+
+# The takes are Z up like Blender: import them without axis conversion.
+AXIS = {"axis_forward": "Y", "axis_up": "Z"}
+DEFAULT_FPS = 100.0
+_FRAME_TIME = re.compile(r"^(\s*Frame\s+Time\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
+
+
+EULER = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def render_outputs(outcome, objects, out_dir, blend, options):
+    """Render the kinds asked for with ``--render``; ``(exit status, image paths)``."""
+    from . import render
+    try:
+        manifest = render.render(
+            out_dir, kinds=tuple(options["render"]), frames=options.get("frames"),
+            resolution=options.get("resolution") or (640, 480),
+            engine=options.get("engine") or "WORKBENCH", samples=options.get("samples"),
+            layout=options.get("layout") or "overlay", average_obj=outcome.object,
+            take_objs=objects, paths=getattr(outcome.result, "paths", None),
+            take_lengths=getattr(outcome.result, "take_lengths", None), blend_path=str(blend))
+    except render.RenderError as exc:
+        log(f"error: rendering failed: {exc}")
+        return 3, None
+    images = []
+    for kind in ("kick-frames", "turntable"):
+        part = manifest.get(kind) or {}
+        sheet = part.get("contact_sheet")
+        if sheet:
+            images.append(str(sheet))
+        elif part.get("files"):
+            images.append(str(part["files"][0]))
+    return 0, images or None
+
+
+def log(msg):
+    print(f"[average-actions] {msg}", file=sys.stderr, flush=True)
+
+
+def enable_bvh_io():
+    """Make sure Blender's bundled BVH importer/exporter (``io_anim_bvh``) is enabled."""
+    if hasattr(bpy.ops.import_anim, "bvh") and _op_exists("import_anim.bvh"):
+        return
+    import addon_utils
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    if not _op_exists("import_anim.bvh"):
+        raise RuntimeError("Blender's BVH add-on (io_anim_bvh) could not be enabled")
+
+
+def _op_exists(idname):
+    mod, name = idname.split(".")
+    try:
+        getattr(getattr(bpy.ops, mod), name).get_rna_type()
+        return True
+    except (AttributeError, KeyError):
+        return False
+
+
+def frame_time_of(path):
+    """The ``Frame Time`` value of a BVH file as written (None when absent or not a number)."""
+    with open(path, "r", encoding="utf-8", errors="replace") as fh:
+        text = fh.read()
+    m = _FRAME_TIME.search(text)
+    if not m:
+        return None
+    try:
+        return float(m.group(2))
+    except ValueError:
+        return None
+
+
+def take_rate(path, fps=None):
+    """Frames per second of a BVH file: its own valid frame time, else ``fps``, else 100."""
+    ft = frame_time_of(path)
+    if ft is not None and ft > 0:
+        return 1.0 / ft
+    return float(fps or DEFAULT_FPS)
+
+
+def prepare_input(path, fps, tmp_dir):
+    """Validate a BVH with the core's reader; return the path Blender should import: the file
+    itself, or a fixed copy in ``tmp_dir`` when its frame time is missing, zero or not a number
+    (``fps`` or 100 Hz is used then; the input file is never modified)."""
+    data = core_bvh.read_bvh(str(path), fps=fps)
+    ft = frame_time_of(path)
+    if ft is not None and ft > 0:
+        return Path(path), data
+    rate = take_rate(path, fps)
+    log(f"{path}: Frame Time {ft} is not valid, using {rate:g} fps")
+    with open(path, "r", encoding="utf-8", errors="replace") as fh:
+        text = fh.read()
+    fixed, n = _FRAME_TIME.subn(lambda m: f"{m.group(1)}{1.0 / rate:.8f}{m.group(3)}", text, count=1)
+    if n == 0:
+        raise core_bvh.BvhError(f"{path}: no 'Frame Time' line")
+    out = Path(tmp_dir) / Path(path).name
+    k = 1
+    while out.exists():
+        out = Path(tmp_dir) / f"{Path(path).stem}_{k}{Path(path).suffix}"
+        k += 1
+    out.write_text(fixed, encoding="utf-8")
+    return out, data
+
+
+def import_take(path, name):
+    """Import one BVH with Blender's importer; return the new armature object."""
+    before = set(bpy.data.objects)
+    bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
+                            update_scene_fps=False, update_scene_duration=False, frame_start=1,
+                            **AXIS)
+    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
+    if len(new) != 1:
+        raise RuntimeError(f"importing {path} made {len(new)} armatures")
+    obj = new[0]
+    obj.name = name
+    if obj.animation_data and obj.animation_data.action:
+        obj.animation_data.action.name = name
+    return obj
+
+
+def _fresh_scene():
+    """Start from an empty scene in background runs (never in an interactive session)."""
+    if bpy.app.background:
+        bpy.ops.wm.read_homefile(use_empty=True)
+
+
+def export_bvh(obj, path, scene):
+    for o in list(bpy.context.selected_objects):
+        o.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.export_anim.bvh(filepath=str(path), check_existing=False, frame_start=scene.frame_start,
+                            frame_end=scene.frame_end, rotate_mode="NATIVE",
+                            root_transform_only=True)
+
+
+def run_batch(inputs, out_dir, options=None):
+    """Average the BVH files ``inputs`` into ``out_dir``; return a process exit code."""
+    options = operators.merged_options(options)
+    out_dir = Path(out_dir)
+    inputs = [Path(p) for p in inputs]
+    if len(inputs) < 2:
+        log("give at least two BVH files")
+        return 2
+    missing = [str(p) for p in inputs if not p.is_file()]
+    if missing:
+        log(f"no such file: {', '.join(missing)}")
+        return 2
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix="average-actions-")
+    try:
+        fps = options.get("fps")
+        prepared = []
+        for p in inputs:
+            try:
+                prepared.append(prepare_input(p, fps, tmp))
+            except (core_bvh.BvhError, ValueError, OSError) as exc:
+                log(f"cannot read {p}: {exc}")
+                return 2
+        fps = take_rate(inputs[0], fps)
+        options["fps"] = fps
+
+        _fresh_scene()
+        enable_bvh_io()
+        scene = bpy.context.scene
+        scene.render.fps = max(1, int(round(fps)))
+        scene.render.fps_base = scene.render.fps / fps
+
+        objects = []
+        used = set()
+        for src, (path, _data) in zip(inputs, prepared):
+            name = src.stem
+            while name in used:
+                name += "_"
+            used.add(name)
+            objects.append(import_take(path, name))
+        for o in objects:
+            o.select_set(True)
+        bpy.context.view_layer.objects.active = objects[0]
+
+        from .. import cli
+        progress = cli.progress_printer(options.get("quiet", False))
+        try:
+            outcome = operators.run_average(bpy.context, objects, options, progress=progress)
+        except InputError as exc:
+            log(f"error: {exc}")
+            return 2
+        for w in outcome.warnings:
+            log(f"warning: {w}")
+        if not options.get("quiet"):
+            log(operators.summary_text(outcome))
+
+        blend = out_dir / "average.blend"
+        export_bvh(outcome.object, out_dir / "average.bvh", scene)
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False)
+        status, images = 0, None
+        if options.get("render"):
+            status, images = render_outputs(outcome, objects, out_dir, blend, options)
+        inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
+                       "inputs": [str(p) for p in inputs], "fps": fps,
+                       "warnings": list(outcome.warnings)}
+        orders = [m if m in EULER else "XYZ"
+                  for m in (outcome.inputs.rotation_modes[n] for n in outcome.inputs.bone_names)]
+        cli.write_outputs(out_dir, outcome.result, inputs_info, images=images, orders=orders)
+        log(f"wrote {blend}, {out_dir / 'average.bvh'}, {out_dir / 'metrics.json'}")
+        return status
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
