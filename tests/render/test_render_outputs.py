@@ -147,3 +147,14 @@ def test_row_layout_spreads_the_figures(scene_blend, tmp_path):
     xs_fig, xs_ghost = np.nonzero(fig)[1], np.nonzero(ghosts)[1]
     # opaque takes to both sides of the average
     assert xs_ghost.min() < xs_fig.min() and xs_ghost.max() > xs_fig.max()
+
+
+def test_cycles_cpu_option(scene_blend, tmp_path):
+    from addon.blender.render import api
+    blend, names, n = scene_blend
+    res = api.render(tmp_path, kinds="kick-frames", frames=[n // 2], resolution=(80, 60),
+                     engine="CYCLES", samples=4, average_obj=names[0], blend_path=blend)
+    kick = res["kick-frames"]
+    assert kick["engine"] == "CYCLES"
+    img = png.read_png(kick["files"][0])
+    assert img.std() > 8 and figure_mask(img).mean() > 0.005

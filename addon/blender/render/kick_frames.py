@@ -108,8 +108,7 @@ def run(job: dict, progress) -> dict:
     el = float(job.get("elevation", 12.0))
     d = stage.view_direction(az, el)
     aspect = job["resolution"][0] / job["resolution"][1]
-    dist = stage.fit_distance(cam.data, aspect, lo, hi, d, points=pts)
-    center = (lo + hi) / 2
+    center, dist = stage.frame_points(cam.data, aspect, lo, hi, d, points=pts)
     stage.place_camera(cam, center, d, dist)
 
     files = []

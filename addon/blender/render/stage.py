@@ -46,7 +46,11 @@ def isolate(scene, keep) -> None:
             obj.hide_render = True
 
 
-def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None = None) -> str:
+def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None = None,
+                 fast: bool = False) -> str:
+    """Engine, resolution, PNG output and the look. ``samples``: Workbench anti-aliasing samples
+    (1: FXAA only), Cycles/EEVEE render samples; ``fast``: the Workbench default for many
+    frames (FXAA: shadows in software GL cost about 0.3 s per AA sample at 640x360)."""
     ident = engine_identifier(engine)
     try:
         scene.render.engine = ident
@@ -79,7 +83,7 @@ def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None 
         sh.cavity_type = "WORLD"
         sh.show_specular_highlight = True
         scene.display.light_direction = (0.3, 0.8, 0.5)  # view space: above, camera side
-        aa = "8" if samples is None else ("FXAA" if samples <= 1 else
+        aa = ("FXAA" if fast else "8") if samples is None else ("FXAA" if samples <= 1 else
                                           min(("5", "8", "11", "16", "32"),
                                               key=lambda s: abs(int(s) - samples)))
         scene.display.render_aa = aa
@@ -143,14 +147,14 @@ def view_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
 
 
 def fit_distance(cam_data, aspect: float, lo, hi, to_camera, margin: float = 1.08,
-                 points=None) -> float:
+                 points=None, center=None) -> float:
     """Distance from the box centre along ``to_camera`` that fits the whole box (or the given
     ``points``) in view."""
     fov = cam_data.angle
     t = math.tan(fov / 2)
     tx, ty = (t, t / aspect) if aspect >= 1 else (t * aspect, t)
     tx, ty = tx / margin, ty / margin
-    center = (lo + hi) / 2
+    center = (lo + hi) / 2 if center is None else np.asarray(center, float)
     back = np.asarray(to_camera, float)
     back /= np.linalg.norm(back)
     fwd = -back
@@ -163,6 +167,24 @@ def fit_distance(cam_data, aspect: float, lo, hi, to_camera, margin: float = 1.0
          _corners(lo, hi)) - center
     qx, qy, qz = q @ right, q @ up, q @ back
     return float(max(np.max(np.abs(qx) / tx + qz), np.max(np.abs(qy) / ty + qz)))
+
+
+def frame_points(cam_data, aspect: float, lo, hi, to_camera, points=None, margin=1.08):
+    """``(target, distance)`` of a camera looking along ``-to_camera`` that fits the box (or the
+    points) with the picture centred on their projection, not on the box centre."""
+    target = (lo + hi) / 2
+    back = np.asarray(to_camera, float) / np.linalg.norm(to_camera)
+    right = np.cross(-back, (0.0, 0.0, 1.0))
+    right = right / (np.linalg.norm(right) or 1.0)
+    up = np.cross(right, -back)
+    pts = np.asarray(points, float) if points is not None and len(points) else _corners(lo, hi)
+    for _ in range(3):
+        d = fit_distance(cam_data, aspect, lo, hi, back, margin, points=pts, center=target)
+        q = pts - target
+        depth = d - q @ back
+        x, y = (q @ right) / depth, (q @ up) / depth
+        target = target + right * (x.max() + x.min()) / 2 * d + up * (y.max() + y.min()) / 2 * d
+    return target, fit_distance(cam_data, aspect, lo, hi, back, margin, points=pts, center=target)
 
 
 def place_camera(cam, target, to_camera, distance) -> None:
@@ -194,12 +216,12 @@ def add_world(scene):
         bg = next((n for n in world.node_tree.nodes if n.type == "BACKGROUND"), None)
         if bg is not None:
             bg.inputs["Color"].default_value = (*top, 1.0)
-            bg.inputs["Strength"].default_value = 0.6
+            bg.inputs["Strength"].default_value = 0.35
     scene.world = world
     return world
 
 
-def add_ground(scene, coll, lo, hi, tiles: int = 48):
+def add_ground(scene, coll, lo, hi, tiles: int = 100):
     """A checker floor under the motion: two materials on a grid of quads."""
     from . import figure
     size = float(max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]))
@@ -216,6 +238,11 @@ def add_ground(scene, coll, lo, hi, tiles: int = 48):
     mesh.from_pydata(verts, [], faces)
     mesh.materials.append(figure.make_material("Average Actions Ground A", (0.80, 0.80, 0.80, 1)))
     mesh.materials.append(figure.make_material("Average Actions Ground B", (0.70, 0.71, 0.73, 1)))
+    for mat, grey in zip(mesh.materials, (0.42, 0.34)):  # path-traced: a darker floor
+        bsdf = next((nd for nd in mat.node_tree.nodes if nd.type == "BSDF_PRINCIPLED"), None) \
+            if mat.node_tree else None
+        if bsdf is not None:
+            bsdf.inputs["Base Color"].default_value = (grey, grey, grey * 1.03, 1.0)
     idx = [(i + j) % 2 for j in range(n) for i in range(n)]
     mesh.polygons.foreach_set("material_index", idx)
     mesh.update()
@@ -229,8 +256,8 @@ def add_lights(scene, coll, lo, hi):
     size = float(np.linalg.norm(hi - lo)) or 1.0
     center = Vector(tuple((lo + hi) / 2))
     made = []
-    specs = [("Key", "SUN", 3.0, (45, -35), 0.0), ("Fill", "AREA", 0.0, (-60, 20), 1.0),
-             ("Rim", "AREA", 0.0, (160, 35), 0.6)]
+    specs = [("Key", "SUN", 2.2, (45, -35), 0.0), ("Fill", "AREA", 0.0, (-60, 20), 0.5),
+             ("Rim", "AREA", 0.0, (160, 35), 0.4)]
     for name, kind, strength, (az, el), rel in specs:
         data = bpy.data.lights.new(f"Average Actions {name}", kind)
         obj = bpy.data.objects.new(f"Average Actions {name}", data)
@@ -244,6 +271,6 @@ def add_lights(scene, coll, lo, hi):
             data.angle = math.radians(8)
         else:
             data.size = size * 0.8
-            data.energy = rel * 60.0 * (size * 1.5) ** 2  # watts scaled with distance^2
+            data.energy = rel * (size * 1.5) ** 2  # watts grow with distance^2: same light
         made.append(obj)
     return made

@@ -72,7 +72,7 @@ def run(job: dict, progress) -> dict:
     figures = [a.figure for a in cast.all]
     stage.isolate(scene, {o.name for o in stage.render_collection(scene).objects})
     ident = stage.setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
-                               job.get("samples"))
+                               job.get("samples"), fast=True)
     all_frames = list(range(f0, f1 + 1))
     pts = []
     lo, hi = stage.motion_bounds(scene, figures, all_frames[:: max(1, len(all_frames) // 60)]
