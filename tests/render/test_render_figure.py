@@ -120,6 +120,11 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
     before = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
               for fc in actors.action_fcurves(act)}
     path = render_scenes.uniform_path(n, n)
+    bone = next(pb.name for pb in take.pose.bones if "right" in pb.name.lower()
+                and "leg" in pb.name.lower())
+    t0, t1 = actors.frame_range(take)
+    scene.frame_set(t1)
+    want = np.array(tuple(take.pose.bones[bone].matrix_basis.to_quaternion()))
     cast = actors.cast(scene, names[0], [names[1]], [path], None, layout="overlay")
     shown = cast.takes[0].armature
     assert shown is not take and shown.animation_data.action is not act
@@ -128,21 +133,18 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
              for fc in actors.action_fcurves(act)}
     assert after == before
     # the copy at average frame i shows the take at its aligned frame
-    t0, t1 = actors.frame_range(take)
     aligned = actors.aligned_take_frames(path, n, t1 - t0 + 1, t0)
-    bone = next(pb.name for pb in take.pose.bones if "right" in pb.name.lower()
-                and "leg" in pb.name.lower())
-    checked = 0
-    for i in (n // 3, n // 2, 2 * n // 3):
-        if abs(aligned[i] - round(aligned[i])) > 1e-6:
-            continue
-        checked += 1
-        scene.frame_set(int(round(aligned[i])))
-        want = np.array(tuple(take.pose.bones[bone].matrix_basis.to_quaternion()))
-        scene.frame_set(1 + i)
-        got = np.array(tuple(shown.pose.bones[bone].matrix_basis.to_quaternion()))
-        assert min(np.abs(want - got).max(), np.abs(want + got).max()) < 1e-4
-    assert checked
+    orig = {(fc.data_path, fc.array_index): fc for fc in actors.action_fcurves(act)}
+    copy = actors.action_fcurves(shown.animation_data.action)
+    assert len(copy) == len(orig)
+    for fc in copy:
+        src = orig[(fc.data_path, fc.array_index)]
+        for i in (0, n // 3, n // 2, 2 * n // 3, n - 1):
+            assert fc.evaluate(1 + i) == pytest.approx(src.evaluate(float(aligned[i])), abs=1e-4)
+    # and the pose follows: at the last frame the copy stands where the take ends
+    scene.frame_set(n)
+    got = np.array(tuple(shown.pose.bones[bone].matrix_basis.to_quaternion()))
+    assert min(np.abs(want - got).max(), np.abs(want + got).max()) < 1e-3
 
 def test_png_reader_matches_blender(kick_render):
     import bpy
