@@ -36,6 +36,7 @@ def test_auto_frames_are_the_peaks(kick_render, scene_blend):
     assert kick["frames"][0] == 1 and kick["frames"][-1] == n
     assert picks["highest_frame"] in kick["frames"]
     assert picks["max_speed_frame"] in kick["frames"]
+    assert 1 < picks["rise_frame"] <= picks["highest_frame"] <= picks["return_frame"] < n
     assert "Foot" in picks["effector"] or "Toe" in picks["effector"]
 
 
@@ -54,7 +55,7 @@ def test_contact_sheet_tiles_every_frame_with_its_number(kick_render):
     assert sheet_path == out / "renders" / "kick_frames" / "contact_sheet.png"
     sheet = png.read_png(sheet_path)
     n = len(kick["files"])
-    cols = min(n, 4)
+    cols = n if n <= 4 else (n + 1) // 2 if n <= 8 else 4
     rows = math.ceil(n / cols)
     assert sheet.shape[1] >= cols * 160 and sheet.shape[0] >= rows * 120
     assert sheet.std() > 12

@@ -14,7 +14,9 @@ SUBDIR = "kick_frames"
 
 
 def pick_frames(scene, arm_obj, f0: int, f1: int):
-    """Start, end, and for the fastest end effector: its highest point and its maximum speed.
+    """Where the motion peaks, for the fastest end effector (e.g. the kicking foot): start,
+    the rise (half way up to its highest point), its maximum speed, its highest point, the
+    return (half way down again) and the end. Frames closer than 3 apart are merged.
 
     Returns ``(frames, info)``; ``info`` names the effector and why each frame was chosen."""
     frames = list(range(f0, f1 + 1))
@@ -27,11 +29,24 @@ def pick_frames(scene, arm_obj, f0: int, f1: int):
         kern = np.ones(k) / k
         vel = np.stack([np.convolve(vel[:, e], kern, mode="same") for e in range(vel.shape[1])], 1)
     e = int(np.argmax(vel.max(axis=0)))
-    speed_frame = frames[int(np.argmax(vel[:, e])) + 1]
-    high_frame = frames[int(np.argmax(traj[:, e, 2]))]
-    chosen = sorted({f0, speed_frame, high_frame, f1})
-    info = {"effector": names[e], "max_speed_frame": speed_frame, "highest_frame": high_frame,
-            "start": f0, "end": f1}
+    speed_i = int(np.argmax(vel[:, e])) + 1
+    z = traj[:, e, 2]
+    high_i = int(np.argmax(z))
+    half = z[0] + 0.5 * (z[high_i] - z[0])
+    rise = np.nonzero(z[:high_i + 1] >= half)[0]
+    rise_i = int(rise[0]) if len(rise) else 0
+    half_end = z[-1] + 0.5 * (z[high_i] - z[-1])
+    fall = np.nonzero(z[high_i:] < half_end)[0]
+    fall_i = high_i + int(fall[0]) if len(fall) else len(frames) - 1
+    info = {"effector": names[e], "start": f0, "rise_frame": frames[rise_i],
+            "max_speed_frame": frames[speed_i], "highest_frame": frames[high_i],
+            "return_frame": frames[fall_i], "end": f1}
+    chosen = []
+    must = {frames[speed_i], frames[high_i], f0, f1}
+    for f in sorted({f0, frames[rise_i], frames[speed_i], frames[high_i], frames[fall_i], f1}):
+        if chosen and f - chosen[-1] < 3 and f not in must:
+            continue
+        chosen.append(f)
     return chosen, info
 
 

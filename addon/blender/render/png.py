@@ -162,7 +162,7 @@ def contact_sheet(images, labels, columns: int | None = None, gap: int = 6,
     h = max(i.shape[0] for i in imgs)
     w = max(i.shape[1] for i in imgs)
     n = len(imgs)
-    cols = columns or min(n, 4 if n > 4 else n)
+    cols = columns or (n if n <= 4 else (n + 1) // 2 if n <= 8 else 4)
     rows = (n + cols - 1) // cols
     sheet = np.empty((rows * h + (rows + 1) * gap, cols * w + (cols + 1) * gap, 3), np.uint8)
     sheet[:] = background
