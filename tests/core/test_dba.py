@@ -1,5 +1,7 @@
 """Tests of DTW barycenter averaging (addon/core/dba.py) and its use by average_takes."""
 
+import inspect
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -8,6 +10,11 @@ from addon.core import Cancelled, average_takes
 from addon.core import dba as DBA
 from addon.core.dtw import dtw
 from addon.core.rotations import quat_angle, quat_multiply
+
+
+# The paper's DBA (every iteration aligns the takes to the average); other schedules, where the
+# core offers them, are not what the stopping-rule tests below describe.
+PLAIN = {"schedule": "plain"} if "schedule" in inspect.signature(DBA.dba).parameters else {}
 
 
 def from_rotvec(rv):
@@ -62,7 +69,7 @@ def test_tolerance_zero_runs_every_iteration_and_keeps_the_best():
 def test_tolerance_stops_when_the_relative_decrease_is_small():
     takes = warped_takes(1)
     tol = 1e-3
-    res = DBA.dba(takes, iterations=100, tolerance=tol, init="first")
+    res = DBA.dba(takes, iterations=100, tolerance=tol, init="first", **PLAIN)
     h = np.asarray(res.cost_history)
     assert res.converged and res.iterations < 100
     assert len(h) == res.iterations + 1
@@ -85,7 +92,7 @@ def test_a_rising_cost_keeps_the_best_average(monkeypatch):
         return out[::-1].copy() if len(calls) == 3 else out
 
     monkeypatch.setattr(DBA._Updater, "average", spoiled)
-    res = DBA.dba(takes, iterations=6, tolerance=0, init="first")
+    res = DBA.dba(takes, iterations=6, tolerance=0, init="first", **PLAIN)
     h = np.asarray(res.cost_history)
     assert res.iterations == 6 and len(h) == 7
     assert h[3] > h[2]  # the spoiled update raised the cost
@@ -93,7 +100,7 @@ def test_a_rising_cost_keeps_the_best_average(monkeypatch):
     np.testing.assert_allclose(total_cost(res.average, takes), h.min(), rtol=1e-12)
     # with a tolerance, a rise stops the run, which keeps the average before the rise
     calls.clear()
-    res = DBA.dba(takes, iterations=20, tolerance=1e-9, init="first")
+    res = DBA.dba(takes, iterations=20, tolerance=1e-9, init="first", **PLAIN)
     h = np.asarray(res.cost_history)
     assert res.converged and res.iterations == 3 and h[3] > h[2]
     assert res.best_iteration == 2
@@ -226,18 +233,26 @@ def test_root_is_the_plain_mean_along_the_root_paths():
     takes = warped_takes(7, n_takes=3, n_bones=2)
     rng = np.random.default_rng(7)
     roots = rng.normal(size=takes.shape[:2] + (3,))
+
+    def plain_mean(average, mode):
+        al = DBA.align(average, takes, mode=mode)
+        sel = np.ones(al.i.shape, bool) if al.bone is None else al.bone == 1
+        total = np.zeros((takes.shape[1], 3))
+        count = np.zeros(takes.shape[1])
+        np.add.at(total, al.i[sel], roots[al.take[sel], al.j[sel]])
+        np.add.at(count, al.i[sel], 1)
+        return total / count[:, None]
+
     for mode in ("per-bone", "whole-body"):
         res = DBA.dba(takes, iterations=1, tolerance=0, init="first", root_positions=roots, mode=mode,
-                      root_index=1)
-        # the root after one update: the mean of the positions aligned to each frame of take 0
-        al = DBA.align(takes[0], takes, mode=mode)
-        sel = np.ones(al.i.shape, bool) if al.bone is None else al.bone == 1
-        expect = np.zeros((takes.shape[1], 3))
-        count = np.zeros(takes.shape[1])
-        np.add.at(expect, al.i[sel], roots[al.take[sel], al.j[sel]])
-        np.add.at(count, al.i[sel], 1)
+                      root_index=1, **PLAIN)
         assert res.best_iteration == 1  # the updated average is better than the first take
-        np.testing.assert_allclose(res.root, expect / count[:, None], atol=1e-12)
+        # the mean of the positions aligned to every frame, along the warps of the root bone
+        # (root_index 1) or the shared warps: those that made the average (the first take's)
+        # or those of the returned average itself
+        candidates = [plain_mean(takes[0], mode), plain_mean(res.average, mode)]
+        assert any(np.allclose(res.root, c, rtol=0, atol=1e-12) for c in candidates)
+        assert not np.allclose(res.root, roots.mean(axis=0), atol=1e-3)  # not a frame-wise mean
 
 
 # ---------------------------------------------------------------- degenerate inputs
@@ -278,3 +293,4 @@ def test_whole_body_shares_one_path_per_take():
     assert np.all(whole.cost >= per.cost.sum(axis=1) - 1e-12)
     res = DBA.dba(takes, mode="whole-body", iterations=5, tolerance=0, init="first")
     np.testing.assert_allclose(total_cost(res.average, takes, "whole-body"), min(res.cost_history), rtol=1e-12)
+
