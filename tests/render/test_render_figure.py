@@ -171,3 +171,28 @@ def test_png_roundtrip_and_font(tmp_path):
     assert m.shape == (14, (6 * 10 - 1) * 2) and m.any()
     sheet = png.contact_sheet([img, img, img], ["1", "2", "3"], columns=2)
     assert sheet.shape == (2 * 20 + 3 * 6, 2 * 30 + 3 * 6, 3)
+
+
+def test_figures_stand_upright_whatever_the_import_axes(need_bpy, tmp_path):
+    """Imported with Z-up axes the sample lies along Y; the render stands it on the ground."""
+    import bpy
+    import render_scenes
+    actors = _load("actors")
+    files = render_scenes.fixed_copies(render_scenes.sample_files(1), tmp_path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    import addon_utils
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.import_anim.bvh(filepath=str(files[0]), frame_start=1, use_fps_scale=False,
+                            axis_forward="Y", axis_up="Z")
+    arm = bpy.context.active_object
+    scene = bpy.context.scene
+    up = actors.motion_up(scene, arm, [1, 50])
+    assert abs(up[2]) < 0.5  # this import lies down
+    cast = actors.cast(scene, arm.name, [], layout="overlay")
+    shown = cast.average.armature
+    for f in (1, 60):
+        scene.frame_set(f)
+        pos = {pb.name: np.array(tuple(shown.matrix_world @ pb.head)) for pb in shown.pose.bones}
+        head = pos[next(n for n in pos if "head" in n.lower())]
+        feet = [p for n, p in pos.items() if "foot" in n.lower()]
+        assert head[2] - max(p[2] for p in feet) > 0.5 * actors.figure.rig_size(arm) * 0.5

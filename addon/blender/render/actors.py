@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
+from mathutils import Vector
+
 from . import figure, stage
 
 
@@ -137,6 +139,7 @@ class Cast:
     average: Actor
     takes: list = field(default_factory=list)
     frames: tuple = (1, 1)
+    up: list = field(default_factory=lambda: [0.0, 0.0, 1.0])
 
     @property
     def all(self):
@@ -166,6 +169,9 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         src.hide_viewport = True
         return cp, empty
 
+    upright = bpy.data.objects.new("Average Actions upright", None)
+    coll.objects.link(upright)
+
     a_cp, a_off = shown_copy(avg_src, "Average")
     average = Actor(average_name, a_cp, a_off, is_average=True)
     average.figure = figure.build_figure(a_cp, name="Average body", color=figure.AVERAGE_COLOR,
@@ -194,6 +200,13 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
             figure.make_material(actor.figure.active_material.name, (*lighter, 1.0))
         takes.append(actor)
     result = Cast(average, takes, (f0, f1))
+    for actor in result.all:
+        actor.offset.parent = upright
+    up = motion_up(scene, a_cp, range(f0, f1 + 1, max(1, n_avg // 12)))
+    upright.rotation_mode = "QUATERNION"
+    upright.rotation_quaternion = Vector(tuple(up)).rotation_difference(Vector((0, 0, 1)))
+    result.up = up.tolist()
+    bpy.context.view_layer.update()
     if align_roots and takes:
         scene.frame_set(f0)
         ref = _root_xy(a_cp)
@@ -223,6 +236,33 @@ def _root_xy(obj):
     if pb is None:
         return np.array(tuple(obj.matrix_world.translation))[:2]
     return np.array(tuple(obj.matrix_world @ pb.head))[:2]
+
+
+def motion_up(scene, arm_obj, frames) -> np.ndarray:
+    """The body's up direction in world space over ``frames``: from the feet to the head (bones
+    named so), snapped to the nearest world axis when within 25 degrees; +Z if unknown.
+    Renders stand the figures on a Z-up ground whatever axes the importer was given."""
+    names = [pb.name.lower() for pb in arm_obj.pose.bones]
+    head = [i for i, n in enumerate(names) if "head" in n and "end" not in n]
+    feet = [i for i, n in enumerate(names) if any(w in n for w in ("foot", "toe", "ankle"))]
+    if not head or not feet:
+        return np.array([0.0, 0.0, 1.0])
+    v = np.zeros(3)
+    bones = arm_obj.pose.bones
+    for f in frames:
+        scene.frame_set(int(f))
+        mw = arm_obj.matrix_world
+        hp = np.mean([tuple(mw @ bones[i].head) for i in head], axis=0)
+        fp = np.mean([tuple(mw @ bones[i].head) for i in feet], axis=0)
+        v += hp - fp
+    n = np.linalg.norm(v)
+    if n < 1e-9:
+        return np.array([0.0, 0.0, 1.0])
+    v /= n
+    axis = np.zeros(3)
+    k = int(np.argmax(np.abs(v)))
+    axis[k] = np.sign(v[k])
+    return axis if v @ axis > np.cos(np.radians(25)) else v
 
 
 def effector_trajectories(scene, arm_obj, frames):
