@@ -40,7 +40,7 @@ if __package__ in (None, ""):
     __package__ = "addon"
 
 from .core.bvh import BvhError, read_bvh, write_bvh  # noqa: E402
-from .core.dba import INITS, MODES  # noqa: E402
+from .core.dba import INITS, MODES, SCHEDULES  # noqa: E402
 from .core.dtw import COSTS  # noqa: E402
 
 PROG = "average-actions"
@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", type=_positive_int, default=10, help="Gaussian smoothing window in frames (0: off)")
     p.add_argument("--init", choices=INITS, default="medoid", help="initial average (default medoid)")
     p.add_argument("--seed", type=int, default=0, help="seed for --init random")
+    p.add_argument("--schedule", choices=SCHEDULES, default="coarse-to-fine",
+                   help="coarse-to-fine: first align to smoothed takes (lower costs, default); "
+                        "plain: the paper's DBA")
     p.add_argument("--band", type=_positive_float, default=None,
                    help="Sakoe-Chiba band as a fraction of the length, e.g. 0.1 (default: none)")
     p.add_argument("--cost", choices=COSTS, default="abs",
@@ -187,7 +190,7 @@ def options_from_args(args) -> dict:
     return {
         "mode": args.mode, "iterations": args.iterations, "tolerance": args.tolerance,
         "window": args.window, "init": args.init, "seed": args.seed, "band": args.band,
-        "cost": args.cost, "fps": args.fps, "root_translation": not args.no_root_translation,
+        "cost": args.cost, "schedule": args.schedule, "fps": args.fps, "root_translation": not args.no_root_translation,
         "render": args.render, "frames": args.frames, "resolution": args.resolution,
         "engine": args.engine, "samples": args.samples, "layout": args.layout, "quiet": args.quiet,
     }
@@ -263,7 +266,7 @@ def run_numpy(inputs, out_dir: Path, options: dict) -> int:
         root_positions=[t.root_positions for t in takes] if use_root else None,
         mode=options["mode"], iterations=options["iterations"], tolerance=options["tolerance"],
         window=options["window"], init=options["init"], seed=options["seed"], band=options["band"],
-        cost=options["cost"], bone_names=names, take_names=[t.name for t in takes],
+        cost=options["cost"], schedule=options.get("schedule", "coarse-to-fine"), bone_names=names, take_names=[t.name for t in takes],
         progress=progress_printer(options.get("quiet", False)),
     )
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -21,9 +21,17 @@ import numpy as np
 
 from . import dtw as _dtw
 from .markley import average_from_matrices, outer_products
+from .smoothing import smooth_quaternions
 
 MODES = ("per-bone", "whole-body")
 INITS = ("medoid", "longest", "first", "random")
+SCHEDULES = ("coarse-to-fine", "plain")
+# coarse-to-fine: smoothing windows of the coarse stages as fractions of the length, and the
+# share of the iterations each coarse stage gets (the rest run on the takes themselves)
+COARSE_FRACTIONS = (1 / 7, 1 / 14, 1 / 28)
+COARSE_SHARE = 0.15
+COARSE_MAX_WINDOW = 100
+_EMPTY = np.zeros(0, dtype=np.intp)
 
 
 @dataclass
@@ -52,6 +60,7 @@ class DBAResult:
     cost_history: list = field(default_factory=list)
     initial_take: int = 0
     best_iteration: int = 0
+    stages: list = field(default_factory=list)  # (smoothing window, iterations); 0 = the takes
 
 
 def _check_mode(mode: str) -> str:
@@ -61,8 +70,11 @@ def _check_mode(mode: str) -> str:
 
 
 def align(average, takes, *, mode="per-bone", cost="abs", band=None, should_stop=None,
-          chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES) -> Alignment:
-    """Align every take ``(K, T, B, 4)`` to ``average`` ``(L, B, 4)``."""
+          chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES, paths=True) -> Alignment:
+    """Align every take ``(K, T, B, 4)`` to ``average`` ``(L, B, 4)``.
+
+    With ``paths=False`` only the costs are computed (the path fields are empty).
+    """
     _check_mode(mode)
     takes = np.asarray(takes, dtype=np.float64)
     average = np.asarray(average, dtype=np.float64)
@@ -72,12 +84,18 @@ def align(average, takes, *, mode="per-bone", cost="abs", band=None, should_stop
         # problem p = b * K + k: bone b of take k against bone b of the average
         x = np.broadcast_to(average.transpose(1, 0, 2)[:, None], (n_b, n_k, n_l, 4)).reshape(n_b * n_k, n_l, 4)
         y = takes.transpose(2, 0, 1, 3).reshape(n_b * n_k, n_t, 4)
-        res = _dtw.dtw(x, y, cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes)
-        p, i, j = res.pairs()
+        res = _dtw.dtw(x, y, cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes,
+                       return_paths=paths)
         costs = res.cost.reshape(n_b, n_k).T.copy()
+        if not paths:
+            return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY, _EMPTY, _EMPTY)
+        p, i, j = res.pairs()
         return Alignment(costs, float(costs.sum()), p % n_k, p // n_k, i, j)
     x = np.broadcast_to(average[None], (n_k, n_l, n_b, 4))
-    res = _dtw.dtw(x, takes, cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes)
+    res = _dtw.dtw(x, takes, cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes,
+                   return_paths=paths)
+    if not paths:
+        return Alignment(res.cost.copy(), float(res.cost.sum()), _EMPTY, None, _EMPTY, _EMPTY)
     p, i, j = res.pairs()
     return Alignment(res.cost.copy(), float(res.cost.sum()), p, None, i, j)
 
@@ -173,6 +191,27 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
     return int(np.argmin(costs.sum(axis=1)))
 
 
+def coarse_to_fine_stages(iterations: int, n_frames: int) -> list:
+    """The coarse stages ``[(window, iterations), ...]`` of a coarse-to-fine DBA run.
+
+    DBA is a local descent: from a given start, small differences in the first alignments can
+    settle in a worse fixed point. Aligning first to Gaussian-smoothed takes (windows of 1/7,
+    1/14 and 1/28 of the length, 15 % of the iterations each) removes the fine detail that
+    creates those poor fixed points; the remaining iterations then refine on the takes
+    themselves. Runs with fewer than 7 iterations, or takes too short for a 3-frame window,
+    have no coarse stages.
+    """
+    per = int(iterations * COARSE_SHARE)
+    stages = []
+    if per < 1:
+        return stages
+    for f in COARSE_FRACTIONS:
+        w = min(COARSE_MAX_WINDOW, int(round(n_frames * f)))
+        if w >= 3:
+            stages.append((w, per))
+    return stages
+
+
 def dba(
     takes,
     *,
@@ -186,6 +225,7 @@ def dba(
     cost: str = "abs",
     root_positions=None,
     root_index: int = 0,
+    schedule: str = "coarse-to-fine",
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
@@ -207,7 +247,13 @@ def dba(
         explicit initial average.
     root_positions : array ``(K, L, 3)``, optional
         Root positions, averaged along the root bone's warping paths (per-bone mode) or the
-        shared paths (whole-body mode): the plain mean of the positions aligned to each frame.
+        shared paths (whole-body mode) of the returned average: the plain mean of the positions
+        aligned to each frame.
+    schedule : ``"coarse-to-fine"`` (default) or ``"plain"``
+        ``plain`` is the paper's DBA: every iteration aligns the takes to the average.
+        ``coarse-to-fine`` first aligns to Gaussian-smoothed takes for a share of the
+        iterations (see :func:`coarse_to_fine_stages`), which reaches lower costs from the same
+        start. Either way ``cost_history`` is measured against the takes themselves.
     progress : callable ``(iteration, iterations, total_cost)``, optional
     should_stop : callable returning bool, optional; True raises :class:`dtw.Cancelled`.
 
@@ -236,30 +282,62 @@ def dba(
         average = np.asarray(init, dtype=np.float64).copy()
         if average.shape != takes.shape[1:]:
             raise ValueError(f"initial average must be {takes.shape[1:]}, got {average.shape}")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"unknown DBA schedule {schedule!r}; expected one of {', '.join(SCHEDULES)}")
     roots = None if root_positions is None else np.asarray(root_positions, dtype=np.float64)
-    updater = _Updater(takes, roots, root_index)
+    stages = coarse_to_fine_stages(iterations, n_l) if schedule == "coarse-to-fine" else []
+    stages.append((0, iterations - sum(n for _, n in stages)))
     al = align(average, takes, **kw)
-    root = roots[start].copy() if (roots is not None and start >= 0) else updater.root_average(al, n_l)
     history = [al.total]
-    best = (al.total, average, root, 0)
+    best = (al.total, average, None, 0)
     converged = False
     done = 0
-    while done < iterations:
-        if should_stop is not None and should_stop():
-            raise _dtw.Cancelled()
-        new_average = updater.average(al, n_l, reference=average)
-        new_root = updater.root_average(al, n_l)
-        done += 1
-        new_al = align(new_average, takes, **kw)
-        history.append(new_al.total)
-        if progress is not None:
-            progress(done, iterations, new_al.total)
-        if new_al.total < best[0]:
-            best = (new_al.total, new_average, new_root, done)
-        previous = al.total
-        average, root, al = new_average, new_root, new_al
-        if tolerance > 0:
-            if previous <= 0 or (previous - new_al.total) < tolerance * previous:
-                converged = True
-                break
-    return DBAResult(best[1], best[2], done, converged, history, start, best[3])
+    for window, n_iter in stages:
+        if n_iter <= 0:
+            continue
+        if window:
+            target = np.stack([smooth_quaternions(t, window) for t in takes])
+            target_al = align(average, target, **kw)
+            stage_best = (target_al.total, average)
+        else:
+            target, target_al = takes, al
+        updater = _Updater(target)
+        for _ in range(n_iter):
+            if should_stop is not None and should_stop():
+                raise _dtw.Cancelled()
+            new_average = updater.average(target_al, n_l, reference=average)
+            producing = target_al  # the alignment the new frames were collected along
+            done += 1
+            if window:
+                target_al = align(new_average, target, **kw)
+                if target_al.total < stage_best[0]:
+                    stage_best = (target_al.total, new_average)
+                new_al = align(new_average, takes, paths=False, **kw)
+            else:
+                new_al = target_al = align(new_average, takes, **kw)
+            history.append(new_al.total)
+            if progress is not None:
+                progress(done, iterations, new_al.total)
+            if new_al.total < best[0]:
+                best = (new_al.total, new_average, producing, done)
+            previous = al.total
+            average, al = new_average, new_al
+            if not window and tolerance > 0:
+                if previous <= 0 or (previous - new_al.total) < tolerance * previous:
+                    converged = True
+                    break
+        if window:  # the next stage starts from this stage's best average
+            average = stage_best[1]
+            al = align(average, takes, **kw) if stages[-1][0] == 0 else al
+    best_average, producing = best[1], best[2]
+    root = None
+    if roots is not None:
+        # the root's positions are collected along the same alignment as the rotations of the
+        # returned average (for an average from a coarse stage: the alignment to the smoothed
+        # takes, whose frames are the takes' own frames)
+        if best[3] == 0:
+            root = roots[start].copy() if start >= 0 else _Updater(takes, roots, root_index).root_average(
+                align(best_average, takes, **kw), n_l)
+        else:
+            root = _Updater(takes, roots, root_index).root_average(producing, n_l)
+    return DBAResult(best_average, root, done, converged, history, start, best[3], stages)

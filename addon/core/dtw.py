@@ -259,7 +259,8 @@ def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1
 
     Cells of anti-diagonal ``d = i + j`` depend only on diagonals ``d - 1`` and ``d - 2``, so each
     diagonal is a handful of element-wise operations over all problems at once. Step codes:
-    0 diagonal, 1 up (from ``(i-1, j)``), 2 or 3 left (from ``(i, j-1)``).
+    0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from ``(i-1, j)``). Ties go to the
+    diagonal, then to the step along ``y`` (the take), as in tslearn's ``dtw_path``.
     Returns the costs ``(P,)`` and the steps ``(n_d, L, P)`` (or None).
     """
     if should_stop is not None and should_stop():
@@ -300,13 +301,13 @@ def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1
         upper = d1[lo : hi + 1]
         lft = d1[lo + 1 : hi + 2]
         m = mn[:n]
-        np.minimum(diag, upper, out=m)
+        np.minimum(diag, lft, out=m)
         if steps is not None:
             u = up[:n]
             lf = left[:n]
-            np.greater(diag, upper, out=u)
-            np.less(lft, m, out=lf)
-        np.minimum(m, lft, out=m)
+            np.greater(diag, lft, out=lf)
+            np.less(upper, m, out=u)
+        np.minimum(m, upper, out=m)
         np.add(local, m, out=d0[lo + 1 : hi + 2])
         d0[lo] = inf
         if hi + 2 <= n_x:
@@ -338,8 +339,8 @@ def _backtrack(steps):
         if not active.any():
             break
         code = flat[((i + j) * n_x + i) * n_p + problems]
-        move_i = active & (code < LEFT)
-        move_j = active & (code != UP)
+        move_i = active & (code != LEFT)
+        move_j = active & ((code & 1) == 0)
         i = i - move_i
         j = j - move_j
     return out_i, out_j, valid

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dtw as _dtw
-from .dba import INITS, MODES, dba
+from .dba import INITS, MODES, SCHEDULES, dba
 from .measures import measure
 from .resample import resample_nearest
 from .rotations import make_continuous
@@ -182,6 +182,7 @@ def average_takes(
     bone_names=None,
     take_names=None,
     root_index: int = 0,
+    schedule: str = "coarse-to-fine",
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
@@ -204,6 +205,9 @@ def average_takes(
     cost : ``"abs"`` (1 - |q . p|, sign-invariant) or ``"dot"`` (the paper's literal 1 - q . p).
     bone_names, take_names : labels for the result and for error messages.
     root_index : index of the root bone (for root positions and warnings).
+    schedule : ``"coarse-to-fine"`` (default: a share of the iterations first aligns to smoothed
+        takes, which reaches lower costs) or ``"plain"`` (the paper's DBA); see
+        :func:`dba.coarse_to_fine_stages`.
     progress : ``progress(iteration, iterations, total_cost)`` after every DBA iteration.
     should_stop : returns True to cancel; the run then raises :class:`Cancelled`.
 
@@ -215,6 +219,8 @@ def average_takes(
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     if init not in INITS:
         raise ValueError(f"unknown initial average {init!r}; expected one of {', '.join(INITS)}")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"unknown DBA schedule {schedule!r}; expected one of {', '.join(SCHEDULES)}")
     if cost not in _dtw.COSTS:
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
     if int(window) < 0:
@@ -242,7 +248,7 @@ def average_takes(
     res = dba(
         resampled, mode=mode, iterations=iterations, tolerance=tolerance, init=init, lengths=lengths,
         seed=seed, band=band, cost=cost, root_positions=root_res, root_index=root_index,
-        progress=progress, should_stop=should_stop, chunk_bytes=chunk_bytes,
+        schedule=schedule, progress=progress, should_stop=should_stop, chunk_bytes=chunk_bytes,
     )
     seconds["dba"] = time.perf_counter() - t0
 
@@ -262,7 +268,8 @@ def average_takes(
     settings = {
         "mode": mode, "iterations": int(iterations), "tolerance": float(tolerance), "window": int(window),
         "init": init, "seed": int(seed), "band": None if band is None else float(band), "cost": cost,
-        "root_index": int(root_index),
+        "root_index": int(root_index), "schedule": schedule,
+        "stages": [[int(w), int(n)] for w, n in res.stages],
     }
     return AverageResult(
         raw=raw, smoothed=smoothed, root_raw=res.root, root_smoothed=root_smoothed,

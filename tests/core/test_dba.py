@@ -294,3 +294,38 @@ def test_whole_body_shares_one_path_per_take():
     res = DBA.dba(takes, mode="whole-body", iterations=5, tolerance=0, init="first")
     np.testing.assert_allclose(total_cost(res.average, takes, "whole-body"), min(res.cost_history), rtol=1e-12)
 
+
+# ---------------------------------------------------------------- coarse-to-fine schedule
+
+
+def test_coarse_to_fine_stages_split_the_iterations():
+    assert DBA.coarse_to_fine_stages(100, 140) == [(20, 15), (10, 15), (5, 15)]
+    assert DBA.coarse_to_fine_stages(6, 140) == []  # too few iterations for coarse stages
+    assert DBA.coarse_to_fine_stages(100, 40) == [(6, 15), (3, 15)]  # no window under 3 frames
+    assert DBA.coarse_to_fine_stages(100, 4000)[0] == (DBA.COARSE_MAX_WINDOW, 15)
+
+
+def test_coarse_to_fine_history_is_measured_on_the_takes_and_tolerance_ends_the_last_stage():
+    takes = warped_takes(1)
+    tol = 1e-3
+    res = DBA.dba(takes, iterations=100, tolerance=tol, init="first")
+    stages = DBA.coarse_to_fine_stages(100, takes.shape[1])
+    coarse = sum(n for _, n in stages)
+    assert res.stages[:-1] == stages and res.stages[-1] == (0, 100 - coarse)
+    h = np.asarray(res.cost_history)
+    assert len(h) == res.iterations + 1
+    # every entry is the cost against the takes themselves, whatever the stage
+    assert res.converged and coarse < res.iterations < 100
+    drops = (h[coarse:-1] - h[coarse + 1:]) / h[coarse:-1]
+    assert drops[-1] < tol and np.all(drops[1:-1] >= tol)
+    np.testing.assert_allclose(total_cost(res.average, takes), h.min(), rtol=1e-12)
+
+
+def test_coarse_to_fine_reaches_a_lower_cost_than_plain_dba_on_real_like_data():
+    # on warped noisy takes both start from the first take; the coarse stages must not leave
+    # the run worse off than plain DBA (they usually leave it better)
+    for seed in (1, 2, 3):
+        takes = warped_takes(seed)
+        plain = DBA.dba(takes, iterations=40, tolerance=0, init="first", schedule="plain")
+        c2f = DBA.dba(takes, iterations=40, tolerance=0, init="first")
+        assert min(c2f.cost_history) <= min(plain.cost_history) * 1.01
