@@ -277,6 +277,8 @@ _panel_hooked = []
 
 
 def register():
+    if hasattr(bpy.types.Scene, "average_actions_render"):
+        return  # already registered
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(
@@ -291,6 +293,8 @@ def register():
 
 
 def unregister():
+    if not hasattr(bpy.types.Scene, "average_actions_render"):
+        return
     while _panel_hooked:
         _panel_hooked.pop().remove_section(draw_panel_section)
     if hasattr(bpy.types.Scene, "average_actions_render"):

@@ -1,0 +1,57 @@
+"""The "Render Kick Frames" / "Render Turntable" operators, run synchronously (background)."""
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def registered(need_bpy):
+    from addon.blender import registration
+    registration.register()   # registers the render operators through the optional hook
+    yield
+
+
+def test_operators_are_registered_and_hooked_into_the_panel(registered):
+    import bpy
+    from addon.blender import panel
+    from addon.blender.render import operators
+    assert hasattr(bpy.types.Scene, "average_actions_render")
+    assert hasattr(bpy.ops.render, "average_actions_kick_frames")
+    assert hasattr(bpy.ops.render, "average_actions_turntable")
+    assert operators.draw_panel_section in panel.SECTIONS
+
+
+def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
+    import bpy
+    from addon.blender.render import operators
+    _, names, n = fresh_scene
+    avg = bpy.data.objects[names[0]]
+    operators.remember_result(avg, [names[1]], paths=None)
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    bpy.context.view_layer.objects.active = avg
+    s = bpy.context.scene.average_actions_render
+    s.output_dir = str(tmp_path)
+    s.resolution_x, s.resolution_y = 64, 48
+    s.frames = "1, 30-31"
+    assert operators.parse_frames(s.frames) == [1, 30, 31]
+    assert bpy.ops.render.average_actions_kick_frames() == {"FINISHED"}
+    folder = tmp_path / "renders" / "kick_frames"
+    assert sorted(p.name for p in folder.glob("*.png")) == [
+        "contact_sheet.png", "frame_0001.png", "frame_0030.png", "frame_0031.png"]
+    assert Path(s.last_output) == folder
+    avg_, takes, paths, lengths = operators.render_inputs(bpy.context)
+    assert avg_ == avg and [t.name for t in takes] == [names[1]]
+
+
+def test_operator_reports_a_failure(registered, fresh_scene, tmp_path):
+    import bpy
+    from addon.blender.render import operators
+    _, names, n = fresh_scene
+    bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
+    s = bpy.context.scene.average_actions_render
+    s.output_dir = str(tmp_path)
+    s.resolution_x, s.resolution_y = 32, 24
+    s.frames = str(n + 100)
+    with pytest.raises(RuntimeError, match="outside"):
+        bpy.ops.render.average_actions_kick_frames()
