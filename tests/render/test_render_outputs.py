@@ -159,3 +159,25 @@ def test_cycles_cpu_option(scene_blend, tmp_path):
     assert kick["engine"] == "CYCLES"
     img = png.read_png(kick["files"][0])
     assert img.std() > 8 and figure_mask(img).mean() > 0.005
+
+
+def test_render_saves_the_open_scene_for_the_child(fresh_scene, tmp_path):
+    import bpy
+    from addon.blender.render import api
+    blend, names, n = fresh_scene
+    bpy.data.objects[names[0]].location.x += 0.0  # the open file, as the user has it
+    opened = bpy.data.filepath
+    res = api.render(tmp_path, kinds="kick-frames", frames=[2], resolution=(48, 36),
+                     average_obj=bpy.data.objects[names[0]])
+    assert Path(res["kick-frames"]["files"][0]).is_file()
+    assert bpy.data.filepath == opened                      # still the user's file
+    assert not (tmp_path / "renders" / ".work" / "scene.blend").exists()   # temp copy gone
+
+
+def test_missing_object_is_named(scene_blend, tmp_path):
+    from addon.blender.render import api
+    from addon.blender.render.runner import RenderError
+    blend, names, n = scene_blend
+    with pytest.raises(RenderError, match="no armature object named 'Nobody'"):
+        api.render(tmp_path, kinds="kick-frames", frames=[1], resolution=(32, 24),
+                   average_obj="Nobody", blend_path=blend)

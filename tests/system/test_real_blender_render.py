@@ -113,7 +113,9 @@ def test_kick_frames_and_turntable_with_real_blender(chroot_dir, chroot_scene):
         assert 0.01 < body.mean() < 0.35
     assert np.abs(imgs[0].astype(int) - imgs[len(imgs) // 2]).mean() > 1.0
     sheet = png.read_png(kick["contact_sheet"])
-    assert sheet.shape[1] >= min(4, len(imgs)) * 160
+    n = len(imgs)
+    cols = n if n <= 4 else (n + 1) // 2 if n <= 8 else 4
+    assert sheet.shape[1] >= cols * 160 and sheet.shape[0] >= -(-n // cols) * 120
     tt = manifest["kinds"]["turntable"]
     assert len(tt["files"]) >= 5
     frames = [png.read_png(f) for f in tt["files"]]

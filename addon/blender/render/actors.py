@@ -149,6 +149,10 @@ class Cast:
 def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
          layout: str = "overlay", align_roots: bool = True, ghost_alpha: float | None = None):
     """Build the shown copies, their figures and layout; returns a ``Cast``."""
+    for name in [average_name, *take_names]:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != "ARMATURE":
+            raise ValueError(f"the file has no armature object named {name!r}")
     coll = stage.render_collection(scene)
     avg_src = bpy.data.objects[average_name]
     f0, f1 = frame_range(avg_src)

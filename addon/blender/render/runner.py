@@ -217,7 +217,8 @@ class ChildRender:
         if self._cancelled:
             raise RenderCancelled(f"{self._what()} was cancelled", engine=self.engine,
                                   returncode=rc)
-        tail = _tail(self.stderr_path) or _tail(self.stdout_path)
+        err, out = _tail(self.stderr_path, 15), _tail(self.stdout_path, 8)
+        tail = "\n".join(t for t in (err, out and f"(standard output:)\n{out}") if t)
         if rc is None:
             raise RenderError(f"{self._what()} is still running", engine=self.engine)
         if rc != 0 or not self.manifest_path.is_file():
