@@ -200,7 +200,7 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
         roots.append(root + rng.normal(scale=0.1, size=root.shape))
     longest = int(np.argmax([len(t) for t in takes]))
     for mode in ("per-bone", "whole-body"):
-        r = average_takes(takes, root_positions=roots, mode=mode, window=0)
+        r = average_takes(takes, root_positions=roots, mode=mode, window=10, iterations=30)
         n_l = r.frames
         assert r.root_raw.shape == (n_l, 3) and r.root_resampled.shape == (6, n_l, 3)
         np.testing.assert_array_equal(r.root_resampled[longest], roots[longest])
@@ -224,9 +224,8 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
         assert ours < 0.4, (mode, ours, copied)
         assert ours < 0.3 * copied, (mode, ours, copied)
         # smoothing keeps the path (window 10) and the length
-        rs = average_takes(takes, root_positions=roots, mode=mode, window=10)
-        assert rs.root_smoothed.shape == (n_l, 3)
-        assert np.linalg.norm(rs.root_smoothed - rs.root_raw, axis=1).max() < 1.0
+        assert r.root_smoothed.shape == (n_l, 3)
+        assert np.linalg.norm(r.root_smoothed - r.root_raw, axis=1).max() < 1.0
 
 
 def test_root_is_the_plain_mean_along_the_root_paths():

@@ -1,5 +1,6 @@
 """Tests of the whole pipeline (addon/core/pipeline.py: average_takes) on synthetic takes."""
 
+import inspect
 import json
 
 import numpy as np
@@ -74,10 +75,15 @@ def synthetic():
     return template, takes, warps, fine, single
 
 
-@pytest.mark.parametrize("mode", ["per-bone", "whole-body"])
-def test_ground_truth_template_is_recovered(synthetic, mode):
+SCHEDULES = ["coarse-to-fine", "plain"] if "schedule" in inspect.signature(average_takes).parameters else [None]
+
+
+@pytest.mark.parametrize("mode,schedule", [("per-bone", SCHEDULES[0]), ("whole-body", SCHEDULES[0]),
+                                           ("per-bone", SCHEDULES[-1])])
+def test_ground_truth_template_is_recovered(synthetic, mode, schedule):
     template, takes, warps, fine, single = synthetic
-    result = average_takes(takes, mode=mode, window=10)
+    kw = {} if schedule is None else {"schedule": schedule}
+    result = average_takes(takes, mode=mode, window=10, iterations=30, **kw)
     n_l = result.frames
     assert n_l == max(len(t) for t in takes)
     coarse = template(np.linspace(0, 1, n_l))
@@ -100,6 +106,8 @@ def test_ground_truth_template_is_recovered(synthetic, mode):
     raw = error_to_template(result.raw, fine)
     smoothed = error_to_template(result.smoothed, fine)
     assert np.all(single.min(axis=0) > bound), (single.min(axis=0), bound)  # the bound has teeth
+    print(f"{mode} {schedule}: bound {np.round(bound, 3)} raw {np.round(raw, 3)} "
+          f"smoothed {np.round(smoothed, 3)} best take {np.round(single.min(axis=0), 3)}")
     assert np.all(raw < bound), (raw, bound)
     assert np.all(smoothed < bound), (smoothed, bound)
     # The same in normalized DTW distance: the average is closer to the template than every take.
