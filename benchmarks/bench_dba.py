@@ -13,6 +13,10 @@ Workloads:
   (b) the real takes of ShoriunRiu_1/mae_geri_right (10 takes x 20 bones, 110-134 frames);
   (c) growth: 250 / 1000 / 4000 frames x 10 / 50 takes (19 bones), a few iterations.
 
+Ours runs twice: with the paper's plain schedule (one alignment per iteration, like tslearn)
+and with the default coarse-to-fine schedule (whose smoothed-stage iterations also measure the
+cost on the takes themselves, one more alignment without paths).
+
 Usage:  python benchmarks/bench_dba.py [--quick] [--skip-growth] [--json OUT.json]
 """
 
@@ -105,7 +109,8 @@ def run_child(spec) -> dict:
             x = takes[:, :, b]
             dtw_barycenter_averaging(x, max_iter=iters, tol=-1.0, init_barycenter=x[0])
     else:
-        dba(takes, mode=spec.get("mode", "per-bone"), iterations=iters, tolerance=0, init="first")
+        dba(takes, mode=spec.get("mode", "per-bone"), iterations=iters, tolerance=0, init="first",
+            schedule=spec.get("schedule", "coarse-to-fine"))
     seconds = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {"seconds": seconds, "per_iteration": seconds / max(iters, 1),
@@ -121,13 +126,18 @@ def measure(spec) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+IMPLS = ("plain", "ours", "tslearn")  # ours = the default coarse-to-fine schedule
+
+
 def table(rows, title):
-    head = f"{'workload':38s} {'ours s/it':>10s} {'tslearn s/it':>13s} {'ratio':>7s} {'ours MB':>9s} {'tslearn MB':>11s}"
+    head = (f"{'workload':40s} {'plain s/it':>10s} {'c2f s/it':>9s} {'tslearn s/it':>12s} "
+            f"{'plain/ts':>8s} {'c2f/ts':>7s} {'ours MB':>8s} {'tslearn MB':>10s}")
     lines = [title, head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r['name']:38s} {r['ours']['per_iteration']:10.4f} {r['tslearn']['per_iteration']:13.4f} "
-                     f"{r['ours']['per_iteration'] / r['tslearn']['per_iteration']:7.2f} "
-                     f"{r['ours']['peak_mb']:9.0f} {r['tslearn']['peak_mb']:11.0f}")
+        ts = r["tslearn"]["per_iteration"]
+        lines.append(f"{r['name']:40s} {r['plain']['per_iteration']:10.4f} {r['ours']['per_iteration']:9.4f} "
+                     f"{ts:12.4f} {r['plain']['per_iteration'] / ts:8.2f} {r['ours']['per_iteration'] / ts:7.2f} "
+                     f"{max(r['ours']['peak_mb'], r['plain']['peak_mb']):8.0f} {r['tslearn']['peak_mb']:10.0f}")
     return "\n".join(lines)
 
 
@@ -158,14 +168,18 @@ def main():
         rows = []
         for name, spec in items:
             row = {"name": name}
-            for impl in ("ours", "tslearn"):
-                row[impl] = measure(dict(spec, impl=impl))
+            for impl in IMPLS:
+                if impl == "plain":
+                    row[impl] = measure(dict(spec, impl="ours", schedule="plain"))
+                else:
+                    row[impl] = measure(dict(spec, impl=impl))
                 print(f"  {name} [{impl}]: {row[impl]['per_iteration']:.4f} s/iteration, "
                       f"{row[impl]['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
             rows.append(row)
         results[group] = rows
     print()
-    print(table(results["main"], "DBA seconds per iteration, ours (numpy, batched) vs tslearn (numba), same arrays"))
+    print(table(results["main"], "DBA seconds per iteration: ours (numpy, batched; the paper's plain schedule and the "
+                                 "default coarse-to-fine) vs tslearn (numba), same arrays"))
     if results["growth"]:
         print()
         print(table(results["growth"], "Growth with frames and takes (peak memory above the baseline)"))
