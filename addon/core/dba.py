@@ -61,6 +61,7 @@ class DBAResult:
     initial_take: int = 0
     best_iteration: int = 0
     stages: list = field(default_factory=list)  # (smoothing window, iterations); 0 = the takes
+    history_window: list = field(default_factory=list)  # smoothing window of every history entry
 
 
 def _check_mode(mode: str) -> str:
@@ -253,14 +254,18 @@ def dba(
         ``plain`` is the paper's DBA: every iteration aligns the takes to the average.
         ``coarse-to-fine`` first aligns to Gaussian-smoothed takes for a share of the
         iterations (see :func:`coarse_to_fine_stages`), which reaches lower costs from the same
-        start. Either way ``cost_history`` is measured against the takes themselves.
+        start. ``cost_history`` entries of a coarse stage are costs against that stage's
+        smoothed takes (``history_window`` gives the window of every entry, 0 for the takes
+        themselves); the tolerance applies to the last stage, on the takes themselves.
     progress : callable ``(iteration, iterations, total_cost)``, optional
     should_stop : callable returning bool, optional; True raises :class:`dtw.Cancelled`.
 
     Returns
     -------
-    DBAResult with the average of the lowest total cost seen (DBA's cost usually falls at every
-    iteration but is not guaranteed to), ``cost_history[k]`` the total cost after ``k`` updates.
+    DBAResult with the average of the lowest total cost against the takes seen (DBA's cost
+    usually falls at every iteration but is not guaranteed to; every coarse stage's best average
+    is measured against the takes too), ``cost_history[k]`` the total cost after ``k`` updates
+    and ``best_iteration`` the number of updates that made the returned average.
     """
     _check_mode(mode)
     takes = np.asarray(takes, dtype=np.float64)
@@ -289,6 +294,7 @@ def dba(
     stages.append((0, iterations - sum(n for _, n in stages)))
     al = align(average, takes, **kw)
     history = [al.total]
+    history_window = [0]
     best = (al.total, average, None, 0)
     converged = False
     done = 0
@@ -298,7 +304,7 @@ def dba(
         if window:
             target = np.stack([smooth_quaternions(t, window) for t in takes])
             target_al = align(average, target, **kw)
-            stage_best = (target_al.total, average)
+            stage_best = (target_al.total, average, None, done)
         else:
             target, target_al = takes, al
         updater = _Updater(target)
@@ -308,27 +314,30 @@ def dba(
             new_average = updater.average(target_al, n_l, reference=average)
             producing = target_al  # the alignment the new frames were collected along
             done += 1
-            if window:
-                target_al = align(new_average, target, **kw)
-                if target_al.total < stage_best[0]:
-                    stage_best = (target_al.total, new_average)
-                new_al = align(new_average, takes, paths=False, **kw)
-            else:
-                new_al = target_al = align(new_average, takes, **kw)
-            history.append(new_al.total)
+            target_al = align(new_average, target, **kw)
+            history.append(target_al.total)
+            history_window.append(window)
             if progress is not None:
-                progress(done, iterations, new_al.total)
-            if new_al.total < best[0]:
-                best = (new_al.total, new_average, producing, done)
+                progress(done, iterations, target_al.total)
+            if window:
+                if target_al.total < stage_best[0]:
+                    stage_best = (target_al.total, new_average, producing, done)
+                average = new_average
+                continue
+            if target_al.total < best[0]:
+                best = (target_al.total, new_average, producing, done)
             previous = al.total
-            average, al = new_average, new_al
-            if not window and tolerance > 0:
-                if previous <= 0 or (previous - new_al.total) < tolerance * previous:
+            average, al = new_average, target_al
+            if tolerance > 0:
+                if previous <= 0 or (previous - al.total) < tolerance * previous:
                     converged = True
                     break
-        if window:  # the next stage starts from this stage's best average
+        if window:
+            # the next stage starts from this stage's best average, measured on the takes
             average = stage_best[1]
-            al = align(average, takes, **kw) if stages[-1][0] == 0 else al
+            al = align(average, takes, **kw)
+            if al.total < best[0]:
+                best = (al.total, average, stage_best[2], stage_best[3])
     best_average, producing = best[1], best[2]
     root = None
     if roots is not None:
@@ -340,4 +349,4 @@ def dba(
                 align(best_average, takes, **kw), n_l)
         else:
             root = _Updater(takes, roots, root_index).root_average(producing, n_l)
-    return DBAResult(best_average, root, done, converged, history, start, best[3], stages)
+    return DBAResult(best_average, root, done, converged, history, start, best[3], stages, history_window)

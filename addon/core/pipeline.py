@@ -104,6 +104,7 @@ class AverageResult:
             "mean_distance": arr(self.mean_distance),
             "whole_body_distance": arr(self.whole_body_distance),
             "cost_history": arr(self.cost_history),
+            "cost_history_window": [int(w) for w in self.settings.get("history_window", [])],
             "paths": [np.asarray(p, dtype=np.int64).tolist() for p in self.paths],
             "seconds": {k: round(float(v), 6) for k, v in self.seconds.items()},
             "settings": dict(self.settings),
@@ -270,6 +271,7 @@ def average_takes(
         "init": init, "seed": int(seed), "band": None if band is None else float(band), "cost": cost,
         "root_index": int(root_index), "schedule": schedule,
         "stages": [[int(w), int(n)] for w, n in res.stages],
+        "history_window": [int(w) for w in res.history_window],
     }
     return AverageResult(
         raw=raw, smoothed=smoothed, root_raw=res.root, root_smoothed=root_smoothed,

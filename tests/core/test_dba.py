@@ -51,7 +51,7 @@ def total_cost(average, takes, mode="per-bone"):
 def test_tolerance_zero_runs_every_iteration_and_keeps_the_best():
     takes = warped_takes(0)
     calls = []
-    res = DBA.dba(takes, iterations=12, tolerance=0, init="first", progress=lambda *a: calls.append(a))
+    res = DBA.dba(takes, iterations=12, tolerance=0, init="first", progress=lambda *a: calls.append(a), **PLAIN)
     assert res.iterations == 12 and not res.converged
     assert len(res.cost_history) == 13  # the initial average's cost, then one per update
     assert [c[:2] for c in calls] == [(i, 12) for i in range(1, 13)]
@@ -304,7 +304,7 @@ def test_coarse_to_fine_stages_split_the_iterations():
     assert DBA.coarse_to_fine_stages(100, 4000)[0] == (DBA.COARSE_MAX_WINDOW, 15)
 
 
-def test_coarse_to_fine_history_is_measured_on_the_takes_and_tolerance_ends_the_last_stage():
+def test_coarse_to_fine_history_and_tolerance_in_the_last_stage():
     takes = warped_takes(1)
     tol = 1e-3
     res = DBA.dba(takes, iterations=100, tolerance=tol, init="first")
@@ -312,12 +312,18 @@ def test_coarse_to_fine_history_is_measured_on_the_takes_and_tolerance_ends_the_
     coarse = sum(n for _, n in stages)
     assert res.stages[:-1] == stages and res.stages[-1] == (0, 100 - coarse)
     h = np.asarray(res.cost_history)
-    assert len(h) == res.iterations + 1
-    # every entry is the cost against the takes themselves, whatever the stage
+    w = np.asarray(res.history_window)
+    assert len(h) == len(w) == res.iterations + 1
+    # entry 0 and the last stage are costs against the takes; coarse entries against the
+    # smoothed takes of their stage
+    assert w[0] == 0 and list(w[1:coarse + 1]) == [s for s, n in stages for _ in range(n)]
+    assert np.all(w[coarse + 1:] == 0)
     assert res.converged and coarse < res.iterations < 100
-    drops = (h[coarse:-1] - h[coarse + 1:]) / h[coarse:-1]
-    assert drops[-1] < tol and np.all(drops[1:-1] >= tol)
-    np.testing.assert_allclose(total_cost(res.average, takes), h.min(), rtol=1e-12)
+    real = h[w == 0][1:]
+    drops = (real[:-1] - real[1:]) / real[:-1]
+    assert drops[-1] < tol and np.all(drops[:-1] >= tol)
+    # the returned average is the best one measured on the takes
+    assert total_cost(res.average, takes) <= h[w == 0].min() * (1 + 1e-12)
 
 
 def test_coarse_to_fine_reaches_a_lower_cost_than_plain_dba_on_real_like_data():
