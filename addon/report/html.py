@@ -434,16 +434,43 @@ def _convergence(d: _Data) -> str:
            fr.axes(ticks_x, ticks_y, xlabel="iteration", ylabel="total DTW cost",
                    yfmt=lambda v: f"{v:.4g}"),
            fr.polylines(xs, cost, "cost", "total DTW cost")]
+    windows = list((d.settings or {}).get("history_window") or [])
+    if len(windows) != n:
+        windows = [0] * n
+    # coarse-to-fine: mark where each stage on smoothed takes begins and ends
+    i = 1
+    while i < n:
+        if windows[i]:
+            j = i
+            while j + 1 < n and windows[j + 1] == windows[i]:
+                j += 1
+            x0, x1 = fr.px(i + 0.5), fr.px(j + 1.5)
+            out.append(f'<rect class="stage" x="{x0:.1f}" y="{fr.py(ylim[1]):.1f}" width="{x1 - x0:.1f}" '
+                       f'height="{fr.py(ylim[0]) - fr.py(ylim[1]):.1f}"><title>iterations {i}-{j}: '
+                       f'aligned to takes smoothed over {windows[i]} frames</title></rect>'
+                       f'<text class="stagelabel" x="{(x0 + x1) / 2:.1f}" y="{fr.py(ylim[1]) + 10:.1f}">'
+                       f'w={windows[i]}</text>')
+            i = j + 1
+        else:
+            i += 1
     for i, c in enumerate(cost):
         if finite(c):
-            out.append(f'<circle class="costpt" data-v="{_dv(c)}" cx="{fr.px(i + 1):.1f}" '
+            where = (f"against takes smoothed over {windows[i]} frames" if windows[i]
+                     else "against the takes")
+            out.append(f'<circle class="costpt{" coarse" if windows[i] else ""}" data-v="{_dv(c)}" '
+                       f'cx="{fr.px(i + 1):.1f}" '
                        f'cy="{fr.py(c):.1f}" r="{2.5 if n <= 60 else 1.2}"><title>iteration '
-                       f'{i + 1}: {fmt_cost(c)}</title></circle>')
+                       f'{i}: {fmt_cost(c)} ({where})</title></circle>')
     out.append("</svg>")
     last = cost[-1]
+    stages_note = ""
+    if any(windows):
+        stages_note = (" Shaded: the coarse-to-fine stages, where the average was aligned to "
+                       "smoothed takes (w = smoothing window in frames); their costs are against "
+                       "those smoothed takes, so the curve steps up where the stages end.")
     return ('<div id="convergence"><h3>Convergence</h3><p class="help">Total DTW cost of all '
             'takes and bones to the average after each DBA iteration. A flat end means the '
-            f'average stopped changing. Last: <span class="num" data-v="{_dv(last)}">'
+            f'average stopped changing.{stages_note} Last: <span class="num" data-v="{_dv(last)}">'
             f'{fmt_cost(last)}</span>.</p>{"".join(out)}</div>')
 
 
@@ -720,7 +747,7 @@ svg polyline{fill:none;stroke-linejoin:round;stroke-linecap:round}
 svg .take{stroke-width:.9;opacity:.85}svg polyline.take:hover{stroke-width:2.4;opacity:1}svg circle.take{fill:#98a2b3}
 svg .raw{stroke:#2f6fdb;stroke-width:1.3}svg circle.raw{fill:#2f6fdb}
 svg .smooth{stroke:#d92d20;stroke-width:2}svg circle.smooth{fill:#d92d20}
-svg .cost{stroke:#2f6fdb;stroke-width:1.6}svg .costpt{fill:#2f6fdb}
+svg .cost{stroke:#2f6fdb;stroke-width:1.6}svg .costpt{fill:#2f6fdb}svg .costpt.coarse{fill:#98a2b3}svg .stage{fill:#eef2f7}svg .stagelabel{font-size:9px;fill:#667085;text-anchor:middle}
 svg .cell{stroke:#fff;stroke-width:1}
 .legendrow{display:flex;align-items:center;gap:10px;margin-top:6px}
 .plotlegend{display:flex;gap:6px;align-items:center;color:var(--muted);margin:0 0 8px}

@@ -174,12 +174,32 @@ def test_convergence_curve_equals_cost_history(standard):
     pts = svg.find_all("circle", cls="costpt")
     assert [float(p.attrs["data-v"]) for p in pts] == m["cost_history"]
     for i, p in enumerate(pts):
-        assert p.child_text("title") == f"iteration {i + 1}: {m['cost_history'][i]:.6g}"
+        assert p.child_text("title") == f"iteration {i}: {m['cost_history'][i]:.6g} (against the takes)"
+    assert not svg.find_all("rect", cls="stage")
     # the plotted line goes through the values (scale exposed on the svg)
     y0, ys = float(svg.attrs["data-y0"]), float(svg.attrs["data-yscale"])
     ys_back = [(y0 - y) / ys for _, y in polyline_points(svg.find("polyline", cls="cost"))]
     span = max(m["cost_history"]) - min(m["cost_history"])
     assert np.allclose(ys_back, m["cost_history"], atol=0.01 * span)
+
+
+def test_convergence_marks_the_coarse_to_fine_stages(tmp_path):
+    r = make_result(K=3, B=2, L=40, seed=2)
+    n = len(r.cost_history)
+    windows = [0] + [6] * 3 + [3] * 3 + [0] * (n - 7)
+    r.settings = dict(r.settings, history_window=windows, stages=[[6, 3], [3, 3], [0, n - 7]])
+    page, text, tree = _write(tmp_path, r)
+    svg = tree.find("svg", id="convergence-plot")
+    pts = svg.find_all("circle", cls="costpt")
+    assert [("coarse" in p.classes()) for p in pts] == [bool(w) for w in windows]
+    for i, p in enumerate(pts):
+        where = f"against takes smoothed over {windows[i]} frames" if windows[i] else "against the takes"
+        assert p.child_text("title") == f"iteration {i}: {r.cost_history[i]:.6g} ({where})"
+    bands = svg.find_all("rect", cls="stage")
+    assert [b.child_text("title") for b in bands] == [
+        "iterations 1-3: aligned to takes smoothed over 6 frames",
+        "iterations 4-6: aligned to takes smoothed over 3 frames"]
+    assert "coarse-to-fine stages" in text
 
 
 def test_spread_heatmap(standard):
