@@ -135,9 +135,13 @@ def table(rows, title):
     lines = [title, head, "-" * len(head)]
     for r in rows:
         ts = r["tslearn"]["per_iteration"]
-        lines.append(f"{r['name']:40s} {r['plain']['per_iteration']:10.4f} {r['ours']['per_iteration']:9.4f} "
-                     f"{ts:12.4f} {r['plain']['per_iteration'] / ts:8.2f} {r['ours']['per_iteration'] / ts:7.2f} "
-                     f"{max(r['ours']['peak_mb'], r['plain']['peak_mb']):8.0f} {r['tslearn']['peak_mb']:10.0f}")
+        c2f = r.get("ours")
+        c2f_s = f"{c2f['per_iteration']:9.4f}" if c2f else f"{'-':>9s}"
+        c2f_r = f"{c2f['per_iteration'] / ts:7.2f}" if c2f else f"{'-':>7s}"
+        ours_mb = max(r["plain"]["peak_mb"], c2f["peak_mb"] if c2f else 0)
+        lines.append(f"{r['name']:40s} {r['plain']['per_iteration']:10.4f} {c2f_s} "
+                     f"{ts:12.4f} {r['plain']['per_iteration'] / ts:8.2f} {c2f_r} "
+                     f"{ours_mb:8.0f} {r['tslearn']['peak_mb']:10.0f}")
     return "\n".join(lines)
 
 
@@ -146,6 +150,7 @@ def main():
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="fewer iterations (10 instead of 100)")
     ap.add_argument("--skip-growth", action="store_true", help="only workloads (a) and (b)")
+    ap.add_argument("--growth-only", action="store_true", help="only workload (c)")
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     if args.child:
@@ -164,11 +169,13 @@ def main():
                 growth.append((f"(c) {n_takes} takes x 19 bones x {frames} fr ({it} it)",
                                dict(kind="synthetic", takes=n_takes, bones=19, frames=frames, iterations=it)))
     results = {}
+    if args.growth_only:
+        cases = []
     for group, items in (("main", cases), ("growth", growth)):
         rows = []
         for name, spec in items:
             row = {"name": name}
-            for impl in IMPLS:
+            for impl in (IMPLS if group == "main" else ("plain", "tslearn")):
                 if impl == "plain":
                     row[impl] = measure(dict(spec, impl="ours", schedule="plain"))
                 else:
@@ -178,8 +185,9 @@ def main():
             rows.append(row)
         results[group] = rows
     print()
-    print(table(results["main"], "DBA seconds per iteration: ours (numpy, batched; the paper's plain schedule and the "
-                                 "default coarse-to-fine) vs tslearn (numba), same arrays"))
+    if results["main"]:
+        print(table(results["main"], "DBA seconds per iteration: ours (numpy, batched; the paper's plain schedule and the "
+                                     "default coarse-to-fine) vs tslearn (numba), same arrays"))
     if results["growth"]:
         print()
         print(table(results["growth"], "Growth with frames and takes (peak memory above the baseline)"))
