@@ -4,11 +4,15 @@ from pathlib import Path
 import pytest
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def registered(need_bpy):
+    import bpy
     from addon.blender import registration
+    was = hasattr(bpy.types.Scene, "average_actions_render")
     registration.register()   # registers the render operators through the optional hook
     yield
+    if not was:  # a bpy 4.5 process with operators still registered hangs at exit
+        registration.unregister()
 
 
 def test_operators_are_registered_and_hooked_into_the_panel(registered):
