@@ -36,8 +36,14 @@ def main(out, n_takes=4):
                   progress=lambda f, label: print(f"{f:5.0%} {label}", flush=True))
     r = api.render(out, kinds="kick-frames", resolution=(480, 360), **common)
     print(r["kick-frames"]["contact_sheet"])
-    r = api.render(out, kinds="turntable", resolution=(640, 360), frame_step=4, **common)
-    print(r["turntable"]["files"][len(r["turntable"]["files"]) // 3], r["turntable"]["mp4"])
+    peak = r["kick-frames"]["picks"]["highest_frame"]
+    step = 4
+    r = api.render(out, kinds="turntable", resolution=(640, 360), frame_step=step, **common)
+    files = r["turntable"]["files"]
+    print(files[min(len(files) - 1, (peak - 1) // step)], r["turntable"]["mp4"])
+    r = api.render(out / "row", kinds="turntable", resolution=(800, 360), layout="row",
+                   frame_step=peak - 1, mp4=False, **common)
+    print(r["turntable"]["files"][1])
 
 
 if __name__ == "__main__":

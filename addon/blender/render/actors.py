@@ -132,6 +132,7 @@ class Actor:
     figure: object = None
     is_average: bool = False
     index: int = 0
+    base_offset: tuple = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -140,6 +141,7 @@ class Cast:
     takes: list = field(default_factory=list)
     frames: tuple = (1, 1)
     up: list = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    row_spacing: float = 0.0
 
     @property
     def all(self):
@@ -217,14 +219,28 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         for t in takes:
             d = ref - _root_xy(t.armature)
             t.offset.location = (d[0], d[1], 0.0)
+    for actor in result.all:
+        actor.base_offset = tuple(actor.offset.location)
     if layout == "row" and takes:
         lo, hi = stage.motion_bounds(scene, [average.figure], range(f0, f1 + 1, max(1, n_avg // 24)))
-        spacing = 1.15 * float(max(hi[0] - lo[0], hi[1] - lo[1], 0.3 * (hi[2] - lo[2])))
-        order = _row_order(len(result.all))
-        for slot_index, actor in zip(order, result.all):
-            actor.offset.location.x += (slot_index - (len(order) - 1) / 2) * spacing
+        result.row_spacing = 1.15 * float(max(hi[0] - lo[0], hi[1] - lo[1], 0.3 * (hi[2] - lo[2])))
+        arrange_row(result, (1.0, 0.0))
     scene.frame_set(f0)
     return result
+
+
+def arrange_row(cast, axis_xy) -> None:
+    """Put the actors side by side along the horizontal ``axis_xy``, the average in the middle."""
+    if not cast.row_spacing:
+        return
+    a = np.array(axis_xy, float)
+    a /= np.linalg.norm(a) or 1.0
+    order = _row_order(len(cast.all))
+    for slot_index, actor in zip(order, cast.all):
+        k = (slot_index - (len(order) - 1) / 2) * cast.row_spacing
+        bx, by, bz = actor.base_offset
+        actor.offset.location = (bx + k * a[0], by + k * a[1], bz)
+    bpy.context.view_layer.update()
 
 
 def _row_order(n):

@@ -74,6 +74,19 @@ def run(job: dict, progress) -> dict:
     ident = stage.setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
                                job.get("samples"), fast=True)
     all_frames = list(range(f0, f1 + 1))
+    if "azimuth" in job:
+        az0 = float(job["azimuth"])
+    else:  # start where the kick frames look from: across the fastest effector's motion
+        from .kick_frames import motion_azimuth
+        names, traj = actors.effector_trajectories(scene, cast.average.armature, all_frames)
+        if names:
+            e = int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0)))
+            az0 = motion_azimuth(traj[:, e, :2])
+        else:
+            az0 = -90.0
+    if layout == "row":  # side by side as seen from the first view
+        rad = np.radians(az0)
+        actors.arrange_row(cast, (-np.sin(rad), np.cos(rad)))
     pts = []
     lo, hi = stage.motion_bounds(scene, figures, all_frames[:: max(1, len(all_frames) // 60)]
                                  + [f1], pts)
@@ -84,7 +97,6 @@ def run(job: dict, progress) -> dict:
     cam = stage.add_camera(scene, coll)
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 14.0))
-    az0 = float(job.get("azimuth", -90.0))
     # one distance for the whole orbit: the widest of all views of the motion's box
     dist = max(stage.fit_distance(cam.data, aspect, lo, hi, stage.view_direction(a, el),
                                   points=pts)
