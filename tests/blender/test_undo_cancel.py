@@ -1,0 +1,122 @@
+"""Undo removes the result and leaves the inputs; cancelling leaves nothing behind."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blender_helpers as H  # noqa: E402
+from addon import core  # noqa: E402
+from addon.blender import operators  # noqa: E402
+
+
+def _takes(mode="XYZ"):
+    a = H.make_armature("TakeA", rotation_mode=mode)
+    H.key_take(a, H.smooth_motion(30, len(H.BONES), seed=1), name="ActA")
+    b = H.make_armature("TakeB", rotation_mode=mode)
+    H.key_take(b, H.smooth_motion(34, len(H.BONES), seed=2), name="ActB")
+    H.select([a, b])
+    return a, b
+
+
+def test_operator_flags():
+    assert {"REGISTER", "UNDO"} <= set(operators.ANIM_OT_average_actions.bl_options)
+
+
+UNDO_SCRIPT = r"""
+import sys
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+import bpy
+import blender_helpers as H
+from addon.blender import registration
+registration.register()
+bpy.ops.wm.read_homefile(use_empty=True)
+win = bpy.context.window_manager.windows[0]
+a = H.make_armature("TakeA", rotation_mode="XYZ")
+H.key_take(a, H.smooth_motion(30, len(H.BONES), seed=1), name="ActA")
+b = H.make_armature("TakeB", rotation_mode="XYZ")
+H.key_take(b, H.smooth_motion(34, len(H.BONES), seed=2), name="ActB")
+H.select([a, b])
+before_state, before_hash = H.scene_state(), H.fcurves_hash([a, b])
+with bpy.context.temp_override(window=win, screen=win.screen):
+    bpy.ops.ed.undo_push(message="Takes")
+    assert bpy.ops.anim.average_actions("EXEC_DEFAULT", True) == {"FINISHED"}
+    after = H.scene_state()
+    assert after != before_state and "TakeA_average" in after[0], after
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    assert H.scene_state() == before_state, H.scene_state()
+    a, b = bpy.data.objects["TakeA"], bpy.data.objects["TakeB"]
+    assert H.fcurves_hash([a, b]) == before_hash
+    # the whole result was one undo step: redo brings all of it back
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    assert H.scene_state() == after, H.scene_state()
+print("UNDO-OK", flush=True)
+import os
+os._exit(0)  # the bpy module may hang in its exit handlers after undo
+"""
+
+
+def test_undo_removes_the_result(tmp_path):
+    """Undo in a fresh process (``ed.undo`` needs the window, and Blender's undo system must not
+    see the state the other tests leave behind)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = tmp_path / "undo_check.py"
+    script.write_text(UNDO_SCRIPT)
+    here = Path(__file__).parent
+    repo = here.parents[1]
+    proc = subprocess.run([sys.executable, str(script), str(repo), str(here)], capture_output=True,
+                          text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "UNDO-OK" in proc.stdout, out[-4000:]
+
+
+def test_cancel_leaves_nothing(clean):
+    a, b = _takes()
+    before_state = H.scene_state()
+    before_hash = H.fcurves_hash([a, b])
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 1  # let the run start, then cancel it
+
+    with pytest.raises(core.Cancelled):
+        operators.run_average(bpy.context, [a, b], {"iterations": 50, "tolerance": 0.0},
+                              should_stop=stop)
+    assert calls
+    assert H.scene_state() == before_state
+    assert H.fcurves_hash([a, b]) == before_hash
+    assert not bpy.context.scene.average_actions.has_result
+    assert operators.current_run() is None
+
+
+def test_failure_while_baking_leaves_nothing(clean, monkeypatch):
+    """An error half way through baking removes what was made."""
+    a, b = _takes()
+    before_state = H.scene_state()
+    from addon.blender import bake
+    real = bake.write_fcurve
+    count = []
+
+    def failing(*args, **kw):
+        count.append(1)
+        if len(count) > 5:
+            raise RuntimeError("disk full")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(bake, "write_fcurve", failing)
+    with pytest.raises(RuntimeError, match="disk full"):
+        operators.run_average(bpy.context, [a, b], {"iterations": 2})
+    assert H.scene_state() == before_state
+
+
+def test_modal_run_state():
+    """The progress state the modal operator and the panel share."""
+    run = operators.Run(total=10)
+    run.progress(3, 10, 0.5)
+    assert run.factor == pytest.approx(0.3) and "3/10" in run.text()
+    assert not run.should_stop()
+    run.stop = True
+    assert run.should_stop() and "Cancelling" in run.text()
+    assert np.isfinite(run.factor)
