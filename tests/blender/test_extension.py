@@ -1,0 +1,95 @@
+"""The extension validates with Blender's own validator (and Blender's tag list), builds into a
+zip holding only what it needs, installs from that zip and enables."""
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _scripts():
+    root = Path(bpy.__file__).resolve().parent
+    for d in sorted(root.glob("[0-9]*.[0-9]*")):
+        if (d / "scripts").is_dir():
+            return d / "scripts"
+    return Path(bpy.utils.resource_path("LOCAL")) / "scripts"
+
+
+SCRIPTS = _scripts()
+BLENDER_EXT = SCRIPTS / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+TAGS = SCRIPTS / "modules" / "_bpy_internal" / "extensions" / "tags.py"
+
+
+def _ext(*args):
+    return subprocess.run([sys.executable, str(BLENDER_EXT), *args, "--valid-tags", str(TAGS)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def build_zip(out_dir):
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    proc = _ext("build", "--source-dir", str(REPO), "--output-dir", str(out_dir))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    zips = sorted(Path(out_dir).glob("*.zip"))
+    assert len(zips) == 1, zips
+    return zips[0]
+
+
+def test_validate():
+    proc = _ext("validate", str(REPO))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Success" in proc.stdout
+
+
+def test_manifest_fields():
+    import tomllib
+    m = tomllib.loads((REPO / "blender_manifest.toml").read_text())
+    assert m["id"] == "average_actions" and m["schema_version"] == "1.0.0"
+    assert m["blender_version_min"] == "4.2.0" and m["tags"] == ["Animation"]
+    assert len(m["tagline"]) <= 64 and not m["tagline"].endswith(".")
+    assert m["license"] == ["SPDX:GPL-3.0-or-later"] and "files" in m["permissions"]
+
+
+INSTALL_SCRIPT = r"""
+import os, sys
+import bpy, addon_utils
+zip_path = sys.argv[1]
+repo = "user_default"
+repos = [r.module for r in bpy.context.preferences.extensions.repos]
+assert repo in repos, repos
+res = bpy.ops.extensions.package_install_files(filepath=zip_path, repo=repo, enable_on_install=True)
+assert res == {"FINISHED"}, res
+mod = "bl_ext.user_default.average_actions"
+assert mod in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
+assert addon_utils.check(mod) == (True, True), addon_utils.check(mod)
+assert hasattr(bpy.types, "VIEW3D_PT_average_actions")
+assert hasattr(bpy.types.Scene, "average_actions")
+assert "anim.average_actions" in {f"{m}.{o}" for m in dir(bpy.ops) for o in dir(getattr(bpy.ops, m)) if m == "anim"}
+addon_utils.disable(mod)
+assert not hasattr(bpy.types.Scene, "average_actions")
+print("EXT-OK", flush=True)
+os._exit(0)
+"""
+
+
+def test_build_install_enable(tmp_path):
+    zip_path = build_zip(tmp_path / "dist")
+    names = set(zipfile.ZipFile(zip_path).namelist())
+    assert {"__init__.py", "blender_manifest.toml", "LICENSE", "addon/__init__.py",
+            "addon/cli.py", "addon/core/__init__.py", "addon/core/pipeline.py",
+            "addon/blender/registration.py", "addon/blender/batch.py"} <= names
+    # nothing but the extension: no tests, benchmarks, sample takes, tools, docs
+    assert {n.split("/")[0] for n in names} <= {"__init__.py", "blender_manifest.toml", "LICENSE",
+                                                 "addon"}, sorted(names)
+    assert not [n for n in names if "__pycache__" in n]
+    script = tmp_path / "install.py"
+    script.write_text(INSTALL_SCRIPT)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(script), str(zip_path)], capture_output=True,
+                          text=True, timeout=300, env=env)
+    assert proc.returncode == 0 and "EXT-OK" in proc.stdout, (proc.stdout + proc.stderr)[-4000:]
