@@ -83,9 +83,11 @@ def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None 
         sh.cavity_type = "WORLD"
         sh.show_specular_highlight = True
         scene.display.light_direction = (0.3, 0.8, 0.5)  # view space: above, camera side
-        aa = ("FXAA" if fast else "8") if samples is None else ("FXAA" if samples <= 1 else
-                                          min(("5", "8", "11", "16", "32"),
-                                              key=lambda s: abs(int(s) - samples)))
+        if samples is None or (fast and samples <= 5):
+            aa = "FXAA" if fast or samples == 1 else "8"
+        else:  # many frames (fast): at most 5 AA samples, shadows make each one costly
+            levels = ("5",) if fast else ("5", "8", "11", "16", "32")
+            aa = "FXAA" if samples <= 1 else min(levels, key=lambda v: abs(int(v) - samples))
         scene.display.render_aa = aa
         try:
             vs.view_transform = "Standard"
