@@ -55,7 +55,8 @@ fi
 
 if [[ "$what" == *chroot* ]]; then
   root="$CACHE/trixie"
-  if [[ -x "$root/usr/bin/blender" && -f "$root/.installed" ]]; then
+  CHROOT_PACKAGES="blender python3-numpy libegl1 libegl-mesa0 libgl1-mesa-dri"
+  if [[ -x "$root/usr/bin/blender" && -f "$root/.installed" && "$(cat "$root/.installed")" == "$CHROOT_PACKAGES" ]]; then
     log "$root ready"
   else
     if ! command -v debootstrap >/dev/null; then
@@ -70,8 +71,9 @@ if [[ "$what" == *chroot* ]]; then
     for m in proc sys dev; do mountpoint -q "$root/$m" || mount --bind "/$m" "$root/$m"; done
     chroot "$root" /usr/bin/env DEBIAN_FRONTEND=noninteractive apt-get update -qq
     chroot "$root" /usr/bin/env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-      --no-install-recommends blender python3-numpy libegl-mesa0 libgl1-mesa-dri >"$CACHE/chroot-apt.log" 2>&1
-    touch "$root/.installed"
+      --no-install-recommends $CHROOT_PACKAGES >"$CACHE/chroot-apt.log" 2>&1 \
+      || { tail -20 "$CACHE/chroot-apt.log" >&2; exit 1; }
+    echo "$CHROOT_PACKAGES" > "$root/.installed"
   fi
 fi
 log "done"
