@@ -219,6 +219,25 @@ def _redraw(context):
             area.tag_redraw()
 
 
+def start_worker(inputs, options):
+    """Run the core on ``inputs`` in a daemon thread; return ``(Run, thread)``. The thread only
+    touches numpy data: the result (or the exception, ``core.Cancelled`` after ``run.stop``)
+    lands on the ``Run``."""
+    run = Run(options["iterations"])
+
+    def work():
+        try:
+            run.result = compute(inputs, options, run.progress, run.should_stop)
+        except BaseException as exc:  # handed to the main thread
+            run.error = exc
+        finally:
+            run.done = True
+
+    thread = threading.Thread(target=work, name="average-actions", daemon=True)
+    thread.start()
+    return run, thread
+
+
 class ANIM_OT_average_actions(bpy.types.Operator):
     """Average the active actions of the selected armatures into a new armature"""
     bl_idname = "anim.average_actions"
@@ -268,24 +287,12 @@ class ANIM_OT_average_actions(bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self._names = [o.name for o in self._objects if o.type == "ARMATURE"]
-        run = Run(self._opts["iterations"])
-        _set_current_run(run)
-        self._run = run
-
-        def work():
-            try:
-                run.result = compute(self._inputs, self._opts, run.progress, run.should_stop)
-            except BaseException as exc:  # handed to the main thread
-                run.error = exc
-            finally:
-                run.done = True
-
-        self._thread = threading.Thread(target=work, name="average-actions", daemon=True)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
         wm.modal_handler_add(self)
-        self._thread.start()
+        self._run, self._thread = start_worker(self._inputs, self._opts)
+        _set_current_run(self._run)
         return {"RUNNING_MODAL"}
 
     def _end(self, context):

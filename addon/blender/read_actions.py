@@ -98,9 +98,9 @@ def root_bone_name(obj):
     return None
 
 
-def read_take(obj, bone_names):
-    """Read ``obj``'s active action for ``bone_names``; the root location is that of
-    ``bone_names[root]`` where root is the armature's root bone."""
+def read_take(obj, bone_names, root_name=None):
+    """Read ``obj``'s active action for ``bone_names``, with the location of bone ``root_name``
+    (default: the armature's own root bone)."""
     action = action_compat.active_action(obj)
     start, end = frame_range(action)
     frames = np.arange(start, end + 1, dtype=np.float64)
@@ -108,7 +108,7 @@ def read_take(obj, bone_names):
     quats = np.empty((len(frames), len(bone_names), 4), dtype=np.float64)
     for b, name in enumerate(bone_names):
         quats[:, b] = bone_quaternions(fcurves, obj.pose.bones[name], frames)
-    root = obj.pose.bones[root_bone_name(obj)]
+    root = obj.pose.bones[root_name or root_bone_name(obj)]
     loc = _evaluate_channels(fcurves, root, "location", 3, frames)
     return TakeInput(obj.name, action.name, start, end, list(bone_names), quats, loc)
 
@@ -166,7 +166,7 @@ def read_inputs(objects, root_translation=True):
     """Validate the selected objects and read their takes. Raise InputError on bad input."""
     arms = validate_objects(objects)
     common, root, warnings = common_bones(arms)
-    takes = [read_take(o, common) for o in arms]
+    takes = [read_take(o, common, root) for o in arms]
     first = arms[0]
     modes = {n: first.pose.bones[n].rotation_mode for n in common}
     if any(not np.all(np.isfinite(t.quats)) for t in takes):

@@ -120,3 +120,29 @@ def test_modal_run_state():
     run.stop = True
     assert run.should_stop() and "Cancelling" in run.text()
     assert np.isfinite(run.factor)
+
+
+def test_modal_worker_cancels_and_finishes(clean):
+    """The worker thread the modal operator runs: Esc (``run.stop``) ends it with Cancelled and
+    nothing made; left alone it delivers a result that ``finish`` bakes."""
+    import time
+    from addon.blender import read_actions
+    a, b = _takes()
+    before_state = H.scene_state()
+    opts = operators.merged_options({"iterations": 200, "tolerance": 0.0})
+    inputs = read_actions.read_inputs([a, b])
+    run, thread = operators.start_worker(inputs, opts)
+    run.stop = True
+    thread.join(60)
+    assert run.done and isinstance(run.error, core.Cancelled)
+    assert H.scene_state() == before_state
+
+    opts = operators.merged_options({"iterations": 3})
+    run, thread = operators.start_worker(inputs, opts)
+    deadline = time.time() + 60
+    while not run.done and time.time() < deadline:
+        time.sleep(0.05)
+    thread.join(1)
+    assert run.done and run.error is None and run.iteration >= 1
+    outcome = operators.finish(bpy.context, [a, b], inputs, run.result, opts, run.started)
+    assert outcome.object.name == "TakeA_average"
