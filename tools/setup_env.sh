@@ -55,7 +55,7 @@ fi
 
 if [[ "$what" == *chroot* ]]; then
   root="$CACHE/trixie"
-  CHROOT_PACKAGES="blender python3-numpy libegl1 libegl-mesa0 libgl1-mesa-dri"
+  CHROOT_PACKAGES="blender python3-numpy libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth"
   if [[ -x "$root/usr/bin/blender" && -f "$root/.installed" && "$(cat "$root/.installed")" == "$CHROOT_PACKAGES" ]]; then
     log "$root ready"
   else
