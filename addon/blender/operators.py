@@ -28,6 +28,8 @@ DEFAULT_OPTIONS = {
     "cost": "abs",
     "fps": None,
     "root_translation": True,
+    "schedule": "coarse-to-fine",
+    "report_dir": None,
 }
 
 
@@ -63,6 +65,7 @@ def core_kwargs(inputs, options):
         bone_names=list(inputs.bone_names),
         take_names=[f"{t.object_name}:{t.action_name}" for t in inputs.takes],
         root_index=inputs.root_index,
+        schedule=options.get("schedule") or "coarse-to-fine",
     )
     if options.get("root_translation", True):
         kwargs["root_positions"] = [t.root_location for t in inputs.takes]
@@ -131,8 +134,20 @@ def finish(context, objects, inputs, result, options, started=None):
                            root_translation=options.get("root_translation", True))
     outcome = Outcome(obj, result, inputs, list(inputs.warnings),
                       time.perf_counter() - started if started else 0.0)
+    # the inputs stay selected beside the new armature (which is active), so that the Graph
+    # Editor shows the averaged curves together with the takes' curves
+    for o in objects:
+        o.select_set(True)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
     store_summary(context.scene, outcome)
     remember_for_renders(outcome, objects)
+    if options.get("report_dir"):
+        from . import report_ops
+        try:
+            report_ops.write_run_report(context, outcome, options["report_dir"])
+        except OSError as exc:
+            outcome.warnings.append(f"the report could not be written: {exc}")
     return outcome
 
 

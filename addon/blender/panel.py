@@ -42,6 +42,7 @@ def draw_settings(layout, context, settings):
     if settings.init == "RANDOM":
         col.prop(settings, "seed")
     col.prop(settings, "band")
+    col.prop(settings, "schedule")
     col.prop(settings, "root_translation")
 
 

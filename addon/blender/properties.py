@@ -16,7 +16,13 @@ COSTS = (
     ("ABS", "1 - |q.p|", "Sign-invariant quaternion distance", 0),
     ("DOT", "1 - q.p", "The paper's literal cost (sign-sensitive)", 1),
 )
+SCHEDULES = (
+    ("COARSE_TO_FINE", "Coarse to Fine",
+     "Align to smoothed takes for the first 45 % of the iterations, then to the takes (lower costs)", 0),
+    ("PLAIN", "Plain", "The paper's DBA: every iteration aligns to the takes themselves", 1),
+)
 CORE_MODE = {"PER_BONE": "per-bone", "WHOLE_BODY": "whole-body"}
+CORE_SCHEDULE = {"COARSE_TO_FINE": "coarse-to-fine", "PLAIN": "plain"}
 
 
 class AverageActionsSettings(bpy.types.PropertyGroup):
@@ -38,6 +44,13 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
                        description="Local cost of the time alignment")
     root_translation: BoolProperty(name="Root Translation", default=True,
                                    description="Average and key the root bone's location too")
+    schedule: EnumProperty(name="Schedule", items=SCHEDULES, default="COARSE_TO_FINE",
+                           description="How the averaging iterations are spent")
+    report_dir: StringProperty(name="Report Folder", default="//average_actions", subtype="DIR_PATH",
+                               description="Where each run writes report.html, metrics.json and "
+                                           "distances.csv (// is the blend file's folder; an unsaved "
+                                           "file uses the temporary folder)")
+    last_report: StringProperty(name="Last Report", default="", subtype="FILE_PATH")
 
     # Progress of a running average (shown in the panel).
     running: BoolProperty(name="Running", default=False, options={"SKIP_SAVE"})
@@ -71,6 +84,8 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
             "cost": self.cost.lower(),
             "fps": fps,
             "root_translation": bool(self.root_translation),
+            "schedule": CORE_SCHEDULE[self.schedule],
+            "report_dir": self.report_dir,
         }
 
 

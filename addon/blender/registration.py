@@ -8,9 +8,9 @@ import importlib
 import bpy
 from bpy.app.handlers import persistent
 
-from . import operators, panel, properties
+from . import operators, panel, properties, report_ops
 
-MODULES = [properties, operators, panel]
+MODULES = [properties, operators, panel, report_ops]
 # Optional sub-packages registered when present (each with CLASSES and/or register()).
 OPTIONAL = ["render"]
 

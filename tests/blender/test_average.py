@@ -42,7 +42,8 @@ def test_identical_takes_give_back_the_take(clean, mode):
     assert bpy.ops.anim.average_actions() == {"FINISHED"}
     new = bpy.context.view_layer.objects.active
     assert new not in (a, b, c) and new.type == "ARMATURE" and new.select_get()
-    assert [o for o in bpy.context.selected_objects] == [new]
+    # the new armature is active; the inputs stay selected beside it (Graph Editor comparison)
+    assert set(bpy.context.selected_objects) == {new, a, b, c}
     assert new.data != a.data and [bn.name for bn in new.data.bones] == [bn.name for bn in a.data.bones]
     for pb in new.pose.bones:
         assert pb.rotation_mode == a.pose.bones[pb.name].rotation_mode
