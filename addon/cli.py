@@ -141,7 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=_resolution, default=(640, 480), help="render size WIDTHxHEIGHT")
     p.add_argument("--engine", choices=("WORKBENCH", "CYCLES", "EEVEE"), default="WORKBENCH",
                    help="render engine (default WORKBENCH)")
-    p.add_argument("--samples", type=_positive_int, default=16, help="render samples (Cycles/EEVEE)")
+    p.add_argument("--samples", type=_positive_int, default=None,
+                   help="render samples (default: the engine's own; Workbench anti-aliasing passes)")
     p.add_argument("--layout", choices=("overlay", "row"), default="overlay",
                    help="turntable: takes as ghosts over the average, or side by side")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
