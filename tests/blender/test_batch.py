@@ -61,6 +61,11 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
     ang = np.degrees(rotations.quat_angle(ref.smoothed, got.quats[:, idx]))
     assert np.median(ang) < 0.05 and np.mean(ang) < 0.5, (np.median(ang), np.mean(ang), ang.max())
     assert np.abs(ref.root_smoothed - got.root_positions).max() < 1e-2
+    # the exported BVH keeps the takes' own axes: the same offsets as the first take
+    back = bvh.read_bvh(str(out / "average.bvh"))
+    for name in datas[0].joint_names:
+        np.testing.assert_allclose(back.joints[back.joint_index(name)].offset,
+                                   datas[0].joints[datas[0].joint_index(name)].offset, atol=1e-4)
 
 
 def test_batch_zero_frame_time(clean, tmp_path):
