@@ -191,7 +191,8 @@ def options_from_args(args) -> dict:
     return {
         "mode": args.mode, "iterations": args.iterations, "tolerance": args.tolerance,
         "window": args.window, "init": args.init, "seed": args.seed, "band": args.band,
-        "cost": args.cost, "schedule": args.schedule, "fps": args.fps, "root_translation": not args.no_root_translation,
+        "cost": args.cost, "schedule": args.schedule, "fps": args.fps,
+        "root_translation": not args.no_root_translation,
         "render": args.render, "frames": args.frames, "resolution": args.resolution,
         "engine": args.engine, "samples": args.samples, "layout": args.layout, "quiet": args.quiet,
     }
@@ -267,7 +268,8 @@ def run_numpy(inputs, out_dir: Path, options: dict) -> int:
         root_positions=[t.root_positions for t in takes] if use_root else None,
         mode=options["mode"], iterations=options["iterations"], tolerance=options["tolerance"],
         window=options["window"], init=options["init"], seed=options["seed"], band=options["band"],
-        cost=options["cost"], schedule=options.get("schedule", "coarse-to-fine"), bone_names=names, take_names=[t.name for t in takes],
+        cost=options["cost"], schedule=options.get("schedule", "coarse-to-fine"),
+        bone_names=names, take_names=[t.name for t in takes],
         progress=progress_printer(options.get("quiet", False)),
     )
     out_dir.mkdir(parents=True, exist_ok=True)
