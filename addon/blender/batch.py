@@ -21,8 +21,12 @@ from ..core import bvh as core_bvh
 from . import operators
 from .read_actions import InputError
 
-# The takes are Z up like Blender: import them without axis conversion.
+# The importer bakes an axis conversion into the bones, which would change the exported
+# average.bvh: import without one, so that bones, actions and average.bvh keep the takes' own
+# axes, then stand the armature objects up the way File > Import does by default (BVH worlds
+# are Y up, -Z forward). Blender's BVH exporter ignores the object's transform.
 AXIS = {"axis_forward": "Y", "axis_up": "Z"}
+VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 DEFAULT_FPS = 100.0
 _FRAME_TIME = re.compile(r"^(\s*Frame\s+Time\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
@@ -123,8 +127,11 @@ def prepare_input(path, fps, tmp_dir):
     return out, data
 
 
-def import_take(path, name):
-    """Import one BVH with Blender's importer; return the new armature object."""
+def import_take(path, name, upright=True):
+    """Import one BVH with Blender's importer; return the new armature object.
+
+    ``upright``: turn the object from the BVH's Y-up world to Blender's Z up (object transform
+    only; the bones and the action are the file's own)."""
     before = set(bpy.data.objects)
     bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
                             update_scene_fps=False, update_scene_duration=False, frame_start=1,
@@ -136,6 +143,9 @@ def import_take(path, name):
     obj.name = name
     if obj.animation_data and obj.animation_data.action:
         obj.animation_data.action.name = name
+    if upright:
+        from bpy_extras.io_utils import axis_conversion
+        obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world
     return obj
 
 

@@ -68,6 +68,25 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
                                    datas[0].joints[datas[0].joint_index(name)].offset, atol=1e-4)
 
 
+def test_batch_figures_stand_upright_in_the_blend(clean, tmp_path):
+    """The takes' worlds are Y up: in average.blend the figures stand on Blender's Z axis."""
+    out = tmp_path / "out"
+    assert batch.run_batch(_inputs(2), out, dict(OPTIONS, iterations=1)) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(out / "average.blend"))
+    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    assert len(arms) == 3  # two takes and the average
+    scene = bpy.context.scene
+    scene.frame_set(scene.frame_start)
+    for obj in arms:
+        head = obj.matrix_world @ obj.pose.bones["Head"].head
+        foot = obj.matrix_world @ obj.pose.bones["LeftFoot"].head
+        hips = obj.matrix_world @ obj.pose.bones["Hips"].head
+        height = head.z - foot.z
+        assert height > 100.0, (obj.name, tuple(head), tuple(foot))  # ~1.5 m tall in cm, along Z
+        assert abs(head.x - foot.x) < 0.3 * height and abs(head.y - foot.y) < 0.3 * height
+        assert foot.z < hips.z < head.z
+
+
 def test_batch_zero_frame_time(clean, tmp_path):
     """'Frame Time: 0.0' (as in the real karate takes) is read at 100 Hz from a fixed copy."""
     src = _inputs(2)
