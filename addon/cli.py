@@ -123,9 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", type=_positive_int, default=10, help="Gaussian smoothing window in frames (0: off)")
     p.add_argument("--init", choices=INITS, default="medoid", help="initial average (default medoid)")
     p.add_argument("--seed", type=int, default=0, help="seed for --init random")
-    p.add_argument("--schedule", choices=SCHEDULES, default="coarse-to-fine",
-                   help="coarse-to-fine: first align to smoothed takes (lower costs, default); "
-                        "plain: the paper's DBA")
+    p.add_argument("--schedule", choices=SCHEDULES, default="plain",
+                   help="plain: the paper's DBA (default); coarse-to-fine: first align to "
+                        "smoothed takes (can reach lower costs; not on every motion)")
     p.add_argument("--band", type=_positive_float, default=None,
                    help="Sakoe-Chiba band as a fraction of the length, e.g. 0.1 (default: none)")
     p.add_argument("--cost", choices=COSTS, default="abs",
@@ -268,7 +268,7 @@ def run_numpy(inputs, out_dir: Path, options: dict) -> int:
         root_positions=[t.root_positions for t in takes] if use_root else None,
         mode=options["mode"], iterations=options["iterations"], tolerance=options["tolerance"],
         window=options["window"], init=options["init"], seed=options["seed"], band=options["band"],
-        cost=options["cost"], schedule=options.get("schedule", "coarse-to-fine"),
+        cost=options["cost"], schedule=options.get("schedule", "plain"),
         bone_names=names, take_names=[t.name for t in takes],
         progress=progress_printer(options.get("quiet", False)),
     )

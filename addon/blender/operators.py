@@ -28,7 +28,7 @@ DEFAULT_OPTIONS = {
     "cost": "abs",
     "fps": None,
     "root_translation": True,
-    "schedule": "coarse-to-fine",
+    "schedule": "plain",
     "report_dir": None,
 }
 
@@ -65,7 +65,7 @@ def core_kwargs(inputs, options):
         bone_names=list(inputs.bone_names),
         take_names=[f"{t.object_name}:{t.action_name}" for t in inputs.takes],
         root_index=inputs.root_index,
-        schedule=options.get("schedule") or "coarse-to-fine",
+        schedule=options.get("schedule") or "plain",
     )
     if options.get("root_translation", True):
         kwargs["root_positions"] = [t.root_location for t in inputs.takes]

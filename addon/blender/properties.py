@@ -17,9 +17,10 @@ COSTS = (
     ("DOT", "1 - q.p", "The paper's literal cost (sign-sensitive)", 1),
 )
 SCHEDULES = (
+    ("PLAIN", "Plain", "The paper's DBA: every iteration aligns to the takes themselves", 0),
     ("COARSE_TO_FINE", "Coarse to Fine",
-     "Align to smoothed takes for the first 45 % of the iterations, then to the takes (lower costs)", 0),
-    ("PLAIN", "Plain", "The paper's DBA: every iteration aligns to the takes themselves", 1),
+     "Align to smoothed takes for the first 45 % of the iterations, then to the takes "
+     "(can reach lower costs, not on every motion)", 1),
 )
 CORE_MODE = {"PER_BONE": "per-bone", "WHOLE_BODY": "whole-body"}
 CORE_SCHEDULE = {"COARSE_TO_FINE": "coarse-to-fine", "PLAIN": "plain"}
@@ -44,7 +45,7 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
                        description="Local cost of the time alignment")
     root_translation: BoolProperty(name="Root Translation", default=True,
                                    description="Average and key the root bone's location too")
-    schedule: EnumProperty(name="Schedule", items=SCHEDULES, default="COARSE_TO_FINE",
+    schedule: EnumProperty(name="Schedule", items=SCHEDULES, default="PLAIN",
                            description="How the averaging iterations are spent")
     report_dir: StringProperty(name="Report Folder", default="//average_actions", subtype="DIR_PATH",
                                description="Where each run writes report.html, metrics.json and "

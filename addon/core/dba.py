@@ -199,7 +199,8 @@ def coarse_to_fine_stages(iterations: int, n_frames: int) -> list:
     settle in a worse fixed point. Aligning first to Gaussian-smoothed takes (windows of 1/7,
     1/14 and 1/28 of the length, 15 % of the iterations each) removes the fine detail that
     creates those poor fixed points; the remaining iterations then refine on the takes
-    themselves. Runs with fewer than 7 iterations, or takes too short for a 3-frame window,
+    themselves. It is a heuristic too: it can also settle in a worse fixed point than plain DBA,
+    for example when a fast movement comes out compressed in time. Runs with fewer than 7 iterations, or takes too short for a 3-frame window,
     have no coarse stages.
     """
     per = int(iterations * COARSE_SHARE)
@@ -226,7 +227,7 @@ def dba(
     cost: str = "abs",
     root_positions=None,
     root_index: int = 0,
-    schedule: str = "coarse-to-fine",
+    schedule: str = "plain",
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
@@ -250,11 +251,12 @@ def dba(
         Root positions, averaged along the root bone's warping paths (per-bone mode) or the
         shared paths (whole-body mode) of the returned average: the plain mean of the positions
         aligned to each frame.
-    schedule : ``"coarse-to-fine"`` (default) or ``"plain"``
+    schedule : ``"plain"`` (default) or ``"coarse-to-fine"``
         ``plain`` is the paper's DBA: every iteration aligns the takes to the average.
         ``coarse-to-fine`` first aligns to Gaussian-smoothed takes for a share of the
         iterations (see :func:`coarse_to_fine_stages`), which reaches lower costs from the same
-        start. ``cost_history`` entries of a coarse stage are costs against that stage's
+        start on some motions (e.g. ShoriunRiu_1/mae_geri_right) and higher on others (a fast
+        kick snap can come out compressed in time: sample_bvh/). ``cost_history`` entries of a coarse stage are costs against that stage's
         smoothed takes (``history_window`` gives the window of every entry, 0 for the takes
         themselves); the tolerance applies to the last stage, on the takes themselves.
     progress : callable ``(iteration, iterations, total_cost)``, optional

@@ -183,7 +183,7 @@ def average_takes(
     bone_names=None,
     take_names=None,
     root_index: int = 0,
-    schedule: str = "coarse-to-fine",
+    schedule: str = "plain",
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
@@ -206,9 +206,9 @@ def average_takes(
     cost : ``"abs"`` (1 - |q . p|, sign-invariant) or ``"dot"`` (the paper's literal 1 - q . p).
     bone_names, take_names : labels for the result and for error messages.
     root_index : index of the root bone (for root positions and warnings).
-    schedule : ``"coarse-to-fine"`` (default: a share of the iterations first aligns to smoothed
-        takes, which reaches lower costs) or ``"plain"`` (the paper's DBA); see
-        :func:`dba.coarse_to_fine_stages`.
+    schedule : ``"plain"`` (default: the paper's DBA) or ``"coarse-to-fine"`` (a share of the
+        iterations first aligns to smoothed takes, which reaches lower costs on some motions and
+        higher on others); see :func:`dba.coarse_to_fine_stages`.
     progress : ``progress(iteration, iterations, total_cost)`` after every DBA iteration.
     should_stop : returns True to cancel; the run then raises :class:`Cancelled`.
 

@@ -307,7 +307,7 @@ def test_coarse_to_fine_stages_split_the_iterations():
 def test_coarse_to_fine_history_and_tolerance_in_the_last_stage():
     takes = warped_takes(1)
     tol = 1e-3
-    res = DBA.dba(takes, iterations=100, tolerance=tol, init="first")
+    res = DBA.dba(takes, iterations=100, tolerance=tol, init="first", schedule="coarse-to-fine")
     stages = DBA.coarse_to_fine_stages(100, takes.shape[1])
     coarse = sum(n for _, n in stages)
     assert res.stages[:-1] == stages and res.stages[-1] == (0, 100 - coarse)
@@ -332,5 +332,5 @@ def test_coarse_to_fine_reaches_a_lower_cost_than_plain_dba_on_real_like_data():
     for seed in (1, 2, 3):
         takes = warped_takes(seed)
         plain = DBA.dba(takes, iterations=40, tolerance=0, init="first", schedule="plain")
-        c2f = DBA.dba(takes, iterations=40, tolerance=0, init="first")
+        c2f = DBA.dba(takes, iterations=40, tolerance=0, init="first", schedule="coarse-to-fine")
         assert min(c2f.cost_history) <= min(plain.cost_history) * 1.01

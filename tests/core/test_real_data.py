@@ -5,6 +5,11 @@ run 100 iterations on the same sign-aligned, resampled quaternions and are measu
 way: our normalized DTW distance (cost 1 - |q . p|) of the average to every take, averaged over
 the takes. tslearn averages 4-vectors (Euclidean DTW, arithmetic means), so its result is
 renormalised to unit quaternions before it is measured.
+
+The comparison runs our coarse-to-fine schedule, which reaches the issue's bar (no bone worse
+than tslearn by more than 1 %). The paper's plain DBA (our default) is a local descent that
+settles, from this start, in fixed points up to 2.4 % worse than tslearn's on two bones and
+about equal on average; the last test states that.
 """
 
 import os
@@ -52,6 +57,7 @@ def comparison():
     result = average_takes(
         [t.quats for t in takes], mode="per-bone", iterations=ITERATIONS, tolerance=0, window=0,
         init="first", bone_names=takes[0].bones, take_names=[t.name for t in takes],
+        schedule="coarse-to-fine",
     )
     n_k, n_l, n_b = result.resampled.shape[:3]
     theirs = np.empty(n_b)
@@ -73,6 +79,7 @@ def test_run_settings_are_honoured(comparison):
     assert result.iterations == ITERATIONS and not result.converged
     assert len(result.cost_history) == ITERATIONS + 1
     assert result.initial_take == 0
+    assert result.settings["schedule"] == "coarse-to-fine"
     # no smoothing: the smoothed average is the raw one
     np.testing.assert_allclose(np.abs(np.sum(result.smoothed * result.raw, axis=-1)), 1.0, atol=1e-12)
     np.testing.assert_allclose(result.bone_mean, result.bone_mean_raw, rtol=0, atol=1e-15)
@@ -92,3 +99,17 @@ def test_every_bone_is_no_worse_than_tslearn(comparison):
     worse = [row for row, o, t in zip(rows, ours, theirs) if o > SLACK * t]
     assert not worse, "bones worse than tslearn by more than 1 %:\n" + "\n".join(worse) + \
         "\nall bones:\n" + "\n".join(rows)
+
+
+def test_plain_dba_is_close_to_tslearn(comparison):
+    """The paper's DBA from the same start: about tslearn's quality, not better on every bone."""
+    takes, _, theirs = comparison
+    plain = average_takes(
+        [t.quats for t in takes], mode="per-bone", iterations=ITERATIONS, tolerance=0, window=0,
+        init="first", bone_names=takes[0].bones, schedule="plain",
+    )
+    ratio = plain.bone_mean / theirs
+    # measured: mean ratio 0.999, worst bone 1.024 (RightThigh); a different fixed point, not
+    # a defect (started from tslearn's average, plain DBA stays there)
+    assert ratio.mean() <= 1.005, ratio
+    assert ratio.max() <= 1.03, dict(zip(plain.bone_names, np.round(ratio, 3)))
