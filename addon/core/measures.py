@@ -35,6 +35,18 @@ def bone_statistics(distances):
     return mean, std
 
 
+def bone_distances(average, takes, *, cost="abs", band=None, should_stop=None,
+                   chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES, paths=False):
+    """Per-bone normalized distances ``(K, B)`` of ``average`` to every take, their mean and
+    standard deviation over the takes, and the per-bone alignment (with paths if asked)."""
+    takes = np.asarray(takes, dtype=np.float64)
+    al = align(average, takes, mode="per-bone", cost=cost, band=band, should_stop=should_stop,
+               chunk_bytes=chunk_bytes, paths=paths)
+    nd = _dtw.normalized_distance(al.cost, len(average), takes.shape[1])
+    mean, std = bone_statistics(nd)
+    return nd, mean, std, al
+
+
 def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone", should_stop=None,
             chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES) -> Measures:
     """Distances of ``average`` ``(L, B, 4)`` to every take ``(K, T, B, 4)``."""
@@ -43,10 +55,9 @@ def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone", sh
     n_k, n_t, n_b = takes.shape[:3]
     n_l = average.shape[0]
     kw = dict(cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes)
-    per_bone = align(average, takes, mode="per-bone", **kw)
+    # the per-bone paths are needed only for the spread of per-bone mode
+    nd, mean, std, per_bone = bone_distances(average, takes, paths=spread_mode == "per-bone", **kw)
     whole = align(average, takes, mode="whole-body", **kw)
-    nd = _dtw.normalized_distance(per_bone.cost, n_l, n_t)
-    mean, std = bone_statistics(nd)
     wb = _dtw.normalized_distance(whole.cost, n_l, n_t) / n_b
     paths = []
     for k in range(n_k):

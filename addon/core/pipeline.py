@@ -17,7 +17,7 @@ import numpy as np
 
 from . import dtw as _dtw
 from .dba import INITS, MODES, SCHEDULES, dba
-from .measures import measure
+from .measures import bone_distances, measure
 from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
@@ -262,7 +262,9 @@ def average_takes(
     t0 = time.perf_counter()
     kw = dict(cost=cost, band=band, spread_mode=mode, should_stop=should_stop, chunk_bytes=chunk_bytes)
     m = measure(smoothed, resampled, **kw)
-    m_raw = measure(raw, resampled, **kw)
+    # the raw average needs only its per-bone distances (Table 1 before smoothing)
+    nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, cost=cost, band=band,
+                                                  should_stop=should_stop, chunk_bytes=chunk_bytes)
     seconds["measures"] = time.perf_counter() - t0
     seconds["total"] = sum(seconds.values())
 
@@ -278,8 +280,8 @@ def average_takes(
         resampled=resampled, root_resampled=root_res, bone_names=bone_names, take_names=take_names,
         take_lengths=lengths, frames=n_l, mode=mode, iterations=res.iterations, converged=res.converged,
         cost_history=list(res.cost_history), normalized_distance=m.normalized_distance,
-        normalized_distance_raw=m_raw.normalized_distance, bone_mean=m.bone_mean, bone_std=m.bone_std,
-        bone_mean_raw=m_raw.bone_mean, bone_std_raw=m_raw.bone_std,
+        normalized_distance_raw=nd_raw, bone_mean=m.bone_mean, bone_std=m.bone_std,
+        bone_mean_raw=mean_raw, bone_std_raw=std_raw,
         whole_body_distance=m.whole_body_distance, paths=m.paths, spread_deg=m.spread_deg,
         seconds=seconds, settings=settings, initial_take=res.initial_take,
     )
