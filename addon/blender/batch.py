@@ -27,7 +27,6 @@ from .read_actions import InputError
 # are Y up, -Z forward). Blender's BVH exporter ignores the object's transform.
 AXIS = {"axis_forward": "Y", "axis_up": "Z"}
 VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
-DEFAULT_FPS = 100.0
 _FRAME_TIME = re.compile(r"^(\s*Frame\s+Time\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
 
@@ -82,37 +81,15 @@ def _op_exists(idname):
         return False
 
 
-def frame_time_of(path):
-    """The ``Frame Time`` value of a BVH file as written (None when absent or not a number)."""
-    with open(path, "r", encoding="utf-8", errors="replace") as fh:
-        text = fh.read()
-    m = _FRAME_TIME.search(text)
-    if not m:
-        return None
-    try:
-        return float(m.group(2))
-    except ValueError:
-        return None
-
-
-def take_rate(path, fps=None):
-    """Frames per second of a BVH file: its own valid frame time, else ``fps``, else 100."""
-    ft = frame_time_of(path)
-    if ft is not None and ft > 0:
-        return 1.0 / ft
-    return float(fps or DEFAULT_FPS)
-
-
 def prepare_input(path, fps, tmp_dir):
     """Validate a BVH with the core's reader; return the path Blender should import: the file
     itself, or a fixed copy in ``tmp_dir`` when its frame time is missing, zero or not a number
     (``fps`` or 100 Hz is used then; the input file is never modified)."""
     data = core_bvh.read_bvh(str(path), fps=fps)
-    ft = frame_time_of(path)
-    if ft is not None and ft > 0:
+    if data.file_frame_time == data.frame_time:  # the file's own frame time is valid
         return Path(path), data
-    rate = take_rate(path, fps)
-    log(f"{path}: Frame Time {ft} is not valid, using {rate:g} fps")
+    rate = data.fps  # the reader's fallback: ``fps``, else 100 Hz
+    log(f"{path}: Frame Time {data.file_frame_time} is not valid, using {rate:g} fps")
     with open(path, "r", encoding="utf-8", errors="replace") as fh:
         text = fh.read()
     fixed, n = _FRAME_TIME.subn(lambda m: f"{m.group(1)}{1.0 / rate:.8f}{m.group(3)}", text, count=1)
@@ -188,7 +165,7 @@ def run_batch(inputs, out_dir, options=None):
             except (core_bvh.BvhError, ValueError, OSError) as exc:
                 log(f"cannot read {p}: {exc}")
                 return 2
-        fps = take_rate(inputs[0], fps)
+        fps = prepared[0][1].fps
         options["fps"] = fps
 
         _fresh_scene()
