@@ -218,15 +218,11 @@ def write_outputs(out_dir: Path, result, metrics_extra: dict, images=None, order
     metrics = result.to_metrics()
     metrics.update(metrics_extra)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
-    written = {"metrics": out_dir / "metrics.json"}
-    try:
-        from .report.html import write_report
-    except ImportError:  # the report module is optional in minimal installs
-        write_report = None
-    if write_report is not None:
-        written["report"] = write_report(out_dir, result, images=images, orders=orders)
-        written["distances"] = out_dir / "distances.csv"
-    return written
+    from .report.html import write_report
+
+    return {"metrics": out_dir / "metrics.json",
+            "report": write_report(out_dir, result, images=images, orders=orders),
+            "distances": out_dir / "distances.csv"}
 
 
 def run_numpy(inputs, out_dir: Path, options: dict) -> int:

@@ -44,7 +44,7 @@ def write_run_report(context, outcome, report_dir: str) -> Path:
         "warnings": list(outcome.warnings),
     }
     written = cli.write_outputs(folder, outcome.result, extra, orders=orders)
-    page = written.get("report", folder / "metrics.json")
+    page = written["report"]
     settings = getattr(context.scene, "average_actions", None)
     if settings is not None:
         settings.last_report = str(page)

@@ -65,12 +65,6 @@ def motion_azimuth(traj_xy) -> float:
     return math.degrees(math.atan2(a[1], a[0])) + 60.0
 
 
-def _clear_old(folder: Path, patterns) -> None:
-    for pat in patterns:
-        for f in folder.glob(pat):
-            f.unlink()
-
-
 def image_pixels(path) -> np.ndarray:
     """(H, W, 3) uint8 top-down pixels of a PNG, read through Blender's image loader."""
     img = bpy.data.images.load(str(path), check_existing=False)
@@ -88,7 +82,7 @@ def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
     out = Path(job["out_dir"]) / "renders" / SUBDIR
     out.mkdir(parents=True, exist_ok=True)
-    _clear_old(out, ["frame_*.png", "contact_sheet.png"])
+    stage.clear_outputs(out, ["frame_*.png", "contact_sheet.png"])
     ghosts = bool(job.get("kick_ghosts", False))
     cast = actors.cast(scene, job["average"], job.get("takes", []) if ghosts else [],
                        job.get("paths"), job.get("take_lengths"), layout="overlay")

@@ -276,3 +276,10 @@ def add_lights(scene, coll, lo, hi):
             data.energy = rel * (size * 1.5) ** 2  # watts grow with distance^2: same light
         made.append(obj)
     return made
+
+
+def clear_outputs(folder, patterns) -> None:
+    """Remove a render's own earlier files (``patterns`` in ``folder``), nothing else."""
+    for pattern in patterns:
+        for f in folder.glob(pattern):
+            f.unlink()

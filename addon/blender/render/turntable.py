@@ -57,8 +57,7 @@ def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
     out = Path(job["out_dir"]) / "renders" / SUBDIR
     out.mkdir(parents=True, exist_ok=True)
-    for old in list(out.glob("turntable_*.png")) + list(out.glob("turntable.mp4")):
-        old.unlink()
+    stage.clear_outputs(out, ["turntable_*.png", "turntable.mp4"])
     layout = job.get("layout", "overlay")
     if layout not in ("overlay", "row"):
         raise ValueError(f"layout must be 'overlay' or 'row', not {layout!r}")
