@@ -162,23 +162,19 @@ class BvhData:
         """Position channel names of the joint in file order, e.g. ["Xposition", ...]."""
         return [c for c in self.joints[self._index(joint_index)].channels if c in POSITION_CHANNELS]
 
-    def rotation_columns(self, joint_index) -> np.ndarray:
-        """Columns of ``motion`` of the joint's rotation channels, in file order (int array)."""
+    def _columns(self, joint_index, kinds) -> np.ndarray:
         i = self._index(joint_index)
         start = self.channel_start(i)
-        return np.array(
-            [start + k for k, c in enumerate(self.joints[i].channels) if c in ROTATION_CHANNELS],
-            dtype=np.intp,
-        )
+        return np.array([start + k for k, c in enumerate(self.joints[i].channels) if c in kinds],
+                        dtype=np.intp)
+
+    def rotation_columns(self, joint_index) -> np.ndarray:
+        """Columns of ``motion`` of the joint's rotation channels, in file order (int array)."""
+        return self._columns(joint_index, ROTATION_CHANNELS)
 
     def position_columns(self, joint_index) -> np.ndarray:
         """Columns of ``motion`` of the joint's position channels, in file order (int array)."""
-        i = self._index(joint_index)
-        start = self.channel_start(i)
-        return np.array(
-            [start + k for k, c in enumerate(self.joints[i].channels) if c in POSITION_CHANNELS],
-            dtype=np.intp,
-        )
+        return self._columns(joint_index, POSITION_CHANNELS)
 
     def rotations_deg(self, joint_index) -> np.ndarray:
         """``(n_frames, 3)`` rotation values in degrees ordered X, Y, Z (NOT file order).
