@@ -14,6 +14,7 @@ import numpy as np
 
 from . import dtw as _dtw
 from .dba import align
+from .engine import Engine
 from .rotations import quat_angle
 
 
@@ -35,26 +36,24 @@ def bone_statistics(distances):
     return mean, std
 
 
-def bone_distances(average, takes, *, cost="abs", band=None, should_stop=None,
-                   chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES, paths=False):
+def bone_distances(average, takes, *, cost="abs", band=None, engine: Engine | None = None, paths=False):
     """Per-bone normalized distances ``(K, B)`` of ``average`` to every take, their mean and
     standard deviation over the takes, and the per-bone alignment (with paths if asked)."""
     takes = np.asarray(takes, dtype=np.float64)
-    al = align(average, takes, mode="per-bone", cost=cost, band=band, should_stop=should_stop,
-               chunk_bytes=chunk_bytes, paths=paths)
+    al = align(average, takes, mode="per-bone", cost=cost, band=band, engine=engine, paths=paths)
     nd = _dtw.normalized_distance(al.cost, len(average), takes.shape[1])
     mean, std = bone_statistics(nd)
     return nd, mean, std, al
 
 
-def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone", should_stop=None,
-            chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES) -> Measures:
+def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone",
+            engine: Engine | None = None) -> Measures:
     """Distances of ``average`` ``(L, B, 4)`` to every take ``(K, T, B, 4)``."""
     average = np.asarray(average, dtype=np.float64)
     takes = np.asarray(takes, dtype=np.float64)
     n_k, n_t, n_b = takes.shape[:3]
     n_l = average.shape[0]
-    kw = dict(cost=cost, band=band, should_stop=should_stop, chunk_bytes=chunk_bytes)
+    kw = dict(cost=cost, band=band, engine=engine)
     # the per-bone paths are needed only for the spread of per-bone mode
     nd, mean, std, per_bone = bone_distances(average, takes, paths=spread_mode == "per-bone", **kw)
     whole = align(average, takes, mode="whole-body", **kw)

@@ -16,13 +16,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dtw as _dtw
-from .dba import INITS, MODES, SCHEDULES, dba
+from .dba import dba
+from .engine import Engine
 from .measures import bone_distances, measure
+from .options import AverageOptions, OptionError  # noqa: F401  (raised by validation)
+from .progress import emit
 from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
 
 Cancelled = _dtw.Cancelled
+METRICS_SCHEMA_VERSION = 1
 
 
 @dataclass
@@ -66,15 +70,6 @@ class AverageResult:
         """Mean normalized distance over every take and bone."""
         return float(np.mean(self.normalized_distance))
 
-    def take_frame_for(self, take: int) -> np.ndarray:
-        """For every average frame, the first frame of take ``take`` (resampled) aligned to it."""
-        path = self.paths[take]
-        out = np.zeros(self.frames, dtype=np.int64)
-        first = np.ones(path.shape[0], dtype=bool)
-        first[1:] = path[1:, 0] != path[:-1, 0]
-        out[path[first, 0]] = path[first, 1]
-        return out
-
     def to_metrics(self) -> dict:
         """The JSON-ready ``metrics.json`` document."""
 
@@ -86,6 +81,7 @@ class AverageResult:
             return np.where(np.isfinite(a), a, None).tolist()
 
         return {
+            "schema_version": METRICS_SCHEMA_VERSION,
             "mode": self.mode,
             "takes": list(self.take_names),
             "take_frames": [int(n) for n in self.take_lengths],
@@ -170,23 +166,16 @@ def prepare_takes(takes):
 
 def average_takes(
     takes,
+    options: AverageOptions | None = None,
     *,
     root_positions=None,
-    mode: str = "per-bone",
-    iterations: int = 100,
-    tolerance: float = 1e-5,
-    window: int = 10,
-    init: str = "medoid",
-    seed: int = 0,
-    band: float | None = None,
-    cost: str = "abs",
     bone_names=None,
     take_names=None,
     root_index: int = 0,
-    schedule: str = "plain",
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
+    **settings,
 ) -> AverageResult:
     """Average several takes of one motion into one.
 
@@ -195,37 +184,39 @@ def average_takes(
     takes : list of arrays ``(T_k, B, 4)``
         Every take's rotations as unit quaternions (w, x, y, z), one per frame and bone; the
         bones in the same order in every take. Lengths may differ.
+    options : AverageOptions, optional
+        The settings (the paper's method by default); see :class:`options.AverageOptions` for
+        each one, its default and range. Keyword arguments named like its fields (``mode=``,
+        ``window=``, ...) override it, so ``average_takes(takes, mode="whole-body")`` works.
     root_positions : list of arrays ``(T_k, 3)``, optional
-        The root bone's position per frame; averaged along the root's warping paths.
-    mode : ``"per-bone"`` (the paper) or ``"whole-body"`` (one timing per take for all bones).
-    iterations, tolerance : DBA's stopping rule (see :func:`dba.dba`); ``tolerance=0`` runs
-        every iteration.
-    window : Gaussian smoothing window in frames (0 or 1: no smoothing).
-    init : ``"medoid"``, ``"longest"``, ``"first"`` or ``"random"`` (with ``seed``).
-    band : Sakoe-Chiba band as a fraction of the length, or None.
-    cost : ``"abs"`` (1 - |q . p|, sign-invariant) or ``"dot"`` (the paper's literal 1 - q . p).
+        The root bone's position per frame; averaged along the root's warping paths (ignored
+        when ``options.root_translation`` is False).
     bone_names, take_names : labels for the result and for error messages.
     root_index : index of the root bone (for root positions and warnings).
-    schedule : ``"plain"`` (default: the paper's DBA) or ``"coarse-to-fine"`` (a share of the
-        iterations first aligns to smoothed takes, which reaches lower costs on some motions and
-        higher on others); see :func:`dba.coarse_to_fine_stages`.
-    progress : ``progress(iteration, iterations, total_cost)`` after every DBA iteration.
-    should_stop : returns True to cancel; the run then raises :class:`Cancelled`.
+    progress : callable, optional
+        Receives :class:`progress.ProgressEvent` objects (stages ``start``, ``average``,
+        ``measure``).
+    should_stop : callable, optional
+        Returns True to cancel; the run then raises :class:`Cancelled`.
+    chunk_bytes : int
+        Working memory of one chunk of alignment problems (see :func:`dtw.dtw`).
 
     Returns
     -------
     AverageResult
+
+    Raises
+    ------
+    OptionError
+        A setting out of range (the message names it); ``ValueError`` for malformed takes.
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if init not in INITS:
-        raise ValueError(f"unknown initial average {init!r}; expected one of {', '.join(INITS)}")
-    if schedule not in SCHEDULES:
-        raise ValueError(f"unknown DBA schedule {schedule!r}; expected one of {', '.join(SCHEDULES)}")
-    if cost not in _dtw.COSTS:
-        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
-    if int(window) < 0:
-        raise ValueError(f"smoothing window must be >= 0 frames, got {window}")
+    opts = (options or AverageOptions())
+    if settings:
+        opts = opts.replace(**settings)
+    opts = opts.validated()
+    engine = Engine.from_options(opts, should_stop=should_stop, chunk_bytes=chunk_bytes)
+    if not opts.root_translation:
+        root_positions = None
     seconds = {}
     t0 = time.perf_counter()
     arrays, roots = _validate(takes, root_positions, bone_names, take_names)
@@ -246,42 +237,44 @@ def average_takes(
     seconds["prepare"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    res = dba(
-        resampled, mode=mode, iterations=iterations, tolerance=tolerance, init=init, lengths=lengths,
-        seed=seed, band=band, cost=cost, root_positions=root_res, root_index=root_index,
-        schedule=schedule, progress=progress, should_stop=should_stop, chunk_bytes=chunk_bytes,
-    )
+    res = dba(resampled, opts, lengths=lengths, root_positions=root_res, root_index=root_index,
+              progress=progress, engine=engine)
     seconds["dba"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    window = opts.window
     raw = make_continuous(res.average, axis=0)
     smoothed = make_continuous(smooth_quaternions(raw, window), axis=0)
     root_smoothed = None if res.root is None else smooth_positions(res.root, window)
     seconds["smoothing"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    kw = dict(cost=cost, band=band, spread_mode=mode, should_stop=should_stop, chunk_bytes=chunk_bytes)
-    m = measure(smoothed, resampled, **kw)
+    emit(progress, "measure", 0.0, "distances to every take")
+    kw = dict(cost=opts.cost, band=opts.band, engine=engine)
+    m = measure(smoothed, resampled, spread_mode=opts.mode, **kw)
+    emit(progress, "measure", 0.7, "the unsmoothed average")
     # the raw average needs only its per-bone distances (Table 1 before smoothing)
-    nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, cost=cost, band=band,
-                                                  should_stop=should_stop, chunk_bytes=chunk_bytes)
+    nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, **kw)
+    emit(progress, "measure", 1.0)
     seconds["measures"] = time.perf_counter() - t0
     seconds["total"] = sum(seconds.values())
 
-    settings = {
-        "mode": mode, "iterations": int(iterations), "tolerance": float(tolerance), "window": int(window),
-        "init": init, "seed": int(seed), "band": None if band is None else float(band), "cost": cost,
-        "root_index": int(root_index), "schedule": schedule,
+    settings_out = {
+        "mode": opts.mode, "iterations": int(opts.iterations), "tolerance": float(opts.tolerance),
+        "window": int(window), "init": opts.init, "seed": int(opts.seed),
+        "band": None if opts.band is None else float(opts.band), "cost": opts.cost,
+        "root_index": int(root_index), "schedule": opts.schedule,
         "stages": [[int(w), int(n)] for w, n in res.stages],
         "history_window": [int(w) for w in res.history_window],
+        "alignment_backend": engine.name(), "threads": int(opts.threads),
     }
     return AverageResult(
         raw=raw, smoothed=smoothed, root_raw=res.root, root_smoothed=root_smoothed,
         resampled=resampled, root_resampled=root_res, bone_names=bone_names, take_names=take_names,
-        take_lengths=lengths, frames=n_l, mode=mode, iterations=res.iterations, converged=res.converged,
-        cost_history=list(res.cost_history), normalized_distance=m.normalized_distance,
-        normalized_distance_raw=nd_raw, bone_mean=m.bone_mean, bone_std=m.bone_std,
-        bone_mean_raw=mean_raw, bone_std_raw=std_raw,
+        take_lengths=lengths, frames=n_l, mode=opts.mode, iterations=res.iterations,
+        converged=res.converged, cost_history=list(res.cost_history),
+        normalized_distance=m.normalized_distance, normalized_distance_raw=nd_raw,
+        bone_mean=m.bone_mean, bone_std=m.bone_std, bone_mean_raw=mean_raw, bone_std_raw=std_raw,
         whole_body_distance=m.whole_body_distance, paths=m.paths, spread_deg=m.spread_deg,
-        seconds=seconds, settings=settings, initial_take=res.initial_take,
+        seconds=seconds, settings=settings_out, initial_take=res.initial_take,
     )

@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 from addon.core import Cancelled, average_takes
 from addon.core import dba as DBA
 from addon.core.dtw import dtw
+from addon.core.engine import Engine
 from addon.core.rotations import quat_angle, quat_multiply
 
 
@@ -51,11 +52,13 @@ def total_cost(average, takes, mode="per-bone"):
 def test_tolerance_zero_runs_every_iteration_and_keeps_the_best():
     takes = warped_takes(0)
     calls = []
-    res = DBA.dba(takes, iterations=12, tolerance=0, init="first", progress=lambda *a: calls.append(a), **PLAIN)
+    res = DBA.dba(takes, iterations=12, tolerance=0, init="first", progress=calls.append, **PLAIN)
     assert res.iterations == 12 and not res.converged
     assert len(res.cost_history) == 13  # the initial average's cost, then one per update
-    assert [c[:2] for c in calls] == [(i, 12) for i in range(1, 13)]
-    np.testing.assert_allclose([c[2] for c in calls], res.cost_history[1:])
+    rounds = [e for e in calls if e.stage == "average" and e.cost is not None]
+    assert [(e.step, e.steps) for e in rounds] == [(i, 12) for i in range(1, 13)]
+    np.testing.assert_allclose([e.cost for e in rounds], res.cost_history[1:])
+    assert calls[-1].stage == "average" and calls[-1].fraction == 1.0
     # the returned average is the best one seen, and its cost is the least of the history
     best = int(np.argmin(res.cost_history))
     assert res.best_iteration == best
@@ -117,13 +120,13 @@ def test_iterations_zero_returns_the_initial_take():
 def test_bad_arguments():
     takes = warped_takes(3, n_takes=3)
     for kw in (dict(mode="both"), dict(iterations=-1), dict(tolerance=-0.1), dict(init="middle"),
-               dict(init=np.zeros((3, 4)))):
+               dict(initial_average=np.zeros((3, 4))), dict(iterations=0.5), dict(nonsense=1)):
         with pytest.raises(ValueError):
             DBA.dba(takes, **kw)
     with pytest.raises(ValueError):
         DBA.dba(takes[0])
     with pytest.raises(Cancelled):
-        DBA.dba(takes, iterations=3, should_stop=lambda: True)
+        DBA.dba(takes, iterations=3, engine=Engine(should_stop=lambda: True))
 
 
 # ---------------------------------------------------------------- initial averages
@@ -159,7 +162,7 @@ def test_longest_first_random_and_explicit_init():
         assert DBA.initial_take(takes, "random", seed=s) == DBA.initial_take(takes, "random", seed=s)
         np.testing.assert_array_equal(DBA.dba(takes, iterations=2, init="random", seed=s).average,
                                       DBA.dba(takes, iterations=2, init="random", seed=s).average)
-    explicit = DBA.dba(takes, iterations=0, init=takes[3])
+    explicit = DBA.dba(takes, iterations=0, initial_average=takes[3])
     np.testing.assert_array_equal(explicit.average, takes[3])
     assert explicit.initial_take == -1
     # through the pipeline: "longest" uses the original lengths

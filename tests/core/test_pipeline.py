@@ -170,8 +170,6 @@ def test_result_shapes_paths_and_metrics():
     for kk, path in enumerate(r.paths):
         c = sum(np.sum(1 - np.abs(np.sum(r.smoothed[i] * r.resampled[kk, j], axis=-1))) for i, j in path)
         np.testing.assert_allclose(c / (2 * n_l) / n_b, r.whole_body_distance[kk], rtol=1e-9)
-    frames = r.take_frame_for(1)
-    assert frames.shape == (n_l,) and frames[0] == 0 and np.all(np.diff(frames) >= 0)
     m = json.loads(json.dumps(r.to_metrics()))
     for key in ("mode", "takes", "bones", "frames", "iterations", "converged", "normalized_distance",
                 "normalized_distance_raw", "bone_mean", "bone_std", "whole_body_distance",
@@ -188,14 +186,19 @@ def test_result_shapes_paths_and_metrics():
 def test_progress_and_cancel():
     _, takes, _ = make_takes(seed=5, n_takes=3, n_bones=2, lengths=(30, 41))
     calls = []
-    r = average_takes(takes, iterations=4, tolerance=0, progress=lambda *a: calls.append(a))
-    assert [c[:2] for c in calls] == [(1, 4), (2, 4), (3, 4), (4, 4)]
-    np.testing.assert_allclose([c[2] for c in calls], r.cost_history[1:])
+    r = average_takes(takes, iterations=4, tolerance=0, progress=calls.append)
+    rounds = [e for e in calls if e.stage == "average" and e.cost is not None]
+    assert [(e.step, e.steps) for e in rounds] == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    np.testing.assert_allclose([e.cost for e in rounds], r.cost_history[1:])
+    stages = [e.stage for e in calls]
+    assert stages[0] == "start" and stages[-1] == "measure" and calls[-1].fraction == 1.0
+    assert all(0.0 <= e.fraction <= 1.0 for e in calls)
     with pytest.raises(Cancelled):
         average_takes(takes, iterations=4, should_stop=lambda: True)
     count = []
     with pytest.raises(Cancelled):  # cancelled in the middle of the iterations
-        average_takes(takes, iterations=50, tolerance=0, progress=lambda *a: count.append(a),
+        average_takes(takes, iterations=50, tolerance=0,
+                      progress=lambda e: e.stage == "average" and count.append(e),
                       should_stop=lambda: len(count) >= 2)
     assert len(count) == 2
 

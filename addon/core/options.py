@@ -1,0 +1,336 @@
+"""Every setting of Average Actions, declared once.
+
+:class:`AverageOptions` holds the settings of an averaging run and :class:`RenderOptions` those
+of a render. Each field carries a :class:`Setting` in its metadata: its label, help text, unit,
+allowed values or range. The command line (``addon.cli`` builds its parser from them), the
+Blender properties (``addon.blender.properties`` builds its ``PropertyGroup`` from them), the
+core (``average_takes`` takes an ``AverageOptions``) and the README all read them from here, so
+a default, a range or a choice can only differ between front ends by a bug a test catches.
+
+Options travel as one object (like ``bpy_extras.anim_utils.BakeOptions``)::
+
+    opts = AverageOptions(mode="whole-body", window=5).validated()
+    result = average_takes(takes, opts)
+
+``validated()`` raises :class:`OptionError` naming the setting and its allowed values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+MODES = ("per-bone", "whole-body")
+INITS = ("medoid", "longest", "first", "random")
+SCHEDULES = ("plain", "coarse-to-fine")
+COSTS = ("abs", "dot")
+BACKENDS = ("auto", "numba", "numpy")
+RENDER_KINDS = ("kick-frames", "turntable")
+ENGINES = ("WORKBENCH", "CYCLES", "EEVEE")
+LAYOUTS = ("overlay", "row")
+
+
+class OptionError(ValueError):
+    """A setting out of its range or not one of its choices; the message names the setting."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    """How one option is shown and checked.
+
+    ``choices``: ``((value, label, description), ...)`` for a fixed set of values.
+    ``minimum`` / ``maximum``: inclusive bounds of a number (``exclusive_minimum`` makes the
+    lower bound strict). ``optional``: ``None`` is allowed (``none_label`` says what it means).
+    ``cli``: the long flag (default ``--name-with-dashes``; ``""`` keeps it off the command line);
+    ``panel``: shown in Blender's sidebar; ``advanced``: in its closed Advanced sub-panel.
+    """
+
+    label: str
+    help: str
+    unit: str = ""
+    choices: tuple = ()
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    optional: bool = False
+    none_label: str = ""
+    cli: str | None = None
+    panel: bool = True
+    advanced: bool = False
+    soft_maximum: float | None = None
+
+    @property
+    def values(self) -> tuple:
+        return tuple(c[0] for c in self.choices)
+
+    def describe_range(self) -> str:
+        """``"one of a, b"`` or ``"a whole number >= 0"`` for messages and ``--help``."""
+        if self.choices:
+            return "one of " + ", ".join(str(v) for v in self.values)
+        parts = []
+        if self.minimum is not None:
+            parts.append(f"{'>' if self.exclusive_minimum else '>='} {_num(self.minimum)}")
+        if self.maximum is not None:
+            parts.append(f"<= {_num(self.maximum)}")
+        return " and ".join(parts)
+
+
+def _num(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def setting(default, **kw) -> Any:
+    """A dataclass field with its :class:`Setting`."""
+    return field(default=default, metadata={"setting": Setting(**kw)})
+
+
+def settings_of(cls_or_obj) -> dict:
+    """``{name: (Setting, default, type)}`` of an options class, in declaration order."""
+    out = {}
+    for f in dataclasses.fields(cls_or_obj):
+        if "setting" in f.metadata:
+            out[f.name] = (f.metadata["setting"], f.default, f.type)
+    return out
+
+
+def _type_name(annotation) -> str:
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
+    return text.replace("| None", "").strip()
+
+
+def check_value(name: str, s: Setting, kind: str, value):
+    """``value`` converted to the setting's type, or :class:`OptionError` naming ``name``."""
+    label = name.replace("_", "-")
+    if value is None:
+        if s.optional:
+            return None
+        raise OptionError(f"{label}: a value is required ({s.describe_range()})")
+    if s.choices:
+        if value not in s.values:
+            raise OptionError(f"{label}: {value!r} is not {s.describe_range()}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise OptionError(f"{label}: expected true or false, got {value!r}")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise OptionError(f"{label}: expected a whole number, got {value!r}")
+    elif kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise OptionError(f"{label}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise OptionError(f"{label}: expected a finite number, got {value!r}")
+    else:
+        return value
+    if s.minimum is not None and (value < s.minimum or (s.exclusive_minimum and value <= s.minimum)):
+        raise OptionError(f"{label}: {_num(value)} is out of range (expected {s.describe_range()})")
+    if s.maximum is not None and value > s.maximum:
+        raise OptionError(f"{label}: {_num(value)} is out of range (expected {s.describe_range()})")
+    return value
+
+
+class _Options:
+    """Shared behaviour of the option classes."""
+
+    def validated(self):
+        """A copy with every value checked and converted; raises :class:`OptionError`."""
+        values = {}
+        for name, (s, _default, kind) in settings_of(self).items():
+            values[name] = check_value(name, s, _type_name(kind), getattr(self, name))
+        return dataclasses.replace(self, **values)._checked()
+
+    def _checked(self):
+        return self
+
+    def replace(self, **changes):
+        """A copy with ``changes``; unknown names raise :class:`OptionError`."""
+        unknown = sorted(set(changes) - set(settings_of(self)))
+        if unknown:
+            raise OptionError(f"unknown setting {', '.join(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, values=None, **more):
+        """From a dict of settings (unknown names raise :class:`OptionError`), validated."""
+        merged = dict(values or {})
+        merged.update(more)
+        return cls().replace(**merged).validated()
+
+    def to_dict(self) -> dict:
+        return {name: _plain(getattr(self, name)) for name in settings_of(self)}
+
+
+def _plain(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+@dataclass(frozen=True)
+class AverageOptions(_Options):
+    """The settings of one averaging run (the paper's method by default)."""
+
+    mode: str = setting(
+        "per-bone", label="Mode", choices=(
+            ("per-bone", "Per Bone", "Every bone gets its own timing (the paper)"),
+            ("whole-body", "Whole Body", "One timing per take for all bones, so the body stays coordinated"),
+        ), help="how takes are aligned in time")
+    iterations: int = setting(
+        100, label="Iterations", minimum=0, maximum=10000,
+        help="most averaging rounds; each aligns every take to the average and re-averages "
+             "(0: the starting take itself)")
+    tolerance: float = setting(
+        1e-5, label="Stop Below", minimum=0.0, maximum=1.0, unit="fraction",
+        help="stop once a round improves the fit by less than this fraction (0: run every round)")
+    window: int = setting(
+        10, label="Smoothing", minimum=0, maximum=100000, soft_maximum=1000, unit="frames",
+        help="width of the Gaussian smoothing of the result (0 or 1: none)")
+    init: str = setting(
+        "medoid", label="Start From", choices=(
+            ("medoid", "Most Typical Take", "The take closest to all others (medoid)"),
+            ("longest", "Longest Take", "The longest take"),
+            ("first", "Lead Take", "The first take (in Blender: the active armature)"),
+            ("random", "Random Take", "A take chosen at random (see Seed)"),
+        ), help="which take the average starts from", advanced=True)
+    seed: int = setting(
+        0, label="Seed", minimum=0, maximum=2**31 - 1, help="seed of the random start", advanced=True)
+    band: float | None = setting(
+        None, label="Time Shift Limit", minimum=0.0, maximum=1.0, exclusive_minimum=True,
+        optional=True, none_label="none", unit="fraction of the length",
+        help="how far in time a frame may be matched, as a fraction of the length, e.g. 0.1 "
+             "(a Sakoe-Chiba band; default: no limit)", advanced=True)
+    cost: str = setting(
+        "abs", label="Rotation Difference", choices=(
+            ("abs", "1 - |q.p|", "Sign-invariant: q and -q are the same rotation"),
+            ("dot", "1 - q.p", "The paper's literal cost (needs consistent quaternion signs)"),
+        ), help="how two rotations are compared when aligning", advanced=True)
+    schedule: str = setting(
+        "plain", label="Refinement", choices=(
+            ("plain", "Direct", "The paper's averaging: every round aligns to the takes themselves"),
+            ("coarse-to-fine", "Coarse to Fine",
+             "The first 45 % of the rounds align to smoothed takes (lower costs on some motions, "
+             "not on every one)"),
+        ), help="how the averaging rounds are spent", advanced=True)
+    root_translation: bool = setting(
+        True, label="Root Translation", cli="", help="average and key the root's location too")
+    fps: float | None = setting(
+        None, label="Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
+        optional=True, none_label="100", unit="fps", panel=False,
+        help="frame rate of files whose Frame Time is missing or 0 (default 100)")
+    backend: str = setting(
+        "auto", label="Backend", choices=(
+            ("auto", "Automatic", "Compiled (numba) when it loads, else numpy"),
+            ("numba", "Compiled", "The compiled alignment kernel (numba)"),
+            ("numpy", "NumPy", "The numpy reference implementation"),
+        ), help="which implementation aligns the takes", advanced=True)
+    threads: int = setting(
+        0, label="Threads", minimum=0, maximum=1024, help="threads for the alignment (0: all cores)",
+        advanced=True)
+
+
+def _check_resolution(value):
+    try:
+        w, h = (int(v) for v in value)
+    except (TypeError, ValueError):
+        raise OptionError(f"resolution: expected WIDTHxHEIGHT such as 960x540, got {value!r}")
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise OptionError(f"resolution: {w}x{h} is out of range (16..8192 each)")
+    return (w, h)
+
+
+@dataclass(frozen=True)
+class RenderOptions(_Options):
+    """The settings of a render of an average (kick frames, turntable)."""
+
+    engine: str = setting(
+        "WORKBENCH", label="Engine", choices=(
+            ("WORKBENCH", "Workbench", "Fast, solid shading; works through software OpenGL"),
+            ("CYCLES", "Cycles (CPU)", "Path traced on the CPU; slower, soft light and shadows"),
+            ("EEVEE", "EEVEE", "Real-time engine; needs a working GPU context"),
+        ), help="render engine")
+    width: int = setting(960, label="Width", minimum=16, maximum=8192, unit="px", cli="",
+                         help="image width")
+    height: int = setting(540, label="Height", minimum=16, maximum=8192, unit="px", cli="",
+                          help="image height")
+    samples: int = setting(
+        0, label="Samples", minimum=0, maximum=4096,
+        help="render samples (0: the engine's own default; Workbench: anti-aliasing passes)")
+    layout: str = setting(
+        "overlay", label="Layout", choices=(
+            ("overlay", "Overlay", "Takes as translucent ghosts over the average"),
+            ("row", "Row", "Average and takes side by side in a row"),
+        ), help="turntable: how the takes are placed")
+    frame_step: int = setting(1, label="Turntable Step", minimum=1, maximum=100,
+                              help="render every n-th frame of the turntable")
+
+    @property
+    def resolution(self) -> tuple:
+        return (int(self.width), int(self.height))
+
+
+def parse_resolution(text: str) -> tuple:
+    """``"960x540"`` -> ``(960, 540)``; :class:`OptionError` naming ``resolution`` otherwise."""
+    try:
+        parts = [int(p) for p in str(text).lower().replace(" ", "").split("x")]
+    except ValueError:
+        parts = []
+    if len(parts) != 2:
+        raise OptionError(f"resolution: expected WIDTHxHEIGHT such as 960x540, got {text!r}")
+    return _check_resolution(parts)
+
+
+def parse_frames(text) -> list | None:
+    """Kick-frame numbers from ``"1, 40-60; 80"`` (commas or semicolons, ``a-b`` ranges).
+
+    Empty text gives ``None`` (the frames are chosen from the motion). Frames are whole numbers
+    >= 0 written in ASCII digits; the list is sorted without repeats. :class:`OptionError`
+    names ``frames`` otherwise.
+    """
+    text = (text or "").replace(";", ",").strip()
+    if not text:
+        return None
+    frames = set()
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        m = _FRAME_ITEM.match(part)
+        if m is None or (m.group(2) and int(m.group(2)) < int(m.group(1))):
+            raise OptionError(f"frames: expected frame numbers such as 1,40-60,80, got {text[:80]!r}")
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) else a
+        if b - a > 100000:
+            raise OptionError(f"frames: the range {part} is too long")
+        frames.update(range(a, b + 1))
+    if not frames:
+        raise OptionError(f"frames: expected frame numbers such as 1,40-60,80, got {text[:80]!r}")
+    return sorted(frames)
+
+
+_FRAME_ITEM = re.compile(r"^([0-9]+)(?:\s*-\s*([0-9]+))?$", re.ASCII)
+
+
+def parse_render_kinds(text) -> list:
+    """``"kick-frames,turntable"`` -> the kinds, checked; :class:`OptionError` names ``render``."""
+    items = text if isinstance(text, (list, tuple)) else str(text).split(",")
+    kinds = []
+    for k in items:
+        k = str(k).strip().lower().replace("_", "-")
+        if not k:
+            continue
+        if k not in RENDER_KINDS:
+            raise OptionError(f"render: unknown kind {k!r}; expected {', '.join(RENDER_KINDS)}")
+        if k not in kinds:
+            kinds.append(k)
+    if not kinds:
+        raise OptionError(f"render: expected {', '.join(RENDER_KINDS)}")
+    return kinds
+
+
+RENDER_KIND_LABELS = {"kick-frames": "Kick Frames", "turntable": "Turntable"}
