@@ -1,17 +1,21 @@
-"""The page of a fixed small real run, normalized, compared with a stored copy.
+"""The page of fixed real runs, normalized, compared with a stored copy.
 
-Two real results (``addon.core.average_takes`` on tiny synthetic takes: one per-bone run and
-one whole-body coarse-to-fine run) are rendered with fixed stage times, a fixed title and one
+Three real results (``addon.core.average_takes`` on tiny synthetic takes: one per-bone run and
+one whole-body coarse-to-fine run; and on ``sample_bvh/``, whose takes wrap at 180 degrees) are
+rendered with fixed stage times, a fixed title and one
 embedded image. The only part of the page that changes from run to run, the "written <date>"
 stamp, is normalized away.
 
 Always: two renders of the same result are equal once normalized (nothing else in the page
 depends on the clock or on dict or set order).
 
-With ``AVERAGE_ACTIONS_REPORT_SNAPSHOT=<folder>``: the first run stores the normalized pages in
-that folder, every later run compares against them and fails with the first differing lines.
-Store a copy before changing the report's code and compare after, to see exactly what the
-change does to the page (the folder is a scratch location, never part of the repository).
+With ``AVERAGE_ACTIONS_REPORT_SNAPSHOT=<folder>``: the first run stores the results (pickled)
+and their normalized pages in that folder; every later run renders the stored results again and
+compares with the stored pages, failing with the first differing lines. Store a copy before
+changing the report's code and compare after, to see exactly what the change does to the page;
+the stored results keep changes in the core out of the comparison. The folder is a scratch
+location, never part of the repository (and a pickle is only read back by the numpy it was
+written with: use one folder per environment).
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ import base64
 import dataclasses
 import difflib
 import os
+import pickle
 import re
 from pathlib import Path
 
@@ -28,6 +33,8 @@ import pytest
 from addon.core import AverageResult, average_takes
 from addon.core.rotations import euler_to_quat
 from addon.report import render_report
+
+from conftest import run_core, sample_files
 
 STAMP = re.compile(r"written \d{4}-\d{2}-\d{2} \d{2}:\d{2}")
 PNG = base64.b64decode(
@@ -52,20 +59,29 @@ def synthetic_takes(lengths, n_bones, seed):
     return quats, roots
 
 
-def snapshot_results() -> dict:
-    """name -> (result, orders): the runs the stored pages show."""
-    bones = ["Hips", "LeftUpLeg", "RightUpLeg", "Spine", "LeftArm", "Head"]
-    q, roots = synthetic_takes([40, 36, 44, 38], len(bones), seed=7)
-    per_bone = average_takes(q, root_positions=roots, bone_names=bones, window=5, iterations=10,
-                             take_names=[f"kick_{k}.bvh" for k in range(len(q))])
-    bones_wb = ["Hips", "RightArm", "Tail"]
-    q, roots = synthetic_takes([60, 52, 57], len(bones_wb), seed=8)
-    whole_body = average_takes(q, root_positions=roots, bone_names=bones_wb, mode="whole-body",
+def snapshot_result(name: str):
+    """``(result, orders)`` of the run ``name`` ("per-bone", "whole-body" or "sample"; None for
+    "sample" when ``sample_bvh/`` holds no takes)."""
+    if name == "per-bone":
+        bones = ["Hips", "LeftUpLeg", "RightUpLeg", "Spine", "LeftArm", "Head"]
+        q, roots = synthetic_takes([40, 36, 44, 38], len(bones), seed=7)
+        result = average_takes(q, root_positions=roots, bone_names=bones, window=5,
+                               iterations=10, take_names=[f"kick_{k}.bvh" for k in range(len(q))])
+        orders = ["XYZ", "ZYX", "XYZ", "YXZ", "XYZ", "ZXY"]
+    elif name == "whole-body":
+        bones = ["Hips", "RightArm", "Tail"]
+        q, roots = synthetic_takes([60, 52, 57], len(bones), seed=8)
+        result = average_takes(q, root_positions=roots, bone_names=bones, mode="whole-body",
                                schedule="coarse-to-fine", iterations=14, tolerance=0.0,
                                take_names=["a.bvh", "b.bvh", "c.bvh"])
-    return {"per-bone": (dataclasses.replace(per_bone, seconds=dict(SECONDS)),
-                         ["XYZ", "ZYX", "XYZ", "YXZ", "XYZ", "ZXY"]),
-            "whole-body": (dataclasses.replace(whole_body, seconds=dict(SECONDS)), None)}
+        orders = None
+    else:
+        files = sample_files()
+        if len(files) < 2:
+            return None
+        result, takes = run_core(files)
+        orders = takes[0].orders
+    return dataclasses.replace(result, seconds=dict(SECONDS)), orders
 
 
 def normalized_page(result: AverageResult, out_dir: Path, orders=None) -> str:
@@ -77,30 +93,31 @@ def normalized_page(result: AverageResult, out_dir: Path, orders=None) -> str:
     return page.replace("><", ">\n<")
 
 
-@pytest.fixture(scope="module")
-def results():
-    return snapshot_results()
-
-
-def test_stamp_is_the_only_varying_part(results, tmp_path):
-    result, orders = results["per-bone"]
+def test_stamp_is_the_only_varying_part(tmp_path):
+    result, orders = snapshot_result("per-bone")
     page = render_report(result, title="Snapshot", out_dir=tmp_path, orders=orders)
     assert len(STAMP.findall(page)) == 1
     assert normalized_page(result, tmp_path, orders) == normalized_page(result, tmp_path, orders)
 
 
-@pytest.mark.parametrize("name", ["per-bone", "whole-body"])
-def test_page_equals_stored_copy(results, tmp_path, name):
+@pytest.mark.parametrize("name", ["per-bone", "whole-body", "sample"])
+def test_page_equals_stored_copy(tmp_path, name):
     folder = os.environ.get("AVERAGE_ACTIONS_REPORT_SNAPSHOT")
     if not folder:
         pytest.skip("set AVERAGE_ACTIONS_REPORT_SNAPSHOT=<folder> to store or compare pages")
-    result, orders = results[name]
+    folder = Path(folder)
+    stored, kept = folder / f"report-{name}.html", folder / f"result-{name}.pickle"
+    if not (stored.is_file() and kept.is_file()):
+        run = snapshot_result(name)
+        if run is None:
+            pytest.skip("sample_bvh/ has no takes yet (run sample_bvh/generate.py)")
+        folder.mkdir(parents=True, exist_ok=True)
+        kept.write_bytes(pickle.dumps(run))
+        result, orders = run
+        stored.write_text(normalized_page(result, tmp_path, orders), encoding="utf-8")
+        pytest.skip(f"stored {stored} and {kept.name}; run again to compare")
+    result, orders = pickle.loads(kept.read_bytes())
     page = normalized_page(result, tmp_path, orders)
-    stored = Path(folder) / f"report-{name}.html"
-    if not stored.is_file():
-        stored.parent.mkdir(parents=True, exist_ok=True)
-        stored.write_text(page, encoding="utf-8")
-        pytest.skip(f"stored {stored}; run again to compare")
     old = stored.read_text(encoding="utf-8")
     if page != old:
         diff = list(difflib.unified_diff(old.splitlines(), page.splitlines(), str(stored),
