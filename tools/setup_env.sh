@@ -4,7 +4,8 @@
 #   $CACHE/venv-core        numpy 2 + test tools (scipy, tslearn) for the pure-numpy core
 #   $CACHE/venv-core-np126  the same with numpy 1.26 (what Blender's own builds bundle)
 #   $CACHE/venv-bpy-<ver>   the PyPI bpy module (embedded Blender) at 4.2.0, 4.5.x, 5.0.1
-#   $CACHE/trixie           a Debian trixie chroot with the real blender 4.3.2 binary
+#   $CACHE/trixie           a Debian trixie chroot with the real blender 4.3.2 binary (and
+#                           python3-numba 0.61.2: the compiled DTW with the system Python)
 # Usage: tools/setup_env.sh [system] [core] [bpy] [chroot]   (default: all)
 set -euo pipefail
 CACHE="${AVERAGE_ACTIONS_CACHE:-$HOME/.cache/average-actions}"
@@ -55,7 +56,7 @@ fi
 
 if [[ "$what" == *chroot* ]]; then
   root="$CACHE/trixie"
-  CHROOT_PACKAGES="blender python3-numpy libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth"
+  CHROOT_PACKAGES="blender python3-numpy python3-numba libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth"
   if [[ -x "$root/usr/bin/blender" && -f "$root/.installed" && "$(cat "$root/.installed")" == "$CHROOT_PACKAGES" ]]; then
     log "$root ready"
   else
