@@ -3,11 +3,18 @@ a chroot (``tools/setup_env.sh chroot``), run through ``tools/chroot_blender.sh`
 
 Runs from the core's environment (no ``bpy`` needed here). Without the chroot the tests fail,
 unless ``AVERAGE_ACTIONS_ALLOW_NO_CHROOT=1`` (then they skip).
+
+The compiled DTW backend runs there twice: from the linux-x64 cp313 zip of
+``tools/build_extension.py`` (its bundled numba goes before Debian's on ``sys.path``), and from
+the plain zip with Debian's own python3-numba 0.61.2. The wheel test skips when the wheels cannot
+be downloaded, unless ``AVERAGE_ACTIONS_REQUIRE_WHEELS=1``.
 """
+import importlib.util
 import json
 import os
 import shutil
 import subprocess
+import sys
 import uuid
 import zipfile
 from pathlib import Path
@@ -50,9 +57,10 @@ def work():
     shutil.rmtree(host, ignore_errors=True)
 
 
-def blender(work, *args, cwd=None, timeout=900):
+def blender(work, *args, cwd=None, timeout=900, user="user"):
     host, inside = work
-    env = dict(os.environ, BLENDER_USER_RESOURCES=f"{inside}/user")
+    env = dict(os.environ, BLENDER_USER_RESOURCES=f"{inside}/{user}")
+    env.pop("NUMBA_DISABLE_JIT", None)
     proc = subprocess.run(["bash", str(WRAPPER), "-C", cwd or inside, *args], capture_output=True,
                           text=True, timeout=timeout, env=env)
     return proc, proc.stdout + proc.stderr
@@ -140,3 +148,134 @@ def test_wrapper_mounts_idempotently(work):
     mounts = Path("/proc/mounts").read_text()
     for m in ("proc", "sys", "dev"):
         assert mounts.count(f" {CHROOT / m} ") == 1, m
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled DTW backend in Blender 4.3.2 (Python 3.13)
+
+def _build_extension_module():
+    spec = importlib.util.spec_from_file_location("build_extension", REPO / "tools" / "build_extension.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("build_extension", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+BLENDER_EXT = CHROOT / "usr" / "share" / "blender" / "scripts" / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+MOD = "bl_ext.user_default.average_actions"
+INSTALL = (
+    "import bpy, addon_utils, sys\n"
+    "res = bpy.ops.extensions.package_install_files(filepath=sys.argv[-1], repo='user_default', "
+    "enable_on_install=True)\n"
+    "assert res == {'FINISHED'}, res\n"
+    f"assert addon_utils.check('{MOD}') == (True, True), addon_utils.check('{MOD}')\n"
+    "print('INSTALL-OK')\n"
+)
+# A fresh Blender on the same user folder (as after a restart): the extension's DTW module
+# picks its backend; the compiled result must equal numpy's.
+RUN = f"""
+import importlib, json, sys
+import addon_utils
+import numpy as np
+addon_utils.enable('{MOD}', default_set=True)
+assert addon_utils.check('{MOD}')[1], addon_utils.check('{MOD}')
+dtw = importlib.import_module('{MOD}.addon.core.dtw')
+import numba
+out = dict(python=list(sys.version_info[:2]), numba=numba.__version__, numba_file=numba.__file__,
+           numpy=np.__version__, dtw_file=dtw.__file__)
+@numba.njit
+def _total(a):
+    s = 0.0
+    for v in a:
+        s += v
+    return s
+out['njit'] = float(_total(np.arange(10.0)))
+if hasattr(dtw, 'resolve_backend'):
+    out['auto'] = dtw.resolve_backend('auto')
+    out['status'] = {{k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
+                     for k, v in dtw.backend_status().items()}}
+    out['warm_up_s'] = dtw.warm_up()
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(2, 3, 30, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y = q[0], q[1][:, :24]
+    fast = dtw.dtw(x, y, backend='numba')
+    ref = dtw.dtw(x, y, backend='numpy')
+    out['cost_numba'] = [float(c) for c in fast.cost]
+    out['cost_numpy'] = [float(c) for c in ref.cost]
+    out['paths_equal'] = bool(np.array_equal(fast.path_i, ref.path_i) and
+                              np.array_equal(fast.path_j, ref.path_j) and
+                              np.array_equal(fast.path_valid, ref.path_valid))
+print('RUN ' + json.dumps(out))
+"""
+
+
+def _install_and_run(work, zip_inside, user):
+    """Install ``zip_inside`` into a fresh user folder, then run ``RUN`` in a new Blender."""
+    host, inside = work
+    (host / user).mkdir()
+    proc, out = blender(work, "-b", "--factory-startup", "--python-exit-code", "1",
+                        "--python-expr", INSTALL, "--", zip_inside, user=user)
+    assert proc.returncode == 0 and "INSTALL-OK" in out, out[-4000:]
+    proc, out = blender(work, "-b", "--factory-startup", "--python-exit-code", "1",
+                        "--python-expr", RUN, user=user)
+    lines = [ln for ln in out.splitlines() if ln.startswith("RUN ")]
+    assert proc.returncode == 0 and lines, out[-4000:]
+    return json.loads(lines[-1][4:])
+
+
+def _check_compiled(run):
+    assert run["python"] == [3, 13], run
+    assert run["njit"] == 45.0, run
+    if "auto" not in run:
+        pytest.skip("the extension's addon.core.dtw has no numba backend yet (resolve_backend)")
+    assert run["auto"] == "numba", run
+    assert run["status"]["available"] is True and run["status"]["version"] == run["numba"], run
+    assert run["warm_up_s"] >= 0
+    assert run["paths_equal"], run
+    assert run["cost_numba"] == pytest.approx(run["cost_numpy"], rel=1e-12, abs=1e-12), run
+
+
+def test_wheel_zip_runs_the_bundled_numba(work):
+    """The linux-x64 cp313 zip, built by Blender 4.3.2's own builder and validated by the real
+    Blender: its numba, not Debian's, compiles the DTW."""
+    host, inside = work
+    be = _build_extension_module()
+    lock = be.read_lock()
+    try:
+        be.fetch_wheels(lock, ["3.13"], ["linux-x64"], log=lambda m: None)
+    except be.WheelDownloadError as ex:
+        if os.environ.get("AVERAGE_ACTIONS_REQUIRE_WHEELS") == "1":
+            pytest.fail(f"wheels needed (AVERAGE_ACTIONS_REQUIRE_WHEELS=1): {ex}")
+        pytest.skip(f"wheels not available: {ex}")
+    built = be.build(platforms=["linux-x64"], pythons=["3.13"], plain=False,
+                     out_dir=host / "dist-wheels", builder=be.Builder.from_script(BLENDER_EXT),
+                     log=lambda m: None)
+    assert [b.path.name for b in built] == ["average_actions-1.0.0-linux_x64-cp313.zip"]
+    zip_inside = f"{inside}/dist-wheels/{built[0].path.name}"
+    proc, out = blender(work, "-b", "--factory-startup", "--command", "extension", "validate",
+                        zip_inside)
+    assert proc.returncode == 0 and "Success" in out, out
+
+    run = _install_and_run(work, zip_inside, "user-wheels")
+    site = f"{inside}/user-wheels/extensions/.local/lib/python3.13/site-packages/"
+    assert run["numba"] == lock.pins["numba"] and run["numba_file"].startswith(site), run
+    assert run["dtw_file"].startswith(f"{inside}/user-wheels/extensions/"), run
+    _check_compiled(run)
+
+
+def test_plain_zip_runs_debians_numba(work):
+    """Without bundled wheels the extension uses the numba of Blender's Python: Debian's
+    python3-numba (tools/setup_env.sh installs it in the chroot)."""
+    host, inside = work
+    if not list((CHROOT / "usr" / "lib" / "python3" / "dist-packages").glob("numba/__init__.py")):
+        pytest.fail(f"no python3-numba in {CHROOT} (run tools/setup_env.sh chroot)")
+    (host / "dist-plain").mkdir()
+    proc, out = blender(work, "-b", "--factory-startup", "--command", "extension", "build",
+                        "--source-dir", f"{inside}/ext", "--output-dir", f"{inside}/dist-plain")
+    assert proc.returncode == 0, out
+    zips = list((host / "dist-plain").glob("*.zip"))
+    assert len(zips) == 1 and not [n for n in zipfile.ZipFile(zips[0]).namelist() if n.endswith(".whl")]
+    run = _install_and_run(work, f"{inside}/dist-plain/{zips[0].name}", "user-plain")
+    assert run["numba_file"].startswith("/usr/lib/python3/dist-packages/numba/"), run
+    _check_compiled(run)
