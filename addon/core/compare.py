@@ -1,0 +1,542 @@
+"""Compare a new take against a reference: where, when and by how much it leaves the normal range.
+
+The method (``docs/COMPARE.md`` has the full text):
+
+1. The take is brought to the reference's frame rate (spherical interpolation between
+   neighbouring frames) when its rate differs, then resampled to the average's length by nearest
+   neighbour, exactly as the reference takes were before they were averaged.
+2. It is aligned to the average with one warping path for the whole body (``mode="whole-body"``,
+   default) or one per bone (``mode="per-bone"``), with the cost the average was built with.
+3. For every average frame ``i`` and bone ``b``, its *deviation* ``d[i, b]`` is the mean angle in
+   degrees between the average's frame ``i`` and the take frames aligned to it.
+4. That deviation is measured in *spreads* of the reference takes at that frame::
+
+       z[i, b] = (d[i, b] - mean[i, b]) / max(std[i, b], spread_floor_deg)
+
+   ``mean`` and ``std`` are the reference's ``spread_mean_deg`` and ``spread_std_deg`` (over the
+   reference takes, the mean and standard deviation of the same angle), each scaled by
+   ``sqrt((K + 1) / (K - 1))`` for K reference takes: the reference takes were part of the
+   average they are measured against (they pulled it towards them), a new take was not (the
+   factor is the ratio of a new observation's spread around a sample mean to the sample's own).
+   The floor keeps bones that hardly move in the reference from turning a fraction of a degree
+   into many spreads.
+5. A bone is *beyond* at a frame when ``z >= threshold_spreads`` and ``d > threshold_deg``; it is
+   *flagged* where it stays beyond for at least ``min_seconds`` of the take's own time.
+6. Per bone a score: the take's normalized per-bone DTW distance to the average against the
+   reference takes' distances (the paper's measure): ``bone_score`` is the ratio to their mean
+   (1 = as far as a typical reference take), ``bone_percentile`` the percentage of reference
+   takes closer to the average than the take.
+7. Timing: the take's duration of every tenth of the motion and of every phase of the kick
+   (start, rise, top speed, highest point, return, end of the fastest end effector of the
+   average, found in the average's joint positions) against the reference takes' durations of
+   the same stretch.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import dtw as _dtw
+from .dba import MODES, align
+from .reference import Reference, euler_near
+from .resample import nearest_indices
+from .rotations import make_continuous, quat_angle
+
+SCHEMA_VERSION = 1
+PHASES = ("start", "rise", "top speed", "highest point", "return", "end")
+
+
+@dataclass
+class Comparison:
+    """One take compared against a :class:`Reference`. L average frames, B bones.
+
+    Attributes
+    ----------
+    take : the take's name; bones : B bone names (the reference's order).
+    fps : the frame rate the take was compared at (the reference's); take_fps : the take's own.
+    take_frames : frames of the take at ``fps``; duration_s : its duration (first to last frame).
+    mode : "whole-body" or "per-bone" (the warp the deviations were measured along).
+    deviation_deg : (L, B) angle between the average and the take frames aligned to each frame.
+    spreads : (L, B) that angle in spreads of the reference, ``z`` of the module docstring.
+    band_mean_deg, band_std_deg : (L, B) the reference's mean angle and its spread as used
+        (scaled by the new-take factor; the spread at least ``spread_floor_deg``).
+    beyond : (L, B) bool, beyond both thresholds; flagged : (L, B) bool, inside a flagged interval.
+    pct : (L,) every average frame as a percentage of the motion (0 to 100).
+    take_time_s : (L,) the take's own time at every average frame (whole-body warp).
+    take_time_bone_s : (L, B) the same along the warp the deviations used (per bone in per-bone
+        mode, else equal to ``take_time_s`` for every bone).
+    take_euler_deg : (L, B, 3) the take's Euler angles retimed onto the average frames, on the
+        Euler branch nearest the average's (reference ``euler_average_deg``).
+    bone_distance : (B,) the take's normalized per-bone DTW distance to the average.
+    bone_score : (B,) ``bone_distance`` over the reference takes' mean distance.
+    bone_percentile : (B,) percentage of reference takes closer to the average than the take.
+    intervals : {bone: [dict]} flagged intervals (``start_s``, ``end_s``: take times of the first
+        and last flagged frames; ``start_pct``, ``end_pct``; ``max_deg``; ``max_spreads``;
+        ``max_excess_deg``: the largest ``d - mean``; ``start_frame``, ``end_frame``: take frames
+        at ``fps``), in time order.
+    flagged_bones : bones with at least one interval, worst first (largest ``max_excess_deg``).
+    timing : dict, see :func:`timing_table`.
+    settings : the thresholds and options used.
+    """
+
+    take: str
+    bones: list
+    fps: float
+    take_fps: float
+    take_frames: int
+    mode: str
+    deviation_deg: np.ndarray
+    spreads: np.ndarray
+    band_mean_deg: np.ndarray
+    band_std_deg: np.ndarray
+    beyond: np.ndarray
+    flagged: np.ndarray
+    pct: np.ndarray
+    take_time_s: np.ndarray
+    take_time_bone_s: np.ndarray
+    take_euler_deg: np.ndarray
+    bone_distance: np.ndarray
+    bone_score: np.ndarray
+    bone_percentile: np.ndarray
+    intervals: dict
+    flagged_bones: list
+    timing: dict
+    settings: dict = field(default_factory=dict)
+    reference_takes: int = 0
+    schema_version: int = SCHEMA_VERSION
+
+    @property
+    def duration_s(self) -> float:
+        return (self.take_frames - 1) / self.fps
+
+    @property
+    def share_beyond_spreads(self) -> float:
+        """Share of all bone-frames at least ``threshold_spreads`` spreads out (degrees aside)."""
+        return float(np.mean(self.spreads >= self.settings["threshold_spreads"]))
+
+    def to_json(self, per_frame: bool = True) -> dict:
+        """The JSON-ready document (``compare.json``); ``per_frame`` adds the (L, B) arrays."""
+
+        def num(v, nd=6):
+            v = float(v)
+            return round(v, nd) if math.isfinite(v) else None
+
+        def arr(a, nd=4):
+            a = np.round(np.asarray(a, dtype=np.float64), nd)
+            return np.where(np.isfinite(a), a, None).tolist()
+
+        doc = {
+            "schema_version": SCHEMA_VERSION,
+            "take": self.take,
+            "bones": list(self.bones),
+            "fps": num(self.fps),
+            "take_fps": num(self.take_fps),
+            "take_frames": int(self.take_frames),
+            "duration_s": num(self.duration_s),
+            "mode": self.mode,
+            "reference_takes": int(self.reference_takes),
+            "settings": dict(self.settings),
+            "bone_distance": arr(self.bone_distance, 9),
+            "bone_score": arr(self.bone_score, 4),
+            "bone_percentile": arr(self.bone_percentile, 2),
+            "flagged_bones": list(self.flagged_bones),
+            "intervals": {b: [[num(iv["start_s"], 4), num(iv["end_s"], 4), num(iv["max_deg"], 3)]
+                              for iv in ivs] for b, ivs in self.intervals.items()},
+            "intervals_detail": {b: [{k: (num(v, 4) if isinstance(v, float) else v) for k, v in iv.items()}
+                                     for iv in ivs] for b, ivs in self.intervals.items()},
+            "share_beyond_spreads": num(self.share_beyond_spreads),
+            "timing": self.timing,
+        }
+        if per_frame:
+            doc["per_frame"] = {
+                "pct": arr(self.pct, 3),
+                "take_time_s": arr(self.take_time_s, 4),
+                "deviation_deg": arr(self.deviation_deg, 3),
+                "spreads": arr(self.spreads, 3),
+                "band_mean_deg": arr(self.band_mean_deg, 3),
+                "band_std_deg": arr(self.band_std_deg, 3),
+            }
+        return doc
+
+    def to_json_text(self, per_frame: bool = True) -> str:
+        return json.dumps(self.to_json(per_frame=per_frame), indent=1)
+
+
+# --------------------------------------------------------------------------- resampling
+
+
+def slerp(a, b, t) -> np.ndarray:
+    """Spherical interpolation ``(..., 4)`` from unit quaternions ``a`` to ``b`` at ``t`` (...),
+    along the shorter arc."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    d = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(d < 0, -b, b)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    s = np.sin(theta)
+    small = s < 1e-6
+    safe = np.where(small, 1.0, s)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(small, t, np.sin(t * theta) / safe)
+    out = wa * a + wb * b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:
+    """Quaternions ``(T, B, 4)`` at ``fps_in`` resampled in time to ``fps_out`` (slerp between
+    the two neighbouring frames); the first frame is kept, the last output frame is the last
+    one at or before the input's end."""
+    q = make_continuous(np.asarray(q, dtype=np.float64), axis=0)
+    n_t = q.shape[0]
+    if n_t < 2 or fps_in == fps_out:
+        return q.copy()
+    n_out = int(math.floor((n_t - 1) * fps_out / fps_in + 1e-9)) + 1
+    src = np.arange(n_out) * (fps_in / fps_out)
+    i0 = np.minimum(np.floor(src).astype(np.intp), n_t - 2)
+    f = src - i0
+    return slerp(q[i0], q[i0 + 1], np.broadcast_to(f[:, None], (n_out, q.shape[1])))
+
+
+# --------------------------------------------------------------------------- kick phases
+
+
+def up_axis(positions) -> tuple:
+    """``(axis, sign)`` of the vertical in joint positions ``(L, B, 3)`` (bone 0 the root).
+
+    The vertical is the axis along which the body is tallest on average over the frames (a
+    standing or kicking person is taller than wide for most of a motion); its sign puts most
+    joints above the root (the spine, arms and head outnumber the legs)."""
+    p = np.asarray(positions, dtype=np.float64)
+    extent = (p.max(axis=1) - p.min(axis=1)).mean(axis=0)  # (3,)
+    axis = int(np.argmax(extent))
+    rel = p[:, 1:, axis] - p[:, :1, axis]
+    sign = 1.0 if np.median(rel) >= 0 else -1.0
+    return axis, sign
+
+
+def kick_phases(positions, parents, names=None) -> dict:
+    """Start, rise, top speed, highest point, return and end of the fastest end effector.
+
+    The same rule as the renders' kick frames (``addon/blender/render/kick_frames.py``), on
+    joint positions ``(L, B, 3)`` instead of a Blender scene: the end effectors are the leaf
+    joints (no children); the fastest is the one with the highest frame-to-frame speed (after a
+    moving average of ``L // 40`` frames); *top speed* is its fastest frame, *highest point* its
+    highest frame along the vertical (:func:`up_axis`), *rise* the first frame up to then at
+    least half way up from its start height, *return* the first frame after the highest point
+    below half way down to its end height.
+
+    Returns
+    -------
+    dict : ``effector`` (name or index), ``up`` ("+Y", ...), ``frames`` {phase: average frame}.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    n_l, n_b = p.shape[:2]
+    par = np.asarray(parents, dtype=np.int64).reshape(-1)
+    leaves = [b for b in range(n_b) if not np.any(par == b)]
+    if n_l < 3 or not leaves:
+        return {"effector": None, "up": None,
+                "frames": {"start": 0, "end": max(n_l - 1, 0)}}
+    traj = p[:, leaves]  # (L, E, 3)
+    vel = np.linalg.norm(np.diff(traj, axis=0), axis=2)  # (L-1, E)
+    k = max(1, n_l // 40)
+    if k > 1:  # light smoothing so one noisy frame cannot win
+        kern = np.ones(k) / k
+        vel = np.stack([np.convolve(vel[:, e], kern, mode="same") for e in range(vel.shape[1])], 1)
+    e = int(np.argmax(vel.max(axis=0)))
+    speed_i = int(np.argmax(vel[:, e])) + 1
+    axis, sign = up_axis(p)
+    z = sign * traj[:, e, axis]
+    high_i = int(np.argmax(z))
+    half = z[0] + 0.5 * (z[high_i] - z[0])
+    rise = np.nonzero(z[:high_i + 1] >= half)[0]
+    rise_i = int(rise[0]) if len(rise) else 0
+    half_end = z[-1] + 0.5 * (z[high_i] - z[-1])
+    fall = np.nonzero(z[high_i:] < half_end)[0]
+    fall_i = high_i + int(fall[0]) if len(fall) else n_l - 1
+    eff = leaves[e]
+    return {
+        "effector": str(names[eff]) if names is not None else int(eff),
+        "up": ("+" if sign > 0 else "-") + "XYZ"[axis],
+        "frames": {"start": 0, "rise": rise_i, "top speed": speed_i, "highest point": high_i,
+                   "return": fall_i, "end": n_l - 1},
+    }
+
+
+# --------------------------------------------------------------------------- timing
+
+
+def _segment(take_s, ref_s, avg_s, fps):
+    mean = float(np.mean(ref_s))
+    std = float(np.std(ref_s, ddof=1)) if len(ref_s) > 1 else 0.0
+    tol = max(2.0 * std, 0.1 * abs(mean), 2.0 / fps)
+    verdict = "slower" if take_s > mean + tol else ("faster" if take_s < mean - tol else "as usual")
+    return {
+        "take_s": round(float(take_s), 4), "reference_mean_s": round(mean, 4),
+        "reference_std_s": round(std, 4),
+        "ratio": round(float(take_s / mean), 4) if mean > 0 else None,
+        "slope": round(float(take_s / avg_s), 4) if avg_s > 0 else None,
+        "verdict": verdict,
+    }
+
+
+def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
+    """How long the take spends on every tenth of the motion and every kick phase.
+
+    ``take_time_s`` (L,): the take's own time at every average frame. For a stretch of average
+    frames ``[i0, i1]``: ``take_s`` is the take's time from ``i0`` to ``i1``, ``reference_mean_s``
+    and ``reference_std_s`` those of the reference takes (their ``take_time_s``), ``ratio``
+    ``take_s / reference_mean_s`` (above 1: slower), ``slope`` the warp's slope (take seconds per
+    second of the average, whose length is the longest reference take's), ``verdict`` "slower"
+    or "faster" when the take's time differs from the reference mean by more than 2 standard
+    deviations, 10 % and 2 frames, else "as usual".
+    """
+    tt = np.asarray(take_time_s, dtype=np.float64)
+    ref = reference.take_time_s
+    n_l = tt.shape[0]
+    fps = reference.fps
+
+    def seg(i0, i1):
+        return _segment(tt[i1] - tt[i0], ref[:, i1] - ref[:, i0], (i1 - i0) / fps, fps)
+
+    tenths = []
+    bounds = np.round(np.linspace(0, n_l - 1, 11)).astype(int)
+    for n in range(10):
+        i0, i1 = int(bounds[n]), int(bounds[n + 1])
+        row = {"from_pct": 10 * n, "to_pct": 10 * (n + 1), "from_frame": i0, "to_frame": i1}
+        row.update(seg(i0, i1))
+        tenths.append(row)
+    out = {"total": seg(0, n_l - 1), "tenths": tenths, "phases": None, "phase_source": None}
+    if phases is not None:
+        marks = sorted(phases["frames"].items(), key=lambda kv: (kv[1], PHASES.index(kv[0])))
+        rows = []
+        for (a, i0), (b, i1) in zip(marks, marks[1:]):
+            row = {"from": a, "to": b, "from_frame": int(i0), "to_frame": int(i1),
+                   "from_pct": round(100.0 * i0 / max(n_l - 1, 1), 2),
+                   "to_pct": round(100.0 * i1 / max(n_l - 1, 1), 2)}
+            row.update(seg(int(i0), int(i1)))
+            rows.append(row)
+        out["phases"] = rows
+        out["phase_source"] = {"effector": phases["effector"], "up": phases["up"],
+                               "frames": {k: int(v) for k, v in phases["frames"].items()},
+                               "take_s": {k: round(float(tt[int(v)]), 4) for k, v in phases["frames"].items()}}
+    return out
+
+
+# --------------------------------------------------------------------------- comparing
+
+
+def _runs(mask):
+    """``[(start, end), ...]`` inclusive index ranges of the True runs of a 1-D bool array."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    starts = np.nonzero(d == 1)[0]
+    ends = np.nonzero(d == -1)[0] - 1
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def _per_frame(values, i, n_l, reduce):
+    """Per average frame ``i`` (0..L-1) the mean / min / max of ``values`` at the path steps."""
+    counts = np.bincount(i, minlength=n_l)
+    if reduce == "mean":
+        return np.bincount(i, weights=values, minlength=n_l) / np.maximum(counts, 1)
+    out = np.full(n_l, np.inf if reduce == "min" else -np.inf)
+    (np.minimum if reduce == "min" else np.maximum).at(out, i, values)
+    return out
+
+
+def _check_take(take_quats, take_name, n_b, bone_names, ref_names):
+    q = np.asarray(take_quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4:
+        raise ValueError(f"{take_name}: quaternions must be (frames, bones, 4), got shape {q.shape}")
+    if bone_names is not None:
+        names = [str(n) for n in bone_names]
+        if len(names) != q.shape[1]:
+            raise ValueError(f"{take_name}: {len(names)} bone names for {q.shape[1]} bones")
+        missing = [n for n in ref_names if n not in names]
+        if missing:
+            raise ValueError(f"{take_name}: bone {missing[0]} of the reference is missing from the take")
+        q = q[:, [names.index(n) for n in ref_names]]
+    if q.shape[1] != n_b:
+        raise ValueError(f"{take_name}: has {q.shape[1]} bones, the reference has {n_b}")
+    if q.shape[0] < 2:
+        raise ValueError(f"{take_name}: needs at least 2 frames, has {q.shape[0]}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{take_name}: contains NaN or infinite rotations")
+    n = np.linalg.norm(q, axis=-1)
+    if np.any(n < 1e-8):
+        f, b = np.argwhere(n < 1e-8)[0]
+        raise ValueError(f"{take_name}: zero quaternion at frame {f}, {ref_names[b]}")
+    return q / n[..., None]
+
+
+def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float,
+                 mode: str = "whole-body", threshold_spreads: float = 2.0,
+                 threshold_deg: float = 10.0, min_seconds: float = 0.05,
+                 spread_floor_deg: float = 2.0, cost: str = "abs", band=None,
+                 bone_names=None, new_take_factor: bool = True) -> Comparison:
+    """Compare one take against a reference (see the module docstring for the method).
+
+    Parameters
+    ----------
+    reference : Reference
+    take_quats : (T, B, 4)
+        The take's rotations (w, x, y, z), bones in the reference's order (or name them with
+        ``bone_names``: then they are picked by name, extra bones ignored).
+    take_name : str
+        The take's name, for the result and for error messages.
+    fps : float
+        The take's frame rate. A take at another rate than the reference is resampled to the
+        reference's rate first (spherical interpolation); all times stay in seconds.
+    mode : "whole-body" (one warp for all bones, default) or "per-bone" (needs a reference
+        built with ``per_bone=True``).
+    threshold_spreads, threshold_deg : a bone is beyond the normal range at a frame when it is
+        at least ``threshold_spreads`` spreads out AND more than ``threshold_deg`` degrees from
+        the average.
+    min_seconds : a bone is flagged where it stays beyond for at least this long (take time).
+    spread_floor_deg : the smallest spread used (degrees).
+    cost : the DTW cost ("abs" or "dot").
+    band : Sakoe-Chiba band (fraction of the length) for the alignment, or None.
+    new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))`` (see step 4).
+
+    Returns
+    -------
+    Comparison
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+    if cost not in _dtw.COSTS:
+        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
+    for label, v, lo in (("threshold_spreads", threshold_spreads, None), ("threshold_deg", threshold_deg, 0.0),
+                         ("min_seconds", min_seconds, 0.0), ("spread_floor_deg", spread_floor_deg, 0.0)):
+        if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))):
+            raise ValueError(f"{label} must be a finite number, got {v!r}")
+        if lo is not None and float(v) < lo:
+            raise ValueError(f"{label} must be >= {lo}, got {v}")
+    if float(spread_floor_deg) <= 0:
+        raise ValueError(f"spread_floor_deg must be > 0, got {spread_floor_deg}")
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"{take_name}: frame rate must be a positive number, got {fps}")
+    avg = reference.average
+    n_l, n_b = avg.shape[:2]
+    names = list(reference.bone_names)
+    q = _check_take(take_quats, take_name, n_b, bone_names, names)
+    if mode == "per-bone" and reference.spread_mean_bone_deg is None:
+        raise ValueError("per-bone comparison needs a reference built with per_bone=True")
+
+    work_fps = float(reference.fps)
+    if abs(fps - work_fps) > 1e-9 * work_fps:
+        q = resample_rate(q, fps, work_fps)
+    else:
+        q = make_continuous(q, axis=0)
+    # sign agreement with the average (the "dot" cost needs it; "abs" does not care)
+    agree = np.sum(q[:min(len(q), n_l)] * avg[:min(len(q), n_l)], axis=(0, 2))
+    q = q * np.where(agree < 0, -1.0, 1.0)[None, :, None]
+    n_t = q.shape[0]
+    to_take = nearest_indices(n_t, n_l)  # resampled frame -> take frame at work_fps
+    y = q[to_take]  # (L, B, 4), as the reference takes were resampled
+
+    whole = align(avg, y[None], mode="whole-body", cost=cost, band=band)
+    per_bone = align(avg, y[None], mode="per-bone", cost=cost, band=band)
+    bone_distance = _dtw.normalized_distance(per_bone.cost[0], n_l, n_l)
+    ref_d = reference.distances
+    ref_mean = ref_d.mean(axis=0)
+    bone_score = np.where(ref_mean > 0, bone_distance / np.where(ref_mean > 0, ref_mean, 1.0), np.nan)
+    bone_percentile = 100.0 * np.mean(ref_d < bone_distance[None, :], axis=0)
+
+    take_frame_wb = to_take[whole.j]
+    take_time = _per_frame(take_frame_wb, whole.i, n_l, "mean") / work_fps
+    dev = np.empty((n_l, n_b))
+    t_first = np.empty((n_l, n_b), dtype=np.int64)
+    t_last = np.empty((n_l, n_b), dtype=np.int64)
+    t_bone = np.empty((n_l, n_b))
+    mid = np.empty((n_l, n_b), dtype=np.int64)
+    for b in range(n_b):
+        if mode == "whole-body":
+            i, j = whole.i, whole.j
+        else:
+            sel = per_bone.bone == b
+            i, j = per_bone.i[sel], per_bone.j[sel]
+        dev[:, b] = np.degrees(_per_frame(quat_angle(avg[i, b], y[j, b]), i, n_l, "mean"))
+        tf = to_take[j]
+        t_first[:, b] = _per_frame(tf, i, n_l, "min").astype(np.int64)
+        t_last[:, b] = _per_frame(tf, i, n_l, "max").astype(np.int64)
+        t_bone[:, b] = _per_frame(tf, i, n_l, "mean") / work_fps
+        order = np.lexsort((j, i))
+        i_s, j_s = i[order], j[order]
+        counts = np.bincount(i_s, minlength=n_l)
+        starts = np.searchsorted(i_s, np.arange(n_l))
+        mid[:, b] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
+
+    if mode == "whole-body":
+        mean, std = reference.spread_mean_deg, reference.spread_std_deg
+    else:
+        mean, std = reference.spread_mean_bone_deg, reference.spread_std_bone_deg
+    n_k = reference.n_takes
+    factor = math.sqrt((n_k + 1) / (n_k - 1)) if (new_take_factor and n_k > 1) else 1.0
+    band_mean = mean * factor
+    band_std = np.maximum(std * factor, float(spread_floor_deg))
+    z = (dev - band_mean) / band_std
+    beyond = (z >= float(threshold_spreads)) & (dev > float(threshold_deg))
+
+    flagged = np.zeros_like(beyond)
+    intervals = {}
+    severity = {}
+    pct = 100.0 * np.arange(n_l) / max(n_l - 1, 1)
+    for b in range(n_b):
+        ivs = []
+        for i0, i1 in _runs(beyond[:, b]):
+            f0, f1 = int(t_first[i0, b]), int(t_last[i1, b])
+            if (f1 - f0 + 1) / work_fps < float(min_seconds) - 1e-9:
+                continue
+            flagged[i0:i1 + 1, b] = True
+            seg = slice(i0, i1 + 1)
+            ivs.append({
+                "start_s": f0 / work_fps, "end_s": f1 / work_fps,
+                "start_pct": float(pct[i0]), "end_pct": float(pct[i1]),
+                "max_deg": float(dev[seg, b].max()), "max_spreads": float(z[seg, b].max()),
+                "max_excess_deg": float((dev[seg, b] - band_mean[seg, b]).max()),
+                "start_frame": f0, "end_frame": f1, "from_average_frame": int(i0),
+                "to_average_frame": int(i1),
+            })
+        if ivs:
+            intervals[names[b]] = ivs
+            severity[names[b]] = max(iv["max_excess_deg"] for iv in ivs)
+    flagged_bones = sorted(severity, key=lambda n: (-severity[n], names.index(n)))
+
+    euler = np.empty((n_l, n_b, 3))
+    e_ref = np.radians(reference.euler_average_deg)
+    for b in range(n_b):
+        euler[:, b] = np.degrees(euler_near(y[mid[:, b], b], e_ref[:, b], reference.orders[b]))
+
+    phases = None
+    if reference.joint_positions is not None and reference.parents is not None:
+        phases = kick_phases(reference.joint_positions, reference.parents, names)
+        if phases["effector"] is None:
+            phases = None
+    timing = timing_table(take_time, reference, phases)
+    if phases is None:
+        timing["phase_note"] = ("the reference has no joint positions (build it with the skeleton's "
+                                "offsets and parents) so the kick phases are unknown")
+
+    settings = {
+        "mode": mode, "threshold_spreads": float(threshold_spreads), "threshold_deg": float(threshold_deg),
+        "min_seconds": float(min_seconds), "spread_floor_deg": float(spread_floor_deg), "cost": cost,
+        "band": None if band is None else float(band), "new_take_factor": round(factor, 6),
+        "resampled_from_fps": None if abs(fps - work_fps) <= 1e-9 * work_fps else fps,
+    }
+    return Comparison(
+        take=str(take_name), bones=names, fps=work_fps, take_fps=fps, take_frames=int(n_t), mode=mode,
+        deviation_deg=dev, spreads=z, band_mean_deg=band_mean, band_std_deg=band_std, beyond=beyond,
+        flagged=flagged, pct=pct, take_time_s=take_time,
+        take_time_bone_s=t_bone if mode == "per-bone" else np.repeat(take_time[:, None], n_b, axis=1),
+        take_euler_deg=euler, bone_distance=bone_distance, bone_score=bone_score,
+        bone_percentile=bone_percentile, intervals=intervals, flagged_bones=flagged_bones,
+        timing=timing, settings=settings, reference_takes=n_k,
+    )

@@ -1,0 +1,505 @@
+"""The reference a new take is compared against: the average and how far its takes stray from it.
+
+A :class:`Reference` holds the averaged motion (one quaternion per frame and bone, the root path
+and, when the skeleton is known, every joint's position) and the *spread* of the reference takes
+around it: every reference take is aligned to the smoothed average with one warping path for the
+whole body (the same alignment the report uses), and for every average frame and bone the angle
+between the average and the take frames aligned to it is measured. Per frame and bone the mean
+and the standard deviation of that angle over the reference takes are what "the normal range"
+means when a new take is compared (:mod:`addon.core.compare`).
+
+It is stored as ``reference.npz`` (``numpy.savez_compressed``, no pickled objects, readable with
+``allow_pickle=False``); the keys and their shapes are listed in ``docs/COMPARE.md`` and in
+:data:`KEYS`. ``schema_version`` is 1.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dba import align
+from .resample import nearest_indices
+from .rotations import EULER_ORDERS, make_continuous, quat_angle, quat_to_euler, quat_to_matrix
+
+SCHEMA_VERSION = 1
+
+# key -> (required, kind); kind is the dtype family checked on load
+KEYS = {
+    "schema_version": (True, "i"),
+    "average": (True, "f"),  # (L, B, 4)
+    "fps": (True, "f"),  # ()
+    "bone_names": (True, "U"),  # (B,)
+    "orders": (True, "U"),  # (B,)
+    "take_names": (True, "U"),  # (K,)
+    "take_lengths": (True, "i"),  # (K,)
+    "distances": (True, "f"),  # (K, B)
+    "spread_mean_deg": (True, "f"),  # (L, B)
+    "spread_std_deg": (True, "f"),  # (L, B)
+    "take_time_s": (True, "f"),  # (K, L)
+    "euler_average_deg": (True, "f"),  # (L, B, 3)
+    "euler_mean_deg": (True, "f"),  # (L, B, 3)
+    "euler_std_deg": (True, "f"),  # (L, B, 3)
+    "settings_json": (True, "U"),  # ()
+    "root_positions": (False, "f"),  # (L, 3)
+    "joint_positions": (False, "f"),  # (L, B, 3)
+    "parents": (False, "i"),  # (B,)
+    "offsets": (False, "f"),  # (B, 3)
+    "spread_mean_bone_deg": (False, "f"),  # (L, B)
+    "spread_std_bone_deg": (False, "f"),  # (L, B)
+}
+
+
+_KIND_NAMES = {"f": "numbers", "i": "integers", "U": "text"}
+
+
+class ReferenceFileError(ValueError):
+    """A ``reference.npz`` that cannot be used; the message is one line naming the file."""
+
+
+@dataclass
+class Reference:
+    """The average of K reference takes and their spread around it. L frames, B bones.
+
+    Attributes
+    ----------
+    average : (L, B, 4) unit quaternions (w, x, y, z), the smoothed average, continuous in time.
+    fps : frames per second of the average (and of the reference takes).
+    bone_names, orders : B names and B Euler orders (Blender's ``rotation_mode`` strings).
+    take_names : the K reference takes; take_lengths : (K,) their original frame counts.
+    distances : (K, B) every reference take's normalized per-bone DTW distance to the average
+        (the paper's Table 1 and Fig. 9 data).
+    spread_mean_deg, spread_std_deg : (L, B) over the reference takes, the mean and the standard
+        deviation (ddof=1) of the angle in degrees between average frame ``i`` and the take
+        frames aligned to it by the whole-body warp (one value per take: the mean over the
+        take frames aligned to ``i``).
+    spread_mean_bone_deg, spread_std_bone_deg : (L, B) the same along per-bone warps, or None.
+    take_time_s : (K, L) the time in seconds, in every reference take's own clock, at which the
+        take passes average frame ``i`` (the mean of the original take frames aligned to it).
+    euler_average_deg : (L, B, 3) the average's Euler angles (X, Y, Z components, every bone in
+        its own order, continuous in time).
+    euler_mean_deg, euler_std_deg : (L, B, 3) mean and standard deviation over the reference
+        takes of their Euler angles at each average frame (the take retimed onto the average by
+        its whole-body warp, each curve on the Euler branch and turn nearest the average's).
+    root_positions : (L, 3) the averaged root path, or None.
+    joint_positions : (L, B, 3) every joint's position (forward kinematics or given), or None.
+    parents : (B,) parent indices (-1: root) or None; offsets : (B, 3) rest offsets or None.
+    settings : the averaging settings (dict, JSON-ready) plus ``per_bone`` (bool).
+    """
+
+    average: np.ndarray
+    fps: float
+    bone_names: list
+    orders: list
+    take_names: list
+    take_lengths: np.ndarray
+    distances: np.ndarray
+    spread_mean_deg: np.ndarray
+    spread_std_deg: np.ndarray
+    take_time_s: np.ndarray
+    euler_average_deg: np.ndarray
+    euler_mean_deg: np.ndarray
+    euler_std_deg: np.ndarray
+    root_positions: np.ndarray | None = None
+    joint_positions: np.ndarray | None = None
+    parents: np.ndarray | None = None
+    offsets: np.ndarray | None = None
+    spread_mean_bone_deg: np.ndarray | None = None
+    spread_std_bone_deg: np.ndarray | None = None
+    settings: dict = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+
+    @property
+    def frames(self) -> int:
+        """L, the number of frames of the average."""
+        return int(self.average.shape[0])
+
+    @property
+    def n_takes(self) -> int:
+        """K, the number of reference takes."""
+        return int(self.distances.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        """The mean duration of the reference takes in seconds (first to last frame)."""
+        return float(np.mean((np.asarray(self.take_lengths) - 1) / self.fps))
+
+
+# --------------------------------------------------------------------------- skeleton
+
+
+def forward_kinematics(quats, parents, offsets, root_positions=None) -> np.ndarray:
+    """World positions ``(L, B, 3)`` of every joint, BVH style.
+
+    Parameters
+    ----------
+    quats : (L, B, 4) every joint's rotation in its parent's space (as BVH and the takes store).
+    parents : (B,) parent index of every joint, -1 for the root (exactly one root, bone 0).
+    offsets : (B, 3) every joint's rest offset from its parent (the root's is its rest position).
+    root_positions : (L, 3) the root's position per frame (BVH position channels), or None for
+        the root's offset.
+
+    A joint's position is its parent's position plus the parent's world rotation applied to the
+    joint's offset; a joint's world rotation is its parent's world rotation times its own.
+    """
+    q = np.asarray(quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4:
+        raise ValueError(f"quaternions must be (frames, bones, 4), got shape {q.shape}")
+    n_l, n_b = q.shape[:2]
+    par = np.asarray(parents, dtype=np.int64).reshape(-1)
+    off = np.asarray(offsets, dtype=np.float64)
+    if par.shape != (n_b,):
+        raise ValueError(f"{par.size} parents for {n_b} bones")
+    if off.shape != (n_b, 3):
+        raise ValueError(f"offsets must be ({n_b}, 3), got shape {off.shape}")
+    if par[0] != -1 or np.any(par[1:] < 0) or np.any(par[1:] >= np.arange(1, n_b)):
+        raise ValueError("parents must list the root first (-1) and every parent before its children")
+    rot = quat_to_matrix(q)  # (L, B, 3, 3)
+    world = np.empty_like(rot)
+    pos = np.empty((n_l, n_b, 3))
+    if root_positions is None:
+        pos[:, 0] = off[0]
+    else:
+        r = np.asarray(root_positions, dtype=np.float64)
+        if r.shape != (n_l, 3):
+            raise ValueError(f"root positions must be ({n_l}, 3), got shape {r.shape}")
+        pos[:, 0] = r
+    world[:, 0] = rot[:, 0]
+    for b in range(1, n_b):
+        p = par[b]
+        world[:, b] = world[:, p] @ rot[:, b]
+        pos[:, b] = pos[:, p] + world[:, p] @ off[b]
+    return pos
+
+
+# --------------------------------------------------------------------------- Euler display
+
+
+def _alternative(e: np.ndarray, order: str) -> np.ndarray:
+    """The other Euler solution of the same rotations (radians, components X, Y, Z)."""
+    i, j, k = ("XYZ".index(c) for c in order)
+    alt = e.copy()
+    alt[..., i] = e[..., i] + np.pi
+    alt[..., j] = np.pi - e[..., j]
+    alt[..., k] = e[..., k] + np.pi
+    return alt
+
+
+def _shift_near(curve: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``curve`` (L, 3) with each component shifted by a whole turn to lie nearest ``ref``."""
+    d = np.median(curve - ref, axis=0)
+    return curve - 2 * np.pi * np.round(d / (2 * np.pi))
+
+
+def euler_near(q, reference_euler, order: str) -> np.ndarray:
+    """Euler angles (radians, (L, 3)) of ``q`` (L, 4), continuous in time, on the Euler branch
+    and whole turn nearest ``reference_euler`` (L, 3): what to draw beside the reference curve."""
+    e = np.unwrap(quat_to_euler(q, order, continuous=True), axis=0)
+    a = _shift_near(e, reference_euler)
+    b = _shift_near(_alternative(e, order), reference_euler)
+    # switch branch only for a clear gain (0.5 degree mean) so ordinary curves keep their angles
+    if np.mean(np.abs(b - reference_euler)) < np.mean(np.abs(a - reference_euler)) - np.radians(0.5):
+        return b
+    return a
+
+
+def euler_curves(q, orders) -> np.ndarray:
+    """Continuous Euler angles (radians) ``(L, B, 3)`` of ``q`` (L, B, 4), bone ``b`` in
+    ``orders[b]``."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty(q.shape[:2] + (3,))
+    for b in range(q.shape[1]):
+        out[:, b] = np.unwrap(quat_to_euler(q[:, b], orders[b], continuous=True), axis=0)
+    return out
+
+
+# --------------------------------------------------------------------------- building
+
+
+def _path_statistics(average, takes, al, n_k, n_l, n_b):
+    """Per take, average frame and bone: the mean angle (degrees) to the aligned take frames."""
+    if al.bone is None:
+        ang = quat_angle(average[al.i], takes[al.take, al.j])  # (n, B)
+        idx = al.take * n_l + al.i
+        counts = np.bincount(idx, minlength=n_k * n_l).reshape(n_k, n_l)
+        sums = np.stack([np.bincount(idx, weights=ang[:, b], minlength=n_k * n_l) for b in range(n_b)],
+                        axis=-1).reshape(n_k, n_l, n_b)
+        return np.degrees(sums / np.maximum(counts, 1)[..., None])
+    ang = quat_angle(average[al.i, al.bone], takes[al.take, al.j, al.bone])
+    idx = (al.take * n_l + al.i) * n_b + al.bone
+    counts = np.bincount(idx, minlength=n_k * n_l * n_b)
+    sums = np.bincount(idx, weights=ang, minlength=n_k * n_l * n_b)
+    return np.degrees(sums / np.maximum(counts, 1)).reshape(n_k, n_l, n_b)
+
+
+def _mean_std(values):
+    """Mean and standard deviation (ddof=1; 0 for a single take) over axis 0."""
+    mean = values.mean(axis=0)
+    std = values.std(axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
+    return mean, std
+
+
+def _orders(orders, n_b):
+    if orders is None:
+        return ["XYZ"] * n_b
+    if isinstance(orders, str):
+        orders = [orders] * n_b
+    orders = [str(o).upper() for o in orders]
+    if len(orders) != n_b:
+        raise ValueError(f"{len(orders)} rotation orders for {n_b} bones")
+    for b, o in enumerate(orders):
+        if o not in EULER_ORDERS:
+            raise ValueError(f"bone {b}: unknown Euler order {o!r}; expected one of {', '.join(EULER_ORDERS)}")
+    return orders
+
+
+def build_reference(result, *, offsets=None, parents=None, orders=None, fps, positions=None,
+                    per_bone: bool = False) -> Reference:
+    """The reference of an averaging run: the average and the spread of its takes around it.
+
+    Parameters
+    ----------
+    result : AverageResult
+        An :func:`addon.core.average_takes` result: ``smoothed`` (L, B, 4), ``resampled``
+        (K, L, B, 4), ``normalized_distance`` (K, B), ``take_lengths``, ``settings``.
+    offsets : (B, 3), optional
+        The skeleton's rest offsets (BVH ``OFFSET``); with ``parents``, joint positions are
+        computed by forward kinematics (needed for the kick phases of the timing).
+    parents : (B,), optional
+        Parent index of every bone (-1 for the root).
+    orders : list of B Euler orders, optional
+        Every bone's rotation order ("XYZ" when not given), for the Euler curves.
+    fps : float
+        Frame rate of the reference takes (and of the average), frames per second.
+    positions : (L, B, 3), optional
+        Joint positions of the average, given directly (they take precedence over forward
+        kinematics).
+    per_bone : bool
+        Also measure the spread along per-bone warps (``spread_*_bone_deg``), for comparisons
+        with ``mode="per-bone"``.
+
+    Returns
+    -------
+    Reference
+    """
+    fps = float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps must be a positive number of frames per second, got {fps}")
+    avg = make_continuous(np.asarray(result.smoothed, dtype=np.float64), axis=0)
+    takes = np.asarray(result.resampled, dtype=np.float64)
+    if avg.ndim != 3 or avg.shape[-1] != 4:
+        raise ValueError(f"the average must be (frames, bones, 4), got shape {avg.shape}")
+    n_l, n_b = avg.shape[:2]
+    if takes.ndim != 4 or takes.shape[1:] != (n_l, n_b, 4):
+        raise ValueError(f"the resampled takes must be (takes, {n_l}, {n_b}, 4), got shape {takes.shape}")
+    n_k = takes.shape[0]
+    names = list(result.bone_names)
+    if len(names) != n_b:
+        raise ValueError(f"{len(names)} bone names for {n_b} bones")
+    orders = _orders(orders, n_b)
+    settings = dict(getattr(result, "settings", {}) or {})
+    cost = settings.get("cost", "abs")
+    band = settings.get("band")
+    lengths = np.asarray(result.take_lengths, dtype=np.int64)
+    if lengths.shape != (n_k,) or np.any(lengths < 1):
+        raise ValueError(f"take_lengths must hold {n_k} positive frame counts, got {list(lengths)}")
+
+    whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
+    per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
+    mean, std = _mean_std(per_take)
+    mean_b = std_b = None
+    if per_bone:
+        al = align(avg, takes, mode="per-bone", cost=cost, band=band)
+        mean_b, std_b = _mean_std(_path_statistics(avg, takes, al, n_k, n_l, n_b))
+
+    # every reference take's own clock at every average frame (mean of its aligned frames)
+    take_time = np.empty((n_k, n_l))
+    first = np.empty((n_k, n_l), dtype=np.int64)
+    for k in range(n_k):
+        sel = whole.take == k
+        i, j = whole.i[sel], whole.j[sel]
+        orig = nearest_indices(int(lengths[k]), n_l)[j]
+        counts = np.bincount(i, minlength=n_l)
+        take_time[k] = np.bincount(i, weights=orig, minlength=n_l) / np.maximum(counts, 1) / fps
+        # the middle aligned take frame of every average frame, for the Euler band
+        order = np.lexsort((j, i))
+        i_s, j_s = i[order], j[order]
+        starts = np.searchsorted(i_s, np.arange(n_l))
+        first[k] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
+
+    e_avg = euler_curves(avg, orders)
+    e_takes = np.empty((n_k, n_l, n_b, 3))
+    for k in range(n_k):
+        retimed = takes[k, first[k]]  # (L, B, 4)
+        for b in range(n_b):
+            e_takes[k, :, b] = euler_near(retimed[:, b], e_avg[:, b], orders[b])
+    e_mean, e_std = _mean_std(np.degrees(e_takes))
+
+    root = getattr(result, "root_smoothed", None)
+    root = None if root is None else np.asarray(root, dtype=np.float64)
+    par = off = None
+    if parents is not None:
+        par = np.asarray(parents, dtype=np.int64).reshape(-1)
+        if par.shape != (n_b,):
+            raise ValueError(f"{par.size} parents for {n_b} bones")
+    if offsets is not None:
+        off = np.asarray(offsets, dtype=np.float64)
+        if off.shape != (n_b, 3) or not np.all(np.isfinite(off)):
+            raise ValueError(f"offsets must be ({n_b}, 3) finite numbers, got shape {off.shape}")
+    joints = None
+    if positions is not None:
+        joints = np.asarray(positions, dtype=np.float64)
+        if joints.shape != (n_l, n_b, 3) or not np.all(np.isfinite(joints)):
+            raise ValueError(f"positions must be ({n_l}, {n_b}, 3) finite numbers, got shape {joints.shape}")
+    elif par is not None and off is not None:
+        joints = forward_kinematics(avg, par, off, root)
+
+    settings["per_bone"] = bool(per_bone)
+    return Reference(
+        average=avg, fps=fps, bone_names=names, orders=orders,
+        take_names=[str(t) for t in result.take_names], take_lengths=lengths,
+        distances=np.asarray(result.normalized_distance, dtype=np.float64).reshape(n_k, n_b),
+        spread_mean_deg=mean, spread_std_deg=std, take_time_s=take_time,
+        euler_average_deg=np.degrees(e_avg), euler_mean_deg=e_mean, euler_std_deg=e_std,
+        root_positions=root, joint_positions=joints, parents=par, offsets=off,
+        spread_mean_bone_deg=mean_b, spread_std_bone_deg=std_b, settings=settings,
+    )
+
+
+# --------------------------------------------------------------------------- file
+
+
+def save_reference(path, ref: Reference) -> str:
+    """Write ``ref`` to ``path`` (``numpy.savez_compressed``; ``.npz`` is appended by numpy when
+    missing, so pass a name ending in ``.npz``). Returns the path written."""
+    path = os.fspath(path)
+    if not path.endswith(".npz"):
+        raise ValueError(f"{path}: a reference file name must end in .npz")
+    arrays = {
+        "schema_version": np.array(SCHEMA_VERSION, dtype=np.int64),
+        "average": np.asarray(ref.average, dtype=np.float64),
+        "fps": np.array(float(ref.fps)),
+        "bone_names": np.array([str(n) for n in ref.bone_names], dtype=str),
+        "orders": np.array([str(o) for o in ref.orders], dtype=str),
+        "take_names": np.array([str(n) for n in ref.take_names], dtype=str),
+        "take_lengths": np.asarray(ref.take_lengths, dtype=np.int64),
+        "distances": np.asarray(ref.distances, dtype=np.float64),
+        "spread_mean_deg": np.asarray(ref.spread_mean_deg, dtype=np.float64),
+        "spread_std_deg": np.asarray(ref.spread_std_deg, dtype=np.float64),
+        "take_time_s": np.asarray(ref.take_time_s, dtype=np.float64),
+        "euler_average_deg": np.asarray(ref.euler_average_deg, dtype=np.float64),
+        "euler_mean_deg": np.asarray(ref.euler_mean_deg, dtype=np.float64),
+        "euler_std_deg": np.asarray(ref.euler_std_deg, dtype=np.float64),
+        "settings_json": np.array(json.dumps(ref.settings, sort_keys=True)),
+    }
+    optional = {
+        "root_positions": ref.root_positions, "joint_positions": ref.joint_positions,
+        "parents": ref.parents, "offsets": ref.offsets,
+        "spread_mean_bone_deg": ref.spread_mean_bone_deg, "spread_std_bone_deg": ref.spread_std_bone_deg,
+    }
+    for key, value in optional.items():
+        if value is not None:
+            kind = KEYS[key][1]
+            arrays[key] = np.asarray(value, dtype=np.int64 if kind == "i" else np.float64)
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def load_reference(path) -> Reference:
+    """Read a ``reference.npz`` written by :func:`save_reference`.
+
+    Raises
+    ------
+    ReferenceFileError
+        One line naming the file (as given) and what is wrong: missing, not an ``.npz``, another
+        schema version, a missing key, or arrays whose shapes do not fit together.
+    """
+    name = os.fspath(path)
+
+    def bad(reason):
+        return ReferenceFileError(f"{name}: {reason}")
+
+    if not os.path.exists(name):
+        raise bad("no such reference file")
+    try:
+        with np.load(name, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise bad(f"not a reference file (cannot read it as .npz: {reason})") from None
+    if not isinstance(data, dict) or "schema_version" not in data:
+        raise bad("not a reference file (no schema_version)")
+    try:
+        version = int(data["schema_version"])
+    except (TypeError, ValueError):
+        raise bad("not a reference file (schema_version is not a number)") from None
+    if version != SCHEMA_VERSION:
+        raise bad(f"reference schema version {version}; this version of Average Actions reads "
+                  f"version {SCHEMA_VERSION} (build the reference again)")
+    for key, (required, kind) in KEYS.items():
+        if key not in data:
+            if required:
+                raise bad(f"reference file lacks '{key}'")
+            continue
+        allowed = ("f", "i") if kind == "f" else (kind,)
+        if data[key].dtype.kind not in allowed and data[key].size:
+            raise bad(f"'{key}' has the wrong type ({data[key].dtype}), expected {_KIND_NAMES[kind]}")
+
+    avg = data["average"].astype(np.float64)
+    if avg.ndim != 3 or avg.shape[-1] != 4 or avg.shape[0] < 1:
+        raise bad(f"'average' must be (frames, bones, 4), got shape {avg.shape}")
+    n_l, n_b = avg.shape[:2]
+    n_k = int(data["take_lengths"].size)
+    expected = {
+        "bone_names": (n_b,), "orders": (n_b,), "take_names": (n_k,), "take_lengths": (n_k,),
+        "distances": (n_k, n_b), "spread_mean_deg": (n_l, n_b), "spread_std_deg": (n_l, n_b),
+        "take_time_s": (n_k, n_l), "euler_average_deg": (n_l, n_b, 3),
+        "euler_mean_deg": (n_l, n_b, 3), "euler_std_deg": (n_l, n_b, 3), "fps": (),
+        "root_positions": (n_l, 3), "joint_positions": (n_l, n_b, 3), "parents": (n_b,),
+        "offsets": (n_b, 3), "spread_mean_bone_deg": (n_l, n_b), "spread_std_bone_deg": (n_l, n_b),
+    }
+    for key, shape in expected.items():
+        if key in data and data[key].shape != shape:
+            raise bad(f"'{key}' has shape {data[key].shape}, expected {shape} "
+                      f"for {n_l} frames, {n_b} bones and {n_k} takes")
+    for key in ("average", "fps", "distances", "spread_mean_deg", "spread_std_deg", "take_time_s"):
+        if not np.all(np.isfinite(data[key])):
+            raise bad(f"'{key}' holds NaN or infinite values")
+    fps = float(data["fps"])
+    if fps <= 0:
+        raise bad(f"frame rate {fps} is not positive")
+    orders = [str(o) for o in data["orders"]]
+    for b, o in enumerate(orders):
+        if o not in EULER_ORDERS:
+            raise bad(f"bone {data['bone_names'][b]}: unknown Euler order {o!r}")
+    try:
+        settings = json.loads(str(data["settings_json"]))
+    except ValueError:
+        raise bad("'settings_json' is not JSON") from None
+    if "parents" in data:
+        par = data["parents"]
+        if par.size and (par[0] != -1 or np.any(par[1:] < 0) or np.any(par[1:] >= np.arange(1, n_b))):
+            raise bad("'parents' must list the root first (-1) and every parent before its children")
+
+    def opt(key, dtype=np.float64):
+        return data[key].astype(dtype) if key in data else None
+
+    return Reference(
+        average=avg, fps=fps, bone_names=[str(n) for n in data["bone_names"]], orders=orders,
+        take_names=[str(n) for n in data["take_names"]], take_lengths=data["take_lengths"].astype(np.int64),
+        distances=data["distances"].astype(np.float64),
+        spread_mean_deg=data["spread_mean_deg"].astype(np.float64),
+        spread_std_deg=data["spread_std_deg"].astype(np.float64),
+        take_time_s=data["take_time_s"].astype(np.float64),
+        euler_average_deg=data["euler_average_deg"].astype(np.float64),
+        euler_mean_deg=data["euler_mean_deg"].astype(np.float64),
+        euler_std_deg=data["euler_std_deg"].astype(np.float64),
+        root_positions=opt("root_positions"), joint_positions=opt("joint_positions"),
+        parents=opt("parents", np.int64), offsets=opt("offsets"),
+        spread_mean_bone_deg=opt("spread_mean_bone_deg"), spread_std_bone_deg=opt("spread_std_bone_deg"),
+        settings=settings, schema_version=version,
+    )
