@@ -70,6 +70,22 @@ assert addon_utils.check(mod) == (True, True), addon_utils.check(mod)
 assert hasattr(bpy.types, "VIEW3D_PT_average_actions")
 assert hasattr(bpy.types.Scene, "average_actions")
 assert "anim.average_actions" in {f"{m}.{o}" for m in dir(bpy.ops) for o in dir(getattr(bpy.ops, m)) if m == "anim"}
+# The plain zip bundles no numba: where this Python has none either, DTW runs on numpy and
+# says why; the default backend works either way.
+import importlib, importlib.util
+import numpy as np
+dtw = importlib.import_module(mod + ".addon.core.dtw")
+if hasattr(dtw, "resolve_backend"):
+    has_numba = importlib.util.find_spec("numba") is not None
+    assert dtw.resolve_backend("auto") == ("numba" if has_numba else "numpy"), dtw.backend_status()
+    status = dtw.backend_status()
+    assert status["available"] is has_numba, status
+    if not has_numba:
+        assert status["reason"], status
+    q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    assert dtw.dtw(q[0], q[1]).cost.shape == (3,)
+    print("BACKEND", dtw.resolve_backend("auto"), flush=True)
 addon_utils.disable(mod)
 assert not hasattr(bpy.types.Scene, "average_actions")
 print("EXT-OK", flush=True)
@@ -93,3 +109,16 @@ def test_build_install_enable(tmp_path):
     proc = subprocess.run([sys.executable, str(script), str(zip_path)], capture_output=True,
                           text=True, timeout=300, env=env)
     assert proc.returncode == 0 and "EXT-OK" in proc.stdout, (proc.stdout + proc.stderr)[-4000:]
+
+
+def test_build_script_makes_the_missing_output_folder(tmp_path):
+    """``tools/build_extension.py --plain-only`` builds the same zip as Blender's builder,
+    into an output folder it creates (Blender's builder fails when it is missing)."""
+    out = tmp_path / "fresh" / "dist"
+    proc = subprocess.run([sys.executable, str(REPO / "tools" / "build_extension.py"), "--plain-only",
+                           "--output-dir", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    zips = sorted(out.glob("*.zip"))
+    assert [z.name for z in zips] == ["average_actions-1.0.0.zip"], zips
+    reference = build_zip(tmp_path / "reference")
+    assert sorted(zipfile.ZipFile(zips[0]).namelist()) == sorted(zipfile.ZipFile(reference).namelist())

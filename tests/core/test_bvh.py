@@ -74,7 +74,9 @@ def expect_error(path: Path, line: int, *words: str) -> BvhError:
     with pytest.raises(BvhError) as info:
         read_bvh(path)
     message = str(info.value)
-    assert message.startswith(f"{path.name}, line {line}:"), message
+    # The path as given (here absolute), the line when one applies; one line of text.
+    assert message.startswith(f"{path}, line {line}: " if line else f"{path}: "), message
+    assert "\n" not in message and "\r" not in message
     assert info.value.line == line
     assert info.value.path == str(path)
     for word in words:
@@ -470,13 +472,14 @@ def test_non_numeric_offset(tmp_path):
 def test_frame_with_too_few_values(tmp_path):
     text = SMALL.replace("\n16 17 18 19 20", "\n16 17 18 20")
     path = write(tmp_path, text, "walk.bvh")
-    error = expect_error(path, line_of(text, "16 17 18 20"), "frame 2 has 14 values, expected 15")
-    assert str(error) == f"walk.bvh, line {line_of(text, '16 17 18 20')}: frame 2 has 14 values, expected 15"
+    error = expect_error(path, line_of(text, "16 17 18 20"), "frame 2 of 2 has 14 values, expected 15")
+    assert str(error) == (f"{path}, line {line_of(text, '16 17 18 20')}: frame 2 of 2 has 14 values, "
+                          f"expected 15; the file ends there (is it truncated?)")
 
 
 def test_frame_with_too_many_values(tmp_path):
     text = SMALL.replace("13 14 15\n", "13 14 15 99\n")
-    expect_error(write(tmp_path, text), line_of(text, "13 14 15 99"), "frame 1 has 16 values, expected 15")
+    expect_error(write(tmp_path, text), line_of(text, "13 14 15 99"), "frame 1 of 2 has 16 values, expected 15")
 
 
 def test_short_frame_followed_by_a_full_frame(tmp_path):
