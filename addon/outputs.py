@@ -675,7 +675,7 @@ class OutputSet:
                 continue  # missing inputs are reported by the reader
         try:
             st = os.stat(out)
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):
             st = None
             if os.path.lexists(out):
                 raise OutputError(given, "is a broken symlink; remove it or choose another folder")
@@ -712,7 +712,7 @@ class OutputSet:
         while True:
             try:
                 st = os.stat(p)
-            except FileNotFoundError:
+            except (FileNotFoundError, NotADirectoryError):
                 if p.parent == p:
                     raise OutputError(self.given, "cannot be created: no existing parent folder")
                 p = p.parent
