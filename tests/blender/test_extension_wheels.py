@@ -221,3 +221,53 @@ def test_installed_zip_runs_the_compiled_backend(linux_zip, lock, tmp_path):
     assert run["warm_up_s"] >= 0
     assert run["paths_equal"], run
     assert run["cost_numba"] == pytest.approx(run["cost_numpy"], rel=1e-12, abs=1e-12), run
+
+
+FALLBACK = r"""
+import importlib, json, os, sys
+import bpy, addon_utils
+import numpy as np
+out = {"blender": list(bpy.app.version)}
+try:
+    res = bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo="user_default",
+                                                   enable_on_install=True)
+except RuntimeError as ex:
+    out["refused"] = str(ex)
+    print("FALLBACK " + json.dumps(out), flush=True)
+    os._exit(0)
+assert res == {"FINISHED"}, res
+assert addon_utils.check(%(mod)r) == (True, True), addon_utils.check(%(mod)r)
+dtw = importlib.import_module(%(mod)r + ".addon.core.dtw")
+if hasattr(dtw, "resolve_backend"):
+    out["auto"] = dtw.resolve_backend("auto")
+    out["status"] = {k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
+                     for k, v in dtw.backend_status().items()}
+    q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    out["cost"] = [float(c) for c in dtw.dtw(q[0], q[1]).cost]
+print("FALLBACK " + json.dumps(out), flush=True)
+os._exit(0)
+""" % {"mod": MOD}
+
+
+def test_zip_for_another_python_is_refused_or_falls_back_to_numpy(lock, tmp_path):
+    """The cp313 zip in a Python 3.11 Blender: since 4.3 Blender refuses it (the wheels' Python
+    is not its own); 4.2.0 ignores the wheels' Python tag, installs them, they cannot load, and
+    the extension still enables with DTW on numpy, the status saying why."""
+    other = "3.13" if PYTHON == "3.11" else "3.11"
+    _fetch(lock, [other], ["linux-x64"])
+    built = be.build(platforms=["linux-x64"], pythons=[other], plain=False, out_dir=tmp_path / "dist",
+                     builder=_builder(), log=lambda m: None)
+    proc = _child(FALLBACK, [str(built[0].path)], tmp_path / "user", tmp_path, "fallback.py")
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("FALLBACK ")]
+    assert proc.returncode == 0 and lines, (proc.stdout + proc.stderr)[-4000:]
+    run = json.loads(lines[-1][len("FALLBACK "):])
+    if tuple(run["blender"]) >= (4, 3):
+        assert "refused" in run and f"({other})" in run["refused"], run
+        return
+    assert "refused" not in run, run
+    if "auto" not in run:
+        pytest.skip("the extension's addon.core.dtw has no numba backend yet (resolve_backend)")
+    assert run["auto"] == "numpy", run
+    assert run["status"]["available"] is False and run["status"]["reason"], run
+    assert len(run["cost"]) == 3 and all(c > 0 for c in run["cost"]), run
