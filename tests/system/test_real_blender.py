@@ -279,3 +279,41 @@ def test_plain_zip_runs_debians_numba(work):
     run = _install_and_run(work, f"{inside}/dist-plain/{zips[0].name}", "user-plain")
     assert run["numba_file"].startswith("/usr/lib/python3/dist-packages/numba/"), run
     _check_compiled(run)
+
+
+def test_build_script_with_the_real_blender_binary(work):
+    """``tools/build_extension.py --blender blender`` inside the chroot (Debian's Python 3.13,
+    Blender 4.3.2's ``--command extension build --split-platforms`` and ``validate``), wheels
+    from a cache copied in (``--offline``)."""
+    host, inside = work
+    be = _build_extension_module()
+    lock = be.read_lock()
+    try:
+        files = be.fetch_wheels(lock, ["3.13"], ["linux-x64"], log=lambda m: None)
+    except be.WheelDownloadError as ex:
+        if os.environ.get("AVERAGE_ACTIONS_REQUIRE_WHEELS") == "1":
+            pytest.fail(f"wheels needed (AVERAGE_ACTIONS_REQUIRE_WHEELS=1): {ex}")
+        pytest.skip(f"wheels not available: {ex}")
+    proc, out = blender(work, "-b", "--factory-startup", "--version")  # mounts /proc, /sys, /dev
+    assert proc.returncode == 0, out
+    tree = host / "tree"
+    shutil.copytree(host / "ext", tree, ignore=shutil.ignore_patterns("sample_bvh"))
+    (tree / "tools").mkdir()
+    for name in ("build_extension.py", "wheels.lock"):
+        shutil.copy2(REPO / "tools" / name, tree / "tools" / name)
+    (host / "cache").mkdir()
+    for path in files[("3.13", "linux-x64")]:
+        shutil.copy2(path, host / "cache" / path.name)
+    proc = subprocess.run(
+        ["chroot", str(CHROOT), "/bin/sh", "-c",
+         f"cd {inside}/tree && HOME={inside} python3 tools/build_extension.py --blender blender "
+         f"--platform linux-x64 --python 3.13 --offline --cache {inside}/cache"],
+        capture_output=True, text=True, timeout=900)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "validated by /usr/bin/blender --command extension" in out, out
+    zips = sorted(p.name for p in (tree / "dist").glob("*.zip"))
+    assert zips == ["average_actions-1.0.0-linux_x64-cp313.zip", "average_actions-1.0.0.zip"], zips
+    names = zipfile.ZipFile(tree / "dist" / zips[0]).namelist()
+    assert sorted(n for n in names if n.endswith(".whl")) == \
+        sorted(f"wheels/{w.filename}" for w in lock.select("3.13", "linux-x64"))
