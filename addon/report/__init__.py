@@ -1,11 +1,27 @@
 """The offline HTML report of an averaging run (pure Python + numpy; never imports ``bpy``).
 
-``write_report(out_dir, result, images=None, title=None) -> Path`` writes
+``write_report(out_dir, result, images=None, title=None, orders=None) -> Path`` writes
 ``out_dir/report.html`` (self-contained: inline CSS and SVG, no external files or URLs) and
 ``out_dir/distances.csv`` (takes x bones normalized DTW distances) from an ``AverageResult``
-(see docs/CONTRACTS.md). See ``addon.report.html`` for what the page shows and how numbers
-are rounded.
+(see docs/CONTRACTS.md).
+
+=================  ===========================================================================
+``html``           ``render_report`` / ``write_report``: the sections in page order
+``data``           ``ReportData.from_result(result, orders)``: what the page shows, typed
+``format``         number formatting and escaping (the rounding rules)
+``groups``         body part of a bone by its name
+``sections/``      one module a section (summary, Table 1, Fig. 9, takes, convergence,
+                   whole-body, spread, Euler angles, key frames)
+``page``           the HTML skeleton, CSS and the sort script
+``csv``            ``distances.csv``
+``svg``            chart primitives (plot frames, polylines, colour scale, legends)
+``euler``          Euler curves of the averages and takes, unwrapped consistently
+=================  ===========================================================================
+
+The report reads only ``addon.core``, the standard library and numpy.
 """
-from .html import bone_group, group_bones, render_report, write_distances_csv, write_report
+from .csv import write_distances_csv
+from .groups import bone_group, group_bones
+from .html import render_report, write_report
 
 __all__ = ["write_report", "render_report", "write_distances_csv", "group_bones", "bone_group"]

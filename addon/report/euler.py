@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.rotations import quat_to_euler
+
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
@@ -86,18 +88,22 @@ def _unwrap(e: np.ndarray) -> np.ndarray:
 
 
 def euler_curves(result, orders=None) -> dict:
-    """Degrees for every bone: ``smoothed`` (L, B, 3), ``raw`` (L, B, 3) and ``takes``
-    (K, L, B, 3), consistently unwrapped (see the module docstring)."""
-    from ..core.rotations import quat_to_euler
+    """Degrees for every bone of an ``AverageResult``: ``smoothed`` (L, B, 3), ``raw``
+    (L, B, 3) and ``takes`` (K, L, B, 3), consistently unwrapped (see the module docstring),
+    and ``orders``. Default orders: from ``result.settings`` (:func:`bone_orders`)."""
+    if orders is None:
+        orders = bone_orders(result.settings, list(result.bone_names))
+    return curves(result.smoothed, result.raw, result.resampled, orders)
 
-    smoothed = np.asarray(result.smoothed, dtype=float)
-    raw = np.asarray(result.raw, dtype=float)
-    takes = np.asarray(result.resampled, dtype=float)
+
+def curves(smoothed, raw, resampled, orders) -> dict:
+    """:func:`euler_curves` of the arrays: ``smoothed`` and ``raw`` (L, B, 4), ``resampled``
+    (K, L, B, 4) quaternions, ``orders`` one Euler order per bone."""
+    smoothed = np.asarray(smoothed, dtype=float)
+    raw = np.asarray(raw, dtype=float)
+    takes = np.asarray(resampled, dtype=float)
     L, B = smoothed.shape[:2]
     K = takes.shape[0] if takes.ndim == 4 else 0
-    names = list(getattr(result, "bone_names", None) or [f"bone {b}" for b in range(B)])
-    if orders is None:
-        orders = bone_orders(getattr(result, "settings", None), names)
 
     out_s = np.zeros((L, B, 3))
     out_r = np.zeros((L, B, 3))

@@ -7,11 +7,10 @@ there) or shown as "n/a".
 from __future__ import annotations
 
 import math
-from html import escape
 
 import numpy as np
 
-NA = "n/a"
+from .format import esc, finite
 
 # Sequential colour scale, light (small) to dark red (large): "small is good" reads at a glance.
 _STOPS = (
@@ -28,18 +27,6 @@ TAKE_COLOURS = (
     "#8fb3d9", "#9fd3a0", "#d9b38f", "#c3a3d9", "#d99fb3",
     "#9fd3d3", "#c9c98f", "#b3b3b3", "#a3bfe0", "#d3b0a0",
 )
-
-
-def esc(text) -> str:
-    """HTML/SVG-escaped text (quotes too, safe in attributes)."""
-    return escape(str(text), quote=True)
-
-
-def finite(v) -> bool:
-    try:
-        return v is not None and math.isfinite(float(v))
-    except (TypeError, ValueError):
-        return False
 
 
 def colour(t: float) -> str:

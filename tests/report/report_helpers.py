@@ -1,15 +1,15 @@
-"""Test helpers for the report: a synthetic AverageResult, a strict HTML tree and a PNG decoder."""
+"""Test helpers for the report: real AverageResults of synthetic takes, a strict HTML tree and a
+PNG decoder."""
 from __future__ import annotations
 
-import math
 import re
 import struct
 import zlib
-from dataclasses import dataclass, field
 from html.parser import HTMLParser
 
 import numpy as np
 
+from addon.core import AverageResult, average_takes
 from addon.core.rotations import euler_to_quat
 
 KARATE_BONES = ["Hips", "LeftThigh", "LeftLeg", "LeftFoot", "RightThigh", "RightLeg",
@@ -18,94 +18,62 @@ KARATE_BONES = ["Hips", "LeftThigh", "LeftLeg", "LeftFoot", "RightThigh", "Right
                 "RightHand", "Neck", "Head"]
 
 
-@dataclass
-class FakeResult:
-    """The documented AverageResult fields (docs/CONTRACTS.md), filled with synthetic data."""
-    raw: np.ndarray
-    smoothed: np.ndarray
-    resampled: np.ndarray
-    bone_names: list
-    take_names: list
-    take_lengths: list
-    frames: int
-    mode: str
-    iterations: int
-    converged: bool
-    cost_history: list
-    normalized_distance: np.ndarray
-    normalized_distance_raw: np.ndarray
-    bone_mean: np.ndarray
-    bone_std: np.ndarray
-    whole_body_distance: np.ndarray
-    spread_deg: np.ndarray
-    paths: list
-    seconds: dict
-    settings: dict = field(default_factory=dict)
-    root_raw: object = None
-    root_smoothed: object = None
-    root_resampled: object = None
+def synthetic_takes(K, B, L, *, seed=0, wrap=False, noise=0.03):
+    """K takes of one motion: Euler angles (radians, order XYZ) ``template + noise`` as
+    quaternions ``[(T_k, B, 4)]``, with root paths ``[(T_k, 3)]``. Take 0 has ``L`` frames, the
+    others up to ``L // 8`` fewer, each one's timing stretched to its length.
 
-    def to_metrics(self) -> dict:
-        def clean(a):
-            a = np.asarray(a, dtype=float)
-            return [clean(x) for x in a] if a.ndim > 1 else [
-                float(x) if math.isfinite(x) else None for x in a]
-        return {
-            "mode": self.mode, "takes": list(self.take_names), "bones": list(self.bone_names),
-            "frames": int(self.frames),
-            "iterations": int(self.iterations), "converged": bool(self.converged),
-            "normalized_distance": clean(self.normalized_distance),
-            "normalized_distance_raw": clean(self.normalized_distance_raw),
-            "bone_mean": clean(self.bone_mean), "bone_std": clean(self.bone_std),
-            "whole_body_distance": clean(self.whole_body_distance),
-            "cost_history": [float(c) for c in self.cost_history],
-            "mean_distance": float(np.mean(self.normalized_distance)),
-            "take_frames": [int(n) for n in self.take_lengths],
-            "seconds": dict(self.seconds), "settings": dict(self.settings),
-        }
+    With ``wrap``, bone 0's Z angle hovers around 180 degrees: take 0 goes from 172 to 188
+    (crossing the wrap half way) and take 1 starts beyond it (principal angle near -179)."""
+    rng = np.random.default_rng(seed)
+    amp = rng.uniform(0.2, 1.2, (1, B, 3))
+    phase = rng.uniform(0, 2 * np.pi, (1, B, 3))
+    lengths = [L] + [int(L - rng.integers(0, max(L // 8, 1))) for _ in range(K - 1)]
+    quats, roots = [], []
+    for k, n in enumerate(lengths):
+        t = np.linspace(0, 1, n)[:, None, None]
+        e = amp * np.sin(2 * np.pi * t + phase) + rng.normal(0, noise, (n, B, 3))
+        if wrap:
+            e[:, 0, 2] = np.radians(179.0) + rng.normal(0, noise, n)
+            if k == 0:
+                e[:, 0, 2] = np.radians(np.linspace(172.0, 188.0, n))
+            elif k == 1:
+                e[:, 0, 2] = np.radians(181.0 + 2 * np.sin(np.linspace(0, 6, n)))
+        quats.append(euler_to_quat(e, "XYZ"))
+        roots.append(np.concatenate([np.sin(2 * np.pi * t[:, 0]), np.zeros((n, 1)), t[:, 0]],
+                                    axis=1))
+    return quats, roots
 
 
 def make_result(K=5, B=19, L=120, *, bones=None, converged=True, mode="per-bone", seed=0,
-                wrap=False, iterations=12) -> FakeResult:
-    """A synthetic result: smooth Euler motions per bone (radians, XYZ), takes = template +
-    noise. With ``wrap``, bone 0's Z angle hovers around 180 degrees so that the average and
-    the takes start on opposite sides of the wrap and take 0 crosses it."""
-    rng = np.random.default_rng(seed)
+                wrap=False, iterations=12, **options) -> AverageResult:
+    """A real run: ``average_takes`` on :func:`synthetic_takes` (take names ``take_00.bvh``...).
+
+    ``converged=True`` runs up to ``iterations`` with the default tolerance and checks that DBA
+    converged; ``converged=False`` runs every iteration (tolerance 0), so it did not;
+    ``converged=None`` takes what comes. ``options`` go to ``average_takes`` (``band=``, ...)."""
     bones = list(bones or (KARATE_BONES * 4)[:B])
     if len(bones) > len(set(bones)):
         bones = [f"{n}{i}" if bones.count(n) > 1 else n for i, n in enumerate(bones)]
-    B = len(bones)
-    t = np.linspace(0, 1, L)[:, None, None]
-    amp = rng.uniform(0.2, 1.2, (1, B, 3))
-    phase = rng.uniform(0, 2 * np.pi, (1, B, 3))
-    template = amp * np.sin(2 * np.pi * t + phase)  # (L, B, 3)
-    if wrap:
-        template[:, 0, 2] = np.radians(179.0) + 0.0 * t[:, 0, 0]
-    takes_e = template[None] + rng.normal(0, 0.03, (K, L, B, 3))
-    if wrap:
-        # take 0 crosses +180 -> -180 half way; the smoothed average stays at 179 degrees.
-        takes_e[0, :, 0, 2] = np.radians(np.linspace(172.0, 188.0, L))
-        if K > 1:  # take 1 starts beyond the wrap (principal angle near -179)
-            takes_e[1, :, 0, 2] = np.radians(181.0 + 2 * np.sin(np.linspace(0, 6, L)))
-    raw_e = template + rng.normal(0, 0.02, (L, B, 3))
-    q_takes = euler_to_quat(takes_e, "XYZ")
-    q_raw = euler_to_quat(raw_e, "XYZ")
-    q_smooth = euler_to_quat(template, "XYZ")
-    nd = rng.uniform(0.1e-3, 3e-3, (K, B)) * rng.uniform(0.5, 2.0, (1, B))
-    lengths = [int(L - rng.integers(0, max(L // 8, 1))) for _ in range(K)]
-    lengths[0] = L
-    cost = list(100.0 * np.exp(-np.arange(iterations) / 3.0) + 10.0)
-    return FakeResult(
-        raw=q_raw, smoothed=q_smooth, resampled=q_takes, bone_names=bones,
-        take_names=[f"take_{k:02d}.bvh" for k in range(K)], take_lengths=lengths, frames=L,
-        mode=mode, iterations=iterations, converged=converged, cost_history=cost,
-        normalized_distance=nd, normalized_distance_raw=nd * 1.1,
-        bone_mean=nd.mean(axis=0), bone_std=nd.std(axis=0),
-        whole_body_distance=nd.mean(axis=1) * 1.05,
-        spread_deg=np.abs(rng.normal(3, 2, (L, B))),
-        paths=[np.stack([np.arange(L), np.arange(L)], axis=1) for _ in range(K)],
-        seconds={"resample": 0.0123, "dba": 1.5, "smoothing": 0.25, "measures": 0.3},
-        settings={"iterations": 100, "tolerance": 1e-5, "window": 10, "init": "medoid"})
+    quats, roots = synthetic_takes(K, len(bones), L, seed=seed, wrap=wrap)
+    if converged is False:
+        options.setdefault("tolerance", 0.0)
+    result = average_takes(quats, root_positions=roots, bone_names=bones, mode=mode,
+                           iterations=iterations, take_names=[f"take_{k:02d}.bvh" for k in range(K)],
+                           **options)
+    if converged is not None and result.converged != converged:
+        raise AssertionError(f"synthetic run: converged={result.converged} after "
+                             f"{result.iterations} iterations, wanted {converged}")
+    return result
+
+
+def large_result(K=10, B=100, L=500, seed=0) -> AverageResult:
+    """A real run of ``K`` takes x ``B`` bones x ``L`` frames, made quickly: DBA starts from the
+    first take and runs one iteration, DTW in a 5 % band."""
+    quats, roots = synthetic_takes(K, B, L, seed=seed, noise=0.01)
+    return average_takes(quats, root_positions=roots, bone_names=[f"Bone{b:03d}" for b in range(B)],
+                         take_names=[f"take_{k:02d}.bvh" for k in range(K)], iterations=1,
+                         init="first", band=0.05)
 
 
 # ----------------------------------------------------------------------------- HTML tree

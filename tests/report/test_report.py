@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from addon.report import bone_group, group_bones, write_report
-from addon.report.html import fmt_e3
+from addon.report.format import fmt_e3
 
 from report_helpers import NAN_RE, make_result, parse_html, plot_values, polyline_points
 
@@ -184,10 +184,12 @@ def test_convergence_curve_equals_cost_history(standard):
 
 
 def test_convergence_marks_the_coarse_to_fine_stages(tmp_path):
-    r = make_result(K=3, B=2, L=40, seed=2)
+    # 20 iterations on 40 frames: 3 on takes smoothed over 6 frames, 3 over 3, then the takes
+    r = make_result(K=3, B=2, L=40, seed=2, schedule="coarse-to-fine", iterations=20,
+                    converged=None)
     n = len(r.cost_history)
     windows = [0] + [6] * 3 + [3] * 3 + [0] * (n - 7)
-    r.settings = dict(r.settings, history_window=windows, stages=[[6, 3], [3, 3], [0, n - 7]])
+    assert r.settings["history_window"] == windows
     page, text, tree = _write(tmp_path, r)
     svg = tree.find("svg", id="convergence-plot")
     pts = svg.find_all("circle", cls="costpt")
@@ -424,10 +426,11 @@ def test_take_on_the_other_euler_solution_is_drawn_with_the_others(tmp_path):
 
 
 def test_long_takes_are_decimated_but_keep_no_jumps(tmp_path):
-    r = make_result(K=2, B=1, L=3000, bones=["Hips"], wrap=True)
+    r = make_result(K=2, B=1, L=3000, bones=["Hips"], wrap=True, band=0.05, iterations=2,
+                    converged=None)
     page, text, tree = _write(tmp_path, r)
     svg = _z_plot(tree, "Hips")
-    from addon.report.html import MAX_PLOT_POINTS
+    from addon.report.sections.euler import MAX_PLOT_POINTS
     n = len(polyline_points(svg.find("polyline", cls="smooth")))
     assert n <= MAX_PLOT_POINTS
     frames, _ = plot_values(svg, svg.find("polyline", cls="smooth"))
@@ -457,10 +460,44 @@ def test_group_bones_keeps_every_bone_once():
     assert sorted(i for _, idx in groups for i in idx) == list(range(5))
 
 
+def _imported_modules(path: Path, src=None):
+    """Absolute names of what a file of addon/report imports (``from m import n``: ``m.n``),
+    relative imports resolved."""
+    import ast
+    package = list(path.relative_to(REPO).with_suffix("").parts[:-1])
+    tree = ast.parse(path.read_text() if src is None else src)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            module = ".".join(base + ([node.module] if node.module else []))
+            yield from (f"{module}.{a.name}" for a in node.names)
+
+
 def test_report_never_imports_blender():
-    for path in (REPO / "addon" / "report").glob("*.py"):
+    """The report reads addon.core, the standard library and numpy only: no bpy, mathutils,
+    addon.blender or addon.cli, anywhere in the package."""
+    import sys
+
+    def allowed(name):
+        top = name.split(".")[0]
+        return (top in sys.stdlib_module_names or top in ("numpy", "__future__")
+                or name.startswith(("addon.core.", "addon.report.")))
+
+    paths = sorted((REPO / "addon" / "report").rglob("*.py"))
+    assert len(paths) > 5
+    for path in paths:
         src = path.read_text()
-        assert not re.search(r"^\s*(import|from)\s+(bpy|mathutils)\b", src, re.M), path
+        assert not re.search(r"__import__|importlib", src), path
+        for name in _imported_modules(path):
+            assert allowed(name), (path, name)
+    # the check can fail: relative imports of the Blender side and of the CLI are caught
+    probe = REPO / "addon" / "report" / "sections" / "probe.py"
+    names = list(_imported_modules(probe, "from ...blender import bake\nfrom ... import cli\n"
+                                          "from ..format import esc\nimport bpy\n"))
+    assert names == ["addon.blender.bake", "addon.cli", "addon.report.format.esc", "bpy"]
+    assert [allowed(n) for n in names] == [False, False, True, False]
 
 
 def test_fmt_rule():

@@ -1,0 +1,59 @@
+"""Fig. 9 of the paper: the normalized distance of every take and bone as a heatmap."""
+from __future__ import annotations
+
+import math
+
+from ..data import ReportData
+from ..format import data_value, esc, finite, fmt_e3
+from ..svg import colour, legend_bar, scale_max, text_colour
+
+
+def heatmap(d: ReportData) -> str:
+    K, B = d.K, d.B
+    vmax = scale_max(d.nd)
+    label_w = min(190, 14 + 7 * max([len(t) for t in d.takes] + [4]))
+    cell_w = max(14.0, min(64.0, (1130.0 - label_w) / max(B, 1)))
+    cell_h = 28.0 if K <= 16 else (18.0 if K <= 40 else 10.0)
+    top = min(130, 16 + 6 * max([len(b) for b in d.bones] + [4]))
+    width = int(math.ceil(label_w + cell_w * B + 10))
+    height = int(math.ceil(top + cell_h * K + 6))
+    show_text = cell_w >= 38 and cell_h >= 16
+    worst = set(d.worst)
+    out = [f'<svg class="heatmap" id="heatmap" '
+           f'viewBox="0 0 {width} {height}" width="{width}" height="{height}" role="img" '
+           f'aria-label="normalized DTW distance, takes by bones">']
+    for b in range(B):
+        x = label_w + (b + 0.5) * cell_w
+        cls = "collabel worst" if b in worst else "collabel"
+        out.append(f'<text class="{cls}" transform="translate({x:.1f},{top - 6}) rotate(-55)">'
+                   f'{esc(d.bones[b])}</text>')
+    for k in range(K):
+        y = top + k * cell_h
+        name = d.takes[k] if len(d.takes[k]) <= 26 else d.takes[k][:25] + "\u2026"
+        out.append(f'<text class="rowlabel" x="{label_w - 6}" y="{y + cell_h / 2:.1f}" '
+                   f'text-anchor="end" dominant-baseline="middle">{esc(name)}'
+                   f'<title>{esc(d.takes[k])}</title></text>')
+        for b in range(B):
+            v = d.nd_exact[k][b]
+            t = d.nd[k, b] / vmax if finite(v) else math.nan
+            x = label_w + b * cell_w
+            out.append(
+                f'<rect class="cell" data-take="{k}" data-bone="{b}" data-v="{data_value(v)}" '
+                f'x="{x:.1f}" y="{y:.1f}" width="{cell_w:.1f}" height="{cell_h:.1f}" '
+                f'fill="{colour(t)}"><title>{esc(d.takes[k])} \u00b7 {esc(d.bones[b])}: '
+                f'{fmt_e3(v)} x10^-3</title></rect>')
+            if show_text:
+                out.append(f'<text class="celltext" x="{x + cell_w / 2:.1f}" '
+                           f'y="{y + cell_h / 2:.1f}" text-anchor="middle" '
+                           f'dominant-baseline="middle" style="fill:{text_colour(t)}">'
+                           f'{fmt_e3(v)}</text>')
+    out.append('</svg>')
+    legend = legend_bar(vmax * 1e3, width=300, label="distance x10^-3", gid="hm-grad")
+    return ('<section id="fig9"><h2>Fig. 9 &middot; Distance per take and bone</h2>'
+            '<p class="help">Each row is a take, each column a bone: the normalized DTW distance '
+            'between that take and the smoothed average (x10<sup>-3</sup>; hover a cell for its '
+            'value). Dark cells show where a take differs most from the average: an outlier take '
+            'is a dark row, a difficult bone a dark column.</p>'
+            f'<div class="scroll">{"".join(out)}</div>'
+            f'<div class="legendrow">{legend}<span class="muted">distance x10<sup>-3</sup>, '
+            'from 0 (light) to the largest value (dark)</span></div></section>')

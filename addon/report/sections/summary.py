@@ -1,0 +1,61 @@
+"""The top of the page: notices (not converged, one take, one bone) and the summary cards."""
+from __future__ import annotations
+
+from ..data import ReportData
+from ..format import NA, data_value, esc, fmt_e3
+
+MODE_TEXT = {"per-bone": "per-bone: every bone aligned in time on its own",
+             "whole-body": "whole-body: one timing per take for all bones"}
+
+
+def notices(d: ReportData) -> str:
+    out = []
+    if not d.converged:
+        out.append(
+            '<div class="notice bad" id="not-converged"><strong>DBA did not converge.</strong> '
+            f'It stopped after {esc(d.iterations)} iterations while the DTW cost was still '
+            'falling by more than the tolerance. The average is usable, but may still change: '
+            'run again with more iterations (or a larger tolerance) to be sure.</div>')
+    if d.K == 1:
+        out.append('<div class="notice warn" id="one-take"><strong>Only one take.</strong> '
+                   'The average is that take (smoothed); distances only show the smoothing. '
+                   'Record more takes to see how consistent the performer is.</div>')
+    if d.B == 1:
+        out.append('<div class="notice warn" id="one-bone"><strong>Only one bone</strong> '
+                   'was averaged.</div>')
+    return "".join(out)
+
+
+def summary(d: ReportData) -> str:
+    if d.converged:
+        conv = '<span class="pill ok">converged</span>'
+    else:
+        conv = '<span class="pill bad">did not converge</span>'
+    mode_text = MODE_TEXT.get(d.mode, d.mode)
+    if d.worst:
+        b = d.worst[0]
+        worst_html = f'<a href="#bone-{b}">{esc(d.bones[b])}</a>'
+        worst_sub = (f'mean distance <span class="num" data-v="{data_value(d.mean_exact[b])}">'
+                     f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>')
+    else:
+        worst_html, worst_sub = NA, "highest mean distance"
+    cards = [
+        ("Takes", f'<span id="sum-takes">{d.K}</span>', "recordings averaged"),
+        ("Average", f'<span id="sum-frames">{esc(d.frames)}</span> frames',
+         "length of the result"),
+        ("DBA", f'<span id="sum-iterations">{esc(d.iterations)}</span> iterations', conv),
+        ("Least consistent bone", worst_html, worst_sub),
+        ("Mean distance", f'<span class="num" id="sum-mean" '
+                          f'data-v="{data_value(d.mean_distance)}">{fmt_e3(d.mean_distance)}'
+                          '</span> <span class="unit">x10<sup>-3</sup></span>',
+         "all takes and bones"),
+    ]
+    html = ['<section id="summary"><div class="cards">']
+    for label, value, sub in cards:
+        html.append(f'<div class="card"><div class="label">{esc(label)}</div>'
+                    f'<div class="value">{value}</div><div class="sub">{sub}</div></div>')
+    html.append('</div>')
+    html.append(f'<p class="mode">Mode <strong id="sum-mode">{esc(d.mode)}</strong> '
+                f'({esc(mode_text)}).</p>')
+    html.append('</section>')
+    return "".join(html)
