@@ -1,0 +1,263 @@
+"""Frame rates: one common rate for takes recorded at different rates, and settings in seconds.
+
+Takes recorded at 30, 60 or 120 fps cannot be matched frame to frame: the pipeline first brings
+every take to one rate (:func:`common_rate`, :func:`resample_to_rate`); durations such as the
+smoothing window are given in seconds and turned into frames at that rate
+(:func:`window_frames`, :func:`clamp_window`).
+
+Conventions: quaternions ``(w, x, y, z)``, time on axis 0; positions in file units.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .rotations import make_continuous
+
+__all__ = [
+    "RATE_TOLERANCE",
+    "nominal_rate",
+    "same_rate",
+    "common_rate",
+    "resampled_length",
+    "resample_to_rate",
+    "slerp",
+    "window_frames",
+    "clamp_window",
+]
+
+#: Two rates closer than this (relative) are the same rate (files round their frame time).
+RATE_TOLERANCE = 1e-4
+_NTSC = 1000.0 / 1001.0
+
+
+def _rate(value, what: str) -> float:
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number of frames per second, got {value!r}") from None
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ValueError(f"{what} must be a positive finite number of frames per second, got {value!r}")
+    return rate
+
+
+def nominal_rate(fps, tolerance: float = RATE_TOLERANCE) -> float:
+    """The rate a file means: a whole number (or an NTSC rate n*1000/1001) near ``fps``.
+
+    A file's ``Frame Time: 0.033333`` reads as 30.00003 fps; this returns 30.0. Rates that are
+    not within ``tolerance`` (relative) of a whole number or of ``n * 1000 / 1001`` for a whole
+    ``n`` (29.97, 59.94, ...) are returned unchanged.
+
+    Parameters
+    ----------
+    fps : float, > 0
+    tolerance : float, relative
+
+    Returns
+    -------
+    float
+    """
+    rate = _rate(fps, "fps")
+    whole = float(round(rate))
+    if whole > 0 and abs(rate - whole) <= tolerance * rate:
+        return whole
+    n = round(rate / _NTSC)
+    ntsc = n * _NTSC
+    if n > 0 and abs(rate - ntsc) <= tolerance * rate:
+        return ntsc
+    return rate
+
+
+def same_rate(a, b, tolerance: float = RATE_TOLERANCE) -> bool:
+    """Whether two rates (frames per second) are equal within ``tolerance`` (relative)."""
+    a = _rate(a, "fps")
+    b = _rate(b, "fps")
+    return abs(a - b) <= tolerance * max(a, b)
+
+
+def common_rate(rates, resample_fps=None) -> float:
+    """The rate every take is brought to before averaging.
+
+    Parameters
+    ----------
+    rates : sequence of float
+        Every take's frames per second (at least one).
+    resample_fps : float, optional
+        The rate asked for (the "resample fps" setting); returned as given.
+
+    Returns
+    -------
+    float
+        ``resample_fps`` when given, else the highest of ``rates`` (as :func:`nominal_rate`, so
+        30.00003 fps from a rounded frame time becomes 30.0). Resampling up to the highest rate
+        keeps every take's detail.
+    """
+    values = [_rate(r, f"the frame rate of take {k}") for k, r in enumerate(list(rates))]
+    if resample_fps is not None:
+        return _rate(resample_fps, "resample fps")
+    if not values:
+        raise ValueError("no takes: cannot choose a common frame rate")
+    return nominal_rate(max(values))
+
+
+def resampled_length(n_frames: int, fps_in, fps_out) -> int:
+    """``round((n_frames - 1) * fps_out / fps_in) + 1``: the frames of the same duration at ``fps_out``.
+
+    Equal rates (see :func:`same_rate`) keep ``n_frames``.
+    """
+    n_frames = int(n_frames)
+    if n_frames < 1:
+        raise ValueError(f"cannot resample {n_frames} frames")
+    fps_in = _rate(fps_in, "fps_in")
+    fps_out = _rate(fps_out, "fps_out")
+    if same_rate(fps_in, fps_out):
+        return n_frames
+    return int(math.floor((n_frames - 1) * fps_out / fps_in + 0.5)) + 1
+
+
+def slerp(q0, q1, u) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions, elementwise.
+
+    Parameters
+    ----------
+    q0, q1 : arrays ``(..., 4)`` (w, x, y, z), broadcastable
+    u : array ``(...)`` in [0, 1], broadcastable against the leading axes
+
+    Returns
+    -------
+    ndarray ``(..., 4)``
+        Unit quaternions on the shorter arc (``q1`` is sign-flipped where ``q0 . q1 < 0``), so
+        the result is sign-continuous with ``q0``.
+    """
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)[..., None]
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0, -q1, q1)
+    d = np.clip(np.abs(d), 0.0, 1.0)
+    theta = np.arccos(d)
+    sin_t = np.sin(theta)
+    small = sin_t < 1e-9
+    safe = np.where(small, 1.0, sin_t)
+    w0 = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
+    w1 = np.where(small, u, np.sin(u * theta) / safe)
+    out = w0 * q0 + w1 * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def resample_to_rate(quats, positions, fps_in, fps_out):
+    """A take recorded at ``fps_in`` brought to ``fps_out`` (same duration).
+
+    Parameters
+    ----------
+    quats : array ``(T, B, 4)``
+        Unit quaternions (w, x, y, z) per frame and bone.
+    positions : array ``(T, J, 3)`` or None
+        Joint positions per frame (any trailing shape after the time axis is accepted).
+    fps_in, fps_out : float
+        Frames per second of the take and of the result.
+
+    Returns
+    -------
+    quats : ndarray ``(N, B, 4)``
+        SLERP between the two nearest source frames, sign-continuous in time.
+    positions : ndarray ``(N, J, 3)`` or None
+        Linear interpolation.
+
+    Notes
+    -----
+    ``N = round((T - 1) * fps_out / fps_in) + 1``. Output frame ``i`` is at ``i / fps_out``
+    seconds, source frame ``i * fps_in / fps_out`` (the last one clamped to the last source
+    frame, so the result never extrapolates). Equal rates (within 1e-4, relative) return
+    copies of the inputs unchanged.
+    """
+    q = np.asarray(quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4:
+        raise ValueError(f"quats must be (frames, bones, 4), got shape {q.shape}")
+    n = q.shape[0]
+    if n < 1:
+        raise ValueError("cannot resample a take without frames")
+    p = None
+    if positions is not None:
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim < 2 or p.shape[0] != n:
+            raise ValueError(f"positions must be (frames, joints, 3) with {n} frames, got shape {p.shape}")
+    fps_in = _rate(fps_in, "fps_in")
+    fps_out = _rate(fps_out, "fps_out")
+    n_out = resampled_length(n, fps_in, fps_out)
+    if same_rate(fps_in, fps_out) or n == 1:
+        return q.copy(), None if p is None else p.copy()
+    t = np.minimum(np.arange(n_out) * (fps_in / fps_out), n - 1)
+    i0 = np.minimum(np.floor(t).astype(np.intp), n - 1)
+    i1 = np.minimum(i0 + 1, n - 1)
+    u = t - i0
+    qc = make_continuous(q, axis=0)
+    out_q = make_continuous(slerp(qc[i0], qc[i1], np.broadcast_to(u[:, None], (n_out, q.shape[1]))), axis=0)
+    out_p = None
+    if p is not None:
+        shape = (n_out,) + (1,) * (p.ndim - 1)
+        uu = u.reshape(shape)
+        out_p = (1.0 - uu) * p[i0] + uu * p[i1]
+    return out_q, out_p
+
+
+def window_frames(seconds, fps) -> int:
+    """A duration in seconds as a whole number of frames at ``fps`` (nearest, halves up).
+
+    ``window_frames(0.1, 100) == 10`` (the paper's 10-frame smoothing window at 100 Hz);
+    ``window_frames(0.1, 30) == 3``; 0 seconds give 0 frames (smoothing off). A result of 0 or
+    1 frames means no smoothing.
+
+    Parameters
+    ----------
+    seconds : float, >= 0 (the "smoothing window" setting in seconds)
+    fps : float, > 0
+    """
+    try:
+        s = float(seconds)
+    except (TypeError, ValueError):
+        raise ValueError(f"smoothing window must be a number of seconds, got {seconds!r}") from None
+    if not math.isfinite(s) or s < 0:
+        raise ValueError(f"smoothing window must be >= 0 seconds, got {seconds!r}")
+    rate = _rate(fps, "fps")
+    if s == 0.0:
+        return 0
+    return int(math.floor(s * rate + 0.5 + 1e-9))
+
+
+def clamp_window(frames, n_frames):
+    """The smoothing window limited to the length of the average.
+
+    Parameters
+    ----------
+    frames : int, >= 0
+        Window in frames (the "smoothing window" setting).
+    n_frames : int, >= 1
+        Frames of the average.
+
+    Returns
+    -------
+    frames : int
+        ``min(frames, n_frames)``: a Gaussian window longer than the motion would only average
+        the padded ends.
+    warning : str or None
+        One line when the window was shortened.
+    """
+    try:
+        whole = not isinstance(frames, bool) and float(frames).is_integer()
+    except (TypeError, ValueError):
+        whole = False
+    if not whole:
+        raise ValueError(f"smoothing window must be a whole number of frames, got {frames!r}")
+    frames = int(frames)
+    if frames < 0:
+        raise ValueError(f"smoothing window must be >= 0 frames, got {frames}")
+    n_frames = int(n_frames)
+    if n_frames < 1:
+        raise ValueError(f"the average has {n_frames} frames; cannot fit a smoothing window")
+    if frames > n_frames:
+        return n_frames, (f"smoothing window of {frames} frames is longer than the average "
+                          f"({n_frames} frames); using {n_frames} frames")
+    return frames, None
