@@ -153,9 +153,9 @@ def test_the_multi_rate_recordings_agree_after_resampling(rates):
         q, p = resample_to_rate(take.quats, take.positions, nominal_rate(take.fps), 120.0)
         assert q.shape == ref.quats.shape
         err = np.degrees(quat_angle(q, ref.quats))
-        # the motion's fastest joints move about 6 deg per 1/30 s: interpolation error stays small
-        assert err.max() < (1.0 if fps == 30.0 else 0.3), (fps, err.max())
-        assert np.abs(p - ref.positions).max() < (0.6 if fps == 30.0 else 0.15)
+        # measured: 0.44 deg and 0.035 cm from 30 fps, 0.19 deg and 0.009 cm from 60 fps
+        assert err.max() < (0.8 if fps == 30.0 else 0.4), (fps, err.max())
+        assert np.abs(p - ref.positions).max() < (0.1 if fps == 30.0 else 0.03)
     # frame for frame at the native rates they differ much more: that is why rates matter
     n = rates[30.0].n_frames
     naive = np.degrees(quat_angle(rates[30.0].quats, ref.quats[:n])).max()
