@@ -38,6 +38,19 @@ def mount_tmpfs():
 
 
 @pytest.fixture
+def fast_tmp(tmp_path):
+    """A folder on a tmpfs where one can be mounted (fsync costs nothing there, renames behave as on
+    a disk), else ``tmp_path``: for the tests that write many sets."""
+    path = tmp_path / "tmpfs"
+    path.mkdir()
+    if _run("mount", "-t", "tmpfs", "-o", "size=64m", "tmpfs", str(path)).returncode != 0:
+        yield tmp_path
+        return
+    yield path
+    _run("umount", "-l", str(path))
+
+
+@pytest.fixture
 def child_script(tmp_path_factory):
     p = tmp_path_factory.mktemp("child") / "write_set.py"
     p.write_text(CHILD.format(repo=str(REPO)))
