@@ -37,22 +37,36 @@ def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
     """A short, one-line quotation of ``token`` (bytes or str) for a message.
 
     At most ``limit`` characters of the token are shown (control characters escaped, as
-    ``repr`` does); a longer token ends in ``...`` and says its full length. ``length`` is the
-    token's full length in bytes when ``token`` is already a cut-off prefix.
+    ``repr`` does); a longer token ends in ``...`` and says its full length in bytes.
+    ``length`` is the token's full length in bytes when ``token`` is already a cut-off prefix.
     """
     if isinstance(token, (bytes, bytearray, memoryview)):
         token = bytes(token)
         full = len(token) if length is None else int(length)
-        text = decode_text(token[: limit * 4])
+        prefix = token[: limit * 4]
+        cut = full > len(prefix)
+        text = None
+        if cut:  # the prefix may end inside a UTF-8 character
+            for trim in range(4):
+                try:
+                    text = prefix[: len(prefix) - trim].decode("utf-8")
+                    break
+                except UnicodeDecodeError:
+                    pass
+        if text is None:
+            text = decode_text(prefix)
+        unit = "bytes"
     else:
         text = str(token)
         full = len(text) if length is None else int(length)
+        cut = full > len(text)
+        unit = "characters"
+    cut = cut or len(text) > limit
     shown = repr(text[:limit])
     if len(shown) > limit + 2:  # escapes made it longer: cut the escaped form
         shown = shown[: limit + 1] + shown[0]
-    cut = len(text) > limit or full > len(text)
     if cut:
-        shown = f"{shown[:-1]}...{shown[-1]} ({full} bytes)"
+        shown = f"{shown[:-1]}...{shown[-1]} ({full} {unit})"
     return shown
 
 

@@ -208,65 +208,66 @@ def _joint_header(tok: _Tokens, keyword: _Tok, parent: int, first_line: dict) ->
     name_bytes = sum(t.length for t in name_tokens) + len(name_tokens) - 1
     if name_bytes > MAX_NAME_BYTES:
         shown = quote(b" ".join(t.text for t in name_tokens), name_bytes)
-        raise tok.error(kline, f"joint name {shown} is {name_bytes} bytes long; at most "
-                               f"{MAX_NAME_BYTES} are accepted")
+        raise tok.error(kline, f"joint name {shown} is too long; at most {MAX_NAME_BYTES} "
+                               f"bytes are accepted")
     name = decode_text(b" ".join(t.text for t in name_tokens))
-    if any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name):
+    if not name.isprintable() and any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name):
         raise tok.error(kline, f"joint name {_name(name)} contains a control character")
     if name in first_line:
         raise tok.error(kline, f"duplicate joint name {_name(name)} (first defined on line "
                                f"{first_line[name]})")
     first_line[name] = kline
-    brace = tok.expect(f"'{{' after joint {_name(name)}")
+    shown = _name(name)
+    brace = tok.expect(f"'{{' after joint {shown}")
     if brace.text != b"{":
-        raise tok.error(brace.line, f"expected '{{' after joint {_name(name)}, found {brace.quoted()}")
+        raise tok.error(brace.line, f"expected '{{' after joint {shown}, found {brace.quoted()}")
 
-    token = tok.expect(f"OFFSET of joint {_name(name)}")
+    token = tok.expect(f"OFFSET of joint {shown}")
     if token.text.upper() != b"OFFSET":
-        raise tok.error(token.line, f"missing OFFSET in joint {_name(name)}, found {token.quoted()}")
-    offset = _offset_values(tok, token.line, f"OFFSET of joint {_name(name)}")
+        raise tok.error(token.line, f"missing OFFSET in joint {shown}, found {token.quoted()}")
+    offset = _offset_values(tok, token.line, f"OFFSET of joint {shown}")
 
-    token = tok.expect(f"CHANNELS of joint {_name(name)}")
+    token = tok.expect(f"CHANNELS of joint {shown}")
     if token.text.upper() != b"CHANNELS":
-        raise tok.error(token.line, f"missing CHANNELS in joint {_name(name)}, found {token.quoted()}")
+        raise tok.error(token.line, f"missing CHANNELS in joint {shown}, found {token.quoted()}")
     cline = token.line
     count_token = tok.peek()
     if count_token is None or count_token.line != cline:
-        raise tok.error(cline, f"CHANNELS of joint {_name(name)} has no channel count")
+        raise tok.error(cline, f"CHANNELS of joint {shown} has no channel count")
     tok.take()
     if not count_token.text.isdigit() or count_token.length > 3:  # bytes: ASCII digits only
-        raise tok.error(cline, f"channel count of joint {_name(name)}: {count_token.quoted()} is "
+        raise tok.error(cline, f"channel count of joint {shown}: {count_token.quoted()} is "
                                f"not a whole number (digits 0-9)")
     count = int(count_token.text)
     if count > 6:
-        raise tok.error(cline, f"joint {_name(name)} has {count} channels; at most 6 are possible")
+        raise tok.error(cline, f"joint {shown} has {count} channels; at most 6 are possible")
     channels: list[str] = []
     for _ in range(count):
         ctoken = tok.peek()
         if ctoken is None or (ctoken.line != cline and ctoken.text.lower() not in _CHANNEL_BYTES):
-            raise tok.error(cline, f"CHANNELS of joint {_name(name)} declares {count} channels but "
+            raise tok.error(cline, f"CHANNELS of joint {shown} declares {count} channels but "
                                    f"lists {len(channels)}")
         tok.take()
         canonical = _CHANNEL_BYTES.get(ctoken.text.lower())
         if canonical is None:
             raise tok.error(
                 ctoken.line,
-                f"unknown channel name {ctoken.quoted()} in joint {_name(name)} (expected "
+                f"unknown channel name {ctoken.quoted()} in joint {shown} (expected "
                 f"Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation)",
             )
         if canonical in channels:
-            raise tok.error(ctoken.line, f"channel {canonical} appears twice in joint {_name(name)}")
+            raise tok.error(ctoken.line, f"channel {canonical} appears twice in joint {shown}")
         channels.append(canonical)
     extra = tok.peek()
     if extra is not None and extra.line == cline and extra.text.lower() in _CHANNEL_BYTES:
         listed = count + len(tok.rest_of_line(cline))
-        raise tok.error(cline, f"CHANNELS of joint {_name(name)} declares {count} channels but "
+        raise tok.error(cline, f"CHANNELS of joint {shown} declares {count} channels but "
                                f"lists {listed}")
     rotations = [c for c in channels if c in ROTATION_CHANNELS]
     if 0 < len(rotations) < 3:
         raise tok.error(
             cline,
-            f"joint {_name(name)} has {len(rotations)} rotation channel"
+            f"joint {shown} has {len(rotations)} rotation channel"
             f"{'s' if len(rotations) > 1 else ''} ({' '.join(rotations)}); a joint needs "
             f"Xrotation, Yrotation and Zrotation, or no rotation channel",
         )
@@ -367,6 +368,11 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
 # --------------------------------------------------------------------------------------------
 # MOTION
 # --------------------------------------------------------------------------------------------
+
+
+def _shown(text: bytes, length: int) -> str:
+    """Quote part of a header line: its full length is known only when the line was cut."""
+    return quote(text.strip(), length if length > _LINE_CAP else None)
 
 
 class _Lines:
@@ -551,7 +557,7 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
     item = lines.next()
     if item is not None and item[0].strip():
         raise BvhError(path, item[2], f"unexpected text after MOTION: "
-                                      f"{quote(item[0].strip(), item[1])}")
+                                      f"{_shown(item[0], item[1])}")
     if not sum(len(j.channels) for j in joints):
         raise BvhError(path, tok.motion_line, "the hierarchy has no channels, so no motion")
 
@@ -562,12 +568,14 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
     match = _FRAMES_RE.fullmatch(text)
     if not match:
         raise BvhError(path, frames_line, f"expected 'Frames: <count>', found "
-                                          f"{quote(text.strip(), length)}")
+                                          f"{_shown(text, length)}")
     count = match.group(1)
+    if not count:
+        raise BvhError(path, frames_line, "'Frames:' has no count")
     if not count.isdigit():  # bytes: ASCII digits only
-        shown = quote(count, length - match.start(1)) if count else "nothing"
-        raise BvhError(path, frames_line, f"Frames: {shown} is not a whole number (digits 0-9)")
-    if len(count) > 12:
+        raise BvhError(path, frames_line, f"Frames: {_shown(count, length)} is not a whole number "
+                                          f"(digits 0-9)")
+    if len(count) > 18:
         raise BvhError(path, frames_line, f"Frames: {quote(count)} is too large")
     declared = int(count)
 
@@ -578,9 +586,11 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
     match = _FRAME_TIME_RE.fullmatch(text)
     if not match:
         raise BvhError(path, time_line, f"expected 'Frame Time: <seconds>', found "
-                                        f"{quote(text.strip(), length)}")
+                                        f"{_shown(text, length)}")
+    value = match.group(1)
     frame_time, file_frame_time = _frame_time(
-        path, match.group(1), length - match.start(1), time_line, fps, warn_list)
+        path, value, len(value) if length <= _LINE_CAP else length - match.start(1), time_line,
+        fps, warn_list)
 
     pos, lineno = lines.pos, lines.line
     motion = _Motion(path, joints, declared, len(raw) - pos)
