@@ -1,0 +1,299 @@
+"""Rest-pose (T-pose) frames at the ends of takes, and trimming.
+
+Many recordings start (or end) with one or a few frames of the skeleton's rest pose, often a
+T-pose at the origin, before the actor's first real frame. Averaged with the rest, such a frame
+smears into the average's first frames. :func:`detect_pose_frames` finds them;
+:func:`trim` removes frames; :func:`parse_trim` reads a trim setting given in frames or seconds.
+
+The rule (:func:`detect_pose_frames`)
+-------------------------------------
+A leading (or trailing) run of frames is a pose run when
+
+1. it lasts at most ``MAX_POSE_SECONDS`` (0.1 s; at least one frame at any rate),
+2. in each of its frames at least ``MIN_REST_SHARE`` (90 %) of the joints are within
+   ``REST_TOLERANCE_DEG`` (5 deg) of their rest rotation (the identity, or ``rest``), and
+3. the step from its last frame to the take's first real frame (the first after the run) is a
+   jump: more than ``JUMP_FACTOR`` (5) times the take's median frame-to-frame step, measured
+   as the mean rotation angle over all joints, or as the largest position change of a joint.
+   The median is floored (0.01 deg; for positions 1e-4 of the median joint translation of
+   the first frame, a bone length) so that a
+   take that hardly moves does not turn every small step into a jump.
+
+The run is the longest one from the end that satisfies 1 and 2; a run without the jump of 3 is
+not trimmed (a take that starts by standing in its rest pose and moves off smoothly keeps its
+frames).
+A run longer than 0.1 s is kept as part of the take: a held rest pose is motion.
+
+Measured (tests/fixtures/realdata.py, 60 fps 100-joint walks, 5 takes): the T-pose frame has
+100 % of the joints at rest, the walk frames 49 to 66 %; the rotation step after the T-pose is
+8.1 to 8.7 deg (mean over the joints) against a median step of 0.31 to 0.33 deg (25 to 28
+times), and the root moves 266 to 283 cm against a median step of 2.0 to 2.3 cm (123 to 137
+times). In the 240 real karate takes no frame has more than 40 % of its joints within 5 deg of
+the identity, and nothing is trimmed.
+
+Conventions: quaternions ``(w, x, y, z)``, time on axis 0; positions in file units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+
+from .rotations import quat_angle
+
+__all__ = [
+    "MAX_POSE_SECONDS",
+    "MIN_REST_SHARE",
+    "REST_TOLERANCE_DEG",
+    "JUMP_FACTOR",
+    "rest_share",
+    "frame_steps",
+    "detect_pose_frames",
+    "trim",
+    "trim_arrays",
+    "parse_trim",
+]
+
+MAX_POSE_SECONDS = 0.1
+MIN_REST_SHARE = 0.9
+REST_TOLERANCE_DEG = 5.0
+JUMP_FACTOR = 5.0
+_MIN_ROT_STEP_DEG = 0.01
+_MIN_POS_STEP_SHARE = 1e-4
+
+
+def _quats(quats) -> np.ndarray:
+    q = np.asarray(quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4 or q.shape[0] < 1:
+        raise ValueError(f"quats must be (frames, bones, 4) with at least one frame, got shape {q.shape}")
+    return q
+
+
+def _rest(rest, n_b) -> np.ndarray:
+    if rest is None:
+        r = np.zeros((n_b, 4))
+        r[:, 0] = 1.0
+        return r
+    r = np.asarray(rest, dtype=np.float64)
+    if r.shape != (n_b, 4):
+        raise ValueError(f"rest rotations must be ({n_b}, 4) (w, x, y, z), got shape {r.shape}")
+    return r
+
+
+def rest_share(quats, rest=None, tolerance_deg: float = REST_TOLERANCE_DEG) -> np.ndarray:
+    """Share ``(T,)`` of the joints within ``tolerance_deg`` of their rest rotation, per frame.
+
+    Parameters
+    ----------
+    quats : array ``(T, B, 4)`` (w, x, y, z)
+    rest : array ``(B, 4)``, optional; default the identity for every joint.
+    tolerance_deg : float
+    """
+    q = _quats(quats)
+    r = _rest(rest, q.shape[1])
+    ang = np.degrees(quat_angle(q, r[None]))
+    return np.mean(ang <= tolerance_deg, axis=1)
+
+
+def frame_steps(quats, positions=None):
+    """Frame-to-frame steps: mean rotation angle over joints (deg) and largest joint move.
+
+    Parameters
+    ----------
+    quats : array ``(T, B, 4)``
+    positions : array ``(T, J, 3)``, optional
+
+    Returns
+    -------
+    rot_steps : ndarray ``(T-1,)`` degrees, mean over the joints of the angle between frames.
+    pos_steps : ndarray ``(T-1,)`` or None, the largest distance any joint moves between frames.
+    """
+    q = _quats(quats)
+    rot = np.degrees(quat_angle(q[1:], q[:-1])).mean(axis=1) if q.shape[0] > 1 else np.zeros(0)
+    pos = None
+    if positions is not None:
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim != 3 or p.shape[0] != q.shape[0] or p.shape[-1] != 3:
+            raise ValueError(f"positions must be ({q.shape[0]}, joints, 3), got shape {p.shape}")
+        pos = np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1) if p.shape[0] > 1 else np.zeros(0)
+    return rot, pos
+
+
+def _run(is_rest: np.ndarray, limit: int) -> int:
+    n = 0
+    while n < is_rest.shape[0] and is_rest[n]:
+        n += 1
+    return n if n <= limit else 0
+
+
+def detect_pose_frames(quats, positions, fps, rest=None):
+    """Leading and trailing rest-pose (T-pose) frames of a take.
+
+    Parameters
+    ----------
+    quats : array ``(T, B, 4)``
+        Local rotations (w, x, y, z).
+    positions : array ``(T, J, 3)`` or None
+        Joint translations (:attr:`takes.Take.positions`); a root that jumps from the origin to
+        the actor's place is a jump too.
+    fps : float
+        Frames per second: the pose run lasts at most 0.1 s (``max(1, round(0.1 * fps))``
+        frames).
+    rest : array ``(B, 4)``, optional
+        Every joint's rest rotation; default the identity (a BVH rest pose is the OFFSETs with
+        zero rotations).
+
+    Returns
+    -------
+    n_lead, n_trail : int
+        Frames to drop at the start and at the end (0: none). They never leave fewer than two
+        frames.
+    reason : str or None
+        One line saying what was found, e.g. ``"frame 0 is a rest pose (100 % of joints within
+        5 deg) followed by a jump of 8.5 deg (median step 0.31 deg)"``; None when nothing was.
+
+    Notes
+    -----
+    The rule and the figures it was tuned on are in the module docstring.
+    """
+    q = _quats(quats)
+    n_t, n_b = q.shape[:2]
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise ValueError(f"fps must be a number, got {fps!r}") from None
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"fps must be a positive finite number, got {fps!r}")
+    p = None if positions is None else np.asarray(positions, dtype=np.float64)
+    rot, pos = frame_steps(q, p)
+    if n_t < 3:
+        return 0, 0, None
+    share = rest_share(q, rest)
+    is_rest = share >= MIN_REST_SHARE
+    limit = max(1, int(round(MAX_POSE_SECONDS * rate)))
+    rot_floor = max(float(np.median(rot)), _MIN_ROT_STEP_DEG)
+    pos_floor = None
+    if pos is not None:
+        size = float(np.median(np.linalg.norm(p[0], axis=-1))) if p.shape[1] else 0.0
+        pos_floor = max(float(np.median(pos)), _MIN_POS_STEP_SHARE * max(size, 1e-12))
+
+    def jump(step_index):
+        """(is a jump, description) of the step between frames step_index and step_index + 1."""
+        r = rot[step_index]
+        if r > JUMP_FACTOR * rot_floor:
+            return True, f"a jump of {r:.1f} deg (median step {rot_floor:.2f} deg)"
+        if pos is not None and pos[step_index] > JUMP_FACTOR * pos_floor:
+            return True, f"a jump of {pos[step_index]:.3g} in position (median step {pos_floor:.3g})"
+        return False, ""
+
+    reasons = []
+    n_lead = _run(is_rest, limit)
+    if n_lead and n_lead <= n_t - 2:
+        ok, what = jump(n_lead - 1)
+        if ok:
+            frames = "frame 0" if n_lead == 1 else f"frames 0-{n_lead - 1}"
+            pct = 100.0 * float(share[:n_lead].min())
+            reasons.append(f"{frames} {'is a' if n_lead == 1 else 'are'} rest pose "
+                           f"({pct:.0f} % of joints within {REST_TOLERANCE_DEG:g} deg) followed by {what}")
+        else:
+            n_lead = 0
+    else:
+        n_lead = 0
+    n_trail = _run(is_rest[::-1], limit)
+    if n_trail and n_lead + n_trail <= n_t - 2:
+        ok, what = jump(n_t - 1 - n_trail)
+        if ok:
+            first = n_t - n_trail
+            frames = f"frame {first}" if n_trail == 1 else f"frames {first}-{n_t - 1}"
+            pct = 100.0 * float(share[first:].min())
+            reasons.append(f"{frames} {'is a' if n_trail == 1 else 'are'} rest pose "
+                           f"({pct:.0f} % of joints within {REST_TOLERANCE_DEG:g} deg) after {what}")
+        else:
+            n_trail = 0
+    else:
+        n_trail = 0
+    return n_lead, n_trail, ("; ".join(reasons) if reasons else None)
+
+
+def _check_trim(start, end, n_frames, what="trim"):
+    for name, value in (("start", start), ("end", end)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{what} {name} must be a whole number of frames >= 0, got {value!r}")
+    if int(start) + int(end) > n_frames - 1:
+        raise ValueError(f"{what} of {start} + {end} frames leaves nothing of {n_frames} frames "
+                         f"(at least one must remain)")
+
+
+def trim_arrays(array, start: int, end: int):
+    """``array[start : T - end]`` along axis 0 (None stays None)."""
+    if array is None:
+        return None
+    a = np.asarray(array)
+    _check_trim(start, end, a.shape[0])
+    return a[int(start): a.shape[0] - int(end)].copy()
+
+
+def trim(take, start: int, end: int):
+    """A copy of a :class:`takes.Take` without its first ``start`` and last ``end`` frames.
+
+    ``quats``, ``positions`` and ``root_positions`` are cut; every other field is kept. At
+    least one frame must remain.
+    """
+    n = take.n_frames
+    _check_trim(start, end, n, what=f"trim of take {take.name}")
+    if start == 0 and end == 0:
+        return take
+    cut = slice(int(start), n - int(end))
+    return dataclasses.replace(
+        take,
+        quats=np.asarray(take.quats)[cut].copy(),
+        positions=None if take.positions is None else np.asarray(take.positions)[cut].copy(),
+        root_positions=None if take.root_positions is None else np.asarray(take.root_positions)[cut].copy(),
+    )
+
+
+_TRIM_RE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*(s|ms|f|frames?)?\s*$", re.IGNORECASE)
+
+
+def parse_trim(text, fps) -> int:
+    """A trim setting as frames: ``"12"`` (frames), ``"0.2s"`` or ``"200ms"`` (seconds).
+
+    Parameters
+    ----------
+    text : str or int
+        Frames as a whole number (``"12"``, ``"12f"``, ``12``), or a duration with ``s`` or
+        ``ms``, rounded to the nearest frame (halves up).
+    fps : float
+        The take's frames per second (for durations).
+
+    Returns
+    -------
+    int, >= 0
+    """
+    if isinstance(text, bool):
+        raise ValueError(f"trim must be frames (12) or seconds (0.2s), got {text!r}")
+    if isinstance(text, (int, np.integer)):
+        if text < 0:
+            raise ValueError(f"trim must be >= 0 frames, got {text}")
+        return int(text)
+    m = _TRIM_RE.match(str(text))
+    if not m:
+        raise ValueError(f"trim must be frames (12) or seconds (0.2s, 200ms), got {text!r}")
+    value, unit = m.group(1), (m.group(2) or "").lower()
+    if unit in ("s", "ms"):
+        try:
+            rate = float(fps)
+        except (TypeError, ValueError):
+            raise ValueError(f"fps must be a number, got {fps!r}") from None
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"fps must be a positive finite number to read trim {text!r}")
+        seconds = float(value) / (1000.0 if unit == "ms" else 1.0)
+        return int(math.floor(seconds * rate + 0.5 + 1e-9))
+    if "." in value:
+        if float(value).is_integer():
+            return int(float(value))
+        raise ValueError(f"trim {text!r}: frames must be a whole number (or give seconds: {value}s)")
+    return int(value)
