@@ -497,14 +497,17 @@ def _old_is_empty(run: Path) -> bool:
 def _recover_run(out: Path, run: Path, given: str) -> str:
     pid = _RUN_NAME.match(run.name).group(1)
     had_old = not _old_is_empty(run)
-    if os.path.lexists(out / MANIFEST):
-        # the commit had not begun moving files (the trash is empty) or had written the manifest
+    finished = not os.path.lexists(run / _STAGED_MANIFEST) and os.path.lexists(run / _JOURNAL)
+    if os.path.lexists(out / MANIFEST) and (finished or not had_old):
+        # the commit had not begun moving files (the trash is empty), or its manifest was moved
+        # in (the trash holds the previous set, to delete)
         _remove(run)
         return (f"{given}: finished cleaning up after an interrupted run (pid {pid})" if had_old
                 else f"{given}: removed the staging folder of an interrupted run (pid {pid})")
     journal = _load_json(run / _JOURNAL)
     staged = _parse_manifest(_load_json(run / _STAGED_MANIFEST))
-    if isinstance(journal, dict) and isinstance(journal.get("new"), list) and staged is not None:
+    if (isinstance(journal, dict) and isinstance(journal.get("new"), list) and staged is not None
+            and not os.path.lexists(out / MANIFEST)):
         new_names = journal["new"]
         moved_in = all(not os.path.lexists(run / _NEW / n) for n in new_names)
         if new_names and moved_in and _matches(out, staged):

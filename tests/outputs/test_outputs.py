@@ -600,3 +600,24 @@ def test_contents_helper_ignores_inodes(tmp_path):
     make_tree(tmp_path / "b", {"x": "1"})
     assert contents(tmp_path / "a") == contents(tmp_path / "b")
     assert snapshot(tmp_path / "a") != snapshot(tmp_path / "b")
+
+
+def test_recovery_never_deletes_a_previous_file_it_cannot_put_back(old):
+    """A dead run's trash holding a file whose name is taken again: the file stays in the trash."""
+    run = old / f".average-actions-run-{dead_pid()}-abc123"
+    make_tree(run, {"old/average.bvh": "the previous average", "old/compare.json": "{}",
+                    "new/distances.csv": "bone,d\n",
+                    "commit.json": json.dumps({"new": ["distances.csv"], "old": ["average.bvh"]}),
+                    "manifest.json": (old / MANIFEST).read_text()})
+    current = ((old / "average.bvh").read_text(), os.stat(old / "average.bvh").st_ino)
+    lines = recover(old)
+    assert len(lines) == 1 and "left average.bvh" in lines[0] and run.name in lines[0]
+    assert (run / "old" / "average.bvh").read_text() == "the previous average"
+    assert ((old / "average.bvh").read_text(), os.stat(old / "average.bvh").st_ino) == current
+    assert (old / "compare.json").read_text() == "{}"  # its name was free: put back
+    assert not (old / "distances.csv").exists() and not (run / "new").exists()
+    assert is_complete(old)
+    # told again, and still kept, by every later run
+    with OutputSet(old) as o:
+        assert "left average.bvh" in o.recovered[0]
+    assert (run / "old" / "average.bvh").read_text() == "the previous average"
