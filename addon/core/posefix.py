@@ -16,8 +16,8 @@ A leading (or trailing) run of frames is a pose run when
    jump: more than ``JUMP_FACTOR`` (5) times the take's median frame-to-frame step, measured
    as the mean rotation angle over all joints, or as the largest position change of a joint.
    The median is floored (0.01 deg; for positions 1e-4 of the median joint translation of
-   the first frame, a bone length) so that a
-   take that hardly moves does not turn every small step into a jump.
+   the first frame, a bone length) so that a take that hardly moves does not turn every small
+   step into a jump.
 
 The run is the longest one from the end that satisfies 1 and 2; a run without the jump of 3 is
 not trimmed (a take that starts by standing in its rest pose and moves off smoothly keeps its
