@@ -893,21 +893,28 @@ class OutputSet:
         return write_bytes(self.path(name), data)
 
     @contextmanager
-    def writing(self, name, needs: int | None = None):
-        """For writers of their own (``write_bvh``, a report writer): yields the staged path and
-        turns an ``OSError`` into :class:`OutputError` naming the member; a partial file is removed.
+    def writing(self, name=None, needs: int | None = None):
+        """For writers of their own: yields the staged path of member ``name`` (or, without a
+        name, the staging folder, for writers that fill a folder with several members) and turns
+        an ``OSError`` into :class:`OutputError` naming the file at its place in the output
+        folder; a partial member ``name`` is removed (the rest goes with the staging folder).
 
-        ``with out.writing("average.bvh") as p: write_bvh(p, data)``
+        ``with out.writing("average.bvh") as p: write_bvh(p, data)``;
+        ``with out.writing() as folder: write_report(folder, result)``
         """
-        p = self.path(name)
+        p = self.path(name) if name is not None else self.staging
         try:
             yield p
         except OSError as exc:
-            try:
-                _remove(p)
-            except OSError:
-                pass
-            raise output_error(p, exc, needs=needs) from exc
+            failed = p
+            if name is None and isinstance(exc.filename, (str, bytes, os.PathLike)):
+                failed = os.fsdecode(exc.filename)
+            if name is not None:
+                try:
+                    _remove(p)
+                except OSError:
+                    pass
+            raise output_error(failed, exc, needs=needs) from exc
 
     # -- commit / abort -------------------------------------------------------------------------
 

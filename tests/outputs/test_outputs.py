@@ -621,3 +621,25 @@ def test_recovery_never_deletes_a_previous_file_it_cannot_put_back(old):
     with OutputSet(old) as o:
         assert "left average.bvh" in o.recovered[0]
     assert (run / "old" / "average.bvh").read_text() == "the previous average"
+
+
+def test_writing_into_the_staging_folder_names_the_failing_file(tmp_path):
+    out = str(tmp_path / "out")
+    with OutputSet(out) as o:
+        with pytest.raises(OutputError) as e:
+            with o.writing() as folder:
+                assert folder == o.staging
+                (folder / "distances.csv").write_text("bone,d\n")
+                raise OSError(errno.ENOSPC, "No space left on device", str(folder / "report.html"))
+        assert str(e.value).startswith(os.path.join(out, "report.html") + ": no space left on device")
+
+
+def test_a_dead_run_that_created_the_folder_hands_it_on(tmp_path):
+    """Killed while staging into a folder it created: the next run that fails removes the folder."""
+    out = tmp_path / "out"
+    make_tree(out / f".average-actions-run-{dead_pid()}-abc123", {"created": "", "new/average.bvh": "x"})
+    with pytest.raises(RuntimeError):
+        with OutputSet(out) as o:
+            assert len(o.recovered) == 1
+            raise RuntimeError
+    assert not out.exists()
