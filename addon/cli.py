@@ -7,20 +7,19 @@ Three ways to run it, one code path each side of Blender:
     blender -b --factory-startup --python-exit-code 1 --python addon/cli.py -- TAKE.bvh ... -o OUT_DIR
 
 Inputs are BVH files or folders of them (``*.bvh``, sorted by name). With Blender (the ``bpy``
-module or a Blender binary) the takes are imported with Blender's BVH importer and averaged by
-the same code as the sidebar button, and ``average.blend`` is written too. Without it, the numpy
-core reads and writes the BVH files itself. Either way ``OUT_DIR`` receives ``average.bvh``,
-``metrics.json``, ``distances.csv`` and ``report.html``; the inputs are only read.
+module or a Blender binary) the takes are imported into a scene, averaged by the same code as
+the sidebar button, and ``average.blend`` is written too. Without it, the numpy core does it
+all. Either way ``OUT_DIR`` receives ``average.bvh``, ``metrics.json``, ``distances.csv`` and
+``report.html``; the inputs are only read.
 
-Exit status: 0 on success, 2 on bad input (one clear line on stderr), 3 when rendering failed.
+The options are built from :mod:`addon.core.options` (names, defaults, choices, ranges and help
+come from there). Exit status: see :data:`EXIT_CODES`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -39,115 +38,114 @@ if __package__ in (None, ""):
         _spec.loader.exec_module(_module)
     __package__ = "addon"
 
-from .core.bvh import BvhError, read_bvh, write_bvh  # noqa: E402
-from .core.dba import INITS, MODES, SCHEDULES  # noqa: E402
-from .core.dtw import COSTS  # noqa: E402
+from .core.bvh import BvhError  # noqa: E402
+from .core.options import (  # noqa: E402
+    AverageOptions, OptionError, RenderOptions, check_value, parse_frames, parse_render_kinds,
+    parse_resolution, settings_of,
+)
+from .core.progress import Tracker, format_seconds  # noqa: E402
 
 PROG = "average-actions"
-RENDER_KINDS = ("kick-frames", "turntable")
+EXIT_CODES = {0: "done", 1: "anything else (a bug: please report it)", 2: "bad input or settings",
+              3: "rendering failed", 130: "interrupted (Ctrl-C or SIGTERM); nothing was changed"}
 
 
 class UsageError(Exception):
     """Bad input or settings: reported as one line, exit status 2."""
 
 
-def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {v}")
-    return v
+# ---------------------------------------------------------------------------------- the parser
+
+def _arg_type(name, s, kind):
+    flag = "--" + name.replace("_", "-")
+
+    def parse(text):
+        try:
+            value = int(text) if kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {'a whole number' if kind == 'int' else 'a number'}, got {text[:40]!r}")
+        try:
+            return check_value(flag, s, kind, value)
+        except OptionError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
+
+    parse.__name__ = kind
+    return parse
 
 
-def _fraction(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
-    if not (v == v) or v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
-    return v
+def _help(s, default) -> str:
+    text = s.help
+    if s.choices:
+        text += "; " + ", ".join(f"{v}: {d[:1].lower() + d[1:]}" for v, _label, d in s.choices)
+    shown = s.none_label if default is None else default
+    unit = f" {s.unit}" if s.unit and not s.choices and default is not None else ""
+    return f"{text} (default: {shown}{unit})".replace("%", "%%")
 
 
-def _positive_float(text):
-    v = _fraction(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
-    return v
-
-
-def _resolution(text):
-    try:
-        w, h = (int(p) for p in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}")
-    if w < 16 or h < 16 or w > 8192 or h > 8192:
-        raise argparse.ArgumentTypeError(f"resolution {w}x{h} is out of range (16..8192)")
-    return (w, h)
-
-
-def _frames(text):
-    try:
-        frames = sorted({int(p) for p in text.split(",") if p.strip()})
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected frame numbers such as 1,60,120, got {text!r}")
-    if not frames:
-        raise argparse.ArgumentTypeError("no frame numbers given")
-    return frames
-
-
-def _render_kinds(text):
-    kinds = [k.strip() for k in text.split(",") if k.strip()]
-    bad = [k for k in kinds if k not in RENDER_KINDS]
-    if bad or not kinds:
-        raise argparse.ArgumentTypeError(
-            f"unknown render kind {', '.join(bad) or text!r}; expected {', '.join(RENDER_KINDS)}"
-        )
-    return kinds
+def add_options(parser, options_cls) -> None:
+    """One argument per setting of ``options_cls`` that has a command-line flag."""
+    for name, (s, default, kind) in settings_of(options_cls).items():
+        if s.cli == "":
+            continue
+        flag = s.cli or "--" + name.replace("_", "-")
+        kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
+        if s.choices:
+            parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
+        else:
+            metavar = "N" if kind == "int" else "X"
+            parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
+                                metavar=metavar, help=_help(s, default))
 
 
 def build_parser() -> argparse.ArgumentParser:
+    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
     p = argparse.ArgumentParser(
-        prog=PROG,
+        prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Average several motion-capture takes (BVH) of one action into one averaged take.",
-    )
+        epilog=f"exit status:\n{codes}")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="BVH files, or folders of BVH files")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
-    p.add_argument("--mode", choices=MODES, default="per-bone",
-                   help="per-bone: every bone aligned on its own (the paper); whole-body: one timing per take")
-    p.add_argument("--iterations", type=_positive_int, default=100, help="most DBA iterations (default 100)")
-    p.add_argument("--tolerance", type=_fraction, default=1e-5,
-                   help="stop when the total DTW cost falls by less than this fraction (0: never stop early)")
-    p.add_argument("--window", type=_positive_int, default=10, help="Gaussian smoothing window in frames (0: off)")
-    p.add_argument("--init", choices=INITS, default="medoid", help="initial average (default medoid)")
-    p.add_argument("--seed", type=int, default=0, help="seed for --init random")
-    p.add_argument("--schedule", choices=SCHEDULES, default="plain",
-                   help="plain: the paper's DBA (default); coarse-to-fine: first align to "
-                        "smoothed takes (can reach lower costs; not on every motion)")
-    p.add_argument("--band", type=_positive_float, default=None,
-                   help="Sakoe-Chiba band as a fraction of the length, e.g. 0.1 (default: none)")
-    p.add_argument("--cost", choices=COSTS, default="abs",
-                   help="abs: 1-|q.p| (sign-invariant, default); dot: the paper's literal 1-q.p")
-    p.add_argument("--fps", type=_positive_float, default=None,
-                   help="frame rate for files whose Frame Time is missing or 0 (default 100)")
-    p.add_argument("--no-root-translation", action="store_true", help="do not average the root's position")
-    p.add_argument("--backend", choices=("auto", "numpy", "blender"), default="auto",
-                   help="auto: Blender when bpy is available, else numpy")
-    p.add_argument("--render", type=_render_kinds, default=None, metavar="KINDS",
-                   help="render kick-frames and/or turntable (Blender only), e.g. kick-frames,turntable")
-    p.add_argument("--frames", type=_frames, default=None, help="frames to render as kick frames, e.g. 1,80,150")
-    p.add_argument("--resolution", type=_resolution, default=(640, 480), help="render size WIDTHxHEIGHT")
-    p.add_argument("--engine", choices=("WORKBENCH", "CYCLES", "EEVEE"), default="WORKBENCH",
-                   help="render engine (default WORKBENCH)")
-    p.add_argument("--samples", type=_positive_int, default=None,
-                   help="render samples (default: the engine's own; Workbench anti-aliasing passes)")
-    p.add_argument("--layout", choices=("overlay", "row"), default="overlay",
-                   help="turntable: takes as ghosts over the average, or side by side")
+    g = p.add_argument_group("averaging")
+    add_options(g, AverageOptions)
+    g.add_argument("--no-root-translation", dest="root_translation", action="store_false",
+                   help="do not average the root's location (default: average it)")
+    r = p.add_argument_group("rendering (Blender only)")
+    r.add_argument("--render", type=_wrap(parse_render_kinds), default=None, metavar="KINDS",
+                   help="render kick-frames and/or turntable, e.g. kick-frames,turntable")
+    r.add_argument("--frames", type=_wrap(parse_frames), default=None,
+                   help="kick frames to render, e.g. 1,40-60,80 (default: where the motion peaks)")
+    default_res = "x".join(map(str, RenderOptions().resolution))
+    r.add_argument("--resolution", type=_wrap(parse_resolution), default=None,
+                   help=f"render size WIDTHxHEIGHT (default: {default_res})")
+    add_options(r, RenderOptions)
+    p.add_argument("--runner", choices=("auto", "numpy", "blender"), default="auto",
+                   help="auto: Blender when bpy is available, else numpy (default: auto)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
+
+def _wrap(fn):
+    def parse(text):
+        try:
+            return fn(text)
+        except OptionError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
+    parse.__name__ = fn.__name__
+    return parse
+
+
+def options_from_args(args):
+    """``(AverageOptions, RenderOptions, render kinds or None, kick frames or None)``."""
+    avg = AverageOptions.from_mapping({n: getattr(args, n) for n in settings_of(AverageOptions)})
+    values = {n: getattr(args, n) for n, (s, _d, _k) in settings_of(RenderOptions).items() if s.cli != ""}
+    if args.resolution:
+        values["width"], values["height"] = args.resolution
+    render = RenderOptions.from_mapping(values)
+    return avg, render, args.render, args.frames
+
+
+# ---------------------------------------------------------------------------------- inputs
 
 def collect_inputs(items) -> list:
     """BVH paths from files and folders, in the given order (folders sorted by name)."""
@@ -186,56 +184,44 @@ def check_output(out_dir: Path, inputs) -> None:
             raise UsageError(f"{p}: is an input and would be overwritten by the results; choose another -o")
 
 
-def options_from_args(args) -> dict:
-    """The settings every backend understands, as a plain dict."""
-    return {
-        "mode": args.mode, "iterations": args.iterations, "tolerance": args.tolerance,
-        "window": args.window, "init": args.init, "seed": args.seed, "band": args.band,
-        "cost": args.cost, "schedule": args.schedule, "fps": args.fps,
-        "root_translation": not args.no_root_translation,
-        "render": args.render, "frames": args.frames, "resolution": args.resolution,
-        "engine": args.engine, "samples": args.samples, "layout": args.layout, "quiet": args.quiet,
-    }
+# ---------------------------------------------------------------------------------- progress
 
+def progress_printer(quiet: bool, stream=None):
+    """A progress callback printing one line per event (and per averaging round)."""
+    stream = stream or sys.stderr
+    tracker = Tracker()
 
-def progress_printer(quiet: bool):
-    start = time.perf_counter()
-
-    def report(iteration, iterations, total_cost):
-        if not quiet:
-            print(f"[{PROG}] iteration {iteration}/{iterations}: total DTW cost {total_cost:.6f} "
-                  f"({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    def report(event):
+        tracker.update(event)
+        if quiet:
+            return
+        left = format_seconds(tracker.seconds_left())
+        extra = f", total DTW cost {event.cost:.6f}" if event.cost is not None else ""
+        when = f" ({tracker.elapsed():.1f} s{', about ' + left + ' left' if left else ''})"
+        print(f"[{PROG}] {event.text()}{extra}{when}", file=stream, flush=True)
 
     return report
 
 
-def write_outputs(out_dir: Path, result, metrics_extra: dict, images=None, orders=None) -> dict:
-    """metrics.json, distances.csv and report.html for a result (shared by every backend).
-
-    ``orders``: every bone's Euler order, for the report's Euler plots.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    metrics = result.to_metrics()
-    metrics.update(metrics_extra)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
-    from .report.html import write_report
-
-    return {"metrics": out_dir / "metrics.json",
-            "report": write_report(out_dir, result, images=images, orders=orders),
-            "distances": out_dir / "distances.csv"}
+def log(msg: str) -> None:
+    print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
 
 
-def run_numpy(inputs, out_dir: Path, options: dict) -> int:
+# ---------------------------------------------------------------------------------- numpy run
+
+def run_numpy(inputs, out_dir: Path, options: AverageOptions, render=None, quiet=False) -> int:
     """Average with the numpy core alone: BVH in, BVH + metrics + report out."""
+    from . import artifacts
     from .core import average_takes
-    from .core.takes import bvh_from_average, take_from_bvh
+    from .core.bvh import read_bvh
+    from .core.takes import take_from_bvh
 
     caught = []
     datas = []
     for path in inputs:
         with warnings.catch_warnings(record=True) as w:
             warnings.simplefilter("always")
-            datas.append(read_bvh(path, fps=options.get("fps")))
+            datas.append(read_bvh(path, fps=options.fps))
         caught.extend(str(x.message) for x in w)
     first = datas[0]
     names = first.joint_names
@@ -257,31 +243,25 @@ def run_numpy(inputs, out_dir: Path, options: dict) -> int:
         caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))} fps); "
                       f"frames are matched one to one")
     for msg in caught:
-        print(f"[{PROG}] warning: {msg}", file=sys.stderr)
-    use_root = options.get("root_translation", True) and takes[0].root_positions is not None
+        log(f"warning: {msg}")
+    use_root = options.root_translation and takes[0].root_positions is not None
     result = average_takes(
-        [t.quats for t in takes],
+        [t.quats for t in takes], options,
         root_positions=[t.root_positions for t in takes] if use_root else None,
-        mode=options["mode"], iterations=options["iterations"], tolerance=options["tolerance"],
-        window=options["window"], init=options["init"], seed=options["seed"], band=options["band"],
-        cost=options["cost"], schedule=options.get("schedule", "plain"),
-        bone_names=names, take_names=[t.name for t in takes],
-        progress=progress_printer(options.get("quiet", False)),
+        bone_names=names, take_names=[t.name for t in takes], progress=progress_printer(quiet),
     )
     out_dir.mkdir(parents=True, exist_ok=True)
-    root = result.root_smoothed if use_root else None
-    write_bvh(out_dir / "average.bvh", bvh_from_average(first, result.smoothed, root))
+    artifacts.write_average_bvh(out_dir, first, result, root_translation=use_root)
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": takes[0].fps,
              "warnings": caught}
-    write_outputs(out_dir, result, extra, orders=takes[0].orders)
-    if options.get("render"):
-        print(f"[{PROG}] warning: --render needs Blender; run the command in Blender to render",
-              file=sys.stderr)
-    if not options.get("quiet"):
-        print(f"[{PROG}] averaged {len(takes)} takes into {result.frames} frames in {result.iterations} "
-              f"iterations ({'converged' if result.converged else 'not converged'}); mean normalized "
-              f"distance {result.mean_distance * 1e3:.3f}e-3, worst bone {result.worst_bone}; "
-              f"wrote {out_dir}", file=sys.stderr)
+    artifacts.write_report_files(out_dir, result, extra, orders=takes[0].orders)
+    if render:
+        log("warning: --render needs Blender; run the command in Blender to render")
+    if not quiet:
+        log(f"averaged {len(takes)} takes into {result.frames} frames in {result.iterations} "
+            f"rounds ({'converged' if result.converged else 'not converged'}); mean normalized "
+            f"distance {result.mean_distance * 1e3:.3f}e-3, worst bone {result.worst_bone}; "
+            f"wrote {out_dir}")
     return 0
 
 
@@ -301,21 +281,23 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        options, render_options, kinds, frames = options_from_args(args)
         inputs = collect_inputs(args.inputs)
         out_dir = Path(args.output)
         check_output(out_dir, inputs)
-        options = options_from_args(args)
-        backend = args.backend
-        if backend == "auto":
-            backend = "blender" if _blender_available() else "numpy"
-        if backend == "blender":
+        runner = args.runner
+        if runner == "auto":
+            runner = "blender" if _blender_available() else "numpy"
+        if runner == "blender":
             if not _blender_available():
-                raise UsageError("--backend blender needs Blender or the bpy module")
+                raise UsageError("--runner blender needs Blender or the bpy module")
             from .blender.batch import run_batch
 
-            return int(run_batch(inputs, out_dir, options))
-        return run_numpy(inputs, out_dir, options)
-    except (UsageError, BvhError, ValueError, OSError) as exc:
+            return int(run_batch(inputs, out_dir, options, render=kinds, frames=frames,
+                                 render_options=render_options, progress=progress_printer(args.quiet),
+                                 quiet=args.quiet))
+        return run_numpy(inputs, out_dir, options, render=kinds, quiet=args.quiet)
+    except (UsageError, BvhError, OptionError, ValueError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -119,3 +119,48 @@ def new_fcurve(action, obj, data_path, index, group=None):
 def keyframe_count(obj):
     """Number of keyframe points over every F-curve animating ``obj``."""
     return sum(len(fc.keyframe_points) for fc in iter_fcurves(obj))
+
+
+def slot_identifier(obj):
+    """The identifier of the slot ``obj`` is animated by (None before 4.4, or without one)."""
+    ad = getattr(obj, "animation_data", None)
+    slot = getattr(ad, "action_slot", None) if ad is not None else None
+    return slot.identifier if slot is not None else None
+
+
+def fcurves_for_slot(action, identifier=None):
+    """The F-curves of ``action`` for the slot called ``identifier`` (every slot when None, or
+    the legacy list before 4.4)."""
+    if HAS_SLOTS:
+        slot = None
+        if identifier is not None:
+            slot = next((s for s in action.slots if s.identifier == identifier), None)
+        if slot is not None:
+            return [fc for bag in _channelbags(action, slot) for fc in bag.fcurves]
+        return [fc for bag in _channelbags(action) for fc in bag.fcurves]
+    return list(action.fcurves)
+
+
+def assign(obj, action, identifier=None):
+    """Make ``obj`` play ``action`` (through the slot called ``identifier`` on 4.4+)."""
+    ad = obj.animation_data or obj.animation_data_create()
+    ad.action = action
+    if HAS_SLOTS and identifier:
+        for s in action.slots:
+            if s.identifier == identifier:
+                ad.action_slot = s
+                break
+
+
+def replace_keys(fcurve, frames, values):
+    """Replace every key of ``fcurve`` by LINEAR keys at ``frames`` with ``values``."""
+    kp = fcurve.keyframe_points
+    while len(kp):
+        kp.remove(kp[-1], fast=True)
+    n = len(frames)
+    kp.add(n)
+    co = [0.0] * (2 * n)
+    co[0::2], co[1::2] = list(map(float, frames)), list(map(float, values))
+    kp.foreach_set("co", co)
+    kp.foreach_set("interpolation", [1] * n)  # LINEAR
+    fcurve.update()

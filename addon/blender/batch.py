@@ -1,11 +1,10 @@
 """Headless batch runs inside Blender: import BVH takes, average them with the same code path as
 the button, and write ``average.blend``, ``average.bvh`` and ``metrics.json``.
 
-Called by ``addon/cli.py`` when ``bpy`` is importable::
+Called by ``addon/cli.py`` when ``bpy`` is importable (the only way in; this module never
+imports the command line)::
 
-    run_batch(inputs, out_dir, options) -> int   # 0 on success
-
-``options`` keys: mode, iterations, tolerance, window, init, seed, band, fps, root_translation.
+    run_batch(inputs, out_dir, options, render=None, ...) -> int   # an exit status
 """
 import json
 import os
@@ -17,8 +16,10 @@ from pathlib import Path
 
 import bpy
 
+from .. import artifacts
 from ..core import bvh as core_bvh
-from . import operators
+from ..core.options import AverageOptions, RenderOptions
+from . import run
 from .read_actions import InputError
 
 # The importer bakes an axis conversion into the bones, which would change the exported
@@ -30,20 +31,16 @@ VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 _FRAME_TIME = re.compile(r"^(\s*Frame\s+Time\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
 
-EULER = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
-
-
-def render_outputs(outcome, objects, out_dir, blend, options):
+def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
     """Render the kinds asked for with ``--render``; ``(exit status, image paths)``."""
     from . import render
     try:
         manifest = render.render(
-            out_dir, kinds=tuple(options["render"]), frames=options.get("frames"),
-            resolution=options.get("resolution") or (640, 480),
-            engine=options.get("engine") or "WORKBENCH", samples=options.get("samples"),
-            layout=options.get("layout") or "overlay", average_obj=outcome.object,
-            take_objs=objects, paths=getattr(outcome.result, "paths", None),
-            take_lengths=getattr(outcome.result, "take_lengths", None), blend_path=str(blend))
+            out_dir, kinds=tuple(kinds), frames=frames, resolution=ro.resolution,
+            engine=ro.engine, samples=ro.samples or None, layout=ro.layout,
+            frame_step=ro.frame_step, average_obj=outcome.object, take_objs=objects,
+            paths=outcome.result.paths, take_lengths=outcome.result.take_lengths,
+            blend_path=str(blend))
     except render.RenderError as exc:
         log(f"error: rendering failed: {exc}")
         return 3, None
@@ -142,9 +139,11 @@ def export_bvh(obj, path, scene):
                             root_transform_only=True)
 
 
-def run_batch(inputs, out_dir, options=None):
+def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
+              render_options: RenderOptions | None = None, progress=None, quiet=False):
     """Average the BVH files ``inputs`` into ``out_dir``; return a process exit code."""
-    options = operators.merged_options(options)
+    options = (options or AverageOptions()).validated()
+    render_options = render_options or RenderOptions()
     out_dir = Path(out_dir)
     inputs = [Path(p) for p in inputs]
     if len(inputs) < 2:
@@ -157,7 +156,7 @@ def run_batch(inputs, out_dir, options=None):
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix="average-actions-")
     try:
-        fps = options.get("fps")
+        fps = options.fps
         prepared = []
         for p in inputs:
             try:
@@ -166,7 +165,7 @@ def run_batch(inputs, out_dir, options=None):
                 log(f"cannot read {p}: {exc}")
                 return 2
         fps = prepared[0][1].fps
-        options["fps"] = fps
+        options = options.replace(fps=fps)
 
         _fresh_scene()
         enable_bvh_io()
@@ -186,30 +185,28 @@ def run_batch(inputs, out_dir, options=None):
             o.select_set(True)
         bpy.context.view_layer.objects.active = objects[0]
 
-        from .. import cli
-        progress = cli.progress_printer(options.get("quiet", False))
         try:
-            outcome = operators.run_average(bpy.context, objects, options, progress=progress)
+            outcome = run.run_average(bpy.context, objects, options, progress=progress)
         except InputError as exc:
             log(f"error: {exc}")
             return 2
         for w in outcome.warnings:
             log(f"warning: {w}")
-        if not options.get("quiet"):
-            log(operators.summary_text(outcome))
+        if not quiet:
+            log(run.summary_text(outcome))
 
         blend = out_dir / "average.blend"
         export_bvh(outcome.object, out_dir / "average.bvh", scene)
         bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False)
         status, images = 0, None
-        if options.get("render"):
-            status, images = render_outputs(outcome, objects, out_dir, blend, options)
+        if render:
+            status, images = render_outputs(outcome, objects, out_dir, blend, render, frames,
+                                            render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
                        "inputs": [str(p) for p in inputs], "fps": fps,
                        "warnings": list(outcome.warnings)}
-        orders = [m if m in EULER else "XYZ"
-                  for m in (outcome.inputs.rotation_modes[n] for n in outcome.inputs.bone_names)]
-        cli.write_outputs(out_dir, outcome.result, inputs_info, images=images, orders=orders)
+        artifacts.write_report_files(out_dir, outcome.result, inputs_info, images=images,
+                                     orders=run.euler_orders(outcome.inputs))
         log(f"wrote {blend}, {out_dir / 'average.bvh'}, {out_dir / 'metrics.json'}")
         return status
     finally:

@@ -1,60 +1,53 @@
-"""The sidebar panel: 3D Viewport > Sidebar > Average.
+"""The sidebar: 3D Viewport > Sidebar > Average.
 
-``draw`` calls the functions in ``SECTIONS`` in order, each ``section(layout, context, settings)``;
-other modules add their own with ``add_section`` (for example a report or render section), or
-add sub-panels with ``bl_parent_id = PANEL_ID``.
+A main panel (the takes, the button, the result) with collapsible sub-panels: Settings, Advanced
+(closed by default), Report and Render. The panels only draw; the operators and the run live in
+``operators``, ``report_ui``, ``render/operators`` and ``run``. Nothing imports this module but
+``registration``.
 """
+from pathlib import Path
+
 import bpy
 
-from . import action_compat, operators, read_actions
+from ..core.options import AverageOptions, settings_of
+from . import action_compat, operators, read_actions, report_ui, run
+from .render import operators as render_operators
 
 PANEL_ID = "VIEW3D_PT_average_actions"
 CATEGORY = "Average"
 
 
+def _split(layout):
+    col = layout.column(align=True)
+    col.use_property_split = True
+    col.use_property_decorate = False
+    return col
+
+
 def draw_inputs(layout, context, settings):
-    box = layout.box()
-    arms = operators.selected_armatures(context)
-    box.label(text=f"Selected armatures: {len(arms)}", icon="ARMATURE_DATA")
+    arms = run.selected_armatures(context)
+    left_out = [o.name for o in context.selected_objects if run.is_result(o)]
+    col = layout.column(align=True)
     if not arms:
-        box.label(text="Select two or more armatures with actions", icon="INFO")
-    col = box.column(align=True)
-    for o in arms:
+        col.label(text="Select the takes' armatures", icon="INFO")
+    for k, o in enumerate(arms):
         action = action_compat.active_action(o)
         if action is None:
             col.label(text=f"{o.name}: no action", icon="ERROR")
             continue
         start, end = read_actions.frame_range(action)
-        col.label(text=f"{o.name}: {action.name} [{start}-{end}]", icon="ACTION")
+        icon = "PINNED" if k == 0 else "ARMATURE_DATA"
+        col.label(text=f"{o.name}  {end - start + 1} frames", icon=icon)
     if len(arms) == 1:
-        box.label(text="Select at least one more armature", icon="INFO")
-
-
-def draw_settings(layout, context, settings):
-    col = layout.column(align=True)
-    col.use_property_split = True
-    col.use_property_decorate = False
-    col.prop(settings, "mode")
-    col.prop(settings, "iterations")
-    col.prop(settings, "tolerance")
-    col.prop(settings, "window")
-    col.prop(settings, "init")
-    if settings.init == "RANDOM":
-        col.prop(settings, "seed")
-    col.prop(settings, "band")
-    col.prop(settings, "schedule")
-    col.prop(settings, "root_translation")
+        col.label(text="Select one more take", icon="INFO")
+    if left_out:
+        col.label(text=f"Averages left out: {len(left_out)}", icon="HIDE_ON")
 
 
 def draw_run(layout, context, settings):
-    run = operators.current_run()
-    if run is not None:
-        col = layout.column(align=True)
-        if hasattr(col, "progress"):
-            col.progress(factor=run.factor, type="BAR", text=run.text())
-        else:
-            col.label(text=run.text())
-        col.label(text="Press Esc to cancel", icon="CANCEL")
+    state = operators.current_run()
+    if state is not None:
+        layout.progress(factor=state.factor, type="BAR", text=state.text())
         return
     row = layout.row()
     row.scale_y = 1.4
@@ -65,34 +58,26 @@ def draw_summary(layout, context, settings):
     if not settings.has_result:
         return
     box = layout.box()
-    box.label(text=f"Last result: {settings.last_object}", icon="CHECKMARK")
+    box.label(text=settings.last_object, icon="CHECKMARK")
     col = box.column(align=True)
-    state = "converged" if settings.last_converged else "not converged"
+    state = "converged" if settings.last_converged else "did not converge"
     col.label(text=f"{settings.last_takes} takes, {settings.last_frames} frames")
-    col.label(text=f"Iterations: {settings.last_iterations} ({state})")
-    col.label(text=f"Mean distance: {settings.last_mean_distance:.4f}")
-    col.label(text=f"Worst bone: {settings.last_worst_bone} ({settings.last_worst_distance:.4f})")
+    col.label(text=f"{settings.last_iterations} rounds, {state}")
+    col.label(text=f"Mean deviation {settings.last_mean_degrees:.1f}\u00b0")
+    col.label(text=f"Distance {settings.last_mean_distance * 1e3:.3f}e-3")
+    col.label(text=f"Worst: {settings.last_worst_bone} {settings.last_worst_degrees:.1f}\u00b0")
     if settings.last_warning:
         col.label(text=settings.last_warning, icon="ERROR")
 
 
-SECTIONS = [draw_inputs, draw_settings, draw_run, draw_summary]
-
-
-def add_section(func, after=None):
-    """Add ``func(layout, context, settings)`` to the panel, after section ``after`` (a function)
-    or at the end."""
-    if func in SECTIONS:
-        return
-    if after is not None and after in SECTIONS:
-        SECTIONS.insert(SECTIONS.index(after) + 1, func)
-    else:
-        SECTIONS.append(func)
-
-
-def remove_section(func):
-    if func in SECTIONS:
-        SECTIONS.remove(func)
+def _props(layout, settings, advanced):
+    col = _split(layout)
+    for name, (s, _default, _kind) in settings_of(AverageOptions).items():
+        if not s.panel or s.advanced != advanced:
+            continue
+        if name == "seed" and settings.init != "random":
+            continue
+        col.prop(settings, name)
 
 
 class VIEW3D_PT_average_actions(bpy.types.Panel):
@@ -104,8 +89,76 @@ class VIEW3D_PT_average_actions(bpy.types.Panel):
 
     def draw(self, context):
         settings = context.scene.average_actions
-        for section in SECTIONS:
-            section(self.layout, context, settings)
+        draw_inputs(self.layout, context, settings)
+        draw_run(self.layout, context, settings)
+        draw_summary(self.layout, context, settings)
 
 
-CLASSES = (VIEW3D_PT_average_actions,)
+class _SubPanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = CATEGORY
+    bl_parent_id = PANEL_ID
+
+
+class VIEW3D_PT_average_actions_settings(_SubPanel, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_average_actions_settings"
+    bl_label = "Settings"
+
+    def draw(self, context):
+        _props(self.layout, context.scene.average_actions, advanced=False)
+
+
+class VIEW3D_PT_average_actions_advanced(_SubPanel, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_average_actions_advanced"
+    bl_label = "Advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        _props(self.layout, context.scene.average_actions, advanced=True)
+
+
+class VIEW3D_PT_average_actions_report(_SubPanel, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_average_actions_report"
+    bl_label = "Report"
+
+    def draw(self, context):
+        settings = context.scene.average_actions
+        _split(self.layout).prop(settings, "report_dir", text="Folder")
+        self.layout.operator(report_ui.ANIM_OT_average_actions_open_report.bl_idname, icon="URL")
+        if settings.last_report:
+            self.layout.label(text=Path(settings.last_report).parent.name, icon="FILE_FOLDER")
+
+
+class VIEW3D_PT_average_actions_render(_SubPanel, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_average_actions_render"
+    bl_label = "Render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.average_actions_render
+        col = _split(self.layout)
+        col.prop(s, "engine")
+        row = col.row(align=True)
+        row.prop(s, "width", text="Size")
+        row.prop(s, "height", text="")
+        if s.engine != "WORKBENCH":
+            col.prop(s, "samples")
+        col.prop(s, "layout")
+        col.prop(s, "frames")
+        col.prop(s, "frame_step")
+        col.prop(s, "output_dir")
+        if s.running:
+            self.layout.progress(factor=s.progress / 100.0, type="BAR",
+                                 text=f"Rendering: {s.progress}%")
+            return
+        col = self.layout.column(align=True)
+        col.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
+        col.operator(render_operators.RENDER_OT_average_actions_turntable.bl_idname, icon="RENDER_ANIMATION")
+        if s.last_output:
+            self.layout.label(text=Path(s.last_output).name, icon="FILE_FOLDER")
+
+
+CLASSES = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
+           VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
+           VIEW3D_PT_average_actions_render)

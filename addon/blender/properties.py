@@ -1,102 +1,131 @@
-"""Scene settings of Average Actions (``scene.average_actions``) and the last run's summary."""
+"""Scene settings of Average Actions (``scene.average_actions``), built from the core's options.
+
+Every averaging setting is declared once, in :class:`addon.core.options.AverageOptions`; this
+module turns each :class:`~addon.core.options.Setting` into a Blender property (enum items from
+its choices, bounds from its range, the tooltip from its help text and unit), so the panel, the
+command line and the core cannot disagree on a default, a range or a choice.
+"""
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-MODES = (
-    ("PER_BONE", "Per Bone", "Align and average every bone on its own time line", 0),
-    ("WHOLE_BODY", "Whole Body", "Align all bones together on one time line", 1),
-)
-INITS = (
-    ("MEDOID", "Medoid", "Start from the take closest to all others", 0),
-    ("LONGEST", "Longest", "Start from the longest take", 1),
-    ("FIRST", "First", "Start from the first take (the active armature)", 2),
-    ("RANDOM", "Random", "Start from a random take (see Seed)", 3),
-)
-COSTS = (
-    ("ABS", "1 - |q.p|", "Sign-invariant quaternion distance", 0),
-    ("DOT", "1 - q.p", "The paper's literal cost (sign-sensitive)", 1),
-)
-SCHEDULES = (
-    ("PLAIN", "Plain", "The paper's DBA: every iteration aligns to the takes themselves", 0),
-    ("COARSE_TO_FINE", "Coarse to Fine",
-     "Align to smoothed takes for the first 45 % of the iterations, then to the takes "
-     "(can reach lower costs, not on every motion)", 1),
-)
-CORE_MODE = {"PER_BONE": "per-bone", "WHOLE_BODY": "whole-body"}
-CORE_SCHEDULE = {"COARSE_TO_FINE": "coarse-to-fine", "PLAIN": "plain"}
+from ..core.options import AverageOptions, RenderOptions, settings_of
+
+
+def tooltip(s, default) -> str:
+    """The property's description: the help text, its unit and what 0 or an empty value means."""
+    text = s.help[:1].upper() + s.help[1:]
+    if s.unit and s.unit not in text:
+        text += f" ({s.unit})"
+    if s.optional and s.none_label:
+        text += f". 0: {s.none_label}"
+    return text
+
+
+def make_property(name, s, default, kind):
+    """A ``bpy.props`` property for one :class:`Setting`."""
+    kind = kind if isinstance(kind, str) else getattr(kind, "__name__", str(kind))
+    kind = kind.replace("| None", "").strip()
+    desc = tooltip(s, default)
+    if s.choices:
+        items = tuple((v, label, d, i) for i, (v, label, d) in enumerate(s.choices))
+        return EnumProperty(name=s.label, items=items, default=default, description=desc)
+    if kind == "bool":
+        return BoolProperty(name=s.label, default=bool(default), description=desc)
+    kw = {}
+    if s.minimum is not None:
+        kw["min"] = s.minimum if kind == "float" else int(s.minimum)
+    if s.maximum is not None:
+        kw["max"] = s.maximum if kind == "float" else int(s.maximum)
+    if s.soft_maximum is not None:
+        kw["soft_max"] = s.soft_maximum if kind == "float" else int(s.soft_maximum)
+    if kind == "int":
+        return IntProperty(name=s.label, default=int(default or 0), description=desc, **kw)
+    return FloatProperty(name=s.label, default=float(default or 0.0), description=desc,
+                         precision=6 if (default or 0) and abs(default) < 1e-3 else 3,
+                         step=1, **kw)
+
+
+def _annotations(options_cls):
+    out = {}
+    for name, (s, default, kind) in settings_of(options_cls).items():
+        if s.panel:
+            out[name] = make_property(name, s, default, kind)
+    return out
+
+
+def options_from(group, options_cls, **fixed):
+    """The options object of a property group (0 stands for None where a setting allows None)."""
+    values = {}
+    for name, (s, _default, kind) in settings_of(options_cls).items():
+        if not s.panel:
+            continue
+        v = getattr(group, name)
+        if s.optional and not s.choices and v == 0:
+            v = None
+        values[name] = v
+    values.update(fixed)
+    return options_cls.from_mapping(values)
 
 
 class AverageActionsSettings(bpy.types.PropertyGroup):
-    mode: EnumProperty(name="Mode", items=MODES, default="PER_BONE",
-                       description="Time alignment per bone or for the whole body")
-    iterations: IntProperty(name="Iterations", default=100, min=1, max=10000,
-                            description="Maximum number of averaging (DBA) iterations")
-    tolerance: FloatProperty(name="Tolerance", default=1e-5, min=0.0, precision=6, step=0.001,
-                             description="Stop when the relative cost change falls below this")
-    window: IntProperty(name="Smoothing Window", default=10, min=0, max=1000,
-                        description="Frames of the moving-average smoothing (0 or 1: none)")
-    init: EnumProperty(name="Initial Average", items=INITS, default="MEDOID",
-                       description="Which take the average starts from")
-    seed: IntProperty(name="Seed", default=0, min=0, description="Seed for a random start")
-    band: FloatProperty(name="Band", default=0.0, min=0.0, max=1.0, precision=3, step=1,
-                        description="Sakoe-Chiba band of the time alignment as a fraction of the "
-                                    "length, e.g. 0.1 (0: none)")
-    cost: EnumProperty(name="Cost", items=COSTS, default="ABS",
-                       description="Local cost of the time alignment")
-    root_translation: BoolProperty(name="Root Translation", default=True,
-                                   description="Average and key the root bone's location too")
-    schedule: EnumProperty(name="Schedule", items=SCHEDULES, default="PLAIN",
-                           description="How the averaging iterations are spent")
-    report_dir: StringProperty(name="Report Folder", default="//average_actions", subtype="DIR_PATH",
-                               description="Where each run writes report.html, metrics.json and "
-                                           "distances.csv (// is the blend file's folder; an unsaved "
-                                           "file uses the temporary folder)")
-    last_report: StringProperty(name="Last Report", default="", subtype="FILE_PATH")
+    __annotations__ = {
+        **_annotations(AverageOptions),
+        "report_dir": StringProperty(
+            name="Report Folder", default="//average_actions", subtype="DIR_PATH",
+            description="Where each run writes report.html, metrics.json and distances.csv, in a "
+                        "sub-folder named after the result (// is the blend file's folder; an "
+                        "unsaved file uses the system's temporary folder)"),
+        "last_report": StringProperty(name="Last Report", default="", subtype="FILE_PATH"),
+        # Summary of the last run.
+        "has_result": BoolProperty(name="Has Result", default=False),
+        "last_object": StringProperty(name="Result Object", default=""),
+        "last_iterations": IntProperty(name="Iterations Run", default=0),
+        "last_converged": BoolProperty(name="Converged", default=False),
+        "last_mean_distance": FloatProperty(name="Mean Distance", default=0.0, precision=6),
+        "last_worst_bone": StringProperty(name="Worst Bone", default=""),
+        "last_worst_distance": FloatProperty(name="Worst Bone Distance", default=0.0, precision=6),
+        "last_mean_degrees": FloatProperty(name="Mean Deviation", default=0.0, precision=2),
+        "last_worst_degrees": FloatProperty(name="Worst Bone Deviation", default=0.0, precision=2),
+        "last_takes": IntProperty(name="Takes", default=0),
+        "last_frames": IntProperty(name="Frames", default=0),
+        "last_seconds": FloatProperty(name="Seconds", default=0.0, precision=2),
+        "last_backend": StringProperty(name="Backend", default=""),
+        "last_warning": StringProperty(name="Warning", default=""),
+    }
 
-    # Progress of a running average (shown in the panel).
-    running: BoolProperty(name="Running", default=False, options={"SKIP_SAVE"})
-    progress: FloatProperty(name="Progress", default=0.0, min=0.0, max=100.0, subtype="PERCENTAGE",
-                            options={"SKIP_SAVE"})
-    progress_text: StringProperty(name="Progress Text", default="", options={"SKIP_SAVE"})
-
-    # Summary of the last run.
-    has_result: BoolProperty(name="Has Result", default=False)
-    last_object: StringProperty(name="Result Object", default="")
-    last_iterations: IntProperty(name="Iterations Run", default=0)
-    last_converged: BoolProperty(name="Converged", default=False)
-    last_mean_distance: FloatProperty(name="Mean Distance", default=0.0, precision=5)
-    last_worst_bone: StringProperty(name="Worst Bone", default="")
-    last_worst_distance: FloatProperty(name="Worst Bone Distance", default=0.0, precision=5)
-    last_takes: IntProperty(name="Takes", default=0)
-    last_frames: IntProperty(name="Frames", default=0)
-    last_seconds: FloatProperty(name="Seconds", default=0.0, precision=2)
-    last_warning: StringProperty(name="Warning", default="")
-
-    def to_options(self, fps=None):
-        """The settings as the ``options`` dict shared with the batch command."""
-        return {
-            "mode": CORE_MODE[self.mode],
-            "iterations": int(self.iterations),
-            "tolerance": float(self.tolerance),
-            "window": int(self.window),
-            "init": self.init.lower(),
-            "seed": int(self.seed),
-            "band": float(self.band) if self.band > 0 else None,
-            "cost": self.cost.lower(),
-            "fps": fps,
-            "root_translation": bool(self.root_translation),
-            "schedule": CORE_SCHEDULE[self.schedule],
-            "report_dir": self.report_dir,
-        }
+    def to_options(self, fps=None) -> AverageOptions:
+        """The settings as :class:`AverageOptions` (``fps``: the scene's frame rate)."""
+        return options_from(self, AverageOptions, fps=fps)
 
 
-CLASSES = (AverageActionsSettings,)
+class AverageActionsRenderSettings(bpy.types.PropertyGroup):
+    __annotations__ = {
+        **_annotations(RenderOptions),
+        "frames": StringProperty(
+            name="Frames", default="",
+            description="Kick frames to render, e.g. '1, 40-62, 80' (empty: where the motion peaks)"),
+        "output_dir": StringProperty(
+            name="Output", default="//average_actions", subtype="DIR_PATH",
+            description="Folder for the renders (they go in its renders/ folder)"),
+        "running": StringProperty(name="Running", default="", options={"SKIP_SAVE"}),
+        "progress": IntProperty(name="Progress", default=0, min=0, max=100, subtype="PERCENTAGE",
+                                options={"SKIP_SAVE"}),
+        "last_output": StringProperty(name="Last Output", default="", options={"SKIP_SAVE"}),
+    }
+
+    def to_options(self) -> RenderOptions:
+        return options_from(self, RenderOptions)
 
 
-def register_props():
+CLASSES = (AverageActionsSettings, AverageActionsRenderSettings)
+
+
+def register():
     bpy.types.Scene.average_actions = bpy.props.PointerProperty(type=AverageActionsSettings)
+    bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(type=AverageActionsRenderSettings)
 
 
-def unregister_props():
-    if hasattr(bpy.types.Scene, "average_actions"):
-        del bpy.types.Scene.average_actions
+def unregister():
+    for name in ("average_actions_render", "average_actions"):
+        if hasattr(bpy.types.Scene, name):
+            delattr(bpy.types.Scene, name)

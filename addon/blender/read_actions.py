@@ -12,7 +12,7 @@ import numpy as np
 from ..core import rotations
 from . import action_compat
 
-EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+from ..core.rotations import EULER_ORDERS  # noqa: F401  (re-exported)
 
 
 class InputError(Exception):

@@ -1,32 +1,15 @@
 """Register and unregister every class of the extension.
 
-Other modules of ``addon.blender`` join by being listed in ``MODULES``: each has ``CLASSES``
-(registered in order) and may have ``register()`` / ``unregister()`` for anything else.
+Each module in ``MODULES`` has ``CLASSES`` (registered in order) and may have ``register()`` /
+``unregister()`` for anything else. The panel comes last: it draws the others' operators.
 """
-import importlib
-
 import bpy
 from bpy.app.handlers import persistent
 
-from . import operators, panel, properties, report_ops
+from . import operators, panel, properties, report_ui
+from .render import operators as render_operators
 
-MODULES = [properties, operators, panel, report_ops]
-# Optional sub-packages registered when present (each with CLASSES and/or register()).
-OPTIONAL = ["render"]
-
-
-def _optional_modules():
-    mods = []
-    for name in OPTIONAL:
-        try:
-            mod = importlib.import_module(f".{name}", __package__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__package__}.{name}":
-                raise
-            continue
-        mods.append(mod)
-    return mods
-
+MODULES = [properties, operators, report_ui, render_operators, panel]
 
 _registered = []
 
@@ -39,13 +22,10 @@ def _forget_run(*_args):
 def register():
     if _registered:
         return
-    mods = MODULES + _optional_modules()
-    for mod in mods:
+    for mod in MODULES:
         for cls in getattr(mod, "CLASSES", ()):
             bpy.utils.register_class(cls)
-        if mod is properties:
-            properties.register_props()
-        elif hasattr(mod, "register"):
+        if hasattr(mod, "register"):
             mod.register()
         _registered.append(mod)
     bpy.app.handlers.load_pre.append(_forget_run)
@@ -56,13 +36,7 @@ def unregister():
         bpy.app.handlers.load_pre.remove(_forget_run)
     while _registered:
         mod = _registered.pop()
-        if mod is properties:
-            properties.unregister_props()
-        elif hasattr(mod, "unregister"):
+        if hasattr(mod, "unregister"):
             mod.unregister()
         for cls in reversed(getattr(mod, "CLASSES", ())):
             bpy.utils.unregister_class(cls)
-
-
-def is_registered():
-    return bool(_registered)

@@ -186,7 +186,7 @@ class AverageOptions(_Options):
         help="most averaging rounds; each aligns every take to the average and re-averages "
              "(0: the starting take itself)")
     tolerance: float = setting(
-        1e-5, label="Stop Below", minimum=0.0, maximum=1.0, unit="fraction",
+        1e-5, label="Stop Below", minimum=0.0, maximum=1.0,
         help="stop once a round improves the fit by less than this fraction (0: run every round)")
     window: int = setting(
         10, label="Smoothing", minimum=0, maximum=100000, soft_maximum=1000, unit="frames",
@@ -202,9 +202,9 @@ class AverageOptions(_Options):
         0, label="Seed", minimum=0, maximum=2**31 - 1, help="seed of the random start", advanced=True)
     band: float | None = setting(
         None, label="Time Shift Limit", minimum=0.0, maximum=1.0, exclusive_minimum=True,
-        optional=True, none_label="none", unit="fraction of the length",
+        optional=True, none_label="no limit",
         help="how far in time a frame may be matched, as a fraction of the length, e.g. 0.1 "
-             "(a Sakoe-Chiba band; default: no limit)", advanced=True)
+             "(a Sakoe-Chiba band)", advanced=True)
     cost: str = setting(
         "abs", label="Rotation Difference", choices=(
             ("abs", "1 - |q.p|", "Sign-invariant: q and -q are the same rotation"),
@@ -222,7 +222,7 @@ class AverageOptions(_Options):
     fps: float | None = setting(
         None, label="Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
         optional=True, none_label="100", unit="fps", panel=False,
-        help="frame rate of files whose Frame Time is missing or 0 (default 100)")
+        help="frame rate of files whose Frame Time is missing or 0")
     backend: str = setting(
         "auto", label="Backend", choices=(
             ("auto", "Automatic", "Compiled (numba) when it loads, else numpy"),

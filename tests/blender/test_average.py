@@ -6,7 +6,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blender_helpers as H  # noqa: E402
-from addon.blender import action_compat, operators, read_actions  # noqa: E402
+from addon.blender import action_compat, operators, read_actions, run  # noqa: E402
 
 FRAMES = 48
 
@@ -142,7 +142,7 @@ def test_sync_function_is_the_button_code_path(clean):
     first = bpy.context.view_layer.objects.active
     opts = bpy.context.scene.average_actions.to_options()
     H.select([a, b, c], active=a)
-    outcome = operators.run_average(bpy.context, [a, b, c], opts)
+    outcome = run.run_average(bpy.context, [a, b, c], opts)
     k1 = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
           for fc in action_compat.iter_fcurves(first)}
     k2 = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
@@ -151,8 +151,9 @@ def test_sync_function_is_the_button_code_path(clean):
 
 
 def test_panel_draws(clean, registered):
-    """The panel's sections run (drawn into a real layout by Blender in the UI)."""
+    """The panel and its sub-panels are registered in the sidebar's Average tab."""
     from addon.blender import panel
     assert panel.VIEW3D_PT_average_actions.bl_category == "Average"
     assert hasattr(bpy.types, "VIEW3D_PT_average_actions")
-    assert panel.draw_inputs in panel.SECTIONS and panel.draw_summary in panel.SECTIONS
+    for sub in panel.CLASSES[1:]:
+        assert sub.bl_parent_id == panel.PANEL_ID and hasattr(bpy.types, sub.bl_idname)

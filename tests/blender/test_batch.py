@@ -10,12 +10,13 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from addon.blender import batch  # noqa: E402
+from addon.core.options import AverageOptions  # noqa: E402
 from addon.core import average_takes, bvh, rotations, takes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = REPO / "sample_bvh"
 OPTIONS = {"mode": "per-bone", "iterations": 5, "tolerance": 1e-5, "window": 10, "init": "medoid",
-           "seed": 0, "band": None, "fps": None, "root_translation": True, "quiet": True}
+           "seed": 0, "band": None, "fps": None, "root_translation": True}
 
 
 def _inputs(n=3):
@@ -33,7 +34,7 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
     inputs = _inputs()
     before = _digest(inputs)
     out = tmp_path / "out"
-    assert batch.run_batch(inputs, out, dict(OPTIONS)) == 0
+    assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS)) == 0
     assert _digest(inputs) == before
     for name in ("average.blend", "average.bvh", "metrics.json"):
         assert (out / name).is_file(), name
@@ -71,7 +72,7 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
 def test_batch_figures_stand_upright_in_the_blend(clean, tmp_path):
     """The takes' worlds are Y up: in average.blend the figures stand on Blender's Z axis."""
     out = tmp_path / "out"
-    assert batch.run_batch(_inputs(2), out, dict(OPTIONS, iterations=1)) == 0
+    assert batch.run_batch(_inputs(2), out, AverageOptions.from_mapping(OPTIONS, iterations=1)) == 0
     bpy.ops.wm.open_mainfile(filepath=str(out / "average.blend"))
     arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
     assert len(arms) == 3  # two takes and the average
@@ -100,7 +101,7 @@ def test_batch_zero_frame_time(clean, tmp_path):
         inputs.append(q)
     before = _digest(inputs)
     out = tmp_path / "out"
-    assert batch.run_batch(inputs, out, dict(OPTIONS, iterations=2)) == 0
+    assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS, iterations=2)) == 0
     assert _digest(inputs) == before
     assert "Frame Time: 0.010000" in (out / "average.bvh").read_text()
 
@@ -109,8 +110,8 @@ def test_batch_bad_input(clean, tmp_path):
     bad = tmp_path / "bad.bvh"
     bad.write_text("HIERARCHY\nROOT Hips\n{\n")
     good = _inputs(1)[0]
-    assert batch.run_batch([good, bad], tmp_path / "out", dict(OPTIONS)) == 2
-    assert batch.run_batch([good], tmp_path / "out", dict(OPTIONS)) == 2
+    assert batch.run_batch([good, bad], tmp_path / "out", AverageOptions.from_mapping(OPTIONS)) == 2
+    assert batch.run_batch([good], tmp_path / "out", AverageOptions.from_mapping(OPTIONS)) == 2
     other = tmp_path / "other.bvh"
     shutil.copy(good, other)
-    assert batch.run_batch([good, tmp_path / "missing.bvh"], tmp_path / "out", dict(OPTIONS)) == 2
+    assert batch.run_batch([good, tmp_path / "missing.bvh"], tmp_path / "out", AverageOptions.from_mapping(OPTIONS)) == 2

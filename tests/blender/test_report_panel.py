@@ -8,7 +8,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blender_helpers as H  # noqa: E402
-from addon.blender import action_compat, panel, report_ops  # noqa: E402
+from addon.blender import action_compat, panel, report_ui, run  # noqa: E402
 
 FRAMES = 40
 
@@ -40,7 +40,7 @@ def test_every_run_writes_the_report_and_open_report_opens_it(clean, tmp_path, m
     assert "Table 1" in html and "TakeA:ActA" in html
     # "Open Report" hands the page's file URL to the browser
     opened = []
-    monkeypatch.setattr(report_ops, "open_url", lambda url: opened.append(url) or True)
+    monkeypatch.setattr(report_ui, "open_url", lambda url: opened.append(url) or True)
     assert bpy.ops.anim.average_actions_open_report() == {"FINISHED"}
     assert opened == [page.resolve().as_uri()]
     # a second run writes its own report beside the first, never over it
@@ -62,7 +62,7 @@ def test_open_report_needs_a_report(clean, tmp_path):
 def test_unsaved_file_reports_go_to_the_temporary_folder(clean):
     import tempfile
     assert not bpy.data.filepath
-    folder = report_ops.report_folder("//average_actions", "Take_average")
+    folder = run.report_folder("//average_actions", "Take_average")
     assert folder == Path(tempfile.gettempdir()) / "average_actions" / "Take_average"
 
 
@@ -84,6 +84,6 @@ def test_graph_editor_shows_the_average_with_the_takes(clean, tmp_path):
     assert {bn.name for bn in new.data.bones} <= groups
 
 
-def test_panel_has_the_report_section_after_the_summary(registered):
-    assert report_ops.draw_report in panel.SECTIONS
-    assert panel.SECTIONS.index(report_ops.draw_report) == panel.SECTIONS.index(panel.draw_summary) + 1
+def test_report_is_a_sub_panel_of_the_sidebar(registered):
+    sub = panel.VIEW3D_PT_average_actions_report
+    assert sub.bl_parent_id == panel.PANEL_ID and hasattr(bpy.types, sub.bl_idname)

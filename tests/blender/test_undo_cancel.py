@@ -6,7 +6,9 @@ bpy = pytest.importorskip("bpy")
 
 import blender_helpers as H  # noqa: E402
 from addon import core  # noqa: E402
-from addon.blender import operators  # noqa: E402
+from addon.blender import operators, run  # noqa: E402
+from addon.core.options import AverageOptions  # noqa: E402
+from addon.core.progress import ProgressEvent  # noqa: E402
 
 
 def _takes(mode="XYZ"):
@@ -82,7 +84,7 @@ def test_cancel_leaves_nothing(clean):
         return len(calls) > 1  # let the run start, then cancel it
 
     with pytest.raises(core.Cancelled):
-        operators.run_average(bpy.context, [a, b], {"iterations": 50, "tolerance": 0.0},
+        run.run_average(bpy.context, [a, b], AverageOptions(iterations=50, tolerance=0.0),
                               should_stop=stop)
     assert calls
     assert H.scene_state() == before_state
@@ -107,19 +109,21 @@ def test_failure_while_baking_leaves_nothing(clean, monkeypatch):
 
     monkeypatch.setattr(bake, "write_fcurve", failing)
     with pytest.raises(RuntimeError, match="disk full"):
-        operators.run_average(bpy.context, [a, b], {"iterations": 2})
+        run.run_average(bpy.context, [a, b], AverageOptions(iterations=2))
     assert H.scene_state() == before_state
 
 
 def test_modal_run_state():
     """The progress state the modal operator and the panel share."""
-    run = operators.Run(total=10)
-    run.progress(3, 10, 0.5)
-    assert run.factor == pytest.approx(0.3) and "3/10" in run.text()
-    assert not run.should_stop()
-    run.stop = True
-    assert run.should_stop() and "Cancelling" in run.text()
-    assert np.isfinite(run.factor)
+    state = operators.Run()
+    state.progress(ProgressEvent("average", 0.3, "round 3 of 10", 3, 10))
+    assert 0.0 < state.factor < 1.0 and "round 3 of 10" in state.text()
+    assert not state.should_stop()
+    state.stop = True
+    assert state.should_stop() and state.text() == "Cancelling..."
+    assert np.isfinite(state.factor)
+    state.done = True
+    assert state.factor == 1.0  # a run that ends early fills the bar
 
 
 def test_modal_worker_cancels_and_finishes(clean):
@@ -129,20 +133,20 @@ def test_modal_worker_cancels_and_finishes(clean):
     from addon.blender import read_actions
     a, b = _takes()
     before_state = H.scene_state()
-    opts = operators.merged_options({"iterations": 200, "tolerance": 0.0})
+    opts = AverageOptions(iterations=200, tolerance=0.0)
     inputs = read_actions.read_inputs([a, b])
-    run, thread = operators.start_worker(inputs, opts)
-    run.stop = True
+    state, thread = operators.start_worker(inputs, opts)
+    state.stop = True
     thread.join(60)
-    assert run.done and isinstance(run.error, core.Cancelled)
+    assert state.done and isinstance(state.error, core.Cancelled)
     assert H.scene_state() == before_state
 
-    opts = operators.merged_options({"iterations": 3})
-    run, thread = operators.start_worker(inputs, opts)
+    opts = AverageOptions(iterations=3)
+    state, thread = operators.start_worker(inputs, opts)
     deadline = time.time() + 60
-    while not run.done and time.time() < deadline:
+    while not state.done and time.time() < deadline:
         time.sleep(0.05)
     thread.join(1)
-    assert run.done and run.error is None and run.iteration >= 1
-    outcome = operators.finish(bpy.context, [a, b], inputs, run.result, opts, run.started)
+    assert state.done and state.error is None and state.tracker.last is not None
+    outcome = run.finish(bpy.context, [a, b], inputs, state.result, opts, state.started)
     assert outcome.object.name == "TakeA_average"

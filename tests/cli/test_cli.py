@@ -48,8 +48,8 @@ def test_writes_every_output(sample_run):
 
 def test_one_progress_line_per_iteration(sample_run):
     proc, _, _ = sample_run
-    lines = [ln for ln in proc.stderr.splitlines() if "iteration" in ln and "total DTW cost" in ln]
-    assert [ln.split("iteration ")[1].split(":")[0] for ln in lines] == [f"{i}/6" for i in range(1, 7)]
+    lines = [ln for ln in proc.stderr.splitlines() if "Averaging: round" in ln and "total DTW cost" in ln]
+    assert [ln.split("round ")[1].split(",")[0] for ln in lines] == [f"{i} of 6" for i in range(1, 7)]
 
 
 def test_metrics_schema(sample_run):

@@ -37,7 +37,7 @@ def test_batch_renders_kick_frames_into_the_output_folder(tmp_path):
 
 def test_bad_render_kind_is_refused_before_any_work(tmp_path):
     proc = run_batch("-o", tmp_path / "out", "--iterations", "1", "--render", "poster")
-    assert proc.returncode == 2 and "unknown render kind" in proc.stderr
+    assert proc.returncode == 2 and "unknown kind" in proc.stderr
     assert not (tmp_path / "out").exists()
 
 

@@ -5,6 +5,11 @@ import pytest
 from addon.blender.render import png
 
 
+def _fcurves(action):
+    from addon.blender import action_compat
+    return action_compat.fcurves_for_slot(action)
+
+
 def _load(name):
     """The render modules as the child loads them (no registration needed)."""
     import importlib
@@ -118,7 +123,7 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
     take = bpy.data.objects[names[1]]
     act = take.animation_data.action
     before = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
-              for fc in actors.action_fcurves(act)}
+              for fc in _fcurves(act)}
     path = render_scenes.uniform_path(n, n)
     bone = next(pb.name for pb in take.pose.bones if "right" in pb.name.lower()
                 and "leg" in pb.name.lower())
@@ -130,12 +135,12 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
     assert shown is not take and shown.animation_data.action is not act
     assert take.animation_data.action is act
     after = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
-             for fc in actors.action_fcurves(act)}
+             for fc in _fcurves(act)}
     assert after == before
     # the copy at average frame i shows the take at its aligned frame
     aligned = actors.aligned_take_frames(path, n, t1 - t0 + 1, t0)
-    orig = {(fc.data_path, fc.array_index): fc for fc in actors.action_fcurves(act)}
-    copy = actors.action_fcurves(shown.animation_data.action)
+    orig = {(fc.data_path, fc.array_index): fc for fc in _fcurves(act)}
+    copy = _fcurves(shown.animation_data.action)
     assert len(copy) == len(orig)
     for fc in copy:
         src = orig[(fc.data_path, fc.array_index)]

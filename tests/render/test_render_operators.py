@@ -22,11 +22,12 @@ def test_operators_are_registered_and_hooked_into_the_panel(registered):
     assert hasattr(bpy.types.Scene, "average_actions_render")
     assert hasattr(bpy.ops.render, "average_actions_kick_frames")
     assert hasattr(bpy.ops.render, "average_actions_turntable")
-    assert operators.draw_panel_section in panel.SECTIONS
+    assert panel.VIEW3D_PT_average_actions_render.bl_parent_id == panel.PANEL_ID
 
 
 def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
     import bpy
+    from addon.core.options import parse_frames
     from addon.blender.render import operators
     _, names, n = fresh_scene
     avg = bpy.data.objects[names[0]]
@@ -36,9 +37,9 @@ def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
     bpy.context.view_layer.objects.active = avg
     s = bpy.context.scene.average_actions_render
     s.output_dir = str(tmp_path)
-    s.resolution_x, s.resolution_y = 64, 48
+    s.width, s.height = 64, 48
     s.frames = "1, 30-31"
-    assert operators.parse_frames(s.frames) == [1, 30, 31]
+    assert parse_frames(s.frames) == [1, 30, 31]
     assert bpy.ops.render.average_actions_kick_frames() == {"FINISHED"}
     folder = tmp_path / "renders" / "kick_frames"
     assert sorted(p.name for p in folder.glob("*.png")) == [
@@ -55,7 +56,7 @@ def test_operator_reports_a_failure(registered, fresh_scene, tmp_path):
     bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
     s = bpy.context.scene.average_actions_render
     s.output_dir = str(tmp_path)
-    s.resolution_x, s.resolution_y = 32, 24
+    s.width, s.height = 32, 24
     s.frames = str(n + 100)
     with pytest.raises(RuntimeError, match="outside"):
         bpy.ops.render.average_actions_kick_frames()

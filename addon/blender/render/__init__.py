@@ -4,8 +4,8 @@ Everything runs in a child process (``runner``) so an engine that cannot start b
 ``RenderError``. Importing this package does not import ``bpy``.
 
 - ``render(out_dir, kinds=("kick-frames", "turntable"), ...)``: the entry for CLI and panel.
-- ``register()`` / ``unregister()`` / ``draw_panel_section(layout, context)``: the operators
-  "Render Kick Frames" and "Render Turntable" and their panel section.
+- ``operators``: "Render Kick Frames" and "Render Turntable" (registered by
+  ``blender/registration.py``; the panel draws their buttons).
 """
 from .runner import KINDS, RenderCancelled, RenderError, render_in_child  # noqa: F401
 
@@ -18,18 +18,3 @@ def render(*args, **kwargs):
 def start_render(*args, **kwargs):
     from .api import start_render as _start
     return _start(*args, **kwargs)
-
-
-def register():
-    from . import operators
-    operators.register()
-
-
-def unregister():
-    from . import operators
-    operators.unregister()
-
-
-def draw_panel_section(layout, context):
-    from . import operators
-    operators.draw_panel_section(layout, context)

@@ -13,28 +13,12 @@ import numpy as np
 
 from mathutils import Vector
 
+from .. import action_compat
 from . import figure, stage
 
 
 def action_of(obj):
-    ad = obj.animation_data
-    return ad.action if ad else None
-
-
-def action_fcurves(action, slot=None) -> list:
-    """F-curves of an action: layered (4.4+, the only kind in 5.0) or legacy."""
-    layers = getattr(action, "layers", None)
-    if layers is not None and len(layers):
-        out = []
-        slots = [slot] if slot is not None else list(action.slots)
-        for layer in layers:
-            for strip in layer.strips:
-                for s in slots:
-                    cb = strip.channelbag(s) if hasattr(strip, "channelbag") else None
-                    if cb is not None:
-                        out.extend(cb.fcurves)
-        return out
-    return list(getattr(action, "fcurves", []))
+    return action_compat.active_action(obj)
 
 
 def frame_range(obj) -> tuple[int, int]:
@@ -75,46 +59,15 @@ def retimed_action(take_obj, average_frames, take_frames, name=None):
     src = action_of(take_obj)
     if src is None:
         return None
-    slot = getattr(take_obj.animation_data, "action_slot", None)
+    ident = action_compat.slot_identifier(take_obj)
     new = src.copy()
     new.name = name or f"{src.name} aligned"
-    src_curves = {(fc.data_path, fc.array_index): fc for fc in action_fcurves(src, slot)}
-    avg = np.asarray(average_frames, dtype=float)
-    for fc in action_fcurves(new, _matching_slot(new, slot)):
+    src_curves = {(fc.data_path, fc.array_index): fc for fc in action_compat.fcurves_for_slot(src, ident)}
+    for fc in action_compat.fcurves_for_slot(new, ident):
         orig = src_curves.get((fc.data_path, fc.array_index), fc)
         values = [orig.evaluate(float(t)) for t in take_frames]
-        kp = fc.keyframe_points
-        if hasattr(kp, "clear"):
-            kp.clear()
-        else:
-            while len(kp):
-                kp.remove(kp[-1], fast=True)
-        kp.add(len(avg))
-        co = np.empty(2 * len(avg))
-        co[0::2], co[1::2] = avg, values
-        kp.foreach_set("co", co.tolist())
-        kp.foreach_set("interpolation", [1] * len(avg))  # LINEAR
-        fc.update()
+        action_compat.replace_keys(fc, average_frames, values)
     return new
-
-
-def _matching_slot(action, slot):
-    if slot is None or not hasattr(action, "slots"):
-        return None
-    for s in action.slots:
-        if s.identifier == slot.identifier:
-            return s
-    return None
-
-
-def _assign(obj, action, slot_identifier=None):
-    ad = obj.animation_data or obj.animation_data_create()
-    ad.action = action
-    if slot_identifier and hasattr(ad, "action_slot") and hasattr(action, "slots"):
-        for s in action.slots:
-            if s.identifier == slot_identifier:
-                ad.action_slot = s
-                break
 
 
 def root_bone(obj):
@@ -192,10 +145,9 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         path = paths[k] if paths is not None and k < len(paths) else None
         t_frames = aligned_take_frames(path, n_avg, length, t0)
         cp, off = shown_copy(src, f"Take {k + 1}")
-        slot = getattr(src.animation_data, "action_slot", None) if src.animation_data else None
         act = retimed_action(src, avg_frames, t_frames, name=f"{src.name} aligned to average")
         if act is not None:
-            _assign(cp, act, slot.identifier if slot is not None else None)
+            action_compat.assign(cp, act, action_compat.slot_identifier(src))
         actor = Actor(name, cp, off, index=k)
         actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body",
                                            color=figure.take_color(k, alpha), collection=coll)

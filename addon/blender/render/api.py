@@ -3,10 +3,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ...core.options import ENGINES, LAYOUTS, RenderOptions
 from .runner import KINDS, ChildRender, RenderError
 
-ENGINES = ("WORKBENCH", "CYCLES", "EEVEE")
-LAYOUTS = ("overlay", "row")
+DEFAULT_RESOLUTION = RenderOptions().resolution
 
 
 def _name(obj):
@@ -34,7 +34,7 @@ def check_engine(engine: str) -> str:
                       engine=engine)
 
 
-def build_job(kinds, *, frames=None, resolution=(640, 480), engine="WORKBENCH", samples=None,
+def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH", samples=None,
               layout="overlay", average_obj=None, take_objs=(), paths=None, take_lengths=None,
               frame_step=1, kick_ghosts=False, **extra) -> dict:
     if average_obj is None:
@@ -78,7 +78,7 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
                        name="-".join(job["kinds"])).start()
 
 
-def render(out_dir, kinds=KINDS, frames=None, resolution=(640, 480), engine="WORKBENCH",
+def render(out_dir, kinds=KINDS, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH",
            samples=None, layout="overlay", average_obj=None, take_objs=(), paths=None, *,
            take_lengths=None, blend_path=None, frame_step=1, kick_ghosts=False, blender=None,
            chroot=None, timeout=None, progress=None, **extra) -> dict:

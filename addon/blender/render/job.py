@@ -3,8 +3,9 @@
 Run by a Blender binary:  blender -b FILE --factory-startup --python-exit-code 1 --python job.py -- JOB.json
 or, with the bpy module:  python job.py --blend FILE -- JOB.json
 
-It loads this folder as a package by file location (so it works whatever the extension's
-package is called, and from a copy inside a chroot), runs each requested kind on a fresh load of
+It loads the extension's ``addon`` folder (two levels up) as a package by file location, so it
+works whatever the extension's package is called and from a copy inside a chroot; the render
+modules then import ``addon.blender.action_compat`` like every other part. It runs each requested kind on a fresh load of
 the .blend, prints ``AA-PROGRESS kind done total label`` lines, and writes the manifest JSON.
 Any failure leaves through a traceback and a non-zero exit code.
 """
@@ -16,18 +17,19 @@ import time
 import traceback
 from pathlib import Path
 
-PACKAGE = "_average_actions_render"
+ROOT = "_average_actions"
+PACKAGE = ROOT + ".blender.render"
 
 
 def _package():
-    here = Path(__file__).resolve().parent
-    if PACKAGE not in sys.modules:
+    root = Path(__file__).resolve().parent.parent.parent  # the addon folder
+    if ROOT not in sys.modules:
         spec = importlib.util.spec_from_file_location(
-            PACKAGE, here / "__init__.py", submodule_search_locations=[str(here)])
+            ROOT, root / "__init__.py", submodule_search_locations=[str(root)])
         mod = importlib.util.module_from_spec(spec)
-        sys.modules[PACKAGE] = mod
+        sys.modules[ROOT] = mod
         spec.loader.exec_module(mod)
-    return sys.modules[PACKAGE]
+    return importlib.import_module(PACKAGE)
 
 
 def main(argv):

@@ -1,10 +1,10 @@
-"""Operators "Render Kick Frames" and "Render Turntable", their settings
-(``scene.average_actions_render``) and their panel section.
+"""Operators "Render Kick Frames" and "Render Turntable" (their settings are
+``scene.average_actions_render``, declared in ``blender/properties.py``).
 
 In the UI the operators are modal: the render child runs while a timer polls its progress
 (panel bar + status bar), and Esc cancels it. In background mode (scripts, batch) they render
-synchronously. What to render comes from ``remember_result`` (called after an average is baked:
-it stores the takes and warping paths on the average object), else the active armature is the
+synchronously. What to render comes from the average object's ``average_actions_render`` property (written
+when an average is baked: its takes and warping paths), else the active armature is the
 average and the other selected armatures are its takes, aligned by uniform retiming.
 """
 from __future__ import annotations
@@ -15,21 +15,12 @@ import tempfile
 from pathlib import Path
 
 import bpy
-from bpy.props import EnumProperty, IntProperty, StringProperty
 
+from ...core.options import RENDER_KIND_LABELS, parse_frames
 from . import api
 from .runner import RenderCancelled, RenderError
 
 PROP = "average_actions_render"   # custom property on the average object
-ENGINE_ITEMS = (
-    ("WORKBENCH", "Workbench", "Fast, solid shading; works through software OpenGL"),
-    ("CYCLES", "Cycles (CPU)", "Path traced on the CPU; slower, soft light and shadows"),
-    ("EEVEE", "EEVEE", "Real-time engine; needs a working GPU context"),
-)
-LAYOUT_ITEMS = (
-    ("overlay", "Overlay", "Takes as translucent ghosts over the average"),
-    ("row", "Row", "Average and takes side by side in a row"),
-)
 
 
 def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> None:
@@ -39,41 +30,6 @@ def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> No
         "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
         "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
     })
-
-
-class AverageActionsRenderSettings(bpy.types.PropertyGroup):
-    engine: EnumProperty(name="Engine", items=ENGINE_ITEMS, default="WORKBENCH")
-    resolution_x: IntProperty(name="Width", default=960, min=16, max=8192)
-    resolution_y: IntProperty(name="Height", default=540, min=16, max=8192)
-    samples: IntProperty(name="Samples", default=0, min=0, max=4096,
-                         description="Render samples (0: the engine's default for this product)")
-    layout: EnumProperty(name="Layout", items=LAYOUT_ITEMS, default="overlay")
-    frames: StringProperty(name="Frames", default="",
-                           description="Kick frames to render, e.g. '1,40,62' (empty: where the "
-                                       "motion peaks)")
-    frame_step: IntProperty(name="Turntable Step", default=1, min=1, max=100,
-                            description="Render every n-th frame of the turntable")
-    output_dir: StringProperty(name="Output", default="//average_actions", subtype="DIR_PATH",
-                               description="Folder for the renders (they go in its renders/)")
-    running: StringProperty(name="Running", default="", options={"SKIP_SAVE"})
-    progress: IntProperty(name="Progress", default=0, min=0, max=100, subtype="PERCENTAGE",
-                          options={"SKIP_SAVE"})
-    last_output: StringProperty(name="Last Output", default="", options={"SKIP_SAVE"})
-
-
-def parse_frames(text: str):
-    text = (text or "").replace(";", ",").strip()
-    if not text:
-        return None
-    frames = []
-    for part in text.split(","):
-        part = part.strip()
-        if "-" in part[1:]:
-            a, b = part.split("-", 1)
-            frames.extend(range(int(a), int(b) + 1))
-        elif part:
-            frames.append(int(part))
-    return frames
 
 
 def render_inputs(context):
@@ -108,12 +64,13 @@ def output_dir(settings) -> Path:
 
 def options_for(settings, kind: str, context) -> dict:
     avg, takes, paths, lengths = render_inputs(context)
+    opts = settings.to_options()
     return dict(
-        kinds=(kind,), resolution=(settings.resolution_x, settings.resolution_y),
-        engine=settings.engine, samples=settings.samples or None, layout=settings.layout,
+        kinds=(kind,), resolution=opts.resolution, engine=opts.engine,
+        samples=opts.samples or None, layout=opts.layout,
         average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths,
         frames=parse_frames(settings.frames) if kind == "kick-frames" else None,
-        frame_step=settings.frame_step,
+        frame_step=opts.frame_step,
     )
 
 
@@ -144,7 +101,7 @@ class _RenderOperator:
         settings = context.scene.average_actions_render
         try:
             out = api.render(output_dir(settings), **options_for(settings, self.kind, context))
-        except RenderError as exc:
+        except (RenderError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         settings.last_output = self._outputs_text(out)
@@ -159,7 +116,7 @@ class _RenderOperator:
         try:
             self._child = api.start_render(output_dir(settings),
                                            **options_for(settings, self.kind, context))
-        except RenderError as exc:
+        except (RenderError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         settings.running = self.kind
@@ -201,7 +158,8 @@ class _RenderOperator:
         settings.progress = pct
         context.window_manager.progress_update(pct)
         context.workspace.status_text_set(
-            f"Average Actions: rendering {self.kind} ({self._child.progress[3]}), Esc to cancel")
+            f"Average Actions: rendering {RENDER_KIND_LABELS[self.kind].lower()} "
+            f"({self._child.progress[3]}), Esc to cancel")
         _redraw(context)
         if not done:
             return {"RUNNING_MODAL"}
@@ -237,67 +195,4 @@ class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
     kind = "turntable"
 
 
-def draw_panel_section(layout, context, settings=None):
-    s = getattr(context.scene, "average_actions_render", None)
-    if s is None:
-        return
-    box = layout.box()
-    box.label(text="Render", icon="RENDER_STILL")
-    col = box.column(align=True)
-    col.use_property_split = True
-    col.use_property_decorate = False
-    col.prop(s, "engine")
-    row = col.row(align=True)
-    row.prop(s, "resolution_x", text="Size")
-    row.prop(s, "resolution_y", text="")
-    if s.engine != "WORKBENCH":
-        col.prop(s, "samples")
-    col.prop(s, "layout")
-    col.prop(s, "frames")
-    col.prop(s, "frame_step")
-    col.prop(s, "output_dir")
-    if s.running:
-        if hasattr(box, "progress"):
-            box.progress(factor=s.progress / 100.0, type="BAR",
-                         text=f"Rendering {s.running}: {s.progress}%")
-        else:
-            box.label(text=f"Rendering {s.running}: {s.progress}%")
-        box.label(text="Press Esc to cancel", icon="CANCEL")
-    else:
-        row = box.row(align=True)
-        row.operator(RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
-        row.operator(RENDER_OT_average_actions_turntable.bl_idname, icon="RENDER_ANIMATION")
-    if s.last_output:
-        box.label(text=f"Last: {s.last_output}", icon="FILE_FOLDER")
-
-
-CLASSES = (AverageActionsRenderSettings, RENDER_OT_average_actions_kick_frames,
-           RENDER_OT_average_actions_turntable)
-_panel_hooked = []
-
-
-def register():
-    if hasattr(bpy.types.Scene, "average_actions_render"):
-        return  # already registered
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(
-        type=AverageActionsRenderSettings)
-    try:  # join the sidebar panel when the package has one
-        from .. import panel
-    except ImportError:
-        return
-    if hasattr(panel, "add_section"):
-        panel.add_section(draw_panel_section)
-        _panel_hooked.append(panel)
-
-
-def unregister():
-    if not hasattr(bpy.types.Scene, "average_actions_render"):
-        return
-    while _panel_hooked:
-        _panel_hooked.pop().remove_section(draw_panel_section)
-    if hasattr(bpy.types.Scene, "average_actions_render"):
-        del bpy.types.Scene.average_actions_render
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+CLASSES = (RENDER_OT_average_actions_kick_frames, RENDER_OT_average_actions_turntable)

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 JOB_SCRIPT = Path(__file__).with_name("job.py")
-KINDS = ("kick-frames", "turntable")
+from ...core.options import RENDER_KINDS as KINDS  # noqa: E402
 
 
 class RenderError(RuntimeError):
@@ -114,14 +114,27 @@ class ChildRender:
     def _host(self, p) -> Path:
         return Path(p) if self.chroot is None else self.chroot / str(p).lstrip("/")
 
+    @staticmethod
+    def _copy_package(dest: Path) -> Path:
+        """Copy what the render child imports (``blender/render/*.py``,
+        ``blender/action_compat.py`` and ``core/options.py``, in their package folders) to
+        ``dest``; return the job script."""
+        render = JOB_SCRIPT.parent
+        blender = render.parent
+        (dest / "blender" / "render").mkdir(parents=True, exist_ok=True)
+        (dest / "core").mkdir(parents=True, exist_ok=True)
+        for init in ("__init__.py", "blender/__init__.py", "core/__init__.py"):
+            (dest / init).write_text("")
+        shutil.copy2(blender / "action_compat.py", dest / "blender" / "action_compat.py")
+        shutil.copy2(blender.parent / "core" / "options.py", dest / "core" / "options.py")
+        for f in render.glob("*.py"):
+            shutil.copy2(f, dest / "blender" / "render" / f.name)
+        return dest / "blender" / "render" / "job.py"
+
     def command(self) -> list[str]:
         script = JOB_SCRIPT
         if self.chroot is not None:  # the child cannot see the host's files: give it a copy
-            pkg = self.work / "render_pkg"
-            pkg.mkdir(parents=True, exist_ok=True)
-            for f in JOB_SCRIPT.parent.glob("*.py"):
-                shutil.copy2(f, pkg / f.name)
-            script = pkg / "job.py"
+            script = self._copy_package(self.work / "render_pkg")
         job_json = self.work / f"{self.name}.job.json"
         if self.blender:
             prefix = (["chroot", str(self.chroot)] if self.chroot else []) + list(self.blender)

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-ENGINES = ("WORKBENCH", "CYCLES", "EEVEE")
+from ...core.options import ENGINES, RenderOptions  # noqa: E402
 COLLECTION = "Average Actions Render"
 
 
@@ -46,7 +46,7 @@ def isolate(scene, keep) -> None:
             obj.hide_render = True
 
 
-def setup_engine(scene, engine: str, resolution=(640, 480), samples: int | None = None,
+def setup_engine(scene, engine: str, resolution=RenderOptions().resolution, samples: int | None = None,
                  fast: bool = False) -> str:
     """Engine, resolution, PNG output and the look. ``samples``: Workbench anti-aliasing samples
     (1: FXAA only), Cycles/EEVEE render samples; ``fast``: the Workbench default for many

@@ -1,0 +1,75 @@
+"""The files of an averaging run, written into one folder (no ``bpy``).
+
+Every front end writes the same set through these functions: the numpy command line, the
+Blender batch command and the sidebar button. The folder is normally the staging folder of an
+:class:`addon.outputs.OutputSet`, which moves the complete set into place.
+
+========================  ==========================================================
+``average.bvh``           the average on the lead take's skeleton (core writer)
+``average.blend``         Blender runs only: the scene with the takes and the average
+``metrics.json``          :meth:`AverageResult.to_metrics` plus the run's inputs
+``distances.csv``         takes x bones normalized DTW distances
+``report.html``           the offline report
+========================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+AVERAGE_BVH = "average.bvh"
+AVERAGE_BLEND = "average.blend"
+METRICS = "metrics.json"
+DISTANCES = "distances.csv"
+REPORT = "report.html"
+RENDERS = "renders"
+RUN_FILES = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, RENDERS)
+
+
+def _write_text(path: Path, text: str) -> None:
+    try:
+        from .outputs import write_text
+    except ImportError:  # pragma: no cover - the outputs module ships with the extension
+        Path(path).write_text(text, encoding="utf-8")
+        return
+    write_text(path, text)
+
+
+def write_metrics(folder, result, extra: dict | None = None) -> Path:
+    """``folder/metrics.json``: the result's metrics and ``extra`` (inputs, backend, warnings)."""
+    metrics = result.to_metrics()
+    metrics.update(extra or {})
+    path = Path(folder) / METRICS
+    _write_text(path, json.dumps(metrics, indent=1))
+    return path
+
+
+def write_report_files(folder, result, extra: dict | None = None, images=None, orders=None) -> dict:
+    """``metrics.json``, ``distances.csv`` and ``report.html`` of ``result`` in ``folder``.
+
+    ``orders``: every bone's Euler order, for the report's Euler plots; ``images``: rendered
+    images to show in the report. Returns ``{"metrics": path, "report": path, "distances": path}``.
+    """
+    from .report import write_report
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    metrics = write_metrics(folder, result, extra)
+    report = write_report(folder, result, images=images, orders=orders)
+    return {"metrics": metrics, "report": Path(report), "distances": folder / DISTANCES}
+
+
+def write_average_bvh(folder, template, result, *, root_translation=True, fps=None) -> Path:
+    """``folder/average.bvh``: the smoothed average on ``template``'s skeleton (a ``BvhData``,
+    normally the lead take's), every joint in its original channel order."""
+    from .core.bvh import write_bvh
+    from .core.takes import bvh_from_average
+
+    root = result.root_smoothed if root_translation else None
+    data = bvh_from_average(template, result.smoothed, root)
+    if fps:
+        data.frame_time = 1.0 / float(fps)
+    path = Path(folder) / AVERAGE_BVH
+    write_bvh(path, data)
+    return path
