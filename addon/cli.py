@@ -19,6 +19,8 @@ come from there). Exit status: see :data:`EXIT_CODES`.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 import warnings
 from pathlib import Path
@@ -44,6 +46,8 @@ from .core.options import (  # noqa: E402
     parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
+from .inputs import InputFilesError, collect_inputs, skeleton_difference, take_labels  # noqa: E402
+from .outputs import OutputError, OutputSet  # noqa: E402
 
 PROG = "average-actions"
 EXIT_CODES = {0: "done", 1: "anything else (a bug: please report it)", 2: "bad input or settings",
@@ -145,43 +149,20 @@ def options_from_args(args):
     return avg, render, args.render, args.frames
 
 
-# ---------------------------------------------------------------------------------- inputs
+# ---------------------------------------------------------------------------------- outputs
 
-def collect_inputs(items) -> list:
-    """BVH paths from files and folders, in the given order (folders sorted by name)."""
-    paths = []
-    for item in items:
-        path = Path(item)
-        if path.is_dir():
-            found = sorted(q for q in path.iterdir() if q.suffix.lower() == ".bvh" and q.is_file())
-            if not found:
-                raise UsageError(f"{path}: folder holds no .bvh files")
-            paths.extend(found)
-        elif path.is_file():
-            paths.append(path)
-        else:
-            raise UsageError(f"{path}: no such file or folder")
-    seen = set()
-    unique = []
-    for p in paths:
-        key = p.resolve()
-        if key not in seen:
-            seen.add(key)
-            unique.append(p)
-    return unique
+def estimate_bytes(inputs) -> int:
+    """About how much a run writes: the report and metrics grow with the takes' size."""
+    total = sum(os.path.getsize(p) for p in inputs)
+    return 2 * total + 4 * 1024 * 1024
 
 
-OUTPUT_FILES = ("average.bvh", "average.blend", "metrics.json", "distances.csv", "report.html")
+class Interrupted(BaseException):
+    """SIGTERM, turned into an exception so that the run unwinds and cleans up."""
 
 
-def check_output(out_dir: Path, inputs) -> None:
-    out_dir = out_dir.resolve()
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"{out_dir}: exists and is not a folder")
-    outputs = {out_dir / name for name in OUTPUT_FILES}
-    for p in inputs:
-        if p.resolve() in outputs:
-            raise UsageError(f"{p}: is an input and would be overwritten by the results; choose another -o")
+def _on_sigterm(_signum, _frame):
+    raise Interrupted()
 
 
 # ---------------------------------------------------------------------------------- progress
@@ -209,8 +190,8 @@ def log(msg: str) -> None:
 
 # ---------------------------------------------------------------------------------- numpy run
 
-def run_numpy(inputs, out_dir: Path, options: AverageOptions, render=None, quiet=False) -> int:
-    """Average with the numpy core alone: BVH in, BVH + metrics + report out."""
+def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quiet=False) -> int:
+    """Average with the numpy core alone: BVH in, BVH + metrics + report out (one set)."""
     from . import artifacts
     from .core import average_takes
     from .core.bvh import read_bvh
@@ -226,18 +207,11 @@ def run_numpy(inputs, out_dir: Path, options: AverageOptions, render=None, quiet
     first = datas[0]
     names = first.joint_names
     for path, d in zip(inputs[1:], datas[1:]):
-        if d.joint_names != names:
-            missing = [n for n in names if n not in d.joint_names]
-            extra = [n for n in d.joint_names if n not in names]
-            detail = []
-            if missing:
-                detail.append(f"lacks {', '.join(missing)}")
-            if extra:
-                detail.append(f"has extra joints {', '.join(extra)}")
-            if not detail:
-                detail.append("has the same joints in another order")
-            raise UsageError(f"{path}: skeleton differs from {inputs[0]}: {'; '.join(detail)}")
-    takes = [take_from_bvh(d, name=Path(p).name) for d, p in zip(datas, inputs)]
+        differs = skeleton_difference(names, d.joint_names)
+        if differs:
+            raise UsageError(f"{path}: skeleton differs from {inputs[0]}: {differs}")
+    labels = take_labels(inputs)
+    takes = [take_from_bvh(d, name=label) for d, label in zip(datas, labels)]
     fps = {t.fps for t in takes}
     if len(fps) > 1:
         caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))} fps); "
@@ -250,18 +224,22 @@ def run_numpy(inputs, out_dir: Path, options: AverageOptions, render=None, quiet
         root_positions=[t.root_positions for t in takes] if use_root else None,
         bone_names=names, take_names=[t.name for t in takes], progress=progress_printer(quiet),
     )
-    out_dir.mkdir(parents=True, exist_ok=True)
-    artifacts.write_average_bvh(out_dir, first, result, root_translation=use_root)
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": takes[0].fps,
              "warnings": caught}
-    artifacts.write_report_files(out_dir, result, extra, orders=takes[0].orders)
+    with out:
+        with out.writing():
+            artifacts.write_average_bvh(out.staging, first, result, root_translation=use_root)
+            artifacts.write_report_files(out.staging, result, extra, orders=takes[0].orders)
+        done = out.commit()
     if render:
         log("warning: --render needs Blender; run the command in Blender to render")
+    if done.get("replaced") and not quiet:
+        log(f"replaced the previous run's files in {out.given}: {', '.join(done['replaced'])}")
     if not quiet:
         log(f"averaged {len(takes)} takes into {result.frames} frames in {result.iterations} "
             f"rounds ({'converged' if result.converged else 'not converged'}); mean normalized "
             f"distance {result.mean_distance * 1e3:.3f}e-3, worst bone {result.worst_bone}; "
-            f"wrote {out_dir}")
+            f"wrote {out.given}")
     return 0
 
 
@@ -280,11 +258,14 @@ def main(argv=None) -> int:
             argv = sys.argv[sys.argv.index("--") + 1:]
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = None
+    if threading_main():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         options, render_options, kinds, frames = options_from_args(args)
         inputs = collect_inputs(args.inputs)
-        out_dir = Path(args.output)
-        check_output(out_dir, inputs)
+        out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
+        out.check()
         runner = args.runner
         if runner == "auto":
             runner = "blender" if _blender_available() else "numpy"
@@ -293,13 +274,25 @@ def main(argv=None) -> int:
                 raise UsageError("--runner blender needs Blender or the bpy module")
             from .blender.batch import run_batch
 
-            return int(run_batch(inputs, out_dir, options, render=kinds, frames=frames,
+            return int(run_batch(inputs, out, options, render=kinds, frames=frames,
                                  render_options=render_options, progress=progress_printer(args.quiet),
                                  quiet=args.quiet))
-        return run_numpy(inputs, out_dir, options, render=kinds, quiet=args.quiet)
-    except (UsageError, BvhError, OptionError, ValueError, OSError) as exc:
+        return run_numpy(inputs, out, options, render=kinds, quiet=args.quiet)
+    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Interrupted):
+        print(f"{PROG}: interrupted; the output folder was left as it was", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":

@@ -1,0 +1,97 @@
+"""The input files of a run and the rules every front end applies to them (no ``bpy``).
+
+- Inputs are BVH files or folders of them (``*.bvh``, sorted by name), in the given order.
+- The same file given twice (also through another path, a symlink or a hardlink) is refused,
+  naming both: averaging a take with itself would only weight it twice.
+- A run needs at least two takes.
+- Take names are the files' names; when two names collide they carry the shortest part of the
+  path that tells them apart (``ShoriunRiu_1/mae_geri_right/sample0.bvh``).
+- Mismatched skeletons are refused naming the file and the joints that differ
+  (:func:`skeleton_difference`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+class InputFilesError(ValueError):
+    """Bad input files: one line naming the file (its path as given)."""
+
+
+def collect_inputs(items) -> list:
+    """BVH paths from files and folders, in the given order (folders sorted by name).
+
+    Raises :class:`InputFilesError` for a missing path, an empty folder, a file given twice or
+    fewer than two takes.
+    """
+    paths = []
+    for item in items:
+        path = Path(item)
+        if str(item) == "":
+            raise InputFilesError("an input path is empty")
+        if path.is_dir():
+            found = sorted(q for q in path.iterdir() if q.suffix.lower() == ".bvh" and q.is_file())
+            if not found:
+                raise InputFilesError(f"{path}: folder holds no .bvh files")
+            paths.extend(found)
+        elif path.is_file():
+            paths.append(path)
+        elif path.exists():
+            raise InputFilesError(f"{path}: is not a file or folder")
+        else:
+            raise InputFilesError(f"{path}: no such file or folder")
+    seen = {}
+    for p in paths:
+        st = os.stat(p)
+        key = (st.st_dev, st.st_ino)
+        if key in seen:
+            raise InputFilesError(f"{p}: is the same file as {seen[key]}; give every take once")
+        seen[key] = p
+    if len(paths) < 2:
+        raise InputFilesError(f"{paths[0] if paths else 'inputs'}: averaging needs at least two takes, "
+                              f"got {len(paths)}")
+    return paths
+
+
+def take_labels(paths) -> list:
+    """A unique name per path: the file name, with as many parent folders as it takes to be
+    unique."""
+    parts = [Path(p).parts for p in paths]
+    depth = [1] * len(parts)
+    while True:
+        labels = ["/".join(pp[-d:]) for pp, d in zip(parts, depth)]
+        counts = {}
+        for lab in labels:
+            counts[lab] = counts.get(lab, 0) + 1
+        clashes = [k for k, lab in enumerate(labels) if counts[lab] > 1 and depth[k] < len(parts[k])]
+        if not clashes:
+            break
+        for k in clashes:
+            depth[k] += 1
+    # identical relative paths that cannot be told apart (different roots) get a number
+    seen = {}
+    out = []
+    for lab in labels:
+        n = seen.get(lab, 0)
+        seen[lab] = n + 1
+        out.append(lab if n == 0 else f"{lab} ({n + 1})")
+    return out
+
+
+def skeleton_difference(first_names, names) -> str | None:
+    """``None`` when the joint names are the same, else what differs, e.g.
+    ``"lacks LeftHand; has extra joints Tail"``."""
+    if list(names) == list(first_names):
+        return None
+    missing = [n for n in first_names if n not in names]
+    extra = [n for n in names if n not in first_names]
+    detail = []
+    if missing:
+        detail.append(f"lacks {', '.join(missing[:8])}{' ...' if len(missing) > 8 else ''}")
+    if extra:
+        detail.append(f"has extra joints {', '.join(extra[:8])}{' ...' if len(extra) > 8 else ''}")
+    if not detail:
+        detail.append("has the same joints in another order")
+    return "; ".join(detail)
