@@ -28,6 +28,7 @@ import re
 import numpy as np
 
 from .rotations import make_continuous, quat_multiply, quat_to_matrix
+from .takes import take_from_bvh
 
 __all__ = [
     "UP_AXES",
@@ -268,8 +269,6 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
             n = max(1, int(round(DEFAULT_SECONDS * float(take.fps))))
             positions = world_positions(take, slice(0, n))
         elif data is not None:
-            from .takes import take_from_bvh  # local: takes imports nothing from here
-
             positions = world_positions(take_from_bvh(data), slice(0, 1))
         else:
             positions = rest_positions(par, offs)
@@ -343,7 +342,8 @@ def initial_heading(take, up, seconds: float = DEFAULT_SECONDS) -> float:
     return _angle([np.cos(angles).sum(), np.sin(angles).sum()])
 
 
-def _travel_joint(take, p_world) -> int:
+def _travel_joint(take) -> int:
+    """The joint whose path is the take's travel: named Hips/Pelvis, else joint 0."""
     hips = _find(list(take.bones), _HIPS)
     if hips is not None:
         return hips
@@ -383,7 +383,7 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
     if not (math.isfinite(min_distance) and min_distance >= 0):
         raise ValueError(f"minimum travel distance must be >= 0, got {min_distance!r}")
     p = world_positions(take)
-    j = _travel_joint(take, p)
+    j = _travel_joint(take)
     n = _n_frames(take, seconds)
     d = ground(p[-n:, j].mean(axis=0) - p[:n, j].mean(axis=0), up)
     dist = float(np.linalg.norm(d))
@@ -511,7 +511,7 @@ def align_heading(takes, up, seconds: float = DEFAULT_SECONDS) -> list:
     def start(take):
         n = _n_frames(take, seconds)
         p = world_positions(take, slice(0, n))
-        return p[:, _travel_joint(take, p)].mean(axis=0)
+        return p[:, _travel_joint(take)].mean(axis=0)
 
     s0 = start(first)
     out = [first]

@@ -228,7 +228,7 @@ def _check_trim(start, end, n_frames, what="trim"):
 
 
 def trim_arrays(array, start: int, end: int):
-    """``array[start : T - end]`` along axis 0 (None stays None)."""
+    """A copy of ``array[start : T - end]`` (time on axis 0, any shape after it); None stays None."""
     if array is None:
         return None
     a = np.asarray(array)
@@ -239,8 +239,19 @@ def trim_arrays(array, start: int, end: int):
 def trim(take, start: int, end: int):
     """A copy of a :class:`takes.Take` without its first ``start`` and last ``end`` frames.
 
-    ``quats``, ``positions`` and ``root_positions`` are cut; every other field is kept. At
-    least one frame must remain.
+    Parameters
+    ----------
+    take : takes.Take
+        ``quats (T, B, 4)``, ``positions (T, J, 3)`` or None, ``root_positions (T, 3)`` or None.
+    start, end : int, >= 0
+        Frames to drop at the start and at the end (e.g. from :func:`detect_pose_frames` or
+        :func:`parse_trim`); at least one frame must remain.
+
+    Returns
+    -------
+    takes.Take
+        ``quats``, ``positions`` and ``root_positions`` cut to ``T - start - end`` frames;
+        every other field kept. ``take`` itself when nothing is cut.
     """
     n = take.n_frames
     _check_trim(start, end, n, what=f"trim of take {take.name}")

@@ -104,9 +104,20 @@ def joint_positions(data: BvhData) -> tuple[np.ndarray, list]:
 def take_from_bvh(data: BvhData, name: str | None = None) -> Take:
     """The rotations of every joint of a BVH file as quaternions, and every joint's positions.
 
-    Joints without rotation channels get the identity rotation; joints without position
-    channels get their OFFSET as a constant position (see :func:`joint_positions`).
-    ``root_positions`` is joint 0's positions when joint 0 has position channels, else None.
+    Parameters
+    ----------
+    data : BvhData
+    name : str, optional
+        The take's name (default: the file's path, else ``"take"``).
+
+    Returns
+    -------
+    Take
+        ``quats (T, J, 4)`` (w, x, y, z), continuous in time; joints without rotation channels
+        get the identity. ``positions (T, J, 3)``: see :func:`joint_positions` (joints without
+        position channels get their OFFSET, constant). ``root_positions (T, 3)`` is joint 0's
+        positions when joint 0 has position channels, else None. ``fps = 1 / frame time``;
+        ``orders`` the Euler order (Blender's ``rotation_mode``) of every joint's channels.
     """
     n = data.n_frames
     quats = np.empty((n, len(data.joints), 4))
