@@ -167,7 +167,8 @@ def test_heading_without_left_right_names_uses_the_root_twist(sets):
 def test_warnings_for_the_opposite_take(sets):
     lines = heading_warnings(sets["opposite_directions"], "Y")
     assert len(lines) == 2
-    assert lines[0].startswith("take direction_2 faces 17") and "deg away from the first take (direction_0)" in lines[0]
+    assert lines[0].startswith("take direction_2 faces 17")
+    assert lines[0].endswith("deg away from the first take (direction_0)")
     assert lines[1].startswith("take direction_2 travels the other way (17")
 
 
