@@ -11,7 +11,6 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import bpy
@@ -141,28 +140,34 @@ def export_bvh(obj, path, scene):
 
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
               render_options: RenderOptions | None = None, progress=None, quiet=False):
-    """Average the BVH files ``inputs`` into ``out_dir``; return a process exit code."""
+    """Average the BVH files ``inputs`` into ``out_dir`` (a folder, or an already checked
+    :class:`addon.outputs.OutputSet`); return a process exit code.
+
+    Everything is written into the set's staging folder and moved into place at the end, so an
+    error or an interruption leaves the output folder as it was (temporary copies of inputs
+    live in the staging folder too and go with it)."""
+    from ..inputs import InputFilesError, collect_inputs
+    from ..outputs import OutputError, OutputSet
+
     options = (options or AverageOptions()).validated()
     render_options = render_options or RenderOptions()
-    out_dir = Path(out_dir)
-    inputs = [Path(p) for p in inputs]
-    if len(inputs) < 2:
-        log("give at least two BVH files")
-        return 2
-    missing = [str(p) for p in inputs if not p.is_file()]
-    if missing:
-        log(f"no such file: {', '.join(missing)}")
-        return 2
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix="average-actions-")
     try:
+        inputs = collect_inputs(inputs)
+        out = out_dir if isinstance(out_dir, OutputSet) else OutputSet(out_dir, inputs)
+        out.check()
+    except (InputFilesError, OutputError) as exc:
+        log(f"error: {exc}")
+        return 2
+    with out:
+        tmp = out.staging / ".inputs"
+        tmp.mkdir()
         fps = options.fps
         prepared = []
         for p in inputs:
             try:
                 prepared.append(prepare_input(p, fps, tmp))
             except (core_bvh.BvhError, ValueError, OSError) as exc:
-                log(f"cannot read {p}: {exc}")
+                log(f"error: cannot read {p}: {exc}")
                 return 2
         fps = prepared[0][1].fps
         options = options.replace(fps=fps)
@@ -170,7 +175,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         _fresh_scene()
         enable_bvh_io()
         scene = bpy.context.scene
-        scene.render.fps = max(1, int(round(fps)))
+        scene.render.fps = max(1, min(1000, int(round(fps))))
         scene.render.fps_base = scene.render.fps / fps
 
         objects = []
@@ -180,7 +185,12 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             while name in used:
                 name += "_"
             used.add(name)
-            objects.append(import_take(path, name))
+            try:
+                objects.append(import_take(path, name))
+            except Exception as exc:  # Blender's importer: one line naming the file
+                log(f"error: {src}: Blender could not import it ({type(exc).__name__}: "
+                    f"{str(exc).splitlines()[-1][:160] if str(exc) else 'no detail'})")
+                return 2
         for o in objects:
             o.select_set(True)
         bpy.context.view_layer.objects.active = objects[0]
@@ -195,19 +205,22 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         if not quiet:
             log(run.summary_text(outcome))
 
-        blend = out_dir / "average.blend"
-        export_bvh(outcome.object, out_dir / "average.bvh", scene)
-        bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False)
+        shutil.rmtree(tmp, ignore_errors=True)
+        staging = out.staging
+        blend = staging / artifacts.AVERAGE_BLEND
+        with out.writing():
+            export_bvh(outcome.object, staging / artifacts.AVERAGE_BVH, scene)
+            bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
         if render:
-            status, images = render_outputs(outcome, objects, out_dir, blend, render, frames,
+            status, images = render_outputs(outcome, objects, staging, blend, render, frames,
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
                        "inputs": [str(p) for p in inputs], "fps": fps,
                        "warnings": list(outcome.warnings)}
-        artifacts.write_report_files(out_dir, outcome.result, inputs_info, images=images,
-                                     orders=run.euler_orders(outcome.inputs))
-        log(f"wrote {blend}, {out_dir / 'average.bvh'}, {out_dir / 'metrics.json'}")
-        return status
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with out.writing():
+            artifacts.write_report_files(staging, outcome.result, inputs_info, images=images,
+                                         orders=run.euler_orders(outcome.inputs))
+        out.commit()
+    log(f"wrote average.blend, average.bvh, metrics.json, distances.csv and report.html into {out.given}")
+    return status
