@@ -450,22 +450,27 @@ def _move(src, dst) -> None:
     os.rename(src, dst)
 
 
-def _rollback(out: Path, run: Path) -> list:
+def _rollback(out: Path, run: Path, take_back_new: bool) -> list:
     """Undo a partial commit in ``run``: take the new members out, put the previous set back.
+
+    ``take_back_new``: the run's journal and prepared manifest are there and its staging folder
+    is whole, so the journal's new names that are gone from the staging folder are the new
+    members already moved in.
 
     Returns the names that could not be put back (they stay in the run's ``old`` folder).
     """
-    journal = _load_json(run / _JOURNAL)
-    new_names = []
-    if isinstance(journal, dict) and isinstance(journal.get("new"), list):
-        new_names = [n for n in journal["new"] if isinstance(n, str) and n in SET_MEMBERS]
     new, old = run / _NEW, run / _OLD
-    # every previous member was moved aside before the first new one came in, so a new name that
-    # is gone from the staging folder and present in the output folder is the new member
-    for name in new_names:
-        if not os.path.lexists(new / name) and os.path.lexists(out / name):
-            new.mkdir(exist_ok=True)
-            _move(out / name, new / name)
+    if take_back_new and os.path.isdir(new):
+        journal = _load_json(run / _JOURNAL)
+        new_names = []
+        if isinstance(journal, dict) and isinstance(journal.get("new"), list):
+            new_names = [n for n in journal["new"] if isinstance(n, str) and n in SET_MEMBERS]
+        # every previous member was moved aside before the first new one came in, so a new name
+        # that is gone from the staging folder and present in the output folder is a new member
+        for name in new_names:
+            if not os.path.lexists(new / name) and os.path.lexists(out / name):
+                _move(out / name, new / name)
+                _step(f"out {name}")
     stuck = []
     try:
         entries = sorted(os.listdir(old))
@@ -478,11 +483,13 @@ def _rollback(out: Path, run: Path) -> list:
             stuck.append(name)
             continue
         _move(old / name, out / name)
+        _step(f"back {name}")
     if os.path.lexists(old / MANIFEST):
         if stuck or os.path.lexists(out / MANIFEST):
             stuck.append(MANIFEST)
         else:
             _move(old / MANIFEST, out / MANIFEST)
+            _step(f"back {MANIFEST}")
     _fsync_dir(out)
     return stuck
 
@@ -494,36 +501,97 @@ def _old_is_empty(run: Path) -> bool:
         return True
 
 
+def _discard_run(run: Path, finished: bool, keep_old: bool = False) -> bool:
+    """Delete a run folder in an order that leaves, at every point a kill may stop it, a state
+    that recovery reads right. Returns whether the folder is gone.
+
+    The state of a run folder, as recovery reads it:
+
+    - journal, no prepared manifest: the commit finished (its manifest was moved in); whatever is
+      left in ``old`` is the previous set, to delete. So the trash goes before the journal.
+    - journal and prepared manifest: a commit in progress. So, when discarding a run that did not
+      commit, the journal goes first: without it no file in the output folder is taken for a new
+      member.
+    - neither: staging only, or previous files that could not be put back (``keep_old``), which
+      recovery puts back where their names are free.
+    """
+    def rm(name) -> bool:
+        if not os.path.lexists(run / name):
+            return True
+        try:
+            _remove(run / name)
+        except OSError:
+            return False
+        _step(f"discard {name}")
+        return True
+
+    if finished:
+        keep = set() if rm(_OLD) else {_OLD, _JOURNAL}
+        rm(_NEW)
+        if _JOURNAL not in keep and not rm(_JOURNAL):
+            keep.add(_JOURNAL)
+    else:
+        if not rm(_JOURNAL):
+            return False
+        rm(_STAGED_MANIFEST)
+        rm(_NEW)
+        keep = {_OLD} if keep_old or not rm(_OLD) else set()
+    if keep:
+        keep.add(_LOCK)  # unlocked once this process lets go: other processes see a dead run
+    try:
+        for name in os.listdir(run):
+            if name not in keep:
+                rm(name)
+        os.rmdir(run)
+    except OSError:
+        return False
+    return True
+
+
 def _recover_run(out: Path, run: Path, given: str) -> str:
     pid = _RUN_NAME.match(run.name).group(1)
     had_old = not _old_is_empty(run)
-    finished = not os.path.lexists(run / _STAGED_MANIFEST) and os.path.lexists(run / _JOURNAL)
-    if os.path.lexists(out / MANIFEST) and (finished or not had_old):
-        # the commit had not begun moving files (the trash is empty), or its manifest was moved
-        # in (the trash holds the previous set, to delete)
-        _remove(run)
+    journal = _load_json(run / _JOURNAL)
+    has_journal = isinstance(journal, dict) and isinstance(journal.get("new"), list)
+    staged_path = run / _STAGED_MANIFEST
+    if has_journal and not os.path.lexists(staged_path):
+        # the commit finished, or was stopped before its manifest was prepared (nothing moved)
+        _discard_run(run, finished=True)
         return (f"{given}: finished cleaning up after an interrupted run (pid {pid})" if had_old
                 else f"{given}: removed the staging folder of an interrupted run (pid {pid})")
-    journal = _load_json(run / _JOURNAL)
-    staged = _parse_manifest(_load_json(run / _STAGED_MANIFEST))
-    if (isinstance(journal, dict) and isinstance(journal.get("new"), list) and staged is not None
-            and not os.path.lexists(out / MANIFEST)):
+    staged = _parse_manifest(_load_json(staged_path))
+    if has_journal and staged is not None and not os.path.lexists(out / MANIFEST):
         new_names = journal["new"]
         moved_in = all(not os.path.lexists(run / _NEW / n) for n in new_names)
         if new_names and moved_in and _matches(out, staged):
-            os.replace(run / _STAGED_MANIFEST, out / MANIFEST)
+            os.replace(staged_path, out / MANIFEST)
             _fsync_dir(out)
-            _remove(run)
+            _discard_run(run, finished=True)
             return f"{given}: completed the set of an interrupted run (pid {pid})"
-    stuck = _rollback(out, run)
+    stuck = _rollback(out, run, take_back_new=has_journal and os.path.lexists(staged_path))
+    _discard_run(run, finished=False, keep_old=bool(stuck))
     if stuck:
-        # never lose a previous file: keep it in the trash and tell
-        _remove(run / _NEW)
-        return (f"{given}: an interrupted run (pid {pid}) left {', '.join(stuck)} in {run.name}; "
-                f"the names are taken in the folder")
-    _remove(run)
+        # never lose a previous file: it stays in the trash, and every run tells
+        return (f"{given}: an interrupted run (pid {pid}) left {', '.join(stuck)} in "
+                f"{os.path.join(given, run.name, _OLD)}; the names are taken in the folder")
     return (f"{given}: restored the previous set after an interrupted run (pid {pid})" if had_old
             else f"{given}: removed the staging folder of an interrupted run (pid {pid})")
+
+
+def _lock_dead_run(run: Path):
+    """Take the lock of a dead run to repair it (None: another process is repairing it)."""
+    if fcntl is None:
+        return -1
+    try:
+        fd = os.open(run / _LOCK, os.O_RDONLY)
+    except OSError:
+        return -1  # no lock file: the run died before taking it
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
 
 
 def recover(out_dir, given: str | None = None) -> list:
@@ -549,11 +617,17 @@ def recover(out_dir, given: str | None = None) -> list:
     for run in _run_folders(out):
         if _run_alive(run):
             continue
+        fd = _lock_dead_run(run)
+        if fd is None:
+            continue
         try:
             lines.append(_recover_run(out, run, given))
         except OSError as exc:
             raise OutputError(os.path.join(given, run.name),
                               f"cannot repair an interrupted run: {_problem(exc)}") from exc
+        finally:
+            if fd >= 0:
+                os.close(fd)
     return lines
 
 
@@ -1006,7 +1080,7 @@ class OutputSet:
             os.replace(run / _STAGED_MANIFEST, out / MANIFEST)
             _fsync_dir(out)
         except BaseException as exc:
-            stuck = _rollback(out, run)
+            stuck = _rollback(out, run, take_back_new=True)
             if isinstance(exc, OSError):
                 extra = f"; {', '.join(stuck)} kept in {run}" if stuck else "; the previous set is back"
                 raise OutputError(self._name(current), f"cannot move into place: {_problem(exc)}{extra}") from exc
@@ -1020,7 +1094,7 @@ class OutputSet:
             except OSError as exc:
                 warnings.append(f"{self._name(run.name, _OLD, name)}: not removed: {_problem(exc)}")
             _step(f"deleted {name}")
-        self._cleanup(keep_old=bool(warnings))
+        self._cleanup()  # the journal stays with a trash that could not be deleted
         self._restore_handlers()
         return {"replaced": [n for n in old_names if n in new_names],
                 "removed": [n for n in old_names if n not in new_names],
@@ -1041,7 +1115,7 @@ class OutputSet:
         if self._run is not None and not _old_is_empty(self._run):
             # a failed commit whose previous set could not all be put back: try again
             try:
-                keep_old = bool(_rollback(self.out_dir, self._run))
+                keep_old = bool(_rollback(self.out_dir, self._run, take_back_new=True))
             except OSError:
                 keep_old = True
         self._cleanup(keep_old=keep_old)
@@ -1056,20 +1130,13 @@ class OutputSet:
         run = self._run
         if run is not None:
             _DISPLAY.pop(str(run / _NEW), None)
-            try:
-                if keep_old:
-                    for name in os.listdir(run):
-                        if name != _OLD:
-                            _remove(run / name)
-                else:
-                    _remove(run)
-            except OSError:
-                pass  # a later run removes what is left (this pid is then dead)
+            # what is left (a trash that could not be deleted, previous files that could not be
+            # put back) is taken care of by a later run, once this pid is dead
+            _discard_run(run, finished=self._state == "committed", keep_old=keep_old)
             _LIVE_RUNS.discard(self._key)
-            if not keep_old:
-                self._run = None
+            self._run = None
         if self._lock_fd is not None:
-            os.close(self._lock_fd)
+            os.close(self._lock_fd)  # last: the run is seen as alive until its folder is gone
             self._lock_fd = None
 
     def __exit__(self, exc_type, exc, tb) -> bool:

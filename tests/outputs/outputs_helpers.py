@@ -63,12 +63,17 @@ from addon import outputs
 
 cfg = json.loads(sys.argv[1])
 
+failed = []
+
 def hook(step):
     print("step " + step, flush=True)
     if cfg.get("pause"):
         sys.stdin.readline()
     elif cfg.get("sleep"):
         time.sleep(cfg["sleep"])
+    if step == cfg.get("fail_at") and not failed:  # a rename that fails: the commit rolls back
+        failed.append(step)
+        raise OSError(5, "Input/output error")
 
 out = outputs.OutputSet(cfg["out"], cfg.get("inputs", ()), kind=cfg.get("kind", "average"))
 out.check()
@@ -79,8 +84,11 @@ with out:
     if cfg.get("wait_after_staging"):
         sys.stdin.readline()
     outputs._commit_hook = hook
-    result = out.commit()
-    outputs._commit_hook = None
+    try:
+        result = out.commit()
+    except outputs.OutputError as exc:
+        print("failed " + str(exc), flush=True)
+        result = None
 print("committed " + json.dumps(result), flush=True)
 '''
 

@@ -643,3 +643,32 @@ def test_a_dead_run_that_created_the_folder_hands_it_on(tmp_path):
             assert len(o.recovered) == 1
             raise RuntimeError
     assert not out.exists()
+
+
+def test_a_trash_that_cannot_be_deleted_is_deleted_by_the_next_run(old, monkeypatch):
+    real = outputs._remove
+
+    def no_trash(path):
+        if f"{os.sep}old{os.sep}" in str(path) or str(path).endswith(f"{os.sep}old"):
+            raise OSError(errno.EBUSY, "Device or resource busy", str(path))
+        real(path)
+
+    monkeypatch.setattr(outputs, "_remove", no_trash)
+    result = commit_set(old, {"average.bvh": "new"})
+    monkeypatch.setattr(outputs, "_remove", real)
+    assert result["warnings"] and "not removed: busy" in result["warnings"][0]
+    assert is_complete(old, verify=True)
+    runs = [n for n in hidden_entries(old) if n.startswith(".average-actions-run-")]
+    assert len(runs) == 1 and sorted(os.listdir(old / runs[0])) == ["commit.json", "lock", "old"]
+    # another process does not take it for a live run
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from addon.outputs import OutputSet; "
+            "OutputSet(sys.argv[2]).check()")
+    proc = subprocess.run([sys.executable, "-c", code, str(Path(outputs.__file__).parents[1]), str(old)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    new_snap = snapshot(old)
+    lines = recover(old)
+    assert len(lines) == 1 and "finished cleaning up" in lines[0]
+    # the previous members stay deleted: average.blend and renders do not come back
+    assert snapshot(old) == {k: v for k, v in new_snap.items() if not k.startswith(runs[0])}
+    assert not (old / "average.blend").exists() and not (old / "renders").exists()

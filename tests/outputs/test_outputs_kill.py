@@ -205,3 +205,30 @@ def test_a_live_run_in_another_process_is_refused(fast_tmp, child_script):
         proc.stdin.flush()
         proc.wait(10)
     assert proc.returncode == 0 and is_complete(out)
+
+
+@pytest.mark.parametrize("fail_at", [f"aside {MANIFEST}", "aside metrics.json", "in average.bvh",
+                                     "in report.html"])
+def test_sigkill_while_a_failed_commit_rolls_back(fast_tmp, child_script, fail_at):
+    """A rename fails, the commit puts the previous set back and the staging folder is removed;
+    a kill at any step of that leaves the previous set once the next run has repaired the folder."""
+    ref = fast_tmp / "ref"
+    ref_snap = make_old(ref)
+    proc = start_child(child_script, {"out": str(ref), "files": NEW_SET, "pause": True, "fail_at": fail_at})
+    read_until(proc, "staged")
+    steps = feed_steps(proc)
+    assert proc.wait(10) == 0
+    assert snapshot(ref) == ref_snap  # the very same previous files
+    after = steps[steps.index(fail_at) + 1:]
+    assert any(s.startswith("back ") for s in after) and any(s.startswith("discard ") for s in after)
+    for k in range(steps.index(fail_at) + 2, len(steps) + 1):
+        out = fast_tmp / f"f{k}"
+        old_snap = make_old(out)
+        proc = start_child(child_script, {"out": str(out), "files": NEW_SET, "pause": True, "fail_at": fail_at})
+        read_until(proc, "staged")
+        assert feed_steps(proc, stop_at=k)[-1] == steps[k - 1]
+        proc.kill()
+        proc.wait(10)
+        with OutputSet(out) as o:
+            assert len(o.recovered) == 1, (steps[k - 1], o.recovered)
+        assert snapshot(out) == old_snap, (steps[k - 1], o.recovered)
