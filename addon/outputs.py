@@ -6,31 +6,41 @@ so they must come from the same run. :class:`OutputSet` guarantees that:
 
 1. :meth:`OutputSet.check`, called *before* any computation, refuses an output folder the run
    could not write, or whose writing would destroy something (an input, a file a symlink points
-   at), with one line naming the path and the problem (:class:`OutputError`).
-2. Inside ``with OutputSet(...) as out:`` every member is written into a hidden staging folder
-   inside the output folder (:meth:`OutputSet.path`, :meth:`OutputSet.write_text`, ...).
-3. :meth:`OutputSet.commit` moves the previous set aside (into a hidden trash folder), renames
-   the staged members in, writes the manifest :data:`MANIFEST` last and deletes the trash.
-   SIGINT/SIGTERM/SIGHUP are held back during the commit (main thread only) and delivered after.
+   at), with one line naming the path and the problem (:class:`OutputError`). It creates nothing.
+2. ``with OutputSet(...) as out:`` creates a hidden run folder ``.average-actions-run-<pid>-<token>``
+   inside the output folder (and the output folder itself if needed); every member is written
+   into its staging folder ``new/`` (:meth:`OutputSet.path`, :meth:`OutputSet.write_text`,
+   :meth:`OutputSet.writing`).
+3. :meth:`OutputSet.commit` prepares the manifest (and a journal naming the members moved), moves
+   the previous set aside into the trash ``old/`` (its manifest first), renames the staged members
+   in, moves the manifest :data:`MANIFEST` in last and deletes the trash. Only renames: a symlink
+   or a hardlink at a member name is replaced, never written through; files that are not set
+   members are never touched. SIGINT/SIGTERM/SIGHUP/SIGQUIT are held back during the commit (main
+   thread only) and delivered after it.
 4. Any exception, ``KeyboardInterrupt`` or ``SystemExit`` before the commit aborts: the folder is
-   left exactly as it was, without the staging folder (and without the output folder itself
-   when this run created it).
+   left exactly as it was, without the run folder (and without the output folder itself when
+   this run created it). While the set is open, SIGTERM and SIGHUP raise ``SystemExit`` so that
+   this happens for them too.
 
-A process killed outright (SIGKILL, power loss) during the commit leaves a hidden run folder
-``.average-actions-run-<pid>-<token>`` beside the set. The next :class:`OutputSet` on that folder
-(or :func:`recover`) repairs it:
+A process killed outright (SIGKILL, power loss) leaves its run folder behind; the previous set is
+then complete, or the new one is, or the folder has no manifest (incomplete). The next
+:class:`OutputSet` on that folder (or :func:`recover`) repairs it, once the pid is dead:
 
-- a manifest is present in the output folder: the commit had not begun moving files, or had
-  finished; the leftovers (staging, trash) are deleted;
-- no manifest, and every new member was already in place: the new set is completed (its
-  manifest, prepared before the first rename, is moved in);
-- otherwise the previous set is restored from the trash (the new members that were already
-  renamed in are taken out again, the previous members and their manifest go back).
+- killed before the commit, or after the manifest was moved in: the run folder is deleted (the
+  staged files, or the trash holding the previous set);
+- killed while the members were being moved, after the last new member came in: the new set is
+  completed (its prepared manifest is moved in);
+- killed earlier during the moves: the previous set is restored (the new members already moved
+  in are taken out again, the previous members go back, their manifest last), and the very same
+  files (inodes, times) are back.
 
 So the folder always ends up holding either the previous complete set or the new complete set.
-:func:`is_complete` tells whether a folder holds a complete set.
+A previous file whose name has been taken in the meantime is never deleted: it stays in the
+trash, and every later run says so. :func:`is_complete` tells whether a folder holds a complete
+set.
 
-This module is pure Python (no ``bpy``, no numpy).
+This module is pure Python (no ``bpy``, no numpy) and runs on Linux, macOS and Windows (there,
+without the signal handling and the run lock, whose absence only makes it more careful).
 """
 
 from __future__ import annotations
