@@ -1,6 +1,7 @@
 """Tests of the pure-Python BVH reader and writer (addon/core/bvh.py)."""
 
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -8,15 +9,13 @@ import numpy as np
 import pytest
 
 from addon.core.bvh import BvhData, BvhError, BvhJoint, BvhWarning, read_bvh, write_bvh
+from tests.data_paths import karate_dir
 
-DATA = Path(
-    os.environ.get("AVERAGE_ACTIONS_DATA")
-    or Path(__file__).resolve().parents[2].parent / "shared/data/karate"
-)
-MAE_GERI = DATA / "ShoriunRiu_1" / "mae_geri_right"
-KARATE_FILES = sorted(MAE_GERI.glob("sample*.bvh"))
+KARATE_NAMES = [f"sample{i}.bvh" for i in range(10)]  # ShoriunRiu_1/mae_geri_right
 
-needs_data = pytest.mark.skipif(not KARATE_FILES, reason=f"karate data not found in {DATA}")
+
+def karate_file(name: str) -> Path:
+    return karate_dir() / "ShoriunRiu_1" / "mae_geri_right" / name
 
 # A small valid file: root with 6 channels, a chain with an End Site, a leaf without one.
 SMALL = """HIERARCHY
@@ -146,8 +145,13 @@ def test_braces_on_the_name_line_are_accepted(tmp_path):
 def test_frame_values_spread_over_lines(tmp_path):
     head, values = SMALL.split("Frame Time: 0.04\n")
     spread = "1 2 3 4 5 6\n7 8 9\n10 11 12 13 14 15\n16 17 18 19 20 21 22 23 24 25 26 27\n28 29 30\n"
-    data = read_bvh(write(tmp_path, head + "Frame Time: 0.04\n" + spread, "spread.bvh"))
+    path = write(tmp_path, head + "Frame Time: 0.04\n" + spread, "spread.bvh")
+    with pytest.warns(BvhWarning, match="one frame per line"):
+        data = read_bvh(path)
     np.testing.assert_array_equal(data.motion.ravel(), np.arange(1, 31, dtype=float))
+    first = line_of(head + "Frame Time: 0.04\n" + spread, "1 2 3 4 5 6")
+    assert data.warnings == [f"{path}, line {first}: frame 1 continues over 3 lines; this reader "
+                             f"joins them, Blender's BVH importer reads one frame per line"]
 
 
 @pytest.mark.parametrize(
@@ -279,9 +283,9 @@ def assert_same(a: BvhData, b: BvhData, tol: float = 1e-6):
     assert a.frame_time == pytest.approx(b.frame_time, abs=1e-12)
 
 
-@needs_data
-@pytest.mark.parametrize("path", KARATE_FILES, ids=[p.name for p in KARATE_FILES])
-def test_round_trip_karate(tmp_path, path):
+@pytest.mark.parametrize("name", KARATE_NAMES)
+def test_round_trip_karate(tmp_path, name):
+    path = karate_file(name)
     with pytest.warns(BvhWarning):  # every karate file says Frame Time: 0.0
         data = read_bvh(path)
     assert len(data.joints) == 20
@@ -542,3 +546,258 @@ def test_error_line_with_crlf(tmp_path):
     text = SMALL.replace("16 17 18", "16 x 18")
     path = write(tmp_path, text, "crlf.bvh", newline="\r\n")
     expect_error(path, line_of(text, "16 x 18"), "'x'")
+
+
+# --------------------------------------------------------------------------------------------
+# Messages: the path as given, one line, short quotes, joint and channel named
+# --------------------------------------------------------------------------------------------
+
+from tests.fixtures import malformed_bvh  # noqa: E402
+
+MALFORMED = malformed_bvh.malformed_cases()
+TOLERATED = malformed_bvh.tolerated_cases()
+
+
+def test_relative_path_stays_relative(tmp_path, monkeypatch):
+    (tmp_path / "takes").mkdir()
+    (tmp_path / "takes" / "bad.bvh").write_text(SMALL.replace("16 17 18", "16 x 18"))
+    monkeypatch.chdir(tmp_path)
+    for given in ("takes/bad.bvh", Path("takes/bad.bvh"), "./takes/../takes/bad.bvh"):
+        with pytest.raises(BvhError) as info:
+            read_bvh(given)
+        assert str(info.value).startswith(f"{given}, line {line_of(SMALL, '16 17 18')}: "), str(info.value)
+        assert info.value.path == str(given)
+    with pytest.raises(BvhError, match=r"^takes/nowhere\.bvh: file does not exist$"):
+        read_bvh("takes/nowhere.bvh")
+
+
+@pytest.mark.parametrize("name, data", MALFORMED, ids=[name for name, _ in MALFORMED])
+def test_every_malformed_case_is_one_clear_line(tmp_path, name, data):
+    path = tmp_path / f"{name}.bvh"
+    path.write_bytes(data)
+    with pytest.raises(BvhError) as info:
+        read_bvh(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}, line {info.value.line}: "), message
+    assert info.value.line >= 1
+    assert len(message.splitlines()) == 1 and "\r" not in message
+    assert len(info.value.reason) <= 220, message
+    if name in malformed_bvh.EXPECTED:
+        assert malformed_bvh.EXPECTED[name] in info.value.reason.lower(), message
+
+
+@pytest.mark.parametrize("name, data", TOLERATED, ids=[name for name, _ in TOLERATED])
+def test_tolerated_cases_are_read(tmp_path, name, data):
+    reference = read_bvh(write(tmp_path, malformed_bvh.SMALL.decode(), "reference.bvh"))
+    path = tmp_path / f"{name}.bvh"
+    path.write_bytes(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BvhWarning)
+        got = read_bvh(path)
+    assert got.motion.shape == (got.n_frames, got.n_channels) and got.n_frames >= 1
+    assert np.all(np.isfinite(got.motion))
+    if name.startswith("same_"):
+        assert got.joint_names == reference.joint_names
+        assert [j.parent for j in got.joints] == [j.parent for j in reference.joints]
+        assert [j.channels for j in got.joints] == [j.channels for j in reference.joints]
+        np.testing.assert_array_equal(got.motion, reference.motion)
+        np.testing.assert_array_equal(got.joints[2].end_site, reference.joints[2].end_site)
+        assert got.frame_time == reference.frame_time
+
+
+def test_latin1_and_utf8_joint_names_are_kept(tmp_path):
+    cases = dict(TOLERATED)
+    for case, expected in (("latin1_joint_name", "\u00c9paule"), ("utf8_joint_name", "\u00c9paule \u80a9")):
+        path = tmp_path / f"{case}.bvh"
+        path.write_bytes(cases[case])
+        data = read_bvh(path)
+        assert data.joint_names[1] == expected
+        out = tmp_path / f"{case}_out.bvh"
+        write_bvh(out, data)  # written as UTF-8, read back the same
+        assert read_bvh(out).joint_names == data.joint_names
+
+
+def test_bom_is_skipped(tmp_path):
+    path = tmp_path / "bom.bvh"
+    path.write_bytes(b"\xef\xbb\xbf" + SMALL.encode())
+    assert read_bvh(path).joint_names == ["Hips", "Spine", "Head", "Leg"]
+    path.write_bytes(b"\xef\xbb\xbf" + SMALL.replace("16 17 18", "16 ? 18").encode())
+    expect_error(path, line_of(SMALL, "16 17 18"), "'?'")  # line numbers are not shifted
+
+
+def test_frame_with_one_value_missing_names_frame_line_and_counts(tmp_path):
+    # 24 channels, 50 frames; frame 37 has 23 values and is the last line but one.
+    joints = "".join(
+        f"JOINT J{i}\n{{\nOFFSET 0 0 1\nCHANNELS 3 Zrotation Yrotation Xrotation\n" for i in range(6)
+    ) + "}\n" * 6
+    head = ("HIERARCHY\nROOT R\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition "
+            "Zrotation Yrotation Xrotation\n" + joints + "}\nMOTION\nFrames: 50\nFrame Time: 0.01\n")
+    rows = [" ".join(["1"] * 24)] * 50
+    rows[36] = " ".join(["1"] * 23)
+    text = head + "\n".join(rows[:37]) + "\n"
+    path = write(tmp_path, text, "take.bvh")
+    line = len(head.splitlines()) + 37
+    error = expect_error(path, line, "frame 37 of 50 has 23 values, expected 24", "truncated")
+    assert str(error) == (f"{path}, line {line}: frame 37 of 50 has 23 values, expected 24; the "
+                          f"file ends there (is it truncated?)")
+    # Followed by a full frame line: the same frame, found and expected, and the next line.
+    text = head + "\n".join(rows) + "\n"
+    error = expect_error(write(tmp_path, text, "take2.bvh"), line, "frame 37 of 50 has 23 values",
+                         "expected 24", f"line {line + 1} holds 24 more")
+
+
+@pytest.mark.parametrize("channels, rotations", [("Zrotation", "1 rotation channel (Zrotation)"),
+                                                  ("Xrotation Yrotation", "2 rotation channels"),
+                                                  ("Xposition Zrotation", "1 rotation channel")])
+def test_one_or_two_rotation_channels_are_rejected(tmp_path, channels, rotations):
+    count = len(channels.split())
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", f"CHANNELS {count} {channels}")
+    error = expect_error(write(tmp_path, text), line_of(text, f"CHANNELS {count} {channels}"),
+                         rotations, "'Leg'", "Xrotation, Yrotation and Zrotation")
+    assert error.line == line_of(text, "JOINT Leg") + 3
+
+
+def test_joint_without_rotation_channels_is_accepted(tmp_path):
+    text = SMALL.replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS 0")
+    text = "\n".join(" ".join(ln.split()[:12]) if ln[:1].isdigit() else ln for ln in text.splitlines())
+    data = read_bvh(write(tmp_path, text + "\n"))
+    assert data.joints[3].channels == [] and data.rotation_channels(3) == []
+    assert data.motion.shape == (2, 12)
+
+
+@pytest.mark.parametrize("count", ["\u00b2", "\u0665\u0660", "\uff15", "5\u00b2"])
+def test_unicode_digits_are_not_counts(tmp_path, count):
+    text = SMALL.replace("Frames: 2", f"Frames: {count}")
+    expect_error(write(tmp_path, text), line_of(text, "Frames:"), "not a whole number", count)
+    text = SMALL.replace("CHANNELS 3 Xrotation", f"CHANNELS {count} Xrotation")
+    expect_error(write(tmp_path, text), line_of(text, "Xrotation Yrotation Zrotation"), "'Leg'",
+                 "not a whole number")
+
+
+@pytest.mark.parametrize("token", ["\u0661", "\u00b2", "\uff11", "1\u0660", "\u0663.5"])
+def test_unicode_digits_are_not_numbers(tmp_path, token):
+    text = SMALL.replace("16 17 18", f"16 {token} 18")
+    expect_error(write(tmp_path, text), line_of(text, "16"), "frame 2 of 2", "value 2",
+                 "'Hips' Yposition", "ASCII digits")
+    text = SMALL.replace("OFFSET 5 0 -3", f"OFFSET 5 {token} -3")
+    expect_error(write(tmp_path, text), line_of(text, "OFFSET 5"), "'Leg'", "ASCII digits")
+
+
+def test_values_beyond_the_bound_name_file_line_joint_and_channel(tmp_path):
+    text = SMALL.replace("\n1 2 3 4", "\n1e308 2 3 4")  # the root's Xposition in frame 1
+    expect_error(write(tmp_path, text), line_of(text, "1e308"), "frame 1 of 2", "'Hips' Xposition",
+                 "larger than 1e6")
+    text = SMALL.replace("OFFSET 0 0 20", "OFFSET 0 1e308 20")
+    expect_error(write(tmp_path, text), line_of(text, "1e308"), "'Head'", "larger than 1e6")
+    text = SMALL.replace("        OFFSET 0 0 5", "        OFFSET 0 0 -1e7")
+    expect_error(write(tmp_path, text), line_of(text, "-1e7"), "End Site", "'Head'", "larger than 1e6")
+    # the bound itself is accepted
+    text = SMALL.replace("\n1 2 3 4", "\n1e6 -1000000 3 4")
+    assert read_bvh(write(tmp_path, text)).motion[0, 0] == 1e6
+
+
+@pytest.mark.parametrize("value, words", [("1e-300", "1e+300 frames per second"),
+                                          ("1e-6", "frames per second"), ("11", "frames per second"),
+                                          ("1e999", "not a finite number"), ("nan", "not a finite number"),
+                                          ("0,01", "decimal point")])
+def test_absurd_frame_times_are_rejected(tmp_path, value, words):
+    text = SMALL.replace("Frame Time: 0.04", f"Frame Time: {value}")
+    expect_error(write(tmp_path, text), line_of(text, "Frame Time"), "Frame Time", words)
+
+
+@pytest.mark.parametrize("value, fps", [("1e-5", 1e5), ("10", 0.1)])
+def test_frame_time_at_the_bounds_is_accepted(tmp_path, value, fps):
+    data = read_bvh(write(tmp_path, SMALL.replace("Frame Time: 0.04", f"Frame Time: {value}")))
+    assert data.fps == pytest.approx(fps)
+
+
+@pytest.mark.parametrize("fps", [0, -30, float("nan"), float("inf"), 1e6, "fast"])
+def test_invalid_fps_argument(tmp_path, fps):
+    with pytest.raises(ValueError, match="fps"):
+        read_bvh(write(tmp_path, SMALL), fps=fps)
+
+
+def test_huge_tokens_are_quoted_short(tmp_path):
+    for name, data in [("nul.bvh", b"\x00" * (8 << 20)), ("token.bvh", b"Z" * (8 << 20)),
+                       ("name.bvh", b"HIERARCHY\nROOT " + b"\xff" * (8 << 20) + b"\n")]:
+        path = tmp_path / name
+        path.write_bytes(data)
+        with pytest.raises(BvhError) as info:
+            read_bvh(path)
+        assert len(info.value.reason) < 200, info.value.reason
+        assert f"({8 << 20} bytes)" in info.value.reason
+
+
+def test_duplicate_names_in_a_wide_hierarchy_name_both_lines(tmp_path):
+    path = tmp_path / "wide.bvh"
+    path.write_bytes(malformed_bvh.wide_hierarchy(10000, duplicate=True))
+    text = path.read_text()
+    first, second = line_of(text, "JOINT C0"), line_of(text, "JOINT C0", 2)
+    expect_error(path, second, "duplicate joint name 'C0'", f"first defined on line {first}")
+
+
+def test_wide_hierarchy(tmp_path):
+    path = tmp_path / "wide.bvh"
+    path.write_bytes(malformed_bvh.wide_hierarchy(10000, frames=3))
+    data = read_bvh(path)
+    assert len(data.joints) == 10001 and data.joints[0].children == list(range(1, 10001))
+    assert data.motion.shape == (3, 6 + 3 * 10000)
+    assert all(j.end_site is not None for j in data.joints[1:])
+
+
+@pytest.mark.parametrize("depth", [1000, 100000])
+def test_deep_hierarchy_reads_without_recursion(tmp_path, depth):
+    path = tmp_path / "deep.bvh"
+    path.write_bytes(malformed_bvh.deep_hierarchy(depth, frames=2))
+    data = read_bvh(path)
+    assert len(data.joints) == depth
+    assert [j.parent for j in data.joints[:4]] == [-1, 0, 1, 2] and data.joints[-1].parent == depth - 2
+    assert data.joints[-1].end_site is not None and data.motion.shape == (2, 3 * depth)
+
+
+def test_deep_hierarchy_with_a_missing_brace(tmp_path):
+    path = tmp_path / "deep.bvh"
+    path.write_bytes(malformed_bvh.deep_hierarchy(5000, close=False))
+    expect_error(path, line_of_last(path, "MOTION"), "unbalanced braces", "'J0' (line 3)")
+
+
+def line_of_last(path: Path, needle: str) -> int:
+    lines = path.read_text().splitlines()
+    return max(i for i, ln in enumerate(lines, start=1) if needle in ln)
+
+
+def test_deep_hierarchy_round_trip_writes_iteratively(tmp_path):
+    depth = 5 * sys.getrecursionlimit()
+    src = tmp_path / "deep.bvh"
+    src.write_bytes(malformed_bvh.deep_hierarchy(depth, frames=2))
+    data = read_bvh(src)
+    data.motion = np.arange(data.motion.size, dtype=float).reshape(data.motion.shape) % 360
+    out = tmp_path / "deep_out.bvh"
+    write_bvh(out, data)
+    back = read_bvh(out)
+    assert back.joint_names == data.joint_names and back.parents == data.parents
+    np.testing.assert_array_equal(back.motion, data.motion)
+    lines = out.read_text().splitlines()
+    # Indentation stops growing (the file stays linear in the depth).
+    assert max(len(ln) - len(ln.lstrip("\t")) for ln in lines) == 32 + 2
+    assert len(lines) == 1 + 4 * depth + 4 + depth + 3 + 2
+
+
+def test_every_prefix_of_a_small_file_is_an_error_or_valid(tmp_path):
+    data = malformed_bvh.SMALL
+    path = tmp_path / "prefix.bvh"
+    outcomes = {"valid": 0, "error": 0}
+    for cut in range(len(data) + 1):
+        path.write_bytes(data[:cut])
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", BvhWarning)  # "Frame Time: 0" cut from 0.04
+                read_bvh(path)
+            outcomes["valid"] += 1
+        except BvhError as exc:
+            assert len(str(exc).splitlines()) == 1 and str(exc).startswith(f"{path}")
+            outcomes["error"] += 1
+    # Only the cuts inside or after the last frame line's final value give a valid file.
+    last = data.rstrip().rsplit(b"\n", 1)[1]
+    assert outcomes["valid"] == len(data) - len(data.rstrip()) + len(last.split()[-1])
+    assert outcomes["error"] == len(data) + 1 - outcomes["valid"]

@@ -61,12 +61,23 @@ def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
         full = len(text) if length is None else int(length)
         cut = full > len(text)
         unit = "characters"
-    cut = cut or len(text) > limit
-    shown = repr(text[:limit])
-    if len(shown) > limit + 2:  # escapes made it longer: cut the escaped form
-        shown = shown[: limit + 1] + shown[0]
+    pieces = []
+    used = 0
+    for index, char in enumerate(text):
+        if char in "'\\":
+            piece = "\\" + char
+        elif char.isprintable():
+            piece = char
+        else:
+            piece = repr(char)[1:-1]  # \x00, \n, \u2028 ...
+        if used + len(piece) > limit:
+            cut = True
+            break
+        pieces.append(piece)
+        used += len(piece)
+    shown = "'" + "".join(pieces) + "'"
     if cut:
-        shown = f"{shown[:-1]}...{shown[-1]} ({full} {unit})"
+        shown = f"{shown[:-1]}...' ({full} {unit})"
     return shown
 
 

@@ -36,6 +36,7 @@ from .model import (
 _BOM = b"\xef\xbb\xbf"
 # Line ends are \n, \r\n and \r (as an editor counts lines); other whitespace separates tokens.
 _TOKEN_RE = re.compile(rb"\r\n?|\n|[{}]|[^\s{}]+")
+_SPLIT_RE = re.compile(rb"[{}]|[^\s{}]+")
 _EOL_RE = re.compile(rb"\r\n?|\n")
 _NON_SPACE_RE = re.compile(rb"\S")
 # ASCII digits only (a bytes pattern: \d would be [0-9] too, spelled out for the reader).
@@ -53,10 +54,14 @@ _TOKEN_CAP = 4096  # bytes of a token kept; longer tokens are only quoted
 _LINE_CAP = 4096  # bytes of a header line (MOTION, Frames, Frame Time) looked at
 _NUMBER_CAP = 400  # longest number token (the longest float64 written out is 326 characters)
 _CHUNK = 1 << 20
+_LONG_LINE = 1 << 16  # hierarchy lines longer than this are tokenized without copies
 _LIMIT = "1e6"  # MAX_ABS_VALUE as written in messages
 
 
 def _name(name: str) -> str:
+    """A joint name quoted for a message (at most 40 characters)."""
+    if len(name) <= 40 and name.isascii() and name.isprintable() and "'" not in name and "\\" not in name:
+        return f"'{name}'"
     return quote(name, limit=40)
 
 
@@ -78,9 +83,9 @@ class _Tokens:
     def __init__(self, path: str, raw: bytes, pos: int):
         self.path = path
         self.raw = raw
-        self._iter = _TOKEN_RE.finditer(raw, pos)
-        self.line = 1
-        self._line_start = True
+        self.line = 1  # the line being read
+        self._eof_line = 1
+        self._gen = self._tokens(pos)
         self._peeked: _Tok | None = None
         self._done = False
         self.motion_line: int | None = None
@@ -89,34 +94,64 @@ class _Tokens:
     def error(self, line: int, reason: str) -> BvhError:
         return BvhError(self.path, line, reason)
 
-    def _read(self) -> _Tok | None:
-        if self._done:
-            return None
+    def _tokens(self, pos: int):
+        """Tokens line by line: short lines are split with bytes.split; long lines (and lone
+        carriage returns) go through the token pattern without copying the line."""
         raw = self.raw
-        for match in self._iter:
-            start, end = match.span()
-            first = raw[start]
-            if first == 10 or first == 13:
-                self.line += 1
-                self._line_start = True
-                continue
-            length = end - start
-            text = raw[start:end] if length <= _TOKEN_CAP else raw[start:start + _TOKEN_CAP]
-            at_start = self._line_start
-            self._line_start = False
-            if at_start and length == 6 and text.upper() == b"MOTION":
-                self.motion_line = self.line
-                self.motion_end = end
-                self._done = True
-                return None
-            return _Tok(text, self.line, length)
-        self._done = True
-        return None
+        size = len(raw)
+        line = 1
+        while pos < size:
+            newline = raw.find(b"\n", pos)
+            after = size if newline < 0 else newline + 1
+            end = size if newline < 0 else newline
+            if end > pos and raw[end - 1] == 13:  # \r\n
+                end -= 1
+            if after - pos > _LONG_LINE or raw.find(b"\r", pos, end) >= 0:
+                at_start = True
+                for match in _TOKEN_RE.finditer(raw, pos, after):
+                    start, stop = match.span()
+                    if raw[start] in (10, 13):
+                        line += 1
+                        at_start = True
+                        continue
+                    length = stop - start
+                    text = raw[start:start + min(length, _TOKEN_CAP)]
+                    if at_start and length == 6 and text.upper() == b"MOTION":
+                        self.line = self.motion_line = line
+                        self.motion_end = stop
+                        return
+                    at_start = False
+                    self.line = line
+                    yield _Tok(text, line, length)
+            else:
+                segment = raw[pos:end]
+                if b"{" in segment or b"}" in segment:
+                    parts = _SPLIT_RE.findall(segment)
+                else:
+                    parts = segment.split()
+                if parts:
+                    first = parts[0]
+                    if len(first) == 6 and first.upper() == b"MOTION":
+                        self.line = self.motion_line = line
+                        self.motion_end = pos + segment.index(first) + 6
+                        return
+                    self.line = line
+                    for part in parts:
+                        length = len(part)
+                        yield _Tok(part if length <= _TOKEN_CAP else part[:_TOKEN_CAP], line, length)
+                if newline >= 0:
+                    line += 1
+            pos = after
+        self.line = line
+        self._eof_line = line - 1 if line > 1 and raw[size - 1] in (10, 13) else line
 
     def peek(self) -> _Tok | None:
-        if self._peeked is None:
-            self._peeked = self._read()
-        return self._peeked
+        token = self._peeked
+        if token is None and not self._done:
+            token = self._peeked = next(self._gen, None)
+            if token is None:
+                self._done = True
+        return token
 
     def take(self) -> _Tok | None:
         token = self.peek()
@@ -128,7 +163,7 @@ class _Tokens:
         """The line where the tokens ran out: MOTION's, or the file's last line."""
         if self.motion_line is not None:
             return self.motion_line
-        return self.line - 1 if self._line_start and self.line > 1 else self.line
+        return self._eof_line
 
     @property
     def end_name(self) -> str:
