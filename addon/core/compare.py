@@ -316,6 +316,8 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
         marks = sorted(phases["frames"].items(), key=lambda kv: (kv[1], PHASES.index(kv[0])))
         rows = []
         for (a, i0), (b, i1) in zip(marks, marks[1:]):
+            if i1 <= i0:  # two phases on one frame (e.g. top speed at the return): no stretch
+                continue
             row = {"from": a, "to": b, "from_frame": int(i0), "to_frame": int(i1),
                    "from_pct": round(100.0 * i0 / max(n_l - 1, 1), 2),
                    "to_pct": round(100.0 * i1 / max(n_l - 1, 1), 2)}
@@ -412,7 +414,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     if cost not in _dtw.COSTS:
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
-    for label, v, lo in (("threshold_spreads", threshold_spreads, None), ("threshold_deg", threshold_deg, 0.0),
+    for label, v, lo in (("threshold_spreads", threshold_spreads, 0.0), ("threshold_deg", threshold_deg, 0.0),
                          ("min_seconds", min_seconds, 0.0), ("spread_floor_deg", spread_floor_deg, 0.0)):
         if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))):
             raise ValueError(f"{label} must be a finite number, got {v!r}")
@@ -444,6 +446,8 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
 
     whole = align(avg, y[None], mode="whole-body", cost=cost, band=band)
     per_bone = align(avg, y[None], mode="per-bone", cost=cost, band=band)
+    # the warp the deviations are measured along (the reference's spreads were measured so)
+    dev_al = per_bone if mode == "per-bone" else None  # None: the whole-body warp, every bone
     bone_distance = _dtw.normalized_distance(per_bone.cost[0], n_l, n_l)
     ref_d = reference.distances
     ref_mean = ref_d.mean(axis=0)
@@ -458,11 +462,11 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     t_bone = np.empty((n_l, n_b))
     mid = np.empty((n_l, n_b), dtype=np.int64)
     for b in range(n_b):
-        if mode == "whole-body":
+        if dev_al is None:
             i, j = whole.i, whole.j
         else:
-            sel = per_bone.bone == b
-            i, j = per_bone.i[sel], per_bone.j[sel]
+            sel = dev_al.bone == b
+            i, j = dev_al.i[sel], dev_al.j[sel]
         dev[:, b] = np.degrees(_per_frame(quat_angle(avg[i, b], y[j, b]), i, n_l, "mean"))
         tf = to_take[j]
         t_first[:, b] = _per_frame(tf, i, n_l, "min").astype(np.int64)
@@ -535,7 +539,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         take=str(take_name), bones=names, fps=work_fps, take_fps=fps, take_frames=int(n_t), mode=mode,
         deviation_deg=dev, spreads=z, band_mean_deg=band_mean, band_std_deg=band_std, beyond=beyond,
         flagged=flagged, pct=pct, take_time_s=take_time,
-        take_time_bone_s=t_bone if mode == "per-bone" else np.repeat(take_time[:, None], n_b, axis=1),
+        take_time_bone_s=t_bone,
         take_euler_deg=euler, bone_distance=bone_distance, bone_score=bone_score,
         bone_percentile=bone_percentile, intervals=intervals, flagged_bones=flagged_bones,
         timing=timing, settings=settings, reference_takes=n_k,
