@@ -1,17 +1,21 @@
-"""Headless batch runs inside Blender: import BVH takes, average them with the same code path as
+"""Headless batch runs inside Blender: read BVH takes, average them with the same code path as
 the button, and write ``average.blend``, ``average.bvh`` and ``metrics.json``.
 
 Called by ``addon/cli.py`` when ``bpy`` is importable (the only way in; this module never
 imports the command line)::
 
     run_batch(inputs, out_dir, options, render=None, ...) -> int   # an exit status
+
+Every file is read by the core reader (:func:`addon.core.bvh.read_bvh`), exactly as the numpy
+path reads it, and its armature and action are built from that parse
+(:func:`addon.blender.build_armature.armature_from_bvh`); Blender's BVH importer is not used,
+so every file the core reader accepts is averaged. The verdicts are the numpy path's: a file
+the reader rejects, or a skeleton that differs from the first take's, is one line naming the
+file and exit status 2. Blender's BVH exporter writes ``average.bvh``.
 """
-import json
-import os
-import re
-import shutil
+import math
 import sys
-from pathlib import Path
+import warnings
 
 import bpy
 
@@ -19,15 +23,16 @@ from .. import artifacts
 from ..core import bvh as core_bvh
 from ..core.options import AverageOptions, RenderOptions
 from . import run
+from .build_armature import armature_from_bvh
 from .read_actions import InputError
 
-# The importer bakes an axis conversion into the bones, which would change the exported
-# average.bvh: import without one, so that bones, actions and average.bvh keep the takes' own
-# axes, then stand the armature objects up the way File > Import does by default (BVH worlds
-# are Y up, -Z forward). Blender's BVH exporter ignores the object's transform.
-AXIS = {"axis_forward": "Y", "axis_up": "Z"}
+# The armatures are built in the takes' own axes, so that bones, actions and average.bvh keep
+# them; the objects are then stood up the way File > Import does by default (BVH worlds are
+# Y up, -Z forward). Blender's BVH exporter ignores the object's transform.
 VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
-_FRAME_TIME = re.compile(r"^(\s*Frame\s+Time\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
+#: Blender's range of ``RenderSettings.fps`` and ``fps_base``.
+_FPS_MAX = 32767
+_FPS_BASE_RANGE = (1e-5, 1e6)
 
 
 def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
@@ -59,12 +64,13 @@ def log(msg):
 
 
 def enable_bvh_io():
-    """Make sure Blender's bundled BVH importer/exporter (``io_anim_bvh``) is enabled."""
-    if hasattr(bpy.ops.import_anim, "bvh") and _op_exists("import_anim.bvh"):
+    """Make sure Blender's bundled BVH add-on (``io_anim_bvh``) is enabled: its exporter writes
+    ``average.bvh``."""
+    if _op_exists("export_anim.bvh"):
         return
     import addon_utils
     addon_utils.enable("io_anim_bvh", default_set=True)
-    if not _op_exists("import_anim.bvh"):
+    if not _op_exists("export_anim.bvh"):
         raise RuntimeError("Blender's BVH add-on (io_anim_bvh) could not be enabled")
 
 
@@ -77,45 +83,57 @@ def _op_exists(idname):
         return False
 
 
-def prepare_input(path, fps, tmp_dir):
-    """Validate a BVH with the core's reader; return the path Blender should import: the file
-    itself, or a fixed copy in ``tmp_dir`` when its frame time is missing, zero or not a number
-    (``fps`` or 100 Hz is used then; the input file is never modified)."""
-    data = core_bvh.read_bvh(str(path), fps=fps)
-    if data.file_frame_time == data.frame_time:  # the file's own frame time is valid
-        return Path(path), data
-    rate = data.fps  # the reader's fallback: ``fps``, else 100 Hz
-    log(f"{path}: Frame Time {data.file_frame_time} is not valid, using {rate:g} fps")
-    with open(path, "r", encoding="utf-8", errors="replace") as fh:
-        text = fh.read()
-    fixed, n = _FRAME_TIME.subn(lambda m: f"{m.group(1)}{1.0 / rate:.8f}{m.group(3)}", text, count=1)
-    if n == 0:
-        raise core_bvh.BvhError(f"{path}: no 'Frame Time' line")
-    out = Path(tmp_dir) / Path(path).name
-    k = 1
-    while out.exists():
-        out = Path(tmp_dir) / f"{Path(path).stem}_{k}{Path(path).suffix}"
-        k += 1
-    out.write_text(fixed, encoding="utf-8")
-    return out, data
+def scene_rate(fps):
+    """``(fps, fps_base)`` for Blender's scene so that ``fps / fps_base`` is ``fps``, for every
+    rate the core reader accepts (0.1 to 100,000 frames per second): a whole ``fps`` within
+    Blender's range and a ``fps_base`` within its range."""
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"frame rate {fps!r} is not a positive number")
+    whole = max(1, min(_FPS_MAX, int(round(fps))))
+    base = whole / fps
+    lo, hi = _FPS_BASE_RANGE
+    if not lo <= base <= hi:
+        raise ValueError(f"frame rate {fps:g} fps is outside what Blender's scene can hold")
+    return whole, base
 
 
-def import_take(path, name, upright=True):
-    """Import one BVH with Blender's importer; return the new armature object.
+def object_name(label):
+    """A Blender object name for a take label: without ``.bvh``, ``/`` replaced by ``_``."""
+    name = label[:-4] if label.lower().endswith(".bvh") else label
+    return name.replace("/", "_") or "take"
+
+
+def read_takes(inputs, fps=None):
+    """Read every file with the core reader as the numpy path does; ``(datas, warnings)``.
+    Raises ``core_bvh.BvhError`` (or ``OSError``) naming the file."""
+    datas, caught = [], []
+    for path in inputs:
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            datas.append(core_bvh.read_bvh(path, fps=fps))
+        caught.extend(str(x.message) for x in w)
+    return datas, caught
+
+
+def check_skeletons(inputs, datas):
+    """The numpy path's rule: every take has the first take's joints, in its order. Returns
+    the one-line error for the first take that differs, or None."""
+    from ..inputs import skeleton_difference
+    names = datas[0].joint_names
+    for path, d in zip(inputs[1:], datas[1:]):
+        differs = skeleton_difference(names, d.joint_names)
+        if differs:
+            return f"{path}: skeleton differs from {inputs[0]}: {differs}"
+    return None
+
+
+def build_take(data, name, upright=True):
+    """The armature object of one parsed BVH (see ``armature_from_bvh``).
 
     ``upright``: turn the object from the BVH's Y-up world to Blender's Z up (object transform
     only; the bones and the action are the file's own)."""
-    before = set(bpy.data.objects)
-    bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
-                            update_scene_fps=False, update_scene_duration=False, frame_start=1,
-                            **AXIS)
-    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
-    if len(new) != 1:
-        raise RuntimeError(f"importing {path} made {len(new)} armatures")
-    obj = new[0]
-    obj.name = name
-    if obj.animation_data and obj.animation_data.action:
-        obj.animation_data.action.name = name
+    obj = armature_from_bvh(data, name, frame_start=1)
     if upright:
         from bpy_extras.io_utils import axis_conversion
         obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world
@@ -128,14 +146,33 @@ def _fresh_scene():
         bpy.ops.wm.read_homefile(use_empty=True)
 
 
+def _depth(obj):
+    deepest = 0
+    for b in obj.data.bones:
+        deepest = max(deepest, len(b.parent_recursive))
+    return deepest
+
+
 def export_bvh(obj, path, scene):
     for o in list(bpy.context.selected_objects):
         o.select_set(False)
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
-    bpy.ops.export_anim.bvh(filepath=str(path), check_existing=False, frame_start=scene.frame_start,
-                            frame_end=scene.frame_end, rotate_mode="NATIVE",
-                            root_transform_only=True)
+    # the exporter walks the hierarchy recursively: leave room for deep skeletons
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 4 * _depth(obj) + 1000))
+    try:
+        bpy.ops.export_anim.bvh(filepath=str(path), check_existing=False,
+                                frame_start=scene.frame_start, frame_end=scene.frame_end,
+                                rotate_mode="NATIVE", root_transform_only=True)
+    finally:
+        sys.setrecursionlimit(limit)
+
+
+def _detail(exc):
+    text = str(exc)
+    last = text.splitlines()[-1][:160] if text.strip() else "no detail"
+    return f"{type(exc).__name__}: {last}"
 
 
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
@@ -143,10 +180,11 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     """Average the BVH files ``inputs`` into ``out_dir`` (a folder, or an already checked
     :class:`addon.outputs.OutputSet`); return a process exit code.
 
-    Everything is written into the set's staging folder and moved into place at the end, so an
-    error or an interruption leaves the output folder as it was (temporary copies of inputs
-    live in the staging folder too and go with it)."""
-    from ..inputs import InputFilesError, collect_inputs
+    Bad input (a file the core reader rejects, a skeleton that differs from the first take's,
+    a take that cannot be built) is one line naming the file and exit status 2, as in the
+    numpy path. Everything is written into the set's staging folder and moved into place at
+    the end, so an error or an interruption leaves the output folder as it was."""
+    from ..inputs import InputFilesError, collect_inputs, take_labels
     from ..outputs import OutputError, OutputSet
 
     options = (options or AverageOptions()).validated()
@@ -158,54 +196,57 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     except (InputFilesError, OutputError) as exc:
         log(f"error: {exc}")
         return 2
-    with out:
-        tmp = out.staging / ".inputs"
-        tmp.mkdir()
-        fps = options.fps
-        prepared = []
-        for p in inputs:
-            try:
-                prepared.append(prepare_input(p, fps, tmp))
-            except (core_bvh.BvhError, ValueError, OSError) as exc:
-                log(f"error: cannot read {p}: {exc}")
-                return 2
-        fps = prepared[0][1].fps
-        options = options.replace(fps=fps)
+    try:
+        datas, caught = read_takes(inputs, options.fps)
+    except core_bvh.BvhError as exc:
+        log(f"error: {exc}")
+        return 2
+    except (ValueError, OSError) as exc:
+        log(f"error: cannot read {getattr(exc, 'filename', None) or 'an input'}: {exc}")
+        return 2
+    problem = check_skeletons(inputs, datas)
+    if problem:
+        log(f"error: {problem}")
+        return 2
+    rates = {d.fps for d in datas}
+    if len(rates) > 1:
+        caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(rates))} "
+                      f"fps); frames are matched one to one")
+    for msg in caught:
+        log(f"warning: {msg}")
+    fps = datas[0].fps
+    options = options.replace(fps=fps)
+    labels = take_labels(inputs)
 
+    with out:
         _fresh_scene()
         enable_bvh_io()
         scene = bpy.context.scene
-        scene.render.fps = max(1, min(1000, int(round(fps))))
-        scene.render.fps_base = scene.render.fps / fps
+        scene.render.fps, scene.render.fps_base = scene_rate(fps)
 
         objects = []
-        used = set()
-        for src, (path, _data) in zip(inputs, prepared):
-            name = src.stem
-            while name in used:
-                name += "_"
-            used.add(name)
+        for src, data, label in zip(inputs, datas, labels):
             try:
-                objects.append(import_take(path, name))
-            except Exception as exc:  # Blender's importer: one line naming the file
-                log(f"error: {src}: Blender could not import it ({type(exc).__name__}: "
-                    f"{str(exc).splitlines()[-1][:160] if str(exc) else 'no detail'})")
+                objects.append(build_take(data, object_name(label)))
+            except Exception as exc:  # one line naming the file, never a traceback
+                log(f"error: {src}: Blender could not build its armature ({_detail(exc)})")
                 return 2
         for o in objects:
             o.select_set(True)
         bpy.context.view_layer.objects.active = objects[0]
 
         try:
-            outcome = run.run_average(bpy.context, objects, options, progress=progress)
+            outcome = run.run_average(bpy.context, objects, options, progress=progress,
+                                      names=labels)
         except InputError as exc:
             log(f"error: {exc}")
             return 2
+        warned = caught + list(outcome.warnings)
         for w in outcome.warnings:
             log(f"warning: {w}")
         if not quiet:
             log(run.summary_text(outcome))
 
-        shutil.rmtree(tmp, ignore_errors=True)
         staging = out.staging
         blend = staging / artifacts.AVERAGE_BLEND
         with out.writing():
@@ -216,8 +257,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             status, images = render_outputs(outcome, objects, staging, blend, render, frames,
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
-                       "inputs": [str(p) for p in inputs], "fps": fps,
-                       "warnings": list(outcome.warnings)}
+                       "inputs": [str(p) for p in inputs], "fps": fps, "warnings": warned}
         with out.writing():
             artifacts.write_report_files(staging, outcome.result, inputs_info, images=images,
                                          orders=run.euler_orders(outcome.inputs))

@@ -39,12 +39,13 @@ def take_names(inputs):
             for t in inputs.takes]
 
 
-def compute(inputs, options: AverageOptions, progress=None, should_stop=None):
+def compute(inputs, options: AverageOptions, progress=None, should_stop=None, names=None):
     """Run the core on read inputs (no ``bpy`` access: safe in a worker thread).
+    ``names``: the takes' labels in the result (default: :func:`take_names`).
     Raises ``core.Cancelled`` when ``should_stop`` fires."""
     roots = [t.root_location for t in inputs.takes] if options.root_translation else None
     return core.average_takes([t.quats for t in inputs.takes], options, root_positions=roots,
-                              bone_names=list(inputs.bone_names), take_names=take_names(inputs),
+                              bone_names=list(inputs.bone_names), take_names=list(names) if names is not None else take_names(inputs),
                               root_index=inputs.root_index, progress=progress,
                               should_stop=should_stop)
 
@@ -175,10 +176,11 @@ def finish(context, objects, inputs, result, options: AverageOptions, started=No
 
 
 def run_average(context, objects=None, options: AverageOptions | None = None, progress=None,
-                should_stop=None, report_dir=None):
+                should_stop=None, report_dir=None, names=None):
     """The synchronous pipeline shared by the button and the batch command.
 
     ``objects``: the armatures in take order (default: the selected armatures, active first).
+    ``names``: the takes' labels in the result (default: object and action names).
     Raises ``InputError`` on bad input, ``OptionError`` on bad settings and ``core.Cancelled``
     when ``should_stop`` fires; in every case nothing in the file is changed.
     """
@@ -188,5 +190,5 @@ def run_average(context, objects=None, options: AverageOptions | None = None, pr
         objects = selected_armatures(context)
     inputs = read_actions.read_inputs(objects, options.root_translation)
     objects = [o for o in objects if o.type == "ARMATURE"]
-    result = compute(inputs, options, progress, should_stop)
+    result = compute(inputs, options, progress, should_stop, names)
     return finish(context, objects, inputs, result, options, started, report_dir)

@@ -2,6 +2,7 @@
 import hashlib
 import json
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,19 @@ def _inputs(n=3):
     return files
 
 
+def _import(path, name):
+    """Blender's own BVH importer, as File > Import > BVH runs it without axis conversion."""
+    batch.enable_bvh_io()
+    before = set(bpy.data.objects)
+    bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
+                            update_scene_fps=False, update_scene_duration=False, frame_start=1,
+                            axis_forward="Y", axis_up="Z")
+    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
+    assert len(new) == 1, new
+    new[0].name = name
+    return new[0]
+
+
 def _digest(paths):
     return {str(p): hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in paths}
 
@@ -46,8 +60,7 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
 
     # the BVH written through Blender's exporter imports back with the right bones and frames
     bpy.ops.wm.read_homefile(use_empty=True)
-    batch.enable_bvh_io()
-    obj = batch.import_take(out / "average.bvh", "Back")
+    obj = _import(out / "average.bvh", "Back")
     names = {b.name for b in obj.data.bones}
     assert set(datas[0].joint_names) <= names
     start, end = obj.animation_data.action.frame_range
@@ -60,6 +73,9 @@ def test_batch_writes_outputs_and_matches_the_core(clean, tmp_path):
     got = takes.take_from_bvh(bvh.read_bvh(str(out / "average.bvh")), name="avg")
     idx = [got.bones.index(n) for n in tk[0].bones]
     ang = np.degrees(rotations.quat_angle(ref.smoothed, got.quats[:, idx]))
+    print(f"average.bvh against the numpy core: median {np.median(ang):.4f} deg, mean "
+          f"{np.mean(ang):.4f} deg, max {ang.max():.3f} deg; root "
+          f"{np.abs(ref.root_smoothed - got.root_positions).max():.2e}")
     assert np.median(ang) < 0.05 and np.mean(ang) < 0.5, (np.median(ang), np.mean(ang), ang.max())
     assert np.abs(ref.root_smoothed - got.root_positions).max() < 1e-2
     # the exported BVH keeps the takes' own axes: the same offsets as the first take
@@ -89,7 +105,7 @@ def test_batch_figures_stand_upright_in_the_blend(clean, tmp_path):
 
 
 def test_batch_zero_frame_time(clean, tmp_path):
-    """'Frame Time: 0.0' (as in the real karate takes) is read at 100 Hz from a fixed copy."""
+    """'Frame Time: 0.0' (as in the real karate takes) is read at 100 Hz, the file untouched."""
     src = _inputs(2)
     inputs = []
     for p in src:
@@ -115,3 +131,109 @@ def test_batch_bad_input(clean, tmp_path):
     other = tmp_path / "other.bvh"
     shutil.copy(good, other)
     assert batch.run_batch([good, tmp_path / "missing.bvh"], tmp_path / "out", AverageOptions.from_mapping(OPTIONS)) == 2
+
+
+def _pose_matrices(obj, frames):
+    """``{frame: {bone: 4x4 array}}`` of the evaluated pose (armature space)."""
+    scene = bpy.context.scene
+    out = {}
+    for f in frames:
+        scene.frame_set(f)
+        out[f] = {pb.name: np.array(pb.matrix, dtype=np.float64) for pb in obj.pose.bones}
+    return out
+
+
+def _karate_file():
+    from tests.data_paths import karate_dir
+    files = sorted(karate_dir().glob("*/*/*.bvh"))
+    if not files:
+        pytest.fail(f"no BVH files under {karate_dir()}")
+    return files[0]
+
+
+@pytest.mark.parametrize("which", ["sample", "karate"])
+def test_built_armature_poses_like_blenders_importer(clean, which):
+    """armature_from_bvh, built from the core reader's parse, is interchangeable with what
+    Blender's BVH importer makes of the same file: the same bones (rest matrices, parents,
+    connections, rotation modes), the same frame range and the same evaluated pose matrices
+    on every bone and several frames."""
+    from addon.blender.build_armature import armature_from_bvh
+    path = _inputs(1)[0] if which == "sample" else _karate_file()
+    ref = _import(path, "importer")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bvh.BvhWarning)  # the karate takes' Frame Time: 0.0
+        data = bvh.read_bvh(str(path))
+    mine = armature_from_bvh(data, "built")
+    assert [b.name for b in mine.data.bones] == [b.name for b in ref.data.bones]
+    for b in ref.data.bones:
+        m = mine.data.bones[b.name]
+        assert (m.parent.name if m.parent else None) == (b.parent.name if b.parent else None)
+        assert m.use_connect == b.use_connect, b.name
+        np.testing.assert_allclose(np.array(m.matrix_local), np.array(b.matrix_local), atol=1e-5,
+                                   err_msg=b.name)
+        assert mine.pose.bones[b.name].rotation_mode == ref.pose.bones[b.name].rotation_mode
+    assert tuple(mine.animation_data.action.frame_range) == tuple(ref.animation_data.action.frame_range)
+    n = data.n_frames
+    frames = sorted({1, 2, n // 3, n // 2, n - 1, n})
+    got, want = _pose_matrices(mine, frames), _pose_matrices(ref, frames)
+    scale = max(1.0, max(np.abs(m[:3, 3]).max() for fr in want.values() for m in fr.values()))
+    worst_rot = worst_loc = 0.0
+    for f in frames:
+        for name, w in want[f].items():
+            g = got[f][name]
+            worst_rot = max(worst_rot, float(np.abs(g[:3, :3] - w[:3, :3]).max()))
+            worst_loc = max(worst_loc, float(np.abs(g[:3, 3] - w[:3, 3]).max()) / scale)
+    print(f"{path.name}: {len(want[1])} bones, frames {frames}: rotation part {worst_rot:.2e}, "
+          f"location {worst_loc:.2e} of {scale:.1f}")
+    assert worst_rot < 1e-5 and worst_loc < 1e-5, (worst_rot, worst_loc)
+    # and the rotations are the core's: the pose reproduces the BVH joint's local rotation
+    take = takes.take_from_bvh(data)
+    bpy.context.scene.frame_set(2)
+    for i, j in enumerate(data.joints):
+        pb = mine.pose.bones[j.name]
+        rest = np.array(pb.bone.matrix_local)[:3, :3]
+        local = rest @ np.array(pb.matrix_basis)[:3, :3] @ rest.T
+        np.testing.assert_allclose(local, rotations.quat_to_matrix(take.quats[1, i]), atol=1e-5)
+
+
+def test_scene_rate_holds_every_rate_the_reader_accepts():
+    for fps in (bvh.MIN_FPS, 0.5, 1.0, 23.976, 29.97, 100.0, 119.88, 1000.0, 33333.3, bvh.MAX_FPS):
+        whole, base = batch.scene_rate(fps)
+        assert 1 <= whole <= 32767 and 1e-5 <= base <= 1e6
+        assert abs(whole / base - fps) <= 1e-9 * fps
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            batch.scene_rate(bad)
+
+
+def test_batch_takes_carry_the_cli_labels(clean, tmp_path):
+    """Takes of the same file name in different folders: objects and metrics.json's takes are
+    the numpy path's labels (folder/name), not Blender's 'name.001'."""
+    src = _inputs(2)
+    inputs = []
+    for k, p in enumerate(src):
+        d = tmp_path / f"set{k}"
+        d.mkdir()
+        q = d / "take.bvh"
+        shutil.copy(p, q)
+        inputs.append(q)
+    out = tmp_path / "out"
+    assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS, iterations=1, window=0)) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["takes"] == ["set0/take.bvh", "set1/take.bvh"]
+    names = {o.name for o in bpy.data.objects if o.type == "ARMATURE"}
+    assert {"set0_take", "set1_take"} <= names
+
+
+def test_batch_refuses_a_different_skeleton_like_the_numpy_path(clean, tmp_path, capfd):
+    good = _inputs(2)
+    text = good[1].read_text()
+    first_joint = bvh.read_bvh(str(good[1])).joint_names[1]
+    other = tmp_path / "renamed.bvh"
+    other.write_text(text.replace(f"JOINT {first_joint}", "JOINT Renamed", 1))
+    capfd.readouterr()
+    assert batch.run_batch([good[0], other], tmp_path / "out", AverageOptions.from_mapping(OPTIONS)) == 2
+    err = [ln for ln in capfd.readouterr().err.splitlines() if "error" in ln]
+    assert err == [f"[average-actions] error: {other}: skeleton differs from {good[0]}: "
+                   f"lacks {first_joint}; has extra joints Renamed"], err
+    assert not (tmp_path / "out").exists()
