@@ -308,37 +308,6 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
     if lengths.shape != (n_k,) or np.any(lengths < 1):
         raise ValueError(f"take_lengths must hold {n_k} positive frame counts, got {list(lengths)}")
 
-    whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
-    per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
-    mean, std = _mean_std(per_take)
-    mean_b = std_b = None
-    if per_bone:
-        al = align(avg, takes, mode="per-bone", cost=cost, band=band)
-        mean_b, std_b = _mean_std(_path_statistics(avg, takes, al, n_k, n_l, n_b))
-
-    # every reference take's own clock at every average frame (mean of its aligned frames)
-    take_time = np.empty((n_k, n_l))
-    first = np.empty((n_k, n_l), dtype=np.int64)
-    for k in range(n_k):
-        sel = whole.take == k
-        i, j = whole.i[sel], whole.j[sel]
-        orig = nearest_indices(int(lengths[k]), n_l)[j]
-        counts = np.bincount(i, minlength=n_l)
-        take_time[k] = np.bincount(i, weights=orig, minlength=n_l) / np.maximum(counts, 1) / fps
-        # the middle aligned take frame of every average frame, for the Euler band
-        order = np.lexsort((j, i))
-        i_s, j_s = i[order], j[order]
-        starts = np.searchsorted(i_s, np.arange(n_l))
-        first[k] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
-
-    e_avg = euler_curves(avg, orders)
-    e_takes = np.empty((n_k, n_l, n_b, 3))
-    for k in range(n_k):
-        retimed = takes[k, first[k]]  # (L, B, 4)
-        for b in range(n_b):
-            e_takes[k, :, b] = euler_near(retimed[:, b], e_avg[:, b], orders[b])
-    e_mean, e_std = _mean_std(np.degrees(e_takes))
-
     root = getattr(result, "root_smoothed", None)
     root = None if root is None else np.asarray(root, dtype=np.float64)
     par = off = None
@@ -358,6 +327,37 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
     elif par is not None and off is not None:
         joints = forward_kinematics(avg, par, off, root)
 
+    whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
+    per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
+    mean, std = _mean_std(per_take)
+    mean_b = std_b = None
+    if per_bone:
+        al = align(avg, takes, mode="per-bone", cost=cost, band=band)
+        mean_b, std_b = _mean_std(_path_statistics(avg, takes, al, n_k, n_l, n_b))
+
+    # every reference take's own clock at every average frame (mean of its aligned frames)
+    take_time = np.empty((n_k, n_l))
+    middle = np.empty((n_k, n_l), dtype=np.int64)
+    for k in range(n_k):
+        sel = whole.take == k
+        i, j = whole.i[sel], whole.j[sel]
+        orig = nearest_indices(int(lengths[k]), n_l)[j]
+        counts = np.bincount(i, minlength=n_l)
+        take_time[k] = np.bincount(i, weights=orig, minlength=n_l) / np.maximum(counts, 1) / fps
+        # the middle aligned take frame of every average frame, for the Euler band
+        order = np.lexsort((j, i))
+        i_s, j_s = i[order], j[order]
+        starts = np.searchsorted(i_s, np.arange(n_l))
+        middle[k] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
+
+    e_avg = euler_curves(avg, orders)
+    e_takes = np.empty((n_k, n_l, n_b, 3))
+    for k in range(n_k):
+        retimed = takes[k, middle[k]]  # (L, B, 4)
+        for b in range(n_b):
+            e_takes[k, :, b] = euler_near(retimed[:, b], e_avg[:, b], orders[b])
+    e_mean, e_std = _mean_std(np.degrees(e_takes))
+
     settings["per_bone"] = bool(per_bone)
     return Reference(
         average=avg, fps=fps, bone_names=names, orders=orders,
@@ -371,6 +371,15 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
 
 
 # --------------------------------------------------------------------------- file
+
+
+def _json_value(v):
+    """numpy scalars and arrays in the settings as plain JSON values."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return str(v)
 
 
 def save_reference(path, ref: Reference) -> str:
@@ -394,7 +403,7 @@ def save_reference(path, ref: Reference) -> str:
         "euler_average_deg": np.asarray(ref.euler_average_deg, dtype=np.float64),
         "euler_mean_deg": np.asarray(ref.euler_mean_deg, dtype=np.float64),
         "euler_std_deg": np.asarray(ref.euler_std_deg, dtype=np.float64),
-        "settings_json": np.array(json.dumps(ref.settings, sort_keys=True)),
+        "settings_json": np.array(json.dumps(ref.settings, sort_keys=True, default=_json_value)),
     }
     optional = {
         "root_positions": ref.root_positions, "joint_positions": ref.joint_positions,
