@@ -156,7 +156,10 @@ class Frame:
                 f'height="{self.height}" role="img" aria-label="{esc(label)}" '
                 f'{self.attrs()}{(" " + extra) if extra else ""}>')
 
-    def axes(self, xticks, yticks, xlabel="", ylabel="", yfmt=fmt_tick) -> str:
+    def axes(self, xticks, yticks, xlabel="", ylabel="", yfmt=fmt_tick, x_ref=None) -> str:
+        """Background, grid, ticks and axis labels. With ``x_ref``, the x grid, ticks and label
+        are a ``<use>`` of the element with that id (made once by :meth:`x_axis` for many
+        plots of the same frame) instead of drawn here."""
         out = []
         left, right = self.ml, self.width - self.mr
         top, bottom = self.mt, self.height - self.mb
@@ -167,6 +170,19 @@ class Frame:
             out.append(f'<line class="grid" x1="{left}" y1="{y}" x2="{right}" y2="{y}" />')
             out.append(f'<text class="tick" x="{left - 4}" y="{y}" text-anchor="end" '
                        f'dominant-baseline="middle">{esc(yfmt(t))}</text>')
+        if x_ref:
+            out.append(f'<use href="#{esc(x_ref)}" />')
+        else:
+            out.append(self.x_axis(xticks, xlabel))
+        if ylabel:
+            out.append(f'<text class="axlabel" x="{left}" y="{top - 5}">{esc(ylabel)}</text>')
+        return "".join(out)
+
+    def x_axis(self, xticks, xlabel="") -> str:
+        """The x grid lines, tick labels and axis label."""
+        out = []
+        right = self.width - self.mr
+        top, bottom = self.mt, self.height - self.mb
         for t in xticks:
             x = _num(self.px(t))
             out.append(f'<line class="grid" x1="{x}" y1="{top}" x2="{x}" y2="{bottom}" />')
@@ -175,8 +191,6 @@ class Frame:
         if xlabel:
             out.append(f'<text class="axlabel" x="{right}" y="{self.height - 1}" '
                        f'text-anchor="end">{esc(xlabel)}</text>')
-        if ylabel:
-            out.append(f'<text class="axlabel" x="{left}" y="{top - 5}">{esc(ylabel)}</text>')
         return "".join(out)
 
     def polylines(self, xs, ys, cls, title, max_jump=None, extra="") -> str:

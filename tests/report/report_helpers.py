@@ -49,9 +49,10 @@ def make_result(K=5, B=19, L=120, *, bones=None, converged=True, mode="per-bone"
                 wrap=False, iterations=12, **options) -> AverageResult:
     """A real run: ``average_takes`` on :func:`synthetic_takes` (take names ``take_00.bvh``...).
 
-    ``converged=True`` runs up to ``iterations`` with the default tolerance and checks that DBA
-    converged; ``converged=False`` runs every iteration (tolerance 0), so it did not;
-    ``converged=None`` takes what comes. ``options`` go to ``average_takes`` (``band=``, ...)."""
+    ``converged=True`` runs up to ``iterations`` with the default tolerance, ``converged=False``
+    with tolerance 0 (use few iterations: DBA also stops at a fixed point); either checks that
+    the run came out so. ``converged=None`` takes what comes. ``options`` go to
+    ``average_takes`` (``band=``, ...)."""
     bones = list(bones or (KARATE_BONES * 4)[:B])
     if len(bones) > len(set(bones)):
         bones = [f"{n}{i}" if bones.count(n) > 1 else n for i, n in enumerate(bones)]

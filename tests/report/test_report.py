@@ -249,11 +249,12 @@ def _assert_clean(text, tree):
 
 
 def test_not_converged_says_so(tmp_path):
-    r = make_result(K=3, B=4, L=30, converged=False, iterations=100)
+    # one round is too few: DBA stops by the count (a longer run reaches a fixed point)
+    r = make_result(K=3, B=4, L=30, converged=False, iterations=1)
     page, text, tree = _write(tmp_path, r)
     notice = tree.find(id="not-converged")
     assert notice is not None and "did not converge" in notice.text.lower()
-    assert "100 iterations" in notice.text
+    assert "after 1 iteration " in notice.text and _metrics(r)["iterations"] == 1
     assert any(p.text == "did not converge" for p in tree.find_all(cls="pill"))
     _assert_clean(text, tree)
 
@@ -574,9 +575,11 @@ def test_sample_bvh_wrap_draws_no_jump(sample_report):
                    if p.attrs["data-bone"] == bones[b] and p.attrs["data-axis"] == axis][0]
             lines = svg.find_all("polyline", cls="take", data_take=str(k))
             assert len(lines) == 1, (bones[b], axis, k)  # never broken: drawn continuously
-            smooth = np.array(plot_values(svg, svg.find("polyline", cls="smooth"))[1])
-            deg = np.array(plot_values(svg, lines[0])[1])
-            assert np.median(np.abs(deg - smooth)) < 90.0, (bones[b], axis, k)
+            # a long take line may be thinned: compare it with the average at its own frames
+            f_smooth, smooth = plot_values(svg, svg.find("polyline", cls="smooth"))
+            frames, deg = plot_values(svg, lines[0])
+            smooth = np.interp(frames, f_smooth, smooth)
+            assert np.median(np.abs(np.array(deg) - smooth)) < 90.0, (bones[b], axis, k)
 
 
 KARATE = REPO.parent / "shared" / "data" / "karate" / "ShoriunRiu_1" / "mae_geri_right"

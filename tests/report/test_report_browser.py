@@ -133,7 +133,7 @@ def parse_html_lenient(dom: str):
 
 @pytest.mark.parametrize("case", ["not-converged", "one-take", "one-bone", "whole-body"])
 def test_edge_case_reports_render(browser, tmp_path, case):
-    kw = {"not-converged": dict(converged=False), "one-take": dict(K=1),
+    kw = {"not-converged": dict(converged=False, iterations=1), "one-take": dict(K=1),
           "one-bone": dict(B=1, bones=["Hips"]), "whole-body": dict(mode="whole-body")}[case]
     base = dict(K=4, B=6, L=60)
     base.update(kw)

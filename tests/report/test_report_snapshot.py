@@ -84,6 +84,13 @@ def snapshot_result(name: str):
     return dataclasses.replace(result, seconds=dict(SECONDS)), orders
 
 
+def rebuilt(result) -> AverageResult:
+    """A stored result made again through today's dataclass: fields added to AverageResult
+    since it was stored take their defaults."""
+    known = {f.name for f in dataclasses.fields(AverageResult)}
+    return AverageResult(**{k: v for k, v in vars(result).items() if k in known})
+
+
 def normalized_page(result: AverageResult, out_dir: Path, orders=None) -> str:
     """The page with its time stamp replaced and one tag a line (for readable differences)."""
     (out_dir / "frame_01.png").write_bytes(PNG)
@@ -117,7 +124,7 @@ def test_page_equals_stored_copy(tmp_path, name):
         stored.write_text(normalized_page(result, tmp_path, orders), encoding="utf-8")
         pytest.skip(f"stored {stored} and {kept.name}; run again to compare")
     result, orders = pickle.loads(kept.read_bytes())
-    page = normalized_page(result, tmp_path, orders)
+    page = normalized_page(rebuilt(result), tmp_path, orders)
     old = stored.read_text(encoding="utf-8")
     if page != old:
         diff = list(difflib.unified_diff(old.splitlines(), page.splitlines(), str(stored),

@@ -9,9 +9,38 @@ from ..data import ReportData
 from ..format import data_value, esc, fmt_e3
 from ..groups import group_bones
 from ..svg import TAKE_COLOURS, Frame, decimate_index, nice_ticks
+from ..thin import thin_lines
 
 MAX_PLOT_POINTS = 400  # frames drawn per line at most (evenly spread, first and last kept)
+POINT_BUDGET = 120_000  # points of all lines of the section together, about
+MIN_LINE_POINTS = 24  # per line, whatever the budget
+MAX_JUMP = 180.0  # degrees: a line breaks where neighbouring points differ by more
 OPEN_ALL_BONES = 24  # up to this many bones every body part starts open
+X_AXIS_ID = "euler-x"  # the x grid, ticks and label every plot shows (drawn once)
+WIDTH, HEIGHT, MARGIN = 372, 168, (42, 8, 16, 24)
+
+
+def points_per_line(n_plots: int, n_takes: int) -> tuple:
+    """``(take line, average line)``: how many points a take's line and an average's line
+    (raw or smoothed, twice a take's) may have in ``n_plots`` plots of ``n_takes`` takes, so
+    that the section holds about ``POINT_BUDGET`` points; each between ``MIN_LINE_POINTS`` and
+    ``MAX_PLOT_POINTS``. With 100 bones (300 plots) and 10 takes: 28 and 57."""
+    take = POINT_BUDGET // max(n_plots * (n_takes + 4), 1)
+
+    def clamp(n):
+        return max(MIN_LINE_POINTS, min(MAX_PLOT_POINTS, n))
+    return clamp(take), clamp(2 * take)
+
+
+def drawn_points(frames: np.ndarray, lines: np.ndarray) -> list:
+    """For ``lines`` (B, 3, K + 2, n) at ``frames`` (n,): the indices drawn of every line, as
+    ``[b][c][series]`` (see ``thin.thin_lines``)."""
+    B, _, S, n = lines.shape
+    take_cap, avg_cap = points_per_line(3 * B, S - 2)
+    takes = thin_lines(frames, lines[:, :, :-2].reshape(-1, n), take_cap, max_jump=MAX_JUMP)
+    avgs = thin_lines(frames, lines[:, :, -2:].reshape(-1, n), avg_cap, max_jump=MAX_JUMP)
+    return [[takes[(b * 3 + c) * (S - 2):(b * 3 + c + 1) * (S - 2)]
+             + avgs[(b * 3 + c) * 2:(b * 3 + c + 1) * 2] for c in range(3)] for b in range(B)]
 
 HELP = ('<p class="help">Rotation of each bone about X, Y and Z (degrees, in the bone\'s Euler '
         'order) against the frames of the average, as in the paper\'s Figs. 2-7: every take '
@@ -23,10 +52,19 @@ LEGEND = ('<div class="plotlegend"><span class="sw take"></span>takes (thin)'
           '<span class="sw smooth"></span>smoothed average</div>')
 
 
-def _plot(d: ReportData, b: int, c: int, axis: str, series: list, xs: list, ticks_x: list,
+def _x_axis(ticks_x: list, xlim: tuple) -> str:
+    """The x axis all plots share, defined once (a zero-size svg) and used by every plot."""
+    fr = Frame(WIDTH, HEIGHT, xlim, (0.0, 1.0), margin=MARGIN)
+    return ('<svg class="shared" width="0" height="0" aria-hidden="true" '
+            'style="position:absolute;width:0;height:0;overflow:hidden">'
+            f'<defs><g id="{X_AXIS_ID}">{fr.x_axis(ticks_x, xlabel="frame")}</g></defs></svg>')
+
+
+def _plot(d: ReportData, b: int, axis: str, series: list, keep: list, xs: np.ndarray,
           xlim: tuple) -> str:
-    """One plot: the angle about ``axis`` (component ``c``) of bone ``b``; ``series`` holds the
-    K takes' lines, then the raw and the smoothed average's (degrees at the frames ``xs``)."""
+    """One plot: the angle about ``axis`` of bone ``b``; ``series`` holds the K takes' lines,
+    then the raw and the smoothed average's (degrees at the frames ``xs``), ``keep`` the indices
+    of the points drawn of each."""
     K, name = d.K, d.bones[b]
     allv = np.concatenate(series) if series else np.zeros(0)
     allv = allv[np.isfinite(allv)]
@@ -35,15 +73,16 @@ def _plot(d: ReportData, b: int, c: int, axis: str, series: list, xs: list, tick
         mid = 0.5 * (lo + hi)
         lo, hi = mid - 1.0, mid + 1.0
     ticks_y, ylim = nice_ticks(lo, hi, 4)
-    fr = Frame(372, 168, xlim, ylim, margin=(42, 8, 16, 24))
+    fr = Frame(WIDTH, HEIGHT, xlim, ylim, margin=MARGIN)
     out = [fr.open("euler", f"{name} {axis} angle", f'data-bone="{esc(name)}" data-axis="{axis}"'),
-           fr.axes(ticks_x, ticks_y, xlabel="frame", ylabel=f"{axis} (\u00b0)")]
+           fr.axes([], ticks_y, ylabel=f"{axis} (\u00b0)", x_ref=X_AXIS_ID)]
     for k in range(K):
         colour_k = TAKE_COLOURS[k % len(TAKE_COLOURS)]
-        out.append(fr.polylines(xs, series[k], "take", d.takes[k], max_jump=180.0,
-                                extra=f' data-take="{k}" stroke="{colour_k}"'))
-    out.append(fr.polylines(xs, series[K], "raw", "raw DBA average", max_jump=180.0))
-    out.append(fr.polylines(xs, series[K + 1], "smooth", "smoothed average", max_jump=180.0))
+        out.append(fr.polylines(xs[keep[k]].tolist(), series[k][keep[k]], "take", d.takes[k],
+                                max_jump=MAX_JUMP, extra=f' data-take="{k}" stroke="{colour_k}"'))
+    for s, cls, title in ((K, "raw", "raw DBA average"), (K + 1, "smooth", "smoothed average")):
+        out.append(fr.polylines(xs[keep[s]].tolist(), series[s][keep[s]], cls, title,
+                                max_jump=MAX_JUMP))
     out.append("</svg>")
     return "".join(out)
 
@@ -54,12 +93,16 @@ def euler_section(d: ReportData) -> str:
     L, B = sm.shape[:2]
     K = tk.shape[0]
     idx = decimate_index(L, MAX_PLOT_POINTS)
-    xs = idx.tolist()
+    # every line: (bone, axis, series) with the takes first, then the raw and smoothed average
+    lines = np.concatenate([tk[:, idx], raw[None, idx], sm[None, idx]])  # (K + 2, n, B, 3)
+    lines = lines.transpose(2, 3, 0, 1)  # (B, 3, K + 2, n)
+    keep = drawn_points(idx, lines)
     worst = set(d.worst)
-    out = ['<section id="euler"><h2>Euler angles per bone</h2>', HELP, LEGEND]
     ticks_x, xlim = nice_ticks(0, max(L - 1, 1), 5)
     xlim = (0, max(L - 1, 1))
     ticks_x = [t for t in ticks_x if 0 <= t <= xlim[1]]
+    out = ['<section id="euler"><h2>Euler angles per bone</h2>', HELP, LEGEND,
+           _x_axis(ticks_x, xlim)]
     open_all = B <= OPEN_ALL_BONES
     for g, members in group_bones(d.bones):
         has_worst = any(b in worst for b in members)
@@ -77,8 +120,7 @@ def euler_section(d: ReportData) -> str:
                        f'<span data-v="{data_value(d.std_exact[b])}">{fmt_e3(d.std_exact[b])}'
                        '</span> x10<sup>-3</sup></span></h4><div class="plots">')
             for c, axis in enumerate("XYZ"):
-                series = [tk[k, idx, b, c] for k in range(K)] + [raw[idx, b, c], sm[idx, b, c]]
-                out.append(_plot(d, b, c, axis, series, xs, ticks_x, xlim))
+                out.append(_plot(d, b, axis, list(lines[b, c]), keep[b][c], idx, xlim))
             out.append("</div></div>")
         out.append("</details>")
     out.append("</section>")

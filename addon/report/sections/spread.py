@@ -8,7 +8,16 @@ from ..data import ReportData
 from ..format import esc, fmt_deg
 from ..svg import Frame, colour, legend_bar, nice_ticks, scale_max
 
-MAX_SPREAD_COLUMNS = 240
+MAX_SPREAD_COLUMNS = 240  # columns of frames at most
+CELL_BUDGET = 4000  # cells (bones x columns) at most, unless that leaves too few columns
+MIN_SPREAD_COLUMNS = 24
+
+
+def columns(n_frames: int, n_bones: int) -> int:
+    """How many columns of frames the map has: one a frame, at most ``MAX_SPREAD_COLUMNS`` and
+    ``CELL_BUDGET / n_bones`` (but at least ``MIN_SPREAD_COLUMNS``). 100 bones: 40."""
+    cap = max(MIN_SPREAD_COLUMNS, min(MAX_SPREAD_COLUMNS, CELL_BUDGET // max(n_bones, 1)))
+    return min(n_frames, cap)
 
 
 def column_means(sp: np.ndarray, ncol: int) -> list:
@@ -31,7 +40,7 @@ def column_means(sp: np.ndarray, ncol: int) -> list:
 def spread(d: ReportData) -> str:
     sp = d.spread_deg
     L, B = sp.shape
-    ncol = min(L, MAX_SPREAD_COLUMNS)
+    ncol = columns(L, B)
     cols = column_means(sp, ncol)
     vals = np.array([c[2] for c in cols]).T  # (B, ncol)
     vmax = scale_max(vals)

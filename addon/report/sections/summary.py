@@ -13,7 +13,8 @@ def notices(d: ReportData) -> str:
     if not d.converged:
         out.append(
             '<div class="notice bad" id="not-converged"><strong>DBA did not converge.</strong> '
-            f'It stopped after {esc(d.iterations)} iterations while the DTW cost was still '
+            f'It stopped after {esc(d.iterations)} iteration{"s" if d.iterations != 1 else ""} '
+            'while the DTW cost was still '
             'falling by more than the tolerance. The average is usable, but may still change: '
             'run again with more iterations (or a larger tolerance) to be sure.</div>')
     if d.K == 1:
