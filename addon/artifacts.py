@@ -60,16 +60,16 @@ def write_report_files(folder, result, extra: dict | None = None, images=None, o
     return {"metrics": metrics, "report": Path(report), "distances": folder / DISTANCES}
 
 
-def write_average_bvh(folder, template, result, *, root_translation=True, fps=None) -> Path:
+def write_average_bvh(folder, template, result, *, fps=None) -> Path:
     """``folder/average.bvh``: the smoothed average on ``template``'s skeleton (a ``BvhData``,
-    normally the lead take's), every joint in its original channel order."""
+    normally the lead take's), every joint in its original channel order, the averaged joints'
+    translations in their position channels, at ``fps`` (default: the template's rate)."""
     from .core.bvh import write_bvh
+    from .core.prepare import bone_positions_for_writing
     from .core.takes import bvh_from_average
 
-    root = result.root_smoothed if root_translation else None
-    data = bvh_from_average(template, result.smoothed, root)
-    if fps:
-        data.frame_time = 1.0 / float(fps)
+    positions = bone_positions_for_writing(result, len(template.joint_names))
+    data = bvh_from_average(template, result.smoothed, positions=positions, fps=fps)
     path = Path(folder) / AVERAGE_BVH
     write_bvh(path, data)
     return path

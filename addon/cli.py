@@ -96,6 +96,14 @@ def add_options(parser, options_cls) -> None:
         kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
         if s.choices:
             parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
+        elif kind == "bool":
+            if default:
+                flag = s.cli or "--no-" + name.replace("_", "-")
+                parser.add_argument(flag, dest=name, action="store_false",
+                                    help=f"do not {s.help} (default: do)".replace("%", "%%"))
+            else:
+                parser.add_argument(flag, dest=name, action="store_true",
+                                    help=f"{s.help} (default: off)".replace("%", "%%"))
         else:
             metavar = "N" if kind == "int" else "X"
             parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
@@ -112,8 +120,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
     g = p.add_argument_group("averaging")
     add_options(g, AverageOptions)
-    g.add_argument("--no-root-translation", dest="root_translation", action="store_false",
-                   help="do not average the root's location (default: average it)")
     r = p.add_argument_group("rendering (Blender only)")
     r.add_argument("--render", type=_wrap(parse_render_kinds), default=None, metavar="KINDS",
                    help="render kick-frames and/or turntable, e.g. kick-frames,turntable")
@@ -195,6 +201,7 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     from . import artifacts
     from .core import average_takes
     from .core.bvh import read_bvh
+    from .core.prepare import prepare_takes
     from .core.takes import take_from_bvh
 
     caught = []
@@ -212,23 +219,23 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
             raise UsageError(f"{path}: skeleton differs from {inputs[0]}: {differs}")
     labels = take_labels(inputs)
     takes = [take_from_bvh(d, name=label) for d, label in zip(datas, labels)]
-    fps = {t.fps for t in takes}
-    if len(fps) > 1:
-        caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))} fps); "
-                      f"frames are matched one to one")
+    prep = prepare_takes(takes, options)
+    takes = prep.takes
+    caught.extend(prep.warnings)
     for msg in caught:
         log(f"warning: {msg}")
-    use_root = options.root_translation and takes[0].root_positions is not None
     result = average_takes(
-        [t.quats for t in takes], options,
-        root_positions=[t.root_positions for t in takes] if use_root else None,
+        [t.quats for t in takes], options, positions=prep.positions(),
+        position_joints=prep.position_joints, fps=prep.fps,
         bone_names=names, take_names=[t.name for t in takes], progress=progress_printer(quiet),
     )
-    extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": takes[0].fps,
-             "warnings": caught}
+    for msg in result.warnings:
+        log(f"warning: {msg}")
+    extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(prep.fps, 6),
+             "warnings": caught + list(result.warnings)}
     with out:
         with out.writing():
-            artifacts.write_average_bvh(out.staging, first, result, root_translation=use_root)
+            artifacts.write_average_bvh(out.staging, first, result, fps=prep.fps)
             artifacts.write_report_files(out.staging, result, extra, orders=takes[0].orders)
         done = out.commit()
     if render:

@@ -54,7 +54,7 @@ class Alignment:
 @dataclass
 class DBAResult:
     average: np.ndarray  # (L, B, 4)
-    root: np.ndarray | None  # (L, 3)
+    positions: np.ndarray | None  # (L, P, 3) the position joints' translations
     iterations: int
     converged: bool
     cost_history: list = field(default_factory=list)
@@ -62,6 +62,8 @@ class DBAResult:
     best_iteration: int = 0
     stages: list = field(default_factory=list)  # (smoothing window, iterations); 0 = the takes
     history_window: list = field(default_factory=list)  # smoothing window of every history entry
+    position_joints: list = field(default_factory=list)  # bone index of every position column
+    stop_reason: str = "iterations"  # "tolerance", "unchanged" (a fixed point), "cycle", "iterations"
 
 
 def _check_mode(mode: str) -> str:
@@ -108,39 +110,72 @@ def _scatter_sum(index, values, size):
     return out
 
 
+def pair_weights(al: Alignment, n_l: int, n_k: int, weighting: str) -> np.ndarray | None:
+    """Weight of every aligned pair of ``al``: None for ``"per-pair"`` (every pair counts 1, the
+    paper's DBA), or for ``"per-take"`` one over the number of frames of the same take (and bone)
+    aligned to the same average frame, so that every take counts once per average frame however
+    long it lingers there."""
+    if weighting == "per-pair":
+        return None
+    key = al.take * n_l + al.i
+    size = n_k * n_l
+    if al.bone is not None:
+        key = key + al.bone * size
+        size *= int(al.bone.max()) + 1 if al.bone.size else 1
+    counts = np.bincount(key, minlength=size)
+    return 1.0 / counts[key]
+
+
 class _Updater:
     """Turns an alignment into the next average; the takes' outer products are computed once."""
 
-    def __init__(self, takes, root_positions=None, root_index=0):
+    def __init__(self, takes, positions=None, position_joints=(), weighting="per-pair"):
         self.takes = takes
         n_k, n_t, n_b = takes.shape[:3]
         self.shape = (n_k, n_t, n_b)
         self.outer = outer_products(takes).reshape(n_k, n_t, n_b, 16)
-        self.root = root_positions
-        self.root_index = root_index
+        self.positions = positions  # (K, T, P, 3) or None
+        self.position_joints = list(position_joints)
+        self.weighting = weighting
 
     def average(self, al: Alignment, n_l: int, reference=None):
         n_k, n_t, n_b = self.shape
+        w = pair_weights(al, n_l, n_k, self.weighting)
         if al.bone is not None:
             vals = self.outer[al.take, al.j, al.bone]  # (n, 16)
+            if w is not None:
+                vals = vals * w[:, None]
             m = _scatter_sum(al.bone * n_l + al.i, vals, n_b * n_l).reshape(n_b, n_l, 4, 4)
             m = m.transpose(1, 0, 2, 3)
         else:
             vals = self.outer[al.take, al.j].reshape(-1, n_b * 16)
+            if w is not None:
+                vals = vals * w[:, None]
             m = _scatter_sum(al.i, vals, n_l).reshape(n_l, n_b, 4, 4)
         return average_from_matrices(m, reference=reference)
 
-    def root_average(self, al: Alignment, n_l: int):
-        if self.root is None:
+    def position_average(self, al: Alignment, n_l: int):
+        """``(L, P, 3)``: every position joint's mean along its bone's paths (per-bone) or the
+        shared paths (whole-body), weighted as the rotations are."""
+        if self.positions is None:
             return None
-        if al.bone is not None:
-            sel = al.bone == self.root_index
-            take, i, j = al.take[sel], al.i[sel], al.j[sel]
-        else:
-            take, i, j = al.take, al.i, al.j
-        sums = _scatter_sum(i, self.root[take, j], n_l)
-        counts = np.bincount(i, minlength=n_l)
-        return sums / counts[:, None]
+        n_k = self.shape[0]
+        out = np.empty((n_l, len(self.position_joints), 3))
+        for c, joint in enumerate(self.position_joints):
+            if al.bone is not None:
+                sel = al.bone == joint
+                take, i, j = al.take[sel], al.i[sel], al.j[sel]
+            else:
+                take, i, j = al.take, al.i, al.j
+            sub = Alignment(al.cost, al.total, take, None, i, j)
+            w = pair_weights(sub, n_l, n_k, self.weighting)
+            vals = self.positions[take, j, c]
+            if w is None:
+                w = np.ones(len(i))
+            sums = _scatter_sum(i, vals * w[:, None], n_l)
+            total = np.bincount(i, weights=w, minlength=n_l)
+            out[:, c] = sums / total[:, None]
+        return out
 
 
 def coarse_to_fine_stages(iterations: int, n_frames: int) -> list:
@@ -181,8 +216,8 @@ def dba(
     options: AverageOptions | None = None,
     *,
     lengths=None,
-    root_positions=None,
-    root_index: int = 0,
+    positions=None,
+    position_joints=(),
     initial_average=None,
     progress=None,
     engine: Engine | None = None,
@@ -206,10 +241,11 @@ def dba(
         tolerance applies to the last stage, on the takes themselves.
     lengths : list of int, optional
         Every take's original length (for ``init="longest"``).
-    root_positions : array ``(K, L, 3)``, optional
-        Root positions, averaged along the root bone's warping paths (per-bone mode) or the
-        shared paths (whole-body mode) of the returned average: the plain mean of the positions
-        aligned to each frame.
+    positions : array ``(K, L, P, 3)``, optional
+        Translations of ``P`` joints (``position_joints``: their bone indices), averaged along
+        each joint's bone paths (per-bone mode) or the shared paths (whole-body mode) of the
+        returned average, weighted per take or per pair like the rotations
+        (``options.weighting``).
     initial_average : array ``(L, B, 4)``, optional
         An explicit start instead of ``options.init``.
     progress : callable, optional
@@ -248,7 +284,10 @@ def dba(
         average = np.asarray(initial_average, dtype=np.float64).copy()
         if average.shape != takes.shape[1:]:
             raise ValueError(f"initial average must be {takes.shape[1:]}, got {average.shape}")
-    roots = None if root_positions is None else np.asarray(root_positions, dtype=np.float64)
+    pos = None if positions is None else np.asarray(positions, dtype=np.float64)
+    position_joints = list(position_joints)
+    if pos is not None and (pos.ndim != 4 or pos.shape[:2] != takes.shape[:2] or pos.shape[2] != len(position_joints)):
+        raise ValueError(f"positions must be (K, L, {len(position_joints)}, 3), got {pos.shape}")
     stages = coarse_to_fine_stages(iterations, n_l) if opts.schedule == "coarse-to-fine" else []
     stages.append((0, iterations - sum(n for _, n in stages)))
     al = align(average, takes, **kw)
@@ -256,6 +295,7 @@ def dba(
     history_window = [0]
     best = _Best(al.total, average, None, 0)
     converged = False
+    stop_reason = "iterations"
     done = 0
     for window, n_iter in stages:
         if n_iter <= 0:
@@ -266,7 +306,7 @@ def dba(
             stage_best = _Best(target_al.total, average, None, done)
         else:
             target, target_al = takes, al
-        updater = _Updater(target)
+        updater = _Updater(target, weighting=opts.weighting)
         for _ in range(n_iter):
             engine.check()
             new_average = updater.average(target_al, n_l, reference=average)
@@ -286,9 +326,17 @@ def dba(
                 best = _Best(target_al.total, new_average, producing, done)
             previous = al.total
             average, al = new_average, target_al
+            scale = max(abs(previous), 1e-300)
+            if abs(previous - al.total) <= 1e-12 * scale:
+                converged, stop_reason = True, "unchanged"  # a fixed point: more rounds cannot help
+                break
+            if len(history) >= 3 and abs(history[-3] - al.total) <= 1e-12 * scale:
+                # the alignments alternate between two assignments: more rounds cannot help
+                converged, stop_reason = True, "cycle"
+                break
             if tolerance > 0:
                 if previous <= 0 or (previous - al.total) < tolerance * previous:
-                    converged = True
+                    converged, stop_reason = True, "tolerance"
                     break
         if window:
             # the next stage starts from this stage's best average, measured on the takes
@@ -297,15 +345,15 @@ def dba(
             if al.total < best.total:
                 best = _Best(al.total, average, stage_best.producing, stage_best.rounds)
     emit(progress, "average", 1.0, f"{done} rounds", step=done, steps=done)
-    root = None
-    if roots is not None:
-        # the root's positions are collected along the same alignment as the rotations of the
-        # returned average (for an average from a coarse stage: the alignment to the smoothed
-        # takes, whose frames are the takes' own frames)
-        if best.rounds == 0:
-            root = roots[start].copy() if start >= 0 else _Updater(takes, roots, root_index).root_average(
-                align(best.average, takes, **kw), n_l)
+    joints = None
+    if pos is not None:
+        # the positions are collected along the same alignment as the rotations of the returned
+        # average (for an average from a coarse stage: the alignment to the smoothed takes,
+        # whose frames are the takes' own frames)
+        if best.rounds == 0 and start >= 0:
+            joints = pos[start].copy()
         else:
-            root = _Updater(takes, roots, root_index).root_average(best.producing, n_l)
-    return DBAResult(best.average, root, done, converged, history, start, best.rounds, stages,
-                     history_window)
+            producing = best.producing if best.rounds else align(best.average, takes, **kw)
+            joints = _Updater(takes, pos, position_joints, opts.weighting).position_average(producing, n_l)
+    return DBAResult(best.average, joints, done, converged, history, start, best.rounds, stages,
+                     history_window, position_joints, stop_reason)

@@ -140,6 +140,13 @@ def check_value(name: str, s: Setting, kind: str, value):
 class _Options:
     """Shared behaviour of the option classes."""
 
+    def window_frames(self, fps) -> int:
+        """The smoothing window in frames at ``fps`` (``window`` when given, else
+        ``window_seconds`` converted; at least 0)."""
+        if getattr(self, "window", None) is not None:
+            return int(self.window)
+        return int(round(float(self.window_seconds) * float(fps or 100.0)))
+
     def validated(self):
         """A copy with every value checked and converted; raises :class:`OptionError`."""
         values = {}
@@ -174,7 +181,15 @@ def _plain(v):
 
 @dataclass(frozen=True)
 class AverageOptions(_Options):
-    """The settings of one averaging run (the paper's method by default)."""
+    """The settings of one averaging run (the paper's method by default).
+
+    :meth:`paper` gives the paper's exact settings (cost ``1 - q.p``, every frame pair counts,
+    10 frames of smoothing at any rate, no pose-frame trimming)."""
+
+    @classmethod
+    def paper(cls, **changes) -> "AverageOptions":
+        return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
+                   align_heading=False).replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -188,9 +203,20 @@ class AverageOptions(_Options):
     tolerance: float = setting(
         1e-5, label="Stop Below", minimum=0.0, maximum=1.0,
         help="stop once a round improves the fit by less than this fraction (0: run every round)")
-    window: int = setting(
-        10, label="Smoothing", minimum=0, maximum=100000, soft_maximum=1000, unit="frames",
-        help="width of the Gaussian smoothing of the result (0 or 1: none)")
+    window_seconds: float = setting(
+        0.1, label="Smoothing", minimum=0.0, maximum=60.0, unit="s",
+        help="width of the Gaussian smoothing of the result in seconds, converted with the takes' "
+             "frame rate (the paper's 10 frames at 100 Hz; 0: none)")
+    window: int | None = setting(
+        None, label="Smoothing Frames", minimum=0, maximum=100000, optional=True,
+        none_label="from the seconds", unit="frames", panel=False,
+        help="width of the Gaussian smoothing in frames; wins over the seconds when given (0 or 1: none)")
+    weighting: str = setting(
+        "per-pair", label="Take Weight", choices=(
+            ("per-pair", "Per Frame Pair", "Every aligned frame pair counts once (the paper's DBA)"),
+            ("per-take", "Per Take", "Every take counts once per frame of the average, however "
+                                     "long it lingers there"),
+        ), help="how much each take counts in every frame of the average", advanced=True)
     init: str = setting(
         "medoid", label="Start From", choices=(
             ("medoid", "Most Typical Take", "The take closest to all others (medoid)"),
@@ -206,9 +232,10 @@ class AverageOptions(_Options):
         help="how far in time a frame may be matched, as a fraction of the length, e.g. 0.1 "
              "(a Sakoe-Chiba band)", advanced=True)
     cost: str = setting(
-        "abs", label="Rotation Difference", choices=(
-            ("abs", "1 - |q.p|", "Sign-invariant: q and -q are the same rotation"),
-            ("dot", "1 - q.p", "The paper's literal cost (needs consistent quaternion signs)"),
+        "abs", label="Rotation Sign", choices=(
+            ("abs", "Ignore Sign", "A rotation and its negated quaternion match: 1 - |q.p|"),
+            ("dot", "As Keyed (Paper)", "The paper's 1 - q.p: needs quaternions keyed with "
+                                        "consistent signs"),
         ), help="how two rotations are compared when aligning", advanced=True)
     schedule: str = setting(
         "plain", label="Refinement", choices=(
@@ -218,7 +245,24 @@ class AverageOptions(_Options):
              "not on every one)"),
         ), help="how the averaging rounds are spent", advanced=True)
     root_translation: bool = setting(
-        True, label="Root Translation", cli="", help="average and key the root's location too")
+        True, label="Translation", help="average and key the joints' locations (the root's path)")
+    resample_fps: float | None = setting(
+        None, label="Common Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
+        optional=True, none_label="the highest", unit="fps", panel=False,
+        help="frame rate takes recorded at different rates are resampled to")
+    keep_pose_frames: bool = setting(
+        False, label="Keep Pose Frames",
+        help="keep leading or trailing rest/T-pose frames (by default they are trimmed)")
+    align_heading: bool = setting(
+        False, label="Align Heading",
+        help="turn every take about the up axis to the lead take's heading and move its start "
+             "to the lead take's before averaging")
+    up: str = setting(
+        "auto", label="Up Axis", choices=(
+            ("auto", "Automatic", "From the rest pose (hips to head)"),
+            ("Y", "Y", "Y is up (most BVH files)"),
+            ("Z", "Z", "Z is up"),
+        ), help="the takes' up axis, for headings", advanced=True)
     fps: float | None = setting(
         None, label="Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
         optional=True, none_label="100", unit="fps", panel=False,

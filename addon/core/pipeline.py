@@ -24,6 +24,7 @@ from .progress import emit
 from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
+from .stillness import moving_bones
 
 Cancelled = _dtw.Cancelled
 METRICS_SCHEMA_VERSION = 1
@@ -59,6 +60,21 @@ class AverageResult:
     seconds: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     initial_take: int = 0
+    positions_raw: np.ndarray | None = None  # (L, P, 3) translations of the position joints
+    positions_smoothed: np.ndarray | None = None  # (L, P, 3)
+    position_joints: list = field(default_factory=list)  # bone index of every position column
+    fps: float | None = None  # frame rate of the average (None: unknown)
+    stop_reason: str = "iterations"  # why DBA stopped: tolerance, unchanged, cycle, iterations
+    moving: np.ndarray | None = None  # (B,) bool: bones that move (between takes or in time)
+    warnings: list = field(default_factory=list)
+
+    @property
+    def moving_mean_distance(self) -> float:
+        """Mean normalized distance over the moving bones only (all bones when none is still)."""
+        nd = np.asarray(self.normalized_distance)
+        if self.moving is None or not np.any(self.moving):
+            return float(np.mean(nd))
+        return float(np.mean(nd[:, self.moving]))
 
     @property
     def worst_bone(self) -> str:
@@ -104,7 +120,26 @@ class AverageResult:
             "paths": [np.asarray(p, dtype=np.int64).tolist() for p in self.paths],
             "seconds": {k: round(float(v), 6) for k, v in self.seconds.items()},
             "settings": dict(self.settings),
+            "stop_reason": self.stop_reason,
+            "moving_bones": None if self.moving is None else [bool(m) for m in self.moving],
+            "mean_distance_moving": arr(self.moving_mean_distance),
+            "frame_rate": None if self.fps is None else round(float(self.fps), 6),
+            "position_joints": [self.bone_names[j] for j in self.position_joints],
+            "warnings_core": list(self.warnings),
         }
+
+
+def _validate_positions(positions, arrays, joints, take_names):
+    out = []
+    for k, (p, a) in enumerate(zip(positions, arrays)):
+        name = take_names[k] if take_names else f"take {k}"
+        p = np.asarray(p, dtype=np.float64)
+        if p.shape != (a.shape[0], len(joints), 3):
+            raise ValueError(f"{name}: positions must be ({a.shape[0]}, {len(joints)}, 3), got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"{name}: positions contain NaN or infinite values")
+        out.append(p)
+    return out
 
 
 def _validate(takes, root_positions, bone_names, take_names):
@@ -169,6 +204,9 @@ def average_takes(
     options: AverageOptions | None = None,
     *,
     root_positions=None,
+    positions=None,
+    position_joints=None,
+    fps=None,
     bone_names=None,
     take_names=None,
     root_index: int = 0,
@@ -183,16 +221,21 @@ def average_takes(
     ----------
     takes : list of arrays ``(T_k, B, 4)``
         Every take's rotations as unit quaternions (w, x, y, z), one per frame and bone; the
-        bones in the same order in every take. Lengths may differ.
+        bones in the same order in every take. Lengths may differ; all at one frame rate.
     options : AverageOptions, optional
         The settings (the paper's method by default); see :class:`options.AverageOptions` for
         each one, its default and range. Keyword arguments named like its fields (``mode=``,
         ``window=``, ...) override it, so ``average_takes(takes, mode="whole-body")`` works.
+    positions : list of arrays ``(T_k, P, 3)``, optional
+        Translations of ``P`` joints (their bone indices in ``position_joints``) per frame,
+        averaged along each joint's bone paths (per-bone) or the shared paths (whole-body).
     root_positions : list of arrays ``(T_k, 3)``, optional
-        The root bone's position per frame; averaged along the root's warping paths (ignored
-        when ``options.root_translation`` is False).
+        The root bone's position per frame (the same as ``positions`` with ``position_joints``
+        ``[root_index]``). Both are ignored when ``options.root_translation`` is False.
+    fps : float, optional
+        The takes' frame rate, to turn ``options.window_seconds`` into frames (default 100).
     bone_names, take_names : labels for the result and for error messages.
-    root_index : index of the root bone (for root positions and warnings).
+    root_index : index of the root bone.
     progress : callable, optional
         Receives :class:`progress.ProgressEvent` objects (stages ``start``, ``average``,
         ``measure``).
@@ -216,7 +259,9 @@ def average_takes(
     opts = opts.validated()
     engine = Engine.from_options(opts, should_stop=should_stop, chunk_bytes=chunk_bytes)
     if not opts.root_translation:
-        root_positions = None
+        root_positions = positions = None
+    if positions is not None and root_positions is not None:
+        raise ValueError("give positions or root_positions, not both")
     seconds = {}
     t0 = time.perf_counter()
     arrays, roots = _validate(takes, root_positions, bone_names, take_names)
@@ -229,23 +274,40 @@ def average_takes(
         raise ValueError(f"{len(take_names)} take names for {len(arrays)} takes")
     if not 0 <= root_index < n_b:
         raise ValueError(f"root bone index {root_index} is not one of the {n_b} bones")
+    if roots is not None:
+        positions, position_joints = [r[:, None, :] for r in roots], [root_index]
+    joints = list(position_joints or [])
+    if positions is not None:
+        if any(not 0 <= j < n_b for j in joints) or len(set(joints)) != len(joints):
+            raise ValueError(f"position joints {joints} must be distinct bone indices below {n_b}")
+        positions = _validate_positions(positions, arrays, joints, take_names)
     lengths = [a.shape[0] for a in arrays]
     prepared = prepare_takes(arrays)
     n_l = max(lengths)
     resampled = np.stack([resample_nearest(a, n_l) for a in prepared])
-    root_res = None if roots is None else np.stack([resample_nearest(r, n_l) for r in roots])
+    pos_res = None if positions is None else np.stack([resample_nearest(p, n_l) for p in positions])
+    warnings = []
+    window = opts.window_frames(fps)
+    if window > n_l:
+        warnings.append(f"smoothing window of {window} frames is longer than the average "
+                        f"({n_l} frames); using {n_l}")
+        window = n_l
     seconds["prepare"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    res = dba(resampled, opts, lengths=lengths, root_positions=root_res, root_index=root_index,
+    res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,
               progress=progress, engine=engine)
     seconds["dba"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    window = opts.window
     raw = make_continuous(res.average, axis=0)
     smoothed = make_continuous(smooth_quaternions(raw, window), axis=0)
-    root_smoothed = None if res.root is None else smooth_positions(res.root, window)
+    pos_smoothed = None if res.positions is None else np.stack(
+        [smooth_positions(res.positions[:, c], window) for c in range(len(joints))], axis=1)
+    root_col = joints.index(root_index) if root_index in joints else None
+    root_raw = None if root_col is None or res.positions is None else res.positions[:, root_col].copy()
+    root_smoothed = None if root_col is None or pos_smoothed is None else pos_smoothed[:, root_col].copy()
+    root_res = None if root_col is None or pos_res is None else pos_res[:, :, root_col].copy()
     seconds["smoothing"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -261,7 +323,8 @@ def average_takes(
 
     settings_out = {
         "mode": opts.mode, "iterations": int(opts.iterations), "tolerance": float(opts.tolerance),
-        "window": int(window), "init": opts.init, "seed": int(opts.seed),
+        "window": int(window), "window_seconds": None if fps is None else round(window / float(fps), 6),
+        "weighting": opts.weighting, "init": opts.init, "seed": int(opts.seed),
         "band": None if opts.band is None else float(opts.band), "cost": opts.cost,
         "root_index": int(root_index), "schedule": opts.schedule,
         "stages": [[int(w), int(n)] for w, n in res.stages],
@@ -269,7 +332,7 @@ def average_takes(
         "alignment_backend": engine.name(), "threads": int(opts.threads),
     }
     return AverageResult(
-        raw=raw, smoothed=smoothed, root_raw=res.root, root_smoothed=root_smoothed,
+        raw=raw, smoothed=smoothed, root_raw=root_raw, root_smoothed=root_smoothed,
         resampled=resampled, root_resampled=root_res, bone_names=bone_names, take_names=take_names,
         take_lengths=lengths, frames=n_l, mode=opts.mode, iterations=res.iterations,
         converged=res.converged, cost_history=list(res.cost_history),
@@ -277,4 +340,7 @@ def average_takes(
         bone_mean=m.bone_mean, bone_std=m.bone_std, bone_mean_raw=mean_raw, bone_std_raw=std_raw,
         whole_body_distance=m.whole_body_distance, paths=m.paths, spread_deg=m.spread_deg,
         seconds=seconds, settings=settings_out, initial_take=res.initial_take,
+        positions_raw=res.positions, positions_smoothed=pos_smoothed, position_joints=joints,
+        fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
+        moving=moving_bones(resampled), warnings=warnings,
     )
