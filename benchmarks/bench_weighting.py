@@ -11,6 +11,7 @@ takes with otherwise default settings, and the script prints per group:
 Usage: python benchmarks/bench_weighting.py [--groups N] [--iterations N]
 """
 import argparse
+import warnings
 import os
 import sys
 import time
@@ -46,6 +47,7 @@ def max_pos_step(p):
 
 
 def main():
+    warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser()
     ap.add_argument("--groups", type=int, default=0, help="first N groups only (0: all)")
     ap.add_argument("--iterations", type=int, default=100)
