@@ -326,7 +326,8 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
         out["phases"] = rows
         out["phase_source"] = {"effector": phases["effector"], "up": phases["up"],
                                "frames": {k: int(v) for k, v in phases["frames"].items()},
-                               "take_s": {k: round(float(tt[int(v)]), 4) for k, v in phases["frames"].items()}}
+                               "take_s": {k: round(float(tt[int(v)]), 4)
+                                          for k, v in phases["frames"].items()}}
     return out
 
 

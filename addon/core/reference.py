@@ -253,7 +253,8 @@ def _orders(orders, n_b):
         raise ValueError(f"{len(orders)} rotation orders for {n_b} bones")
     for b, o in enumerate(orders):
         if o not in EULER_ORDERS:
-            raise ValueError(f"bone {b}: unknown Euler order {o!r}; expected one of {', '.join(EULER_ORDERS)}")
+            raise ValueError(f"bone {b}: unknown Euler order {o!r}; "
+                             f"expected one of {', '.join(EULER_ORDERS)}")
     return orders
 
 

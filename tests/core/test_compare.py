@@ -180,7 +180,8 @@ def test_bones_are_picked_by_name(sample):
     assert c.flagged_bones == a.flagged_bones == ["Head"]
     np.testing.assert_allclose(c.deviation_deg, a.deviation_deg, atol=1e-9)
     with pytest.raises(ValueError, match="x: bone Head of the reference is missing"):
-        compare_take(ref, extra, take_name="x", fps=t.fps, bone_names=[n.replace("Head", "Skull") for n in names])
+        compare_take(ref, extra, take_name="x", fps=t.fps,
+                     bone_names=[n.replace("Head", "Skull") for n in names])
 
 
 def test_thresholds_change_what_is_flagged(sample):
@@ -285,7 +286,8 @@ def test_a_slower_take_is_called_slower_and_a_faster_one_faster(sample):
     for factor, verdict in ((1.4, "slower"), (1 / 1.4, "faster")):
         c = compare_take(ref, resample_rate(t.quats, t.fps, t.fps * factor), take_name="x", fps=t.fps)
         assert c.timing["total"]["verdict"] == verdict
-        assert c.timing["total"]["take_s"] == pytest.approx(factor * clean.timing["total"]["take_s"], abs=0.02)
+        total = clean.timing["total"]["take_s"]
+        assert c.timing["total"]["take_s"] == pytest.approx(factor * total, abs=0.02)
         # every stretch takes the factor times as long as in the unmodified take (+- 2 frames)
         for key in ("tenths", "phases"):
             for a, b in zip(clean.timing[key], c.timing[key]):
@@ -351,7 +353,8 @@ def test_slerp_and_rate_resampling_follow_a_constant_turn():
 
     def turn(t):
         t = np.asarray(t, dtype=float)
-        return axis_angle_to_quat(np.concatenate([omega * t[:, None], np.broadcast_to(axis, (len(t), 3))], -1))
+        aa = np.concatenate([omega * t[:, None], np.broadcast_to(axis, (len(t), 3))], -1)
+        return axis_angle_to_quat(aa)
 
     q = turn(np.arange(101) / 100.0)[:, None]  # (101, 1, 4): one second at 100 fps
     for fps in (30.0, 60.0, 240.0):
