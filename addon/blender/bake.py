@@ -4,7 +4,8 @@ The new armature copies the first take's armature data (its rest pose) and objec
 each bone gets the first take's rotation mode and is keyed on every frame, written in bulk.
 Pose-bone locations are in the bone's rest-local frame; the takes' root-location F-curves are in
 the same frame, so the averaged root location is written back as is (consistent as long as all
-takes share the first armature's rest pose).
+takes share the first armature's rest pose). The average is named ``<lead>_average``, its bones
+get their own colour and it is drawn in front (``mark_average``).
 """
 import numpy as np
 
@@ -55,6 +56,26 @@ def _link(obj, source, scene):
     scene.collection.objects.link(obj)
 
 
+AVERAGE_PALETTE = "THEME09"  # the bone colour that tells the average from its takes
+
+
+def average_name(lead_name: str) -> str:
+    """The name of the average of takes led by ``lead_name``: ``"<lead>_average"``."""
+    return f"{lead_name}_average"
+
+
+def mark_average(obj) -> None:
+    """Give the average's bones their own colour (Blender 4.0+ bone colour palettes) and draw
+    it in front of the takes, so it stands out among them."""
+    for bone in obj.data.bones:
+        color = getattr(bone, "color", None)
+        if color is not None:
+            color.palette = AVERAGE_PALETTE
+    if hasattr(obj.data, "show_bone_colors"):
+        obj.data.show_bone_colors = True
+    obj.show_in_front = True
+
+
 def remove_created(obj=None, armature=None, action=None):
     """Remove data made by ``bake_result`` (used when a run fails half way)."""
     import bpy
@@ -76,7 +97,7 @@ def bake_result(context, first, inputs, result, root_translation=True, name=None
     import bpy
     scene = context.scene
     view_layer = context.view_layer
-    base = name or f"{first.name}_average"
+    base = name or average_name(first.name)
     arm = first.data.copy()
     arm.name = base
     obj = action = None
@@ -85,6 +106,7 @@ def bake_result(context, first, inputs, result, root_translation=True, name=None
         obj.matrix_world = first.matrix_world.copy()
         _link(obj, first, scene)
         view_layer.update()  # builds obj.pose
+        mark_average(obj)
         for pb in obj.pose.bones:
             pb.rotation_mode = first.pose.bones[pb.name].rotation_mode
 

@@ -12,9 +12,42 @@ import bpy
 
 from .. import core
 from ..core.options import OptionError
-from ..core.progress import Tracker
+from ..core.progress import STAGES, Tracker
 from . import read_actions, run
 from .read_actions import InputError
+from .render.operators import PROP as RENDER_PROP
+
+# Progress text longer than this many characters drops the stage's detail (it must fit the
+# sidebar at its default width; the panel test measures it).
+PROGRESS_CHARS = 30
+
+
+def progress_text(event, stopping=False) -> str:
+    """Short text of a run's progress for the bar: ``"Averaging: round 12 of 100"``.
+
+    The stage's human name (``core.progress.STAGES``), its detail when both fit the sidebar,
+    never a raw cost. ``"Cancelling..."`` alone once a stop was asked for."""
+    if stopping:
+        return "Cancelling..."
+    if event is None:
+        return "Starting..."
+    label = STAGES.get(event.stage, (event.stage.replace("-", " ").capitalize(), 0))[0]
+    if event.message:
+        text = f"{label}: {event.message}"
+        if len(text) <= PROGRESS_CHARS:
+            return text
+    return label
+
+
+def input_problem(context):
+    """Why the selection cannot be averaged (one line), or None when it can."""
+    if getattr(context, "mode", "OBJECT") != "OBJECT":
+        return "Switch to Object Mode"
+    try:
+        read_actions.validate_objects(run.selected_armatures(context))
+    except InputError as exc:
+        return str(exc)
+    return None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -36,10 +69,12 @@ class Run:
         return 1.0 if self.done else self.tracker.fraction
 
     def text(self):
-        if self.stop:
-            return "Cancelling..."
-        event = self.tracker.last
-        return event.text() if event is not None else "Starting"
+        """The bar's text (short: it must fit the sidebar)."""
+        return progress_text(self.tracker.last, self.stop)
+
+    @property
+    def percent(self) -> int:
+        return int(round(100 * self.factor))
 
     def progress(self, event):
         self.tracker.update(event)
@@ -100,10 +135,13 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         if _current_run is not None:
             cls.poll_message_set("An average is already running")
             return False
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode")
+        if context.scene is None:
             return False
-        return context.scene is not None
+        problem = input_problem(context)
+        if problem:
+            cls.poll_message_set(problem)
+            return False
+        return True
 
     @staticmethod
     def _settings(context):
@@ -111,7 +149,10 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         fps = context.scene.render.fps / context.scene.render.fps_base
         return settings.to_options(fps), settings.report_dir
 
-    def _report_outcome(self, outcome):
+    def _report_outcome(self, context, outcome):
+        settings = getattr(context.scene, "average_actions", None)
+        if settings is not None and getattr(settings, "takes_after_run", "KEEP") == "HIDE":
+            set_takes_hidden(context, outcome.object, True)
         for w in outcome.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, run.summary_text(outcome))
@@ -127,7 +168,7 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         except core.Cancelled:
             self.report({"INFO"}, "Average Actions cancelled")
             return {"CANCELLED"}
-        self._report_outcome(outcome)
+        self._report_outcome(context, outcome)
         return {"FINISHED"}
 
     def invoke(self, context, event):
@@ -170,7 +211,7 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         if not state.done:
             context.window_manager.progress_update(100.0 * state.factor)
             if context.workspace is not None:
-                context.workspace.status_text_set(f"Average Actions: {state.text()}")
+                context.workspace.status_text_set(status_text(state))
             _redraw(context)
             return {"RUNNING_MODAL"}
         self._thread.join()
@@ -191,7 +232,7 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         except Exception as exc:
             self.report({"ERROR"}, f"Average Actions failed: {exc}")
             return {"CANCELLED"}
-        self._report_outcome(outcome)
+        self._report_outcome(context, outcome)
         return {"FINISHED"}
 
     def cancel(self, context):
@@ -200,4 +241,137 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         self._end(context)
 
 
-CLASSES = (ANIM_OT_average_actions,)
+def status_text(state) -> str:
+    """The status bar's text while a run is going (it has the room for the detail)."""
+    if state.stop:
+        return "Average Actions: Cancelling..."
+    event = state.tracker.last
+    detail = event.text() if event is not None else "Starting..."
+    return f"Average Actions: {detail} ({state.percent} %), Esc to cancel"
+
+
+class ANIM_OT_average_actions_cancel(bpy.types.Operator):
+    """Stop the running average; nothing is added to the file"""
+    bl_idname = "anim.average_actions_cancel"
+    bl_label = "Cancel Average"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        state = _current_run
+        if state is None:
+            cls.poll_message_set("No average is running")
+            return False
+        if state.stop:
+            cls.poll_message_set("Already cancelling")
+            return False
+        return True
+
+    def execute(self, context):
+        _current_run.stop = True
+        _redraw(context)
+        return {"FINISHED"}
+
+
+# ---------------------------------------------------------------------------------------------
+# The takes: the lead take, hiding and showing the takes of an average
+
+def last_average(context):
+    """The armature made by the last run (or the active one when it is an average), or None."""
+    settings = getattr(context.scene, "average_actions", None)
+    candidates = []
+    if settings is not None and settings.last_object:
+        candidates.append(bpy.data.objects.get(settings.last_object))
+    candidates.append(getattr(context, "active_object", None))
+    for obj in candidates:
+        if obj is not None and run.is_result(obj):
+            return obj
+    return None
+
+
+def takes_of(average):
+    """The take objects an average was made from (those still in the file)."""
+    import json
+    if average is None or RENDER_PROP not in average:
+        return []
+    try:
+        names = json.loads(average[RENDER_PROP]).get("takes", [])
+    except (TypeError, ValueError):
+        return []
+    return [bpy.data.objects[n] for n in names if n in bpy.data.objects]
+
+
+def set_takes_hidden(context, average, hidden: bool) -> int:
+    """Hide (or show) the takes of ``average`` in the viewport; return how many changed."""
+    n = 0
+    for obj in takes_of(average):
+        if obj.name not in context.view_layer.objects:
+            continue
+        if obj.hide_get() != hidden:
+            obj.hide_set(hidden)
+            n += 1
+    return n
+
+
+class ANIM_OT_average_actions_hide_takes(bpy.types.Operator):
+    """Hide the takes of the last average (or show them again) so the average stands alone"""
+    bl_idname = "anim.average_actions_hide_takes"
+    bl_label = "Hide Takes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    hide: bpy.props.BoolProperty(name="Hide", default=True,
+                                 description="Hide the takes (off: show them again)")
+
+    @classmethod
+    def description(cls, context, properties):
+        return ("Hide the takes of the last average so it stands alone" if properties.hide
+                else "Show the takes of the last average again")
+
+    @classmethod
+    def poll(cls, context):
+        avg = last_average(context)
+        if avg is None:
+            cls.poll_message_set("No average yet: run Average Actions first")
+            return False
+        if not takes_of(avg):
+            cls.poll_message_set("The takes of this average are no longer in the file")
+            return False
+        return True
+
+    def execute(self, context):
+        avg = last_average(context)
+        n = set_takes_hidden(context, avg, self.hide)
+        self.report({"INFO"}, f"{'Hid' if self.hide else 'Showed'} {n} takes of '{avg.name}'")
+        return {"FINISHED"}
+
+
+class ANIM_OT_average_actions_make_lead(bpy.types.Operator):
+    """Make this take the lead: the average uses its rest pose, name and place"""
+    bl_idname = "anim.average_actions_make_lead"
+    bl_label = "Make Lead"
+    bl_options = {"REGISTER", "UNDO"}
+
+    name: bpy.props.StringProperty(name="Take", description="The armature to lead")
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = bpy.data.objects.get(self.name)
+        if obj is None or obj.type != "ARMATURE" or obj.name not in context.view_layer.objects:
+            self.report({"ERROR"}, f"No armature '{self.name}' in this view layer")
+            return {"CANCELLED"}
+        if run.is_result(obj):
+            self.report({"ERROR"}, f"'{obj.name}' is an average, not a take")
+            return {"CANCELLED"}
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        return {"FINISHED"}
+
+
+CLASSES = (ANIM_OT_average_actions, ANIM_OT_average_actions_cancel,
+           ANIM_OT_average_actions_hide_takes, ANIM_OT_average_actions_make_lead)

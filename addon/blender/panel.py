@@ -1,20 +1,128 @@
 """The sidebar: 3D Viewport > Sidebar > Average.
 
-A main panel (the takes, the button, the result) with collapsible sub-panels: Settings, Advanced
-(closed by default), Report and Render. The panels only draw; the operators and the run live in
-``operators``, ``report_ui``, ``render/operators`` and ``run``. Nothing imports this module but
-``registration``.
+A main panel (the takes, the button or the progress bar, the result) with collapsible
+sub-panels: Settings, Advanced (closed by default), Report and Render (closed by default).
+The panels only draw; the operators and the run live in ``operators``, ``report_ui``,
+``import_ui``, ``render/operators`` and ``run``. Every text the panels draw comes from a pure
+function here (``take_rows``, ``summary_lines``, ...) so the tests can measure it against the
+sidebar's default width. Nothing imports this module but ``registration`` and the tests.
 """
+from dataclasses import dataclass
 from pathlib import Path
 
 import bpy
 
 from ..core.options import AverageOptions, settings_of
-from . import action_compat, operators, read_actions, report_ui, run
+from . import action_compat, import_ui, operators, read_actions, report_ui, run
 from .render import operators as render_operators
 
 PANEL_ID = "VIEW3D_PT_average_actions"
 CATEGORY = "Average"
+MAX_ROWS = 8  # takes listed one per row; more are summed up in one line
+
+# Texts drawn as they are (the tests measure them with the others).
+HINT_SELECT = "Select the takes' armatures"
+HINT_ONE_MORE = "Select one more take"
+HINT_LEAD = "Lead take: rest pose and name"
+HINT_IMPORT = "Import Takes..."
+
+
+@dataclass(frozen=True)
+class TakeRow:
+    """One row of the takes list: the armature's name, the text shown, its icon and state."""
+    name: str
+    text: str
+    icon: str
+    lead: bool
+    ok: bool
+
+
+def _fps_text(fps: float) -> str:
+    return f"{fps:.3g} fps" if abs(fps - round(fps)) > 1e-6 else f"{int(round(fps))} fps"
+
+
+def take_text(name: str, frames: int | None, fps: float | None, problem: str = "") -> str:
+    """``"kick_01  240 fr, 100 fps"``; ``"kick_01: no action"`` when it cannot be used."""
+    if problem:
+        return f"{name}: {problem}"
+    return f"{name}  {frames} fr, {_fps_text(fps)}"
+
+
+def scene_fps(scene) -> float:
+    return scene.render.fps / scene.render.fps_base
+
+
+def take_rows(context) -> list:
+    """The rows of the takes list: the selected armatures in take order (the lead first),
+    averages made earlier left out."""
+    fps = scene_fps(context.scene)
+    rows = []
+    for k, obj in enumerate(run.selected_armatures(context)):
+        action = action_compat.active_action(obj)
+        take_fps = float(obj.get(import_ui.FPS_PROP, fps))
+        if action is None:
+            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, "no action"), "ERROR",
+                                k == 0, False))
+            continue
+        if action_compat.keyframe_count(obj) == 0:
+            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, "no keys"), "ERROR",
+                                k == 0, False))
+            continue
+        start, end = read_actions.frame_range(action)
+        rows.append(TakeRow(obj.name, take_text(obj.name, end - start + 1, take_fps),
+                            "SOLO_ON" if k == 0 else "ARMATURE_DATA", k == 0, True))
+    return rows
+
+
+def left_out_text(n: int) -> str:
+    """``"1 average left out"`` / ``"3 averages left out"``; empty for 0."""
+    if n <= 0:
+        return ""
+    return f"{n} average{'' if n == 1 else 's'} left out"
+
+
+def more_text(n: int) -> str:
+    return f"+ {n} more take{'' if n == 1 else 's'}"
+
+
+def short_problem(context, rows) -> str:
+    """The reason the button is disabled, short enough for the sidebar (the tooltip of the
+    button has the full sentence); empty when it can run."""
+    if operators.current_run() is not None:
+        return ""
+    if context.mode != "OBJECT":
+        return "Switch to Object Mode"
+    if not rows:
+        return HINT_SELECT
+    if len(rows) == 1:
+        return HINT_ONE_MORE
+    return ""
+
+
+def rounds_text(iterations: int, converged: bool) -> str:
+    return f"{iterations} round{'' if iterations == 1 else 's'}, {'settled' if converged else 'not settled'}"
+
+
+def degrees_text(degrees: float, distance: float) -> str:
+    """``"3.2° (0.049e-3)"``: the mean angle to the takes and the normalized distance x 10^-3."""
+    return f"{degrees:.1f}\u00b0 ({distance * 1e3:.3f}e-3)"
+
+
+def summary_lines(settings) -> list:
+    """``[(text, icon), ...]`` of the last run's result as the panel shows it."""
+    if not settings.has_result:
+        return []
+    lines = [
+        (settings.last_object, "CHECKMARK"),
+        (f"{settings.last_takes} takes, {settings.last_frames} frames", "NONE"),
+        (rounds_text(settings.last_iterations, settings.last_converged), "NONE"),
+        ("Mean " + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
+        (f"Worst: {settings.last_worst_bone} "
+         + degrees_text(settings.last_worst_degrees, settings.last_worst_distance), "NONE"),
+    ]
+    if settings.last_warning:
+        lines.append((settings.last_warning, "ERROR"))
+    return lines
 
 
 def _split(layout):
@@ -25,29 +133,39 @@ def _split(layout):
 
 
 def draw_inputs(layout, context, settings):
-    arms = run.selected_armatures(context)
-    left_out = [o.name for o in context.selected_objects if run.is_result(o)]
+    rows = take_rows(context)
+    left_out = sum(1 for o in context.selected_objects if run.is_result(o))
     col = layout.column(align=True)
-    if not arms:
-        col.label(text="Select the takes' armatures", icon="INFO")
-    for k, o in enumerate(arms):
-        action = action_compat.active_action(o)
-        if action is None:
-            col.label(text=f"{o.name}: no action", icon="ERROR")
-            continue
-        start, end = read_actions.frame_range(action)
-        icon = "PINNED" if k == 0 else "ARMATURE_DATA"
-        col.label(text=f"{o.name}  {end - start + 1} frames", icon=icon)
-    if len(arms) == 1:
-        col.label(text="Select one more take", icon="INFO")
+    for r in rows[:MAX_ROWS]:
+        row = col.row(align=True)
+        row.label(text=r.text, icon=r.icon)
+        if r.lead:
+            row.label(text="", icon="BLANK1")
+        elif r.ok:
+            op = row.operator(operators.ANIM_OT_average_actions_make_lead.bl_idname, text="",
+                              icon="SOLO_OFF")
+            op.name = r.name
+    if len(rows) > MAX_ROWS:
+        col.label(text=more_text(len(rows) - MAX_ROWS), icon="THREE_DOTS")
+    if len(rows) >= 2:
+        col.label(text=HINT_LEAD, icon="INFO")
     if left_out:
-        col.label(text=f"Averages left out: {len(left_out)}", icon="HIDE_ON")
+        col.label(text=left_out_text(left_out), icon="HIDE_ON")
+    problem = short_problem(context, rows)
+    if problem:
+        layout.label(text=problem, icon="INFO")
+    if len(rows) < 2:
+        layout.operator(import_ui.ANIM_OT_average_actions_import_takes.bl_idname, text=HINT_IMPORT,
+                        icon="IMPORT")
 
 
 def draw_run(layout, context, settings):
     state = operators.current_run()
     if state is not None:
-        layout.progress(factor=state.factor, type="BAR", text=state.text())
+        row = layout.row(align=True)
+        row.progress(factor=state.factor, type="BAR", text=state.text())
+        if not state.stop:
+            row.operator(operators.ANIM_OT_average_actions_cancel.bl_idname, text="", icon="X")
         return
     row = layout.row()
     row.scale_y = 1.4
@@ -55,19 +173,22 @@ def draw_run(layout, context, settings):
 
 
 def draw_summary(layout, context, settings):
-    if not settings.has_result:
+    lines = summary_lines(settings)
+    if not lines:
         return
     box = layout.box()
-    box.label(text=settings.last_object, icon="CHECKMARK")
     col = box.column(align=True)
-    state = "converged" if settings.last_converged else "did not converge"
-    col.label(text=f"{settings.last_takes} takes, {settings.last_frames} frames")
-    col.label(text=f"{settings.last_iterations} rounds, {state}")
-    col.label(text=f"Mean deviation {settings.last_mean_degrees:.1f}\u00b0")
-    col.label(text=f"Distance {settings.last_mean_distance * 1e3:.3f}e-3")
-    col.label(text=f"Worst: {settings.last_worst_bone} {settings.last_worst_degrees:.1f}\u00b0")
-    if settings.last_warning:
-        col.label(text=settings.last_warning, icon="ERROR")
+    for text, icon in lines:
+        col.label(text=text, icon=icon)
+    row = box.row(align=True)
+    row.operator(report_ui.ANIM_OT_average_actions_open_report.bl_idname, icon="URL")
+    avg = operators.last_average(context)
+    takes = operators.takes_of(avg)
+    hidden = bool(takes) and all(o.hide_get() for o in takes if o.name in context.view_layer.objects)
+    op = row.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
+                      text="Show Takes" if hidden else "Hide Takes",
+                      icon="HIDE_OFF" if hidden else "HIDE_ON")
+    op.hide = not hidden
 
 
 def _props(layout, settings, advanced):
@@ -78,6 +199,8 @@ def _props(layout, settings, advanced):
         if name == "seed" and settings.init != "random":
             continue
         col.prop(settings, name)
+    if not advanced:
+        col.prop(settings, "takes_after_run", text="Takes After")
 
 
 class VIEW3D_PT_average_actions(bpy.types.Panel):
@@ -101,12 +224,55 @@ class _SubPanel:
     bl_parent_id = PANEL_ID
 
 
+def draw_settings(layout, context):
+    _props(layout, context.scene.average_actions, advanced=False)
+
+
+def draw_advanced(layout, context):
+    _props(layout, context.scene.average_actions, advanced=True)
+
+
+def draw_report(layout, context):
+    settings = context.scene.average_actions
+    _split(layout).prop(settings, "report_dir", text="Folder")
+    if settings.last_report:
+        layout.prop(settings, "report_path", text="", icon="FILE_BLEND")
+    row = layout.row(align=True)
+    row.operator(report_ui.ANIM_OT_average_actions_open_report.bl_idname, icon="URL")
+    row.operator(report_ui.ANIM_OT_average_actions_open_folder.bl_idname, icon="FILE_FOLDER")
+
+
+def draw_render(layout, context):
+    s = context.scene.average_actions_render
+    col = _split(layout)
+    col.prop(s, "engine")
+    row = col.row(align=True)
+    row.prop(s, "width", text="Size")
+    row.prop(s, "height", text="")
+    if s.engine != "WORKBENCH":
+        col.prop(s, "samples")
+    col.prop(s, "layout")
+    col.prop(s, "frames")
+    col.prop(s, "frame_step")
+    col.prop(s, "output_dir")
+    if s.running:
+        layout.progress(factor=s.progress / 100.0, type="BAR",
+                        text=render_operators.progress_text(s.running, s.progress))
+        return
+    col = layout.column(align=True)
+    col.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
+    col.operator(render_operators.RENDER_OT_average_actions_turntable.bl_idname, icon="RENDER_ANIMATION")
+    col.operator(render_operators.RENDER_OT_average_actions_open_renders.bl_idname, icon="FILE_FOLDER")
+    if s.last_output:
+        layout.label(text=Path(s.last_output).name, icon="FILE_FOLDER")
+
+
 class VIEW3D_PT_average_actions_settings(_SubPanel, bpy.types.Panel):
     bl_idname = "VIEW3D_PT_average_actions_settings"
     bl_label = "Settings"
 
     def draw(self, context):
-        _props(self.layout, context.scene.average_actions, advanced=False)
+        draw_settings(self.layout, context)
 
 
 class VIEW3D_PT_average_actions_advanced(_SubPanel, bpy.types.Panel):
@@ -115,7 +281,7 @@ class VIEW3D_PT_average_actions_advanced(_SubPanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        _props(self.layout, context.scene.average_actions, advanced=True)
+        draw_advanced(self.layout, context)
 
 
 class VIEW3D_PT_average_actions_report(_SubPanel, bpy.types.Panel):
@@ -123,11 +289,7 @@ class VIEW3D_PT_average_actions_report(_SubPanel, bpy.types.Panel):
     bl_label = "Report"
 
     def draw(self, context):
-        settings = context.scene.average_actions
-        _split(self.layout).prop(settings, "report_dir", text="Folder")
-        self.layout.operator(report_ui.ANIM_OT_average_actions_open_report.bl_idname, icon="URL")
-        if settings.last_report:
-            self.layout.label(text=Path(settings.last_report).parent.name, icon="FILE_FOLDER")
+        draw_report(self.layout, context)
 
 
 class VIEW3D_PT_average_actions_render(_SubPanel, bpy.types.Panel):
@@ -136,27 +298,25 @@ class VIEW3D_PT_average_actions_render(_SubPanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        s = context.scene.average_actions_render
-        col = _split(self.layout)
-        col.prop(s, "engine")
-        row = col.row(align=True)
-        row.prop(s, "width", text="Size")
-        row.prop(s, "height", text="")
-        if s.engine != "WORKBENCH":
-            col.prop(s, "samples")
-        col.prop(s, "layout")
-        col.prop(s, "frames")
-        col.prop(s, "frame_step")
-        col.prop(s, "output_dir")
-        if s.running:
-            self.layout.progress(factor=s.progress / 100.0, type="BAR",
-                                 text=f"Rendering: {s.progress}%")
-            return
-        col = self.layout.column(align=True)
-        col.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
-        col.operator(render_operators.RENDER_OT_average_actions_turntable.bl_idname, icon="RENDER_ANIMATION")
-        if s.last_output:
-            self.layout.label(text=Path(s.last_output).name, icon="FILE_FOLDER")
+        draw_render(self.layout, context)
+
+
+# every draw function, for the tests: (panel class, draw(layout, context))
+DRAWS = (
+    (VIEW3D_PT_average_actions, lambda layout, context: VIEW3D_PT_average_actions.draw(
+        _Holder(layout), context)),
+    (VIEW3D_PT_average_actions_settings, draw_settings),
+    (VIEW3D_PT_average_actions_advanced, draw_advanced),
+    (VIEW3D_PT_average_actions_report, draw_report),
+    (VIEW3D_PT_average_actions_render, draw_render),
+)
+
+
+class _Holder:
+    """Stands for a panel when its ``draw`` is called with another layout."""
+
+    def __init__(self, layout):
+        self.layout = layout
 
 
 CLASSES = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,

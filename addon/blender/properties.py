@@ -76,6 +76,17 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
                         "sub-folder named after the result (// is the blend file's folder; an "
                         "unsaved file uses the system's temporary folder)"),
         "last_report": StringProperty(name="Last Report", default="", subtype="FILE_PATH"),
+        # read-only copy of last_report for the panel: the path can be copied (Ctrl+C) but
+        # not edited by mistake
+        "report_path": StringProperty(
+            name="Report", get=lambda self: self.last_report,
+            description="The last run's report page. Hover and press Ctrl+C to copy the path"),
+        "takes_after_run": EnumProperty(
+            name="Takes After a Run", default="KEEP",
+            items=(("KEEP", "Keep Shown", "Leave the takes shown beside the average", 0),
+                   ("HIDE", "Hide", "Hide the takes so the average stands alone (Show Takes "
+                                    "brings them back)", 1)),
+            description="What happens to the takes once the average is made"),
         # Summary of the last run.
         "has_result": BoolProperty(name="Has Result", default=False),
         "last_object": StringProperty(name="Result Object", default=""),

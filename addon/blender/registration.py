@@ -1,15 +1,16 @@
 """Register and unregister every class of the extension.
 
 Each module in ``MODULES`` has ``CLASSES`` (registered in order) and may have ``register()`` /
-``unregister()`` for anything else. The panel comes last: it draws the others' operators.
+``unregister()`` for anything else. The panel and the menu entries come last: they draw the
+others' operators.
 """
 import bpy
 from bpy.app.handlers import persistent
 
-from . import operators, panel, properties, report_ui
+from . import import_ui, menus, operators, panel, properties, report_ui
 from .render import operators as render_operators
 
-MODULES = [properties, operators, report_ui, render_operators, panel]
+MODULES = [properties, operators, report_ui, import_ui, render_operators, panel, menus]
 
 _registered = []
 

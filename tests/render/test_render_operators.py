@@ -53,6 +53,7 @@ def test_operator_reports_a_failure(registered, fresh_scene, tmp_path):
     import bpy
     from addon.blender.render import operators
     _, names, n = fresh_scene
+    operators.remember_result(bpy.data.objects[names[0]], [names[1]])  # the buttons need an average
     bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
     s = bpy.context.scene.average_actions_render
     s.output_dir = str(tmp_path)

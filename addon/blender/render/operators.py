@@ -32,6 +32,25 @@ def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> No
     })
 
 
+def find_average(context):
+    """The average the render buttons would render (the last run's, else the active armature
+    when it carries the render data of an average), or None before any average exists."""
+    aa = getattr(context.scene, "average_actions", None)
+    candidates = []
+    if aa is not None and getattr(aa, "has_result", False) and aa.last_object:
+        candidates.append(bpy.data.objects.get(aa.last_object))
+    candidates.append(getattr(context, "active_object", None))
+    for obj in candidates:
+        if obj is not None and obj.type == "ARMATURE" and PROP in obj:
+            return obj
+    return None
+
+
+def progress_text(kind: str, percent: int) -> str:
+    """The render bar's text: ``"Kick Frames: 40 %"``."""
+    return f"{RENDER_KIND_LABELS.get(kind, kind)}: {int(percent)} %"
+
+
 def render_inputs(context):
     """``(average_obj, take_objs, paths, take_lengths)`` for the render operators."""
     scene = context.scene
@@ -90,7 +109,19 @@ class _RenderOperator:
     @classmethod
     def poll(cls, context):
         s = getattr(context.scene, "average_actions_render", None)
-        return s is not None and not s.running
+        if s is None:
+            return False
+        if s.running:
+            cls.poll_message_set(f"Rendering {RENDER_KIND_LABELS.get(s.running, s.running)}: "
+                                 "wait or press Esc")
+            return False
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode")
+            return False
+        if find_average(context) is None:
+            cls.poll_message_set("No average yet: run Average Actions first")
+            return False
+        return True
 
     def _outputs_text(self, manifest):
         m = manifest[self.kind]
@@ -157,9 +188,10 @@ class _RenderOperator:
         pct = int(100 * self._child.fraction())
         settings.progress = pct
         context.window_manager.progress_update(pct)
+        detail = self._child.progress[3]
         context.workspace.status_text_set(
-            f"Average Actions: rendering {RENDER_KIND_LABELS[self.kind].lower()} "
-            f"({self._child.progress[3]}), Esc to cancel")
+            f"Average Actions: rendering {RENDER_KIND_LABELS[self.kind]}"
+            f"{f' ({detail})' if detail else ''}, {pct} %, Esc to cancel")
         _redraw(context)
         if not done:
             return {"RUNNING_MODAL"}
@@ -195,4 +227,33 @@ class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
     kind = "turntable"
 
 
-CLASSES = (RENDER_OT_average_actions_kick_frames, RENDER_OT_average_actions_turntable)
+class RENDER_OT_average_actions_open_renders(bpy.types.Operator):
+    """Open the folder of the last renders (stills, contact sheet, turntable) in the file manager"""
+    bl_idname = "render.average_actions_open_renders"
+    bl_label = "Open Renders Folder"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        s = getattr(context.scene, "average_actions_render", None)
+        if s is None or not s.last_output:
+            cls.poll_message_set("Nothing rendered yet: render Kick Frames or a Turntable first")
+            return False
+        return True
+
+    def execute(self, context):
+        from .. import report_ui
+        folder = Path(context.scene.average_actions_render.last_output)
+        if not folder.is_dir():
+            self.report({"ERROR"}, f"The folder {folder} no longer exists; render again")
+            return {"CANCELLED"}
+        if not report_ui.open_path(os.fspath(folder)):
+            self.report({"ERROR"}, f"No file manager could be asked to open the folder; it is "
+                                   f"{folder}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Asked the system to open the folder {folder}")
+        return {"FINISHED"}
+
+
+CLASSES = (RENDER_OT_average_actions_kick_frames, RENDER_OT_average_actions_turntable,
+           RENDER_OT_average_actions_open_renders)
