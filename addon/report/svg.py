@@ -86,8 +86,8 @@ def fmt_tick(v: float) -> str:
     return f"{v:.3g}"
 
 
-def _num(v: float) -> str:
-    """Compact coordinate."""
+def coord(v: float) -> str:
+    """A pixel coordinate as written: one decimal, no trailing ".0", never "-0"."""
     s = f"{v:.1f}"
     return "0" if s in ("-0.0", "0.0") else (s[:-2] if s.endswith(".0") else s)
 
@@ -166,7 +166,7 @@ class Frame:
         out.append(f'<rect class="plotbg" x="{left}" y="{top}" width="{right - left}" '
                    f'height="{bottom - top}" />')
         for t in yticks:
-            y = _num(self.py(t))
+            y = coord(self.py(t))
             out.append(f'<line class="grid" x1="{left}" y1="{y}" x2="{right}" y2="{y}" />')
             out.append(f'<text class="tick" x="{left - 4}" y="{y}" text-anchor="end" '
                        f'dominant-baseline="middle">{esc(yfmt(t))}</text>')
@@ -184,7 +184,7 @@ class Frame:
         right = self.width - self.mr
         top, bottom = self.mt, self.height - self.mb
         for t in xticks:
-            x = _num(self.px(t))
+            x = coord(self.px(t))
             out.append(f'<line class="grid" x1="{x}" y1="{top}" x2="{x}" y2="{bottom}" />')
             out.append(f'<text class="tick" x="{x}" y="{bottom + 12}" '
                        f'text-anchor="middle">{esc(fmt_tick(t))}</text>')
@@ -196,11 +196,11 @@ class Frame:
     def polylines(self, xs, ys, cls, title, max_jump=None, extra="") -> str:
         out = []
         for run in segments(xs, ys, max_jump=max_jump):
-            pts = " ".join(f"{_num(self.px(x))},{_num(self.py(y))}" for x, y in run)
+            pts = " ".join(f"{coord(self.px(x))},{coord(self.py(y))}" for x, y in run)
             if len(run) == 1:  # a lone point: draw a dot so it stays visible
                 x, y = run[0]
-                out.append(f'<circle class="{cls} dot" cx="{_num(self.px(x))}" '
-                           f'cy="{_num(self.py(y))}" r="1.5"{extra}><title>{esc(title)}'
+                out.append(f'<circle class="{cls} dot" cx="{coord(self.px(x))}" '
+                           f'cy="{coord(self.py(y))}" r="1.5"{extra}><title>{esc(title)}'
                            f'</title></circle>')
             else:
                 out.append(f'<polyline class="{cls}" points="{pts}"{extra}><title>'
@@ -217,7 +217,7 @@ def legend_bar(vmax: float, width=260, label="", fmt=lambda v: f"{v:.3f}", gid="
     for f in (0.0, 0.5, 1.0):
         x = 10 + f * (width - 20)
         anchor = "start" if f == 0 else ("end" if f == 1 else "middle")
-        ticks.append(f'<text class="tick" x="{_num(x)}" y="{h - 2}" text-anchor="{anchor}">'
+        ticks.append(f'<text class="tick" x="{coord(x)}" y="{h - 2}" text-anchor="{anchor}">'
                      f'{esc(fmt(f * vmax))}</text>')
     return (f'<svg class="legend" viewBox="0 0 {width} {h}" '
             f'width="{width}" height="{h}" role="img" aria-label="colour scale {esc(label)}">'

@@ -8,7 +8,7 @@ from .. import euler as _curves
 from ..data import ReportData
 from ..format import data_value, esc, fmt_e3
 from ..groups import group_bones
-from ..svg import TAKE_COLOURS, Frame, decimate_index, nice_ticks
+from ..svg import TAKE_COLOURS, Frame, coord, decimate_index, fmt_tick, nice_ticks
 from ..thin import thin_lines
 
 MAX_PLOT_POINTS = 400  # frames drawn per line at most (evenly spread, first and last kept)
@@ -53,11 +53,23 @@ LEGEND = ('<div class="plotlegend"><span class="sw take"></span>takes (thin)'
 
 
 def _x_axis(ticks_x: list, xlim: tuple) -> str:
-    """The x axis all plots share, defined once (a zero-size svg) and used by every plot."""
+    """The x axis all plots share, defined once (in a zero-size svg) and used by every plot.
+
+    A ``<use>`` copy is not styled by the page's CSS selectors, so the colours and sizes of the
+    grid lines and labels (those of ``svg .grid`` and ``svg .tick`` in ``page.CSS``) are
+    attributes here."""
     fr = Frame(WIDTH, HEIGHT, xlim, (0.0, 1.0), margin=MARGIN)
+    top, bottom, right = fr.mt, fr.height - fr.mb, fr.width - fr.mr
+    xs = [(coord(fr.px(t)), fmt_tick(t)) for t in ticks_x]
+    lines = "".join(f'<line class="grid" x1="{x}" y1="{top}" x2="{x}" y2="{bottom}" />'
+                    for x, _ in xs)
+    labels = "".join(f'<text class="tick" x="{x}" y="{bottom + 12}" text-anchor="middle">'
+                     f'{esc(label)}</text>' for x, label in xs)
     return ('<svg class="shared" width="0" height="0" aria-hidden="true" '
             'style="position:absolute;width:0;height:0;overflow:hidden">'
-            f'<defs><g id="{X_AXIS_ID}">{fr.x_axis(ticks_x, xlabel="frame")}</g></defs></svg>')
+            f'<defs><g id="{X_AXIS_ID}"><g stroke="#eaecf0" stroke-width="0.6">{lines}</g>'
+            f'<g font-size="10" fill="#667085">{labels}<text class="axlabel" x="{right}" '
+            f'y="{fr.height - 1}" text-anchor="end">frame</text></g></g></defs></svg>')
 
 
 def _plot(d: ReportData, b: int, axis: str, series: list, keep: list, xs: np.ndarray,
