@@ -66,6 +66,8 @@ class ReportData:
     raw: np.ndarray  # (L, B, 4)
     resampled: np.ndarray  # (K, L, B, 4)
     spread_deg: np.ndarray  # (L, B)
+    bone_deviation: np.ndarray  # (B,) mean of spread_deg over the frames (NaN: none finite)
+    mean_deviation: float | None  # mean of spread_deg over frames and bones
 
     @property
     def K(self) -> int:
@@ -124,6 +126,8 @@ class ReportData:
             bone_orders = _euler.bone_orders(settings, bones)
         md = m["mean_distance"]
         mean_exact = _exact(m["bone_mean"])
+        spread = np.asarray(result.spread_deg, dtype=float)
+        bone_dev, mean_dev = deviations(spread)
         return cls(
             bones=bones, takes=takes, lengths=[int(v) for v in result.take_lengths],
             mode=str(m["mode"]), iterations=int(m["iterations"]), converged=bool(m["converged"]),
@@ -139,8 +143,27 @@ class ReportData:
             smoothed=np.asarray(result.smoothed, dtype=float),
             raw=np.asarray(result.raw, dtype=float),
             resampled=np.asarray(result.resampled, dtype=float),
-            spread_deg=np.asarray(result.spread_deg, dtype=float),
+            spread_deg=spread, bone_deviation=bone_dev, mean_deviation=mean_dev,
         )
+
+    @property
+    def most_deviating(self):
+        """The bone with the largest mean deviation in degrees (None if no value is finite)."""
+        ok = np.isfinite(self.bone_deviation)
+        return int(np.argmax(np.where(ok, self.bone_deviation, -np.inf))) if ok.any() else None
+
+
+def deviations(spread_deg: np.ndarray) -> tuple:
+    """``(per bone (B,), overall)`` means of ``spread_deg`` (L, B) over its finite values: the
+    mean angle in degrees between the average and the take frames aligned to it (over frames,
+    then over frames and bones); NaN / None where no value is finite."""
+    ok = np.isfinite(spread_deg)
+    vals = np.where(ok, spread_deg, 0.0)
+    count = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per_bone = np.where(count > 0, vals.sum(axis=0) / np.maximum(count, 1), np.nan)
+    overall = float(vals.sum() / ok.sum()) if ok.any() else None
+    return per_bone, overall
 
 
 def worst_bones(means) -> list:

@@ -167,6 +167,57 @@ def test_summary_numbers(standard):
         assert shown == f"{m['seconds'][stage]:.3f}"
 
 
+def test_summary_mean_deviation_in_degrees(tmp_path):
+    """Beside the normalized distance: the mean of spread_deg over frames and bones, and the
+    least consistent bone's own mean, in degrees; the bone that deviates most in degrees is
+    named when it is another one."""
+    r = make_result(K=4, B=5, L=30, seed=4)
+    m = _metrics(r)
+    worst = max(range(5), key=lambda b: m["bone_mean"][b])
+    other = (worst + 1) % 5
+    for most in (other, worst):
+        r.spread_deg[:] = np.linspace(1.0, 3.0, 30)[:, None] * (1 + np.arange(5)) / 5
+        r.spread_deg[:, most] += 10.0
+        tree = _write(tmp_path / str(most), r)[2]
+        sp = r.spread_deg
+        dev = tree.find(id="sum-deviation")
+        assert dev.text == f"{sp.mean():.1f}" and float(dev.attrs["data-v"]) == pytest.approx(sp.mean())
+        assert "\u00b0 mean deviation" in dev.parent.text
+        w = tree.find(id="sum-worst-deviation")
+        assert w.text == f"{sp[:, worst].mean():.1f}"
+        assert float(w.attrs["data-v"]) == pytest.approx(sp[:, worst].mean())
+        named = tree.find(id="sum-most-deviating")
+        if most == worst:
+            assert named is None
+        else:
+            assert named.text == r.bone_names[most]
+            assert named.attrs["href"] == f"#bone-{most}"
+            assert tree.find(id="sum-most-deviation").text == f"{sp[:, most].mean():.1f}"
+
+
+def test_summary_deviation_without_finite_spread_is_na(tmp_path):
+    r = make_result(K=2, B=3, L=12)
+    r.spread_deg[:] = np.nan
+    page, text, tree = _write(tmp_path, r)
+    assert tree.find(id="sum-deviation").text == "n/a"
+    assert tree.find(id="sum-deviation").attrs["data-v"] == ""
+    assert tree.find(id="sum-most-deviating") is None
+    _assert_clean(text, tree)
+
+
+def test_report_needs_an_average_result(tmp_path):
+    with pytest.raises(TypeError, match="expected an AverageResult, got dict"):
+        write_report(tmp_path, {"bone_names": ["Hips"]})
+
+
+def test_report_names_a_field_of_the_wrong_shape(tmp_path):
+    r = make_result(K=3, B=2, L=20, bones=["Hips", "Head"])
+    r.bone_std = r.bone_std[:1]
+    with pytest.raises(ValueError, match=r"result\.bone_std has shape \(1,\), expected \(2,\)"):
+        write_report(tmp_path, r)
+    assert not (tmp_path / "report.html").exists()
+
+
 def test_convergence_curve_equals_cost_history(standard):
     r, page, text, tree = standard
     m = _metrics(r)

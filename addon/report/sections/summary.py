@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..data import ReportData
-from ..format import NA, data_value, esc, fmt_e3
+from ..format import NA, data_value, esc, finite, fmt_deg, fmt_e3
 
 MODE_TEXT = {"per-bone": "per-bone: every bone aligned in time on its own",
              "whole-body": "whole-body: one timing per take for all bones"}
@@ -27,7 +27,17 @@ def notices(d: ReportData) -> str:
     return "".join(out)
 
 
+def _degrees(ident: str, v) -> str:
+    """An angle of the summary: one decimal and a degree sign, the exact value in ``data-v``."""
+    unit = "&deg;" if finite(v) else ""
+    return f'<span class="num" id="{ident}" data-v="{data_value(v)}">{fmt_deg(v)}</span>{unit}'
+
+
 def summary(d: ReportData) -> str:
+    """The summary cards. Beside the paper's normalized distance (x10^-3), the mean deviation
+    in degrees: the mean over bones and frames of ``spread_deg`` (the mean angle between the
+    average and the take frames aligned to it), for all bones and for the least consistent
+    bone (and, when another bone deviates most in degrees, that bone)."""
     if d.converged:
         conv = '<span class="pill ok">converged</span>'
     else:
@@ -37,7 +47,13 @@ def summary(d: ReportData) -> str:
         b = d.worst[0]
         worst_html = f'<a href="#bone-{b}">{esc(d.bones[b])}</a>'
         worst_sub = (f'mean distance <span class="num" data-v="{data_value(d.mean_exact[b])}">'
-                     f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>')
+                     f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>, '
+                     f'{_degrees("sum-worst-deviation", d.bone_deviation[b])} mean deviation')
+        most = d.most_deviating
+        if most is not None and most != b:
+            worst_sub += (f'; in degrees <a href="#bone-{most}" id="sum-most-deviating">'
+                          f'{esc(d.bones[most])}</a> '
+                          f'({_degrees("sum-most-deviation", d.bone_deviation[most])})')
     else:
         worst_html, worst_sub = NA, "highest mean distance"
     cards = [
@@ -49,7 +65,7 @@ def summary(d: ReportData) -> str:
         ("Mean distance", f'<span class="num" id="sum-mean" '
                           f'data-v="{data_value(d.mean_distance)}">{fmt_e3(d.mean_distance)}'
                           '</span> <span class="unit">x10<sup>-3</sup></span>',
-         "all takes and bones"),
+         f'all takes and bones; {_degrees("sum-deviation", d.mean_deviation)} mean deviation'),
     ]
     html = ['<section id="summary"><div class="cards">']
     for label, value, sub in cards:
