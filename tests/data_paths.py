@@ -22,3 +22,15 @@ def karate_dir() -> Path:
             pytest.fail(reason + "; AVERAGE_ACTIONS_REQUIRE_DATA=1")
         pytest.skip(reason)
     return path
+
+
+def require(name: str, available: bool, reason: str) -> None:
+    """Skip the calling test when ``available`` is False, or fail it when
+    ``AVERAGE_ACTIONS_REQUIRE_<NAME>=1`` (one scheme for every optional need: DATA, BROWSER,
+    CHROOT, TSLEARN, BPY, HYPOTHESIS, WHEELS, NUMBA; ``.ci/run`` sets them all)."""
+    if available:
+        return
+    switch = f"AVERAGE_ACTIONS_REQUIRE_{name.upper()}"
+    if os.environ.get(switch) == "1":
+        pytest.fail(f"{reason} ({switch}=1)")
+    pytest.skip(f"{reason} (set {switch}=1 to make this a failure)")

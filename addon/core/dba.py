@@ -22,7 +22,7 @@ import numpy as np
 from .engine import Engine
 from .markley import average_from_matrices, outer_products
 from .medoid import initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
-from .options import MODES, SCHEDULES, AverageOptions
+from .options import MODES, AverageOptions
 from .progress import emit
 from .smoothing import smooth_quaternions
 

@@ -24,7 +24,6 @@ import numpy as np
 
 from . import heading, posefix, timebase
 from .options import AverageOptions
-from .takes import Take
 
 
 @dataclass

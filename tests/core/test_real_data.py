@@ -12,7 +12,6 @@ settles, from this start, in fixed points up to 2.4 % worse than tslearn's on tw
 about equal on average; the last test states that.
 """
 
-import os
 import warnings
 
 import numpy as np
@@ -23,14 +22,8 @@ from addon.core.bvh import read_bvh
 from addon.core.dtw import dtw, normalized_distance
 from addon.core.takes import take_from_bvh
 
-try:
-    from conftest import DATA
-except ImportError:  # pragma: no cover - conftest is always importable under pytest
-    from pathlib import Path
+from tests.data_paths import karate_dir, require
 
-    DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "karate"
-
-FOLDER = DATA / "ShoriunRiu_1" / "mae_geri_right"
 ITERATIONS = 100
 SLACK = 1.01
 
@@ -39,18 +32,16 @@ def _tslearn_dba():
     try:
         from tslearn.barycenters import dtw_barycenter_averaging
     except ImportError:
-        if os.environ.get("AVERAGE_ACTIONS_ALLOW_NO_TSLEARN") == "1":
-            pytest.skip("tslearn is not installed (AVERAGE_ACTIONS_ALLOW_NO_TSLEARN=1)")
-        pytest.fail("tslearn is needed for the real-data comparison (set "
-                    "AVERAGE_ACTIONS_ALLOW_NO_TSLEARN=1 to skip it where tslearn is unavailable)")
+        require("TSLEARN", False, "tslearn is needed for the real-data comparison")
     return dtw_barycenter_averaging
 
 
 @pytest.fixture(scope="module")
 def comparison():
+    folder = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
     tslearn_dba = _tslearn_dba()
-    files = sorted(FOLDER.glob("sample*.bvh"))
-    assert len(files) == 10, f"expected 10 takes in {FOLDER}, found {len(files)}"
+    files = sorted(folder.glob("sample*.bvh"))
+    assert len(files) == 10, f"expected 10 takes in {folder}, found {len(files)}"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
         takes = [take_from_bvh(read_bvh(f), f.stem) for f in files]

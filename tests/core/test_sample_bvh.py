@@ -1,7 +1,6 @@
 """Tests of the committed sample BVH files and their generator (sample_bvh/generate.py)."""
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +13,6 @@ from addon.core.bvh import read_bvh
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = REPO / "sample_bvh"
 GENERATOR = SAMPLES / "generate.py"
-DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA") or REPO.parent / "shared/data/karate")
 GENERATED = ["template.bvh"] + [f"take_{k:02d}.bvh" for k in range(10)] + ["truth.json"]
 TAKES = [f"take_{k:02d}.bvh" for k in range(10)]
 
@@ -100,9 +98,9 @@ def test_template(template):
 
 
 def test_hierarchy_matches_the_karate_recordings(template):
-    path = DATA / "ShoriunRiu_1" / "mae_geri_right" / "sample0.bvh"
-    if not path.exists():
-        pytest.skip(f"karate data not found in {DATA}")
+    from tests.data_paths import karate_dir
+    path = karate_dir() / "ShoriunRiu_1" / "mae_geri_right" / "sample0.bvh"
+    assert path.exists(), f"{path} is missing from the karate recordings"
     with pytest.warns(UserWarning):
         real = read_bvh(path)
     assert template.joint_names == real.joint_names

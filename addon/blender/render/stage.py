@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from ...core.options import ENGINES, RenderOptions  # noqa: E402
+from ...core.options import RenderOptions  # noqa: E402
 COLLECTION = "Average Actions Render"
 
 
