@@ -21,17 +21,35 @@ the last (contiguous) axis. No Python loop runs over cells.
 Memory stays bounded: problems are processed in chunks, the local costs are computed a block of
 a few diagonals at a time (never stored whole), and the steps are stored as ``int8`` (one byte
 per cell) for backtracking. 10 takes x 19 bones x 4000 frames fit in well under 2 GB.
+
+Two backends compute the same thing (costs equal to rounding, the same paths with the same
+tie-breaking):
+
+- ``"numba"``: compiled kernels (:mod:`dtw_kernels`), row by row, several problems per thread,
+  threads over problems; the steps of the band's cells only, two bits each. Needs numba; the
+  kernels compile once per machine (cached beside the module, or in numba's user cache).
+- ``"numpy"``: the anti-diagonal code below, always available, the reference.
+
+``"auto"`` (the default) takes numba when it imports and numpy otherwise; see
+:func:`resolve_backend`, :func:`backend_status` and :func:`warm_up`.
 """
 
 from __future__ import annotations
 
+import operator
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 DIAG, UP, LEFT = 0, 1, 2
 COSTS = ("abs", "dot")
+BACKENDS = ("auto", "numba", "numpy")
 DEFAULT_CHUNK_BYTES = 256 * 1024 * 1024
+COMPILE_MESSAGE = "compiling the alignment kernel (once)"
 
 
 class Cancelled(Exception):
@@ -138,6 +156,9 @@ def dtw(
     return_paths: bool = True,
     chunk_bytes: int = DEFAULT_CHUNK_BYTES,
     should_stop=None,
+    backend: str = "auto",
+    threads: int = 0,
+    abandon=None,
 ) -> DTWResult:
     """DTW of ``P`` problems at once.
 
@@ -152,14 +173,27 @@ def dtw(
     band : float, optional
         Sakoe-Chiba band as a fraction of the longer length (e.g. 0.1); ``None`` for none.
     return_paths : bool
-        Also backtrack the warping paths (needs one byte per cell of a chunk).
+        Also backtrack the warping paths.
     chunk_bytes : int
-        Upper bound on the working memory of one chunk of problems: their int8 steps (one byte
-        per cell of an ``L x (L + T - 1)`` layout) and frame copies; the local costs are never
-        stored whole, only in blocks of a few anti-diagonals of at most ``chunk_bytes / 8``
-        (and 4 MiB) each. A single problem is always processed, however large.
+        Upper bound on the working memory in flight. numpy: one chunk of problems, their int8
+        steps (one byte per cell of an ``L x (L + T - 1)`` layout) and frame copies; the local
+        costs are never stored whole, only in blocks of a few anti-diagonals of at most
+        ``chunk_bytes / 8`` (and 4 MiB) each; with several threads every chunk gets its share.
+        numba: the blocks of problems in flight (one per thread), each its packed steps (a
+        quarter byte per cell of the band, per problem) and frame copies; fewer threads run
+        when the blocks would not fit. A single problem (block) is always processed.
     should_stop : callable, optional
-        Polled between chunks and row blocks; returning True raises :class:`Cancelled`.
+        Polled between chunks (and, numpy, row blocks); returning True raises
+        :class:`Cancelled`.
+    backend : ``"auto"``, ``"numba"`` or ``"numpy"``
+        See :func:`resolve_backend`. Both give the same costs (to rounding) and paths.
+    threads : int
+        Threads to use, 0 for all cores. numba runs its blocks of problems on them; numpy runs
+        chunks of problems in a thread pool (numpy releases the GIL in its loops).
+    abandon : float or array ``(P,)``, optional
+        Only with ``return_paths=False``. A problem whose cost exceeds its ``abandon`` value
+        gets ``+inf`` instead; the numba backend stops it as soon as a row's least accumulated
+        cost exceeds the value (every path crosses every row and costs only grow along it).
 
     Returns
     -------
@@ -171,25 +205,299 @@ def dtw(
         raise ValueError(f"x {x.shape} and y {y.shape} must have the same problems and channels")
     if cost not in COSTS:
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
+    name = resolve_backend(backend)
+    n_threads = _check_threads(threads)
+    chunk_bytes = int(chunk_bytes)
+    if chunk_bytes < 1:
+        raise ValueError(f"chunk_bytes must be >= 1, got {chunk_bytes}")
     n_problems, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
+    limit = None
+    if abandon is not None:
+        if return_paths:
+            raise ValueError("abandon needs return_paths=False (it leaves costs unfinished)")
+        limit = np.array(np.broadcast_to(np.asarray(abandon, dtype=np.float64), (n_problems,)))
+        if np.isnan(limit).any():
+            raise ValueError("abandon must be numbers (or +inf), not NaN")
     limits = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))
+    if should_stop is not None and should_stop():
+        raise Cancelled()
+    if n_problems == 0:
+        empty = np.zeros((n_x + n_y - 1, 0), dtype=np.int32)
+        if not return_paths:
+            return DTWResult(np.zeros(0))
+        return DTWResult(np.zeros(0), empty, empty.copy(), np.zeros(empty.shape, dtype=bool))
+    if name == "numba":
+        res = _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit)
+    else:
+        res = _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads)
+    if limit is not None:
+        res.cost[res.cost > limit] = np.inf
+    return res
+
+
+# ---------------------------------------------------------------------------------------------
+# backends
+
+
+_kernel_lock = threading.Lock()
+_kernel_state: dict = {}  # "module" (dtw_kernels) or "reason" (why it failed), once tried
+
+
+def _load_kernels():
+    """The compiled kernels' module, or None when numba cannot be used (the reason is kept)."""
+    if "module" in _kernel_state:
+        return _kernel_state["module"]
+    with _kernel_lock:
+        if "module" not in _kernel_state:
+            try:
+                from . import dtw_kernels
+
+                _kernel_state["reason"] = ""
+                _kernel_state["module"] = dtw_kernels
+            except Exception as exc:  # numba missing, or too old/new for this numpy, or broken
+                text = str(exc).strip().splitlines()
+                detail = text[0] if text else type(exc).__name__
+                if not isinstance(exc, ImportError):
+                    detail = f"{type(exc).__name__}: {detail}"
+                _kernel_state["reason"] = detail
+                _kernel_state["module"] = None
+    return _kernel_state["module"]
+
+
+def resolve_backend(backend: str = "auto") -> str:
+    """The backend that runs for ``backend``: ``"numba"`` or ``"numpy"``.
+
+    ``"auto"`` gives ``"numba"`` when numba imports (and the kernels load) and ``"numpy"``
+    otherwise. ``"numba"`` raises ``ValueError("backend: numba is not available (<reason>)")``
+    when it does not load.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: unknown DTW backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+    if backend == "numpy":
+        return "numpy"
+    if _load_kernels() is not None:
+        return "numba"
+    if backend == "numba":
+        raise ValueError(f"backend: numba is not available ({_kernel_state['reason']})")
+    return "numpy"
+
+
+def backend_status() -> dict:
+    """What the numba backend can do here.
+
+    Returns
+    -------
+    dict
+        ``available`` (bool): the kernels load; ``version`` (str or None): numba's version when
+        it imports; ``reason`` (str): why numba is not available ("" when it is); ``compiled``
+        (bool): the kernels are compiled (or loaded from the cache) in this process.
+    """
+    module = _load_kernels()
+    version = None
+    try:
+        import numba
+
+        version = str(numba.__version__)
+    except Exception:
+        pass
+    compiled = bool(module is not None and module.paths_kernel.signatures and module.cost_kernel.signatures)
+    return {"available": module is not None, "version": version, "reason": _kernel_state["reason"],
+            "compiled": compiled}
+
+
+def warm_up(progress=None) -> float:
+    """Compile the numba kernels, or load them from numba's cache; seconds spent.
+
+    ``progress(message)`` is called with :data:`COMPILE_MESSAGE` just before a real compile (not
+    when the kernels come from the cache). Without numba there is nothing to do (0 seconds).
+    """
+    t0 = time.perf_counter()
+    module = _load_kernels()
+    if module is None or backend_status()["compiled"]:
+        return time.perf_counter() - t0
+    told = []
+
+    def started():
+        if progress is not None and not told:
+            told.append(True)
+            progress(COMPILE_MESSAGE)
+
+    with _compile_events(started):
+        rng = np.random.default_rng(0)
+        q = rng.normal(size=(2, 3, 1, 4))
+        q /= np.linalg.norm(q, axis=-1, keepdims=True)
+        dtw(q, q[::-1], backend="numba", threads=1)
+        dtw(q, q[::-1], backend="numba", threads=1, return_paths=False, abandon=np.inf)
+    return time.perf_counter() - t0
+
+
+class _compile_events:
+    """Calls ``started()`` when numba starts compiling something (its event API), if it has one."""
+
+    def __init__(self, started):
+        self.started = started
+        self.context = None
+
+    def __enter__(self):
+        try:
+            from numba.core import event
+
+            outer = self
+
+            class _Listener(event.Listener):
+                def on_start(self, ev):
+                    outer.started()
+
+                def on_end(self, ev):
+                    pass
+
+            self.context = event.install_listener("numba:compile", _Listener())
+            self.context.__enter__()
+        except Exception:
+            self.context = None
+            self.started()  # cannot tell a compile from a cache load: say it may compile
+        return self
+
+    def __exit__(self, *exc):
+        if self.context is not None:
+            return self.context.__exit__(*exc)
+        return False
+
+
+def _check_threads(threads) -> int:
+    """``threads`` as a count >= 1 (0: every core this process may use)."""
+    try:
+        n = operator.index(threads)
+    except TypeError:
+        raise ValueError(f"threads must be a whole number >= 0, got {threads!r}") from None
+    if n < 0:
+        raise ValueError(f"threads must be a whole number >= 0, got {n}")
+    return n if n > 0 else _cores()
+
+
+def _cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _row_limits(n_x: int, n_y: int, limits):
+    """The band's inclusive columns ``lo, hi`` (int64) of every row; every column without band."""
+    if limits is None:
+        return np.zeros(n_x, dtype=np.int64), np.full(n_x, n_y - 1, dtype=np.int64)
+    lo, hi = limits
+    if np.any(hi < lo):
+        raise ValueError("the DTW band leaves no path")
+    return lo.astype(np.int64), hi.astype(np.int64)
+
+
+def _kernel_input(a: np.ndarray) -> np.ndarray:
+    """``a`` as the kernels take it: C-contiguous, writable float64; a problem axis of stride 0
+    (one sequence broadcast to every problem) becomes a single problem."""
+    if a.shape[0] > 1 and a.strides[0] == 0:
+        a = a[:1]
+    if not a.flags.c_contiguous or not a.flags.writeable:
+        a = np.array(a, dtype=np.float64, order="C")
+    return a
+
+
+def _block_bounds(first: int, n_problems: int, n_blocks: int) -> np.ndarray:
+    """``n_blocks + 1`` problem indices splitting ``first .. first + n_problems`` evenly."""
+    return (first + (np.arange(n_blocks + 1, dtype=np.int64) * n_problems) // n_blocks).astype(np.int64)
+
+
+def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit) -> DTWResult:
+    import numba
+
+    kern = _load_kernels()
+    lanes = kern.LANES
+    n_p, n_x, n_ch = x.shape[0], x.shape[1], x.shape[2]
+    n_y = y.shape[1]
+    lo, hi = _row_limits(n_x, n_y, limits)
+    row_start = np.zeros(n_x + 1, dtype=np.int64)
+    np.cumsum((hi - lo + 4) // 4, out=row_start[1:])
+    # memory of one block in flight: packed steps, frame copies, row arrays
+    per_block = lanes * ((int(row_start[-1]) if return_paths else 0)
+                         + 8 * (n_ch * 4 * (n_x + n_y) + 4 * (n_y + kern.ROW_PAD)))
+    threads = max(1, min(n_threads, numba.config.NUMBA_NUM_THREADS, chunk_bytes // per_block))
+    # blocks: full blocks of LANES problems, or smaller ones so that every thread gets work
+    n_blocks = -(-n_p // lanes)
+    n_blocks = min(n_p, -(-n_blocks // threads) * threads)
+    cells = int(np.sum(hi - lo + 1))
+    # with a stop callback the blocks run in calls of about 2**25 cell-channels per thread
+    per_call = n_blocks
+    if should_stop is not None and n_blocks > 0:
+        per_call = max(threads, (2**25 * threads) // max(1, cells * n_ch * lanes))
+        per_call = min(n_blocks, -(-per_call // threads) * threads)
+    bounds = _block_bounds(0, n_p, max(n_blocks, 1))
+    xk = _kernel_input(x)
+    yk = _kernel_input(y)
+    use_abs = cost == "abs"
+    costs = np.empty(n_p)
+    if return_paths:
+        n_steps = n_x + n_y - 1
+        path_i = np.zeros((n_steps, n_p), dtype=np.int32)
+        path_j = np.zeros((n_steps, n_p), dtype=np.int32)
+        path_valid = np.zeros((n_steps, n_p), dtype=bool)
+    use_limit = limit is not None
+    lim = limit if use_limit else np.zeros(1)
+    previous = numba.get_num_threads()
+    set_chunk = getattr(numba, "set_parallel_chunksize", None)
+    old_chunk = set_chunk(1) if set_chunk is not None else None
+    numba.set_num_threads(threads)
+    try:
+        for b0 in range(0, n_blocks, per_call):
+            if should_stop is not None and b0 > 0 and should_stop():
+                raise Cancelled()
+            b = np.ascontiguousarray(bounds[b0 : min(n_blocks, b0 + per_call) + 1])
+            if return_paths:
+                kern.paths_kernel(xk, yk, lo, hi, row_start, use_abs, b, costs, path_i, path_j, path_valid)
+            else:
+                kern.cost_kernel(xk, yk, lo, hi, use_abs, b, lim, use_limit, costs)
+    finally:
+        numba.set_num_threads(previous)
+        if set_chunk is not None:
+            set_chunk(old_chunk)
+    if not return_paths:
+        return DTWResult(costs)
+    return DTWResult(costs, path_i, path_j, path_valid)
+
+
+def _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads) -> DTWResult:
+    n_problems, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
     # Working memory of one problem: its int8 steps (one per cell of the n_x by n_x + n_y - 1
     # anti-diagonal layout, only with paths), its copies of the frames (float64, time-reversed
     # and padded) and the recursion state. Cost blocks come on top: at most 3 x block_bytes.
     n_ch = x.shape[2]
     cells = n_x * (n_x + n_y - 1)
     per_problem = (cells if return_paths else 0) + 32 * n_ch * (n_y + 3 * n_x) + 48 * (n_x + 1)
-    per_chunk = max(1, int(chunk_bytes // per_problem))
-    block_bytes = max(64 * 1024, min(4 * 1024 * 1024, int(chunk_bytes) // 8))
+    workers = max(1, min(n_threads, n_problems))
+    budget = chunk_bytes // workers  # every chunk in flight gets its share
+    per_chunk = max(1, int(budget // per_problem))
+    if workers > 1:
+        per_chunk = min(per_chunk, -(-n_problems // workers))
+    block_bytes = max(64 * 1024, min(4 * 1024 * 1024, int(budget) // 8))
     costs = np.empty(n_problems)
     if return_paths:
         n_steps = n_x + n_y - 1
         path_i = np.zeros((n_steps, n_problems), dtype=np.int32)
         path_j = np.zeros((n_steps, n_problems), dtype=np.int32)
         path_valid = np.zeros((n_steps, n_problems), dtype=bool)
-    for start in range(0, n_problems, per_chunk):
+
+    stop_now = should_stop
+    if should_stop is not None and workers > 1:
+        asked = threading.Event()
+
+        def stop_now():  # once one chunk is told to stop, the others stop without asking again
+            if asked.is_set() or should_stop():
+                asked.set()
+                return True
+            return False
+
+    def run(start):
         stop = min(n_problems, start + per_chunk)
-        c, steps = _accumulate(x[start:stop], y[start:stop], cost, limits, return_paths, should_stop,
+        c, steps = _accumulate(x[start:stop], y[start:stop], cost, limits, return_paths, stop_now,
                                 block_bytes)
         costs[start:stop] = c
         if return_paths:
@@ -197,6 +505,15 @@ def dtw(
             path_i[:, start:stop] = i
             path_j[:, start:stop] = j
             path_valid[:, start:stop] = v
+
+    starts = range(0, n_problems, per_chunk)
+    if workers > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for f in [pool.submit(run, s) for s in starts]:
+                f.result()
+    else:
+        for s in starts:
+            run(s)
     if not return_paths:
         return DTWResult(costs)
     return DTWResult(costs, path_i, path_j, path_valid)

@@ -1,0 +1,326 @@
+"""Compiled DTW kernels (numba): the recursion of :mod:`dtw` row by row, several problems at once.
+
+This module imports numba. :mod:`dtw` imports it only when the numba backend is used, and falls
+back to its numpy code when the import fails; nothing else imports it.
+
+Layout. Problems are processed in *blocks* of up to :data:`LANES` problems, one block per
+thread at a time (``prange`` over blocks). A block copies its problems' frames into
+frame-last arrays ``X (LANES, B, 4, L)`` and ``Y (LANES, B, 4, T)``, so that every row of the
+recursion is three loops over contiguous memory:
+
+1. per problem, the local costs ``C[j]`` of the row (summed over the channels in the same order
+   as the numpy code, so that both give the same floats) and ``A[j] = C[j] + min(D[i-1, j-1],
+   D[i-1, j])``: vectorized along the row;
+2. the recursion along the row, ``D[i, j] = min(A[j], C[j] + D[i, j-1])``, which equals
+   ``C[j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])`` exactly (rounding is monotone); its chain
+   is serial in ``j``, so the block's problems run interleaved in it;
+3. with paths: the step codes of the row, from ``D[i-1, .]`` and ``D[i, .]``, two bits a cell.
+
+Step codes (as in :mod:`dtw`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
+``(i-1, j)``). Ties go to the diagonal, then to the step along ``y``: left is taken only when
+strictly below the diagonal, up only when strictly below both. Only the cells inside the band
+are stored, four to a byte, every row starting on a byte.
+
+Memory of a block: its steps (``LANES`` x the packed band bytes) and frame copies
+(``8 x LANES x B x 4 x (L + T)`` bytes); :func:`dtw.dtw` bounds the blocks in flight.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+LANES = 4
+ROW_PAD = 8  # rows of D have T + ROW_PAD entries: index j + 1 is column j, 0 is column -1
+
+_OPTS = dict(cache=True, nogil=True, boundscheck=False)
+
+
+@njit(**_OPTS)
+def _load_block(x, y, p0, nl, X, Y):
+    """Copy the frames of problems ``p0 .. p0 + nl - 1`` into the frame-last block arrays."""
+    n_ch = x.shape[2]
+    for w in range(nl):
+        px = p0 + w if x.shape[0] > 1 else 0
+        py = p0 + w if y.shape[0] > 1 else 0
+        for i in range(x.shape[1]):
+            for c in range(n_ch):
+                for k in range(4):
+                    X[w, c, k, i] = x[px, i, c, k]
+        for j in range(y.shape[1]):
+            for c in range(n_ch):
+                for k in range(4):
+                    Y[w, c, k, j] = y[py, j, c, k]
+
+
+@njit(**_OPTS)
+def _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A):
+    """Pass 1 of row ``i`` over columns ``a .. b``: ``C`` local costs, ``A = C + min(diag, up)``."""
+    n_ch = X.shape[1]
+    n = b - a + 1
+    f_ch = float(n_ch)
+    for w in range(nl):
+        cw = C[w, a:b + 1]
+        aw = A[w, a:b + 1]
+        pd = prev[w, a:b + 1]
+        pu = prev[w, a + 1:b + 2]
+        for c in range(n_ch):
+            x0 = X[w, c, 0, i]
+            x1 = X[w, c, 1, i]
+            x2 = X[w, c, 2, i]
+            x3 = X[w, c, 3, i]
+            y0 = Y[w, c, 0, a:b + 1]
+            y1 = Y[w, c, 1, a:b + 1]
+            y2 = Y[w, c, 2, a:b + 1]
+            y3 = Y[w, c, 3, a:b + 1]
+            if c == 0:
+                if use_abs:
+                    for k in range(n):
+                        cw[k] = abs(x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k])
+                else:
+                    for k in range(n):
+                        cw[k] = x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k]
+            else:
+                if use_abs:
+                    for k in range(n):
+                        cw[k] += abs(x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k])
+                else:
+                    for k in range(n):
+                        cw[k] += x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k]
+        for k in range(n):
+            ck = f_ch - cw[k]
+            cw[k] = ck
+            aw[k] = ck + min(pd[k], pu[k])
+
+
+@njit(**_OPTS)
+def _scan(C, A, cur, a, b):
+    """Pass 2: ``cur[j + 1] = D[i, j]`` for ``j = a .. b``, the four lanes interleaved."""
+    n = b - a + 1
+    inf = np.inf
+    c0 = C[0, a:b + 1]
+    c1 = C[1, a:b + 1]
+    c2 = C[2, a:b + 1]
+    c3 = C[3, a:b + 1]
+    a0 = A[0, a:b + 1]
+    a1 = A[1, a:b + 1]
+    a2 = A[2, a:b + 1]
+    a3 = A[3, a:b + 1]
+    r0 = cur[0, a + 1:b + 2]
+    r1 = cur[1, a + 1:b + 2]
+    r2 = cur[2, a + 1:b + 2]
+    r3 = cur[3, a + 1:b + 2]
+    l0 = inf
+    l1 = inf
+    l2 = inf
+    l3 = inf
+    for k in range(n):
+        l0 = min(a0[k], c0[k] + l0)
+        l1 = min(a1[k], c1[k] + l1)
+        l2 = min(a2[k], c2[k] + l2)
+        l3 = min(a3[k], c3[k] + l3)
+        r0[k] = l0
+        r1[k] = l1
+        r2[k] = l2
+        r3[k] = l3
+
+
+@njit(**_OPTS)
+def _scan_min(C, A, cur, a, b, low):
+    """:func:`_scan` that also leaves the least ``D[i, j]`` of the row of every lane in ``low``."""
+    n = b - a + 1
+    inf = np.inf
+    c0 = C[0, a:b + 1]
+    c1 = C[1, a:b + 1]
+    c2 = C[2, a:b + 1]
+    c3 = C[3, a:b + 1]
+    a0 = A[0, a:b + 1]
+    a1 = A[1, a:b + 1]
+    a2 = A[2, a:b + 1]
+    a3 = A[3, a:b + 1]
+    r0 = cur[0, a + 1:b + 2]
+    r1 = cur[1, a + 1:b + 2]
+    r2 = cur[2, a + 1:b + 2]
+    r3 = cur[3, a + 1:b + 2]
+    l0 = inf
+    l1 = inf
+    l2 = inf
+    l3 = inf
+    m0 = inf
+    m1 = inf
+    m2 = inf
+    m3 = inf
+    for k in range(n):
+        l0 = min(a0[k], c0[k] + l0)
+        l1 = min(a1[k], c1[k] + l1)
+        l2 = min(a2[k], c2[k] + l2)
+        l3 = min(a3[k], c3[k] + l3)
+        r0[k] = l0
+        r1[k] = l1
+        r2[k] = l2
+        r3[k] = l3
+        m0 = min(m0, l0)
+        m1 = min(m1, l1)
+        m2 = min(m2, l2)
+        m3 = min(m3, l3)
+    low[0] = m0
+    low[1] = m1
+    low[2] = m2
+    low[3] = m3
+
+
+@njit(**_OPTS)
+def _codes(prev, cur, steps, nl, a, b, start):
+    """Pass 3: the step codes of the row's cells, four to a byte from ``steps[w, start]`` on.
+
+    Reads up to three cells past the row's end (padding of the row arrays); the codes of those
+    cells fill the last byte and are never read back.
+    """
+    nq = (b - a + 4) // 4
+    for w in range(nl):
+        sw = steps[w, start:start + nq]
+        dg = prev[w, a:a + 4 * nq]
+        up = prev[w, a + 1:a + 1 + 4 * nq]
+        lf = cur[w, a:a + 4 * nq]
+        for q in range(nq):
+            k = 4 * q
+            g0 = dg[k]
+            g1 = dg[k + 1]
+            g2 = dg[k + 2]
+            g3 = dg[k + 3]
+            f0 = lf[k]
+            f1 = lf[k + 1]
+            f2 = lf[k + 2]
+            f3 = lf[k + 3]
+            s0 = (f0 < g0) * 2 + (up[k] < min(g0, f0))
+            s1 = (f1 < g1) * 2 + (up[k + 1] < min(g1, f1))
+            s2 = (f2 < g2) * 2 + (up[k + 2] < min(g2, f2))
+            s3 = (f3 < g3) * 2 + (up[k + 3] < min(g3, f3))
+            sw[q] = np.uint8(s0 | (s1 << 2) | (s2 << 4) | (s3 << 6))
+
+
+@njit(**_OPTS)
+def _start_rows(prev, cur):
+    inf = np.inf
+    for w in range(prev.shape[0]):
+        for j in range(prev.shape[1]):
+            prev[w, j] = inf
+            cur[w, j] = inf
+        prev[w, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
+
+
+@njit(**_OPTS)
+def _end_row(prev, cur, i, a, b, next_b):
+    """After row ``i``: column -1 of the start row is closed, and the columns the next row reads
+    beyond this row's band are infinite."""
+    for w in range(cur.shape[0]):
+        if i == 0:
+            prev[w, 0] = np.inf
+        for j in range(b + 1, next_b + 1):
+            cur[w, j + 1] = np.inf
+
+
+@njit(parallel=True, **_OPTS)
+def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, out_cost, out_i, out_j, out_v):
+    """Costs and warping paths of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
+
+    ``x (1 or P, L, B, 4)``, ``y (1 or P, T, B, 4)``; ``lo``, ``hi`` ``(L,)`` the band's columns
+    of every row; ``row_start (L + 1,)`` the first byte of every row's packed codes;
+    ``out_cost (P,)``, ``out_i``, ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed by the caller)
+    receive the costs and the paths from ``(L-1, T-1)`` back to ``(0, 0)``.
+    """
+    n_x = x.shape[1]
+    n_y = y.shape[1]
+    n_ch = x.shape[2]
+    n_blocks = bounds.shape[0] - 1
+    for blk in prange(n_blocks):
+        p0 = bounds[blk]
+        nl = bounds[blk + 1] - p0
+        X = np.zeros((LANES, n_ch, 4, n_x))
+        Y = np.zeros((LANES, n_ch, 4, n_y))
+        _load_block(x, y, p0, nl, X, Y)
+        steps = np.empty((LANES, row_start[n_x]), np.uint8)
+        prev = np.empty((LANES, n_y + ROW_PAD))
+        cur = np.empty((LANES, n_y + ROW_PAD))
+        C = np.zeros((LANES, n_y + ROW_PAD))
+        A = np.zeros((LANES, n_y + ROW_PAD))
+        _start_rows(prev, cur)
+        for i in range(n_x):
+            a = lo[i]
+            b = hi[i]
+            _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+            for w in range(LANES):
+                cur[w, a] = np.inf
+            _scan(C, A, cur, a, b)
+            _codes(prev, cur, steps, nl, a, b, row_start[i])
+            _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+            prev, cur = cur, prev
+        for w in range(nl):
+            p = p0 + w
+            out_cost[p] = prev[w, n_y]
+            i = n_x - 1
+            j = n_y - 1
+            s = 0
+            while True:
+                out_i[s, p] = i
+                out_j[s, p] = j
+                out_v[s, p] = True
+                if i == 0 and j == 0:
+                    break
+                k = j - lo[i]
+                code = (steps[w, row_start[i] + (k >> 2)] >> ((k & 3) * 2)) & 3
+                if code != 2:
+                    i -= 1
+                if (code & 1) == 0:
+                    j -= 1
+                s += 1
+
+
+@njit(parallel=True, **_OPTS)
+def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, out_cost):
+    """Costs only, of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
+
+    With ``use_limit``, a problem stops as soon as the least accumulated cost of a row exceeds
+    ``limit[p]`` (every path crosses every row, and costs only grow along a path), and gets
+    ``+inf``; a block stops when all its problems have.
+    """
+    n_x = x.shape[1]
+    n_y = y.shape[1]
+    n_ch = x.shape[2]
+    n_blocks = bounds.shape[0] - 1
+    for blk in prange(n_blocks):
+        p0 = bounds[blk]
+        nl = bounds[blk + 1] - p0
+        X = np.zeros((LANES, n_ch, 4, n_x))
+        Y = np.zeros((LANES, n_ch, 4, n_y))
+        _load_block(x, y, p0, nl, X, Y)
+        prev = np.empty((LANES, n_y + ROW_PAD))
+        cur = np.empty((LANES, n_y + ROW_PAD))
+        C = np.zeros((LANES, n_y + ROW_PAD))
+        A = np.zeros((LANES, n_y + ROW_PAD))
+        low = np.zeros(LANES)
+        alive = np.zeros(LANES, np.bool_)
+        for w in range(nl):
+            alive[w] = True
+        n_alive = nl
+        _start_rows(prev, cur)
+        for i in range(n_x):
+            a = lo[i]
+            b = hi[i]
+            _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+            for w in range(LANES):
+                cur[w, a] = np.inf
+            if use_limit:
+                _scan_min(C, A, cur, a, b, low)
+                for w in range(nl):
+                    if alive[w] and low[w] > limit[p0 + w]:
+                        alive[w] = False
+                        n_alive -= 1
+            else:
+                _scan(C, A, cur, a, b)
+            _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+            prev, cur = cur, prev
+            if n_alive == 0:
+                break
+        for w in range(nl):
+            out_cost[p0 + w] = prev[w, n_y] if alive[w] else np.inf
