@@ -1,45 +1,232 @@
-"""The take the average starts from (the medoid by default: the take closest to all others)."""
+"""The take the average starts from (the medoid by default: the take closest to all others).
+
+The medoid needs the DTW cost of every pair of takes, ``K (K - 1) / 2`` alignments, costs only.
+With the numpy backend they are computed in one batch (the reference). With the compiled
+backend the search stops early where it can, and picks the same take:
+
+1. every take's cost along the diagonal (no warping) to the others, an upper bound of its DTW
+   cost, orders the candidates; the first one's costs to all others are computed in full, and
+   their sum is the best total so far;
+2. the other pairs follow in that order, in small batches. Every candidate keeps the sum of its
+   pair costs known so far (a lower bound of its total); a candidate whose bound exceeds the
+   best total cannot be the medoid. A pair whose two takes both cannot is skipped, and a pair is
+   abandoned inside the alignment (``dtw(..., abandon=...)``) as soon as its cost alone would
+   rule both out;
+3. a candidate whose costs are all known and whose total is below the best becomes the best.
+
+The pair costs that are computed are the same numbers as the batch computes, summed the same
+way, and bounds only rule a candidate out when they exceed the best total by more than a
+relative 1e-9, so near ties are settled by the same comparison as the full matrix's
+``argmin`` (the first of equal totals wins).
+"""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
 from .engine import Engine
 from .options import INITS, MODES
 
+TIE_MARGIN = 1e-9  # relative: a bound rules a candidate out only beyond this above the best
 
-def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None) -> np.ndarray:
-    """Symmetric ``(K, K)`` matrix of total DTW costs between takes ``(K, T, B, 4)``, summed
-    over bones (per-bone mode: every bone aligned on its own)."""
+
+def _engine(engine: Engine | None, backend, threads) -> Engine:
+    engine = engine or Engine()
+    changes = {}
+    if backend is not None:
+        changes["backend"] = backend
+    if threads is not None:
+        changes["threads"] = int(threads)
+    return dataclasses.replace(engine, **changes) if changes else engine
+
+
+def _check(takes, mode):
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    engine = engine or Engine()
     takes = np.asarray(takes, dtype=np.float64)
-    n_k, n_t, n_b = takes.shape[:3]
+    if takes.ndim != 4 or takes.shape[-1] != 4:
+        raise ValueError(f"takes must be (K, T, B, 4), got {takes.shape}")
+    return takes
+
+
+def _pair_problems(takes, a, b, mode):
+    """DTW problems of the pairs ``(a[q], b[q])``: per bone ``(Q * B, T, 4)`` pair-major, or
+    whole body ``(Q, T, B, 4)``."""
+    n_t = takes.shape[1]
+    if mode == "per-bone":
+        x = takes[a].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
+        y = takes[b].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
+        return x, y
+    return takes[a], takes[b]
+
+
+def _pair_costs(problem_costs, n_pairs, mode):
+    """Pair totals from problem costs, summed over bones exactly as the full batch sums them."""
+    if mode == "per-bone":
+        return problem_costs.reshape(n_pairs, -1).sum(axis=1)
+    return problem_costs
+
+
+def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
+                   backend: str | None = None, threads: int | None = None) -> np.ndarray:
+    """Symmetric ``(K, K)`` matrix of total DTW costs between takes ``(K, T, B, 4)``, summed
+    over bones (per-bone mode: every bone aligned on its own).
+
+    ``backend`` and ``threads``, when given, replace the engine's (see :mod:`dtw`).
+    """
+    takes = _check(takes, mode)
+    engine = _engine(engine, backend, threads)
+    n_k = takes.shape[0]
     a, b = np.triu_indices(n_k, k=1)
     out = np.zeros((n_k, n_k))
     if a.size == 0:
         return out
-    if mode == "per-bone":
-        x = takes[a].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
-        y = takes[b].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
-        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False)
-        c = res.cost.reshape(a.size, n_b).sum(axis=1)
-    else:
-        res = engine.dtw(takes[a], takes[b], cost=cost, band=band, return_paths=False)
-        c = res.cost
+    x, y = _pair_problems(takes, a, b, mode)
+    res = engine.dtw(x, y, cost=cost, band=band, return_paths=False)
+    c = _pair_costs(res.cost, a.size, mode)
     out[a, b] = c
     out[b, a] = c
     return out
 
 
+def diagonal_costs(takes, *, cost="abs") -> np.ndarray:
+    """``(K, K)`` costs of matching the takes frame by frame (no warping): every pair's cost
+    along the diagonal path, an upper bound of its DTW cost. Takes of equal length."""
+    takes = np.asarray(takes, dtype=np.float64)
+    n_k, n_t, n_b = takes.shape[:3]
+    out = np.zeros((n_k, n_k))
+    for k in range(n_k):
+        d = np.einsum("tbc,utbc->utb", takes[k], takes)
+        if cost == "abs":
+            np.abs(d, out=d)
+        out[k] = n_t * n_b - d.sum(axis=(1, 2))
+    return out
+
+
+def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
+           backend: str | None = None, threads: int | None = None, stats: dict | None = None) -> int:
+    """Index of the take with the least total DTW cost to the others (the first of equals).
+
+    With the numpy backend: the full :func:`pairwise_costs` matrix. With numba: the early-
+    stopping search of the module docstring, same result. ``stats``, if given, receives
+    ``pairs`` (all pairs), ``computed`` (pairs aligned, some of them abandoned part way),
+    ``skipped`` and ``abandoned``.
+    """
+    takes = _check(takes, mode)
+    engine = _engine(engine, backend, threads)
+    n_k = takes.shape[0]
+    n_pairs = n_k * (n_k - 1) // 2
+    if n_k <= 2:
+        if stats is not None:
+            stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
+        return 0
+    if engine.name() != "numba":
+        if stats is not None:
+            stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
+        return int(np.argmin(pairwise_costs(takes, mode=mode, cost=cost, band=band, engine=engine).sum(axis=1)))
+    n_t, n_b = takes.shape[1], takes.shape[2]
+    per_pair = n_b if mode == "per-bone" else 1
+    matrix = np.full((n_k, n_k), np.nan)
+    np.fill_diagonal(matrix, 0.0)
+    order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
+    first = int(order[0])
+    others = np.array([k for k in range(n_k) if k != first])
+    # 1. the first candidate against everybody, in full: the first best total
+    lo = np.minimum(first, others)
+    hi = np.maximum(first, others)  # pairs are always aligned lower take first, as the batch does
+    x, y = _pair_problems(takes, lo, hi, mode)
+    c = _pair_costs(engine.dtw(x, y, cost=cost, band=band, return_paths=False).cost, others.size, mode)
+    matrix[lo, hi] = c
+    matrix[hi, lo] = c
+    best_k, best = first, float(matrix[first].sum())
+    bound = matrix[:, first].copy()
+    bound[first] = 0.0
+    known = np.zeros(n_k, dtype=np.intp)  # pairs known exactly, per candidate
+    known[others] = 1
+    known[first] = n_k - 1
+    dead = np.zeros(n_k, dtype=bool)
+    # 2. the other pairs, candidate by candidate in the order of step 1, in batches
+    rank = np.empty(n_k, dtype=np.intp)
+    rank[order] = np.arange(n_k)
+    rest = [(int(u), int(v)) for i, u in enumerate(order[1:], 1) for v in order[i + 1:]]
+    cells_per_problem = float(n_t) * n_t * (n_b if mode == "whole-body" else 1)
+    batch = max(1, int(-(-max(64, 2e6 * engine_threads(engine) / cells_per_problem) // per_pair)))
+    computed, skipped, abandoned = others.size, 0, 0
+
+    def margin():
+        return best + TIE_MARGIN * abs(best)
+
+    def finish(k):
+        nonlocal best_k, best
+        if dead[k] or known[k] != n_k - 1:
+            return
+        total = float(matrix[k].sum())
+        if total < best or (total == best and k < best_k):
+            best_k, best = k, total
+
+    pos = 0
+    while pos < len(rest):
+        engine.check()
+        todo = []
+        while pos < len(rest) and len(todo) < batch:
+            u, v = rest[pos]
+            pos += 1
+            if dead[u] and dead[v]:
+                skipped += 1
+                continue
+            todo.append((min(u, v), max(u, v)))
+        if not todo:
+            break
+        a = np.array([p[0] for p in todo])
+        b = np.array([p[1] for p in todo])
+        # a pair may stop once its cost alone rules out both of its takes
+        limit = margin() - np.minimum(bound[a], bound[b])
+        x, y = _pair_problems(takes, a, b, mode)
+        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False,
+                         abandon=np.repeat(limit, per_pair))
+        c = _pair_costs(res.cost, a.size, mode)
+        computed += a.size
+        for q in range(a.size):
+            u, v = int(a[q]), int(b[q])
+            if not np.isfinite(c[q]):
+                abandoned += 1
+                dead[u] = dead[v] = True  # its cost exceeds what either could still afford
+                continue
+            matrix[u, v] = matrix[v, u] = c[q]
+            bound[u] += c[q]
+            bound[v] += c[q]
+            known[u] += 1
+            known[v] += 1
+        m = margin()
+        dead |= bound > m
+        for k in sorted({int(k) for pair in todo for k in pair}, key=lambda k: rank[k]):
+            finish(k)
+        dead |= bound > margin()
+    if stats is not None:
+        stats.update(pairs=n_pairs, computed=computed, skipped=skipped, abandoned=abandoned)
+    return int(best_k)
+
+
+def engine_threads(engine: Engine) -> int:
+    """The threads an engine runs (its setting, 0 meaning every core)."""
+    from .dtw import _check_threads
+
+    return _check_threads(engine.threads)
+
+
 def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone", cost="abs",
-                 band=None, engine: Engine | None = None) -> int:
+                 band=None, engine: Engine | None = None, backend: str | None = None,
+                 threads: int | None = None, start_band: float | None = None) -> int:
     """Index of the take the average starts from.
 
-    ``medoid``: the take with the least total DTW cost to the others; ``longest``: the take with
-    the most original frames (``lengths``; the first of equals); ``first``: take 0; ``random``: a
-    take drawn with ``numpy.random.default_rng(seed)``.
+    ``medoid``: the take with the least total DTW cost to the others (:func:`medoid`);
+    ``longest``: the take with the most original frames (``lengths``; the first of equals);
+    ``first``: take 0; ``random``: a take drawn with ``numpy.random.default_rng(seed)``.
+    ``start_band``: a Sakoe-Chiba band for the medoid search only (a cheaper start on long
+    takes; it can pick another take), instead of ``band``. ``backend`` and ``threads``, when
+    given, replace the engine's.
     """
     n_k = len(takes)
     if init not in INITS:
@@ -51,5 +238,5 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
         return int(np.argmax(lens))
     if init == "random":
         return int(np.random.default_rng(seed).integers(n_k))
-    costs = pairwise_costs(takes, mode=mode, cost=cost, band=band, engine=engine)
-    return int(np.argmin(costs.sum(axis=1)))
+    return medoid(takes, mode=mode, cost=cost, band=band if start_band is None else start_band,
+                  engine=engine, backend=backend, threads=threads)
