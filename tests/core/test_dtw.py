@@ -169,7 +169,8 @@ def test_should_stop_raises_cancelled():
     y = random_quats(rng, 3, 40, 1)
     with pytest.raises(Cancelled):
         dtw(x, y, should_stop=lambda: True)
-    # polled during the run too, not only before it
+    # polled during the run too, not only before it (the numpy backend polls between row
+    # blocks; the numba backend between its calls, see test_dtw_backends.py)
     calls = []
 
     def stop_later():
@@ -177,7 +178,7 @@ def test_should_stop_raises_cancelled():
         return len(calls) > 3
 
     with pytest.raises(Cancelled):
-        dtw(x, y, should_stop=stop_later)
+        dtw(x, y, should_stop=stop_later, backend="numpy")
     assert len(calls) == 4
     # a callback that never asks to stop changes nothing
     np.testing.assert_array_equal(dtw(x, y, should_stop=lambda: False).cost, dtw(x, y).cost)
