@@ -60,6 +60,8 @@ def options_from(group, options_cls, **fixed):
         if not s.panel:
             continue
         v = getattr(group, name)
+        if isinstance(v, float):
+            v = float(f"{v:.7g}")  # Blender stores floats in single precision
         if s.optional and not s.choices and v == 0:
             v = None
         values[name] = v

@@ -1,0 +1,62 @@
+"""Every setting is declared once: the command line shows the core's defaults, choices and
+ranges (the Blender properties are checked against the same declarations in
+tests/blender/test_properties.py)."""
+import pytest
+
+from addon import cli
+from addon.core.options import AverageOptions, OptionError, RenderOptions, settings_of
+
+
+def _actions():
+    return {a.dest: a for a in cli.build_parser()._actions}
+
+
+def test_defaults_and_choices_come_from_the_options():
+    actions = _actions()
+    for cls in (AverageOptions, RenderOptions):
+        for name, (s, default, _kind) in settings_of(cls).items():
+            if s.cli == "":
+                continue
+            a = actions[name]
+            assert a.default == default, name
+            if s.choices:
+                assert tuple(a.choices) == s.values, name
+            if isinstance(default, bool):
+                assert ("(default: do)" if default else "(default: off)") in a.help, name
+            else:
+                assert str(default if default is not None else s.none_label) in a.help, name
+
+
+def test_parsed_defaults_are_the_core_defaults(tmp_path):
+    args = cli.build_parser().parse_args(["a.bvh", "b.bvh", "-o", str(tmp_path)])
+    avg, render, kinds, frames = cli.options_from_args(args)
+    assert avg == AverageOptions().validated()
+    assert render == RenderOptions().validated()
+    assert kinds is None and frames is None
+
+
+@pytest.mark.parametrize("flag,value", [("--iterations", "-1"), ("--band", "0"), ("--band", "1.5"),
+                                        ("--seed", "-1"), ("--window-seconds", "-0.1"),
+                                        ("--threads", "x"), ("--samples", "5000")])
+def test_ranges_come_from_the_options(flag, value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.build_parser().parse_args(["a.bvh", "-o", "out", flag, value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert flag in err
+
+
+def test_validation_names_the_setting():
+    with pytest.raises(OptionError, match="^band: "):
+        AverageOptions(band=0.0).validated()
+    with pytest.raises(OptionError, match="^mode: "):
+        AverageOptions(mode="sideways").validated()
+    with pytest.raises(OptionError, match="unknown setting"):
+        AverageOptions().replace(nonsense=1)
+
+
+def test_window_seconds_and_frames():
+    assert AverageOptions().window_frames(100) == 10  # the paper's 10 frames at 100 Hz
+    assert AverageOptions().window_frames(30) == 3
+    assert AverageOptions(window=7).window_frames(30) == 7  # frames win when given
+    assert AverageOptions.paper().validated().window_frames(30) == 10
