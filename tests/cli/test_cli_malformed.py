@@ -22,6 +22,7 @@ from tests.fixtures import malformed_bvh
 REPO = Path(__file__).resolve().parents[2]
 GOOD = REPO / "sample_bvh" / "take_00.bvh"
 CASES = malformed_bvh.malformed_cases(GOOD.read_bytes())
+EXPECTED = malformed_bvh.expected_reasons(GOOD.read_bytes())
 # The numpy runner whatever is installed (the option exists once the CLI can pick a runner).
 RUNNER = ["--runner", "numpy"] if "--runner" in cli.build_parser().format_help() else []
 FAST = ["--iterations", "1", *RUNNER]
@@ -42,6 +43,10 @@ def check_one_line(stderr: str, given: str) -> str:
     return lines[0]
 
 
+def test_every_case_is_here():
+    assert len(CASES) > 100 and len(EXPECTED) > 0.8 * len(CASES)
+
+
 @pytest.mark.parametrize("name, data", CASES, ids=[name for name, _ in CASES])
 def test_malformed_take_exits_2_with_one_line(tmp_path, monkeypatch, capsys, name, data):
     monkeypatch.chdir(tmp_path)
@@ -54,8 +59,8 @@ def test_malformed_take_exits_2_with_one_line(tmp_path, monkeypatch, capsys, nam
     line = check_one_line(captured.err, given)
     assert line.startswith(f"{cli.PROG}: error: {given}, line "), line
     assert not (tmp_path / "out").exists()
-    if name in malformed_bvh.EXPECTED:
-        assert malformed_bvh.EXPECTED[name] in line.lower(), line
+    if name in EXPECTED:
+        assert EXPECTED[name] in line.lower(), line
     assert captured.out == ""
 
 

@@ -555,6 +555,7 @@ def test_error_line_with_crlf(tmp_path):
 from tests.fixtures import malformed_bvh  # noqa: E402
 
 MALFORMED = malformed_bvh.malformed_cases()
+EXPECTED = malformed_bvh.expected_reasons()
 TOLERATED = malformed_bvh.tolerated_cases()
 
 
@@ -571,6 +572,11 @@ def test_relative_path_stays_relative(tmp_path, monkeypatch):
         read_bvh("takes/nowhere.bvh")
 
 
+def test_most_cases_have_an_expected_reason():
+    assert len(MALFORMED) > 100 and len(EXPECTED) > 0.8 * len(MALFORMED)
+    assert set(EXPECTED) <= {name for name, _ in MALFORMED}
+
+
 @pytest.mark.parametrize("name, data", MALFORMED, ids=[name for name, _ in MALFORMED])
 def test_every_malformed_case_is_one_clear_line(tmp_path, name, data):
     path = tmp_path / f"{name}.bvh"
@@ -582,8 +588,8 @@ def test_every_malformed_case_is_one_clear_line(tmp_path, name, data):
     assert info.value.line >= 1
     assert len(message.splitlines()) == 1 and "\r" not in message
     assert len(info.value.reason) <= 220, message
-    if name in malformed_bvh.EXPECTED:
-        assert malformed_bvh.EXPECTED[name] in info.value.reason.lower(), message
+    if name in EXPECTED:
+        assert EXPECTED[name] in info.value.reason.lower(), message
 
 
 @pytest.mark.parametrize("name, data", TOLERATED, ids=[name for name, _ in TOLERATED])

@@ -234,7 +234,8 @@ def _perturb_number(draw, data):
 
 def _insert_whitespace(draw, data):
     at = draw(st.integers(0, len(data)))
-    return data[:at] + draw(st.sampled_from([b" ", b"\t", b"\n", b"\r\n", b"\r", b"\n\n", b"\x0b"])) + data[at:]
+    space = draw(st.sampled_from([b" ", b"\t", b"\n", b"\r\n", b"\r", b"\n\n", b"\x0b"]))
+    return data[:at] + space + data[at:]
 
 
 MUTATIONS = {

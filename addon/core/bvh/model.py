@@ -103,6 +103,11 @@ class BvhWarning(UserWarning):
     """A recoverable problem in a BVH file (for example ``Frame Time: 0.0``)."""
 
 
+def _vector3(values) -> np.ndarray:
+    array = np.asarray(values, dtype=np.float64)
+    return array if array.shape == (3,) else array.reshape(3)
+
+
 @dataclass
 class BvhJoint:
     """One joint of the hierarchy.
@@ -121,9 +126,9 @@ class BvhJoint:
     children: list[int] = field(default_factory=list)
 
     def __post_init__(self):
-        self.offset = np.asarray(self.offset, dtype=np.float64).reshape(3)
+        self.offset = _vector3(self.offset)
         if self.end_site is not None:
-            self.end_site = np.asarray(self.end_site, dtype=np.float64).reshape(3)
+            self.end_site = _vector3(self.end_site)
         self.channels = list(self.channels)
         self.children = [int(c) for c in self.children]
 
