@@ -170,15 +170,17 @@ def test_summary_numbers(standard):
 def test_summary_mean_deviation_in_degrees(tmp_path):
     """Beside the normalized distance: the mean of spread_deg over frames and bones, and the
     least consistent bone's own mean, in degrees; the bone that deviates most in degrees is
-    named when it is another one."""
+    named when it is another one and its mean shows larger."""
     r = make_result(K=4, B=5, L=30, seed=4)
     m = _metrics(r)
     worst = max(range(5), key=lambda b: m["bone_mean"][b])
     other = (worst + 1) % 5
-    for most in (other, worst):
+    for most, extra in ((other, 10.0), (worst, 10.0), (other, 0.01)):
         r.spread_deg[:] = np.linspace(1.0, 3.0, 30)[:, None] * (1 + np.arange(5)) / 5
-        r.spread_deg[:, most] += 10.0
-        tree = _write(tmp_path / str(most), r)[2]
+        if extra < 1:  # the two bones' means equal to the shown decimal
+            r.spread_deg[:, [worst, most]] = 7.0
+        r.spread_deg[:, most] += extra
+        tree = _write(tmp_path / f"{most}-{extra}", r)[2]
         sp = r.spread_deg
         dev = tree.find(id="sum-deviation")
         assert dev.text == f"{sp.mean():.1f}" and float(dev.attrs["data-v"]) == pytest.approx(sp.mean())
@@ -187,7 +189,8 @@ def test_summary_mean_deviation_in_degrees(tmp_path):
         assert w.text == f"{sp[:, worst].mean():.1f}"
         assert float(w.attrs["data-v"]) == pytest.approx(sp[:, worst].mean())
         named = tree.find(id="sum-most-deviating")
-        if most == worst:
+        assert int(np.argmax(sp.mean(axis=0))) == most
+        if most == worst or extra < 1:
             assert named is None
         else:
             assert named.text == r.bone_names[most]

@@ -37,7 +37,7 @@ def summary(d: ReportData) -> str:
     """The summary cards. Beside the paper's normalized distance (x10^-3), the mean deviation
     in degrees: the mean over bones and frames of ``spread_deg`` (the mean angle between the
     average and the take frames aligned to it), for all bones and for the least consistent
-    bone (and, when another bone deviates most in degrees, that bone)."""
+    bone (and, when another bone deviates visibly more in degrees, that bone)."""
     if d.converged:
         conv = '<span class="pill ok">converged</span>'
     else:
@@ -50,7 +50,8 @@ def summary(d: ReportData) -> str:
                      f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>, '
                      f'{_degrees("sum-worst-deviation", d.bone_deviation[b])} mean deviation')
         most = d.most_deviating
-        if most is not None and most != b:
+        dev = d.bone_deviation
+        if most is not None and most != b and fmt_deg(dev[most]) != fmt_deg(dev[b]):
             worst_sub += (f'; in degrees <a href="#bone-{most}" id="sum-most-deviating">'
                           f'{esc(d.bones[most])}</a> '
                           f'({_degrees("sum-most-deviation", d.bone_deviation[most])})')
