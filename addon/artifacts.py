@@ -10,6 +10,7 @@ Blender batch command and the sidebar button. The folder is normally the staging
 ``metrics.json``          :meth:`AverageResult.to_metrics` plus the run's inputs
 ``distances.csv``         takes x bones normalized DTW distances
 ``report.html``           the offline report
+``reference.npz``         the average and its takes' spread, for comparing new takes
 ========================  ==========================================================
 """
 
@@ -23,8 +24,11 @@ AVERAGE_BLEND = "average.blend"
 METRICS = "metrics.json"
 DISTANCES = "distances.csv"
 REPORT = "report.html"
+REFERENCE = "reference.npz"
 RENDERS = "renders"
-RUN_FILES = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, RENDERS)
+COMPARE_JSON = "compare.json"
+COMPARE_HTML = "compare.html"
+RUN_FILES = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, REFERENCE, RENDERS)
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -73,3 +77,26 @@ def write_average_bvh(folder, template, result, *, fps=None) -> Path:
     path = Path(folder) / AVERAGE_BVH
     write_bvh(path, data)
     return path
+
+
+def write_reference(folder, result, take) -> Path:
+    """``folder/reference.npz``: the average and the spread of its takes (docs/COMPARE.md), on
+    ``take``'s skeleton (a :class:`core.takes.Take`, normally the lead take)."""
+    from .core.reference import build_reference, save_reference
+
+    ref = build_reference(result, offsets=take.offsets, parents=take.parents, orders=take.orders,
+                          fps=result.fps or take.fps)
+    path = Path(folder) / REFERENCE
+    save_reference(path, ref)
+    return path
+
+
+def write_comparison(folder, comparison, reference, images=None) -> dict:
+    """``compare.json`` and ``compare.html`` of one compared take in ``folder``."""
+    from .report.compare_page import write_compare_page
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    _write_text(folder / COMPARE_JSON, comparison.to_json_text())
+    page = write_compare_page(folder, comparison, reference, images=images)
+    return {"json": folder / COMPARE_JSON, "page": Path(page)}

@@ -114,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
     p = argparse.ArgumentParser(
         prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Average several motion-capture takes (BVH) of one action into one averaged take.",
+        description="Average several motion-capture takes (BVH) of one action into one averaged take. "
+                    f"'{PROG} compare --help' compares new takes against an average.",
         epilog=f"exit status:\n{codes}")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="BVH files, or folders of BVH files")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
@@ -237,6 +238,7 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
         with out.writing():
             artifacts.write_average_bvh(out.staging, first, result, fps=prep.fps)
             artifacts.write_report_files(out.staging, result, extra, orders=takes[0].orders)
+            artifacts.write_reference(out.staging, result, takes[0])
         done = out.commit()
     if render:
         log("warning: --render needs Blender; run the command in Blender to render")
@@ -263,6 +265,10 @@ def main(argv=None) -> int:
         argv = sys.argv[1:]
         if "--" in sys.argv:  # inside Blender: our arguments follow "--"
             argv = sys.argv[sys.argv.index("--") + 1:]
+    if argv and argv[0] == "compare":
+        from .compare_cli import main as compare_main
+
+        return compare_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     previous = None

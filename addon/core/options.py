@@ -378,3 +378,27 @@ def parse_render_kinds(text) -> list:
 
 
 RENDER_KIND_LABELS = {"kick-frames": "Kick Frames", "turntable": "Turntable"}
+
+
+@dataclass(frozen=True)
+class CompareOptions(_Options):
+    """The settings of comparing a new take against a reference (an averaged armature or a
+    ``reference.npz``)."""
+
+    compare_mode: str = setting(
+        "whole-body", label="Timing", cli="--mode", choices=(
+            ("whole-body", "Whole Body", "One timing for the whole body: 'when' is one moment"),
+            ("per-bone", "Per Bone", "Every bone aligned on its own"),
+        ), help="how the new take is aligned to the average")
+    threshold_spreads: float = setting(
+        2.0, label="Spreads", minimum=0.0, maximum=100.0,
+        help="a bone is outside the normal range this many spreads of the reference takes away")
+    threshold_deg: float = setting(
+        10.0, label="Degrees", minimum=0.0, maximum=180.0, unit="deg",
+        help="... and more than this many degrees from the average")
+    min_seconds: float = setting(
+        0.05, label="At Least", minimum=0.0, maximum=60.0, unit="s",
+        help="a bone is flagged where it stays outside the range at least this long")
+    spread_floor_deg: float = setting(
+        2.0, label="Spread Floor", minimum=0.0, maximum=90.0, unit="deg", advanced=True,
+        help="the smallest spread used, so that a still bone does not give huge scores")

@@ -1,0 +1,142 @@
+"""``average-actions compare``: hold new takes against an average (numpy only).
+
+    python -m addon.cli compare REFERENCE NEW.bvh [NEW.bvh | FOLDER ...] -o OUT_DIR [options]
+
+``REFERENCE`` is an averaging run's output folder (its ``reference.npz``) or the file itself.
+Every new take is aligned to the average with the whole-body warp (``--mode per-bone``: every
+bone on its own, needs a reference measured per bone) and judged against the spread of the
+reference takes; ``OUT_DIR`` receives ``compare.json`` and ``compare.html`` (one sub-folder per
+take when there are several). Same errors, exit codes and safe outputs as averaging: the
+output folder is checked first and changed only by a complete run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import warnings
+from pathlib import Path
+
+from . import artifacts
+from .cli import EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, log, threading_main
+from .core.bvh import BvhError, read_bvh
+from .core.options import CompareOptions, OptionError, settings_of
+from .inputs import InputFilesError, take_labels
+from .outputs import OutputError, OutputSet
+
+COMPARE_MEMBERS = (artifacts.COMPARE_JSON, artifacts.COMPARE_HTML)  # one take's set
+
+
+def build_parser() -> argparse.ArgumentParser:
+    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
+    p = argparse.ArgumentParser(
+        prog=f"{PROG} compare", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Compare new takes against an average: where, when and by how much each "
+                    "leaves the range the reference takes span.",
+        epilog=f"exit status:\n{codes}")
+    p.add_argument("reference", metavar="REFERENCE",
+                   help="an averaging run's output folder, or its reference.npz")
+    p.add_argument("inputs", nargs="+", metavar="NEW", help="BVH files, or folders of BVH files")
+    p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
+    add_options(p, CompareOptions)
+    p.add_argument("--fps", type=float, default=None,
+                   help="frame rate of files whose Frame Time is missing or 0 (default 100)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def _collect(items) -> list:
+    paths = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(q for q in path.iterdir() if q.suffix.lower() == ".bvh" and q.is_file())
+            if not found:
+                raise InputFilesError(f"{path}: folder holds no .bvh files")
+            paths.extend(found)
+        elif path.is_file():
+            paths.append(path)
+        else:
+            raise InputFilesError(f"{path}: no such file or folder")
+    return paths
+
+
+def reference_path(given) -> Path:
+    path = Path(given)
+    if path.is_dir():
+        path = path / artifacts.REFERENCE
+    if not path.is_file():
+        raise UsageError(f"{given}: no reference.npz there (run an average first; every run writes one)")
+    return path
+
+
+def compare_files(reference, paths, opts: CompareOptions, fps=None, quiet=False):
+    """``[(label, Comparison)]`` for the BVH files ``paths`` against ``reference``."""
+    from .core.compare import compare_take
+    from .core.takes import take_from_bvh
+
+    out = []
+    for path, label in zip(paths, take_labels(paths)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            take = take_from_bvh(read_bvh(path, fps=fps), name=label)
+        for w in caught:
+            log(f"warning: {w.message}")
+        missing = [b for b in reference.bone_names if b not in take.bones]
+        if missing:
+            raise UsageError(f"{path}: lacks the reference's bones {', '.join(missing[:8])}")
+        comparison = compare_take(
+            reference, take.quats, take_name=label, fps=take.fps, bone_names=take.bones,
+            mode=opts.compare_mode, threshold_spreads=opts.threshold_spreads,
+            threshold_deg=opts.threshold_deg, min_seconds=opts.min_seconds,
+            spread_floor_deg=opts.spread_floor_deg)
+        if not quiet:
+            flagged = ", ".join(comparison.flagged_bones[:5]) or "none"
+            log(f"{label}: flagged bones {flagged}")
+        out.append((label, comparison))
+    return out
+
+
+def main(argv) -> int:
+    args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_main() else None
+    try:
+        from .core.reference import ReferenceFileError, load_reference
+
+        opts = CompareOptions.from_mapping({n: getattr(args, n) for n in settings_of(CompareOptions)})
+        paths = _collect(args.inputs)
+        ref_file = reference_path(args.reference)
+        several = len(paths) > 1
+        labels = take_labels(paths)
+        if several:  # one folder (and one set) per take
+            subs = [lab[:-4].replace("/", "_") if lab.lower().endswith(".bvh") else lab.replace("/", "_")
+                    for lab in labels]
+            outs = [OutputSet(str(Path(args.output) / sub), paths + [ref_file], kind="compare",
+                              members=COMPARE_MEMBERS) for sub in subs]
+        else:
+            outs = [OutputSet(args.output, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS)]
+        for out in outs:
+            out.check()
+        try:
+            reference = load_reference(ref_file)
+        except ReferenceFileError as exc:
+            raise UsageError(str(exc))
+        results = compare_files(reference, paths, opts, fps=args.fps, quiet=args.quiet)
+        for out, (_label, comparison) in zip(outs, results):
+            with out:
+                with out.writing():
+                    artifacts.write_comparison(out.staging, comparison, reference)
+                out.commit()
+        if not args.quiet:
+            log(f"compared {len(results)} take{'s' if several else ''} with {ref_file}; wrote {args.output}")
+        return 0
+    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, Interrupted):
+        print(f"{PROG}: interrupted; the output folder was left as it was", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
