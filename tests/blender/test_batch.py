@@ -237,3 +237,83 @@ def test_batch_refuses_a_different_skeleton_like_the_numpy_path(clean, tmp_path,
     assert err == [f"[average-actions] error: {other}: skeleton differs from {good[0]}: "
                    f"lacks {first_joint}; has extra joints Renamed"], err
     assert not (tmp_path / "out").exists()
+
+
+ODD_SKELETON = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 1 2 3
+  CHANNELS 3 Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 10 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+    JOINT Neck
+    {
+      OFFSET 0 12 1
+      CHANNELS 0
+      JOINT Head
+      {
+        OFFSET 0 5 0
+        CHANNELS 4 Yposition Xrotation Zrotation Yrotation
+        End Site
+        {
+          OFFSET 0 4 0
+        }
+      }
+    }
+  }
+  JOINT Tail
+  {
+    OFFSET 0 0 0
+    CHANNELS 3 Yrotation Zrotation Xrotation
+  }
+  JOINT Leg
+  {
+    OFFSET 4 -9 0.5
+    CHANNELS 3 Yrotation Xrotation Zrotation
+    End Site
+    {
+      OFFSET 0 -8 0
+    }
+  }
+}
+MOTION
+Frames: {frames}
+Frame Time: 0.0333333
+{rows}
+"""
+
+
+def test_built_armature_reads_odd_skeletons_as_the_core_does(clean, tmp_path):
+    """Joints the importer cannot take or reads otherwise (no channels, position channels
+    below the root, some position axes only, a zero-length leaf, no root position): the
+    evaluated joint positions of the built armature are the core's forward kinematics."""
+    from addon.blender.build_armature import armature_from_bvh
+    from addon.core.heading import world_positions
+    rng = np.random.default_rng(3)
+    frames = 7
+    rows = "\n".join(" ".join(f"{v:.4f}" for v in np.r_[rng.uniform(-170, 170, 3),
+                                                       rng.uniform(-5, 5, 3), rng.uniform(-170, 170, 3),
+                                                       rng.uniform(-3, 3, 1), rng.uniform(-170, 170, 9)])
+                     for _ in range(frames))
+    path = tmp_path / "odd.bvh"
+    path.write_text(ODD_SKELETON.replace("{frames}", str(frames)).replace("{rows}", rows))
+    data = bvh.read_bvh(str(path))
+    obj = armature_from_bvh(data, "odd", frame_start=3)
+    take = takes.take_from_bvh(data)
+    want = world_positions(take)  # (T, J, 3) in the file's world
+    modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
+    assert modes == {"Hips": "ZXY", "Spine": "ZYX", "Neck": "XYZ", "Head": "XZY", "Tail": "YZX",
+                     "Leg": "YXZ"}
+    assert tuple(obj.animation_data.action.frame_range) == (3.0, 3.0 + frames - 1)
+    scene = bpy.context.scene
+    for t in range(frames):
+        scene.frame_set(3 + t)
+        for j, joint in enumerate(data.joints):
+            head = np.array(obj.pose.bones[joint.name].head)
+            np.testing.assert_allclose(head, want[t, j], atol=1e-4, err_msg=f"{joint.name} frame {t}")
+    with pytest.raises(TypeError):
+        armature_from_bvh("odd.bvh", "x")
+    with pytest.raises(ValueError):
+        armature_from_bvh(data, "x", frame_start=1.5)
