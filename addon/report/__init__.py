@@ -15,8 +15,12 @@
 ``page``           the HTML skeleton, CSS and the sort script
 ``csv``            ``distances.csv``
 ``svg``            chart primitives (plot frames, polylines, colour scale, legends)
+``thin``           fewer points for long plot lines (LTTB), breaks kept, no new jumps
 ``euler``          Euler curves of the averages and takes, unwrapped consistently
 =================  ===========================================================================
+
+Size: long Euler lines are thinned to a point budget for the whole section and the spread map
+to a cell budget, so 100 bones x 500 frames x 10 takes stays under 3 MB (about 2.7 MB).
 
 The report reads only ``addon.core``, the standard library and numpy.
 """
