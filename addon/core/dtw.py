@@ -36,6 +36,7 @@ tie-breaking):
 
 from __future__ import annotations
 
+import importlib
 import operator
 import os
 import threading
@@ -50,6 +51,8 @@ COSTS = ("abs", "dot")
 BACKENDS = ("auto", "numba", "numpy")
 DEFAULT_CHUNK_BYTES = 256 * 1024 * 1024
 COMPILE_MESSAGE = "compiling the alignment kernel (once)"
+# numba backend with a stop callback: cell-channels per thread of one kernel call (polled between)
+NUMBA_CALL_CELLS = 2**25
 
 
 class Cancelled(Exception):
@@ -250,8 +253,7 @@ def _load_kernels():
     with _kernel_lock:
         if "module" not in _kernel_state:
             try:
-                from . import dtw_kernels
-
+                dtw_kernels = importlib.import_module(__name__.rsplit(".", 1)[0] + ".dtw_kernels")
                 _kernel_state["reason"] = ""
                 _kernel_state["module"] = dtw_kernels
             except Exception as exc:  # numba missing, or too old/new for this numpy, or broken
@@ -425,10 +427,10 @@ def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
     n_blocks = -(-n_p // lanes)
     n_blocks = min(n_p, -(-n_blocks // threads) * threads)
     cells = int(np.sum(hi - lo + 1))
-    # with a stop callback the blocks run in calls of about 2**25 cell-channels per thread
+    # with a stop callback the blocks run in calls of about NUMBA_CALL_CELLS per thread
     per_call = n_blocks
     if should_stop is not None and n_blocks > 0:
-        per_call = max(threads, (2**25 * threads) // max(1, cells * n_ch * lanes))
+        per_call = max(threads, (NUMBA_CALL_CELLS * threads) // max(1, cells * n_ch * lanes))
         per_call = min(n_blocks, -(-per_call // threads) * threads)
     bounds = _block_bounds(0, n_p, max(n_blocks, 1))
     xk = _kernel_input(x)

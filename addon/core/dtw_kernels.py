@@ -27,13 +27,64 @@ Memory of a block: its steps (``LANES`` x the packed band bytes) and frame copie
 
 from __future__ import annotations
 
+import os
+import tempfile
+
 import numpy as np
 from numba import njit, prange
+from numba.core import config as _numba_config
 
 LANES = 4
 ROW_PAD = 8  # rows of D have T + ROW_PAD entries: index j + 1 is column j, 0 is column -1
 
-_OPTS = dict(cache=True, nogil=True, boundscheck=False)
+
+def _writable(path) -> bool:
+    """numba's own test: the folder can be made and a file written in it."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+        return True
+    except OSError:
+        return False
+
+
+def _user_cache_dir():
+    try:
+        from numba.misc.appdirs import AppDirs
+
+        return AppDirs(appname="numba", appauthor=False).user_cache_dir
+    except Exception:
+        return None
+
+
+def prepare_cache(here: str = os.path.dirname(os.path.abspath(__file__)), config=_numba_config) -> bool:
+    """Make sure numba can cache the compiled kernels; False when it cannot (compile each run).
+
+    numba writes its cache to ``NUMBA_CACHE_DIR`` when set, else to ``__pycache__`` beside this
+    file when that is writable, else to its user-wide cache folder. When none of them is
+    writable (a read-only install and no writable home) and ``NUMBA_CACHE_DIR`` is not set,
+    the cache goes to a per-user folder in the temporary directory.
+    """
+    if config.CACHE_DIR and _writable(config.CACHE_DIR):
+        return True
+    if _writable(os.path.join(here, "__pycache__")):
+        return True
+    user = _user_cache_dir()
+    if user and _writable(user):
+        return True
+    if config.CACHE_DIR:
+        return False  # the user chose a folder; do not override it
+    uid = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
+    fallback = os.path.join(tempfile.gettempdir(), f"average-actions-numba-{uid}")
+    if not _writable(fallback):
+        return False
+    config.CACHE_DIR = fallback
+    os.environ.setdefault("NUMBA_CACHE_DIR", fallback)
+    return True
+
+
+CACHED = prepare_cache()
+_OPTS = dict(cache=CACHED, nogil=True, boundscheck=False)
 
 
 @njit(**_OPTS)
