@@ -33,6 +33,8 @@ VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 #: Blender's range of ``RenderSettings.fps`` and ``fps_base``.
 _FPS_MAX = 32767
 _FPS_BASE_RANGE = (1e-5, 1e6)
+#: Longest name of a Blender data-block or bone, in bytes (longer names are shortened).
+MAX_NAME_BYTES = 63
 
 
 def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
@@ -212,6 +214,12 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     if len(rates) > 1:
         caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(rates))} "
                       f"fps); frames are matched one to one")
+    long_names = [n for n in datas[0].joint_names if len(n.encode("utf-8")) > MAX_NAME_BYTES]
+    if long_names:
+        shown = ", ".join(repr(n[:20] + "...") for n in long_names[:4])
+        caught.append(f"{inputs[0]}: {len(long_names)} joint names are longer than Blender's "
+                      f"{MAX_NAME_BYTES} bytes ({shown}); the bones, average.blend and average.bvh "
+                      f"carry them shortened")
     for msg in caught:
         log(f"warning: {msg}")
     fps = datas[0].fps

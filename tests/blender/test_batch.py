@@ -317,3 +317,47 @@ def test_built_armature_reads_odd_skeletons_as_the_core_does(clean, tmp_path):
         armature_from_bvh("odd.bvh", "x")
     with pytest.raises(ValueError):
         armature_from_bvh(data, "x", frame_start=1.5)
+
+
+def test_batch_long_joint_names_are_averaged_with_a_warning(clean, tmp_path, capfd):
+    """Names the core reader accepts (up to 1000 bytes) but Blender shortens to 63 bytes, two
+    of them alike in their first 63 bytes: averaged, with one warning line naming the file."""
+    inputs = []
+    long = "\u00e9" * 40  # 80 bytes of UTF-8
+    for k, p in enumerate(_inputs(2)):
+        text = p.read_text()
+        text = text.replace("JOINT LeftLeg", f"JOINT {long}LeftLeg", 1)
+        text = text.replace("JOINT RightLeg", f"JOINT {long}RightLeg", 1)
+        q = tmp_path / f"long{k}.bvh"
+        q.write_text(text)
+        inputs.append(q)
+    capfd.readouterr()
+    out = tmp_path / "out"
+    assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS, iterations=1, window=0)) == 0
+    err = capfd.readouterr().err
+    warned = [ln for ln in err.splitlines() if "longer than Blender's 63 bytes" in ln]
+    assert len(warned) == 1 and str(inputs[0]) in warned[0], err[-2000:]
+    back = bvh.read_bvh(str(out / "average.bvh"))
+    first = bvh.read_bvh(str(inputs[0]))
+    assert len(back.joint_names) == len(first.joint_names)
+    assert len(set(back.joint_names)) == len(back.joint_names)
+    assert all(len(n.encode()) <= 63 for n in back.joint_names)
+
+
+@pytest.mark.parametrize("frame_time", ["10", "0.00001", "0.0333667"])
+def test_batch_extreme_frame_rates(clean, tmp_path, frame_time):
+    """The slowest and fastest rates the reader accepts (0.1 and 100,000 fps) and a
+    fractional one: the scene holds them and average.bvh says the takes' frame time."""
+    inputs = []
+    for p in _inputs(2):
+        lines = [(f"Frame Time: {frame_time}" if ln.strip().lower().startswith("frame time") else ln)
+                 for ln in p.read_text().splitlines()]
+        q = tmp_path / p.name
+        q.write_text("\n".join(lines) + "\n")
+        inputs.append(q)
+    out = tmp_path / "out"
+    assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS, iterations=1, window=0)) == 0
+    scene = bpy.context.scene
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(1.0 / float(frame_time), rel=1e-6)
+    back = bvh.read_bvh(str(out / "average.bvh"))
+    assert back.frame_time == pytest.approx(float(frame_time), rel=1e-4)
