@@ -30,6 +30,7 @@ from .engine import Engine
 from .options import INITS, MODES
 
 TIE_MARGIN = 1e-9  # relative: a bound rules a candidate out only beyond this above the best
+SEARCH_BATCH_CELLS = 2e6  # cells per thread in one batch of the search (at least 64 problems)
 
 
 def _engine(engine: Engine | None, backend, threads) -> Engine:
@@ -152,7 +153,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     rank[order] = np.arange(n_k)
     rest = [(int(u), int(v)) for i, u in enumerate(order[1:], 1) for v in order[i + 1:]]
     cells_per_problem = float(n_t) * n_t * (n_b if mode == "whole-body" else 1)
-    batch = max(1, int(-(-max(64, 2e6 * engine_threads(engine) / cells_per_problem) // per_pair)))
+    batch = max(1, int(-(-max(64, SEARCH_BATCH_CELLS * engine_threads(engine) / cells_per_problem) // per_pair)))
     computed, skipped, abandoned = others.size, 0, 0
 
     def margin():

@@ -1,0 +1,136 @@
+"""The medoid start (addon/core/medoid.py): the early-stopping search picks the take the full
+pairwise matrix picks, with either backend."""
+
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from addon.core import dtw as D
+from addon.core import medoid as M
+from addon.core.dtw import Cancelled
+from addon.core.engine import Engine
+from tests.data_paths import karate_dir, require
+
+STATUS = D.backend_status()
+
+
+@pytest.fixture
+def numba_backend():
+    require("NUMBA", STATUS["available"], f"numba does not import here: {STATUS['reason']}")
+
+
+def random_quats(rng, *shape):
+    q = rng.normal(size=shape + (4,))
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def full_argmin(takes, backend, **kw):
+    return int(np.argmin(M.pairwise_costs(takes, backend=backend, **kw).sum(axis=1)))
+
+
+def test_search_picks_the_full_matrix_choice(numba_backend):
+    rng = np.random.default_rng(1)
+    for trial in range(30):
+        n_k, n_t, n_b = int(rng.integers(3, 9)), int(rng.integers(3, 25)), int(rng.integers(1, 4))
+        takes = random_quats(rng, n_k, n_t, n_b)
+        if trial % 3 == 0:
+            takes[-1] = takes[0]  # an exact duplicate: two equal totals, the first one wins
+        for mode in ("per-bone", "whole-body"):
+            for cost, band in (("abs", None), ("dot", 0.3)):
+                kw = dict(mode=mode, cost=cost, band=band)
+                want = full_argmin(takes, "numpy", **kw)
+                assert full_argmin(takes, "numba", **kw) == want
+                assert M.medoid(takes, backend="numba", **kw) == want
+                assert M.medoid(takes, backend="numpy", **kw) == want
+                assert M.initial_take(takes, "medoid", backend="numba", threads=1, **kw) == want
+
+
+def test_far_takes_are_skipped_and_the_choice_is_unchanged(numba_backend, monkeypatch):
+    """Five takes of one motion and four unrelated ones: pairs among the unrelated takes cannot
+    matter once a good take's total is known, and are skipped or abandoned."""
+    monkeypatch.setattr(M, "SEARCH_BATCH_CELLS", 1.0)  # batches of 64 problems: 21 pairs of 3 bones
+    rng = np.random.default_rng(2)
+    n_t = 40
+    t = np.linspace(0, 1, n_t)[:, None]
+    base = np.concatenate([np.cos(2 * t), np.sin(2 * t), 0.3 * np.cos(5 * t), 0.2 * np.sin(3 * t)], axis=1)
+    close = []
+    for k in range(5):
+        q = base[np.clip(np.arange(n_t) + k - 2, 0, n_t - 1)] + rng.normal(scale=0.02, size=(n_t, 4))
+        close.append(q / np.linalg.norm(q, axis=1, keepdims=True))
+    far = random_quats(rng, 4, n_t)
+    takes = np.concatenate([np.stack(close), far])[:, :, None, :].repeat(3, axis=2)
+    takes = takes[[5, 0, 6, 1, 7, 2, 8, 3, 4]]  # far and close takes mixed
+    stats = {}
+    got = M.medoid(takes, backend="numba", stats=stats)
+    assert got == full_argmin(takes, "numpy")
+    assert got in (1, 3, 5, 7, 8)
+    assert stats["pairs"] == 36
+    assert stats["skipped"] + stats["abandoned"] >= 3, stats
+    assert stats["computed"] + stats["skipped"] == stats["pairs"]
+
+
+def test_pairwise_costs_agree_between_backends(numba_backend):
+    rng = np.random.default_rng(3)
+    takes = random_quats(rng, 6, 30, 4)
+    for mode in ("per-bone", "whole-body"):
+        a = M.pairwise_costs(takes, mode=mode, backend="numpy")
+        b = M.pairwise_costs(takes, mode=mode, backend="numba", threads=2)
+        np.testing.assert_allclose(b, a, rtol=1e-9)
+        np.testing.assert_array_equal(a, a.T)
+        assert np.all(np.diag(a) == 0)
+
+
+def test_start_band_is_used_for_the_start_only():
+    rng = np.random.default_rng(4)
+    takes = random_quats(rng, 7, 30, 2)
+    banded = full_argmin(takes, "numpy", band=0.1)
+    assert M.initial_take(takes, "medoid", start_band=0.1) == banded
+    assert M.initial_take(takes, "medoid", band=0.1) == banded
+    assert M.initial_take(takes, "medoid") == full_argmin(takes, "numpy")
+
+
+def test_engine_settings_and_cancel():
+    rng = np.random.default_rng(5)
+    takes = random_quats(rng, 5, 12, 2)
+    want = full_argmin(takes, "numpy")
+    assert M.medoid(takes, engine=Engine(backend="numpy", threads=1)) == want
+    assert M.initial_take(takes, engine=Engine(backend="numpy"), threads=2) == want
+    for backend in ("numpy", "auto"):
+        with pytest.raises(Cancelled):
+            M.medoid(takes, engine=Engine(backend=backend, should_stop=lambda: True))
+    with pytest.raises(ValueError, match="unknown mode"):
+        M.medoid(takes, mode="per-joint")
+    assert M.medoid(takes[:2]) == 0 and M.medoid(takes[:1]) == 0
+
+
+def test_without_numba_the_medoid_uses_numpy(monkeypatch):
+    rng = np.random.default_rng(6)
+    takes = random_quats(rng, 6, 15, 2)
+    want = full_argmin(takes, "numpy")
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.delitem(sys.modules, "addon.core.dtw_kernels", raising=False)
+    monkeypatch.setattr(D, "_kernel_state", {})
+    assert Engine().name() == "numpy"
+    assert M.medoid(takes) == want
+    with pytest.raises(ValueError, match="backend: numba is not available"):
+        M.medoid(takes, backend="numba")
+
+
+@pytest.mark.parametrize("folder", ["ShoriunRiu_1/mae_geri_right", "ShoriunRiu_2/age_uke_right"])
+def test_karate_medoid_is_the_full_matrix_choice(numba_backend, folder):
+    from addon.core.bvh import read_bvh
+    from addon.core.resample import resample_nearest
+    from addon.core.rotations import make_continuous
+    from addon.core.takes import take_from_bvh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
+        takes = [make_continuous(take_from_bvh(read_bvh(p)).quats, axis=0)
+                 for p in sorted((karate_dir() / folder).glob("*.bvh"))]
+    n = max(len(t) for t in takes)
+    takes = np.stack([resample_nearest(t, n) for t in takes])
+    for mode in ("per-bone", "whole-body"):
+        want = full_argmin(takes, "numpy", mode=mode)
+        assert M.medoid(takes, mode=mode, backend="numba") == want
