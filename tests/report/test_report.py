@@ -636,12 +636,10 @@ def test_sample_bvh_wrap_draws_no_jump(sample_report):
             assert np.median(np.abs(np.array(deg) - smooth)) < 90.0, (bones[b], axis, k)
 
 
-KARATE = REPO.parent / "shared" / "data" / "karate" / "ShoriunRiu_1" / "mae_geri_right"
-
-
-@pytest.mark.skipif(not KARATE.is_dir(), reason="real karate recordings not available")
 def test_real_recordings_report(tmp_path):
     from conftest import run_core
+    from tests.data_paths import karate_dir
+    KARATE = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
     result, takes = run_core(sorted(KARATE.glob("*.bvh")), iterations=5, mode="whole-body")
     page = write_report(tmp_path, result, orders=takes[0].orders)
     m = _metrics(result)
