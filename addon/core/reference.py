@@ -384,8 +384,8 @@ def _json_value(v):
 
 
 def save_reference(path, ref: Reference) -> str:
-    """Write ``ref`` to ``path`` (``numpy.savez_compressed``; ``.npz`` is appended by numpy when
-    missing, so pass a name ending in ``.npz``). Returns the path written."""
+    """Write ``ref`` to ``path`` (a name ending in ``.npz``) with ``numpy.savez_compressed``,
+    through a temporary file beside it. Returns the path written."""
     path = os.fspath(path)
     if not path.endswith(".npz"):
         raise ValueError(f"{path}: a reference file name must end in .npz")
@@ -415,7 +415,14 @@ def save_reference(path, ref: Reference) -> str:
         if value is not None:
             kind = KEYS[key][1]
             arrays[key] = np.asarray(value, dtype=np.int64 if kind == "i" else np.float64)
-    np.savez_compressed(path, **arrays)
+    tmp = path + ".part"
+    try:
+        with open(tmp, "wb") as fh:  # a file object: numpy adds no suffix
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, path)  # a reader never sees half a file
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
     return path
 
 

@@ -204,6 +204,7 @@ def test_round_trip_without_pickle(sample, tmp_path):
     ref = sample[3]
     path = tmp_path / "reference.npz"
     assert save_reference(path, ref) == str(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["reference.npz"]  # no temporary left
     with np.load(path, allow_pickle=False) as z:
         keys = set(z.files)
         assert int(z["schema_version"]) == SCHEMA_VERSION == 1
