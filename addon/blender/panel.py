@@ -19,6 +19,7 @@ from .render import operators as render_operators
 PANEL_ID = "VIEW3D_PT_average_actions"
 CATEGORY = "Average"
 MAX_ROWS = 8  # takes listed one per row; more are summed up in one line
+WRAP_CHARS = 32  # longer result lines are wrapped (about 190 px of the UI font)
 
 # Texts drawn as they are (the tests measure them with the others).
 HINT_SELECT = "Select the takes' armatures"
@@ -116,12 +117,27 @@ def summary_lines(settings) -> list:
         (settings.last_object, "CHECKMARK"),
         (f"{settings.last_takes} takes, {settings.last_frames} frames", "NONE"),
         (rounds_text(settings.last_iterations, settings.last_converged), "NONE"),
-        ("Mean " + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
-        (f"Worst: {settings.last_worst_bone} "
-         + degrees_text(settings.last_worst_degrees, settings.last_worst_distance), "NONE"),
+        ("Mean deviation " + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
     ]
-    if settings.last_warning:
-        lines.append((settings.last_warning, "ERROR"))
+    worst = f"Worst: {settings.last_worst_bone}"
+    numbers = degrees_text(settings.last_worst_degrees, settings.last_worst_distance)
+    if len(worst) + 1 + len(numbers) <= WRAP_CHARS:
+        lines.append((f"{worst} {numbers}", "NONE"))
+    else:  # a long bone name: the numbers on their own line
+        lines += [(worst, "NONE"), (numbers, "BLANK1")]
+    for k, part in enumerate(wrap(settings.last_warning)):
+        lines.append((part, "ERROR" if k == 0 else "BLANK1"))
+    return lines
+
+
+def wrap(text: str, width: int = WRAP_CHARS, most: int = 6) -> list:
+    """``text`` in lines of at most ``width`` characters (at most ``most`` lines, the last one
+    ending in "..." when cut); the full text is in the report and the Info log."""
+    import textwrap
+    lines = textwrap.wrap(text, width, break_long_words=True) if text else []
+    if len(lines) > most:
+        lines = lines[:most]
+        lines[-1] = lines[-1][:width - 3].rstrip() + "..."
     return lines
 
 

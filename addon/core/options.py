@@ -197,7 +197,7 @@ class AverageOptions(_Options):
             ("whole-body", "Whole Body", "One timing per take for all bones, so the body stays coordinated"),
         ), help="how takes are aligned in time")
     iterations: int = setting(
-        100, label="Iterations", minimum=0, maximum=10000,
+        100, label="Max Rounds", minimum=0, maximum=10000,
         help="most averaging rounds; each aligns every take to the average and re-averages "
              "(0: the starting take itself)")
     tolerance: float = setting(

@@ -339,10 +339,10 @@ def test_summary_shows_degrees_and_distance_of_the_result(clean, tmp_path):
     assert s.last_worst_distance == pytest.approx(np.asarray(res.bone_mean)[worst], rel=1e-5)
     assert s.last_mean_degrees > 0.1 and s.last_mean_distance > 0
     lines = [t for t, _icon in panel.summary_lines(s)]
-    mean = f"Mean {deg.mean():.1f}\u00b0 ({res.mean_distance * 1e3:.3f}e-3)"
+    mean = f"Mean deviation {deg.mean():.1f}\u00b0 ({res.mean_distance * 1e3:.3f}e-3)"
     worst_line = (f"Worst: {res.worst_bone} {deg[worst]:.1f}\u00b0 "
                   f"({np.asarray(res.bone_mean)[worst] * 1e3:.3f}e-3)")
-    assert mean in lines and worst_line in lines
+    assert mean in lines and worst_line in " ".join(lines)
     assert not any("0.0000" in t for t in lines)
     # the status bar's message has the same numbers
     msg = run.summary_text(outcome)
@@ -438,9 +438,15 @@ def test_every_label_fits_the_default_sidebar_width(clean, tmp_path):
     _average(tmp_path)
     s = bpy.context.scene.average_actions
     s.last_worst_bone = "RightForeArm"  # a long bone name of the karate takes
-    s.last_warning = ""
+    s.last_mean_degrees, s.last_worst_degrees = 12.345, 123.456
+    s.last_warning = ("Bone names differ, averaging the 20 common bones only: 'mawashi_geri_02' "
+                      "lacks 'LeftHandThumb', 'RightHandThumb' (present in 'mawashi_geri_01')")
     for drawn in draw_all(bpy.context).values():
         bad += overflows(drawn)
+    lines = [t for t, _i in panel.summary_lines(s)]
+    assert "Worst: RightForeArm" in lines and "123.5\u00b0 (" in lines[lines.index("Worst: RightForeArm") + 1]
+    warning = lines[lines.index("Worst: RightForeArm") + 2:]
+    assert 2 <= len(warning) <= 6 and " ".join(warning) == s.last_warning
     for state in _progress_states():
         operators._set_current_run(state)
         try:
