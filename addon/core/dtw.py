@@ -20,7 +20,8 @@ the last (contiguous) axis. No Python loop runs over cells.
 
 Memory stays bounded: problems are processed in chunks, the local costs are computed a block of
 a few diagonals at a time (never stored whole), and the steps are stored as ``int8`` (one byte
-per cell) for backtracking. 10 takes x 19 bones x 4000 frames fit in well under 2 GB.
+per cell, on every diagonal only as many cells as the widest diagonal inside the band holds) for
+backtracking. 10 takes x 19 bones x 4000 frames fit in well under 2 GB.
 
 Two backends compute the same thing (costs equal to rounding, the same paths with the same
 tie-breaking):
@@ -179,7 +180,8 @@ def dtw(
         Also backtrack the warping paths.
     chunk_bytes : int
         Upper bound on the working memory in flight. numpy: one chunk of problems, their int8
-        steps (one byte per cell of an ``L x (L + T - 1)`` layout) and frame copies; the local
+        steps (one byte per cell of an ``(L + T - 1) x W`` layout, ``W`` the widest
+        anti-diagonal inside the band: ``min(L, T)`` without one) and frame copies; the local
         costs are never stored whole, only in blocks of a few anti-diagonals of at most
         ``chunk_bytes / 8`` (and 4 MiB) each; with several threads every chunk gets its share.
         numba: the blocks of problems in flight (one per thread), each its packed steps (a
@@ -468,11 +470,13 @@ def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
 
 def _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads) -> DTWResult:
     n_problems, n_x, n_y = x.shape[0], x.shape[1], y.shape[1]
-    # Working memory of one problem: its int8 steps (one per cell of the n_x by n_x + n_y - 1
-    # anti-diagonal layout, only with paths), its copies of the frames (float64, time-reversed
-    # and padded) and the recursion state. Cost blocks come on top: at most 3 x block_bytes.
+    # Working memory of one problem: its int8 steps (one per cell of the n_x + n_y - 1 diagonals
+    # times the widest one's cells in the band, only with paths), its copies of the frames
+    # (float64, time-reversed and padded) and the recursion state. Cost blocks come on top: at
+    # most 3 x block_bytes.
     n_ch = x.shape[2]
-    cells = n_x * (n_x + n_y - 1)
+    lo_all, hi_all = _diagonal_ranges(n_x, n_y, limits)
+    cells = (n_x + n_y - 1) * (int((hi_all - lo_all).max()) + 1)
     per_problem = (cells if return_paths else 0) + 32 * n_ch * (n_y + 3 * n_x) + 48 * (n_x + 1)
     workers = max(1, min(n_threads, n_problems))
     budget = chunk_bytes // workers  # every chunk in flight gets its share
@@ -503,7 +507,7 @@ def _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
                                 block_bytes)
         costs[start:stop] = c
         if return_paths:
-            i, j, v = _backtrack(steps)
+            i, j, v = _backtrack(steps, n_x, lo_all)
             path_i[:, start:stop] = i
             path_j[:, start:stop] = j
             path_valid[:, start:stop] = v
@@ -580,7 +584,10 @@ def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1
     diagonal is a handful of element-wise operations over all problems at once. Step codes:
     0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from ``(i-1, j)``). Ties go to the
     diagonal, then to the step along ``y`` (the take), as in tslearn's ``dtw_path``.
-    Returns the costs ``(P,)`` and the steps ``(n_d, L, P)`` (or None).
+    Returns the costs ``(P,)`` and the steps ``(n_d, W, P)`` (or None): ``steps[d, r]`` is the
+    code of the cell of row ``lo_d + r`` on diagonal ``d``, where ``lo_d`` is the diagonal's
+    first row in the band (:func:`_diagonal_ranges`) and ``W`` the widest diagonal's cells
+    (``min(L, T)`` without band; about the band's half-width with one).
     """
     if should_stop is not None and should_stop():
         raise Cancelled()
@@ -593,7 +600,8 @@ def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1
         raise ValueError("the DTW band leaves no path")
     # diagonals per cost block: about block_bytes of float64 per block (it stays in cache)
     per_block = max(1, int(block_bytes // (8 * n_p * n_x)))
-    steps = np.zeros((n_d, n_x, n_p), dtype=np.int8) if return_paths else None
+    width = int((hi_all - lo_all).max()) + 1
+    steps = np.zeros((n_d, width, n_p), dtype=np.int8) if return_paths else None
     # D of the last three diagonals, indexed by row i + 1 (index 0 stands for row -1).
     d2 = np.full((n_x + 1, n_p), inf)
     d1 = np.full((n_x + 1, n_p), inf)
@@ -632,15 +640,16 @@ def _accumulate(x, y, cost, limits, return_paths, should_stop, block_bytes=4 * 1
         if hi + 2 <= n_x:
             d0[hi + 2] = inf
         if steps is not None:
-            row = steps[d, lo : hi + 1]
+            row = steps[d, :n]
             np.multiply(lf, LEFT, out=row, casting="unsafe")
             row += u
         d2, d1, d0 = d1, d0, d2
     return d1[n_x].copy(), steps
 
 
-def _backtrack(steps):
-    n_d, n_x, n_p = steps.shape
+def _backtrack(steps, n_x, lo_all):
+    """Paths from the step codes of :func:`_accumulate` (``lo_all``: every diagonal's first row)."""
+    n_d, width, n_p = steps.shape
     out_i = np.zeros((n_d, n_p), dtype=np.int32)
     out_j = np.zeros((n_d, n_p), dtype=np.int32)
     valid = np.zeros((n_d, n_p), dtype=bool)
@@ -657,7 +666,8 @@ def _backtrack(steps):
         active &= ~((i == 0) & (j == 0))
         if not active.any():
             break
-        code = flat[((i + j) * n_x + i) * n_p + problems]
+        d = i + j
+        code = flat[(d * width + i - lo_all[d]) * n_p + problems]
         move_i = active & (code != LEFT)
         move_j = active & ((code & 1) == 0)
         i = i - move_i
