@@ -75,17 +75,16 @@ assert "anim.average_actions" in {f"{m}.{o}" for m in dir(bpy.ops) for o in dir(
 import importlib, importlib.util
 import numpy as np
 dtw = importlib.import_module(mod + ".addon.core.dtw")
-if hasattr(dtw, "resolve_backend"):
-    has_numba = importlib.util.find_spec("numba") is not None
-    assert dtw.resolve_backend("auto") == ("numba" if has_numba else "numpy"), dtw.backend_status()
-    status = dtw.backend_status()
-    assert status["available"] is has_numba, status
-    if not has_numba:
-        assert status["reason"], status
-    q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    assert dtw.dtw(q[0], q[1]).cost.shape == (3,)
-    print("BACKEND", dtw.resolve_backend("auto"), flush=True)
+has_numba = importlib.util.find_spec("numba") is not None
+assert dtw.resolve_backend("auto") == ("numba" if has_numba else "numpy"), dtw.backend_status()
+status = dtw.backend_status()
+assert status["available"] is has_numba, status
+if not has_numba:
+    assert status["reason"] and status["version"] is None and not status["compiled"], status
+q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
+q /= np.linalg.norm(q, axis=-1, keepdims=True)
+assert dtw.dtw(q[0], q[1]).cost.shape == (3,)
+print("BACKEND", dtw.resolve_backend("auto"), status["reason"], flush=True)
 addon_utils.disable(mod)
 assert not hasattr(bpy.types.Scene, "average_actions")
 print("EXT-OK", flush=True)

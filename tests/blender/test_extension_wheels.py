@@ -146,37 +146,30 @@ os._exit(0)
 """ % {"mod": MOD}
 
 # A fresh Blender on the same user folder: the extensions' site-packages go on sys.path at
-# startup, as after a restart; the extension's own DTW module picks its backend.
+# startup, as after a restart; the extension's own DTW module picks its backend, compiles (or
+# loads from numba's cache) and must give numpy's result.
 RUN = r"""
-import json, os, sys, time
+import importlib, json, os, sys, time
 import bpy, addon_utils
 import numpy as np
 addon_utils.enable(%(mod)r, default_set=True)
 assert addon_utils.check(%(mod)r)[1], addon_utils.check(%(mod)r)
-import importlib
 dtw = importlib.import_module(%(mod)r + ".addon.core.dtw")
 import numba
 out = {"numba": numba.__version__, "numba_file": numba.__file__, "numpy": np.__version__,
-       "dtw_file": dtw.__file__}
-@numba.njit
-def _total(a):
-    s = 0.0
-    for v in a:
-        s += v
-    return s
-out["njit"] = float(_total(np.arange(10.0)))
-if not hasattr(dtw, "resolve_backend"):
-    print("RUN " + json.dumps(out), flush=True)
-    os._exit(0)
-out["auto"] = dtw.resolve_backend("auto")
+       "dtw_file": dtw.__file__, "auto": dtw.resolve_backend("auto")}
+messages = []
+out["warm_up_s"] = dtw.warm_up(progress=messages.append)
+out["compile_messages"] = messages
 out["status"] = {k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
                  for k, v in dtw.backend_status().items()}
-out["warm_up_s"] = dtw.warm_up()
 rng = np.random.default_rng(3)
 q = rng.normal(size=(2, 3, 30, 4))
 q /= np.linalg.norm(q, axis=-1, keepdims=True)
 x, y = q[0], q[1][:, :24]
+t0 = time.perf_counter()
 fast = dtw.dtw(x, y, backend="numba")
+out["first_call_s"] = time.perf_counter() - t0
 ref = dtw.dtw(x, y, backend="numpy")
 out["cost_numba"] = [float(c) for c in fast.cost]
 out["cost_numpy"] = [float(c) for c in ref.cost]
@@ -193,9 +186,17 @@ def _child(script, args, user, tmp_path, name):
     path.write_text(script)
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
     env.pop("NUMBA_DISABLE_JIT", None)
+    env.pop("NUMBA_CACHE_DIR", None)
     env.pop("AVERAGE_ACTIONS_DTW_BACKEND", None)
     return subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True,
                           timeout=600, env=env, cwd=str(tmp_path))
+
+
+def _run(user, tmp_path):
+    proc = _child(RUN, [], user, tmp_path, "run.py")
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RUN ")]
+    assert proc.returncode == 0 and lines, (proc.stdout + proc.stderr)[-4000:]
+    return json.loads(lines[-1][4:])
 
 
 def test_installed_zip_runs_the_compiled_backend(linux_zip, lock, tmp_path):
@@ -204,23 +205,30 @@ def test_installed_zip_runs_the_compiled_backend(linux_zip, lock, tmp_path):
     assert proc.returncode == 0 and "INSTALL-OK" in proc.stdout, (proc.stdout + proc.stderr)[-4000:]
     site = user / "extensions" / ".local" / "lib" / f"python{PYTHON}" / "site-packages"
     assert (site / "numba" / "__init__.py").is_file() and (site / "llvmlite").is_dir()
+    extension = user / "extensions" / "user_default" / "average_actions"
 
-    proc = _child(RUN, [], user, tmp_path, "run.py")
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RUN ")]
-    assert proc.returncode == 0 and lines, (proc.stdout + proc.stderr)[-4000:]
-    run = json.loads(lines[-1][4:])
+    first = _run(user, tmp_path)
+    print("first run", first)
     # the bundled numba, from the extensions' site-packages, not from this environment
-    assert run["numba"] == lock.pins["numba"], run
-    assert Path(run["numba_file"]).resolve().is_relative_to(site.resolve()), run
-    assert Path(run["dtw_file"]).resolve().is_relative_to((user / "extensions").resolve()), run
-    assert run["njit"] == 45.0, run
-    if "auto" not in run:
-        pytest.skip("the extension's addon.core.dtw has no numba backend yet (resolve_backend)")
-    assert run["auto"] == "numba", run
-    assert run["status"]["available"] is True and run["status"]["version"] == lock.pins["numba"], run
-    assert run["warm_up_s"] >= 0
-    assert run["paths_equal"], run
-    assert run["cost_numba"] == pytest.approx(run["cost_numpy"], rel=1e-12, abs=1e-12), run
+    assert first["numba"] == lock.pins["numba"], first
+    assert Path(first["numba_file"]).resolve().is_relative_to(site.resolve()), first
+    assert Path(first["dtw_file"]).resolve().is_relative_to(extension.resolve()), first
+    assert first["auto"] == "numba", first
+    assert first["status"]["available"] is True and first["status"]["compiled"] is True, first
+    assert first["status"]["version"] == lock.pins["numba"] and first["status"]["reason"] == "", first
+    assert first["compile_messages"], first  # a fresh install compiles
+    assert first["paths_equal"], first
+    assert first["cost_numba"] == pytest.approx(first["cost_numpy"], rel=1e-12, abs=1e-12), first
+    # numba's cache goes beside the installed module
+    assert list((extension / "addon" / "core" / "__pycache__").glob("dtw_kernels.*.nbi")), \
+        sorted(p.name for p in (extension / "addon" / "core").rglob("*"))
+
+    # a second Blender loads the kernels from that cache: no compile
+    second = _run(user, tmp_path)
+    print("second run", second)
+    assert second["auto"] == "numba" and second["status"]["compiled"] is True, second
+    assert second["compile_messages"] == [], second
+    assert second["cost_numba"] == first["cost_numba"] and second["paths_equal"], second
 
 
 FALLBACK = r"""
@@ -238,13 +246,12 @@ except RuntimeError as ex:
 assert res == {"FINISHED"}, res
 assert addon_utils.check(%(mod)r) == (True, True), addon_utils.check(%(mod)r)
 dtw = importlib.import_module(%(mod)r + ".addon.core.dtw")
-if hasattr(dtw, "resolve_backend"):
-    out["auto"] = dtw.resolve_backend("auto")
-    out["status"] = {k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
-                     for k, v in dtw.backend_status().items()}
-    q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    out["cost"] = [float(c) for c in dtw.dtw(q[0], q[1]).cost]
+out["auto"] = dtw.resolve_backend("auto")
+out["status"] = {k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
+                 for k, v in dtw.backend_status().items()}
+q = np.random.default_rng(0).normal(size=(2, 3, 12, 4))
+q /= np.linalg.norm(q, axis=-1, keepdims=True)
+out["cost"] = [float(c) for c in dtw.dtw(q[0], q[1]).cost]
 print("FALLBACK " + json.dumps(out), flush=True)
 os._exit(0)
 """ % {"mod": MOD}
@@ -266,8 +273,6 @@ def test_zip_for_another_python_is_refused_or_falls_back_to_numpy(lock, tmp_path
         assert "refused" in run and f"({other})" in run["refused"], run
         return
     assert "refused" not in run, run
-    if "auto" not in run:
-        pytest.skip("the extension's addon.core.dtw has no numba backend yet (resolve_backend)")
     assert run["auto"] == "numpy", run
     assert run["status"]["available"] is False and run["status"]["reason"], run
     assert len(run["cost"]) == 3 and all(c > 0 for c in run["cost"]), run

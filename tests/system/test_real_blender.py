@@ -61,6 +61,7 @@ def blender(work, *args, cwd=None, timeout=900, user="user"):
     host, inside = work
     env = dict(os.environ, BLENDER_USER_RESOURCES=f"{inside}/{user}")
     env.pop("NUMBA_DISABLE_JIT", None)
+    env.pop("NUMBA_CACHE_DIR", None)
     proc = subprocess.run(["bash", str(WRAPPER), "-C", cwd or inside, *args], capture_output=True,
                           text=True, timeout=timeout, env=env)
     return proc, proc.stdout + proc.stderr
@@ -172,7 +173,7 @@ INSTALL = (
     "print('INSTALL-OK')\n"
 )
 # A fresh Blender on the same user folder (as after a restart): the extension's DTW module
-# picks its backend; the compiled result must equal numpy's.
+# picks its backend, compiles (or loads numba's cache); the compiled result must equal numpy's.
 RUN = f"""
 import importlib, json, sys
 import addon_utils
@@ -182,30 +183,23 @@ assert addon_utils.check('{MOD}')[1], addon_utils.check('{MOD}')
 dtw = importlib.import_module('{MOD}.addon.core.dtw')
 import numba
 out = dict(python=list(sys.version_info[:2]), numba=numba.__version__, numba_file=numba.__file__,
-           numpy=np.__version__, dtw_file=dtw.__file__)
-@numba.njit
-def _total(a):
-    s = 0.0
-    for v in a:
-        s += v
-    return s
-out['njit'] = float(_total(np.arange(10.0)))
-if hasattr(dtw, 'resolve_backend'):
-    out['auto'] = dtw.resolve_backend('auto')
-    out['status'] = {{k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
-                     for k, v in dtw.backend_status().items()}}
-    out['warm_up_s'] = dtw.warm_up()
-    rng = np.random.default_rng(3)
-    q = rng.normal(size=(2, 3, 30, 4))
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y = q[0], q[1][:, :24]
-    fast = dtw.dtw(x, y, backend='numba')
-    ref = dtw.dtw(x, y, backend='numpy')
-    out['cost_numba'] = [float(c) for c in fast.cost]
-    out['cost_numpy'] = [float(c) for c in ref.cost]
-    out['paths_equal'] = bool(np.array_equal(fast.path_i, ref.path_i) and
-                              np.array_equal(fast.path_j, ref.path_j) and
-                              np.array_equal(fast.path_valid, ref.path_valid))
+           numpy=np.__version__, dtw_file=dtw.__file__, auto=dtw.resolve_backend('auto'))
+messages = []
+out['warm_up_s'] = dtw.warm_up(progress=messages.append)
+out['compile_messages'] = messages
+out['status'] = {{k: (v if isinstance(v, (bool, int, float, str, type(None))) else str(v))
+                 for k, v in dtw.backend_status().items()}}
+rng = np.random.default_rng(3)
+q = rng.normal(size=(2, 3, 30, 4))
+q /= np.linalg.norm(q, axis=-1, keepdims=True)
+x, y = q[0], q[1][:, :24]
+fast = dtw.dtw(x, y, backend='numba')
+ref = dtw.dtw(x, y, backend='numpy')
+out['cost_numba'] = [float(c) for c in fast.cost]
+out['cost_numpy'] = [float(c) for c in ref.cost]
+out['paths_equal'] = bool(np.array_equal(fast.path_i, ref.path_i) and
+                          np.array_equal(fast.path_j, ref.path_j) and
+                          np.array_equal(fast.path_valid, ref.path_valid))
 print('RUN ' + json.dumps(out))
 """
 
@@ -225,13 +219,12 @@ def _install_and_run(work, zip_inside, user):
 
 
 def _check_compiled(run):
+    print("run", run)
     assert run["python"] == [3, 13], run
-    assert run["njit"] == 45.0, run
-    if "auto" not in run:
-        pytest.skip("the extension's addon.core.dtw has no numba backend yet (resolve_backend)")
     assert run["auto"] == "numba", run
-    assert run["status"]["available"] is True and run["status"]["version"] == run["numba"], run
-    assert run["warm_up_s"] >= 0
+    assert run["status"]["available"] is True and run["status"]["compiled"] is True, run
+    assert run["status"]["version"] == run["numba"] and run["status"]["reason"] == "", run
+    assert run["compile_messages"], run  # a fresh user folder: compiled, not from a cache
     assert run["paths_equal"], run
     assert run["cost_numba"] == pytest.approx(run["cost_numpy"], rel=1e-12, abs=1e-12), run
 
