@@ -272,8 +272,11 @@ def draw_render(layout, context):
     col.prop(s, "frame_step")
     col.prop(s, "output_dir")
     if s.running:
-        layout.progress(factor=s.progress / 100.0, type="BAR",
-                        text=render_operators.progress_text(s.running, s.progress))
+        row = layout.row(align=True)
+        row.progress(factor=s.progress / 100.0, type="BAR",
+                     text=render_operators.progress_text(s.running, s.progress))
+        row.operator(render_operators.RENDER_OT_average_actions_cancel_render.bl_idname, text="",
+                     icon="X")
         return
     col = layout.column(align=True)
     col.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname, icon="RENDER_STILL")
@@ -281,6 +284,10 @@ def draw_render(layout, context):
     col.operator(render_operators.RENDER_OT_average_actions_open_renders.bl_idname, icon="FILE_FOLDER")
     if s.last_output:
         layout.label(text=Path(s.last_output).name, icon="FILE_FOLDER")
+        img = render_operators.contact_sheet_image()
+        preview = getattr(img, "preview", None) if img is not None else None
+        if preview is not None and preview.icon_id:
+            layout.template_icon(icon_value=preview.icon_id, scale=8.0)
 
 
 class VIEW3D_PT_average_actions_settings(_SubPanel, bpy.types.Panel):

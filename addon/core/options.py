@@ -241,7 +241,7 @@ class AverageOptions(_Options):
         "plain", label="Refinement", choices=(
             ("plain", "Direct", "The paper's averaging: every round aligns to the takes themselves"),
             ("coarse-to-fine", "Coarse to Fine",
-             "The first 45 % of the rounds align to smoothed takes (lower costs on some motions, "
+             "The first 45 % of the rounds align to smoothed takes (a closer fit on some motions, "
              "not on every one)"),
         ), help="how the averaging rounds are spent", advanced=True)
     root_translation: bool = setting(

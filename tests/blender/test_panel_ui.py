@@ -132,6 +132,11 @@ class FakeLayout:
         w.value_column = self.use_property_split and rna.type == "BOOLEAN"
         self.children.append(w)
 
+    def template_icon(self, **kw):
+        _check_call("template_icon", kw)
+        assert kw.get("icon_value", 0) > 0
+        self.children.append(Widget("icon", "", "NONE"))
+
     def progress(self, **kw):
         _check_call("progress", kw)
         assert 0.0 <= kw.get("factor", 0.0) <= 1.0
@@ -580,3 +585,35 @@ def test_import_takes_refuses_a_bad_file_with_one_line_and_imports_nothing(clean
     assert len(lines) == 1, lines
     assert str(bad) in lines[0] and "nothing was imported" in lines[0]
     assert H.scene_state() == before
+
+
+# ---------------------------------------------------------------------------------------------
+# Render results in Blender
+
+def test_render_results_show_in_blender(clean, tmp_path):
+    from addon.blender.render.png import write_png
+    rs = bpy.context.scene.average_actions_render
+    assert render_operators.show_contact_sheet(rs) is None  # nothing rendered yet
+    folder = tmp_path / "renders" / "kick_frames"
+    folder.mkdir(parents=True)
+    write_png(folder / "contact_sheet.png", np.full((30, 40, 3), 128, np.uint8))
+    rs.last_output = str(folder)
+    img = render_operators.show_contact_sheet(rs)
+    assert img is not None and img.name == render_operators.CONTACT_IMAGE
+    assert tuple(img.size) == (40, 30)
+    assert render_operators.show_contact_sheet(rs) == img  # a second render reuses it
+    drawn = draw_all(bpy.context)[panel.VIEW3D_PT_average_actions_render.bl_idname]
+    assert any(w.idname == "render.average_actions_open_renders" for w in drawn)
+    assert bpy.ops.render.average_actions_open_renders.poll()
+    # while a render runs: its bar with a cancel button beside it
+    assert "No render is running" in _poll_message(bpy.ops.render.average_actions_cancel_render)
+    rs.running, rs.progress = "kick-frames", 40
+    try:
+        drawn = draw_all(bpy.context)[panel.VIEW3D_PT_average_actions_render.bl_idname]
+        assert [w.text for w in drawn if w.kind == "progress"] == ["Kick Frames: 40 %"]
+        assert any(w.idname == "render.average_actions_cancel_render" for w in drawn)
+        assert bpy.ops.render.average_actions_cancel_render() == {"FINISHED"}
+        assert render_operators._cancel_requested
+    finally:
+        rs.running = ""
+        render_operators._cancel_requested = False

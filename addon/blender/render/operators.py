@@ -136,6 +136,7 @@ class _RenderOperator:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         settings.last_output = self._outputs_text(out)
+        show_contact_sheet(settings)
         self.report({"INFO"}, f"Rendered {len(out[self.kind]['files'])} images to "
                               f"{settings.last_output}")
         return {"FINISHED"}
@@ -150,6 +151,8 @@ class _RenderOperator:
         except (RenderError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        global _cancel_requested
+        _cancel_requested = False
         settings.running = self.kind
         settings.progress = 0
         wm = context.window_manager
@@ -171,8 +174,10 @@ class _RenderOperator:
         _redraw(context)
 
     def modal(self, context, event):
+        global _cancel_requested
         settings = context.scene.average_actions_render
-        if event.type == "ESC":
+        if event.type == "ESC" or _cancel_requested:
+            _cancel_requested = False
             self._child.cancel()
             self._finish(context)
             self.report({"WARNING"}, "Render cancelled")
@@ -208,6 +213,7 @@ class _RenderOperator:
         except OSError:
             pass
         settings.last_output = self._outputs_text(manifest["kinds"])
+        show_contact_sheet(settings)
         self.report({"INFO"}, f"Rendered to {settings.last_output}")
         return {"FINISHED"}
 
@@ -225,6 +231,58 @@ class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
     bl_idname = "render.average_actions_turntable"
     bl_label = "Render Turntable"
     kind = "turntable"
+
+
+_cancel_requested = False  # set by the Cancel button beside the render's bar
+
+
+CONTACT_IMAGE = "Average Kick Frames"  # the image data-block of the last contact sheet
+
+
+def show_contact_sheet(settings):
+    """Load the last kick-frames contact sheet as an image data-block (the Render panel shows
+    its preview, the Image Editor can open it); returns the image or None."""
+    folder = Path(settings.last_output) if settings.last_output else None
+    sheet = folder / "contact_sheet.png" if folder is not None else None
+    if sheet is None or not sheet.is_file():
+        return None
+    img = bpy.data.images.get(CONTACT_IMAGE)
+    if img is None:
+        img = bpy.data.images.load(str(sheet))
+        img.name = CONTACT_IMAGE
+    else:
+        img.filepath = str(sheet)
+        img.reload()
+    try:
+        img.preview_ensure()
+    except (AttributeError, RuntimeError):
+        pass
+    return img
+
+
+def contact_sheet_image():
+    """The contact sheet image loaded by the last render, or None."""
+    return bpy.data.images.get(CONTACT_IMAGE)
+
+
+class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
+    """Stop the render in progress (the images rendered so far stay)"""
+    bl_idname = "render.average_actions_cancel_render"
+    bl_label = "Cancel Render"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        s = getattr(context.scene, "average_actions_render", None)
+        if s is None or not s.running:
+            cls.poll_message_set("No render is running")
+            return False
+        return True
+
+    def execute(self, context):
+        global _cancel_requested
+        _cancel_requested = True
+        return {"FINISHED"}
 
 
 class RENDER_OT_average_actions_open_renders(bpy.types.Operator):
@@ -256,4 +314,4 @@ class RENDER_OT_average_actions_open_renders(bpy.types.Operator):
 
 
 CLASSES = (RENDER_OT_average_actions_kick_frames, RENDER_OT_average_actions_turntable,
-           RENDER_OT_average_actions_open_renders)
+           RENDER_OT_average_actions_open_renders, RENDER_OT_average_actions_cancel_render)
