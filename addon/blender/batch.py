@@ -23,7 +23,7 @@ from .. import artifacts
 from ..core import bvh as core_bvh
 from ..core.options import AverageOptions, RenderOptions
 from . import run
-from .build_armature import armature_from_bvh
+from .build_armature import MAX_NAME_BYTES, armature_from_bvh, blender_name
 from .read_actions import InputError
 
 # The armatures are built in the takes' own axes, so that bones, actions and average.bvh keep
@@ -33,8 +33,6 @@ VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 #: Blender's range of ``RenderSettings.fps`` and ``fps_base``.
 _FPS_MAX = 32767
 _FPS_BASE_RANGE = (1e-5, 1e6)
-#: Longest name of a Blender data-block or bone, in bytes (longer names are shortened).
-MAX_NAME_BYTES = 63
 
 
 def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
@@ -233,9 +231,12 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         scene.render.fps, scene.render.fps_base = scene_rate(fps)
 
         objects = []
+        used = {o.name for o in bpy.data.objects}
         for src, data, label in zip(inputs, datas, labels):
+            name = blender_name(object_name(label), used)
+            used.add(name)
             try:
-                objects.append(build_take(data, object_name(label)))
+                objects.append(build_take(data, name))
             except Exception as exc:  # one line naming the file, never a traceback
                 log(f"error: {src}: Blender could not build its armature ({_detail(exc)})")
                 return 2

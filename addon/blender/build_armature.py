@@ -30,8 +30,9 @@ as the numpy path reads it. The result is interchangeable with what Blender's BV
   those of :func:`addon.core.takes.take_from_bvh` (an axis without a position channel keeps
   the OFFSET's value, as the numpy path reads it; the importer would put 0 there).
 
-Blender names are at most 63 bytes: a longer joint name is shortened by Blender (and made unique
-with a number), exactly as the importer's bones are.
+Blender names are at most 63 bytes: a longer joint (or object) name is shortened here, at a
+character boundary (Blender 4.2 to 4.5 would cut a UTF-8 character in two and then fail to read
+the name back), and made unique with ``.001``, ``.002`` ... as Blender does.
 """
 from __future__ import annotations
 
@@ -45,9 +46,29 @@ from ..core.bvh import BvhData
 from ..core.takes import take_from_bvh
 from . import action_compat
 
-__all__ = ["armature_from_bvh", "native_rotation_mode", "rest_tails"]
+__all__ = ["armature_from_bvh", "blender_name", "native_rotation_mode", "rest_tails"]
 
 ZERO_LENGTH = 0.001
+MAX_NAME_BYTES = 63  # Blender's longest name (bones, objects, actions), in bytes of UTF-8
+
+
+def _cut(name: str, limit: int) -> str:
+    data = name.encode("utf-8")
+    if len(data) <= limit:
+        return name
+    return data[:limit].decode("utf-8", errors="ignore")  # drops a cut character's bytes
+
+
+def blender_name(name: str, used=()) -> str:
+    """``name`` as Blender can hold it: at most 63 bytes, cut at a character boundary, and not
+    in ``used`` (then ``name.001``, ``name.002`` ..., still within 63 bytes)."""
+    base = _cut(name, MAX_NAME_BYTES)
+    k = 0
+    while base in used:
+        k += 1
+        suffix = f".{k:03d}"
+        base = _cut(name, MAX_NAME_BYTES - len(suffix)) + suffix
+    return base
 
 
 def native_rotation_mode(channels) -> str:
@@ -106,9 +127,10 @@ def _edit_bones(obj, data: BvhData):
     nonzero = [v for v in lengths if v]
     mean_length = sum(nonzero) / len(nonzero) if nonzero else 0.1
 
-    bones, zero_area = [], set()
+    bones, zero_area, used = [], set(), set()
     for i, j in enumerate(joints):
-        bone = arm.edit_bones.new(j.name)
+        bone = arm.edit_bones.new(blender_name(j.name, used))
+        used.add(bone.name)
         bone.head = Vector(head[i])
         bone.tail = Vector(tail[i])
         if (bone.head - bone.tail).length < ZERO_LENGTH:
@@ -174,6 +196,7 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context
     frame_start = int(frame_start)
     context = context or bpy.context
     take = take_from_bvh(data, name=name)
+    name = blender_name(str(name))
     n_frames = data.n_frames
 
     if context.object is not None and context.object.mode != "OBJECT":

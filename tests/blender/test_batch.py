@@ -361,3 +361,14 @@ def test_batch_extreme_frame_rates(clean, tmp_path, frame_time):
     assert scene.render.fps / scene.render.fps_base == pytest.approx(1.0 / float(frame_time), rel=1e-6)
     back = bvh.read_bvh(str(out / "average.bvh"))
     assert back.frame_time == pytest.approx(float(frame_time), rel=1e-4)
+
+
+def test_blender_name_cuts_at_a_character_and_stays_unique():
+    from addon.blender.build_armature import blender_name
+    long = "\u00e9" * 40 + "Leg"
+    a = blender_name(long)
+    assert len(a.encode()) <= 63 and a == "\u00e9" * 31
+    b = blender_name(long, {a})
+    assert b == "\u00e9" * 29 + ".001" and len(b.encode()) <= 63
+    assert blender_name("Hips", {"Hips", "Hips.001"}) == "Hips.002"
+    assert blender_name("Hips") == "Hips"
