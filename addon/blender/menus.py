@@ -1,5 +1,6 @@
 """Menu entries, so that the operators are in Blender's menus and its search (F3) finds them:
-Object > Animation (Average Actions, Import Takes..., the render actions, Hide/Show Takes) and
+Object > Animation (Average Actions, Import Takes..., the render actions, Hide/Show/Line Up
+Takes) and
 File > Import (Import Takes (.bvh)).
 """
 import bpy
@@ -21,6 +22,8 @@ def draw_object_animation(self, context):
                     text="Hide Takes of the Average", icon="HIDE_ON").hide = True
     layout.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
                     text="Show Takes of the Average", icon="HIDE_OFF").hide = False
+    layout.operator(operators.ANIM_OT_average_actions_line_up_takes.bl_idname,
+                    text="Line Up Takes Beside the Average", icon="ALIGN_JUSTIFY")
 
 
 def draw_file_import(self, context):

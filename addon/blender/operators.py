@@ -57,7 +57,7 @@ class Run:
     """State of the run in progress (read by the panel and the status bar)."""
 
     def __init__(self):
-        self.tracker = Tracker(("start", "average", "measure"))
+        self.tracker = Tracker(("compile", "start", "average", "measure"))
         self.stop = False
         self.done = False
         self.result = None
@@ -151,8 +151,11 @@ class ANIM_OT_average_actions(bpy.types.Operator):
 
     def _report_outcome(self, context, outcome):
         settings = getattr(context.scene, "average_actions", None)
-        if settings is not None and getattr(settings, "takes_after_run", "KEEP") == "HIDE":
+        after = getattr(settings, "takes_after_run", "KEEP") if settings is not None else "KEEP"
+        if after == "HIDE":
             set_takes_hidden(context, outcome.object, True)
+        elif after == "LINE_UP":
+            line_up_takes(context, outcome.object)
         for w in outcome.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, run.summary_text(outcome))
@@ -313,6 +316,40 @@ def set_takes_hidden(context, average, hidden: bool) -> int:
     return n
 
 
+def line_up_takes(context, average) -> int:
+    """Place the takes of ``average`` side by side beside it, along the world X axis, one
+    armature's width apart (only the objects move; their actions stay as they are). Returns how
+    many moved."""
+    takes = [o for o in takes_of(average) if o.name in context.view_layer.objects]
+    dims = [max(o.dimensions.x, o.dimensions.y, o.dimensions.z) for o in [average] + takes]
+    step = 1.5 * max(max(dims), 0.5)
+    base = average.matrix_world.translation.copy()
+    for k, obj in enumerate(takes, start=1):
+        m = obj.matrix_world.copy()
+        m.translation = base.copy()
+        m.translation.x += k * step
+        obj.matrix_world = m
+    context.view_layer.update()
+    return len(takes)
+
+
+class ANIM_OT_average_actions_line_up_takes(bpy.types.Operator):
+    """Place the takes of the last average side by side beside it (Ctrl+Z puts them back)"""
+    bl_idname = "anim.average_actions_line_up_takes"
+    bl_label = "Line Up Takes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return ANIM_OT_average_actions_hide_takes.poll.__func__(cls, context)
+
+    def execute(self, context):
+        avg = last_average(context)
+        n = line_up_takes(context, avg)
+        self.report({"INFO"}, f"Placed {n} takes beside '{avg.name}'")
+        return {"FINISHED"}
+
+
 class ANIM_OT_average_actions_hide_takes(bpy.types.Operator):
     """Hide the takes of the last average (or show them again) so the average stands alone"""
     bl_idname = "anim.average_actions_hide_takes"
@@ -374,4 +411,5 @@ class ANIM_OT_average_actions_make_lead(bpy.types.Operator):
 
 
 CLASSES = (ANIM_OT_average_actions, ANIM_OT_average_actions_cancel,
-           ANIM_OT_average_actions_hide_takes, ANIM_OT_average_actions_make_lead)
+           ANIM_OT_average_actions_hide_takes, ANIM_OT_average_actions_line_up_takes,
+           ANIM_OT_average_actions_make_lead)

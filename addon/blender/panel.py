@@ -205,6 +205,8 @@ def draw_summary(layout, context, settings):
                       text="Show Takes" if hidden else "Hide Takes",
                       icon="HIDE_OFF" if hidden else "HIDE_ON")
     op.hide = not hidden
+    row.operator(operators.ANIM_OT_average_actions_line_up_takes.bl_idname, text="",
+                 icon="ALIGN_JUSTIFY")
 
 
 def _props(layout, settings, advanced):

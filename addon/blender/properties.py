@@ -87,7 +87,9 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
             name="Takes After a Run", default="KEEP",
             items=(("KEEP", "Keep Shown", "Leave the takes shown beside the average", 0),
                    ("HIDE", "Hide", "Hide the takes so the average stands alone (Show Takes "
-                                    "brings them back)", 1)),
+                                    "brings them back)", 1),
+                   ("LINE_UP", "Line Up", "Place the takes side by side beside the average "
+                                          "(only the objects move; Ctrl+Z puts them back)", 2)),
             description="What happens to the takes once the average is made"),
         # Summary of the last run.
         "has_result": BoolProperty(name="Has Result", default=False),

@@ -369,6 +369,26 @@ def test_the_average_has_its_own_bone_colour_name_and_the_takes_can_hide(clean, 
     assert bpy.ops.anim.average_actions_hide_takes(hide=False) == {"FINISHED"}
     assert not any(o.hide_get() for o in (a, b, c))
     assert "Hide Takes" in texts(draw_all(bpy.context))
+    # or side by side beside it: one step apart along X; only the objects move
+    hashes = H.fcurves_hash([a, b, c])
+    homes = [o.matrix_world.copy() for o in (a, b, c)]
+    assert bpy.ops.anim.average_actions_line_up_takes() == {"FINISHED"}
+    xs = [o.matrix_world.translation.x - avg.matrix_world.translation.x for o in (a, b, c)]
+    assert xs[0] > 0 and np.allclose(np.diff(xs), xs[0])
+    for o in (a, b, c):
+        assert o.matrix_world.translation.y == pytest.approx(avg.matrix_world.translation.y)
+    assert H.fcurves_hash([a, b, c]) != hashes  # the hash includes the objects' transforms
+    for o, m in zip((a, b, c), homes):
+        o.matrix_world = m
+    assert H.fcurves_hash([a, b, c]) == hashes  # ... and nothing else changed
+
+
+def test_takes_after_a_run_can_line_up(clean, tmp_path):
+    a, b, c = _takes()
+    bpy.context.scene.average_actions.takes_after_run = "LINE_UP"
+    avg = _average(tmp_path)
+    xs = sorted(o.matrix_world.translation.x - avg.matrix_world.translation.x for o in (a, b, c))
+    assert xs[0] > 0 and len(set(np.round(xs, 6))) == 3 and not any(o.hide_get() for o in (a, b, c))
 
 
 # ---------------------------------------------------------------------------------------------
