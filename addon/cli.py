@@ -19,7 +19,6 @@ come from there). Exit status: see :data:`EXIT_CODES`.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import warnings
@@ -41,74 +40,19 @@ if __package__ in (None, ""):
     __package__ = "addon"
 
 from .core.bvh import BvhError  # noqa: E402
+from .frontend import (  # noqa: E402
+    EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, estimate_bytes, log,
+    threading_main,
+)
 from .core.options import (  # noqa: E402
-    AverageOptions, OptionError, RenderOptions, check_value, parse_frames, parse_render_kinds,
+    AverageOptions, OptionError, RenderOptions, parse_frames, parse_render_kinds,
     parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
 from .inputs import InputFilesError, collect_inputs, skeleton_difference, take_labels  # noqa: E402
 from .outputs import OutputError, OutputSet  # noqa: E402
 
-PROG = "average-actions"
-EXIT_CODES = {0: "done", 1: "anything else (a bug: please report it)", 2: "bad input or settings",
-              3: "rendering failed", 130: "interrupted (Ctrl-C or SIGTERM); nothing was changed"}
-
-
-class UsageError(Exception):
-    """Bad input or settings: reported as one line, exit status 2."""
-
-
 # ---------------------------------------------------------------------------------- the parser
-
-def _arg_type(name, s, kind):
-    flag = "--" + name.replace("_", "-")
-
-    def parse(text):
-        try:
-            value = int(text) if kind == "int" else float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected {'a whole number' if kind == 'int' else 'a number'}, got {text[:40]!r}")
-        try:
-            return check_value(flag, s, kind, value)
-        except OptionError as exc:
-            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
-
-    parse.__name__ = kind
-    return parse
-
-
-def _help(s, default) -> str:
-    text = s.help
-    if s.choices:
-        text += "; " + ", ".join(f"{v}: {d[:1].lower() + d[1:]}" for v, _label, d in s.choices)
-    shown = s.none_label if default is None else default
-    unit = f" {s.unit}" if s.unit and not s.choices and default is not None else ""
-    return f"{text} (default: {shown}{unit})".replace("%", "%%")
-
-
-def add_options(parser, options_cls) -> None:
-    """One argument per setting of ``options_cls`` that has a command-line flag."""
-    for name, (s, default, kind) in settings_of(options_cls).items():
-        if s.cli == "":
-            continue
-        flag = s.cli or "--" + name.replace("_", "-")
-        kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
-        if s.choices:
-            parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
-        elif kind == "bool":
-            if default:
-                flag = s.cli or "--no-" + name.replace("_", "-")
-                parser.add_argument(flag, dest=name, action="store_false",
-                                    help=f"do not {s.help} (default: do)".replace("%", "%%"))
-            else:
-                parser.add_argument(flag, dest=name, action="store_true",
-                                    help=f"{s.help} (default: off)".replace("%", "%%"))
-        else:
-            metavar = "N" if kind == "int" else "X"
-            parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
-                                metavar=metavar, help=_help(s, default))
-
 
 def build_parser() -> argparse.ArgumentParser:
     codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
@@ -156,22 +100,6 @@ def options_from_args(args):
     return avg, render, args.render, args.frames
 
 
-# ---------------------------------------------------------------------------------- outputs
-
-def estimate_bytes(inputs) -> int:
-    """About how much a run writes: the report and metrics grow with the takes' size."""
-    total = sum(os.path.getsize(p) for p in inputs)
-    return 2 * total + 4 * 1024 * 1024
-
-
-class Interrupted(BaseException):
-    """SIGTERM, turned into an exception so that the run unwinds and cleans up."""
-
-
-def _on_sigterm(_signum, _frame):
-    raise Interrupted()
-
-
 # ---------------------------------------------------------------------------------- progress
 
 def progress_printer(quiet: bool, stream=None):
@@ -189,10 +117,6 @@ def progress_printer(quiet: bool, stream=None):
         print(f"[{PROG}] {event.text()}{extra}{when}", file=stream, flush=True)
 
     return report
-
-
-def log(msg: str) -> None:
-    print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
 
 
 # ---------------------------------------------------------------------------------- numpy run
@@ -300,12 +224,6 @@ def main(argv=None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-
-
-def threading_main() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import warnings
 from pathlib import Path
 
 from . import artifacts
-from .cli import EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, log, threading_main
+from .frontend import EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, log, threading_main
 from .core.bvh import BvhError, read_bvh
 from .core.options import CompareOptions, OptionError, settings_of
 from .inputs import InputFilesError, take_labels

@@ -294,6 +294,9 @@ def average_takes(
         window = n_l
     seconds["prepare"] = time.perf_counter() - t0
 
+    if engine.name() == "numba":
+        seconds["compile"] = _dtw.warm_up(lambda message: emit(progress, "compile", 0.0, message))
+
     t0 = time.perf_counter()
     res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,
               progress=progress, engine=engine)

@@ -239,6 +239,26 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
         assert np.linalg.norm(r.root_smoothed - r.root_raw, axis=1).max() < 1.0
 
 
+def test_per_take_weighting_counts_every_take_once_per_frame():
+    """A take that lingers (many of its frames aligned to one average frame) pulls the per-pair
+    mean towards itself; per-take weighting gives every take one vote per average frame."""
+    takes = warped_takes(11, n_takes=3, n_bones=1)
+    rng = np.random.default_rng(11)
+    pos = rng.normal(size=takes.shape[:2] + (1, 3))
+    al = DBA.align(takes[0], takes, mode="whole-body")
+    upd = DBA._Updater(takes, pos, [0], "per-take")
+    got = upd.position_average(al, takes.shape[1])[:, 0]
+    n_l = takes.shape[1]
+    want = np.zeros((n_l, 3))
+    for i in range(n_l):
+        per_take = [pos[k, al.j[(al.take == k) & (al.i == i)], 0].mean(axis=0) for k in range(3)]
+        want[i] = np.mean(per_take, axis=0)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    pair = DBA._Updater(takes, pos, [0], "per-pair").position_average(al, n_l)[:, 0]
+    lingering = [i for i in range(n_l) if len({int((al.take[al.i == i] == k).sum()) for k in range(3)}) > 1]
+    assert lingering and not np.allclose(pair[lingering], want[lingering])
+
+
 def test_root_is_the_plain_mean_along_the_root_paths():
     takes = warped_takes(7, n_takes=3, n_bones=2)
     rng = np.random.default_rng(7)
@@ -254,15 +274,16 @@ def test_root_is_the_plain_mean_along_the_root_paths():
         return total / count[:, None]
 
     for mode in ("per-bone", "whole-body"):
-        res = DBA.dba(takes, iterations=1, tolerance=0, init="first", root_positions=roots, mode=mode,
-                      root_index=1, **PLAIN)
+        res = DBA.dba(takes, iterations=1, tolerance=0, init="first", positions=roots[:, :, None],
+                      position_joints=[1], mode=mode, **PLAIN)
+        root = res.positions[:, 0]
         assert res.best_iteration == 1  # the updated average is better than the first take
         # the mean of the positions aligned to every frame, along the warps of the root bone
         # (root_index 1) or the shared warps: those that made the average (the first take's)
         # or those of the returned average itself
         candidates = [plain_mean(takes[0], mode), plain_mean(res.average, mode)]
-        assert any(np.allclose(res.root, c, rtol=0, atol=1e-12) for c in candidates)
-        assert not np.allclose(res.root, roots.mean(axis=0), atol=1e-3)  # not a frame-wise mean
+        assert any(np.allclose(root, c, rtol=0, atol=1e-12) for c in candidates)
+        assert not np.allclose(root, roots.mean(axis=0), atol=1e-3)  # not a frame-wise mean
 
 
 # ---------------------------------------------------------------- degenerate inputs

@@ -188,10 +188,12 @@ def test_progress_and_cancel():
     calls = []
     r = average_takes(takes, iterations=4, tolerance=0, progress=calls.append)
     rounds = [e for e in calls if e.stage == "average" and e.cost is not None]
-    assert [(e.step, e.steps) for e in rounds] == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    assert 1 <= r.iterations <= 4 and (r.iterations == 4 or r.stop_reason in ("unchanged", "cycle"))
+    assert [(e.step, e.steps) for e in rounds] == [(i, 4) for i in range(1, r.iterations + 1)]
     np.testing.assert_allclose([e.cost for e in rounds], r.cost_history[1:])
     stages = [e.stage for e in calls]
-    assert stages[0] == "start" and stages[-1] == "measure" and calls[-1].fraction == 1.0
+    assert stages[0] in ("compile", "start") and stages[-1] == "measure" and calls[-1].fraction == 1.0
+    assert "start" in stages
     assert all(0.0 <= e.fraction <= 1.0 for e in calls)
     with pytest.raises(Cancelled):
         average_takes(takes, iterations=4, should_stop=lambda: True)

@@ -67,8 +67,10 @@ def test_run_settings_are_honoured(comparison):
     takes, result, _ = comparison
     assert result.take_lengths == [t.n_frames for t in takes]
     assert result.frames == max(result.take_lengths)
-    assert result.iterations == ITERATIONS and not result.converged
-    assert len(result.cost_history) == ITERATIONS + 1
+    # tolerance 0 runs until the cost stops changing (a fixed point or a two-step cycle)
+    assert result.iterations == ITERATIONS or result.stop_reason in ("unchanged", "cycle")
+    assert result.converged == (result.stop_reason != "iterations")
+    assert len(result.cost_history) == result.iterations + 1
     assert result.initial_take == 0
     assert result.settings["schedule"] == "coarse-to-fine"
     # no smoothing: the smoothed average is the raw one

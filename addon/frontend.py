@@ -1,0 +1,94 @@
+"""What the command lines share (no ``bpy``): the program name, exit codes, usage errors,
+turning settings into arguments, interruption and log lines."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .core.options import OptionError, check_value, settings_of
+
+PROG = "average-actions"
+EXIT_CODES = {0: "done", 1: "anything else (a bug: please report it)", 2: "bad input or settings",
+              3: "rendering failed", 130: "interrupted (Ctrl-C or SIGTERM); nothing was changed"}
+
+
+class UsageError(Exception):
+    """Bad input or settings: reported as one line, exit status 2."""
+
+
+def _arg_type(name, s, kind):
+    flag = "--" + name.replace("_", "-")
+
+    def parse(text):
+        try:
+            value = int(text) if kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {'a whole number' if kind == 'int' else 'a number'}, got {text[:40]!r}")
+        try:
+            return check_value(flag, s, kind, value)
+        except OptionError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
+
+    parse.__name__ = kind
+    return parse
+
+
+def _help(s, default) -> str:
+    text = s.help
+    if s.choices:
+        text += "; " + ", ".join(f"{v}: {d[:1].lower() + d[1:]}" for v, _label, d in s.choices)
+    shown = s.none_label if default is None else default
+    unit = f" {s.unit}" if s.unit and not s.choices and default is not None else ""
+    return f"{text} (default: {shown}{unit})".replace("%", "%%")
+
+
+def add_options(parser, options_cls) -> None:
+    """One argument per setting of ``options_cls`` that has a command-line flag."""
+    for name, (s, default, kind) in settings_of(options_cls).items():
+        if s.cli == "":
+            continue
+        flag = s.cli or "--" + name.replace("_", "-")
+        kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
+        if s.choices:
+            parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
+        elif kind == "bool":
+            if default:
+                flag = s.cli or "--no-" + name.replace("_", "-")
+                parser.add_argument(flag, dest=name, action="store_false",
+                                    help=f"do not {s.help} (default: do)".replace("%", "%%"))
+            else:
+                parser.add_argument(flag, dest=name, action="store_true",
+                                    help=f"{s.help} (default: off)".replace("%", "%%"))
+        else:
+            metavar = "N" if kind == "int" else "X"
+            parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
+                                metavar=metavar, help=_help(s, default))
+
+
+# ---------------------------------------------------------------------------------- outputs
+
+def estimate_bytes(inputs) -> int:
+    """About how much a run writes: the report and metrics grow with the takes' size."""
+    total = sum(os.path.getsize(p) for p in inputs)
+    return 2 * total + 4 * 1024 * 1024
+
+
+class Interrupted(BaseException):
+    """SIGTERM, turned into an exception so that the run unwinds and cleans up."""
+
+
+def _on_sigterm(_signum, _frame):
+    raise Interrupted()
+
+
+def log(msg: str) -> None:
+    print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
