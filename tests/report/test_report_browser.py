@@ -1,6 +1,6 @@
 """A real browser renders the report: headless Chromium, screenshot not blank, no JS errors.
 
-Without a Chromium binary these tests fail, unless AVERAGE_ACTIONS_ALLOW_NO_BROWSER=1 (then
+Without a Chromium binary these tests skip, unless AVERAGE_ACTIONS_REQUIRE_BROWSER=1 (then
 they are skipped). The binary: $AVERAGE_ACTIONS_CHROMIUM, else ``chromium`` (Debian's package),
 ``chromium-browser``, ``google-chrome`` on PATH. The screenshot of the sample report is kept as
 ``out/report/report.png``.
@@ -47,12 +47,11 @@ def chromium() -> str | None:
 
 @pytest.fixture(scope="module")
 def browser():
+    from tests.data_paths import require
+
     exe = chromium()
-    if exe is None:
-        if os.environ.get("AVERAGE_ACTIONS_ALLOW_NO_BROWSER") == "1":
-            pytest.skip("no Chromium (AVERAGE_ACTIONS_ALLOW_NO_BROWSER=1)")
-        pytest.fail("no Chromium binary found: install Debian's `chromium` package, set "
-                    "AVERAGE_ACTIONS_CHROMIUM, or set AVERAGE_ACTIONS_ALLOW_NO_BROWSER=1")
+    require("BROWSER", exe is not None, "no Chromium binary found: install Debian's `chromium` "
+                                        "package or set AVERAGE_ACTIONS_CHROMIUM")
     return exe
 
 
