@@ -1,7 +1,7 @@
 """A real browser renders the report: headless Chromium, screenshot not blank, no JS errors.
 
 Without a Chromium binary these tests skip, unless AVERAGE_ACTIONS_REQUIRE_BROWSER=1 (then
-they are skipped). The binary: $AVERAGE_ACTIONS_CHROMIUM, else ``chromium`` (Debian's package),
+they fail). The binary: $AVERAGE_ACTIONS_CHROMIUM, else ``chromium`` (Debian's package),
 ``chromium-browser``, ``google-chrome`` on PATH. The screenshot of the sample report is kept as
 ``out/report/report.png``.
 """
