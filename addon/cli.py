@@ -64,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="BVH files, or folders of BVH files")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
     g = p.add_argument_group("averaging")
+    g.add_argument("--paper", action="store_true",
+                   help="the paper's exact method: cost 1-q.p, every frame pair counts, 10 frames of "
+                        "smoothing, pose frames kept (other options given still apply)")
     add_options(g, AverageOptions)
     r = p.add_argument_group("rendering (Blender only)")
     r.add_argument("--render", type=_wrap(parse_render_kinds), default=None, metavar="KINDS",
@@ -92,7 +95,11 @@ def _wrap(fn):
 
 def options_from_args(args):
     """``(AverageOptions, RenderOptions, render kinds or None, kick frames or None)``."""
-    avg = AverageOptions.from_mapping({n: getattr(args, n) for n in settings_of(AverageOptions)})
+    given = {n: getattr(args, n) for n in settings_of(AverageOptions)}
+    if getattr(args, "paper", False):
+        paper, default = AverageOptions.paper(), AverageOptions()
+        given = {n: (getattr(paper, n) if v == getattr(default, n) else v) for n, v in given.items()}
+    avg = AverageOptions.from_mapping(given)
     values = {n: getattr(args, n) for n, (s, _d, _k) in settings_of(RenderOptions).items() if s.cli != ""}
     if args.resolution:
         values["width"], values["height"] = args.resolution

@@ -60,3 +60,22 @@ def test_window_seconds_and_frames():
     assert AverageOptions().window_frames(30) == 3
     assert AverageOptions(window=7).window_frames(30) == 7  # frames win when given
     assert AverageOptions.paper().validated().window_frames(30) == 10
+
+
+def test_paper_flag_gives_the_papers_settings(tmp_path):
+    args = cli.build_parser().parse_args(["a.bvh", "b.bvh", "-o", str(tmp_path), "--paper"])
+    assert cli.options_from_args(args)[0] == AverageOptions.paper().validated()
+    args = cli.build_parser().parse_args(["a.bvh", "b.bvh", "-o", str(tmp_path), "--paper", "--iterations", "7"])
+    assert cli.options_from_args(args)[0] == AverageOptions.paper(iterations=7).validated()
+
+
+def test_readme_shows_the_settings_as_declared():
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("settings_table", root / "tools" / "settings_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    assert mod.tables() in readme, "README's settings tables differ: paste `python tools/settings_table.py`"
