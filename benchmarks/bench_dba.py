@@ -1,23 +1,29 @@
-"""DBA speed and memory: Average Actions' numpy core against tslearn's numba-compiled DBA.
+"""DBA speed and memory: Average Actions with its compiled (numba) and numpy DTW backends, on 1
+thread and on all cores, against tslearn's numba-compiled DBA, in one run.
 
-Both run on identical arrays (sign-aligned unit quaternions, every take resampled to the
-longest), start from the same initial average (the first take) and run the same number of
-iterations without early stopping. tslearn averages one bone at a time (its
-``dtw_barycenter_averaging`` takes one multivariate series set), so its time is the sum over
-bones; ours aligns every bone of every take in one batched call. Every case runs in a fresh
-child process, so that peak memory (``ru_maxrss`` above the process's baseline after imports)
-belongs to that case alone.
+All run on identical arrays (sign-aligned unit quaternions, every take resampled to the
+longest), from the same initial average (the first take), the paper's plain schedule, the same
+number of iterations without early stopping. tslearn averages one bone at a time (its
+``dtw_barycenter_averaging`` takes one multivariate series set) on one thread, so its time is
+the sum over bones; ours aligns every bone of every take in one batched call. Every case runs
+in a fresh child process, so that its peak memory (``ru_maxrss`` above the process's baseline
+after imports and data) belongs to that case alone.
+
+Seconds per iteration: ours from the progress events of rounds 2..n (one alignment with paths
+and one update each; the initial alignment and the first round are left out), tslearn its total
+over its iterations (it aligns once per iteration and has no initial alignment).
 
 Workloads:
-  (a) the paper's: 10 takes x 16 bones x 249 frames, 100 iterations, per-bone;
+  (a) the paper's: 10 takes x 16 bones x 249 frames, per-bone;
   (b) the real takes of ShoriunRiu_1/mae_geri_right (10 takes x 20 bones, 110-134 frames);
-  (c) growth: 250 / 1000 / 4000 frames x 10 / 50 takes (19 bones), a few iterations.
+  (c) growth: 10 takes x 19 bones x 250 / 1000 frames; with --long also 4000 frames and 50 takes.
+  Memory of one alignment (per-bone, with paths, the compiled backend; --long): 50 takes x 19
+  bones x 4000 frames, and 10 takes x 20 bones x 20000 frames with a 0.1 band.
+  Compile: the kernels' first compile (fresh process, empty cache folder) and a cached load.
+  Profile (--profile): where one DBA iteration's time goes on (b) with the compiled backend.
 
-Ours runs twice: with the paper's plain schedule (one alignment per iteration, like tslearn)
-and with the default coarse-to-fine schedule (whose smoothed-stage iterations also measure the
-cost on the takes themselves, one more alignment without paths).
-
-Usage:  python benchmarks/bench_dba.py [--quick] [--skip-growth] [--json OUT.json]
+Usage:  python benchmarks/bench_dba.py [--quick] [--long] [--profile] [--skip-tslearn]
+                                       [--iterations N] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -25,21 +31,37 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", REPO.parent / "shared" / "data" / "karate"))
+IMPLS = (("numba", 1), ("numba", 0), ("numpy", 1), ("numpy", 0), ("tslearn", 1))
+
+
+def _sign_align(takes):
+    """Sign continuity along time, then every take's bones flipped to agree with the first."""
+    import numpy as np
+
+    from addon.core.rotations import make_continuous
+
+    out = [make_continuous(np.asarray(t, dtype=np.float64), axis=0) for t in takes]
+    for k in range(1, len(out)):
+        n = min(len(out[0]), len(out[k]))
+        agree = np.sum(out[k][:n] * out[0][:n], axis=(0, 2))
+        out[k] = out[k] * np.where(agree < 0, -1.0, 1.0)[None, :, None]
+    return out
 
 
 def synthetic(n_takes, n_bones, n_frames, seed=0):
     """Smooth random rotations: a shared motion with per-take timing and noise."""
     import numpy as np
 
-    from addon.core.pipeline import prepare_takes
     from addon.core.rotations import euler_to_quat
 
     rng = np.random.default_rng(seed)
@@ -54,7 +76,7 @@ def synthetic(n_takes, n_bones, n_frames, seed=0):
         ang = amps[None] * np.sin(2 * np.pi * freqs[None] * warp[:, None, None] + phases[None])
         ang = ang + rng.normal(scale=0.01, size=ang.shape)
         takes.append(euler_to_quat(ang, "XYZ"))
-    return np.stack(prepare_takes(takes))
+    return np.stack(_sign_align(takes))
 
 
 def real_takes():
@@ -63,15 +85,16 @@ def real_takes():
     import numpy as np
 
     from addon.core.bvh import read_bvh
-    from addon.core.pipeline import prepare_takes
     from addon.core.resample import resample_nearest
     from addon.core.takes import take_from_bvh
 
     folder = DATA / "ShoriunRiu_1" / "mae_geri_right"
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
         takes = [take_from_bvh(read_bvh(p)).quats for p in sorted(folder.glob("*.bvh"))]
-    takes = prepare_takes(takes)
+    if not takes:
+        raise SystemExit(f"no karate takes in {folder} (set AVERAGE_ACTIONS_DATA)")
+    takes = _sign_align(takes)
     n = max(len(t) for t in takes)
     return np.stack([resample_nearest(t, n) for t in takes])
 
@@ -82,13 +105,17 @@ def make_case(spec):
     return synthetic(spec["takes"], spec["bones"], spec["frames"])
 
 
+def _peak_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def run_child(spec) -> dict:
-    """In the child: build the arrays, measure the baseline, run, report."""
+    """In the child: build the arrays, warm up, measure the baseline, run, report."""
     import numpy as np
 
     takes = make_case(spec)
-    # warm up (numba compilation for tslearn, page faults for both) outside the measurement
     impl = spec["impl"]
+    out = {"shape": list(takes.shape)}
     if impl == "tslearn":
         import warnings
 
@@ -98,101 +125,231 @@ def run_child(spec) -> dict:
         small = takes[:2, :20, 0]
         dtw_barycenter_averaging(small, max_iter=1, tol=-1.0, init_barycenter=small[0])
     else:
-        from addon.core.dba import dba
+        from addon.core import dtw as D
+        from addon.core.dba import align, dba
+        from addon.core.engine import Engine
 
-        dba(takes[:2, :20, :1], iterations=1, tolerance=0, init="first")
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    iters = spec["iterations"]
+        engine = Engine(backend=impl, threads=int(spec["threads"]))
+        out["backend"] = engine.name()
+        out["warm_up_s"] = D.warm_up() if impl == "numba" else 0.0
+        dba(takes[:2, :20, :1], iterations=1, tolerance=0, init="first", schedule="plain", engine=engine)
+    base = _peak_mb()
+    iters = spec.get("iterations", 1)
     t0 = time.perf_counter()
     if impl == "tslearn":
         for b in range(takes.shape[2]):
             x = takes[:, :, b]
             dtw_barycenter_averaging(x, max_iter=iters, tol=-1.0, init_barycenter=x[0])
+        seconds = time.perf_counter() - t0
+        out["per_iteration"] = seconds / iters
+    elif spec.get("what") == "align":
+        al = align(takes[0], takes, mode="per-bone", band=spec.get("band"), engine=engine)
+        seconds = time.perf_counter() - t0
+        out["per_iteration"] = seconds
+        out["steps"] = int(al.i.size)
     else:
-        dba(takes, mode=spec.get("mode", "per-bone"), iterations=iters, tolerance=0, init="first",
-            schedule=spec.get("schedule", "coarse-to-fine"))
-    seconds = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return {"seconds": seconds, "per_iteration": seconds / max(iters, 1),
-            "peak_mb": max(peak - base, 0) / 1024.0, "shape": list(takes.shape)}
+        stamps = {}
+
+        def progress(ev):
+            if getattr(ev, "stage", "") == "average" and ev.step and ev.step not in stamps:
+                stamps[ev.step] = time.perf_counter()
+
+        dba(takes, iterations=iters, tolerance=0, init="first", schedule="plain", band=spec.get("band"),
+            engine=engine, progress=progress)
+        seconds = time.perf_counter() - t0
+        steps = sorted(stamps)
+        if len(steps) >= 2:
+            out["per_iteration"] = (stamps[steps[-1]] - stamps[steps[0]]) / (steps[-1] - steps[0])
+        else:
+            out["per_iteration"] = seconds / max(iters, 1)
+    peak = _peak_mb()
+    out.update(seconds=seconds, peak_mb=max(peak - base, 0.0), rss_mb=peak)
+    return out
 
 
-def measure(spec) -> dict:
+def run_compile_child(spec) -> dict:
+    from addon.core import dtw as D
+
+    messages = []
+    seconds = D.warm_up(messages.append)
+    return {"seconds": seconds, "compiled": bool(messages), "status": D.backend_status()}
+
+
+def run_profile_child(spec) -> dict:
+    """Where one DBA iteration's time goes on the real takes, compiled backend, all cores."""
+    import cProfile
+    import pstats
+
+    from addon.core import dtw as D
+    from addon.core.dba import dba
+    from addon.core.engine import Engine
+
+    takes = make_case(spec)
+    engine = Engine(backend=spec["impl"], threads=int(spec["threads"]))
+    D.warm_up()
+    dba(takes, iterations=2, tolerance=0, init="first", schedule="plain", engine=engine)
+    iters = spec["iterations"]
+    prof = cProfile.Profile()
+    prof.enable()
+    dba(takes, iterations=iters, tolerance=0, init="first", schedule="plain", engine=engine)
+    prof.disable()
+    stats = pstats.Stats(prof)
+    rows = []
+    total = 0.0
+    for (path, line, name), (cc, nc, tt, ct, callers) in stats.stats.items():
+        total += tt
+        rows.append((tt, ct, nc, f"{Path(path).name}:{name}"))
+    rows.sort(reverse=True)
+    return {"iterations": iters + 1, "total_s": total,
+            "top": [{"self_s": r[0], "cum_s": r[1], "calls": r[2], "where": r[3]} for r in rows[:14]]}
+
+
+def measure(spec, env_extra=None) -> dict:
     cmd = [sys.executable, __file__, "--child", json.dumps(spec)]
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    env.update(env_extra or {})
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
-        raise RuntimeError(f"benchmark case {spec} failed:\n{proc.stderr[-2000:]}")
+        raise RuntimeError(f"benchmark case {spec} failed:\n{proc.stderr[-3000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-IMPLS = ("plain", "ours", "tslearn")  # ours = the default coarse-to-fine schedule
+def machine() -> str:
+    model = platform.processor() or "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numpy
+
+    parts = [f"{os.cpu_count()} cores ({model})", f"Python {sys.version.split()[0]}", f"numpy {numpy.__version__}"]
+    for mod in ("numba", "tslearn"):
+        try:
+            parts.append(f"{mod} {__import__(mod).__version__}")
+        except Exception:
+            parts.append(f"no {mod}")
+    return ", ".join(parts)
 
 
-def table(rows, title):
-    head = (f"{'workload':40s} {'plain s/it':>10s} {'c2f s/it':>9s} {'tslearn s/it':>12s} "
-            f"{'plain/ts':>8s} {'c2f/ts':>7s} {'ours MB':>8s} {'tslearn MB':>10s}")
-    lines = [title, head, "-" * len(head)]
+def _cell(r, key="per_iteration", fmt="{:.4f}"):
+    return fmt.format(r[key]) if r else "-"
+
+
+def dba_table(rows) -> str:
+    head = ("| workload | numba 1 thr | numba all | numpy 1 thr | numpy all | tslearn | numba all / tslearn "
+            "| numba 1 -> all | numba / numpy (all) | MB numba | MB numpy | MB tslearn |")
+    lines = [head, "| --- |" + " ---: |" * 11]
     for r in rows:
-        ts = r["tslearn"]["per_iteration"]
-        c2f = r.get("ours")
-        c2f_s = f"{c2f['per_iteration']:9.4f}" if c2f else f"{'-':>9s}"
-        c2f_r = f"{c2f['per_iteration'] / ts:7.2f}" if c2f else f"{'-':>7s}"
-        ours_mb = max(r["plain"]["peak_mb"], c2f["peak_mb"] if c2f else 0)
-        lines.append(f"{r['name']:40s} {r['plain']['per_iteration']:10.4f} {c2f_s} "
-                     f"{ts:12.4f} {r['plain']['per_iteration'] / ts:8.2f} {c2f_r} "
-                     f"{ours_mb:8.0f} {r['tslearn']['peak_mb']:10.0f}")
+        nb1, nba, np1, npa, ts = (r.get(k) for k in ("numba-1", "numba-0", "numpy-1", "numpy-0", "tslearn-1"))
+
+        def ratio(a, b):
+            return f"{a['per_iteration'] / b['per_iteration']:.2f}" if a and b else "-"
+
+        speed = f"{nb1['per_iteration'] / nba['per_iteration']:.2f}x" if nb1 and nba else "-"
+        lines.append(f"| {r['name']} | {_cell(nb1)} | {_cell(nba)} | {_cell(np1)} | {_cell(npa)} | {_cell(ts)} "
+                     f"| {ratio(nba, ts)} | {speed} | {ratio(nba, npa)} | {_cell(nba, 'peak_mb', '{:.0f}')} "
+                     f"| {_cell(npa, 'peak_mb', '{:.0f}')} | {_cell(ts, 'peak_mb', '{:.0f}')} |")
     return "\n".join(lines)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--child", help=argparse.SUPPRESS)
-    ap.add_argument("--quick", action="store_true", help="fewer iterations (10 instead of 100)")
-    ap.add_argument("--skip-growth", action="store_true", help="only workloads (a) and (b)")
-    ap.add_argument("--growth-only", action="store_true", help="only workload (c)")
+    ap.add_argument("--quick", action="store_true", help="5 iterations for (a) and (b) instead of 20")
+    ap.add_argument("--iterations", type=int, help="iterations for (a) and (b)")
+    ap.add_argument("--long", action="store_true", help="also 4000-frame and 50-take growth and the memory cases")
+    ap.add_argument("--profile", action="store_true", help="also profile one DBA iteration on (b)")
+    ap.add_argument("--skip-tslearn", action="store_true", help="leave tslearn out")
+    ap.add_argument("--only", help="comma-separated workload letters to run, e.g. a,b")
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(run_child(json.loads(args.child))))
+        spec = json.loads(args.child)
+        fn = {"compile": run_compile_child, "profile": run_profile_child}.get(spec.get("what"), run_child)
+        print(json.dumps(fn(spec)))
         return
-    iters = 10 if args.quick else 100
+    load0 = os.getloadavg()
+    t_start = time.time()
+    iters = args.iterations or (5 if args.quick else 20)
     cases = [
-        ("(a) paper: 10 takes x 16 bones x 249 fr", dict(kind="synthetic", takes=10, bones=16, frames=249, iterations=iters)),
-        ("(b) real: mae_geri_right, 10 takes", dict(kind="real", iterations=iters)),
+        ("a", "(a) paper: 10 takes x 16 bones x 249 fr", dict(kind="synthetic", takes=10, bones=16, frames=249, iterations=iters)),
+        ("b", "(b) real: mae_geri_right, 10 x 20 x 134 fr", dict(kind="real", iterations=iters)),
+        ("c", "(c) 10 takes x 19 bones x 250 fr", dict(kind="synthetic", takes=10, bones=19, frames=250, iterations=5)),
+        ("c", "(c) 10 takes x 19 bones x 1000 fr", dict(kind="synthetic", takes=10, bones=19, frames=1000, iterations=3)),
     ]
-    growth = []
-    if not args.skip_growth:
-        for n_takes in (10, 50):
-            for frames in (250, 1000, 4000):
-                it = 5 if frames <= 250 else (2 if frames <= 1000 else 1)
-                growth.append((f"(c) {n_takes} takes x 19 bones x {frames} fr ({it} it)",
-                               dict(kind="synthetic", takes=n_takes, bones=19, frames=frames, iterations=it)))
-    results = {}
-    if args.growth_only:
-        cases = []
-    for group, items in (("main", cases), ("growth", growth)):
-        rows = []
-        for name, spec in items:
-            row = {"name": name}
-            for impl in (IMPLS if group == "main" else ("plain", "tslearn")):
-                if impl == "plain":
-                    row[impl] = measure(dict(spec, impl="ours", schedule="plain"))
-                else:
-                    row[impl] = measure(dict(spec, impl=impl))
-                print(f"  {name} [{impl}]: {row[impl]['per_iteration']:.4f} s/iteration, "
-                      f"{row[impl]['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
-            rows.append(row)
-        results[group] = rows
+    if args.long:
+        cases += [
+            ("c", "(c) 10 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=10, bones=19, frames=4000, iterations=2)),
+            ("c", "(c) 50 takes x 19 bones x 1000 fr", dict(kind="synthetic", takes=50, bones=19, frames=1000, iterations=2)),
+            ("c", "(c) 50 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=50, bones=19, frames=4000, iterations=2)),
+        ]
+    if args.only:
+        keep = set(args.only.split(","))
+        cases = [c for c in cases if c[0] in keep]
+    results = {"machine": machine(), "dba": [], "memory": [], "compile": {}}
+    # compile: a fresh process with an empty cache folder, then one that loads that cache
+    with tempfile.TemporaryDirectory() as cache:
+        env = {"NUMBA_CACHE_DIR": cache}
+        first = measure({"what": "compile"}, env)
+        second = measure({"what": "compile"}, env)
+    results["compile"] = {"first": first, "cached": second}
+    print(f"  compile: first {first['seconds']:.1f} s (compiled: {first['compiled']}), cached "
+          f"{second['seconds']:.2f} s", file=sys.stderr, flush=True)
+    numba_ok = first["status"]["available"]
+    for _, name, spec in cases:
+        row = {"name": name}
+        for impl, threads in IMPLS:
+            if impl == "tslearn" and args.skip_tslearn:
+                continue
+            if impl == "numba" and not numba_ok:
+                continue
+            s = dict(spec, impl=impl, threads=threads)
+            if impl == "tslearn":
+                s["iterations"] = max(1, min(spec["iterations"], 5 if spec.get("frames", 0) < 1000 else 1))
+            row[f"{impl}-{threads}"] = r = measure(s)
+            print(f"  {name} [{impl}, threads {threads or 'all'}]: {r['per_iteration']:.4f} s/iteration, "
+                  f"{r['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
+        results["dba"].append(row)
+    if args.long and numba_ok:
+        for name, spec in (("50 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=50, bones=19, frames=4000)),
+                           ("10 takes x 20 bones x 20000 fr, band 0.1",
+                            dict(kind="synthetic", takes=10, bones=20, frames=20000, band=0.1))):
+            for threads in (1, 0):
+                r = measure(dict(spec, impl="numba", threads=threads, what="align"))
+                results["memory"].append(dict(r, name=name, threads=threads))
+                print(f"  align {name} [numba, threads {threads or 'all'}]: {r['seconds']:.1f} s, peak RSS "
+                      f"{r['rss_mb']:.0f} MB", file=sys.stderr, flush=True)
+    if args.profile and numba_ok and (not args.only or "b" in args.only):
+        results["profile"] = measure(dict(kind="real", impl="numba", threads=0, what="profile", iterations=10))
+    load1 = os.getloadavg()
     print()
-    if results["main"]:
-        print(table(results["main"], "DBA seconds per iteration: ours (numpy, batched; the paper's plain schedule and the "
-                                     "default coarse-to-fine) vs tslearn (numba), same arrays"))
-    if results["growth"]:
+    print(f"Machine: {results['machine']}")
+    print(f"Load average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; {time.time() - t_start:.0f} s in all")
+    print()
+    print(f"Compile: first call {first['seconds']:.1f} s (a real compile: {first['compiled']}), "
+          f"from the cache {second['seconds']:.2f} s")
+    print()
+    print("DBA seconds per iteration (plain schedule, per-bone; 'all' = every core) and peak MB above the baseline")
+    print(dba_table(results["dba"]))
+    if results["memory"]:
         print()
-        print(table(results["growth"], "Growth with frames and takes (peak memory above the baseline)"))
-    import numpy
-    print(f"\nnumpy {numpy.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores")
+        print("One per-bone alignment with paths (compiled backend): seconds and peak RSS of the fresh process")
+        print("| case | threads | seconds | peak RSS MB | above baseline MB |")
+        print("| --- | ---: | ---: | ---: | ---: |")
+        for r in results["memory"]:
+            print(f"| {r['name']} | {r['threads'] or 'all'} | {r['seconds']:.1f} | {r['rss_mb']:.0f} | {r['peak_mb']:.0f} |")
+    if "profile" in results:
+        p = results["profile"]
+        print()
+        print(f"Profile of {p['iterations']} alignments and {p['iterations'] - 1} updates on (b), compiled backend, "
+              f"all cores: {p['total_s']:.3f} s")
+        print("| self s | cumulative s | calls | function |")
+        print("| ---: | ---: | ---: | --- |")
+        for r in p["top"]:
+            print(f"| {r['self_s']:.4f} | {r['cum_s']:.4f} | {r['calls']} | {r['where']} |")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
 
