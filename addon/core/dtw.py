@@ -211,7 +211,7 @@ def dtw(
     if cost not in COSTS:
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
     name = resolve_backend(backend)
-    n_threads = _check_threads(threads)
+    n_threads = resolve_threads(threads)
     chunk_bytes = int(chunk_bytes)
     if chunk_bytes < 1:
         raise ValueError(f"chunk_bytes must be >= 1, got {chunk_bytes}")
@@ -368,8 +368,8 @@ class _compile_events:
         return False
 
 
-def _check_threads(threads) -> int:
-    """``threads`` as a count >= 1 (0: every core this process may use)."""
+def resolve_threads(threads=0) -> int:
+    """``threads`` as a count >= 1 (0: every core this process may use); ValueError otherwise."""
     try:
         n = operator.index(threads)
     except TypeError:

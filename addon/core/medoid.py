@@ -26,6 +26,7 @@ import dataclasses
 
 import numpy as np
 
+from .dtw import resolve_threads
 from .engine import Engine
 from .options import INITS, MODES
 
@@ -153,7 +154,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     rank[order] = np.arange(n_k)
     rest = [(int(u), int(v)) for i, u in enumerate(order[1:], 1) for v in order[i + 1:]]
     cells_per_problem = float(n_t) * n_t * (n_b if mode == "whole-body" else 1)
-    batch = max(1, int(-(-max(64, SEARCH_BATCH_CELLS * engine_threads(engine) / cells_per_problem) // per_pair)))
+    batch = max(1, int(-(-max(64, SEARCH_BATCH_CELLS * resolve_threads(engine.threads) / cells_per_problem) // per_pair)))
     computed, skipped, abandoned = others.size, 0, 0
 
     def margin():
@@ -208,13 +209,6 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     if stats is not None:
         stats.update(pairs=n_pairs, computed=computed, skipped=skipped, abandoned=abandoned)
     return int(best_k)
-
-
-def engine_threads(engine: Engine) -> int:
-    """The threads an engine runs (its setting, 0 meaning every core)."""
-    from .dtw import _check_threads
-
-    return _check_threads(engine.threads)
 
 
 def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone", cost="abs",
