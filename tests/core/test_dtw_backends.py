@@ -177,7 +177,8 @@ def test_exact_ties_give_optimal_paths_on_both_backends(numba_backend):
                     check_path(res.paths()[0], c, optimum, n_x, n_y)
 
 
-def test_threads_do_not_change_results(numba_backend):
+def test_threads_do_not_change_results(numba_backend, monkeypatch):
+    monkeypatch.setattr(D, "NUMPY_MIN_PROBLEMS_PER_THREAD", 1)  # numpy's thread pool for few problems too
     rng = np.random.default_rng(2)
     x = random_quats(rng, 21, 37, 2)
     y = random_quats(rng, 21, 44, 2)
@@ -189,6 +190,21 @@ def test_threads_do_not_change_results(numba_backend):
             np.testing.assert_array_equal(other.path_i, one.path_i)
             np.testing.assert_array_equal(other.path_j, one.path_j)
             np.testing.assert_array_equal(other.path_valid, one.path_valid)
+
+
+def test_numpy_thread_pool_stops_every_chunk_when_asked(monkeypatch):
+    monkeypatch.setattr(D, "NUMPY_MIN_PROBLEMS_PER_THREAD", 1)
+    rng = np.random.default_rng(12)
+    x = random_quats(rng, 8, 40, 1)
+    calls = []
+
+    def stop_later():
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(Cancelled):
+        dtw(x, x[::-1], backend="numpy", threads=2, should_stop=stop_later)
+    assert len(calls) == 4  # once one chunk is told to stop, the other stops without asking
 
 
 def test_small_chunks_give_identical_results(numba_backend):
