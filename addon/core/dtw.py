@@ -223,7 +223,10 @@ def dtw(
     if abandon is not None:
         if return_paths:
             raise ValueError("abandon needs return_paths=False (it leaves costs unfinished)")
-        limit = np.array(np.broadcast_to(np.asarray(abandon, dtype=np.float64), (n_problems,)))
+        limit = np.asarray(abandon, dtype=np.float64)
+        if limit.shape not in ((), (1,), (n_problems,)):
+            raise ValueError(f"abandon must be one number or one per problem ({n_problems}), got shape {limit.shape}")
+        limit = np.array(np.broadcast_to(limit, (n_problems,)))
         if np.isnan(limit).any():
             raise ValueError("abandon must be numbers (or +inf), not NaN")
     limits = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))

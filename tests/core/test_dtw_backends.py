@@ -271,8 +271,8 @@ def test_abandon_needs_costs_only_and_numbers():
         dtw(x, x, abandon=1.0)
     with pytest.raises(ValueError, match="NaN"):
         dtw(x, x, return_paths=False, abandon=np.nan)
-    with pytest.raises(ValueError):
-        dtw(x, x, return_paths=False, abandon=[1.0, 2.0, 3.0])  # 3 limits for 2 problems
+    with pytest.raises(ValueError, match=r"one number or one per problem \(2\), got shape \(3,\)"):
+        dtw(x, x, return_paths=False, abandon=[1.0, 2.0, 3.0])
 
 
 def test_numba_polls_should_stop_between_its_calls(numba_backend, monkeypatch):
