@@ -24,9 +24,15 @@ def _three_copies(mode, seed=0, root=True, frame_start=1, step=1):
 
 
 def _settings(**kw):
+    """Scene settings; ``window`` in frames is set as seconds at the scene's frame rate."""
     s = bpy.context.scene.average_actions
-    s.window = 0  # no smoothing: the average of identical takes is the take itself
+    render = bpy.context.scene.render
+    fps = render.fps / render.fps_base
+    s.window_seconds = 0  # no smoothing: the average of identical takes is the take itself
     for k, v in kw.items():
+        if k == "window":
+            k, v = "window_seconds", v / fps
+        assert hasattr(s, k), k
         setattr(s, k, v)
     return s
 
