@@ -101,7 +101,8 @@ def short_problem(context, rows) -> str:
 
 
 def rounds_text(iterations: int, converged: bool) -> str:
-    return f"{iterations} round{'' if iterations == 1 else 's'}, {'settled' if converged else 'not settled'}"
+    state = "settled" if converged else "not settled"
+    return f"{iterations} round{'' if iterations == 1 else 's'}, {state}"
 
 
 def degrees_text(degrees: float, distance: float) -> str:
@@ -117,7 +118,8 @@ def summary_lines(settings) -> list:
         (settings.last_object, "CHECKMARK"),
         (f"{settings.last_takes} takes, {settings.last_frames} frames", "NONE"),
         (rounds_text(settings.last_iterations, settings.last_converged), "NONE"),
-        ("Mean deviation " + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
+        ("Mean deviation "
+         + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
     ]
     worst = f"Worst: {settings.last_worst_bone}"
     numbers = degrees_text(settings.last_worst_degrees, settings.last_worst_distance)

@@ -1,9 +1,11 @@
 """The sidebar in Blender's UI (real Blender 4.3.2 with a window on Xvfb, in the chroot): Import
 Takes... reads sample takes, the run is modal with progress, Esc cancels it leaving nothing
-behind, and a run left alone bakes the average. Screenshots of the window before,
-during and after the run must not be blank and the sidebar must change between them; the last
-one's sidebar is kept as ``docs/panel.png``. The screen is read from Xvfb's framebuffer file
-(``-fbdir``; Blender's own ``screen.screenshot`` reads back black under software GL). Events are fed with ``--enable-event-simulate``.
+behind, and a run left alone bakes the average. Screenshots of the window before, during and
+after the run must not be blank and the sidebar must change between them. The screen is read
+from Xvfb's framebuffer file (``-fbdir``; Blender's own ``screen.screenshot`` reads back black
+under software GL). ``AVERAGE_ACTIONS_WRITE_DOCS=1`` writes the last one's sidebar to
+``docs/panel.png``; ``AVERAGE_ACTIONS_KEEP_SHOTS=DIR`` keeps the three screens as PNG files.
+Events are fed with ``--enable-event-simulate``.
 
 Needs ``xvfb-run`` inside the chroot (Debian packages ``xvfb xauth``); without the chroot the test
 fails unless ``AVERAGE_ACTIONS_ALLOW_NO_CHROOT=1``.
@@ -25,7 +27,7 @@ CHROOT = Path(os.environ.get("AVERAGE_ACTIONS_CHROOT", CACHE / "trixie"))
 WRAPPER = REPO / "tools" / "chroot_blender.sh"
 TAKES = 3
 SCREEN = (1280, 800)
-# the sidebar screenshot kept for the README (written by the test from a real window)
+# the sidebar screenshot of the README (written from the real window with AVERAGE_ACTIONS_WRITE_DOCS=1)
 DOC_SHOT = REPO / "docs" / "panel.png"
 
 UI_SCRIPT = r'''
@@ -251,9 +253,10 @@ def test_modal_progress_escape_and_finish(work):
     assert crops["before"].shape == crops["after"].shape
     assert np.abs(crops["during"].astype(int) - crops["before"]).mean() > 0.5
     assert np.abs(crops["after"].astype(int) - crops["before"]).mean() > 0.5
-    from addon.blender.render.png import write_png
-    DOC_SHOT.parent.mkdir(exist_ok=True)
-    write_png(DOC_SHOT, crops["after"])
+    if os.environ.get("AVERAGE_ACTIONS_WRITE_DOCS") == "1":
+        from addon.blender.render.png import write_png
+        DOC_SHOT.parent.mkdir(exist_ok=True)
+        write_png(DOC_SHOT, crops["after"])
 
 
 def read_xwd(path):
