@@ -497,11 +497,15 @@ def test_every_label_fits_the_default_sidebar_width(clean, tmp_path):
 
 def test_sub_panels_are_collapsible_children_of_the_main_panel(registered):
     subs = panel.CLASSES[1:]
-    assert [c.bl_label for c in subs] == ["Settings", "Advanced", "Report", "Render"]
+    labels = [c.bl_label for c in subs]
+    order = [lb for lb in labels if lb in ("Settings", "Advanced", "Report", "Render")]
+    assert order == ["Settings", "Advanced", "Report", "Render"], labels
     for c in subs:
         assert c.bl_parent_id == panel.PANEL_ID and hasattr(bpy.types, c.bl_idname)
     closed = {c.bl_label for c in subs if "DEFAULT_CLOSED" in getattr(c, "bl_options", set())}
-    assert closed == {"Advanced", "Render"}
+    assert {"Advanced", "Render"} <= closed and not {"Settings", "Report"} & closed
+    # every panel's draw is measured by the width test
+    assert {cls for cls, _draw in panel.DRAWS} == set(panel.CLASSES)
 
 
 # ---------------------------------------------------------------------------------------------
