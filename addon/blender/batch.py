@@ -21,10 +21,12 @@ import bpy
 
 from .. import artifacts
 from ..core import bvh as core_bvh
+from ..core import average_takes
 from ..core.options import AverageOptions, RenderOptions
-from . import run
+from ..core.prepare import bone_positions_for_writing, prepare_takes
+from ..core.takes import bvh_from_average, take_from_bvh
+from . import bake, run
 from .build_armature import MAX_NAME_BYTES, armature_from_bvh, blender_name
-from .read_actions import InputError
 
 # The armatures are built in the takes' own axes, so that bones, actions and average.bvh keep
 # them; the objects are then stood up the way File > Import does by default (BVH worlds are
@@ -208,31 +210,41 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     if problem:
         log(f"error: {problem}")
         return 2
-    rates = {d.fps for d in datas}
-    if len(rates) > 1:
-        caught.append(f"takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(rates))} "
-                      f"fps); frames are matched one to one")
     long_names = [n for n in datas[0].joint_names if len(n.encode("utf-8")) > MAX_NAME_BYTES]
     if long_names:
         shown = ", ".join(repr(n[:20] + "...") for n in long_names[:4])
         caught.append(f"{inputs[0]}: {len(long_names)} joint names are longer than Blender's "
-                      f"{MAX_NAME_BYTES} bytes ({shown}); the bones, average.blend and average.bvh "
-                      f"carry them shortened")
+                      f"{MAX_NAME_BYTES} bytes ({shown}); the bones and average.blend carry them "
+                      f"shortened")
+    labels = take_labels(inputs)
+    # the same computation as the numpy path: takes from the reader's parse, prepared (pose
+    # frames, one frame rate, headings), averaged with every joint's translation
+    takes = [take_from_bvh(d, name=label) for d, label in zip(datas, labels)]
+    prep = prepare_takes(takes, options)
+    caught.extend(prep.warnings)
     for msg in caught:
         log(f"warning: {msg}")
-    fps = datas[0].fps
-    options = options.replace(fps=fps)
-    labels = take_labels(inputs)
+    fps = prep.fps
+    result = average_takes([t.quats for t in prep.takes], options.replace(fps=fps),
+                           positions=prep.positions(), position_joints=prep.position_joints,
+                           fps=fps, bone_names=datas[0].joint_names,
+                           take_names=[t.name for t in prep.takes], progress=progress)
+    for msg in result.warnings:
+        log(f"warning: {msg}")
+    # what was averaged, as BVH data: the prepared takes and the average, on their own skeletons
+    shown = [bvh_from_average(d, t.quats, positions=t.positions, fps=fps) for d, t in zip(datas, prep.takes)]
+    average_data = bvh_from_average(datas[0], result.smoothed,
+                                    positions=bone_positions_for_writing(result, len(datas[0].joint_names)),
+                                    fps=fps)
 
     with out:
         _fresh_scene()
-        enable_bvh_io()
         scene = bpy.context.scene
         scene.render.fps, scene.render.fps_base = scene_rate(fps)
 
         objects = []
         used = {o.name for o in bpy.data.objects}
-        for src, data, label in zip(inputs, datas, labels):
+        for src, data, label in zip(inputs, shown, labels):
             name = blender_name(object_name(label), used)
             used.add(name)
             try:
@@ -240,36 +252,42 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             except Exception as exc:  # one line naming the file, never a traceback
                 log(f"error: {src}: Blender could not build its armature ({_detail(exc)})")
                 return 2
+        name = blender_name(f"{objects[0].name}_average", used)
+        average = build_take(average_data, name)
+        average[run.RESULT_TAG] = 1
+        bake.mark_average(average)
+        if average.animation_data and average.animation_data.action:
+            average.animation_data.action.name = name
+        run.remember_result(average, objects, result.paths, result.take_lengths)
         for o in objects:
             o.select_set(True)
-        bpy.context.view_layer.objects.active = objects[0]
-
-        try:
-            outcome = run.run_average(bpy.context, objects, options, progress=progress,
-                                      names=labels)
-        except InputError as exc:
-            log(f"error: {exc}")
-            return 2
-        warned = caught + list(outcome.warnings)
-        for w in outcome.warnings:
-            log(f"warning: {w}")
+        average.select_set(True)
+        bpy.context.view_layer.objects.active = average
+        scene.frame_start, scene.frame_end = 1, result.frames
+        outcome = run.Outcome(average, result, None, list(result.warnings))
         if not quiet:
-            log(run.summary_text(outcome))
+            s = run.summary(result)
+            log(f"averaged {len(objects)} takes into '{name}' ({result.iterations} rounds, "
+                f"{'converged' if result.converged else 'did not converge'}): mean deviation "
+                f"{s.mean_degrees:.1f} deg, distance {s.mean_distance * 1e3:.3f}e-3; worst bone "
+                f"{s.worst_bone} ({s.worst_degrees:.1f} deg)")
 
         staging = out.staging
         blend = staging / artifacts.AVERAGE_BLEND
         with out.writing():
-            export_bvh(outcome.object, staging / artifacts.AVERAGE_BVH, scene)
+            artifacts.write_average_bvh(staging, datas[0], result, fps=fps)
+            artifacts.write_reference(staging, result, prep.takes[0])
             bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
         if render:
             status, images = render_outputs(outcome, objects, staging, blend, render, frames,
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
-                       "inputs": [str(p) for p in inputs], "fps": fps, "warnings": warned}
+                       "inputs": [str(p) for p in inputs], "fps": round(fps, 6),
+                       "warnings": caught + list(result.warnings)}
         with out.writing():
-            artifacts.write_report_files(staging, outcome.result, inputs_info, images=images,
-                                         orders=run.euler_orders(outcome.inputs))
+            artifacts.write_report_files(staging, result, inputs_info, images=images,
+                                         orders=prep.takes[0].orders)
         out.commit()
     log(f"wrote average.blend, average.bvh, metrics.json, distances.csv and report.html into {out.given}")
     return status

@@ -119,7 +119,7 @@ def test_batch_zero_frame_time(clean, tmp_path):
     out = tmp_path / "out"
     assert batch.run_batch(inputs, out, AverageOptions.from_mapping(OPTIONS, iterations=2)) == 0
     assert _digest(inputs) == before
-    assert "Frame Time: 0.010000" in (out / "average.bvh").read_text()
+    assert bvh.read_bvh(out / "average.bvh").fps == pytest.approx(100.0, abs=1e-6)
 
 
 def test_batch_bad_input(clean, tmp_path):
@@ -339,9 +339,11 @@ def test_batch_long_joint_names_are_averaged_with_a_warning(clean, tmp_path, cap
     assert len(warned) == 1 and str(inputs[0]) in warned[0], err[-2000:]
     back = bvh.read_bvh(str(out / "average.bvh"))
     first = bvh.read_bvh(str(inputs[0]))
-    assert len(back.joint_names) == len(first.joint_names)
-    assert len(set(back.joint_names)) == len(back.joint_names)
-    assert all(len(n.encode()) <= 63 for n in back.joint_names)
+    # average.bvh is written by the core writer from the parse: the names are kept whole, as
+    # the numpy path keeps them; only the bones in Blender are shortened
+    assert back.joint_names == first.joint_names
+    bones = [b.name for o in bpy.data.objects if o.type == "ARMATURE" for b in o.data.bones]
+    assert bones and all(len(n.encode()) <= 63 for n in bones)
 
 
 @pytest.mark.parametrize("frame_time", ["10", "0.00001", "0.0333667"])
