@@ -1,11 +1,11 @@
 """Menu entries, so that the operators are in Blender's menus and its search (F3) finds them:
-Object > Animation (Average Actions, Import Takes..., the render actions, Hide/Show/Line Up
-Takes) and
+Object > Animation (Average Actions, Import Takes..., Compare Take, the render actions,
+Hide/Show/Line Up Takes) and
 File > Import (Import Takes (.bvh)).
 """
 import bpy
 
-from . import import_ui, operators
+from . import compare_ui, import_ui, operators
 from .render import operators as render_operators
 
 
@@ -14,6 +14,8 @@ def draw_object_animation(self, context):
     layout.separator()
     layout.operator(operators.ANIM_OT_average_actions.bl_idname, icon="ARMATURE_DATA")
     layout.operator(import_ui.ANIM_OT_average_actions_import_takes.bl_idname, icon="IMPORT")
+    layout.operator(compare_ui.ANIM_OT_average_actions_compare.bl_idname,
+                    text="Compare Take with the Average", icon="GRAPH")
     layout.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname,
                     text="Render Average Kick Frames", icon="RENDER_STILL")
     layout.operator(render_operators.RENDER_OT_average_actions_turntable.bl_idname,

@@ -1,11 +1,12 @@
 """The sidebar: 3D Viewport > Sidebar > Average.
 
 A main panel (the takes, the button or the progress bar, the result) with collapsible
-sub-panels: Settings, Advanced (closed by default), Report and Render (closed by default).
+sub-panels: Settings, Advanced (closed by default), Report, Compare and Render (closed by
+default).
 The panels only draw; the operators and the run live in ``operators``, ``report_ui``,
-``import_ui``, ``render/operators`` and ``run``. Every text the panels draw comes from a pure
-function here (``take_rows``, ``summary_lines``, ...) so the tests can measure it against the
-sidebar's default width. Nothing imports this module but ``registration`` and the tests.
+``import_ui``, ``compare_ui``, ``render/operators`` and ``run``. Every text the panels draw
+comes from a pure function here (``take_rows``, ``summary_lines``, ...) or in ``compare_ui``
+(``result_lines``) so the tests can measure it against the sidebar's default width. Nothing imports this module but ``registration`` and the tests.
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 import bpy
 
 from ..core.options import AverageOptions, settings_of
-from . import action_compat, import_ui, operators, read_actions, report_ui, run
+from . import action_compat, compare_ui, import_ui, operators, read_actions, report_ui, run
 from .render import operators as render_operators
 
 PANEL_ID = "VIEW3D_PT_average_actions"
@@ -319,6 +320,14 @@ class VIEW3D_PT_average_actions_report(_SubPanel, bpy.types.Panel):
         draw_report(self.layout, context)
 
 
+class VIEW3D_PT_average_actions_compare(_SubPanel, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_average_actions_compare"
+    bl_label = "Compare"
+
+    def draw(self, context):
+        compare_ui.draw_compare(self.layout, context)
+
+
 class VIEW3D_PT_average_actions_render(_SubPanel, bpy.types.Panel):
     bl_idname = "VIEW3D_PT_average_actions_render"
     bl_label = "Render"
@@ -335,6 +344,7 @@ DRAWS = (
     (VIEW3D_PT_average_actions_settings, draw_settings),
     (VIEW3D_PT_average_actions_advanced, draw_advanced),
     (VIEW3D_PT_average_actions_report, draw_report),
+    (VIEW3D_PT_average_actions_compare, compare_ui.draw_compare),
     (VIEW3D_PT_average_actions_render, draw_render),
 )
 
@@ -348,4 +358,4 @@ class _Holder:
 
 CLASSES = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
            VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
-           VIEW3D_PT_average_actions_render)
+           VIEW3D_PT_average_actions_compare, VIEW3D_PT_average_actions_render)

@@ -8,7 +8,7 @@ command line and the core cannot disagree on a default, a range or a choice.
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..core.options import AverageOptions, RenderOptions, settings_of
+from ..core.options import AverageOptions, CompareOptions, RenderOptions, settings_of
 
 
 def tooltip(s, default) -> str:
@@ -132,15 +132,31 @@ class AverageActionsRenderSettings(bpy.types.PropertyGroup):
         return options_from(self, RenderOptions)
 
 
-CLASSES = (AverageActionsSettings, AverageActionsRenderSettings)
+class AverageActionsCompareSettings(bpy.types.PropertyGroup):
+    __annotations__ = {
+        **_annotations(CompareOptions),
+        "last_comparison": StringProperty(name="Last Comparison", default="", subtype="FILE_PATH"),
+        "comparison_path": StringProperty(
+            name="Comparison", get=lambda self: self.last_comparison,
+            description="The last comparison's page. Hover and press Ctrl+C to copy the path"),
+        "last_take": StringProperty(name="Compared Take", default=""),
+        "last_flagged": StringProperty(name="Flagged Bones", default=""),
+    }
+
+    def to_options(self) -> CompareOptions:
+        return options_from(self, CompareOptions)
+
+
+CLASSES = (AverageActionsSettings, AverageActionsRenderSettings, AverageActionsCompareSettings)
 
 
 def register():
     bpy.types.Scene.average_actions = bpy.props.PointerProperty(type=AverageActionsSettings)
     bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(type=AverageActionsRenderSettings)
+    bpy.types.Scene.average_actions_compare = bpy.props.PointerProperty(type=AverageActionsCompareSettings)
 
 
 def unregister():
-    for name in ("average_actions_render", "average_actions"):
+    for name in ("average_actions_compare", "average_actions_render", "average_actions"):
         if hasattr(bpy.types.Scene, name):
             delattr(bpy.types.Scene, name)

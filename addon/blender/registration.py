@@ -7,10 +7,11 @@ others' operators.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import import_ui, menus, operators, panel, properties, report_ui
+from . import compare_ui, import_ui, menus, operators, panel, properties, reference_store, report_ui
 from .render import operators as render_operators
 
-MODULES = [properties, operators, report_ui, import_ui, render_operators, panel, menus]
+MODULES = [properties, reference_store, operators, report_ui, compare_ui, import_ui, render_operators, panel,
+           menus]
 
 _registered = []
 

@@ -16,7 +16,7 @@ import numpy as np
 from .. import artifacts, core
 from ..core.options import AverageOptions
 from ..core.rotations import EULER_ORDERS
-from . import bake, read_actions
+from . import bake, read_actions, reference_store
 from .render.operators import remember_result
 
 RESULT_TAG = "average_actions_result"  # custom property marking an armature made by a run
@@ -159,6 +159,10 @@ def finish(context, objects, inputs, result, options: AverageOptions, started=No
     obj[RESULT_TAG] = 1
     outcome = Outcome(obj, result, inputs, list(inputs.warnings),
                       time.perf_counter() - started if started else 0.0)
+    try:  # the reference Compare Take holds new takes against, saved with the file
+        reference_store.store(obj, result, inputs, fps=options.fps)
+    except ValueError as exc:
+        outcome.warnings.append(f"no reference for Compare Take: {exc}")
     # the inputs stay selected beside the new armature (which is active), so that the Graph
     # Editor shows the averaged curves together with the takes' curves
     for o in objects:
