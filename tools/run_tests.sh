@@ -25,8 +25,8 @@ run() {  # run NAME PYTHON PATHS...
 }
 EXTRA=("$@")
 
-run core-numpy2 "$CACHE/venv-core/bin/python" tests/core tests/report tests/cli
-run core-numpy126 "$CACHE/venv-core-np126/bin/python" tests/core tests/report tests/cli
+run core-numpy2 "$CACHE/venv-core/bin/python" tests/core tests/report tests/cli tests/outputs
+run core-numpy126 "$CACHE/venv-core-np126/bin/python" tests/core tests/report tests/cli tests/outputs
 for v in ${BPY_VERSIONS:-4.2.0 4.5.4 5.0.1}; do
   paths=(tests/blender)
   [[ "$v" == 5.* && -d tests/render ]] && paths+=(tests/render)

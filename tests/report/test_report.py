@@ -618,7 +618,7 @@ def test_sample_bvh_report(sample_report):
 def test_sample_bvh_wrap_draws_no_jump(sample_report):
     takes, tree = sample_report["takes"], parse_html(sample_report["page"].read_text())
     bones = takes[0].bones
-    from conftest import sample_files
+    from report_runs import sample_files
     wrapped = [(k, b) for k, f in enumerate(sample_files()) for b in _file_wraps(f)]
     assert wrapped, "sample_bvh/ should hold a take whose Euler angles wrap"
     for svg in tree.find_all("svg", cls="euler"):
@@ -637,7 +637,7 @@ def test_sample_bvh_wrap_draws_no_jump(sample_report):
 
 
 def test_real_recordings_report(tmp_path):
-    from conftest import run_core
+    from report_runs import run_core
     from tests.data_paths import karate_dir
     KARATE = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
     result, takes = run_core(sorted(KARATE.glob("*.bvh")), iterations=5, mode="whole-body")

@@ -34,7 +34,7 @@ from addon.core import AverageResult, average_takes
 from addon.core.rotations import euler_to_quat
 from addon.report import render_report
 
-from conftest import run_core, sample_files
+from report_runs import run_core, sample_files
 
 STAMP = re.compile(r"written \d{4}-\d{2}-\d{2} \d{2}:\d{2}")
 PNG = base64.b64decode(
