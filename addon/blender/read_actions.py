@@ -41,10 +41,6 @@ class Inputs:
     rotation_modes: dict         # bone name -> rotation_mode of the first armature
     warnings: list = field(default_factory=list)
 
-    @property
-    def object_names(self):
-        return [t.object_name for t in self.takes]
-
 
 def _rotation_path(mode):
     if mode == "QUATERNION":

@@ -134,25 +134,6 @@ def _as_problems(a, name: str) -> np.ndarray:
     return a
 
 
-def local_cost(x, y, cost: str = "abs", rows: slice | None = None) -> np.ndarray:
-    """Local cost matrices ``(P, L, T)`` (or the rows ``rows`` of them) of problems ``x``, ``y``."""
-    if cost not in COSTS:
-        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
-    x = _as_problems(x, "x")
-    y = _as_problems(y, "y")
-    if rows is not None:
-        x = x[:, rows]
-    n_channels = x.shape[2]
-    yt = np.swapaxes(y, 1, 3)  # (P, 4, B, T)
-    acc = None
-    for b in range(n_channels):
-        d = np.matmul(x[:, :, b, :], yt[:, :, b, :])  # (P, L, T) dot products
-        if cost == "abs":
-            np.abs(d, out=d)
-        acc = d if acc is None else np.add(acc, d, out=acc)
-    return np.subtract(float(n_channels), acc, out=acc)
-
-
 def dtw(
     x,
     y,

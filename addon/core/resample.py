@@ -28,11 +28,3 @@ def resample_nearest(seq, length: int, axis: int = 0) -> np.ndarray:
     seq = np.asarray(seq)
     idx = nearest_indices(seq.shape[axis], int(length))
     return np.take(seq, idx, axis=axis)
-
-
-def resample_to_longest(takes, axis: int = 0):
-    """All takes resampled to the longest one's length; returns ``(array (K, L, ...), L)``."""
-    if len(takes) == 0:
-        raise ValueError("no takes to resample")
-    length = max(np.asarray(t).shape[axis] for t in takes)
-    return np.stack([resample_nearest(t, length, axis=axis) for t in takes]), length

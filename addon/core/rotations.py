@@ -163,11 +163,6 @@ def _euler_from_matrix(m: np.ndarray, o: str) -> np.ndarray:
     return out
 
 
-def unwrap_angles(angles, axis: int = 0) -> np.ndarray:
-    """Angles (radians) with every jump between neighbours along ``axis`` brought under pi."""
-    return np.unwrap(np.asarray(angles, dtype=np.float64), axis=axis)
-
-
 def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0) -> np.ndarray:
     """Euler angles ``(..., 3)`` (radians) of quaternions ``(..., 4)``.
 
@@ -260,13 +255,6 @@ def make_continuous(q, axis: int = 0) -> np.ndarray:
     flips = np.where(dots < 0, -1.0, 1.0)
     signs = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
     return np.moveaxis(qm * signs[..., None], 0, ax)
-
-
-def align_signs(q, reference) -> np.ndarray:
-    """``q`` with every quaternion's sign flipped where its dot product with ``reference`` is < 0."""
-    q = _as_quat(q)
-    d = np.sum(q * _as_quat(reference), axis=-1, keepdims=True)
-    return np.where(d < 0, -q, q)
 
 
 def quat_angle(a, b) -> np.ndarray:

@@ -3,7 +3,16 @@
 import numpy as np
 import pytest
 
-from addon.core.resample import nearest_indices, resample_nearest, resample_to_longest
+from addon.core.resample import nearest_indices, resample_nearest
+
+
+def resample_to_longest(takes, axis: int = 0):
+    """All takes resampled (nearest neighbour) to the longest one's length:
+    ``(array (K, L, ...), L)``."""
+    if len(takes) == 0:
+        raise ValueError("no takes to resample")
+    length = max(np.asarray(t).shape[axis] for t in takes)
+    return np.stack([resample_nearest(t, length, axis=axis) for t in takes]), length
 
 
 @pytest.mark.parametrize("n_src,n_dst", [(1, 1), (1, 5), (5, 1), (2, 9), (110, 134), (134, 134),

@@ -4,11 +4,20 @@ import numpy as np
 import pytest
 
 from addon.core.bvh import read_bvh
-from addon.core.resample import resample_to_longest
+from addon.core.resample import resample_nearest
 from addon.core.rotations import euler_to_quat
 from addon.core.stillness import bone_motion_deg, bone_summary, moving_bones
 from addon.core.takes import take_from_bvh
 from tests.fixtures import realdata
+
+
+def resample_to_longest(takes, axis: int = 0):
+    """All takes resampled (nearest neighbour) to the longest one's length:
+    ``(array (K, L, ...), L)``."""
+    if len(takes) == 0:
+        raise ValueError("no takes to resample")
+    length = max(np.asarray(t).shape[axis] for t in takes)
+    return np.stack([resample_nearest(t, length, axis=axis) for t in takes]), length
 
 
 def resampled_set(paths):
