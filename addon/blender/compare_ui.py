@@ -13,7 +13,7 @@ every take's action, compares it with :func:`addon.core.compare.compare_take` (t
   (:data:`FLAGGED_PALETTE`, apart from the average's own colour); and its object properties
   ``dev_<bone>`` (spreads of the reference takes) and ``deg_<bone>`` (degrees from the
   average) are keyed on every frame, so the Graph Editor shows when each bone leaves the
-  normal range (above the Spreads setting, kept in ``dev_threshold``).
+  normal range (above the Spreads setting, keyed as the flat curve ``dev_threshold``).
 
 Everything is checked and computed before anything is added; bad input is one line and
 nothing changes; Ctrl+Z removes what was made. The take's own objects and actions are never
@@ -143,8 +143,11 @@ def _prop_path(key: str) -> str:
 def key_deviations(obj, action, frames, comparison, threshold) -> list:
     """Key ``dev_<bone>`` (spreads) and ``deg_<bone>`` (degrees) on ``obj`` on ``frames``;
     returns the keys made."""
-    keys = []
+    keys = [THRESHOLD_PROP]
     obj[THRESHOLD_PROP] = float(threshold)
+    # a flat line beside the dev_ curves in the Graph Editor
+    bake.write_fcurve(action, obj, _prop_path(THRESHOLD_PROP), 0, [frames[0], frames[-1]],
+                      [float(threshold)] * 2, DEV_GROUP)
     for b, bone in enumerate(comparison.bones):
         for key, values, group, unit in (
                 (f"dev_{bone}", comparison.spreads[:, b], DEV_GROUP, "spreads of the reference takes"),

@@ -162,6 +162,12 @@ def test_an_injected_error_is_flagged_first_and_its_curve_is_above_the_threshold
     outside = frames[(shown < f0 - 10) | (shown > f1 + 10)]
     assert np.median([dev.evaluate(float(f)) for f in outside]) < s.threshold_spreads
     assert copy[compare_ui.THRESHOLD_PROP] == pytest.approx(s.threshold_spreads)
+    line = curves[(f'["{compare_ui.THRESHOLD_PROP}"]', 0)]
+    assert line.evaluate(float(inside[0])) == pytest.approx(s.threshold_spreads)
+    # every bone has both curves
+    assert {k for k, _i in curves if k.startswith('["dev_') or k.startswith('["deg_')} == (
+        {f'["dev_{b}"]' for b in averaged["bones"]} | {f'["deg_{b}"]' for b in averaged["bones"]}
+        | {f'["{compare_ui.THRESHOLD_PROP}"]'})
     # the flagged bone has its own colour, apart from the average's
     assert copy.pose.bones[BONE].color.palette == compare_ui.FLAGGED_PALETTE
     assert compare_ui.FLAGGED_PALETTE != avg.data.bones[BONE].color.palette
