@@ -18,6 +18,7 @@ import sys
 import warnings
 
 import bpy
+import numpy as np
 
 from .. import artifacts
 from ..core import bvh as core_bvh
@@ -177,6 +178,38 @@ def _detail(exc):
     return f"{type(exc).__name__}: {last}"
 
 
+def pose_space_result(result, obj):
+    """``result`` with its rotations in ``obj``'s pose-bone space (``R_rest^-1 q R_rest`` per
+    bone, as the armature plays them) and its bones named as in Blender: what Compare Take reads
+    from armatures. Angles between rotations, and so every distance and spread, are the same."""
+    import dataclasses
+
+    from ..core import rotations
+
+    bones = list(obj.data.bones)  # built in joint order by armature_from_bvh
+    rest = np.stack([rotations.matrix_to_quat(np.array(b.matrix_local, dtype=np.float64)[:3, :3])
+                     for b in bones])
+    inv = rotations.quat_conjugate(rest)
+
+    def conv(q):
+        return rotations.quat_multiply(rotations.quat_multiply(inv, q), rest)
+
+    return dataclasses.replace(result, raw=conv(result.raw), smoothed=conv(result.smoothed),
+                               resampled=conv(result.resampled), bone_names=[b.name for b in bones])
+
+
+def store_reference(obj, result, fps):
+    """Keep the run's reference on the averaged armature (see ``reference_store``)."""
+    from types import SimpleNamespace
+
+    from . import reference_store
+
+    posed = pose_space_result(result, obj)
+    modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
+    reference_store.store(obj, posed, SimpleNamespace(bone_names=posed.bone_names, rotation_modes=modes),
+                          fps=fps)
+
+
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
               render_options: RenderOptions | None = None, progress=None, quiet=False):
     """Average the BVH files ``inputs`` into ``out_dir`` (a folder, or an already checked
@@ -259,6 +292,10 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         if average.animation_data and average.animation_data.action:
             average.animation_data.action.name = name
         run.remember_result(average, objects, result.paths, result.take_lengths)
+        try:  # the reference Compare Take holds new takes against, saved in average.blend
+            store_reference(average, result, fps)
+        except ValueError as exc:
+            caught.append(f"no reference for Compare Take in average.blend: {exc}")
         for o in objects:
             o.select_set(True)
         average.select_set(True)

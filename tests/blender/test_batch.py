@@ -374,3 +374,24 @@ def test_blender_name_cuts_at_a_character_and_stays_unique():
     assert b == "\u00e9" * 29 + ".001" and len(b.encode()) <= 63
     assert blender_name("Hips", {"Hips", "Hips.001"}) == "Hips.002"
     assert blender_name("Hips") == "Hips"
+
+
+def test_batch_blend_keeps_a_reference_compare_take_can_use(clean, tmp_path):
+    """The averaged armature in average.blend carries the run's reference in pose-bone space:
+    Compare Take's reading of a take armature finds the unmodified take inside the range."""
+    from addon.blender import read_actions, reference_store
+    from addon.core.compare import compare_take
+
+    inputs = _inputs(4)
+    out = tmp_path / "out"
+    assert batch.run_batch(inputs[:3], out, AverageOptions.from_mapping(OPTIONS, iterations=5)) == 0
+    avg = next(o for o in bpy.data.objects if o.name.endswith("_average"))
+    ref = reference_store.load(avg)
+    assert ref.bone_names == [b.name for b in avg.data.bones]
+    take = next(o for o in bpy.data.objects if o.type == "ARMATURE" and o is not avg)
+    got = read_actions.read_take(take, ref.bone_names)
+    c = compare_take(ref, got.quats, take_name=take.name, fps=ref.fps, bone_names=list(ref.bone_names))
+    assert c.flagged_bones == []
+    # the distances of a reference take to the average, read back in pose space, are the
+    # reference's own (angles do not depend on the space)
+    assert float(np.median(c.deviation_deg)) < 5.0
