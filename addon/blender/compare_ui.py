@@ -31,7 +31,7 @@ from ..core.options import CompareOptions, OptionError, settings_of
 from . import action_compat, bake, read_actions, reference_store, report_ui, run
 from .read_actions import InputError
 
-COMPARE_TAG = "average_actions_comparison"  # on the copies Compare Take makes (JSON: take, average, page)
+COMPARE_TAG = run.COMPARE_TAG  # on the copies Compare Take makes (JSON: take, average, page)
 FLAGGED_PALETTE = "THEME01"  # the flagged bones of a compared take (the average uses bake.AVERAGE_PALETTE)
 DEV_GROUP = "Deviation (spreads)"
 DEG_GROUP = "Deviation (degrees)"

@@ -153,7 +153,7 @@ def _split(layout):
 
 def draw_inputs(layout, context, settings):
     rows = take_rows(context)
-    left_out = sum(1 for o in context.selected_objects if run.is_result(o))
+    left_out = sum(1 for o in context.selected_objects if run.is_made_by_us(o))
     col = layout.column(align=True)
     for r in rows[:MAX_ROWS]:
         row = col.row(align=True)

@@ -104,16 +104,24 @@ def store_summary(scene, outcome) -> None:
     settings.last_warning = "; ".join(outcome.warnings)
 
 
+COMPARE_TAG = "average_actions_comparison"  # on the copies Compare Take makes
+
+
 def is_result(obj) -> bool:
     """True for an armature made by Average Actions (never taken as an input)."""
     return obj is not None and RESULT_TAG in obj.keys()
 
 
+def is_made_by_us(obj) -> bool:
+    """An average or a compared take's copy: never an input of an average."""
+    return obj is not None and (RESULT_TAG in obj.keys() or COMPARE_TAG in obj.keys())
+
+
 def selected_armatures(context):
     """The selected armatures in take order (active first), without averages made earlier."""
-    objs = [o for o in context.selected_objects if not is_result(o)]
+    objs = [o for o in context.selected_objects if not is_made_by_us(o)]
     active = context.view_layer.objects.active
-    return read_actions.ordered_armatures(objs, None if is_result(active) else active)
+    return read_actions.ordered_armatures(objs, None if is_made_by_us(active) else active)
 
 
 def euler_orders(inputs) -> list:

@@ -204,8 +204,10 @@ def test_several_takes_each_get_a_copy_and_a_page(averaged):
     assert bpy.context.view_layer.objects.active == avg
     assert {o.name for o in bpy.context.selected_objects} == {avg.name, "take_09_compare",
                                                               "take_09_turned_compare"}
-    # the copies are never taken as takes again
+    # the copies are never taken as takes again, neither by Compare Take nor by Average Actions
     assert "Select one or more takes" in _poll_message(bpy.ops.anim.average_actions_compare)
+    from addon.blender import run
+    assert run.selected_armatures(bpy.context) == []
 
 
 def test_polls_say_why(averaged):
