@@ -27,12 +27,8 @@ from ..core.options import AverageOptions, RenderOptions
 from ..core.prepare import bone_positions_for_writing, prepare_takes
 from ..core.takes import bvh_from_average, take_from_bvh
 from . import bake, run
-from .build_armature import MAX_NAME_BYTES, armature_from_bvh, blender_name
+from .build_armature import MAX_NAME_BYTES, blender_name, take_armature
 
-# The armatures are built in the takes' own axes, so that bones, actions and average.bvh keep
-# them; the objects are then stood up the way File > Import does by default (BVH worlds are
-# Y up, -Z forward). Blender's BVH exporter ignores the object's transform.
-VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 #: Blender's range of ``RenderSettings.fps`` and ``fps_base``.
 _FPS_MAX = 32767
 _FPS_BASE_RANGE = (1e-5, 1e6)
@@ -132,15 +128,9 @@ def check_skeletons(inputs, datas):
 
 
 def build_take(data, name, upright=True):
-    """The armature object of one parsed BVH (see ``armature_from_bvh``).
-
-    ``upright``: turn the object from the BVH's Y-up world to Blender's Z up (object transform
-    only; the bones and the action are the file's own)."""
-    obj = armature_from_bvh(data, name, frame_start=1)
-    if upright:
-        from bpy_extras.io_utils import axis_conversion
-        obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world
-    return obj
+    """The armature object of one parsed BVH, stood upright (see
+    ``build_armature.take_armature``)."""
+    return take_armature(data, name, upright=upright)
 
 
 def _fresh_scene():

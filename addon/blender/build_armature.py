@@ -46,7 +46,7 @@ from ..core.bvh import BvhData
 from ..core.takes import take_from_bvh
 from . import action_compat
 
-__all__ = ["armature_from_bvh", "blender_name", "native_rotation_mode", "rest_tails"]
+__all__ = ["armature_from_bvh", "take_armature", "blender_name", "native_rotation_mode", "rest_tails"]
 
 ZERO_LENGTH = 0.001
 MAX_NAME_BYTES = 63  # Blender's longest name (bones, objects, actions), in bytes of UTF-8
@@ -238,4 +238,19 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context
             for axis in range(3):
                 _key(action, obj, path, axis, bname, frames, euler[:, axis])
     context.view_layer.update()
+    return obj
+
+
+# BVH worlds are Y up, -Z forward; Blender's is Z up. The bones and the action keep the file's
+# own axes (so the average's BVH matches the numpy path), and the object is turned upright.
+VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
+
+
+def take_armature(data, name, *, upright=True, frame_start=1):
+    """The armature object of one parsed BVH take (:func:`armature_from_bvh`), turned from the
+    BVH's Y-up world to Blender's Z up (object transform only) when ``upright``."""
+    obj = armature_from_bvh(data, name, frame_start=frame_start)
+    if upright:
+        from bpy_extras.io_utils import axis_conversion
+        obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world
     return obj

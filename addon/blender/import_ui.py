@@ -2,9 +2,11 @@
 
 One file browser (multi-select, or "Whole Folder" for every ``.bvh`` in the folder). Every file
 is read with the core's BVH reader first (``addon.core.bvh.read_bvh``): a bad file gets one
-line naming it (path, line, reason) and nothing is imported. Then Blender's own BVH importer
-(``io_anim_bvh``, enabled when needed) imports each file, one frame per BVH frame, stood up the
-way File > Import does; the new armatures are selected, the first one active (the lead take).
+line naming it (path, line, reason) and nothing is imported. Then each file's armature and
+action are built from that parse exactly as the batch command builds them
+(``build_armature.take_armature``: bones and poses as Blender's BVH importer makes them, one
+frame per BVH frame, stood up Z up), so a file averages the same way from the panel and from the
+command line; the new armatures are selected, the first one active (the lead take).
 """
 import warnings
 from pathlib import Path
@@ -58,36 +60,14 @@ def check_files(paths):
     return ready, problems
 
 
-def enable_bvh_io():
-    """Make sure Blender's bundled BVH importer (``io_anim_bvh``) is enabled."""
-    try:
-        bpy.ops.import_anim.bvh.get_rna_type()
-        return
-    except (AttributeError, KeyError):
-        pass
-    import addon_utils
-    addon_utils.enable("io_anim_bvh", default_set=True)
-    try:
-        bpy.ops.import_anim.bvh.get_rna_type()
-    except (AttributeError, KeyError):
-        raise RuntimeError("Blender's BVH add-on (io_anim_bvh) could not be enabled") from None
+def import_take(data, name):
+    """One checked take as its own armature, built from the core reader's parse exactly as the
+    batch command builds it (bones and poses as Blender's BVH importer makes them, stood up
+    Z up), one frame per BVH frame from frame 1; returns the new armature."""
+    from .build_armature import blender_name, take_armature
 
-
-def import_take(path, name):
-    """Import one BVH with Blender's importer, standing it up the way File > Import does
-    (Y up, -Z forward), one frame per BVH frame from frame 1; returns the new armature."""
-    before = set(bpy.data.objects)
-    bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
-                            update_scene_fps=False, update_scene_duration=False, frame_start=1,
-                            axis_forward="-Z", axis_up="Y")
-    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
-    if len(new) != 1:
-        raise RuntimeError(f"the importer made {len(new)} armatures")
-    obj = new[0]
-    obj.name = name
-    if obj.animation_data and obj.animation_data.action:
-        obj.animation_data.action.name = name
-    return obj
+    used = {o.name for o in bpy.data.objects}
+    return take_armature(data, blender_name(name, used))
 
 
 def _remove(objs):
@@ -110,15 +90,14 @@ def import_takes(context, paths):
         tail = ("nothing was imported" if n == 1
                 else f"{n} of {len(paths)} files cannot be read, nothing was imported")
         return [], [f"{line} ({tail})" for line in problems]
-    enable_bvh_io()
     made = []
     for path, data in ready:
         try:
-            obj = import_take(path, Path(path).stem)
-        except Exception as exc:  # the importer's own failure, after the core reader accepted it
+            obj = import_take(data, Path(path).stem)
+        except Exception as exc:  # never a traceback: one line naming the file
             _remove(made)
             detail = " ".join(str(exc).split())[:200]
-            return [], [f"{path}: Blender's BVH importer failed: {detail} (nothing was imported)"]
+            return [], [f"{path}: Blender could not build its armature: {detail} (nothing was imported)"]
         obj[FPS_PROP] = float(data.fps)
         obj[SOURCE_PROP] = str(path)
         made.append(obj)
@@ -165,11 +144,7 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
             where = self.directory or self.filepath or "the chosen folder"
             self.report({"ERROR"}, f"No .bvh files chosen in {where}")
             return {"CANCELLED"}
-        try:
-            made, problems = import_takes(context, paths)
-        except RuntimeError as exc:  # the BVH add-on cannot be enabled
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        made, problems = import_takes(context, paths)
         for line in problems:
             self.report({"ERROR"}, line)
         if problems:

@@ -1,0 +1,33 @@
+"""Import Takes builds every take from the core reader's parse, like the batch command: files
+Blender's own BVH importer cannot read (a byte-order mark, glued braces, frames split over
+lines) import, and average the same way from the panel as from the command line."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from addon.blender import import_ui, read_actions  # noqa: E402
+from addon.core.bvh import read_bvh  # noqa: E402
+from tests.fixtures.malformed_bvh import tolerated_cases  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+BASE = REPO / "sample_bvh" / "take_00.bvh"
+
+
+def test_every_tolerated_file_imports_with_the_same_poses(clean, tmp_path):
+    paths = []
+    for name, data in tolerated_cases(BASE.read_bytes()):
+        if name.startswith("same_"):
+            p = tmp_path / f"{name}.bvh"
+            p.write_bytes(data)
+            paths.append(p)
+    assert len(paths) >= 5
+    made, problems = import_ui.import_takes(bpy.context, [BASE] + paths)
+    assert problems == [] and len(made) == len(paths) + 1
+    first = read_actions.read_take(made[0], [b.name for b in made[0].data.bones])
+    for obj in made[1:]:
+        got = read_actions.read_take(obj, [b.name for b in obj.data.bones])
+        np.testing.assert_allclose(np.abs(np.sum(got.quats * first.quats, axis=-1)), 1.0, atol=1e-6)
+    assert read_bvh(BASE).n_frames == first.quats.shape[0]
