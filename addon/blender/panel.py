@@ -212,6 +212,21 @@ def draw_summary(layout, context, settings):
                  icon="ALIGN_JUSTIFY")
 
 
+def smoothing_frames_text(settings, context) -> str:
+    """The smoothing window in frames at the lead take's rate (the scene's when unknown)."""
+    from ..core.options import AverageOptions as _Opts
+
+    arms = run.selected_armatures(context)
+    fps = None
+    if arms:
+        fps = arms[0].get("average_actions_fps")
+    if not fps:
+        r = context.scene.render
+        fps = r.fps / r.fps_base
+    frames = _Opts(window_seconds=float(f"{settings.window_seconds:.7g}")).window_frames(fps)
+    return f"= {frames} frames at {float(fps):g} fps" if frames > 1 else "= no smoothing"
+
+
 def _props(layout, settings, advanced):
     col = _split(layout)
     for name, (s, _default, _kind) in settings_of(AverageOptions).items():
@@ -220,6 +235,8 @@ def _props(layout, settings, advanced):
         if name == "seed" and settings.init != "random":
             continue
         col.prop(settings, name)
+        if name == "window_seconds":
+            col.label(text=smoothing_frames_text(settings, bpy.context))
     if not advanced:
         col.prop(settings, "takes_after_run", text="Takes After")
 

@@ -31,3 +31,17 @@ def test_every_tolerated_file_imports_with_the_same_poses(clean, tmp_path):
         got = read_actions.read_take(obj, [b.name for b in obj.data.bones])
         np.testing.assert_allclose(np.abs(np.sum(got.quats * first.quats, axis=-1)), 1.0, atol=1e-6)
     assert read_bvh(BASE).n_frames == first.quats.shape[0]
+
+
+def test_the_panel_shows_the_smoothing_in_frames_at_the_takes_rate(clean, tmp_path):
+    from addon.blender import panel
+    from tests.fixtures import realdata
+
+    files = realdata.walker_30fps(tmp_path, n=2)
+    made, problems = import_ui.import_takes(bpy.context, files)
+    assert problems == [] and len(made) == 2
+    s = bpy.context.scene.average_actions
+    s.window_seconds = 0.1
+    assert panel.smoothing_frames_text(s, bpy.context) == "= 3 frames at 30 fps"
+    s.window_seconds = 0.0
+    assert panel.smoothing_frames_text(s, bpy.context) == "= no smoothing"
