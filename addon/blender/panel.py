@@ -223,6 +223,9 @@ def smoothing_frames_text(settings, context) -> str:
     if not fps:
         r = context.scene.render
         fps = r.fps / r.fps_base
+    from ..core.timebase import nominal_rate
+
+    fps = nominal_rate(float(fps))  # a file's 0.033333 s is 30 fps
     frames = _Opts(window_seconds=float(f"{settings.window_seconds:.7g}")).window_frames(fps)
     return f"= {frames} frames at {float(fps):g} fps" if frames > 1 else "= no smoothing"
 
