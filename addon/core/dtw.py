@@ -409,8 +409,11 @@ def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
     row_start = np.zeros(n_x + 1, dtype=np.int64)
     np.cumsum((hi - lo + 4) // 4, out=row_start[1:])
     # memory of one block in flight: packed steps, frame copies, row arrays
+    xk = _kernel_input(x)
+    yk = _kernel_input(y)
+    frames = (n_x if xk.shape[0] > 1 else -(-n_x // lanes)) + (n_y if yk.shape[0] > 1 else -(-n_y // lanes))
     per_block = lanes * ((int(row_start[-1]) if return_paths else 0)
-                         + 8 * (n_ch * 4 * (n_x + n_y) + 4 * (n_y + kern.ROW_PAD)))
+                         + 8 * (n_ch * 4 * frames + 4 * (n_y + kern.ROW_PAD)))
     threads = max(1, min(n_threads, numba.config.NUMBA_NUM_THREADS, chunk_bytes // per_block))
     # blocks: full blocks of LANES problems, or smaller ones so that every thread gets work
     n_blocks = -(-n_p // lanes)
@@ -422,8 +425,6 @@ def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
         per_call = max(threads, (NUMBA_CALL_CELLS * threads) // max(1, cells * n_ch * lanes))
         per_call = min(n_blocks, -(-per_call // threads) * threads)
     bounds = _block_bounds(0, n_p, max(n_blocks, 1))
-    xk = _kernel_input(x)
-    yk = _kernel_input(y)
     use_abs = cost == "abs"
     costs = np.empty(n_p)
     if return_paths:

@@ -22,7 +22,8 @@ strictly below the diagonal, up only when strictly below both. Only the cells in
 are stored, four to a byte, every row starting on a byte.
 
 Memory of a block: its steps (``LANES`` x the packed band bytes) and frame copies
-(``8 x LANES x B x 4 x (L + T)`` bytes); :func:`dtw.dtw` bounds the blocks in flight.
+(``8 x LANES x B x 4 x (L + T)`` bytes, one lane only of a sequence shared by all problems);
+:func:`dtw.dtw` bounds the blocks in flight.
 """
 
 from __future__ import annotations
@@ -89,15 +90,17 @@ _OPTS = dict(cache=CACHED, nogil=True, boundscheck=False)
 
 @njit(**_OPTS)
 def _load_block(x, y, p0, nl, X, Y):
-    """Copy the frames of problems ``p0 .. p0 + nl - 1`` into the frame-last block arrays."""
+    """Copy the frames of problems ``p0 .. p0 + nl - 1`` into the frame-last block arrays (one
+    copy only of a sequence shared by every problem: ``X`` or ``Y`` with a single lane)."""
     n_ch = x.shape[2]
-    for w in range(nl):
+    for w in range(min(nl, X.shape[0])):
         px = p0 + w if x.shape[0] > 1 else 0
-        py = p0 + w if y.shape[0] > 1 else 0
         for i in range(x.shape[1]):
             for c in range(n_ch):
                 for k in range(4):
                     X[w, c, k, i] = x[px, i, c, k]
+    for w in range(min(nl, Y.shape[0])):
+        py = p0 + w if y.shape[0] > 1 else 0
         for j in range(y.shape[1]):
             for c in range(n_ch):
                 for k in range(4):
@@ -111,19 +114,21 @@ def _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A):
     n = b - a + 1
     f_ch = float(n_ch)
     for w in range(nl):
+        xw = w if X.shape[0] > 1 else 0
+        yw = w if Y.shape[0] > 1 else 0
         cw = C[w, a:b + 1]
         aw = A[w, a:b + 1]
         pd = prev[w, a:b + 1]
         pu = prev[w, a + 1:b + 2]
         for c in range(n_ch):
-            x0 = X[w, c, 0, i]
-            x1 = X[w, c, 1, i]
-            x2 = X[w, c, 2, i]
-            x3 = X[w, c, 3, i]
-            y0 = Y[w, c, 0, a:b + 1]
-            y1 = Y[w, c, 1, a:b + 1]
-            y2 = Y[w, c, 2, a:b + 1]
-            y3 = Y[w, c, 3, a:b + 1]
+            x0 = X[xw, c, 0, i]
+            x1 = X[xw, c, 1, i]
+            x2 = X[xw, c, 2, i]
+            x3 = X[xw, c, 3, i]
+            y0 = Y[yw, c, 0, a:b + 1]
+            y1 = Y[yw, c, 1, a:b + 1]
+            y2 = Y[yw, c, 2, a:b + 1]
+            y3 = Y[yw, c, 3, a:b + 1]
             if c == 0:
                 if use_abs:
                     for k in range(n):
@@ -287,8 +292,8 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, out_cost, out_i, out_
     for blk in prange(n_blocks):
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
-        X = np.zeros((LANES, n_ch, 4, n_x))
-        Y = np.zeros((LANES, n_ch, 4, n_y))
+        X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
+        Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
         _load_block(x, y, p0, nl, X, Y)
         steps = np.empty((LANES, row_start[n_x]), np.uint8)
         prev = np.empty((LANES, n_y + ROW_PAD))
@@ -342,8 +347,8 @@ def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, out_cost):
     for blk in prange(n_blocks):
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
-        X = np.zeros((LANES, n_ch, 4, n_x))
-        Y = np.zeros((LANES, n_ch, 4, n_y))
+        X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
+        Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
         _load_block(x, y, p0, nl, X, Y)
         prev = np.empty((LANES, n_y + ROW_PAD))
         cur = np.empty((LANES, n_y + ROW_PAD))
