@@ -243,8 +243,9 @@ def test_memory_does_not_grow_with_the_number_of_problems(return_paths):
     chunk = 8 * n * n_d
     x = random_quats(rng, 64, n, 1)
     y = random_quats(rng, 64, n, 1)
-    small = _peak(lambda: dtw(x[:16], y[:16], chunk_bytes=chunk, return_paths=return_paths))
-    large = _peak(lambda: dtw(x, y, chunk_bytes=chunk, return_paths=return_paths))
+    # the numpy backend's chunks (the numba kernels' memory is outside tracemalloc's view)
+    small = _peak(lambda: dtw(x[:16], y[:16], chunk_bytes=chunk, return_paths=return_paths, backend="numpy"))
+    large = _peak(lambda: dtw(x, y, chunk_bytes=chunk, return_paths=return_paths, backend="numpy"))
     per_problem = 8 + (9 * n_d if return_paths else 0)
     allowance = 48 * per_problem + 64 * 1024
     assert large - small <= allowance, (
