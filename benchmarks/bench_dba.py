@@ -9,9 +9,10 @@ the sum over bones; ours aligns every bone of every take in one batched call. Ev
 in a fresh child process, so that its peak memory (``ru_maxrss`` above the process's baseline
 after imports and data) belongs to that case alone.
 
-Seconds per iteration: ours from the progress events of rounds 2..n (one alignment with paths
-and one update each; the initial alignment and the first round are left out), tslearn its total
-over its iterations (it aligns once per iteration and has no initial alignment).
+Seconds per iteration: the median over the iterations of one iteration's time (one alignment with
+paths and one update of every bone): ours from the progress events of rounds 2..n (the initial
+alignment and the first round are left out), tslearn from one-iteration runs of every bone (the
+median resists the other work of a shared machine).
 
 Workloads:
   (a) the paper's: 10 takes x 16 bones x 249 frames, per-bone;
@@ -137,11 +138,16 @@ def run_child(spec) -> dict:
     iters = spec.get("iterations", 1)
     t0 = time.perf_counter()
     if impl == "tslearn":
-        for b in range(takes.shape[2]):
-            x = takes[:, :, b]
-            dtw_barycenter_averaging(x, max_iter=iters, tol=-1.0, init_barycenter=x[0])
+        rounds = []
+        for _ in range(iters):  # one iteration (one alignment and one update) of every bone
+            r0 = time.perf_counter()
+            for b in range(takes.shape[2]):
+                x = takes[:, :, b]
+                dtw_barycenter_averaging(x, max_iter=1, tol=-1.0, init_barycenter=x[0])
+            rounds.append(time.perf_counter() - r0)
         seconds = time.perf_counter() - t0
-        out["per_iteration"] = seconds / iters
+        out["per_iteration"] = float(np.median(rounds))
+        out["rounds"] = rounds
     elif spec.get("what") == "align":
         al = align(takes[0], takes, mode="per-bone", band=spec.get("band"), engine=engine)
         seconds = time.perf_counter() - t0
@@ -158,10 +164,9 @@ def run_child(spec) -> dict:
             engine=engine, progress=progress)
         seconds = time.perf_counter() - t0
         steps = sorted(stamps)
-        if len(steps) >= 2:
-            out["per_iteration"] = (stamps[steps[-1]] - stamps[steps[0]]) / (steps[-1] - steps[0])
-        else:
-            out["per_iteration"] = seconds / max(iters, 1)
+        rounds = [stamps[b] - stamps[a] for a, b in zip(steps, steps[1:]) if b == a + 1]
+        out["per_iteration"] = float(np.median(rounds)) if rounds else seconds / max(iters, 1)
+        out["rounds"] = rounds
     peak = _peak_mb()
     out.update(seconds=seconds, peak_mb=max(peak - base, 0.0), rss_mb=peak)
     return out

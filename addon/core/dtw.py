@@ -54,8 +54,8 @@ DEFAULT_CHUNK_BYTES = 256 * 1024 * 1024
 COMPILE_MESSAGE = "compiling the alignment kernel (once)"
 # numba backend with a stop callback: cell-channels per thread of one kernel call (polled between)
 NUMBA_CALL_CELLS = 2**25
-# numpy backend: problems a thread needs at least to be worth one
-NUMPY_MIN_PROBLEMS_PER_THREAD = 64
+# numpy backend: cells of a diagonal (rows x problems) a thread needs at least to be worth one
+NUMPY_THREAD_MIN_CELLS = 2**16
 
 
 class Cancelled(Exception):
@@ -177,8 +177,9 @@ def dtw(
         See :func:`resolve_backend`. Both give the same costs (to rounding) and paths.
     threads : int
         Threads to use, 0 for all cores. numba runs its blocks of problems on them; numpy runs
-        chunks of at least :data:`NUMPY_MIN_PROBLEMS_PER_THREAD` problems in a thread pool
-        (numpy releases the GIL in its loops; fewer problems are faster on one thread).
+        chunks of problems in a thread pool when every chunk's diagonals hold at least
+        :data:`NUMPY_THREAD_MIN_CELLS` cells (numpy releases the GIL in its loops; shorter
+        operations run faster on one thread).
     abandon : float or array ``(P,)``, optional
         Only with ``return_paths=False``. A problem whose cost exceeds its ``abandon`` value
         gets ``+inf`` instead; the numba backend stops it as soon as a row's least accumulated
@@ -466,9 +467,9 @@ def _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
     lo_all, hi_all = _diagonal_ranges(n_x, n_y, limits)
     cells = (n_x + n_y - 1) * (int((hi_all - lo_all).max()) + 1)
     per_problem = (cells if return_paths else 0) + 32 * n_ch * (n_y + 3 * n_x) + 48 * (n_x + 1)
-    # chunks in a thread pool only when every chunk has many problems: numpy's per-diagonal
-    # operations on a few problems are too short to run outside the GIL (they get slower)
-    workers = max(1, min(n_threads, n_problems // NUMPY_MIN_PROBLEMS_PER_THREAD))
+    # chunks in a thread pool only when every chunk's operations on a diagonal (about its rows
+    # times its problems) are long: shorter ones mostly wait for the GIL and get slower
+    workers = max(1, min(n_threads, n_problems, (n_x * n_problems) // NUMPY_THREAD_MIN_CELLS))
     budget = chunk_bytes // workers  # every chunk in flight gets its share
     per_chunk = max(1, int(budget // per_problem))
     if workers > 1:

@@ -178,7 +178,7 @@ def test_exact_ties_give_optimal_paths_on_both_backends(numba_backend):
 
 
 def test_threads_do_not_change_results(numba_backend, monkeypatch):
-    monkeypatch.setattr(D, "NUMPY_MIN_PROBLEMS_PER_THREAD", 1)  # numpy's thread pool for few problems too
+    monkeypatch.setattr(D, "NUMPY_THREAD_MIN_CELLS", 1)  # numpy's thread pool for few problems too
     rng = np.random.default_rng(2)
     x = random_quats(rng, 21, 37, 2)
     y = random_quats(rng, 21, 44, 2)
@@ -193,7 +193,7 @@ def test_threads_do_not_change_results(numba_backend, monkeypatch):
 
 
 def test_numpy_thread_pool_stops_every_chunk_when_asked(monkeypatch):
-    monkeypatch.setattr(D, "NUMPY_MIN_PROBLEMS_PER_THREAD", 1)
+    monkeypatch.setattr(D, "NUMPY_THREAD_MIN_CELLS", 1)
     rng = np.random.default_rng(12)
     x = random_quats(rng, 8, 40, 1)
     calls = []
