@@ -138,15 +138,17 @@ def run_child(spec) -> dict:
     iters = spec.get("iterations", 1)
     t0 = time.perf_counter()
     if impl == "tslearn":
-        rounds = []
+        rounds, cpu = [], []
         for _ in range(iters):  # one iteration (one alignment and one update) of every bone
-            r0 = time.perf_counter()
+            r0, c0 = time.perf_counter(), time.process_time()
             for b in range(takes.shape[2]):
                 x = takes[:, :, b]
                 dtw_barycenter_averaging(x, max_iter=1, tol=-1.0, init_barycenter=x[0])
             rounds.append(time.perf_counter() - r0)
+            cpu.append(time.process_time() - c0)
         seconds = time.perf_counter() - t0
         out["per_iteration"] = float(np.median(rounds))
+        out["cpu_per_iteration"] = float(np.median(cpu))
         out["rounds"] = rounds
     elif spec.get("what") == "align":
         al = align(takes[0], takes, mode="per-bone", band=spec.get("band"), engine=engine)
@@ -158,14 +160,17 @@ def run_child(spec) -> dict:
 
         def progress(ev):
             if getattr(ev, "stage", "") == "average" and ev.step and ev.step not in stamps:
-                stamps[ev.step] = time.perf_counter()
+                stamps[ev.step] = (time.perf_counter(), time.process_time())
 
         dba(takes, iterations=iters, tolerance=0, init="first", schedule="plain", band=spec.get("band"),
             engine=engine, progress=progress)
         seconds = time.perf_counter() - t0
         steps = sorted(stamps)
-        rounds = [stamps[b] - stamps[a] for a, b in zip(steps, steps[1:]) if b == a + 1]
+        pairs = [(a, b) for a, b in zip(steps, steps[1:]) if b == a + 1]
+        rounds = [stamps[b][0] - stamps[a][0] for a, b in pairs]
+        cpu = [stamps[b][1] - stamps[a][1] for a, b in pairs]
         out["per_iteration"] = float(np.median(rounds)) if rounds else seconds / max(iters, 1)
+        out["cpu_per_iteration"] = float(np.median(cpu)) if cpu else float("nan")
         out["rounds"] = rounds
     peak = _peak_mb()
     out.update(seconds=seconds, peak_mb=max(peak - base, 0.0), rss_mb=peak)
@@ -260,6 +265,17 @@ def dba_table(rows) -> str:
     return "\n".join(lines)
 
 
+def cpu_table(rows) -> str:
+    head = "| workload | numba 1 thr | numba all | numpy 1 thr | tslearn | numba 1 thr / tslearn |"
+    lines = [head, "| --- |" + " ---: |" * 5]
+    for r in rows:
+        nb1, nba, np1, ts = (r.get(k) for k in ("numba-1", "numba-0", "numpy-1", "tslearn-1"))
+        ratio = f"{nb1['cpu_per_iteration'] / ts['cpu_per_iteration']:.2f}" if nb1 and ts else "-"
+        lines.append(f"| {r['name']} | {_cell(nb1, 'cpu_per_iteration')} | {_cell(nba, 'cpu_per_iteration')} "
+                     f"| {_cell(np1, 'cpu_per_iteration')} | {_cell(ts, 'cpu_per_iteration')} | {ratio} |")
+    return "\n".join(lines)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--child", help=argparse.SUPPRESS)
@@ -339,6 +355,10 @@ def main():
     print()
     print("DBA seconds per iteration (plain schedule, per-bone; 'all' = every core) and peak MB above the baseline")
     print(dba_table(results["dba"]))
+    print()
+    print("CPU seconds per iteration (all threads of the process; unlike wall time, other work on the machine "
+          "hardly changes it)")
+    print(cpu_table(results["dba"]))
     if results["memory"]:
         print()
         print("One per-bone alignment with paths (compiled backend): seconds and peak RSS of the fresh process")
