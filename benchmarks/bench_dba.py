@@ -24,7 +24,8 @@ Workloads:
   Profile (--profile): where one DBA iteration's time goes on (b) with the compiled backend.
 
 Usage:  python benchmarks/bench_dba.py [--quick] [--long] [--profile] [--skip-tslearn]
-                                       [--iterations N] [--json OUT.json]
+            [--only a,b,c] [--impls numba-1,numba-0,numpy-1,numpy-0,tslearn-1] [--skip-compile]
+            [--iterations N] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -285,6 +286,9 @@ def main():
     ap.add_argument("--profile", action="store_true", help="also profile one DBA iteration on (b)")
     ap.add_argument("--skip-tslearn", action="store_true", help="leave tslearn out")
     ap.add_argument("--only", help="comma-separated workload letters to run, e.g. a,b")
+    ap.add_argument("--impls", help="comma-separated implementations to run, of "
+                                    "numba-1, numba-0, numpy-1, numpy-0, tslearn-1 (0: every core)")
+    ap.add_argument("--skip-compile", action="store_true", help="leave out the compile-time measurement")
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     if args.child:
@@ -312,18 +316,23 @@ def main():
         cases = [c for c in cases if c[0] in keep]
     results = {"machine": machine(), "dba": [], "memory": [], "compile": {}}
     # compile: a fresh process with an empty cache folder, then one that loads that cache
-    with tempfile.TemporaryDirectory() as cache:
-        env = {"NUMBA_CACHE_DIR": cache}
-        first = measure({"what": "compile"}, env)
-        second = measure({"what": "compile"}, env)
-    results["compile"] = {"first": first, "cached": second}
-    print(f"  compile: first {first['seconds']:.1f} s (compiled: {first['compiled']}), cached "
-          f"{second['seconds']:.2f} s", file=sys.stderr, flush=True)
+    if args.skip_compile:
+        first = second = measure({"what": "compile"})
+    else:
+        with tempfile.TemporaryDirectory() as cache:
+            env = {"NUMBA_CACHE_DIR": cache}
+            first = measure({"what": "compile"}, env)
+            second = measure({"what": "compile"}, env)
+        results["compile"] = {"first": first, "cached": second}
+        print(f"  compile: first {first['seconds']:.1f} s (compiled: {first['compiled']}), cached "
+              f"{second['seconds']:.2f} s", file=sys.stderr, flush=True)
     numba_ok = first["status"]["available"]
     for _, name, spec in cases:
         row = {"name": name}
         for impl, threads in IMPLS:
             if impl == "tslearn" and args.skip_tslearn:
+                continue
+            if args.impls and f"{impl}-{threads}" not in args.impls.split(","):
                 continue
             if impl == "numba" and not numba_ok:
                 continue
@@ -350,9 +359,10 @@ def main():
     print(f"Machine: {results['machine']}")
     print(f"Load average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; {time.time() - t_start:.0f} s in all")
     print()
-    print(f"Compile: first call {first['seconds']:.1f} s (a real compile: {first['compiled']}), "
-          f"from the cache {second['seconds']:.2f} s")
-    print()
+    if results["compile"]:
+        print(f"Compile: first call {first['seconds']:.1f} s (a real compile: {first['compiled']}), "
+              f"from the cache {second['seconds']:.2f} s")
+        print()
     print("DBA seconds per iteration (plain schedule, per-bone; 'all' = every core) and peak MB above the baseline")
     print(dba_table(results["dba"]))
     print()
