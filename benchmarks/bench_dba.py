@@ -9,10 +9,11 @@ the sum over bones; ours aligns every bone of every take in one batched call. Ev
 in a fresh child process, so that its peak memory (``ru_maxrss`` above the process's baseline
 after imports and data) belongs to that case alone.
 
-Seconds per iteration: the median over the iterations of one iteration's time (one alignment with
-paths and one update of every bone): ours from the progress events of rounds 2..n (the initial
-alignment and the first round are left out), tslearn from one-iteration runs of every bone (the
-median resists the other work of a shared machine).
+Seconds per iteration (one alignment with paths and one update of every bone): ours the median
+over rounds 2..n from the progress events (the initial alignment and the first round are left
+out; the median resists the other work of a shared machine), tslearn its time for n iterations
+minus its time for one, over n - 1 (its fixed cost per call left out; with n = 1, the long
+cases, its whole time).
 
 Workloads:
   (a) the paper's: 10 takes x 16 bones x 249 frames, per-bone;
@@ -139,18 +140,24 @@ def run_child(spec) -> dict:
     iters = spec.get("iterations", 1)
     t0 = time.perf_counter()
     if impl == "tslearn":
-        rounds, cpu = [], []
-        for _ in range(iters):  # one iteration (one alignment and one update) of every bone
-            r0, c0 = time.perf_counter(), time.process_time()
+        # tslearn's own loop: its time for ``iters`` iterations minus its time for one (its fixed
+        # cost per call, checks and conversions, left out like our initial alignment)
+        def run(n):
+            w0, c0 = time.perf_counter(), time.process_time()
             for b in range(takes.shape[2]):
                 x = takes[:, :, b]
-                dtw_barycenter_averaging(x, max_iter=1, tol=-1.0, init_barycenter=x[0])
-            rounds.append(time.perf_counter() - r0)
-            cpu.append(time.process_time() - c0)
+                dtw_barycenter_averaging(x, max_iter=n, tol=-1.0, init_barycenter=x[0])
+            return time.perf_counter() - w0, time.process_time() - c0
+
+        if iters >= 2:
+            w1, c1 = run(1)
+            wn, cn = run(iters)
+            out["per_iteration"] = (wn - w1) / (iters - 1)
+            out["cpu_per_iteration"] = (cn - c1) / (iters - 1)
+        else:
+            wn, cn = run(1)
+            out["per_iteration"], out["cpu_per_iteration"] = wn, cn
         seconds = time.perf_counter() - t0
-        out["per_iteration"] = float(np.median(rounds))
-        out["cpu_per_iteration"] = float(np.median(cpu))
-        out["rounds"] = rounds
     elif spec.get("what") == "align":
         al = align(takes[0], takes, mode="per-bone", band=spec.get("band"), engine=engine)
         seconds = time.perf_counter() - t0
@@ -338,7 +345,7 @@ def main():
                 continue
             s = dict(spec, impl=impl, threads=threads)
             if impl == "tslearn":
-                s["iterations"] = max(1, min(spec["iterations"], 5 if spec.get("frames", 0) < 1000 else 1))
+                s["iterations"] = max(1, min(spec["iterations"], 6 if spec.get("frames", 0) < 1000 else 1))
             row[f"{impl}-{threads}"] = r = measure(s)
             print(f"  {name} [{impl}, threads {threads or 'all'}]: {r['per_iteration']:.4f} s/iteration, "
                   f"{r['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
