@@ -4,12 +4,10 @@ blender 4.3.2 in the trixie chroot made by tools/setup_env.sh) with Workbench th
 Runs from the core venv (no bpy): the scene is built by the chroot's Blender from a BVH, and the
 product's render runner launches that Blender as its child.
 """
-import importlib.util
 import os
 import re
 import shutil
 import subprocess
-import sys
 import uuid
 from pathlib import Path
 
@@ -22,16 +20,7 @@ CACHE = Path(os.environ.get("AVERAGE_ACTIONS_CACHE", Path.home() / ".cache" / "a
 ROOT = CACHE / "trixie"
 
 
-def _module(name):
-    spec = importlib.util.spec_from_file_location(f"_real_blender_{name}", RENDER / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-runner = _module("runner")
-png = _module("png")
+from addon.blender.render import png, runner  # noqa: E402  (no bpy: the host side of renders)
 
 BUILD_SCENE = """
 import sys, addon_utils, bpy
