@@ -1,8 +1,8 @@
 """The extension and the batch command on a real Blender binary: Debian trixie's blender 4.3.2 in
 a chroot (``tools/setup_env.sh chroot``), run through ``tools/chroot_blender.sh``.
 
-Runs from the core's environment (no ``bpy`` needed here). Without the chroot the tests fail,
-unless ``AVERAGE_ACTIONS_ALLOW_NO_CHROOT=1`` (then they skip).
+Runs from the core's environment (no ``bpy`` needed here). Without the chroot the tests
+skip, or fail with ``AVERAGE_ACTIONS_REQUIRE_CHROOT=1``.
 
 The compiled DTW backend runs there twice: from the linux-x64 cp313 zip of
 ``tools/build_extension.py`` (its bundled numba goes before Debian's on ``sys.path``), and from
@@ -34,9 +34,8 @@ def work():
     ``(path on the host, path inside the chroot)``."""
     if not (CHROOT / "usr" / "bin" / "blender").exists():
         msg = f"no Blender chroot at {CHROOT} (run tools/setup_env.sh chroot)"
-        if os.environ.get("AVERAGE_ACTIONS_ALLOW_NO_CHROOT") == "1":
-            pytest.skip(msg)
-        pytest.fail(msg)
+        from tests.data_paths import require
+        require("CHROOT", False, msg)
     if os.geteuid() != 0:
         pytest.fail("chroot needs root")
     inside = f"/tmp/aa-{uuid.uuid4().hex[:10]}"

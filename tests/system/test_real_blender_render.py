@@ -52,9 +52,8 @@ def chroot_dir():
     elif os.geteuid() != 0:
         problem = "chroot needs root"
     if problem:
-        if os.environ.get("AVERAGE_ACTIONS_REQUIRE_CHROOT"):
-            pytest.fail(problem)
-        pytest.skip(problem)
+        from tests.data_paths import require
+        require("CHROOT", False, problem)
     for m in ("proc", "sys", "dev"):
         target = ROOT / m
         if subprocess.run(["mountpoint", "-q", str(target)]).returncode != 0:

@@ -8,7 +8,7 @@ under software GL). ``AVERAGE_ACTIONS_WRITE_DOCS=1`` writes the last one's sideb
 Events are fed with ``--enable-event-simulate``.
 
 Needs ``xvfb-run`` inside the chroot (Debian packages ``xvfb xauth``); without the chroot the test
-fails unless ``AVERAGE_ACTIONS_ALLOW_NO_CHROOT=1``.
+skips, or fails with ``AVERAGE_ACTIONS_REQUIRE_CHROOT=1``.
 """
 import json
 import os
@@ -179,9 +179,8 @@ bpy.app.timers.register(tick, first_interval=1.0)
 def work():
     if not (CHROOT / "usr" / "bin" / "blender").exists():
         msg = f"no Blender chroot at {CHROOT} (run tools/setup_env.sh chroot)"
-        if os.environ.get("AVERAGE_ACTIONS_ALLOW_NO_CHROOT") == "1":
-            pytest.skip(msg)
-        pytest.fail(msg)
+        from tests.data_paths import require
+        require("CHROOT", False, msg)
     if not (CHROOT / "usr" / "bin" / "xvfb-run").exists():
         pytest.fail(f"xvfb-run missing in {CHROOT} (Debian packages xvfb xauth)")
     inside = f"/tmp/aa-ui-{uuid.uuid4().hex[:10]}"
