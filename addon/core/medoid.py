@@ -71,6 +71,23 @@ def _pair_costs(problem_costs, n_pairs, mode):
     return problem_costs
 
 
+def _align_pairs(takes, a, b, mode, cost, band, engine, limit=None):
+    """Total DTW cost of every pair ``(a[q], b[q])`` (``+inf`` above ``limit[q]``, if given),
+    aligned in groups whose frame copies stay within half the engine's ``chunk_bytes``."""
+    n_t, n_b = takes.shape[1], takes.shape[2]
+    per_pair = 2 * 8 * 4 * n_t * n_b  # the x and y copies of one pair
+    group = max(1, int(engine.chunk_bytes // 2 // per_pair))
+    per = n_b if mode == "per-bone" else 1
+    out = np.empty(a.size)
+    for s in range(0, a.size, group):
+        e = min(a.size, s + group)
+        x, y = _pair_problems(takes, a[s:e], b[s:e], mode)
+        abandon = None if limit is None else np.repeat(limit[s:e], per)
+        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False, abandon=abandon)
+        out[s:e] = _pair_costs(res.cost, e - s, mode)
+    return out
+
+
 def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
                    backend: str | None = None, threads: int | None = None) -> np.ndarray:
     """Symmetric ``(K, K)`` matrix of total DTW costs between takes ``(K, T, B, 4)``, summed
@@ -85,9 +102,7 @@ def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
     out = np.zeros((n_k, n_k))
     if a.size == 0:
         return out
-    x, y = _pair_problems(takes, a, b, mode)
-    res = engine.dtw(x, y, cost=cost, band=band, return_paths=False)
-    c = _pair_costs(res.cost, a.size, mode)
+    c = _align_pairs(takes, a, b, mode, cost, band, engine)
     out[a, b] = c
     out[b, a] = c
     return out
@@ -138,8 +153,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     # 1. the first candidate against everybody, in full: the first best total
     lo = np.minimum(first, others)
     hi = np.maximum(first, others)  # pairs are always aligned lower take first, as the batch does
-    x, y = _pair_problems(takes, lo, hi, mode)
-    c = _pair_costs(engine.dtw(x, y, cost=cost, band=band, return_paths=False).cost, others.size, mode)
+    c = _align_pairs(takes, lo, hi, mode, cost, band, engine)
     matrix[lo, hi] = c
     matrix[hi, lo] = c
     best_k, best = first, float(matrix[first].sum())
@@ -185,10 +199,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
         b = np.array([p[1] for p in todo])
         # a pair may stop once its cost alone rules out both of its takes
         limit = margin() - np.minimum(bound[a], bound[b])
-        x, y = _pair_problems(takes, a, b, mode)
-        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False,
-                         abandon=np.repeat(limit, per_pair))
-        c = _pair_costs(res.cost, a.size, mode)
+        c = _align_pairs(takes, a, b, mode, cost, band, engine, limit)
         computed += a.size
         for q in range(a.size):
             u, v = int(a[q]), int(b[q])

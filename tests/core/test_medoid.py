@@ -82,6 +82,19 @@ def test_pairwise_costs_agree_between_backends(numba_backend):
         assert np.all(np.diag(a) == 0)
 
 
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+def test_pairs_in_small_groups_give_the_same_matrix(backend):
+    """Long takes: the pairs' frame copies go in groups of at most half the chunk memory."""
+    rng = np.random.default_rng(7)
+    takes = random_quats(rng, 5, 20, 3)
+    for mode in ("per-bone", "whole-body"):
+        whole = M.pairwise_costs(takes, mode=mode, engine=Engine(backend=backend))
+        one_by_one = M.pairwise_costs(takes, mode=mode, engine=Engine(backend=backend, chunk_bytes=1))
+        np.testing.assert_array_equal(one_by_one, whole)
+        assert M.medoid(takes, mode=mode, engine=Engine(backend=backend, chunk_bytes=1)) == \
+            int(np.argmin(whole.sum(axis=1)))
+
+
 def test_start_band_is_used_for_the_start_only():
     rng = np.random.default_rng(4)
     takes = random_quats(rng, 7, 30, 2)
