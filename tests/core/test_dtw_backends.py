@@ -186,7 +186,10 @@ def test_threads_do_not_change_results(numba_backend, monkeypatch):
         one = dtw(x, y, backend=backend, threads=1, band=0.2)
         for threads in (2, 3, 0):
             other = dtw(x, y, backend=backend, threads=threads, band=0.2)
-            np.testing.assert_array_equal(other.cost, one.cost)
+            if backend == "numba":  # every problem on its own: the same floats
+                np.testing.assert_array_equal(other.cost, one.cost)
+            else:  # numpy's einsum may round differently for other chunk shapes
+                np.testing.assert_allclose(other.cost, one.cost, rtol=1e-13)
             np.testing.assert_array_equal(other.path_i, one.path_i)
             np.testing.assert_array_equal(other.path_j, one.path_j)
             np.testing.assert_array_equal(other.path_valid, one.path_valid)

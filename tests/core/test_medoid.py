@@ -90,7 +90,10 @@ def test_pairs_in_small_groups_give_the_same_matrix(backend):
     for mode in ("per-bone", "whole-body"):
         whole = M.pairwise_costs(takes, mode=mode, engine=Engine(backend=backend))
         one_by_one = M.pairwise_costs(takes, mode=mode, engine=Engine(backend=backend, chunk_bytes=1))
-        np.testing.assert_array_equal(one_by_one, whole)
+        if Engine(backend=backend).name() == "numba":
+            np.testing.assert_array_equal(one_by_one, whole)  # every problem on its own
+        else:  # numpy's einsum may round differently for other batch shapes
+            np.testing.assert_allclose(one_by_one, whole, rtol=1e-13)
         assert M.medoid(takes, mode=mode, engine=Engine(backend=backend, chunk_bytes=1)) == \
             int(np.argmin(whole.sum(axis=1)))
 
