@@ -49,7 +49,7 @@ from .core.options import (  # noqa: E402
     parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
-from .inputs import InputFilesError, collect_inputs, skeleton_difference, take_labels  # noqa: E402
+from .inputs import InputFilesError, collect_inputs, exclude, skeleton_difference, take_labels  # noqa: E402
 from .outputs import OutputError, OutputSet  # noqa: E402
 
 # ---------------------------------------------------------------------------------- the parser
@@ -77,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resolution", type=_wrap(parse_resolution), default=None,
                    help=f"render size WIDTHxHEIGHT (default: {default_res})")
     add_options(r, RenderOptions)
+    p.add_argument("--exclude", action="append", default=[], metavar="TAKE",
+                   help="leave this take out (its file name, name without .bvh, or path); repeatable")
     p.add_argument("--runner", choices=("auto", "numpy", "blender"), default="auto",
                    help="auto: Blender when bpy is available, else numpy (default: auto)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -163,8 +165,9 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     )
     for msg in result.warnings:
         log(f"warning: {msg}")
+    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(prep.fps, 6),
-             "warnings": caught + list(result.warnings)}
+             "warnings": list(dict.fromkeys(caught + list(result.warnings)))}
     with out:
         with out.writing():
             artifacts.write_average_bvh(out.staging, first, result, fps=prep.fps)
@@ -207,7 +210,7 @@ def main(argv=None) -> int:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         options, render_options, kinds, frames = options_from_args(args)
-        inputs = collect_inputs(args.inputs)
+        inputs = exclude(collect_inputs(args.inputs), args.exclude)
         out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
         out.check()
         runner = args.runner

@@ -95,3 +95,27 @@ def skeleton_difference(first_names, names) -> str | None:
     if not detail:
         detail.append("has the same joints in another order")
     return "; ".join(detail)
+
+
+def exclude(paths, names) -> list:
+    """``paths`` without the takes named in ``names`` (a take's label, file name, stem or path
+    as given). A name that matches no take is refused (a typo would silently keep the take)."""
+    names = [str(n) for n in names or ()]
+    if not names:
+        return list(paths)
+    labels = take_labels(paths)
+    keep, used = [], set()
+    for p, label in zip(paths, labels):
+        keys = {label, Path(p).name, Path(p).stem, str(p), label[:-4] if label.lower().endswith(".bvh") else label}
+        hit = [n for n in names if n in keys]
+        used.update(hit)
+        if not hit:
+            keep.append(p)
+    unknown = [n for n in names if n not in used]
+    if unknown:
+        raise InputFilesError(f"--exclude {unknown[0]}: no such take among the inputs "
+                              f"({', '.join(labels[:6])}{' ...' if len(labels) > 6 else ''})")
+    if len(keep) < 2:
+        raise InputFilesError(f"--exclude leaves {len(keep)} take{'s' if len(keep) != 1 else ''}; "
+                              f"averaging needs at least two")
+    return keep

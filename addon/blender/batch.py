@@ -254,6 +254,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                            take_names=[t.name for t in prep.takes], progress=progress)
     for msg in result.warnings:
         log(f"warning: {msg}")
+    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
     # what was averaged, as BVH data: the prepared takes and the average, on their own skeletons
     shown = [bvh_from_average(d, t.quats, positions=t.positions, fps=fps) for d, t in zip(datas, prep.takes)]
     average_data = bvh_from_average(datas[0], result.smoothed,
@@ -311,7 +312,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
                        "inputs": [str(p) for p in inputs], "fps": round(fps, 6),
-                       "warnings": caught + list(result.warnings)}
+                       "warnings": list(dict.fromkeys(caught + list(result.warnings)))}
         with out.writing():
             artifacts.write_report_files(staging, result, inputs_info, images=images,
                                          orders=prep.takes[0].orders)

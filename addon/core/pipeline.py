@@ -67,6 +67,7 @@ class AverageResult:
     stop_reason: str = "iterations"  # why DBA stopped: tolerance, unchanged, cycle, iterations
     moving: np.ndarray | None = None  # (B,) bool: bones that move (between takes or in time)
     warnings: list = field(default_factory=list)
+    outlier_takes: list = field(default_factory=list)  # indices of takes far from the others
 
     @property
     def moving_mean_distance(self) -> float:
@@ -126,6 +127,7 @@ class AverageResult:
             "frame_rate": None if self.fps is None else round(float(self.fps), 6),
             "position_joints": [self.bone_names[j] for j in self.position_joints],
             "warnings_core": list(self.warnings),
+            "outlier_takes": [self.take_names[k] for k in self.outlier_takes],
         }
 
 
@@ -322,6 +324,11 @@ def average_takes(
     nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, **kw)
     emit(progress, "measure", 1.0)
     seconds["measures"] = time.perf_counter() - t0
+    outliers = outlier_takes(m.normalized_distance)
+    for k in outliers:
+        warnings.append(f"{take_names[k]} is far from the other takes (distance "
+                        f"{float(np.mean(m.normalized_distance[k])) / float(np.median(np.mean(m.normalized_distance, axis=1))):.1f} x "
+                        f"the median take's); leave it out with --exclude if it is a failed take")
     seconds["total"] = sum(seconds.values())
 
     settings_out = {
@@ -345,5 +352,21 @@ def average_takes(
         seconds=seconds, settings=settings_out, initial_take=res.initial_take,
         positions_raw=res.positions, positions_smoothed=pos_smoothed, position_joints=joints,
         fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
-        moving=moving_bones(resampled), warnings=warnings,
+        moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
     )
+
+
+OUTLIER_FACTOR = 2.0
+
+
+def outlier_takes(distances, factor: float = OUTLIER_FACTOR) -> list:
+    """Indices of the takes whose mean normalized distance to the average ``(K, B)`` is more
+    than ``factor`` times the median take's (none with fewer than three takes)."""
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim != 2 or d.shape[0] < 3:
+        return []
+    per_take = d.mean(axis=1)
+    med = float(np.median(per_take))
+    if not np.isfinite(med) or med <= 0:
+        return []
+    return [int(k) for k in np.nonzero(per_take > factor * med)[0]]

@@ -68,6 +68,8 @@ class ReportData:
     spread_deg: np.ndarray  # (L, B)
     bone_deviation: np.ndarray  # (B,) mean of spread_deg over the frames (NaN: none finite)
     mean_deviation: float | None  # mean of spread_deg over frames and bones
+    warnings: tuple = ()  # the run's warnings (pose frames, rates, headings, outlier takes, ...)
+    outliers: tuple = ()  # indices of takes far from the others
 
     @property
     def K(self) -> int:
@@ -144,6 +146,8 @@ class ReportData:
             raw=np.asarray(result.raw, dtype=float),
             resampled=np.asarray(result.resampled, dtype=float),
             spread_deg=spread, bone_deviation=bone_dev, mean_deviation=mean_dev,
+            warnings=tuple(str(w) for w in result.warnings),
+            outliers=tuple(int(k) for k in result.outlier_takes),
         )
 
     @property

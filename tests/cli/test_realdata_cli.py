@@ -103,3 +103,32 @@ def test_per_take_weighting_keeps_a_lingering_take_from_pulling(sets, tmp_path):
         steps[w] = float(np.degrees(quat_angle(r.raw[1:], r.raw[:-1]).max()))
     assert steps["per-take"] <= 1.5 * take_step
     assert steps["per-take"] <= steps["per-pair"] + 1e-9
+
+
+def test_an_outlier_take_is_marked_and_can_be_left_out(tmp_path):
+    """A take of another motion among the sample takes: named in the warnings, metrics.json and
+    the report; --exclude leaves it out without editing the input list."""
+    takes = sorted((REPO / "sample_bvh").glob("take_*.bvh"))[:5]
+    odd = tmp_path / "odd_take.bvh"
+    data = read_bvh(takes[0])
+    t = take_from_bvh(data)
+    rng = np.random.default_rng(3)
+    from addon.core.rotations import axis_angle_to_quat, quat_multiply
+    from addon.core.takes import bvh_from_average
+    from addon.core.bvh import write_bvh
+    turn = axis_angle_to_quat(np.concatenate([[0.9], [0.0, 0.0, 1.0]]))
+    q = t.quats.copy()
+    for b in range(1, q.shape[1]):
+        q[:, b] = quat_multiply(q[:, b], turn if rng.random() < 0.5 else turn * [1, -1, -1, -1])
+    write_bvh(odd, bvh_from_average(data, q, t.positions, fps=t.fps))
+    proc = run_cli(*takes, odd, "-o", tmp_path / "out", "--iterations", "5")
+    assert "odd_take.bvh is far from the other takes" in proc.stderr
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert m["outlier_takes"] == ["odd_take.bvh"]
+    assert 'id="outliers"' in (tmp_path / "out" / "report.html").read_text()
+    proc = run_cli(*takes, odd, "-o", tmp_path / "without", "--iterations", "5", "--exclude", "odd_take")
+    m = json.loads((tmp_path / "without" / "metrics.json").read_text())
+    assert "odd_take.bvh" not in m["takes"] and len(m["takes"]) == 5 and m["outlier_takes"] == []
+    bad = subprocess.run([sys.executable, "-m", "addon.cli", *map(str, takes), "-o", str(tmp_path / "x"),
+                          "--exclude", "nosuch"], cwd=REPO, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--exclude nosuch: no such take" in bad.stderr

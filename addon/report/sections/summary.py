@@ -24,6 +24,15 @@ def notices(d: ReportData) -> str:
     if d.B == 1:
         out.append('<div class="notice warn" id="one-bone"><strong>Only one bone</strong> '
                    'was averaged.</div>')
+    if d.outliers:
+        names = ", ".join(esc(d.takes[k]) for k in d.outliers)
+        out.append('<div class="notice warn" id="outliers"><strong>Far from the others:</strong> '
+                   f'{names} (more than twice the median take\'s distance; a dark row in Fig. 9). '
+                   'Leave a failed take out with <code>--exclude</code>.</div>')
+    if d.warnings:
+        items = "".join(f"<li>{esc(w)}</li>" for w in d.warnings)
+        out.append(f'<div class="notice warn" id="run-warnings"><strong>Notes on the takes</strong>'
+                   f'<ul>{items}</ul></div>')
     return "".join(out)
 
 
