@@ -73,7 +73,7 @@ def write_average_bvh(folder, template, result, *, fps=None) -> Path:
     from .core.takes import bvh_from_average
 
     positions = bone_positions_for_writing(result, len(template.joint_names))
-    data = bvh_from_average(template, result.smoothed, positions=positions, fps=fps)
+    data = bvh_from_average(template, result.output, positions=positions, fps=fps)
     path = Path(folder) / AVERAGE_BVH
     write_bvh(path, data)
     return path

@@ -257,7 +257,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     result.warnings[:0] = prep.warnings  # the report shows every note on the takes
     # what was averaged, as BVH data: the prepared takes and the average, on their own skeletons
     shown = [bvh_from_average(d, t.quats, positions=t.positions, fps=fps) for d, t in zip(datas, prep.takes)]
-    average_data = bvh_from_average(datas[0], result.smoothed,
+    average_data = bvh_from_average(datas[0], result.output,
                                     positions=bone_positions_for_writing(result, len(datas[0].joint_names)),
                                     fps=fps)
 
@@ -291,7 +291,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             o.select_set(True)
         average.select_set(True)
         bpy.context.view_layer.objects.active = average
-        scene.frame_start, scene.frame_end = 1, result.frames
+        scene.frame_start, scene.frame_end = 1, int(result.output.shape[0])
         outcome = run.Outcome(average, result, None, list(result.warnings))
         if not quiet:
             s = run.summary(result)

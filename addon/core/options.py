@@ -246,6 +246,11 @@ class AverageOptions(_Options):
         ), help="how the averaging rounds are spent", advanced=True)
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
+    tempo: str = setting(
+        "longest", label="Tempo", panel=False, choices=(
+            ("longest", "Longest Take", "The average lasts as long as the longest take (the paper)"),
+            ("mean", "Mean of the Takes", "The average is retimed to the takes' mean duration"),
+        ), help="how long the average lasts")
     resample_fps: float | None = setting(
         None, label="Common Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
         optional=True, none_label="the highest", unit="fps", panel=False,

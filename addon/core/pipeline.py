@@ -68,6 +68,17 @@ class AverageResult:
     moving: np.ndarray | None = None  # (B,) bool: bones that move (between takes or in time)
     warnings: list = field(default_factory=list)
     outlier_takes: list = field(default_factory=list)  # indices of takes far from the others
+    played: np.ndarray | None = None  # (D, B, 4) the average as written and keyed (tempo)
+    played_positions: np.ndarray | None = None  # (D, P, 3)
+
+    @property
+    def output(self) -> np.ndarray:
+        """The rotations to write and key: the smoothed average, retimed when ``tempo="mean"``."""
+        return self.smoothed if self.played is None else self.played
+
+    @property
+    def output_positions(self):
+        return self.positions_smoothed if self.played is None else self.played_positions
 
     @property
     def moving_mean_distance(self) -> float:
@@ -128,6 +139,7 @@ class AverageResult:
             "position_joints": [self.bone_names[j] for j in self.position_joints],
             "warnings_core": list(self.warnings),
             "outlier_takes": [self.take_names[k] for k in self.outlier_takes],
+            "frames_written": int(self.output.shape[0]),
         }
 
 
@@ -324,6 +336,12 @@ def average_takes(
     nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, **kw)
     emit(progress, "measure", 1.0)
     seconds["measures"] = time.perf_counter() - t0
+    played = played_pos = None
+    if opts.tempo == "mean":
+        from .tempo import retime_to_mean
+
+        played, played_pos, _src = retime_to_mean(smoothed, pos_smoothed, m.paths, lengths)
+        played = make_continuous(played, axis=0)
     outliers = outlier_takes(m.normalized_distance)
     for k in outliers:
         warnings.append(f"{take_names[k]} is far from the other takes (distance "
@@ -334,7 +352,7 @@ def average_takes(
     settings_out = {
         "mode": opts.mode, "iterations": int(opts.iterations), "tolerance": float(opts.tolerance),
         "window": int(window), "window_seconds": None if fps is None else round(window / float(fps), 6),
-        "weighting": opts.weighting, "init": opts.init, "seed": int(opts.seed),
+        "weighting": opts.weighting, "tempo": opts.tempo, "init": opts.init, "seed": int(opts.seed),
         "band": None if opts.band is None else float(opts.band), "cost": opts.cost,
         "root_index": int(root_index), "schedule": opts.schedule,
         "stages": [[int(w), int(n)] for w, n in res.stages],
@@ -353,6 +371,7 @@ def average_takes(
         positions_raw=res.positions, positions_smoothed=pos_smoothed, position_joints=joints,
         fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
         moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
+        played=played, played_positions=played_pos,
     )
 
 

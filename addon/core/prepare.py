@@ -109,10 +109,11 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
 
 def bone_positions_for_writing(result, n_joints: int):
     """``(L, J, 3)`` translations for :func:`takes.bvh_from_average`: the averaged joints'
-    smoothed translations, NaN for joints the average does not carry (they keep the
-    template's values)."""
-    if result.positions_smoothed is None:
+    translations as written (smoothed, retimed with ``tempo="mean"``), NaN for joints the
+    average does not carry (they keep the template's values)."""
+    pos = result.output_positions
+    if pos is None:
         return None
-    out = np.full((result.positions_smoothed.shape[0], n_joints, 3), np.nan)
-    out[:, result.position_joints] = result.positions_smoothed
+    out = np.full((pos.shape[0], n_joints, 3), np.nan)
+    out[:, result.position_joints] = pos
     return out
