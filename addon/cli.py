@@ -19,7 +19,6 @@ come from there). Exit status: see :data:`EXIT_CODES`.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import warnings
 from pathlib import Path
@@ -39,18 +38,16 @@ if __package__ in (None, ""):
         _spec.loader.exec_module(_module)
     __package__ = "addon"
 
-from .core.bvh import BvhError  # noqa: E402
 from .frontend import (  # noqa: E402
-    EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, estimate_bytes, log,
-    threading_main,
+    EXIT_CODES, PROG, UsageError, add_options, estimate_bytes, guarded, log,
 )
 from .core.options import (  # noqa: E402
     AverageOptions, OptionError, RenderOptions, parse_frames, parse_render_kinds,
     parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
-from .inputs import InputFilesError, collect_inputs, exclude, skeleton_difference, take_labels  # noqa: E402
-from .outputs import OutputError, OutputSet  # noqa: E402
+from .inputs import collect_inputs, exclude, skeleton_difference, take_labels  # noqa: E402
+from .outputs import OutputSet  # noqa: E402
 
 # ---------------------------------------------------------------------------------- the parser
 
@@ -203,38 +200,28 @@ def main(argv=None) -> int:
         from .compare_cli import main as compare_main
 
         return compare_main(argv[1:])
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    previous = None
-    if threading_main():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        options, render_options, kinds, frames = options_from_args(args)
-        inputs = exclude(collect_inputs(args.inputs), args.exclude)
-        out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
-        out.check()
-        runner = args.runner
-        if runner == "auto":
-            runner = "blender" if _blender_available() else "numpy"
-        if runner == "blender":
-            if not _blender_available():
-                raise UsageError("--runner blender needs Blender or the bpy module")
-            from .blender.batch import run_batch
+    args = build_parser().parse_args(argv)
+    return guarded(lambda: run(args))
 
-            return int(run_batch(inputs, out, options, render=kinds, frames=frames,
-                                 render_options=render_options, progress=progress_printer(args.quiet),
-                                 quiet=args.quiet))
-        return run_numpy(inputs, out, options, render=kinds, quiet=args.quiet)
-    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, Interrupted):
-        print(f"{PROG}: interrupted; the output folder was left as it was", file=sys.stderr)
-        return 130
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
+def run(args) -> int:
+    """One averaging run from parsed arguments; an exit status (errors raise, see guarded)."""
+    options, render_options, kinds, frames = options_from_args(args)
+    inputs = exclude(collect_inputs(args.inputs), args.exclude)
+    out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
+    out.check()
+    runner = args.runner
+    if runner == "auto":
+        runner = "blender" if _blender_available() else "numpy"
+    if runner == "blender":
+        if not _blender_available():
+            raise UsageError("--runner blender needs Blender or the bpy module")
+        from .blender.batch import run_batch
+
+        return int(run_batch(inputs, out, options, render=kinds, frames=frames,
+                             render_options=render_options, progress=progress_printer(args.quiet),
+                             quiet=args.quiet))
+    return run_numpy(inputs, out, options, render=kinds, quiet=args.quiet)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,17 +13,15 @@ output folder is checked first and changed only by a complete run.
 from __future__ import annotations
 
 import argparse
-import signal
-import sys
 import warnings
 from pathlib import Path
 
 from . import artifacts
-from .frontend import EXIT_CODES, PROG, Interrupted, UsageError, _on_sigterm, add_options, log, threading_main
-from .core.bvh import BvhError, read_bvh
-from .core.options import CompareOptions, OptionError, settings_of
-from .inputs import InputFilesError, take_labels
-from .outputs import OutputError, OutputSet
+from .core.bvh import read_bvh
+from .core.options import CompareOptions, settings_of
+from .frontend import EXIT_CODES, PROG, UsageError, add_options, guarded, log
+from .inputs import collect_files, take_labels
+from .outputs import OutputSet
 
 COMPARE_MEMBERS = (artifacts.COMPARE_JSON, artifacts.COMPARE_HTML)  # one take's set
 
@@ -44,22 +42,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frame rate of files whose Frame Time is missing or 0 (default 100)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
-
-
-def _collect(items) -> list:
-    paths = []
-    for item in items:
-        path = Path(item)
-        if path.is_dir():
-            found = sorted(q for q in path.iterdir() if q.suffix.lower() == ".bvh" and q.is_file())
-            if not found:
-                raise InputFilesError(f"{path}: folder holds no .bvh files")
-            paths.extend(found)
-        elif path.is_file():
-            paths.append(path)
-        else:
-            raise InputFilesError(f"{path}: no such file or folder")
-    return paths
 
 
 def reference_path(given) -> Path:
@@ -100,43 +82,37 @@ def compare_files(reference, paths, opts: CompareOptions, fps=None, quiet=False)
 
 def main(argv) -> int:
     args = build_parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_main() else None
-    try:
-        from .core.reference import ReferenceFileError, load_reference
+    return guarded(lambda: run(args))
 
-        opts = CompareOptions.from_mapping({n: getattr(args, n) for n in settings_of(CompareOptions)})
-        paths = _collect(args.inputs)
-        ref_file = reference_path(args.reference)
-        several = len(paths) > 1
-        labels = take_labels(paths)
-        if several:  # one folder (and one set) per take
-            subs = [lab[:-4].replace("/", "_") if lab.lower().endswith(".bvh") else lab.replace("/", "_")
-                    for lab in labels]
-            outs = [OutputSet(str(Path(args.output) / sub), paths + [ref_file], kind="compare",
-                              members=COMPARE_MEMBERS) for sub in subs]
-        else:
-            outs = [OutputSet(args.output, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS)]
-        for out in outs:
-            out.check()
-        try:
-            reference = load_reference(ref_file)
-        except ReferenceFileError as exc:
-            raise UsageError(str(exc))
-        results = compare_files(reference, paths, opts, fps=args.fps, quiet=args.quiet)
-        for out, (_label, comparison) in zip(outs, results):
-            with out:
-                with out.writing():
-                    artifacts.write_comparison(out.staging, comparison, reference)
-                out.commit()
-        if not args.quiet:
-            log(f"compared {len(results)} take{'s' if several else ''} with {ref_file}; wrote {args.output}")
-        return 0
-    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, Interrupted):
-        print(f"{PROG}: interrupted; the output folder was left as it was", file=sys.stderr)
-        return 130
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+
+def run(args) -> int:
+    """One comparison run from parsed arguments; an exit status (errors raise)."""
+    from .core.reference import ReferenceFileError, load_reference
+
+    opts = CompareOptions.from_mapping({n: getattr(args, n) for n in settings_of(CompareOptions)})
+    paths = collect_files(args.inputs)
+    ref_file = reference_path(args.reference)
+    several = len(paths) > 1
+    labels = take_labels(paths)
+    if several:  # one folder (and one set) per take
+        subs = [lab[:-4].replace("/", "_") if lab.lower().endswith(".bvh") else lab.replace("/", "_")
+                for lab in labels]
+        outs = [OutputSet(str(Path(args.output) / sub), paths + [ref_file], kind="compare",
+                          members=COMPARE_MEMBERS) for sub in subs]
+    else:
+        outs = [OutputSet(args.output, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS)]
+    for out in outs:
+        out.check()
+    try:
+        reference = load_reference(ref_file)
+    except ReferenceFileError as exc:
+        raise UsageError(str(exc))
+    results = compare_files(reference, paths, opts, fps=args.fps, quiet=args.quiet)
+    for out, (_label, comparison) in zip(outs, results):
+        with out:
+            with out.writing():
+                artifacts.write_comparison(out.staging, comparison, reference)
+            out.commit()
+    if not args.quiet:
+        log(f"compared {len(results)} take{'s' if several else ''} with {ref_file}; wrote {args.output}")
+    return 0

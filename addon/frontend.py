@@ -92,3 +92,30 @@ def threading_main() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()
+
+
+
+def guarded(body, errors=()) -> int:
+    """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
+    unwinds like Ctrl-C; bad input or settings (``errors`` and the usual ones) print one line
+    and give 2; an interruption prints one line and gives 130 (the outputs are left as they
+    were by the output set)."""
+    import signal
+
+    from .core.bvh import BvhError
+    from .inputs import InputFilesError
+    from .outputs import OutputError
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_main() else None
+    try:
+        return int(body())
+    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError,
+            *errors) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, Interrupted):
+        print(f"{PROG}: interrupted; the output folder was left as it was", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

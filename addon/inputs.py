@@ -20,12 +20,9 @@ class InputFilesError(ValueError):
     """Bad input files: one line naming the file (its path as given)."""
 
 
-def collect_inputs(items) -> list:
+def collect_files(items) -> list:
     """BVH paths from files and folders, in the given order (folders sorted by name).
-
-    Raises :class:`InputFilesError` for a missing path, an empty folder, a file given twice or
-    fewer than two takes.
-    """
+    Raises :class:`InputFilesError` for an empty, missing or odd path or an empty folder."""
     paths = []
     for item in items:
         path = Path(item)
@@ -42,6 +39,13 @@ def collect_inputs(items) -> list:
             raise InputFilesError(f"{path}: is not a file or folder")
         else:
             raise InputFilesError(f"{path}: no such file or folder")
+    return paths
+
+
+def collect_inputs(items) -> list:
+    """The takes of an average: :func:`collect_files`, then the rules across them (a file
+    given twice, fewer than two takes), each an :class:`InputFilesError`."""
+    paths = collect_files(items)
     seen = {}
     for p in paths:
         st = os.stat(p)

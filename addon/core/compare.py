@@ -44,6 +44,7 @@ from . import dtw as _dtw
 from .dba import MODES, align
 from .reference import Reference, euler_near
 from .resample import nearest_indices
+from .timebase import slerp  # noqa: F401  (public here too)
 from .rotations import make_continuous, quat_angle
 
 SCHEMA_VERSION = 1
@@ -167,25 +168,6 @@ class Comparison:
 
 
 # --------------------------------------------------------------------------- resampling
-
-
-def slerp(a, b, t) -> np.ndarray:
-    """Spherical interpolation ``(..., 4)`` from unit quaternions ``a`` to ``b`` at ``t`` (...),
-    along the shorter arc."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    t = np.asarray(t, dtype=np.float64)[..., None]
-    d = np.sum(a * b, axis=-1, keepdims=True)
-    b = np.where(d < 0, -b, b)
-    d = np.abs(d)
-    theta = np.arccos(np.clip(d, -1.0, 1.0))
-    s = np.sin(theta)
-    small = s < 1e-6
-    safe = np.where(small, 1.0, s)
-    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
-    wb = np.where(small, t, np.sin(t * theta) / safe)
-    out = wa * a + wb * b
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
 def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:

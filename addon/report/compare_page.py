@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from html import escape
 from pathlib import Path
 
 import numpy as np
 
 from .svg import Frame, colour, nice_ticks
+from .groups import _side  # one reading of a bone's side for both pages
 
 PAGE = "compare.html"
 PARTS = ("Head", "Spine", "Left arm", "Right arm", "Left leg", "Right leg", "Other")
@@ -45,20 +45,6 @@ def _finite(v) -> bool:
 
 
 # ----------------------------------------------------------------------------- body parts
-
-
-def _side(name: str):
-    low = name.lower()
-    if "left" in low:
-        return "Left"
-    if "right" in low:
-        return "Right"
-    # "LThigh", "l_thigh", "thigh.L", "Thigh_R", "mixamorig:LeftArm" is caught above
-    if re.match(r"^[lL](?=[A-Z_.\-])", name) or re.search(r"[_.\-][lL]$", name):
-        return "Left"
-    if re.match(r"^[rR](?=[A-Z_.\-])", name) or re.search(r"[_.\-][rR]$", name):
-        return "Right"
-    return None
 
 
 def body_part(name: str) -> str:
