@@ -211,6 +211,53 @@ class _Best:
     rounds: int
 
 
+def _best_of_both(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
+                  engine) -> DBAResult:
+    """DBA with the plain and the coarse-to-fine schedules from the same start; per-bone mode
+    keeps, bone by bone, the average of the lower cost against the takes (every bone is its own
+    problem), whole-body mode the better whole run. The history is the plain run's, then the
+    combination's cost."""
+    takes = np.asarray(takes, dtype=np.float64)
+
+    def half(schedule, lo, hi, init):
+        def relay(event):
+            if progress is not None and event.stage == "average":
+                from .progress import ProgressEvent
+                progress(ProgressEvent(event.stage, lo + (hi - lo) * event.fraction,
+                                       f"{schedule}: {event.message}", event.step, event.steps, event.cost))
+            elif progress is not None:
+                progress(event)
+        return dba(takes, opts.replace(schedule=schedule), lengths=lengths, positions=positions,
+                   position_joints=position_joints, initial_average=init,
+                   progress=relay, engine=engine)
+
+    plain = half("plain", 0.0, 0.5, initial_average)
+    # the same start for the second run (the medoid is not searched again)
+    start = plain.initial_take
+    c2f = half("coarse-to-fine", 0.5, 1.0, initial_average if start < 0 else takes[start])
+    kw = dict(cost=opts.cost, band=opts.band, engine=engine)
+    if opts.mode == "per-bone":
+        a = align(plain.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)  # (B,)
+        b = align(c2f.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
+        pick = b < a
+        average = np.where(pick[None, :, None], c2f.average, plain.average)
+        pos = None
+        if plain.positions is not None:
+            cols = np.array([bool(pick[j]) for j in plain.position_joints], dtype=bool)
+            pos = np.where(cols[None, :, None], c2f.positions, plain.positions)
+        total = float(np.where(pick, b, a).sum())
+    else:
+        better = align(c2f.average, takes, mode="whole-body", paths=False, **kw).total < \
+            align(plain.average, takes, mode="whole-body", paths=False, **kw).total
+        chosen = c2f if better else plain
+        average, pos = chosen.average, chosen.positions
+        total = align(average, takes, mode="whole-body", paths=False, **kw).total
+    history = list(plain.cost_history) + [total]
+    return DBAResult(average, pos, plain.iterations + c2f.iterations, plain.converged and c2f.converged,
+                     history, plain.initial_take, plain.best_iteration, plain.stages + c2f.stages,
+                     list(plain.history_window) + [0], plain.position_joints, plain.stop_reason)
+
+
 def dba(
     takes,
     options: AverageOptions | None = None,
@@ -267,6 +314,10 @@ def dba(
         opts = opts.replace(**settings)
     opts = opts.validated()
     engine = engine or Engine()
+    if opts.schedule == "best":
+        return _best_of_both(takes, opts, lengths=lengths, positions=positions,
+                             position_joints=position_joints, initial_average=initial_average,
+                             progress=progress, engine=engine)
     mode, iterations, tolerance = opts.mode, int(opts.iterations), float(opts.tolerance)
     _check_mode(mode)
     takes = np.asarray(takes, dtype=np.float64)

@@ -25,7 +25,7 @@ from typing import Any
 
 MODES = ("per-bone", "whole-body")
 INITS = ("medoid", "longest", "first", "random")
-SCHEDULES = ("plain", "coarse-to-fine")
+SCHEDULES = ("plain", "coarse-to-fine", "best")
 COSTS = ("abs", "dot")
 BACKENDS = ("auto", "numba", "numpy")
 RENDER_KINDS = ("kick-frames", "turntable")
@@ -243,6 +243,8 @@ class AverageOptions(_Options):
             ("coarse-to-fine", "Coarse to Fine",
              "The first 45 % of the rounds align to smoothed takes (a closer fit on some motions, "
              "not on every one)"),
+            ("best", "Best of Both",
+             "Both, from the same start; every bone keeps the closer fit (twice the time)"),
         ), help="how the averaging rounds are spent", advanced=True)
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")

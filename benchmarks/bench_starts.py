@@ -1,0 +1,80 @@
+"""Plain, coarse-to-fine and best-of-both DBA against tslearn's DBA, bone by bone, on every
+karate group (or the first N): the same start (the first take), the same sign-aligned and
+resampled quaternions, 100 rounds without early stopping, no smoothing; every average is
+measured the same way (normalized DTW distance, cost 1 - |q.p|, mean over the takes).
+
+Prints per group the mean and the worst bone's ratio to tslearn for each schedule, then a
+summary. Usage: python benchmarks/bench_starts.py [--groups N] [--iterations N]
+"""
+import argparse
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from addon.core import average_takes  # noqa: E402
+from addon.core.bvh import read_bvh  # noqa: E402
+from addon.core.dtw import dtw, normalized_distance  # noqa: E402
+from addon.core.takes import take_from_bvh  # noqa: E402
+
+DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "karate"))
+SCHEDULES = ("plain", "coarse-to-fine", "best")
+
+
+def tslearn_per_bone(resampled, iterations):
+    from tslearn.barycenters import dtw_barycenter_averaging
+
+    n_k, n_l, n_b = resampled.shape[:3]
+    out = np.empty(n_b)
+    for b in range(n_b):
+        series = np.ascontiguousarray(resampled[:, :, b])
+        bary = dtw_barycenter_averaging(series, init_barycenter=series[0].copy(), max_iter=iterations, tol=-1)
+        bary = bary / np.linalg.norm(bary, axis=-1, keepdims=True)
+        cost = dtw(np.broadcast_to(bary, (n_k, n_l, 4)), series, cost="abs", return_paths=False).cost
+        out[b] = normalized_distance(cost, n_l, n_l).mean()
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--groups", type=int, default=0)
+    ap.add_argument("--iterations", type=int, default=100)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    groups = [(f"{p.name}/{a.name}", sorted(a.glob("*.bvh")))
+              for p in sorted(DATA.iterdir()) if p.is_dir() for a in sorted(p.iterdir()) if a.is_dir()]
+    groups = groups[: args.groups or None]
+    print(f"{'group':32s} " + " ".join(f"{s[:6]:>6s} mean/max" for s in SCHEDULES) + "  seconds")
+    worst = {s: [] for s in SCHEDULES}
+    means = {s: [] for s in SCHEDULES}
+    for name, files in groups:
+        takes = [take_from_bvh(read_bvh(f), name=f.name) for f in files]
+        q = [t.quats for t in takes]
+        res, secs = {}, {}
+        for s in SCHEDULES:
+            t0 = time.perf_counter()
+            res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first",
+                                   schedule=s)
+            secs[s] = time.perf_counter() - t0
+        theirs = tslearn_per_bone(res["plain"].resampled, args.iterations)
+        cells = []
+        for s in SCHEDULES:
+            ratio = res[s].bone_mean / theirs
+            worst[s].append(ratio.max())
+            means[s].append(ratio.mean())
+            cells.append(f"{ratio.mean():6.3f}/{ratio.max():5.3f}")
+        print(f"{name:32s} " + "   ".join(cells) + "  " + " ".join(f"{secs[s]:.1f}" for s in SCHEDULES),
+              flush=True)
+    print()
+    for s in SCHEDULES:
+        w = np.array(worst[s])
+        print(f"{s:15s} mean ratio {np.mean(means[s]):.4f}; worst bone over all groups {w.max():.4f}; "
+              f"groups with a bone > 0.5 % worse than tslearn: {int((w > 1.005).sum())} of {len(w)}")
+
+
+if __name__ == "__main__":
+    main()
