@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -46,7 +45,7 @@ from .core.options import (  # noqa: E402
     parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
-from .inputs import collect_inputs, exclude, skeleton_difference, take_labels  # noqa: E402
+from .inputs import collect_inputs, exclude  # noqa: E402
 from .outputs import OutputSet  # noqa: E402
 
 # ---------------------------------------------------------------------------------- the parser
@@ -130,41 +129,14 @@ def progress_printer(quiet: bool, stream=None):
 def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quiet=False) -> int:
     """Average with the numpy core alone: BVH in, BVH + metrics + report out (one set)."""
     from . import artifacts
-    from .core import average_takes
-    from .core.bvh import read_bvh
-    from .core.prepare import prepare_takes
-    from .core.takes import take_from_bvh
+    from .file_run import average_read, read_checked
 
-    caught = []
-    datas = []
-    for path in inputs:
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            datas.append(read_bvh(path, fps=options.fps))
-        caught.extend(str(x.message) for x in w)
-    first = datas[0]
-    names = first.joint_names
-    for path, d in zip(inputs[1:], datas[1:]):
-        differs = skeleton_difference(names, d.joint_names)
-        if differs:
-            raise UsageError(f"{path}: skeleton differs from {inputs[0]}: {differs}")
-    labels = take_labels(inputs)
-    takes = [take_from_bvh(d, name=label) for d, label in zip(datas, labels)]
-    prep = prepare_takes(takes, options)
+    datas, caught = read_checked(inputs, options.fps)
+    averaged = average_read(inputs, datas, caught, options, progress=progress_printer(quiet), log=log)
+    result, prep, first = averaged.result, averaged.prep, datas[0]
     takes = prep.takes
-    caught.extend(prep.warnings)
-    for msg in caught:
-        log(f"warning: {msg}")
-    result = average_takes(
-        [t.quats for t in takes], options, positions=prep.positions(),
-        position_joints=prep.position_joints, fps=prep.fps,
-        bone_names=names, take_names=[t.name for t in takes], progress=progress_printer(quiet),
-    )
-    for msg in result.warnings:
-        log(f"warning: {msg}")
-    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(prep.fps, 6),
-             "warnings": list(dict.fromkeys(caught + list(result.warnings)))}
+             "warnings": averaged.warnings}
     with out:
         with out.writing():
             artifacts.write_average_bvh(out.staging, first, result, fps=prep.fps)

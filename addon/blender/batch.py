@@ -15,17 +15,16 @@ file and exit status 2. Blender's BVH exporter writes ``average.bvh``.
 """
 import math
 import sys
-import warnings
 
 import bpy
 import numpy as np
 
 from .. import artifacts
 from ..core import bvh as core_bvh
-from ..core import average_takes
 from ..core.options import AverageOptions, RenderOptions
-from ..core.prepare import bone_positions_for_writing, prepare_takes
-from ..core.takes import bvh_from_average, take_from_bvh
+from ..core.prepare import bone_positions_for_writing
+from ..core.takes import bvh_from_average
+from ..file_run import average_read, read_checked
 from . import bake, run
 from .build_armature import MAX_NAME_BYTES, blender_name, take_armature
 
@@ -101,30 +100,6 @@ def object_name(label):
     """A Blender object name for a take label: without ``.bvh``, ``/`` replaced by ``_``."""
     name = label[:-4] if label.lower().endswith(".bvh") else label
     return name.replace("/", "_") or "take"
-
-
-def read_takes(inputs, fps=None):
-    """Read every file with the core reader as the numpy path does; ``(datas, warnings)``.
-    Raises ``core_bvh.BvhError`` (or ``OSError``) naming the file."""
-    datas, caught = [], []
-    for path in inputs:
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            datas.append(core_bvh.read_bvh(path, fps=fps))
-        caught.extend(str(x.message) for x in w)
-    return datas, caught
-
-
-def check_skeletons(inputs, datas):
-    """The numpy path's rule: every take has the first take's joints, in its order. Returns
-    the one-line error for the first take that differs, or None."""
-    from ..inputs import skeleton_difference
-    names = datas[0].joint_names
-    for path, d in zip(inputs[1:], datas[1:]):
-        differs = skeleton_difference(names, d.joint_names)
-        if differs:
-            return f"{path}: skeleton differs from {inputs[0]}: {differs}"
-    return None
 
 
 def build_take(data, name, upright=True):
@@ -222,16 +197,12 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         log(f"error: {exc}")
         return 2
     try:
-        datas, caught = read_takes(inputs, options.fps)
-    except core_bvh.BvhError as exc:
+        datas, caught = read_checked(inputs, options.fps)
+    except (core_bvh.BvhError, InputFilesError) as exc:
         log(f"error: {exc}")
         return 2
     except (ValueError, OSError) as exc:
         log(f"error: cannot read {getattr(exc, 'filename', None) or 'an input'}: {exc}")
-        return 2
-    problem = check_skeletons(inputs, datas)
-    if problem:
-        log(f"error: {problem}")
         return 2
     long_names = [n for n in datas[0].joint_names if len(n.encode("utf-8")) > MAX_NAME_BYTES]
     if long_names:
@@ -240,21 +211,10 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                       f"{MAX_NAME_BYTES} bytes ({shown}); the bones and average.blend carry them "
                       f"shortened")
     labels = take_labels(inputs)
-    # the same computation as the numpy path: takes from the reader's parse, prepared (pose
-    # frames, one frame rate, headings), averaged with every joint's translation
-    takes = [take_from_bvh(d, name=label) for d, label in zip(datas, labels)]
-    prep = prepare_takes(takes, options)
-    caught.extend(prep.warnings)
-    for msg in caught:
-        log(f"warning: {msg}")
-    fps = prep.fps
-    result = average_takes([t.quats for t in prep.takes], options.replace(fps=fps),
-                           positions=prep.positions(), position_joints=prep.position_joints,
-                           fps=fps, bone_names=datas[0].joint_names,
-                           take_names=[t.name for t in prep.takes], progress=progress)
-    for msg in result.warnings:
-        log(f"warning: {msg}")
-    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
+    # the numpy path's computation: takes from the reader's parse, prepared (pose frames, one
+    # frame rate, headings), averaged with every joint's translation
+    averaged = average_read(inputs, datas, caught, options, progress=progress, log=log)
+    result, prep, fps = averaged.result, averaged.prep, averaged.prep.fps
     # what was averaged, as BVH data: the prepared takes and the average, on their own skeletons
     shown = [bvh_from_average(d, t.quats, positions=t.positions, fps=fps) for d, t in zip(datas, prep.takes)]
     average_data = bvh_from_average(datas[0], result.output,
@@ -286,7 +246,8 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         try:  # the reference Compare Take holds new takes against, saved in average.blend
             store_reference(average, result, fps)
         except ValueError as exc:
-            caught.append(f"no reference for Compare Take in average.blend: {exc}")
+            averaged.warnings.append(f"no reference for Compare Take in average.blend: {exc}")
+            log(f"warning: {averaged.warnings[-1]}")
         for o in objects:
             o.select_set(True)
         average.select_set(True)
@@ -312,10 +273,11 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
                        "inputs": [str(p) for p in inputs], "fps": round(fps, 6),
-                       "warnings": list(dict.fromkeys(caught + list(result.warnings)))}
+                       "warnings": averaged.warnings}
         with out.writing():
             artifacts.write_report_files(staging, result, inputs_info, images=images,
                                          orders=prep.takes[0].orders)
         out.commit()
-    log(f"wrote average.blend, average.bvh, metrics.json, distances.csv and report.html into {out.given}")
+    log(f"wrote average.blend, average.bvh, metrics.json, distances.csv, report.html and "
+        f"reference.npz into {out.given}")
     return status
