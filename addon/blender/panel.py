@@ -14,6 +14,7 @@ from pathlib import Path
 import bpy
 
 from ..core.options import AverageOptions, settings_of
+from ..core.timebase import nominal_rate
 from . import action_compat, compare_ui, import_ui, operators, read_actions, report_ui, run
 from .render import operators as render_operators
 
@@ -214,19 +215,13 @@ def draw_summary(layout, context, settings):
 
 def smoothing_frames_text(settings, context) -> str:
     """The smoothing window in frames at the lead take's rate (the scene's when unknown)."""
-    from ..core.options import AverageOptions as _Opts
-
     arms = run.selected_armatures(context)
-    fps = None
-    if arms:
-        fps = arms[0].get("average_actions_fps")
+    fps = arms[0].get(import_ui.FPS_PROP) if arms else None
     if not fps:
         r = context.scene.render
         fps = r.fps / r.fps_base
-    from ..core.timebase import nominal_rate
-
     fps = nominal_rate(float(fps))  # a file's 0.033333 s is 30 fps
-    frames = _Opts(window_seconds=float(f"{settings.window_seconds:.7g}")).window_frames(fps)
+    frames = AverageOptions(window_seconds=float(f"{settings.window_seconds:.7g}")).window_frames(fps)
     return f"= {frames} frames at {float(fps):g} fps" if frames > 1 else "= no smoothing"
 
 
