@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import dtw as _dtw
 from .engine import Engine
 from .markley import average_from_matrices, outer_products
 from .medoid import initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
@@ -34,21 +35,33 @@ COARSE_MAX_WINDOW = 100
 _EMPTY = np.zeros(0, dtype=np.intp)
 
 
-@dataclass
 class Alignment:
     """All takes aligned to one average.
 
     ``cost``: ``(K, B)`` per-bone accumulated DTW costs in per-bone mode, or ``(K,)`` whole-body
     costs; ``total``: their sum; ``take``, ``bone`` (``None`` in whole-body mode), ``i`` (average
-    frame) and ``j`` (take frame): one entry per step of every warping path.
+    frame) and ``j`` (take frame): one entry per step of every warping path, unpacked on first
+    use from ``paths`` (the :class:`dtw.DTWResult`, problem ``b * K + k`` per bone) when given.
     """
 
-    cost: np.ndarray
-    total: float
-    take: np.ndarray
-    bone: np.ndarray | None
-    i: np.ndarray
-    j: np.ndarray
+    def __init__(self, cost, total, take=None, bone=None, i=None, j=None, *, paths=None, per_bone=False):
+        self.cost = cost
+        self.total = total
+        self.paths = paths
+        self.per_bone = per_bone if paths is not None else bone is not None
+        self._pairs = None if paths is not None else (take, bone, i, j)
+
+    def _unpacked(self):
+        if self._pairs is None:
+            p, i, j = self.paths.pairs()
+            n_k = self.cost.shape[0]
+            self._pairs = (p % n_k, p // n_k, i, j) if self.per_bone else (p, None, i, j)
+        return self._pairs
+
+    take = property(lambda self: self._unpacked()[0])
+    bone = property(lambda self: self._unpacked()[1])
+    i = property(lambda self: self._unpacked()[2])
+    j = property(lambda self: self._unpacked()[3])
 
 
 @dataclass
@@ -73,10 +86,15 @@ def _check_mode(mode: str) -> str:
 
 
 def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
-          paths=True) -> Alignment:
+          paths=True, previous: Alignment | None = None, unchanged=None) -> Alignment:
     """Align every take ``(K, T, B, 4)`` to ``average`` ``(L, B, 4)``.
 
-    With ``paths=False`` only the costs are computed (the path fields are empty).
+    With ``paths=False`` only the costs are computed (the path fields are empty). ``previous``:
+    an alignment of the same takes in the same mode (last round's), whose paths' costs against
+    ``average`` bound the new costs from above, so the compiled backend can skip the cells that
+    cannot be on a path (same results, less work). ``unchanged`` ``(B,)`` (per-bone mode, with
+    ``previous``): the bones whose average is exactly the one ``previous`` aligned to; their
+    costs and paths are ``previous``'s (DTW is deterministic) and are not computed again.
     """
     _check_mode(mode)
     engine = engine or Engine()
@@ -84,22 +102,55 @@ def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
     average = np.asarray(average, dtype=np.float64)
     n_k, n_t, n_b = takes.shape[:3]
     n_l = average.shape[0]
+    if mode == "per-bone" and paths and previous is not None and previous.paths is not None \
+            and unchanged is not None and np.any(unchanged):
+        return _align_changed(average, takes, np.asarray(unchanged, dtype=bool), cost, band, engine, previous)
     if mode == "per-bone":
         # problem p = b * K + k: bone b of take k against bone b of the average
         x = np.broadcast_to(average.transpose(1, 0, 2)[:, None], (n_b, n_k, n_l, 4)).reshape(n_b * n_k, n_l, 4)
         y = takes.transpose(2, 0, 1, 3).reshape(n_b * n_k, n_t, 4)
-        res = engine.dtw(x, y, cost=cost, band=band, return_paths=paths)
+        res = engine.dtw(x, y, cost=cost, band=band, return_paths=paths, upper=_bounds(x, y, previous, cost, engine))
         costs = res.cost.reshape(n_b, n_k).T.copy()
         if not paths:
             return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY, _EMPTY, _EMPTY)
-        p, i, j = res.pairs()
-        return Alignment(costs, float(costs.sum()), p % n_k, p // n_k, i, j)
+        return Alignment(costs, float(costs.sum()), paths=res, per_bone=True)
     x = np.broadcast_to(average[None], (n_k, n_l, n_b, 4))
-    res = engine.dtw(x, takes, cost=cost, band=band, return_paths=paths)
+    res = engine.dtw(x, takes, cost=cost, band=band, return_paths=paths,
+                     upper=_bounds(x, takes, previous, cost, engine))
     if not paths:
         return Alignment(res.cost.copy(), float(res.cost.sum()), _EMPTY, None, _EMPTY, _EMPTY)
-    p, i, j = res.pairs()
-    return Alignment(res.cost.copy(), float(res.cost.sum()), p, None, i, j)
+    return Alignment(res.cost.copy(), float(res.cost.sum()), paths=res, per_bone=False)
+
+
+def _align_changed(average, takes, unchanged, cost, band, engine, previous: Alignment) -> Alignment:
+    """Per-bone :func:`align` of the bones not ``unchanged``; the others are ``previous``'s."""
+    n_k = takes.shape[0]
+    changed = np.flatnonzero(~unchanged)
+    old = previous.paths
+    costs = previous.cost.copy()
+    path_i, path_j, path_valid = old.path_i.copy(), old.path_j.copy(), old.path_valid.copy()
+    if changed.size:
+        sub_prev = Alignment(previous.cost[:, changed], 0.0, paths=_dtw.DTWResult(
+            old.cost.reshape(-1, n_k)[changed].ravel(),
+            *(a.reshape(a.shape[0], -1, n_k)[:, changed].reshape(a.shape[0], -1)
+              for a in (old.path_i, old.path_j, old.path_valid))), per_bone=True)
+        sub = align(average[:, changed], takes[:, :, changed], mode="per-bone", cost=cost, band=band,
+                    engine=engine, previous=sub_prev)
+        costs[:, changed] = sub.cost
+        cols = (changed[:, None] * n_k + np.arange(n_k)[None]).ravel()
+        path_i[:, cols], path_j[:, cols], path_valid[:, cols] = (sub.paths.path_i, sub.paths.path_j,
+                                                                  sub.paths.path_valid)
+    res = _dtw.DTWResult(costs.T.ravel().copy(), path_i, path_j, path_valid)
+    return Alignment(costs, float(costs.sum()), paths=res, per_bone=True)
+
+
+def _bounds(x, y, previous: Alignment | None, cost: str, engine: Engine):
+    """Upper bounds on the DTW costs of ``x`` and ``y``: the costs of ``previous``'s paths."""
+    if previous is None or previous.paths is None or engine.name() != "numba":
+        return None
+    if previous.paths.path_i.shape != (x.shape[1] + y.shape[1] - 1, x.shape[0]):
+        return None
+    return engine.path_costs(x, y, previous.paths, cost=cost)
 
 
 def _scatter_sum(index, values, size):
@@ -127,18 +178,29 @@ def pair_weights(al: Alignment, n_l: int, n_k: int, weighting: str) -> np.ndarra
 
 
 class _Updater:
-    """Turns an alignment into the next average; the takes' outer products are computed once."""
+    """Turns an alignment into the next average: compiled (:mod:`dba_kernels`) when the engine
+    runs numba, else numpy, with the takes' outer products computed once."""
 
-    def __init__(self, takes, positions=None, position_joints=(), weighting="per-pair"):
+    def __init__(self, takes, positions=None, position_joints=(), weighting="per-pair", engine=None):
         self.takes = takes
         n_k, n_t, n_b = takes.shape[:3]
         self.shape = (n_k, n_t, n_b)
-        self.outer = outer_products(takes).reshape(n_k, n_t, n_b, 16)
+        self._outer = None
         self.positions = positions  # (K, T, P, 3) or None
         self.position_joints = list(position_joints)
         self.weighting = weighting
+        self.engine = engine or Engine()
+
+    @property
+    def outer(self):
+        if self._outer is None:
+            self._outer = outer_products(self.takes).reshape(*self.shape, 16)
+        return self._outer
 
     def average(self, al: Alignment, n_l: int, reference=None):
+        kernels = self.engine.update_kernels() if al.paths is not None else None
+        if kernels is not None:
+            return self._compiled(kernels, al, n_l, reference)
         n_k, n_t, n_b = self.shape
         w = pair_weights(al, n_l, n_k, self.weighting)
         if al.bone is not None:
@@ -153,6 +215,20 @@ class _Updater:
                 vals = vals * w[:, None]
             m = _scatter_sum(al.i, vals, n_l).reshape(n_l, n_b, 4, 4)
         return average_from_matrices(m, reference=reference)
+
+    def _compiled(self, kernels, al: Alignment, n_l: int, reference):
+        from .dtw import numba_threads
+
+        n_b = self.shape[2]
+        takes = np.ascontiguousarray(self.takes, dtype=np.float64)
+        out = np.empty((n_l, n_b, 4))
+        use_ref = reference is not None
+        ref = np.ascontiguousarray(reference, dtype=np.float64) if use_ref else out
+        res = al.paths
+        with numba_threads(self.engine.thread_count()):
+            kernels.update_kernel(takes, res.path_i, res.path_j, res.path_valid, n_l, al.per_bone,
+                                  self.weighting == "per-take", ref, use_ref, out)
+        return out
 
     def position_average(self, al: Alignment, n_l: int):
         """``(L, P, 3)``: every position joint's mean along its bone's paths (per-bone) or the
@@ -357,13 +433,14 @@ def dba(
             stage_best = _Best(target_al.total, average, None, done)
         else:
             target, target_al = takes, al
-        updater = _Updater(target, weighting=opts.weighting)
+        updater = _Updater(target, weighting=opts.weighting, engine=engine)
         for _ in range(n_iter):
             engine.check()
             new_average = updater.average(target_al, n_l, reference=average)
             producing = target_al  # the alignment the new frames were collected along
             done += 1
-            target_al = align(new_average, target, **kw)
+            unchanged = np.all(new_average == average, axis=(0, 2)) if mode == "per-bone" else None
+            target_al = align(new_average, target, previous=producing, unchanged=unchanged, **kw)
             history.append(target_al.total)
             history_window.append(window)
             emit(progress, "average", done / max(iterations, 1), f"round {done} of {iterations}",

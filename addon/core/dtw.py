@@ -146,6 +146,7 @@ def dtw(
     backend: str = "auto",
     threads: int = 0,
     abandon=None,
+    upper=None,
 ) -> DTWResult:
     """DTW of ``P`` problems at once.
 
@@ -184,6 +185,14 @@ def dtw(
         Only with ``return_paths=False``. A problem whose cost exceeds its ``abandon`` value
         gets ``+inf`` instead; the numba backend stops it as soon as a row's least accumulated
         cost exceeds the value (every path crosses every row and costs only grow along it).
+    upper : float or array ``(P,)``, optional
+        An upper bound on every problem's cost, such as the cost of any path of it
+        (:func:`path_costs`, e.g. of last round's paths against this round's average, or the
+        diagonal of two takes of one length).
+        The numba backend then skips the cells whose accumulated cost exceeds it (none of them
+        can be on the optimal path), with the same costs and paths as without it; a bound
+        below a problem's cost only costs the time of a second, full alignment of it. The
+        numpy backend ignores it.
 
     Returns
     -------
@@ -211,6 +220,15 @@ def dtw(
         limit = np.array(np.broadcast_to(limit, (n_problems,)))
         if np.isnan(limit).any():
             raise ValueError("abandon must be numbers (or +inf), not NaN")
+    bound = None
+    if upper is not None:
+        bound = np.asarray(upper, dtype=np.float64)
+        if bound.shape not in ((), (1,), (n_problems,)):
+            raise ValueError(f"upper must be one number or one per problem ({n_problems}), got shape {bound.shape}")
+        if np.isnan(bound).any():
+            raise ValueError("upper must be numbers (or +inf), not NaN")
+        # a margin for the rounding of a bound summed in another order than the recursion
+        bound = np.broadcast_to(bound, (n_problems,)) * (1.0 + 1e-9) + 1e-9
     limits = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))
     if should_stop is not None and should_stop():
         raise Cancelled()
@@ -220,12 +238,33 @@ def dtw(
             return DTWResult(np.zeros(0))
         return DTWResult(np.zeros(0), empty, empty.copy(), np.zeros(empty.shape, dtype=bool))
     if name == "numba":
-        res = _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit)
+        res = _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit, bound)
     else:
         res = _dtw_numpy(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads)
     if limit is not None:
         res.cost[res.cost > limit] = np.inf
     return res
+
+
+def path_costs(x, y, res: DTWResult, *, cost: str = "abs", backend: str = "auto") -> np.ndarray:
+    """``(P,)`` the cost of every problem's path in ``res`` (with paths) for the sequences ``x``
+    and ``y`` (shapes as in :func:`dtw`): an upper bound on their DTW costs for ``upper``."""
+    x = _as_problems(x, "x")
+    y = _as_problems(y, "y")
+    if res.path_i is None:
+        raise ValueError("paths were not computed (return_paths=False)")
+    if cost not in COSTS:
+        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(COSTS)}")
+    if resolve_backend(backend) == "numba":
+        out = np.empty(res.path_i.shape[1])
+        _load_kernels().path_cost_kernel(_kernel_input(x), _kernel_input(y), res.path_i, res.path_j,
+                                         res.path_valid, cost == "abs", out)
+        return out
+    p, i, j = res.pairs()
+    d = np.sum(x[p, i] * y[p, j], axis=-1)  # (n, B)
+    if cost == "abs":
+        d = np.abs(d)
+    return np.bincount(p, weights=np.sum(1.0 - d, axis=-1), minlength=res.path_i.shape[1])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -243,7 +282,9 @@ def _load_kernels():
     with _kernel_lock:
         if "module" not in _kernel_state:
             try:
-                dtw_kernels = importlib.import_module(__name__.rsplit(".", 1)[0] + ".dtw_kernels")
+                package = __name__.rsplit(".", 1)[0]
+                dtw_kernels = importlib.import_module(package + ".dtw_kernels")
+                _kernel_state["update"] = importlib.import_module(package + ".dba_kernels")
                 _kernel_state["reason"] = ""
                 _kernel_state["module"] = dtw_kernels
             except Exception as exc:  # numba missing, or too old/new for this numpy, or broken
@@ -254,6 +295,36 @@ def _load_kernels():
                 _kernel_state["reason"] = detail
                 _kernel_state["module"] = None
     return _kernel_state["module"]
+
+
+def update_kernels():
+    """The compiled DBA update's module (:mod:`dba_kernels`), or None without numba."""
+    return _kernel_state.get("update") if _load_kernels() is not None else None
+
+
+class numba_threads:
+    """Runs numba's parallel loops on ``n`` threads (and chunks of one iteration) inside."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def __enter__(self):
+        import numba
+
+        self.previous = numba.get_num_threads()
+        set_chunk = getattr(numba, "set_parallel_chunksize", None)
+        self.reset_chunk = set_chunk
+        self.old_chunk = set_chunk(1) if set_chunk is not None else None
+        numba.set_num_threads(max(1, min(self.n, numba.config.NUMBA_NUM_THREADS)))
+        return self
+
+    def __exit__(self, *exc):
+        import numba
+
+        numba.set_num_threads(self.previous)
+        if self.reset_chunk is not None:
+            self.reset_chunk(self.old_chunk)
+        return False
 
 
 def resolve_backend(backend: str = "auto") -> str:
@@ -292,7 +363,10 @@ def backend_status() -> dict:
         version = str(numba.__version__)
     except Exception:
         pass
-    compiled = bool(module is not None and module.paths_kernel.signatures and module.cost_kernel.signatures)
+    update = _kernel_state.get("update")
+    compiled = bool(module is not None and module.paths_kernel.signatures and module.cost_kernel.signatures
+                    and module.path_cost_kernel.signatures and update is not None
+                    and update.update_kernel.signatures)
     return {"available": module is not None, "version": version, "reason": _kernel_state["reason"],
             "compiled": compiled}
 
@@ -320,6 +394,12 @@ def warm_up(progress=None) -> float:
         q /= np.linalg.norm(q, axis=-1, keepdims=True)
         dtw(q, q[::-1], backend="numba", threads=1)
         dtw(q, q[::-1], backend="numba", threads=1, return_paths=False, abandon=np.inf)
+        dtw(q, q[::-1], backend="numba", threads=1, return_paths=False, upper=np.inf)
+        res = dtw(q[:, :, 0], q[::-1, :, 0], backend="numba", threads=1)
+        dtw(q[:, :, 0], q[::-1, :, 0], backend="numba", threads=1, upper=path_costs(q[:, :, 0], q[::-1, :, 0], res))
+        out = np.empty((3, 1, 4))  # the update of two takes (K=2, T=3, B=1) along those paths
+        _kernel_state["update"].update_kernel(np.ascontiguousarray(q), res.path_i, res.path_j, res.path_valid, 3, True, False,
+                                              out, False, out)
     return time.perf_counter() - t0
 
 
@@ -399,7 +479,8 @@ def _block_bounds(first: int, n_problems: int, n_blocks: int) -> np.ndarray:
     return (first + (np.arange(n_blocks + 1, dtype=np.int64) * n_problems) // n_blocks).astype(np.int64)
 
 
-def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit) -> DTWResult:
+def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_threads, limit,
+               upper=None) -> DTWResult:
     import numba
 
     kern = _load_kernels()
@@ -435,25 +516,37 @@ def _dtw_numba(x, y, cost, limits, return_paths, chunk_bytes, should_stop, n_thr
         path_valid = np.zeros((n_steps, n_p), dtype=bool)
     use_limit = limit is not None
     lim = limit if use_limit else np.zeros(1)
-    previous = numba.get_num_threads()
-    set_chunk = getattr(numba, "set_parallel_chunksize", None)
-    old_chunk = set_chunk(1) if set_chunk is not None else None
-    numba.set_num_threads(threads)
-    try:
+    use_upper = upper is not None
+    up = np.ascontiguousarray(upper, dtype=np.float64) if use_upper else np.zeros(1)
+    retry = np.zeros(n_p if use_upper else 1, dtype=bool)
+    if use_upper and not return_paths and use_limit:
+        up = np.minimum(up, lim)  # one bound: the cells above either cannot matter
+    with numba_threads(threads):
         for b0 in range(0, n_blocks, per_call):
             if should_stop is not None and b0 > 0 and should_stop():
                 raise Cancelled()
             b = np.ascontiguousarray(bounds[b0 : min(n_blocks, b0 + per_call) + 1])
             if return_paths:
-                kern.paths_kernel(xk, yk, lo, hi, row_start, use_abs, b, costs, path_i, path_j, path_valid)
+                kern.paths_kernel(xk, yk, lo, hi, row_start, use_abs, b, up, use_upper, costs, path_i, path_j,
+                                  path_valid, retry)
             else:
-                kern.cost_kernel(xk, yk, lo, hi, use_abs, b, lim, use_limit, costs)
-    finally:
-        numba.set_num_threads(previous)
-        if set_chunk is not None:
-            set_chunk(old_chunk)
+                kern.cost_kernel(xk, yk, lo, hi, use_abs, b, lim, use_limit, up, use_upper, costs)
     if not return_paths:
+        if use_upper:
+            # a cost above its bound but within the limit: the bound was below the cost
+            retry = np.isinf(costs) & (upper < (lim if use_limit else np.inf))
+            if retry.any():
+                idx = np.flatnonzero(retry)
+                again = _dtw_numba(x[idx], y[idx], cost, limits, False, chunk_bytes, should_stop, n_threads,
+                                   lim[idx] if use_limit else None, None)
+                costs[idx] = again.cost
         return DTWResult(costs)
+    if use_upper and retry.any():
+        # bounds below a problem's cost (not the cost of a path): those run in full
+        idx = np.flatnonzero(retry)
+        again = _dtw_numba(x[idx], y[idx], cost, limits, True, chunk_bytes, should_stop, n_threads, None, None)
+        costs[idx] = again.cost
+        path_i[:, idx], path_j[:, idx], path_valid[:, idx] = again.path_i, again.path_j, again.path_valid
     return DTWResult(costs, path_i, path_j, path_valid)
 
 

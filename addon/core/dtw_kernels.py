@@ -276,14 +276,66 @@ def _end_row(prev, cur, i, a, b, next_b):
             cur[w, j + 1] = np.inf
 
 
+@njit(**_OPTS)
+def _extend(X, Y, nl, i, j0, hi_i, use_abs, cur, ub):
+    """Row ``i`` past column ``j0 - 1`` (beyond the columns the previous row can reach): only
+    steps along the row, ``D[i, j] = C[i, j] + D[i, j-1]``, while some problem's ``D[i, j-1]``
+    is within its bound. Returns the last column computed (``j0 - 1`` for none)."""
+    n_ch = X.shape[1]
+    j = j0
+    while j <= hi_i:
+        go = False
+        for w in range(nl):
+            if cur[w, j] <= ub[w]:
+                go = True
+        if not go:
+            break
+        for w in range(nl):
+            xw = w if X.shape[0] > 1 else 0
+            yw = w if Y.shape[0] > 1 else 0
+            c = 0.0
+            for ch in range(n_ch):
+                d = (X[xw, ch, 0, i] * Y[yw, ch, 0, j] + X[xw, ch, 1, i] * Y[yw, ch, 1, j]
+                     + X[xw, ch, 2, i] * Y[yw, ch, 2, j] + X[xw, ch, 3, i] * Y[yw, ch, 3, j])
+                c += abs(d) if use_abs else d
+            cur[w, j + 1] = (float(n_ch) - c) + cur[w, j]
+        j += 1
+    return j - 1
+
+
+@njit(**_OPTS)
+def _live(cur, nl, a, t, ub):
+    """First and last column of ``a .. t`` where some problem's ``D`` is within its bound
+    (``(-1, -1)`` for none)."""
+    first = -1
+    last = -1
+    for j in range(a, t + 1):
+        for w in range(nl):
+            if cur[w, j + 1] <= ub[w]:
+                if first < 0:
+                    first = j
+                last = j
+                break
+    return first, last
+
+
 @njit(parallel=True, **_OPTS)
-def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, out_cost, out_i, out_j, out_v):
+def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out_cost, out_i, out_j, out_v,
+                 out_retry):
     """Costs and warping paths of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
 
     ``x (1 or P, L, B, 4)``, ``y (1 or P, T, B, 4)``; ``lo``, ``hi`` ``(L,)`` the band's columns
     of every row; ``row_start (L + 1,)`` the first byte of every row's packed codes;
     ``out_cost (P,)``, ``out_i``, ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed by the caller)
     receive the costs and the paths from ``(L-1, T-1)`` back to ``(0, 0)``.
+
+    With ``use_upper``, ``upper (P,)`` bounds every problem's cost from above (the cost of any
+    path, e.g. last round's): a row is computed only from the first column where the previous
+    row is within a block problem's bound, to where neither the previous row nor steps along the
+    row can stay within it (PrunedDTW, Silva and Batista 2016). Every cell whose cost is within
+    the bound keeps its exact value and the optimal path runs through such cells only, so costs
+    and paths are those of the full recursion. A block whose bound turns out too low (no
+    column within it) is marked in ``out_retry`` and left to the caller.
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
@@ -300,17 +352,61 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, out_cost, out_i, out_
         cur = np.empty((LANES, n_y + ROW_PAD))
         C = np.zeros((LANES, n_y + ROW_PAD))
         A = np.zeros((LANES, n_y + ROW_PAD))
+        ub = np.full(LANES, np.inf)
+        if use_upper:
+            for w in range(nl):
+                ub[w] = upper[p0 + w]
         _start_rows(prev, cur)
+        first = 0  # first column of the previous row within a bound (row -1: column -1)
+        last = -1  # its last such column
+        t_prev = -1  # its last computed column
+        failed = False
         for i in range(n_x):
-            a = lo[i]
-            b = hi[i]
-            _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+            if use_upper:
+                a = max(lo[i], first)
+                b = min(hi[i], last + 1)
+            else:
+                a = lo[i]
+                b = hi[i]
+            if b >= a:
+                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
             for w in range(LANES):
                 cur[w, a] = np.inf
-            _scan(C, A, cur, a, b)
-            _codes(prev, cur, steps, nl, a, b, row_start[i])
-            _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+            if b >= a:
+                _scan(C, A, cur, a, b)
+            t = b
+            if use_upper:
+                t = _extend(X, Y, nl, i, max(b + 1, a), hi[i], use_abs, cur, ub)
+                # the previous row beyond what it computed is out of every bound: the step
+                # codes of this row's extension read it
+                for w in range(LANES):
+                    for j in range(t_prev + 1, min(t + 4, n_y + ROW_PAD - 2)):
+                        prev[w, j + 1] = np.inf
+                    cur[w, t + 2] = np.inf
+                first, last = _live(cur, nl, a, t, ub)
+                if first < 0:
+                    failed = True
+                    break
+                # codes are packed four to a byte from the band's first column on
+                a4 = lo[i] + ((a - lo[i]) & ~3)
+                _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
+                t_prev = t
+            else:
+                _codes(prev, cur, steps, nl, a, b, row_start[i])
+                _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+            if i == 0:
+                for w in range(LANES):
+                    prev[w, 0] = np.inf
             prev, cur = cur, prev
+        if use_upper and not failed:
+            failed = t_prev != n_y - 1  # the last row must reach the end cell
+            for w in range(nl):
+                if not prev[w, n_y] <= ub[w]:
+                    failed = True
+        if failed:
+            for w in range(nl):
+                out_retry[p0 + w] = True
+            continue
         for w in range(nl):
             p = p0 + w
             out_cost[p] = prev[w, n_y]
@@ -333,12 +429,42 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, out_cost, out_i, out_
 
 
 @njit(parallel=True, **_OPTS)
-def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, out_cost):
+def path_cost_kernel(x, y, path_i, path_j, path_valid, use_abs, out):
+    """The cost of every problem's given path ``(S, P)`` (e.g. last round's): an upper bound on
+    its DTW cost for :func:`paths_kernel`. ``x``, ``y`` as there."""
+    for p in prange(path_i.shape[1]):
+        out[p] = _path_cost(x, y, path_i, path_j, path_valid, use_abs, np.int64(p))
+
+
+@njit(**_OPTS)
+def _path_cost(x, y, path_i, path_j, path_valid, use_abs, p):
+    n_ch = x.shape[2]
+    px = p if x.shape[0] > 1 else 0
+    py = p if y.shape[0] > 1 else 0
+    total = 0.0
+    for s in range(path_i.shape[0]):
+        if not path_valid[s, p]:
+            break
+        i = path_i[s, p]
+        j = path_j[s, p]
+        c = 0.0
+        for ch in range(n_ch):
+            d = (x[px, i, ch, 0] * y[py, j, ch, 0] + x[px, i, ch, 1] * y[py, j, ch, 1]
+                 + x[px, i, ch, 2] * y[py, j, ch, 2] + x[px, i, ch, 3] * y[py, j, ch, 3])
+            c += abs(d) if use_abs else d
+        total += float(n_ch) - c
+    return total
+
+
+@njit(parallel=True, **_OPTS)
+def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, upper, use_upper, out_cost):
     """Costs only, of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
 
     With ``use_limit``, a problem stops as soon as the least accumulated cost of a row exceeds
     ``limit[p]`` (every path crosses every row, and costs only grow along a path), and gets
-    ``+inf``; a block stops when all its problems have.
+    ``+inf``; a block stops when all its problems have. With ``use_upper``, rows are pruned as
+    in :func:`paths_kernel` with the bounds ``upper[p]`` (which then include the limits), and a
+    problem whose cost exceeds its bound gets ``+inf``.
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
@@ -356,17 +482,39 @@ def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, out_cost):
         A = np.zeros((LANES, n_y + ROW_PAD))
         low = np.zeros(LANES)
         alive = np.zeros(LANES, np.bool_)
+        ub = np.full(LANES, np.inf)
         for w in range(nl):
             alive[w] = True
+            if use_upper:
+                ub[w] = upper[p0 + w]
         n_alive = nl
         _start_rows(prev, cur)
+        first = 0
+        last = -1
+        t = -1
         for i in range(n_x):
-            a = lo[i]
-            b = hi[i]
-            _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+            if use_upper:
+                a = max(lo[i], first)
+                b = min(hi[i], last + 1)
+            else:
+                a = lo[i]
+                b = hi[i]
+            if b >= a:
+                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
             for w in range(LANES):
                 cur[w, a] = np.inf
-            if use_limit:
+            if use_upper:
+                if b >= a:
+                    _scan(C, A, cur, a, b)
+                t = _extend(X, Y, nl, i, max(b + 1, a), hi[i], use_abs, cur, ub)
+                for w in range(LANES):
+                    cur[w, t + 2] = np.inf
+                    if i == 0:
+                        prev[w, 0] = np.inf
+                first, last = _live(cur, nl, a, t, ub)
+                if first < 0:
+                    n_alive = 0
+            elif use_limit:
                 _scan_min(C, A, cur, a, b, low)
                 for w in range(nl):
                     if alive[w] and low[w] > limit[p0 + w]:
@@ -374,9 +522,14 @@ def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, out_cost):
                         n_alive -= 1
             else:
                 _scan(C, A, cur, a, b)
-            _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+            if not use_upper:
+                _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
             prev, cur = cur, prev
             if n_alive == 0:
                 break
         for w in range(nl):
-            out_cost[p0 + w] = prev[w, n_y] if alive[w] else np.inf
+            if use_upper:
+                done = n_alive > 0 and t == n_y - 1 and prev[w, n_y] <= ub[w]
+                out_cost[p0 + w] = prev[w, n_y] if done else np.inf
+            else:
+                out_cost[p0 + w] = prev[w, n_y] if alive[w] else np.inf

@@ -27,13 +27,26 @@ class Engine:
     def from_options(cls, options, should_stop=None, chunk_bytes=_dtw.DEFAULT_CHUNK_BYTES) -> "Engine":
         return cls(options.backend, int(options.threads), int(chunk_bytes), should_stop)
 
-    def dtw(self, x, y, *, cost="abs", band=None, return_paths=True, abandon=None) -> _dtw.DTWResult:
+    def dtw(self, x, y, *, cost="abs", band=None, return_paths=True, abandon=None, upper=None) -> _dtw.DTWResult:
         """:func:`dtw.dtw` with this engine's settings."""
-        kw = dict(cost=cost, band=band, return_paths=return_paths, chunk_bytes=self.chunk_bytes,
-                  should_stop=self.should_stop)
-        if _HAS_BACKENDS:
-            kw.update(backend=self.backend, threads=self.threads, abandon=abandon)
-        return _dtw.dtw(x, y, **kw)
+        return _dtw.dtw(x, y, cost=cost, band=band, return_paths=return_paths, chunk_bytes=self.chunk_bytes,
+                        should_stop=self.should_stop, backend=self.backend, threads=self.threads,
+                        abandon=abandon, upper=upper)
+
+    def path_costs(self, x, y, res, *, cost="abs"):
+        """:func:`dtw.path_costs` on this engine's backend and threads."""
+        if self.name() != "numba":
+            return _dtw.path_costs(x, y, res, cost=cost, backend="numpy")
+        with _dtw.numba_threads(self.thread_count()):
+            return _dtw.path_costs(x, y, res, cost=cost, backend="numba")
+
+    def update_kernels(self):
+        """The compiled DBA update (:mod:`dba_kernels`) when this engine runs numba, else None."""
+        return _dtw.update_kernels() if self.name() == "numba" else None
+
+    def thread_count(self) -> int:
+        """The threads this engine uses (``threads``, or every core for 0)."""
+        return _dtw.resolve_threads(self.threads)
 
     def check(self) -> None:
         """Raise :class:`dtw.Cancelled` when asked to stop."""
@@ -42,14 +55,4 @@ class Engine:
 
     def name(self) -> str:
         """The backend that runs: ``"numba"`` or ``"numpy"``."""
-        resolve = getattr(_dtw, "resolve_backend", None)
-        return resolve(self.backend) if resolve is not None else "numpy"
-
-
-def _accepts_backend() -> bool:
-    import inspect
-
-    return "backend" in inspect.signature(_dtw.dtw).parameters
-
-
-_HAS_BACKENDS = _accepts_backend()
+        return _dtw.resolve_backend(self.backend)

@@ -83,9 +83,19 @@ def _align_pairs(takes, a, b, mode, cost, band, engine, limit=None):
         e = min(a.size, s + group)
         x, y = _pair_problems(takes, a[s:e], b[s:e], mode)
         abandon = None if limit is None else np.repeat(limit[s:e], per)
-        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False, abandon=abandon)
+        res = engine.dtw(x, y, cost=cost, band=band, return_paths=False, abandon=abandon,
+                         upper=_diagonal_bounds(x, y, cost) if engine.name() == "numba" else None)
         out[s:e] = _pair_costs(res.cost, e - s, mode)
     return out
+
+
+def _diagonal_bounds(x, y, cost):
+    """Every problem's cost along the diagonal (takes of one length): an upper bound of its DTW
+    cost, which lets the compiled backend skip the cells that cannot be on the optimal path."""
+    d = np.sum(x * y, axis=-1)
+    if cost == "abs":
+        np.abs(d, out=d)
+    return np.sum(1.0 - d, axis=tuple(range(1, d.ndim)))
 
 
 def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,

@@ -405,3 +405,65 @@ def test_a_real_compile_says_so(numba_backend, tmp_path):
     second = subprocess.run([sys.executable, "-c", code, str(REPO)], capture_output=True, text=True, env=env)
     assert second.returncode == 0, second.stderr[-2000:]
     assert second.stdout.strip().splitlines()[-1] == "[]"
+
+
+def _warped_pair(rng, n_p, n_x, n_y, n_ch):
+    """Problems whose second sequences are noisy warped copies of the first (real alignments)."""
+    x = random_quats(rng, n_p, n_x, n_ch)
+    idx = np.clip(np.round(np.linspace(0, n_x - 1, n_y) + rng.normal(scale=2, size=n_y)).astype(int), 0, n_x - 1)
+    y = x[:, idx] + rng.normal(scale=0.1, size=(n_p, n_y, n_ch, 4))
+    return x, y / np.linalg.norm(y, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("shape", [(1, 1, 1), (1, 7, 1), (7, 1, 2), (5, 9, 1), (13, 6, 3), (40, 57, 1),
+                                   (64, 50, 2), (100, 100, 1), (30, 90, 1), (90, 30, 1)])
+@pytest.mark.parametrize("band", [None, 0.1, 0.3])
+def test_upper_bounds_change_nothing(numba_backend, shape, band):
+    """Pruned rows (upper bounds: exact, loose, none, too low, another path's cost) give the
+    same costs and paths as the full recursion, with and without paths and abandoning."""
+    rng = np.random.default_rng(sum(shape) + int(100 * (band or 0)))
+    x, y = _warped_pair(rng, 9, *shape)
+    ref = dtw(x, y, band=band, backend="numpy")
+    other = dtw(x, np.ascontiguousarray(y[::-1]), band=band, backend="numba")  # paths of other problems
+    bounds = [ref.cost, ref.cost * 1.5, np.full(9, np.inf), ref.cost * 0.5, D.path_costs(x, y, other)]
+    for upper in bounds:
+        assert_same(ref, dtw(x, y, band=band, backend="numba", upper=upper))
+        got = dtw(x, y, band=band, backend="numba", upper=upper, return_paths=False)
+        np.testing.assert_allclose(got.cost, ref.cost, rtol=1e-12)
+        for limit in (ref.cost * 0.9, ref.cost * 1.1):
+            got = dtw(x, y, band=band, backend="numba", upper=upper, return_paths=False, abandon=limit)
+            expect = np.where(ref.cost > limit, np.inf, ref.cost)
+            np.testing.assert_array_equal(np.isinf(got.cost), np.isinf(expect))
+            np.testing.assert_allclose(got.cost[np.isfinite(expect)], expect[np.isfinite(expect)], rtol=1e-12)
+
+
+def test_upper_bounds_on_karate_takes(numba_backend):
+    takes, _ = _karate_takes()
+    n_k, n_t, n_b = takes.shape[:3]
+    x = np.broadcast_to(takes[0][None], takes.shape)
+    ref = dtw(x, takes, backend="numba")
+    moved = np.roll(takes[0], 3, axis=0)  # last round's paths for a slightly different average
+    bound = D.path_costs(np.broadcast_to(moved[None], takes.shape), takes, ref)
+    assert np.all(bound >= ref.cost - 1e-9)
+    assert_same(dtw(np.broadcast_to(moved[None], takes.shape), takes, backend="numpy"),
+                dtw(np.broadcast_to(moved[None], takes.shape), takes, backend="numba", upper=bound))
+
+
+@pytest.mark.parametrize("cost", ["abs", "dot"])
+def test_path_costs_equal_on_both_backends_and_the_optimum(numba_backend, cost):
+    rng = np.random.default_rng(11)
+    x, y = _warped_pair(rng, 6, 30, 41, 3)
+    res = dtw(x, y, cost=cost, backend="numpy")
+    for backend in ("numpy", "numba"):
+        np.testing.assert_allclose(D.path_costs(x, y, res, cost=cost, backend=backend), res.cost, rtol=1e-12)
+    with pytest.raises(ValueError, match="paths were not computed"):
+        D.path_costs(x, y, dtw(x, y, return_paths=False))
+
+
+def test_upper_must_be_numbers_per_problem():
+    rng = np.random.default_rng(12)
+    x, y = _warped_pair(rng, 3, 5, 5, 1)
+    with pytest.raises(ValueError, match="upper must be one number or one per problem"):
+        dtw(x, y, upper=np.ones(2))
+    with pytest.raises(ValueError, match="not NaN"):
+        dtw(x, y, upper=np.nan)
