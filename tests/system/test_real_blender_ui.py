@@ -93,7 +93,9 @@ def _tick():
                                                          if o.type == "ARMATURE"])])
         state["before"] = H.scene_state()
         area.spaces.active.show_region_ui = True
-        s.iterations, s.tolerance = 2000, 0.0
+        # a run long enough to be cancelled: the compiled update settles the sample takes in
+        # a fraction of a second, so this run uses the numpy backend
+        s.iterations, s.tolerance, s.backend = 2000, 0.0, "numpy"
         state["phase"], state["tabs"] = "tab", 0
         return 0.5
     if ph == "tab":
@@ -147,7 +149,7 @@ def _tick():
         log["steps"].append(["cancelled", after == state["before"]])
         if after != state["before"] or s.has_result:
             return done(False, f"cancel left {after}")
-        s.iterations, s.tolerance = 3, 1e-5
+        s.iterations, s.tolerance, s.backend = 3, 1e-5, "auto"
         with bpy.context.temp_override(**override):
             res = bpy.ops.anim.average_actions("INVOKE_DEFAULT")
         log["steps"].append(["invoke2", sorted(res)])
