@@ -314,9 +314,9 @@ def main():
     ]
     if args.long:
         cases += [
-            ("c", "(c) 10 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=10, bones=19, frames=4000, iterations=2)),
-            ("c", "(c) 50 takes x 19 bones x 1000 fr", dict(kind="synthetic", takes=50, bones=19, frames=1000, iterations=2)),
-            ("c", "(c) 50 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=50, bones=19, frames=4000, iterations=2)),
+            ("c", "(c) 10 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=10, bones=19, frames=4000, iterations=4)),
+            ("c", "(c) 50 takes x 19 bones x 1000 fr", dict(kind="synthetic", takes=50, bones=19, frames=1000, iterations=4)),
+            ("c", "(c) 50 takes x 19 bones x 4000 fr", dict(kind="synthetic", takes=50, bones=19, frames=4000, iterations=3)),
         ]
     if args.only:
         keep = set(args.only.split(","))

@@ -1,5 +1,7 @@
-"""Plain, coarse-to-fine and best-of-both DBA against tslearn's DBA, bone by bone, on every
-karate group (or the first N): the same start (the first take), the same sign-aligned and
+"""Plain, coarse-to-fine, best-of-both and best-of-both from several starts (``--starts``, 3 by
+default: the first take, then the takes closest to the others along the diagonal) against
+tslearn's DBA, bone by bone, on every karate group (or the first N): tslearn and the first run
+of every variant start from the first take; the same sign-aligned and
 resampled quaternions, 100 rounds without early stopping, no smoothing; every average is
 measured the same way (normalized DTW distance, cost 1 - |q.p|, mean over the takes).
 
@@ -22,7 +24,7 @@ from addon.core.dtw import dtw, normalized_distance  # noqa: E402
 from addon.core.takes import take_from_bvh  # noqa: E402
 
 DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "karate"))
-SCHEDULES = ("plain", "coarse-to-fine", "best")
+SCHEDULES = ("plain", "coarse-to-fine", "best", "starts")
 
 
 def tslearn_per_bone(resampled, iterations):
@@ -43,6 +45,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--groups", type=int, default=0)
     ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--starts", type=int, default=3)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     groups = [(f"{p.name}/{a.name}", sorted(a.glob("*.bvh")))
@@ -57,8 +60,8 @@ def main():
         res, secs = {}, {}
         for s in SCHEDULES:
             t0 = time.perf_counter()
-            res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first",
-                                   schedule=s)
+            extra = dict(schedule="best", starts=args.starts) if s == "starts" else dict(schedule=s)
+            res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first", **extra)
             secs[s] = time.perf_counter() - t0
         theirs = tslearn_per_bone(res["plain"].resampled, args.iterations)
         cells = []

@@ -287,51 +287,73 @@ class _Best:
     rounds: int
 
 
-def _best_of_both(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
-                  engine) -> DBAResult:
-    """DBA with the plain and the coarse-to-fine schedules from the same start; per-bone mode
-    keeps, bone by bone, the average of the lower cost against the takes (every bone is its own
-    problem), whole-body mode the better whole run. The history is the plain run's, then the
-    combination's cost."""
-    takes = np.asarray(takes, dtype=np.float64)
+def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
+    """``count`` starting takes: ``first``, then the takes of the least total cost along the
+    diagonal (no warping) to the others, the first of equals first (deterministic and cheap:
+    no alignment)."""
+    from .medoid import diagonal_costs
 
-    def half(schedule, lo, hi, init):
+    if count <= 1 or len(takes) < 2:
+        return [first]
+    order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
+    return [first] + [int(k) for k in order if int(k) != first][:count - 1]
+
+
+def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
+                  engine) -> DBAResult:
+    """DBA from ``opts.starts`` starting takes, each with the plain and the coarse-to-fine
+    schedules (``schedule="best"``) or with ``opts.schedule``. Per-bone mode keeps, bone by bone,
+    the average of the least cost against the takes (every bone is its own problem; the first
+    run of equals), whole-body mode the best whole run. The history is the first run's, then
+    the combination's cost; the first start is the one of ``opts.init`` (or ``initial_average``)."""
+    takes = np.asarray(takes, dtype=np.float64)
+    schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" else (opts.schedule,)
+    n_runs = len(schedules) * max(1, int(opts.starts))
+
+    def run(k, schedule, init):
+        lo, hi = k / n_runs, (k + 1) / n_runs
+
         def relay(event):
             if progress is not None and event.stage == "average":
                 from .progress import ProgressEvent
                 progress(ProgressEvent(event.stage, lo + (hi - lo) * event.fraction,
-                                       f"{schedule}: {event.message}", event.step, event.steps, event.cost))
+                                       f"run {k + 1} of {n_runs} ({schedule}): {event.message}",
+                                       event.step, event.steps, event.cost))
             elif progress is not None:
                 progress(event)
-        return dba(takes, opts.replace(schedule=schedule), lengths=lengths, positions=positions,
-                   position_joints=position_joints, initial_average=init,
-                   progress=relay, engine=engine)
+        return dba(takes, opts.replace(schedule=schedule, starts=1), lengths=lengths, positions=positions,
+                   position_joints=position_joints, initial_average=init, progress=relay, engine=engine)
 
-    plain = half("plain", 0.0, 0.5, initial_average)
-    # the same start for the second run (the medoid is not searched again)
-    start = plain.initial_take
-    c2f = half("coarse-to-fine", 0.5, 1.0, initial_average if start < 0 else takes[start])
+    runs = [run(0, schedules[0], initial_average)]
+    first = runs[0].initial_take
+    starts = [first] + (start_takes(takes, first, int(opts.starts), opts.cost)[1:] if first >= 0 else [])
+    for s_index, start in enumerate(starts):
+        for sched in schedules:
+            if s_index == 0 and sched == schedules[0]:
+                continue  # the first run
+            init = initial_average if s_index == 0 and first < 0 else takes[start]
+            runs.append(run(len(runs), sched, init))
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
+    head = runs[0]
     if opts.mode == "per-bone":
-        a = align(plain.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)  # (B,)
-        b = align(c2f.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
-        pick = b < a
-        average = np.where(pick[None, :, None], c2f.average, plain.average)
+        costs = np.stack([align(r.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
+                          for r in runs])  # (R, B)
+        pick = np.argmin(costs, axis=0)  # the first run of equals
+        bones = np.arange(pick.size)
+        average = np.stack([r.average for r in runs])[pick, :, bones].transpose(1, 0, 2)
         pos = None
-        if plain.positions is not None:
-            cols = np.array([bool(pick[j]) for j in plain.position_joints], dtype=bool)
-            pos = np.where(cols[None, :, None], c2f.positions, plain.positions)
-        total = float(np.where(pick, b, a).sum())
+        if head.positions is not None:
+            cols = np.array([int(pick[j]) for j in head.position_joints], dtype=np.intp)
+            pos = np.stack([r.positions for r in runs])[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
+        total = float(costs[pick, bones].sum())
     else:
-        better = align(c2f.average, takes, mode="whole-body", paths=False, **kw).total < \
-            align(plain.average, takes, mode="whole-body", paths=False, **kw).total
-        chosen = c2f if better else plain
-        average, pos = chosen.average, chosen.positions
-        total = align(average, takes, mode="whole-body", paths=False, **kw).total
-    history = list(plain.cost_history) + [total]
-    return DBAResult(average, pos, plain.iterations + c2f.iterations, plain.converged and c2f.converged,
-                     history, plain.initial_take, plain.best_iteration, plain.stages + c2f.stages,
-                     list(plain.history_window) + [0], plain.position_joints, plain.stop_reason)
+        totals = [align(r.average, takes, mode="whole-body", paths=False, **kw).total for r in runs]
+        chosen = runs[int(np.argmin(totals))]
+        average, pos, total = chosen.average, chosen.positions, float(min(totals))
+    history = list(head.cost_history) + [total]
+    return DBAResult(average, pos, sum(r.iterations for r in runs), all(r.converged for r in runs),
+                     history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
+                     list(head.history_window) + [0], head.position_joints, head.stop_reason)
 
 
 def dba(
@@ -390,8 +412,8 @@ def dba(
         opts = opts.replace(**settings)
     opts = opts.validated()
     engine = engine or Engine()
-    if opts.schedule == "best":
-        return _best_of_both(takes, opts, lengths=lengths, positions=positions,
+    if opts.schedule == "best" or opts.starts > 1:
+        return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
                              position_joints=position_joints, initial_average=initial_average,
                              progress=progress, engine=engine)
     mode, iterations, tolerance = opts.mode, int(opts.iterations), float(opts.tolerance)

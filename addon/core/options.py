@@ -244,8 +244,12 @@ class AverageOptions(_Options):
              "The first 45 % of the rounds align to smoothed takes (a closer fit on some motions, "
              "not on every one)"),
             ("best", "Best of Both",
-             "Both, from the same start; every bone keeps the closer fit (twice the time)"),
+             "Both, from every start; every bone keeps the closer fit (twice the time)"),
         ), help="how the averaging rounds are spent", advanced=True)
+    starts: int = setting(
+        1, label="Starts", minimum=1, maximum=10, advanced=True,
+        help="takes the averaging starts from: the first by the start rule, then the takes closest "
+             "to the others frame by frame; every bone keeps the closest fit (each start adds a run)")
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
     tempo: str = setting(

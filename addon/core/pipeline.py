@@ -354,7 +354,7 @@ def average_takes(
         "window": int(window), "window_seconds": None if fps is None else round(window / float(fps), 6),
         "weighting": opts.weighting, "tempo": opts.tempo, "init": opts.init, "seed": int(opts.seed),
         "band": None if opts.band is None else float(opts.band), "cost": opts.cost,
-        "root_index": int(root_index), "schedule": opts.schedule,
+        "root_index": int(root_index), "schedule": opts.schedule, "starts": int(opts.starts),
         "stages": [[int(w), int(n)] for w, n in res.stages],
         "history_window": [int(w) for w in res.history_window],
         "alignment_backend": engine.name(), "threads": int(opts.threads),
