@@ -38,7 +38,7 @@ if __package__ in (None, ""):
     __package__ = "addon"
 
 from .frontend import (  # noqa: E402
-    EXIT_CODES, PROG, UsageError, add_options, estimate_bytes, guarded, log,
+    EXIT_CODES, PROG, Parser, UsageError, add_options, estimate_bytes, guarded, log,
 )
 from .core.options import (  # noqa: E402
     AverageOptions, OptionError, RenderOptions, parse_frames, parse_render_kinds,
@@ -52,7 +52,7 @@ from .outputs import OutputSet  # noqa: E402
 
 def build_parser() -> argparse.ArgumentParser:
     codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Average several motion-capture takes (BVH) of one action into one averaged take. "
                     f"'{PROG} compare --help' compares new takes against an average.",

@@ -19,7 +19,7 @@ from pathlib import Path
 from . import artifacts
 from .core.bvh import read_bvh
 from .core.options import CompareOptions, settings_of
-from .frontend import EXIT_CODES, PROG, UsageError, add_options, guarded, log
+from .frontend import EXIT_CODES, PROG, Parser, UsageError, add_options, guarded, log
 from .inputs import collect_files, take_labels
 from .outputs import OutputSet
 
@@ -28,7 +28,7 @@ COMPARE_MEMBERS = (artifacts.COMPARE_JSON, artifacts.COMPARE_HTML)  # one take's
 
 def build_parser() -> argparse.ArgumentParser:
     codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog=f"{PROG} compare", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Compare new takes against an average: where, when and by how much each "
                     "leaves the range the reference takes span.",

@@ -42,7 +42,20 @@ def _help(s, default) -> str:
         text += "; " + ", ".join(f"{v}: {d[:1].lower() + d[1:]}" for v, _label, d in s.choices)
     shown = s.none_label if default is None else default
     unit = f" {s.unit}" if s.unit and not s.choices and default is not None else ""
-    return f"{text} (default: {shown}{unit})".replace("%", "%%")
+    bounds = []
+    if s.minimum is not None and not s.choices:
+        bounds.append(f"{'>' if s.exclusive_minimum else '>='} {s.minimum:g}")
+    if s.maximum is not None and not s.choices:
+        bounds.append(f"<= {s.maximum:g}")
+    limits = f"; {' and '.join(bounds)}{f' {s.unit}' if s.unit else ''}" if bounds else ""
+    return f"{text} (default: {shown}{unit}{limits})".replace("%", "%%")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line (the setting and what is wrong), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def add_options(parser, options_cls) -> None:

@@ -1,7 +1,7 @@
 """End to end on long takes: 30 takes x 20 bones x about 1200 frames with the product's defaults.
 
 The takes are the real karate takes of ``ShoriunRiu_1/mae_geri_right`` upsampled 9, 10 and 11
-times by nearest neighbour (982-1464 frames, like a 10 s kick recorded at 120 Hz), averaged with
+times by nearest neighbour (990-1474 frames, like a 10 s kick recorded at 120 Hz), averaged with
 ``average_takes`` and the default options (medoid start, plain schedule, tolerance, smoothing,
 measures), on the compiled backend and, with ``--numpy``, the numpy one. Prints the seconds of
 every stage (compile or cache load, start, averaging rounds, measures), the rounds and why they

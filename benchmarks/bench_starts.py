@@ -42,11 +42,15 @@ def tslearn_per_bone(resampled, iterations):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--groups", type=int, default=0)
-    ap.add_argument("--iterations", type=int, default=100)
-    ap.add_argument("--starts", type=int, default=3)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="Needs the karate takes (AVERAGE_ACTIONS_DATA, default ../shared/data/karate) "
+                                        "and tslearn.")
+    ap.add_argument("--groups", type=int, default=0, help="only the first N groups (default: all)")
+    ap.add_argument("--iterations", type=int, default=100, help="rounds of every run (default: 100)")
+    ap.add_argument("--starts", type=int, default=3, help="starts of the several-starts variant (default: 3)")
     args = ap.parse_args()
+    if not DATA.is_dir():
+        raise SystemExit(f"no karate takes in {DATA} (set AVERAGE_ACTIONS_DATA)")
     warnings.simplefilter("ignore")
     groups = [(f"{p.name}/{a.name}", sorted(a.glob("*.bvh")))
               for p in sorted(DATA.iterdir()) if p.is_dir() for a in sorted(p.iterdir()) if a.is_dir()]

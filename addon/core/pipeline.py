@@ -306,10 +306,16 @@ def average_takes(
         warnings.append(f"smoothing window of {window} frames is longer than the average "
                         f"({n_l} frames); using {n_l}")
         window = n_l
+    if opts.starts > len(resampled):
+        warnings.append(f"starts: {opts.starts} asked for, but there are only {len(resampled)} takes to start "
+                        f"from; {len(resampled)} used")
     seconds["prepare"] = time.perf_counter() - t0
 
     if engine.name() == "numba":
-        seconds["compile"] = _dtw.warm_up(lambda message: emit(progress, "compile", 0.0, message))
+        compiling = []
+        seconds["compile"] = _dtw.warm_up(lambda _message: compiling.append(emit(progress, "compile", 0.0)))
+        if compiling:
+            emit(progress, "compile", 1.0, f"done in {seconds['compile']:.1f} s")
 
     t0 = time.perf_counter()
     res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,

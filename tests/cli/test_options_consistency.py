@@ -79,3 +79,17 @@ def test_readme_shows_the_settings_as_declared():
     spec.loader.exec_module(mod)
     readme = (root / "README.md").read_text(encoding="utf-8")
     assert mod.tables() in readme, "README's settings tables differ: paste `python tools/settings_table.py`"
+
+
+def test_usage_errors_are_one_line_and_help_shows_ranges(capsys):
+    from addon import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.build_parser().parse_args(["a.bvh", "-o", "out", "--starts", "0"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        "average-actions: error: argument --starts: 0 is out of range (expected >= 1 and <= 10) (see --help)"]
+    text = cli.build_parser().format_help()
+    assert ">= 1 and <= 10" in " ".join(text.split())  # --starts
+    assert ">= 0 and <= 1024" in " ".join(text.split())  # --threads

@@ -80,3 +80,10 @@ def test_starts_from_the_command_line_and_metrics(tmp_path):
     three = average_takes(list(takes), iterations=8, starts=3)
     assert three.settings["starts"] == 3
     assert float(np.sum(three.bone_mean)) <= float(np.sum(one.bone_mean)) + 1e-12
+
+
+def test_more_starts_than_takes_is_said():
+    takes = warped_takes(11, n_takes=3, n_bones=2)
+    r = average_takes(list(takes), iterations=4, starts=5)
+    assert any(w.startswith("starts: 5 asked for, but there are only 3 takes") for w in r.warnings), r.warnings
+    assert not any(w.startswith("starts:") for w in average_takes(list(takes), iterations=4, starts=3).warnings)
