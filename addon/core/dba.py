@@ -15,6 +15,7 @@ the new average is one batched ``eigh``.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,6 +78,7 @@ class DBAResult:
     history_window: list = field(default_factory=list)  # smoothing window of every history entry
     position_joints: list = field(default_factory=list)  # bone index of every position column
     stop_reason: str = "iterations"  # "tolerance", "unchanged" (a fixed point), "cycle", "iterations"
+    start_seconds: float = 0.0  # choosing the starting take (the medoid search)
 
 
 def _check_mode(mode: str) -> str:
@@ -353,7 +355,8 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     history = list(head.cost_history) + [total]
     return DBAResult(average, pos, sum(r.iterations for r in runs), all(r.converged for r in runs),
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
-                     list(head.history_window) + [0], head.position_joints, head.stop_reason)
+                     list(head.history_window) + [0], head.position_joints, head.stop_reason,
+                     head.start_seconds)
 
 
 def dba(
@@ -425,11 +428,13 @@ def dba(
     kw = dict(mode=mode, cost=opts.cost, band=opts.band, engine=engine)
     if initial_average is None:
         emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
+        t0 = time.perf_counter()
         start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
+        start_seconds = time.perf_counter() - t0
         emit(progress, "start", 1.0, f"take {start + 1}")
         average = takes[start].copy()
     else:
-        start = -1
+        start, start_seconds = -1, 0.0
         average = np.asarray(initial_average, dtype=np.float64).copy()
         if average.shape != takes.shape[1:]:
             raise ValueError(f"initial average must be {takes.shape[1:]}, got {average.shape}")
@@ -506,4 +511,4 @@ def dba(
             producing = best.producing if best.rounds else align(best.average, takes, **kw)
             joints = _Updater(takes, pos, position_joints, opts.weighting).position_average(producing, n_l)
     return DBAResult(best.average, joints, done, converged, history, start, best.rounds, stages,
-                     history_window, position_joints, stop_reason)
+                     history_window, position_joints, stop_reason, start_seconds)

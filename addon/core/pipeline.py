@@ -320,7 +320,8 @@ def average_takes(
     t0 = time.perf_counter()
     res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,
               progress=progress, engine=engine)
-    seconds["dba"] = time.perf_counter() - t0
+    seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
+    seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
 
     t0 = time.perf_counter()
     raw = make_continuous(res.average, axis=0)

@@ -225,3 +225,15 @@ def test_bad_input_is_a_clear_error():
     # non-unit quaternions are normalised, not rejected
     r = average_takes([takes[0] * 3.0, takes[1]], iterations=2)
     np.testing.assert_allclose(np.linalg.norm(r.resampled, axis=-1), 1.0, atol=1e-12)
+
+
+def test_the_start_search_has_its_own_time():
+    from test_dba import warped_takes
+
+    takes = list(warped_takes(12, n_takes=5, n_bones=3))
+    r = average_takes(takes, iterations=5)
+    assert set(r.seconds) >= {"start", "dba", "measures", "total"}
+    assert 0.0 < r.seconds["start"] < r.seconds["total"]
+    assert r.seconds["total"] == pytest.approx(sum(v for k, v in r.seconds.items() if k != "total"))
+    first = average_takes(takes, iterations=5, init="first")
+    assert first.seconds["start"] < 0.05  # no search
