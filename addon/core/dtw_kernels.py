@@ -319,6 +319,28 @@ def _live(cur, nl, a, t, ub):
     return first, last
 
 
+@njit(**_OPTS)
+def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A, ub):
+    """Row ``i`` pruned by the bounds ``ub``: from ``first`` (the previous row's first column
+    within a bound) to ``last + 1`` (its last, plus one), then along the row while a problem
+    stays within its bound (:func:`_extend`); the column after the row is closed. Returns the
+    row's first and last computed columns and its first and last columns within a bound
+    (``-1, -1`` for none)."""
+    a = max(lo_i, first)
+    b = min(hi_i, last + 1)
+    if b >= a:
+        _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+    for w in range(LANES):
+        cur[w, a] = np.inf
+    if b >= a:
+        _scan(C, A, cur, a, b)
+    t = _extend(X, Y, nl, i, max(b + 1, a), hi_i, use_abs, cur, ub)
+    for w in range(LANES):
+        cur[w, t + 2] = np.inf
+    first, last = _live(cur, nl, a, t, ub)
+    return a, t, first, last
+
+
 @njit(parallel=True, **_OPTS)
 def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out_cost, out_i, out_j, out_v,
                  out_retry):
@@ -363,35 +385,27 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
         failed = False
         for i in range(n_x):
             if use_upper:
-                a = max(lo[i], first)
-                b = min(hi[i], last + 1)
-            else:
-                a = lo[i]
-                b = hi[i]
-            if b >= a:
-                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
-            for w in range(LANES):
-                cur[w, a] = np.inf
-            if b >= a:
-                _scan(C, A, cur, a, b)
-            t = b
-            if use_upper:
-                t = _extend(X, Y, nl, i, max(b + 1, a), hi[i], use_abs, cur, ub)
+                a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
+                                                 C, A, ub)
+                if first < 0:
+                    failed = True
+                    break
                 # the previous row beyond what it computed is out of every bound: the step
                 # codes of this row's extension read it
                 for w in range(LANES):
                     for j in range(t_prev + 1, min(t + 4, n_y + ROW_PAD - 2)):
                         prev[w, j + 1] = np.inf
-                    cur[w, t + 2] = np.inf
-                first, last = _live(cur, nl, a, t, ub)
-                if first < 0:
-                    failed = True
-                    break
                 # codes are packed four to a byte from the band's first column on
                 a4 = lo[i] + ((a - lo[i]) & ~3)
                 _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
                 t_prev = t
             else:
+                a = lo[i]
+                b = hi[i]
+                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+                for w in range(LANES):
+                    cur[w, a] = np.inf
+                _scan(C, A, cur, a, b)
                 _codes(prev, cur, steps, nl, a, b, row_start[i])
                 _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
             if i == 0:
@@ -494,35 +508,27 @@ def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, upper, use_uppe
         t = -1
         for i in range(n_x):
             if use_upper:
-                a = max(lo[i], first)
-                b = min(hi[i], last + 1)
+                a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
+                                                 C, A, ub)
+                if first < 0:
+                    n_alive = 0
+                if i == 0:
+                    for w in range(LANES):
+                        prev[w, 0] = np.inf
             else:
                 a = lo[i]
                 b = hi[i]
-            if b >= a:
                 _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
-            for w in range(LANES):
-                cur[w, a] = np.inf
-            if use_upper:
-                if b >= a:
-                    _scan(C, A, cur, a, b)
-                t = _extend(X, Y, nl, i, max(b + 1, a), hi[i], use_abs, cur, ub)
                 for w in range(LANES):
-                    cur[w, t + 2] = np.inf
-                    if i == 0:
-                        prev[w, 0] = np.inf
-                first, last = _live(cur, nl, a, t, ub)
-                if first < 0:
-                    n_alive = 0
-            elif use_limit:
-                _scan_min(C, A, cur, a, b, low)
-                for w in range(nl):
-                    if alive[w] and low[w] > limit[p0 + w]:
-                        alive[w] = False
-                        n_alive -= 1
-            else:
-                _scan(C, A, cur, a, b)
-            if not use_upper:
+                    cur[w, a] = np.inf
+                if use_limit:
+                    _scan_min(C, A, cur, a, b, low)
+                    for w in range(nl):
+                        if alive[w] and low[w] > limit[p0 + w]:
+                            alive[w] = False
+                            n_alive -= 1
+                else:
+                    _scan(C, A, cur, a, b)
                 _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
             prev, cur = cur, prev
             if n_alive == 0:
