@@ -107,7 +107,6 @@ def threading_main() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-
 def guarded(body, errors=()) -> int:
     """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
     unwinds like Ctrl-C; bad input or settings (``errors`` and the usual ones) print one line

@@ -23,9 +23,9 @@ import numpy as np
 from . import dtw as _dtw
 from .engine import Engine
 from .markley import average_from_matrices, outer_products
-from .medoid import initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
+from .medoid import diagonal_costs, initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
 from .options import MODES, AverageOptions
-from .progress import emit
+from .progress import ProgressEvent, emit
 from .smoothing import smooth_quaternions
 
 # coarse-to-fine: smoothing windows of the coarse stages as fractions of the length, and the
@@ -219,15 +219,13 @@ class _Updater:
         return average_from_matrices(m, reference=reference)
 
     def _compiled(self, kernels, al: Alignment, n_l: int, reference):
-        from .dtw import numba_threads
-
         n_b = self.shape[2]
         takes = np.ascontiguousarray(self.takes, dtype=np.float64)
         out = np.empty((n_l, n_b, 4))
         use_ref = reference is not None
         ref = np.ascontiguousarray(reference, dtype=np.float64) if use_ref else out
         res = al.paths
-        with numba_threads(self.engine.thread_count()):
+        with _dtw.numba_threads(self.engine.thread_count()):
             kernels.update_kernel(takes, res.path_i, res.path_j, res.path_valid, n_l, al.per_bone,
                                   self.weighting == "per-take", ref, use_ref, out)
         return out
@@ -293,8 +291,6 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
     """``count`` starting takes: ``first``, then the takes of the least total cost along the
     diagonal (no warping) to the others, the first of equals first (deterministic and cheap:
     no alignment)."""
-    from .medoid import diagonal_costs
-
     if count <= 1 or len(takes) < 2:
         return [first]
     order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
@@ -317,7 +313,6 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
 
         def relay(event):
             if progress is not None and event.stage == "average":
-                from .progress import ProgressEvent
                 progress(ProgressEvent(event.stage, lo + (hi - lo) * event.fraction,
                                        f"run {k + 1} of {n_runs} ({schedule}): {event.message}",
                                        event.step, event.steps, event.cost))

@@ -92,7 +92,7 @@ def _align_pairs(takes, a, b, mode, cost, band, engine, limit=None):
 def _diagonal_bounds(x, y, cost):
     """Every problem's cost along the diagonal (takes of one length): an upper bound of its DTW
     cost, which lets the compiled backend skip the cells that cannot be on the optimal path."""
-    d = np.sum(x * y, axis=-1)
+    d = np.einsum("...c,...c->...", x, y)
     if cost == "abs":
         np.abs(d, out=d)
     return np.sum(1.0 - d, axis=tuple(range(1, d.ndim)))
@@ -122,14 +122,8 @@ def diagonal_costs(takes, *, cost="abs") -> np.ndarray:
     """``(K, K)`` costs of matching the takes frame by frame (no warping): every pair's cost
     along the diagonal path, an upper bound of its DTW cost. Takes of equal length."""
     takes = np.asarray(takes, dtype=np.float64)
-    n_k, n_t, n_b = takes.shape[:3]
-    out = np.zeros((n_k, n_k))
-    for k in range(n_k):
-        d = np.einsum("tbc,utbc->utb", takes[k], takes)
-        if cost == "abs":
-            np.abs(d, out=d)
-        out[k] = n_t * n_b - d.sum(axis=(1, 2))
-    return out
+    return np.stack([_diagonal_bounds(np.broadcast_to(takes[k], takes.shape), takes, cost)
+                     for k in range(takes.shape[0])])
 
 
 def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
