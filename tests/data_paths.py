@@ -34,3 +34,24 @@ def require(name: str, available: bool, reason: str) -> None:
     if os.environ.get(switch) == "1":
         pytest.fail(f"{reason} ({switch}=1)")
     pytest.skip(f"{reason} (set {switch}=1 to make this a failure)")
+
+
+def karate_takes(group: str = "ShoriunRiu_1/mae_geri_right", n_takes=None):
+    """The first ``n_takes`` takes of a karate group (all by default) as ``(K, L, B, 4)``
+    sign-continuous quaternions resampled (nearest neighbour) to the longest, and their
+    original lengths; skips (or fails) like :func:`karate_dir` without the data."""
+    import warnings
+
+    import numpy as np
+
+    from addon.core.bvh import read_bvh
+    from addon.core.resample import resample_nearest
+    from addon.core.rotations import make_continuous
+    from addon.core.takes import take_from_bvh
+
+    files = sorted((karate_dir() / group).glob("*.bvh"))[:n_takes]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
+        takes = [make_continuous(take_from_bvh(read_bvh(p)).quats, axis=0) for p in files]
+    n = max(len(t) for t in takes)
+    return np.stack([resample_nearest(t, n) for t in takes]), [len(t) for t in takes]

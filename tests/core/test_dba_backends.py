@@ -8,8 +8,6 @@ give the same costs and averages. numba tests skip when numba does not import, o
 AVERAGE_ACTIONS_REQUIRE_NUMBA=1.
 """
 
-import warnings
-
 import numpy as np
 import pytest
 
@@ -17,7 +15,7 @@ from addon.core import dtw as D
 from addon.core.dba import _Updater, align, dba
 from addon.core.engine import Engine
 from addon.core.markley import average_from_matrices, markley_mean
-from tests.data_paths import karate_dir, require
+from tests.data_paths import karate_takes, require
 
 STATUS = D.backend_status()
 NUMBA, NUMPY = Engine("numba"), Engine("numpy")
@@ -124,25 +122,10 @@ def test_threads_do_not_change_the_update(kernels):
     np.testing.assert_array_equal(one, two)
 
 
-def _karate(n_takes=6):
-    from addon.core.bvh import read_bvh
-    from addon.core.resample import resample_nearest
-    from addon.core.rotations import make_continuous
-    from addon.core.takes import take_from_bvh
-
-    folder = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
-        takes = [make_continuous(take_from_bvh(read_bvh(p)).quats, axis=0)
-                 for p in sorted(folder.glob("*.bvh"))[:n_takes]]
-    n = max(len(t) for t in takes)
-    return np.stack([resample_nearest(t, n) for t in takes])
-
-
 @pytest.mark.parametrize("mode", ["per-bone", "whole-body"])
 @pytest.mark.parametrize("weighting", ["per-pair", "per-take"])
 def test_whole_dba_runs_agree_on_karate(kernels, mode, weighting):
-    takes = _karate()
+    takes, _ = karate_takes(n_takes=6)
     kw = dict(mode=mode, weighting=weighting, iterations=15, tolerance=0, init="first")
     got = dba(takes, engine=NUMBA, **kw)
     expect = dba(takes, engine=NUMPY, **kw)
@@ -174,7 +157,7 @@ def test_bounded_dba_equals_unbounded(kernels, monkeypatch):
     """The DBA loop's bounds (last round's paths) and reuse change no cost of any round."""
     import addon.core.dba as dba_module
 
-    takes = _karate()
+    takes, _ = karate_takes(n_takes=6)
     kw = dict(iterations=25, tolerance=0, init="first")
     bounded = dba(takes, engine=NUMBA, **kw)
     monkeypatch.setattr(dba_module, "_bounds", lambda *a, **k: None)

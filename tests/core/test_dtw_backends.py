@@ -8,7 +8,6 @@ AVERAGE_ACTIONS_REQUIRE_NUMBA=1.
 
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ import pytest
 
 from addon.core import dtw as D
 from addon.core.dtw import Cancelled, dtw
-from tests.data_paths import karate_dir, require
+from tests.data_paths import karate_takes, require
 
 REPO = Path(__file__).resolve().parents[2]
 STATUS = D.backend_status()
@@ -115,25 +114,10 @@ def test_both_backends_equal_the_double_loop(request, backend, band):
                 check_path(path, c, ref, n_x, n_y)
 
 
-def _karate_takes(n_takes=4):
-    from addon.core.bvh import read_bvh
-    from addon.core.resample import resample_nearest
-    from addon.core.rotations import make_continuous
-    from addon.core.takes import take_from_bvh
-
-    folder = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
-        takes = [make_continuous(take_from_bvh(read_bvh(p)).quats, axis=0)
-                 for p in sorted(folder.glob("*.bvh"))[:n_takes]]
-    n = max(len(t) for t in takes)
-    return np.stack([resample_nearest(t, n) for t in takes]), [len(t) for t in takes]
-
-
 @pytest.mark.parametrize("band", [None, 0.1])
 @pytest.mark.parametrize("cost", ["abs", "dot"])
 def test_numba_equals_numpy_on_karate_takes(numba_backend, cost, band):
-    takes, _ = _karate_takes()
+    takes, _ = karate_takes(n_takes=4)
     n_k, n_t, n_b = takes.shape[:3]
     average = takes[0]
     per_bone = (np.ascontiguousarray(np.broadcast_to(average.transpose(1, 0, 2)[:, None], (n_b, n_k, n_t, 4))
@@ -438,7 +422,7 @@ def test_upper_bounds_change_nothing(numba_backend, shape, band):
 
 
 def test_upper_bounds_on_karate_takes(numba_backend):
-    takes, _ = _karate_takes()
+    takes, _ = karate_takes(n_takes=4)
     n_k, n_t, n_b = takes.shape[:3]
     x = np.broadcast_to(takes[0][None], takes.shape)
     ref = dtw(x, takes, backend="numba")
