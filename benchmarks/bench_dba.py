@@ -82,22 +82,28 @@ def synthetic(n_takes, n_bones, n_frames, seed=0):
     return np.stack(_sign_align(takes))
 
 
-def real_takes():
+def karate_quats(group: str = "ShoriunRiu_1/mae_geri_right") -> list:
+    """Every take of a karate group as ``(T, B, 4)`` quaternions, as read."""
     import warnings
 
-    import numpy as np
-
     from addon.core.bvh import read_bvh
-    from addon.core.resample import resample_nearest
     from addon.core.takes import take_from_bvh
 
-    folder = DATA / "ShoriunRiu_1" / "mae_geri_right"
+    folder = DATA / group
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
         takes = [take_from_bvh(read_bvh(p)).quats for p in sorted(folder.glob("*.bvh"))]
     if not takes:
         raise SystemExit(f"no karate takes in {folder} (set AVERAGE_ACTIONS_DATA)")
-    takes = _sign_align(takes)
+    return takes
+
+
+def real_takes():
+    import numpy as np
+
+    from addon.core.resample import resample_nearest
+
+    takes = _sign_align(karate_quats())
     n = max(len(t) for t in takes)
     return np.stack([resample_nearest(t, n) for t in takes])
 

@@ -19,25 +19,18 @@ import os
 import platform
 import sys
 import time
-import warnings
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", REPO.parent / "shared" / "data" / "karate"))
+sys.path.insert(0, str(REPO / "benchmarks"))
+from bench_dba import karate_quats  # noqa: E402  (one reader of the karate takes for the benchmarks)
 
 
 def long_takes(n_takes: int, factors):
-    from addon.core.bvh import read_bvh
     from addon.core.resample import resample_nearest
-    from addon.core.takes import take_from_bvh
 
-    folder = DATA / "ShoriunRiu_1" / "mae_geri_right"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
-        base = [take_from_bvh(read_bvh(p)).quats for p in sorted(folder.glob("*.bvh"))]
-    if not base:
-        raise SystemExit(f"no karate takes in {folder} (set AVERAGE_ACTIONS_DATA)")
+    base = karate_quats()
     takes = [resample_nearest(t, len(t) * f) for f in factors for t in base]
     return takes[:n_takes]
 
