@@ -33,7 +33,18 @@ def require(name: str, available: bool, reason: str) -> None:
     switch = f"AVERAGE_ACTIONS_REQUIRE_{name.upper()}"
     if os.environ.get(switch) == "1":
         pytest.fail(f"{reason} ({switch}=1)")
-    pytest.skip(f"{reason} (set {switch}=1 to make this a failure)")
+    pytest.skip(f"{reason} (set {switch}=1 to make this a failure)", allow_module_level=True)
+
+
+def import_or_require(module: str, name: str):
+    """``module`` imported, or :func:`require` (``name``) with the import error as the reason:
+    ``pytest.importorskip`` that fails when ``AVERAGE_ACTIONS_REQUIRE_<NAME>=1``."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        require(name, False, f"{module} cannot be imported ({exc})")
 
 
 def karate_takes(group: str = "ShoriunRiu_1/mae_geri_right", n_takes=None):

@@ -1,6 +1,7 @@
 """Fixtures for the Blender tests (run with the PyPI ``bpy`` module).
 
-Without ``bpy`` every test module here skips itself (``pytest.importorskip("bpy")``), so the
+Without ``bpy`` every test module here skips itself (``data_paths.import_or_require("bpy",
+"BPY")``: a failure with ``AVERAGE_ACTIONS_REQUIRE_BPY=1``), so the
 core's environment can run the whole suite; in a bpy environment nothing skips.
 """
 import pytest

@@ -3,7 +3,9 @@ unchanged, sparse keys are evaluated, the result is selected and sets the frame 
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
 from addon.blender import action_compat, operators, read_actions, run  # noqa: E402

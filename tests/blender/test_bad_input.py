@@ -1,7 +1,9 @@
 """Bad input gets a clear error report and changes nothing."""
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
 

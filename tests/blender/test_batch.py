@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 from addon.blender import batch  # noqa: E402
 from addon.core.options import AverageOptions  # noqa: E402

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 from addon import cli  # noqa: E402
 from addon.blender import batch  # noqa: E402

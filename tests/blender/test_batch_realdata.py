@@ -6,7 +6,9 @@ import warnings
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 from addon.blender import batch  # noqa: E402
 from addon.core.bvh import read_bvh  # noqa: E402

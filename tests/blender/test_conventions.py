@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 from mathutils import Euler, Matrix, Quaternion, Vector  # noqa: E402
 
 from addon.core import rotations  # noqa: E402

@@ -6,9 +6,9 @@ import sys
 import zipfile
 from pathlib import Path
 
-import pytest
+from tests.data_paths import import_or_require  # noqa: E402
 
-bpy = pytest.importorskip("bpy")
+bpy = import_or_require("bpy", "BPY")
 
 REPO = Path(__file__).resolve().parents[2]
 

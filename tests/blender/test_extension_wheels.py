@@ -19,7 +19,9 @@ from pathlib import Path
 
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 REPO = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("build_extension", REPO / "tools" / "build_extension.py")

@@ -4,9 +4,10 @@ lines) import, and average the same way from the panel as from the command line.
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 from addon.blender import import_ui, read_actions  # noqa: E402
 from addon.core.bvh import read_bvh  # noqa: E402

@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
 from addon.blender import import_ui, menus, operators, panel, report_ui, run  # noqa: E402

@@ -1,7 +1,9 @@
 """The sidebar's properties are the core's settings: same defaults, ranges, choices and help."""
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 from addon.blender import properties  # noqa: E402
 from addon.core.options import AverageOptions, RenderOptions, settings_of  # noqa: E402

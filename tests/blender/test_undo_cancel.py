@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
 from addon import core  # noqa: E402

@@ -70,10 +70,12 @@ BLOCKER = textwrap.dedent(
     """
     import importlib, pkgutil, sys
 
+    BLOCKED = set(sys.argv[1:])
+
     class Blocker:
         def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] in {"bpy", "mathutils", "bmesh", "gpu", "bl_math"}:
-                raise ImportError("blocked: " + name)
+            if name.split(".")[0] in BLOCKED:
+                raise ModuleNotFoundError("blocked: " + name, name=name)
             return None
 
     sys.meta_path.insert(0, Blocker())
@@ -86,20 +88,26 @@ BLOCKER = textwrap.dedent(
     import numpy as np
     import addon.core
     for info in pkgutil.walk_packages(addon.core.__path__, "addon.core."):
-        importlib.import_module(info.name)
+        try:
+            importlib.import_module(info.name)
+        except ModuleNotFoundError as exc:  # the numba kernels, loaded only when numba imports
+            if exc.name.split(".")[0] != "numba":
+                raise
     from addon.core import average_takes
     q = np.zeros((12, 2, 4)); q[..., 0] = 1.0
     r = average_takes([q, q[:10]], iterations=2, window=3)
     assert r.raw.shape == (12, 2, 4)
-    bad = sorted(m for m in sys.modules if m.split(".")[0] in {"bpy", "mathutils"})
+    bad = sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED)
     assert not bad, bad
     print("ok")
     """
 )
 
 
-def test_core_imports_and_runs_with_blender_modules_blocked():
-    proc = subprocess.run([sys.executable, "-c", BLOCKER], cwd=str(REPO), capture_output=True,
-                          text=True, timeout=120)
+@pytest.mark.parametrize("optional", [[], ["numba"]], ids=["with-numba", "without-numba"])
+def test_core_imports_and_runs_with_blender_modules_blocked(optional):
+    # numba is optional: blocked too, the core still imports and averages (numpy backend)
+    proc = subprocess.run([sys.executable, "-c", BLOCKER, *sorted(FORBIDDEN), *optional],
+                          cwd=str(REPO), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().endswith("ok")

@@ -227,13 +227,19 @@ def test_bad_input_is_a_clear_error():
     np.testing.assert_allclose(np.linalg.norm(r.resampled, axis=-1), 1.0, atol=1e-12)
 
 
-def test_the_start_search_has_its_own_time():
+def test_the_start_search_has_its_own_time(monkeypatch):
     from test_dba import warped_takes
 
+    from addon.core import medoid
+
+    searches = []
+    search = medoid.medoid
+    monkeypatch.setattr(medoid, "medoid", lambda *a, **kw: searches.append(1) or search(*a, **kw))
     takes = list(warped_takes(12, n_takes=5, n_bones=3))
     r = average_takes(takes, iterations=5)
+    assert searches == [1]
     assert set(r.seconds) >= {"start", "dba", "measures", "total"}
-    assert 0.0 < r.seconds["start"] < r.seconds["total"]
+    assert 0.0 <= r.seconds["start"] <= r.seconds["total"]
     assert r.seconds["total"] == pytest.approx(sum(v for k, v in r.seconds.items() if k != "total"))
     first = average_takes(takes, iterations=5, init="first")
-    assert first.seconds["start"] < 0.05  # no search
+    assert searches == [1] and "start" in first.seconds  # no search, its (near zero) time kept

@@ -1,29 +1,24 @@
-"""The page of fixed real runs, normalized, compared with a stored copy.
+"""The page of fixed real runs, normalized, compared with a copy stored in the repository.
 
-Three real results (``addon.core.average_takes`` on tiny synthetic takes: one per-bone run and
-one whole-body coarse-to-fine run; and on ``sample_bvh/``, whose takes wrap at 180 degrees) are
-rendered with fixed stage times, a fixed title and one
+Two real results (``addon.core.average_takes`` on tiny synthetic takes: one per-bone run and
+one whole-body coarse-to-fine run; the page of ``sample_bvh/`` is tested in ``test_report.py``)
+are kept in ``tests/report/snapshots/result-<name>.json`` (every array exactly, as JSON, so numpy 1
+and 2 read the same numbers) and rendered with fixed stage times, a fixed title and one
 embedded image. The only part of the page that changes from run to run, the "written <date>"
-stamp, is normalized away.
+stamp, is normalized away, and the page must equal ``snapshots/report-<name>.html``: a change
+to the report's code that changes the page fails here with the first differing lines. The
+stored results keep changes in the core out of the comparison.
 
-Always: two renders of the same result are equal once normalized (nothing else in the page
-depends on the clock or on dict or set order).
-
-With ``AVERAGE_ACTIONS_REPORT_SNAPSHOT=<folder>``: the first run stores the results (pickled)
-and their normalized pages in that folder; every later run renders the stored results again and
-compares with the stored pages, failing with the first differing lines. Store a copy before
-changing the report's code and compare after, to see exactly what the change does to the page;
-the stored results keep changes in the core out of the comparison. The folder is a scratch
-location, never part of the repository (and a pickle is only read back by the numpy it was
-written with: use one folder per environment).
+A change meant to alter the page: run with ``AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE=1`` to
+store the new pages (and results that are missing), then read the difference in ``git diff``.
 """
 from __future__ import annotations
 
 import base64
 import dataclasses
 import difflib
+import json
 import os
-import pickle
 import re
 from pathlib import Path
 
@@ -34,8 +29,7 @@ from addon.core import AverageResult, average_takes
 from addon.core.rotations import euler_to_quat
 from addon.report import render_report
 
-from report_runs import run_core, sample_files
-
+SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
 STAMP = re.compile(r"written \d{4}-\d{2}-\d{2} \d{2}:\d{2}")
 PNG = base64.b64decode(
     "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg==")
@@ -60,35 +54,62 @@ def synthetic_takes(lengths, n_bones, seed):
 
 
 def snapshot_result(name: str):
-    """``(result, orders)`` of the run ``name`` ("per-bone", "whole-body" or "sample"; None for
-    "sample" when ``sample_bvh/`` holds no takes)."""
+    """``(result, orders)`` of the run ``name`` ("per-bone" or "whole-body")."""
     if name == "per-bone":
         bones = ["Hips", "LeftUpLeg", "RightUpLeg", "Spine", "LeftArm", "Head"]
         q, roots = synthetic_takes([40, 36, 44, 38], len(bones), seed=7)
         result = average_takes(q, root_positions=roots, bone_names=bones, window=5,
                                iterations=10, take_names=[f"kick_{k}.bvh" for k in range(len(q))])
         orders = ["XYZ", "ZYX", "XYZ", "YXZ", "XYZ", "ZXY"]
-    elif name == "whole-body":
+    else:
         bones = ["Hips", "RightArm", "Tail"]
         q, roots = synthetic_takes([60, 52, 57], len(bones), seed=8)
         result = average_takes(q, root_positions=roots, bone_names=bones, mode="whole-body",
                                schedule="coarse-to-fine", iterations=14, tolerance=0.0,
                                take_names=["a.bvh", "b.bvh", "c.bvh"])
         orders = None
-    else:
-        files = sample_files()
-        if len(files) < 2:
-            return None
-        result, takes = run_core(files)
-        orders = takes[0].orders
     return dataclasses.replace(result, seconds=dict(SECONDS)), orders
 
 
-def rebuilt(result) -> AverageResult:
-    """A stored result made again through today's dataclass: fields added to AverageResult
-    since it was stored take their defaults."""
+def _encoded(value):
+    """``value`` as JSON-ready data, arrays and tuples tagged so :func:`_decoded` restores them."""
+    if isinstance(value, np.ndarray):
+        return {"__array__": value.tolist(), "dtype": value.dtype.str}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple):
+        return {"__tuple__": [_encoded(v) for v in value]}
+    if isinstance(value, list):
+        return [_encoded(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _encoded(v) for k, v in value.items()}
+    return value
+
+
+def _decoded(value):
+    if isinstance(value, list):
+        return [_decoded(v) for v in value]
+    if isinstance(value, dict):
+        if "__array__" in value:
+            return np.array(value["__array__"], dtype=np.dtype(value["dtype"]))
+        if "__tuple__" in value:
+            return tuple(_decoded(v) for v in value["__tuple__"])
+        return {k: _decoded(v) for k, v in value.items()}
+    return value
+
+
+def stored_run(path: Path):
+    """``(result, orders)`` read back from ``path``; fields added to AverageResult since it was
+    stored take their defaults."""
+    data = _decoded(json.loads(path.read_text(encoding="utf-8")))
     known = {f.name for f in dataclasses.fields(AverageResult)}
-    return AverageResult(**{k: v for k, v in vars(result).items() if k in known})
+    return AverageResult(**{k: v for k, v in data["result"].items() if k in known}), data["orders"]
+
+
+def store_run(path: Path, result: AverageResult, orders) -> None:
+    data = {"result": {f.name: getattr(result, f.name) for f in dataclasses.fields(result)},
+            "orders": orders}
+    path.write_text(json.dumps(_encoded(data), separators=(",", ":")), encoding="utf-8")
 
 
 def normalized_page(result: AverageResult, out_dir: Path, orders=None) -> str:
@@ -107,26 +128,35 @@ def test_stamp_is_the_only_varying_part(tmp_path):
     assert normalized_page(result, tmp_path, orders) == normalized_page(result, tmp_path, orders)
 
 
-@pytest.mark.parametrize("name", ["per-bone", "whole-body", "sample"])
+def test_stored_results_read_back_exactly(tmp_path):
+    result, orders = snapshot_result("per-bone")
+    store_run(tmp_path / "r.json", result, orders)
+    back, back_orders = stored_run(tmp_path / "r.json")
+    assert back_orders == orders
+    for f in dataclasses.fields(AverageResult):
+        a, b = getattr(result, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b), f.name
+        elif f.name != "paths":
+            assert a == b, f.name
+    assert all(np.array_equal(a, b) for a, b in zip(result.paths, back.paths, strict=True))
+
+
+@pytest.mark.parametrize("name", ["per-bone", "whole-body"])
 def test_page_equals_stored_copy(tmp_path, name):
-    folder = os.environ.get("AVERAGE_ACTIONS_REPORT_SNAPSHOT")
-    if not folder:
-        pytest.skip("set AVERAGE_ACTIONS_REPORT_SNAPSHOT=<folder> to store or compare pages")
-    folder = Path(folder)
-    stored, kept = folder / f"report-{name}.html", folder / f"result-{name}.pickle"
-    if not (stored.is_file() and kept.is_file()):
-        run = snapshot_result(name)
-        if run is None:
-            pytest.skip("sample_bvh/ has no takes yet (run sample_bvh/generate.py)")
-        folder.mkdir(parents=True, exist_ok=True)
-        kept.write_bytes(pickle.dumps(run))
-        result, orders = run
-        stored.write_text(normalized_page(result, tmp_path, orders), encoding="utf-8")
-        pytest.skip(f"stored {stored} and {kept.name}; run again to compare")
-    result, orders = pickle.loads(kept.read_bytes())
-    page = normalized_page(rebuilt(result), tmp_path, orders)
+    update = os.environ.get("AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE") == "1"
+    stored, kept = SNAPSHOTS / f"report-{name}.html", SNAPSHOTS / f"result-{name}.json"
+    if not kept.is_file():
+        assert update, f"{kept} is missing (AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE=1 stores it)"
+        SNAPSHOTS.mkdir(exist_ok=True)
+        store_run(kept, *snapshot_result(name))
+    result, orders = stored_run(kept)
+    page = normalized_page(result, tmp_path, orders)
+    if update:
+        stored.write_text(page, encoding="utf-8")
     old = stored.read_text(encoding="utf-8")
     if page != old:
         diff = list(difflib.unified_diff(old.splitlines(), page.splitlines(), str(stored),
                                          "now", lineterm="", n=1))
-        pytest.fail(f"{len(diff)} diff lines against {stored}:\n" + "\n".join(diff[:60]))
+        pytest.fail(f"{len(diff)} diff lines against {stored} (AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE=1"
+                    " stores the new page):\n" + "\n".join(diff[:60]))
