@@ -11,9 +11,8 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 
-from .core import average_takes
 from .core.bvh import read_bvh
-from .core.prepare import Prepared, prepare_takes
+from .core.prepare import Prepared, average_recordings
 from .core.takes import take_from_bvh
 from .inputs import InputFilesError, skeleton_difference, take_labels
 
@@ -48,20 +47,12 @@ def read_checked(inputs, fps=None):
 
 
 def average_read(inputs, datas, caught, options, *, progress=None, log=None) -> FileRun:
-    """The takes of ``datas`` prepared and averaged; ``log(message)`` gets every warning."""
+    """The takes of ``datas`` prepared and averaged (:func:`core.prepare.average_recordings`);
+    ``log(message)`` gets every warning."""
     takes = [take_from_bvh(d, name=label) for d, label in zip(datas, take_labels(inputs))]
-    prep = prepare_takes(takes, options)
-    notes = list(caught) + list(prep.warnings)
+    prep, result = average_recordings(takes, options, progress=progress)
+    notes = list(dict.fromkeys(list(caught) + list(result.warnings)))
     for msg in notes:
         if log is not None:
             log(f"warning: {msg}")
-    result = average_takes([t.quats for t in prep.takes], options.replace(fps=prep.fps),
-                           positions=prep.positions(), position_joints=prep.position_joints,
-                           fps=prep.fps, bone_names=datas[0].joint_names,
-                           take_names=[t.name for t in prep.takes], progress=progress)
-    for msg in result.warnings:
-        if log is not None:
-            log(f"warning: {msg}")
-    notes.extend(result.warnings)
-    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
-    return FileRun(datas, prep, result, list(dict.fromkeys(notes)))
+    return FileRun(datas, prep, result, notes)

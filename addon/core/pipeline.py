@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dtw as _dtw
-from .dba import dba
+from .dba import align, dba
 from .engine import Engine
 from .measures import bone_distances, measure
 from .options import AverageOptions, OptionError  # noqa: F401  (raised by validation)
@@ -25,6 +25,7 @@ from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
 from .stillness import moving_bones
+from .timemap import average_along_time_maps, time_map_window
 
 Cancelled = _dtw.Cancelled
 METRICS_SCHEMA_VERSION = 1
@@ -198,7 +199,7 @@ def _validate(takes, root_positions, bone_names, take_names):
     return arrays, roots
 
 
-def prepare_takes(takes):
+def agree_signs(takes):
     """Sign continuity along time, then every take's bones flipped to agree with the first take.
 
     Both leave the rotations unchanged (``q`` and ``-q`` are one rotation); they matter for the
@@ -296,7 +297,7 @@ def average_takes(
             raise ValueError(f"position joints {joints} must be distinct bone indices below {n_b}")
         positions = _validate_positions(positions, arrays, joints, take_names)
     lengths = [a.shape[0] for a in arrays]
-    prepared = prepare_takes(arrays)
+    prepared = agree_signs(arrays)
     n_l = max(lengths)
     resampled = np.stack([resample_nearest(a, n_l) for a in prepared])
     pos_res = None if positions is None else np.stack([resample_nearest(p, n_l) for p in positions])
@@ -322,14 +323,18 @@ def average_takes(
               progress=progress, engine=engine)
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
+    pos_avg = res.positions
+    if pos_avg is not None and opts.translation_timing == "time-map":
+        al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
+        pos_avg = average_along_time_maps(al, positions, joints, n_l, time_map_window(fps))
 
     t0 = time.perf_counter()
     raw = make_continuous(res.average, axis=0)
     smoothed = make_continuous(smooth_quaternions(raw, window), axis=0)
-    pos_smoothed = None if res.positions is None else np.stack(
-        [smooth_positions(res.positions[:, c], window) for c in range(len(joints))], axis=1)
+    pos_smoothed = None if pos_avg is None else np.stack(
+        [smooth_positions(pos_avg[:, c], window) for c in range(len(joints))], axis=1)
     root_col = joints.index(root_index) if root_index in joints else None
-    root_raw = None if root_col is None or res.positions is None else res.positions[:, root_col].copy()
+    root_raw = None if root_col is None or pos_avg is None else pos_avg[:, root_col].copy()
     root_smoothed = None if root_col is None or pos_smoothed is None else pos_smoothed[:, root_col].copy()
     root_res = None if root_col is None or pos_res is None else pos_res[:, :, root_col].copy()
     seconds["smoothing"] = time.perf_counter() - t0
@@ -375,7 +380,7 @@ def average_takes(
         bone_mean=m.bone_mean, bone_std=m.bone_std, bone_mean_raw=mean_raw, bone_std_raw=std_raw,
         whole_body_distance=m.whole_body_distance, paths=m.paths, spread_deg=m.spread_deg,
         seconds=seconds, settings=settings_out, initial_take=res.initial_take,
-        positions_raw=res.positions, positions_smoothed=pos_smoothed, position_joints=joints,
+        positions_raw=pos_avg, positions_smoothed=pos_smoothed, position_joints=joints,
         fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
         moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
         played=played, played_positions=played_pos,

@@ -13,7 +13,9 @@
 4. the joints whose translation is averaged: those with position channels in every take (a
    joint with position channels in some takes only is reported and keeps the lead take's).
 
-Every step that changes something says so in ``warnings``.
+Every step that changes something says so in ``warnings``. :func:`average_recordings` is
+the one computation of every path (the numpy command line, the Blender batch, the sidebar):
+these steps, then :func:`pipeline.average_takes` (average and measure).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from . import heading, posefix, timebase
 from .options import AverageOptions
+from .pipeline import average_takes
 
 
 @dataclass
@@ -36,6 +39,13 @@ class Prepared:
     up: str | None
     warnings: list = field(default_factory=list)
     trimmed: dict = field(default_factory=dict)  # take name -> (leading, trailing) frames
+    sources: list = field(default_factory=list)  # per take (T_k',) its own frame of every frame
+
+    def source_paths(self, paths) -> list:
+        """Warping paths ``(n, 2)`` [average frame, prepared take frame] with the take's column
+        in the take's own frames (before trimming and resampling)."""
+        return [np.column_stack([p[:, 0], s[p[:, 1]]]) for p, s in
+                zip((np.asarray(p, dtype=np.int64) for p in paths), self.sources)]
 
     def positions(self):
         """Per take ``(T, P, 3)`` translations of the position joints (None when there are none)."""
@@ -65,10 +75,11 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
     options : AverageOptions
         ``keep_pose_frames``, ``resample_fps``, ``align_heading`` and ``up`` are used.
     """
-    opts = (options or AverageOptions()).validated()
+    opts = options or AverageOptions()
     warnings = []
     out = list(takes)
     trimmed = {}
+    sources = [np.arange(t.n_frames) for t in out]
     if not opts.keep_pose_frames:
         for k, t in enumerate(out):
             if t.n_frames < 4:
@@ -76,6 +87,7 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
             lead, trail, _reason = posefix.detect_pose_frames(t.quats, t.positions, t.fps)
             if lead or trail:
                 out[k] = posefix.trim(t, lead, trail)
+                sources[k] = sources[k][lead:t.n_frames - trail]
                 trimmed[t.name] = (int(lead), int(trail))
                 parts = [f"{n} {w} frame{'s' if n > 1 else ''}" for n, w in ((lead, "first"), (trail, "last")) if n]
                 warnings.append(f"{t.name}: trimmed its {' and '.join(parts)} (a rest or T-pose; "
@@ -89,6 +101,8 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
                 q, p = timebase.resample_to_rate(t.quats, t.positions, r, fps)
                 root = None if t.root_positions is None else p[:, 0].copy()
                 out[k] = replace(t, quats=q, positions=p, root_positions=root, fps=fps)
+                own = np.rint(np.arange(q.shape[0]) * r / fps).astype(np.int64)
+                sources[k] = sources[k][np.minimum(own, len(sources[k]) - 1)]
                 changed.append(f"{t.name} ({r:g} fps)")
         warnings.append(f"resampled {', '.join(changed[:5])}{' ...' if len(changed) > 5 else ''} "
                         f"to {fps:g} fps")
@@ -104,7 +118,34 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
             raise
         warnings.append(f"headings not checked: {exc}")
     joints = _position_joints(out, warnings)
-    return Prepared(out, float(fps), joints, up, warnings, trimmed)
+    return Prepared(out, float(fps), joints, up, warnings, trimmed, sources)
+
+
+def average_recordings(takes, options: AverageOptions, *, progress=None, should_stop=None):
+    """The takes prepared (:func:`prepare_takes`), averaged and measured
+    (:func:`pipeline.average_takes`) with every position joint's translation.
+
+    Parameters
+    ----------
+    takes : list of :class:`takes.Take`
+        The lead take first, all on one skeleton (joint 0 the root).
+    options : AverageOptions (validated)
+    progress, should_stop : see :func:`pipeline.average_takes`.
+
+    Returns
+    -------
+    prep : Prepared
+    result : AverageResult
+        Its ``warnings`` start with the preparation's; its frame rate is ``prep.fps``.
+    """
+    prep = prepare_takes(takes, options)
+    result = average_takes([t.quats for t in prep.takes], options.replace(fps=prep.fps),
+                           positions=prep.positions(), position_joints=prep.position_joints,
+                           fps=prep.fps, bone_names=list(takes[0].bones),
+                           take_names=[t.name for t in prep.takes], progress=progress,
+                           should_stop=should_stop)
+    result.warnings[:0] = prep.warnings  # the report shows every note on the takes
+    return prep, result
 
 
 def bone_positions_for_writing(result, n_joints: int):

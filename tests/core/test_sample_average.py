@@ -18,7 +18,7 @@ from addon.core import average_takes
 from addon.core.bvh import read_bvh
 from addon.core.dba import align
 from addon.core.dtw import normalized_distance
-from addon.core.pipeline import prepare_takes
+from addon.core.pipeline import agree_signs
 from addon.core.resample import resample_nearest
 from addon.core.takes import take_from_bvh
 
@@ -51,7 +51,7 @@ def test_average_is_closer_to_the_template_than_the_takes(sample, mode):
     result = average_takes([t.quats for t in takes], root_positions=[t.root_positions for t in takes],
                            mode=mode, bone_names=takes[0].bones)
     n_l = result.frames
-    prepared = prepare_takes([template.quats] + [t.quats for t in takes])
+    prepared = agree_signs([template.quats] + [t.quats for t in takes])
     tmpl = prepared[0]
     takes_res = result.resampled
     avg = result.smoothed[None]
