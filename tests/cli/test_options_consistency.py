@@ -4,7 +4,7 @@ tests/blender/test_properties.py)."""
 import pytest
 
 from addon import cli
-from addon.core.options import AverageOptions, OptionError, RenderOptions, settings_of
+from addon.core.options import AverageOptions, CompareOptions, OptionError, RenderOptions, settings_of
 
 
 def _actions():
@@ -69,7 +69,7 @@ def test_paper_flag_gives_the_papers_settings(tmp_path):
     assert cli.options_from_args(args)[0] == AverageOptions.paper(iterations=7).validated()
 
 
-def test_readme_shows_the_settings_as_declared():
+def test_settings_doc_shows_the_settings_as_declared():
     import importlib.util
     from pathlib import Path
 
@@ -77,8 +77,12 @@ def test_readme_shows_the_settings_as_declared():
     spec = importlib.util.spec_from_file_location("settings_table", root / "tools" / "settings_table.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    readme = (root / "README.md").read_text(encoding="utf-8")
-    assert mod.tables() in readme, "README's settings tables differ: paste `python tools/settings_table.py`"
+    doc = (root / "docs" / "SETTINGS.md").read_text(encoding="utf-8")
+    assert mod.in_doc(doc) == mod.tables(), \
+        "docs/SETTINGS.md's settings tables differ: run `python tools/settings_table.py --write`"
+    for cls in (AverageOptions, RenderOptions, CompareOptions):
+        for name, (s, _default, _kind) in settings_of(cls).items():
+            assert f"| {s.help} |" in doc, name  # every declared setting has its row
 
 
 def test_usage_errors_are_one_line_and_help_shows_ranges(capsys):
