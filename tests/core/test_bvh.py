@@ -395,6 +395,17 @@ def test_missing_root(tmp_path):
     expect_error(write(tmp_path, text), 2, "ROOT")
 
 
+def test_two_root_hierarchies_name_the_second_root(tmp_path):
+    # a second skeleton (distinct names, its values on every frame): one line naming the file
+    # and the second ROOT's line, not an error later from the skeleton's parents
+    second = "ROOT Prop\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n}\n"
+    hierarchy, motion = SMALL.split("MOTION\n")
+    frames = motion.splitlines()
+    text = hierarchy + second + "MOTION\n" + "\n".join(frames[:2] + [ln + " 0 0 0" for ln in frames[2:]]) + "\n"
+    err = expect_error(write(tmp_path, text), line_of(text, "ROOT Prop"), "second ROOT", "one skeleton")
+    assert err.reason.endswith("(ROOT 'Hips' on line 2)"), err.reason
+
+
 def test_missing_motion(tmp_path):
     text = SMALL.split("MOTION")[0]
     expect_error(write(tmp_path, text), len(text.splitlines()), "MOTION")

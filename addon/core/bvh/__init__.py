@@ -45,8 +45,9 @@ What is rejected (each with the line)
   its line), ``CHANNELS`` (count, then that many known, distinct channel names), ``End Site``
   blocks, unbalanced braces, a missing ``MOTION``, ``Frames:`` or ``Frame Time:`` line, and
   the file ending (truncated) anywhere in them.
-- Duplicate joint names (the message gives both lines), joint names longer than 1000 bytes or
-  with control characters, more than 6 channels, a hierarchy without any channel.
+- A second ``ROOT`` (a file holds one skeleton), duplicate joint names (the message gives
+  both lines), joint names longer than 1000 bytes or with control characters, more than 6
+  channels, a hierarchy without any channel.
 - Numbers that are not plain ASCII decimals: ``nan``, ``inf``, ``1,5``, ``--1``, ``0x10``,
   ``1_0``, Unicode digits such as ``²`` or ``٥``; counts (``Frames:``, ``CHANNELS``) must be
   ASCII digits too.
@@ -64,7 +65,6 @@ array, and about 1 MiB of text at a time); a garbage file fails on its first tok
 """
 
 from .model import (
-    _CANONICAL_CHANNELS,
     DEFAULT_FPS,
     MAX_ABS_VALUE,
     MAX_FPS,
@@ -78,7 +78,7 @@ from .model import (
     BvhWarning,
 )
 from .reader import read_bvh
-from .writer import _depth_first, _fmt, _hierarchy_lines, write_bvh
+from .writer import write_bvh
 
 __all__ = [
     "BvhError",

@@ -360,11 +360,14 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
                 )
             break
         upper = token.text.upper()
-        if not stack:  # between roots
+        if not stack:  # before the root, or after it closed
+            if token.text == b"}":
+                raise tok.error(token.line, "unbalanced braces: '}' without a matching '{'")
             if upper != b"ROOT":
-                if token.text == b"}":
-                    raise tok.error(token.line, "unbalanced braces: '}' without a matching '{'")
                 raise tok.error(token.line, f"expected ROOT or MOTION, found {token.quoted()}")
+            if joints:
+                raise tok.error(token.line, f"a second ROOT: a file holds one skeleton (ROOT "
+                                            f"{_name(joints[0].name)} on line {first_line[joints[0].name]})")
             tok.take()
             joint, open_line = _joint_header(tok, token, -1, first_line)
             stack.append((len(joints), open_line))
