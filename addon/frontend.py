@@ -23,7 +23,7 @@ def _arg_type(name, s, kind):
 
     def parse(text):
         try:
-            value = int(text) if kind == "int" else float(text)
+            value = text if kind == "str" else int(text) if kind == "int" else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"expected {'a whole number' if kind == 'int' else 'a number'}, got {text[:40]!r}")

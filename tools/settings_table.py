@@ -36,8 +36,9 @@ def _flag(name, s, default) -> str:
 
 def table(cls) -> str:
     rows = ["| setting | panel | default | allowed | meaning |", "| --- | --- | --- | --- | --- |"]
-    for name, (s, default, _kind) in settings_of(cls).items():
-        allowed = ", ".join(f"`{v}`" for v in s.values) if s.choices else (s.describe_range() or "on / off")
+    for name, (s, default, kind) in settings_of(cls).items():
+        other = "text" if str(kind).startswith("str") else "on / off"
+        allowed = ", ".join(f"`{v}`" for v in s.values) if s.choices else (s.describe_range() or other)
         unit = f" {s.unit}" if s.unit and not s.choices and default is not None and not isinstance(default, bool) else ""
         panel = (s.label + (" (Advanced)" if s.advanced else "")) if s.panel else "-"
         rows.append(f"| {_flag(name, s, default) or name} | {panel} | {_default(s, default)}{unit} | "

@@ -189,7 +189,8 @@ class AverageOptions(_Options):
     @classmethod
     def paper(cls, **changes) -> "AverageOptions":
         return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
-                   align_heading=False).replace(**changes)
+                   align_heading=False, translation_timing="aligned-frames",
+                   feet="off").replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -252,6 +253,23 @@ class AverageOptions(_Options):
              "to the others frame by frame; every bone keeps the closest fit (each start adds a run)")
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
+    translation_timing: str = setting(
+        "time-map", label="Translation Timing", advanced=True, choices=(
+            ("time-map", "Time Map", "Every take's locations sampled along a smooth, non-decreasing "
+                                     "time map from its warping path: a path without steps"),
+            ("aligned-frames", "Aligned Frames", "The mean of the take frames aligned to each frame "
+                                                 "(as the rotations; steps where a take lingers)"),
+        ), help="how the joints' locations are averaged over the takes")
+    feet: str = setting(
+        "off", label="Keep Feet Planted", choices=(
+            ("lock", "Lock", "Feet in contact stay on one spot: the legs solved by two-bone IK, "
+                             "the hips lowered where a leg is short"),
+            ("off", "Off", "The feet as averaged"),
+        ), help="whether the average's feet stay where they touch the floor")
+    foot_joints: str | None = setting(
+        None, label="Foot Joints", optional=True, panel=False,
+        none_label="joints named foot, toe, ankle or heel",
+        help="comma-separated names of the joints that touch the floor")
     tempo: str = setting(
         "longest", label="Tempo", panel=False, choices=(
             ("longest", "Longest Take", "The average lasts as long as the longest take (the paper)"),

@@ -25,7 +25,7 @@ from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
 from .stillness import moving_bones
-from .timemap import average_along_time_maps, time_map_window
+from .timemap import average_along_time_maps, take_time_maps, time_map_window
 
 Cancelled = _dtw.Cancelled
 METRICS_SCHEMA_VERSION = 1
@@ -326,7 +326,8 @@ def average_takes(
     pos_avg = res.positions
     if pos_avg is not None and opts.translation_timing == "time-map":
         al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
-        pos_avg = average_along_time_maps(al, positions, joints, n_l, time_map_window(fps))
+        maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving_bones(resampled)))
+        pos_avg = average_along_time_maps(maps, positions)
 
     t0 = time.perf_counter()
     raw = make_continuous(res.average, axis=0)
