@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .atomic import replacing
 from .dba import align
 from .resample import nearest_indices
 from .rotations import EULER_ORDERS, make_continuous, quat_angle, quat_to_euler, quat_to_matrix
@@ -197,24 +198,29 @@ def _shift_near(curve: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 def euler_near(q, reference_euler, order: str) -> np.ndarray:
     """Euler angles (radians, (L, 3)) of ``q`` (L, 4), continuous in time, on the Euler branch
-    and whole turn nearest ``reference_euler`` (L, 3): what to draw beside the reference curve."""
+    and whole turn nearest ``reference_euler`` (L, 3): what to draw beside the reference curve.
+    Many curves at once: ``q`` (L, N, 4) and ``reference_euler`` (L, N, 3), each on its own."""
     e = np.unwrap(quat_to_euler(q, order, continuous=True), axis=0)
     a = _shift_near(e, reference_euler)
     b = _shift_near(_alternative(e, order), reference_euler)
     # switch branch only for a clear gain (0.5 degree mean) so ordinary curves keep their angles
-    if np.mean(np.abs(b - reference_euler)) < np.mean(np.abs(a - reference_euler)) - np.radians(0.5):
-        return b
-    return a
+    gain = np.mean(np.abs(a - reference_euler), axis=(0, -1)) - np.mean(np.abs(b - reference_euler), axis=(0, -1))
+    return np.where(np.reshape(gain > np.radians(0.5), np.shape(gain) + (1,)), b, a)
 
 
 def euler_curves(q, orders) -> np.ndarray:
     """Continuous Euler angles (radians) ``(L, B, 3)`` of ``q`` (L, B, 4), bone ``b`` in
-    ``orders[b]``."""
+    ``orders[b]`` (the bones of one order converted together)."""
     q = np.asarray(q, dtype=np.float64)
     out = np.empty(q.shape[:2] + (3,))
-    for b in range(q.shape[1]):
-        out[:, b] = np.unwrap(quat_to_euler(q[:, b], orders[b], continuous=True), axis=0)
+    for order, idx in _by_order(orders):
+        out[:, idx] = np.unwrap(quat_to_euler(q[:, idx], order, continuous=True), axis=0)
     return out
+
+
+def _by_order(orders) -> list:
+    """``[(order, bone indices)]``: the bones of every Euler order."""
+    return [(o, np.array([b for b, x in enumerate(orders) if x == o])) for o in sorted(set(orders))]
 
 
 # --------------------------------------------------------------------------- building
@@ -353,10 +359,12 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
 
     e_avg = euler_curves(avg, orders)
     e_takes = np.empty((n_k, n_l, n_b, 3))
-    for k in range(n_k):
-        retimed = takes[k, middle[k]]  # (L, B, 4)
-        for b in range(n_b):
-            e_takes[k, :, b] = euler_near(retimed[:, b], e_avg[:, b], orders[b])
+    retimed = takes[np.arange(n_k)[:, None], middle]  # (K, L, B, 4)
+    for order, idx in _by_order(orders):  # every take and bone of one order at once
+        q = np.moveaxis(retimed[:, :, idx], 0, 1).reshape(n_l, n_k * len(idx), 4)
+        ref = np.broadcast_to(e_avg[:, None, idx], (n_l, n_k, len(idx), 3)).reshape(n_l, -1, 3)
+        e = euler_near(q, ref, order).reshape(n_l, n_k, len(idx), 3)
+        e_takes[:, :, idx] = np.moveaxis(e, 1, 0)
     e_mean, e_std = _mean_std(np.degrees(e_takes))
 
     settings["per_bone"] = bool(per_bone)
@@ -415,14 +423,8 @@ def save_reference(path, ref: Reference) -> str:
         if value is not None:
             kind = KEYS[key][1]
             arrays[key] = np.asarray(value, dtype=np.int64 if kind == "i" else np.float64)
-    tmp = path + ".part"
-    try:
-        with open(tmp, "wb") as fh:  # a file object: numpy adds no suffix
-            np.savez_compressed(fh, **arrays)
-        os.replace(tmp, path)  # a reader never sees half a file
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    with replacing(path) as fh:  # a file object: numpy adds no suffix; a reader never sees half a file
+        np.savez_compressed(fh, **arrays)
     return path
 
 
