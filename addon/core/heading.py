@@ -27,6 +27,8 @@ import re
 
 import numpy as np
 
+from .kinematics import forward_kinematics, rest_positions, world_positions  # noqa: F401
+from .kinematics import local_translations as _take_positions
 from .rotations import make_continuous, quat_multiply, quat_to_matrix
 from .takes import take_from_bvh
 
@@ -57,80 +59,6 @@ TRAVEL_SHARE = 0.5
 
 _HEAD = ("head",)
 _HIPS = ("hips", "pelvis")
-
-
-# ============================================================================================
-# Kinematics
-# ============================================================================================
-
-
-def forward_kinematics(parents, quats, positions):
-    """World positions and rotations of every joint.
-
-    Parameters
-    ----------
-    parents : sequence of int, ``(J,)``
-        Parent index of every joint (-1 for a root); parents come before their children.
-    quats : array ``(T, J, 4)``
-        Local rotations (w, x, y, z).
-    positions : array ``(T, J, 3)`` or ``(J, 3)``
-        Local translations (the joint's position in its parent's frame).
-
-    Returns
-    -------
-    world_positions : ndarray ``(T, J, 3)``
-    world_rotations : ndarray ``(T, J, 4)``
-    """
-    q = np.asarray(quats, dtype=np.float64)
-    if q.ndim != 3 or q.shape[-1] != 4:
-        raise ValueError(f"quats must be (frames, joints, 4), got shape {q.shape}")
-    n_t, n_j = q.shape[:2]
-    p = np.asarray(positions, dtype=np.float64)
-    if p.ndim == 2:
-        p = np.broadcast_to(p, (n_t,) + p.shape)
-    if p.shape != (n_t, n_j, 3):
-        raise ValueError(f"positions must be ({n_t}, {n_j}, 3) or ({n_j}, 3), got shape {p.shape}")
-    parents = [int(x) for x in parents]
-    if len(parents) != n_j:
-        raise ValueError(f"{len(parents)} parents for {n_j} joints")
-    world_p = np.empty((n_t, n_j, 3))
-    world_q = np.empty((n_t, n_j, 4))
-    for j, par in enumerate(parents):
-        if par < 0:
-            world_q[:, j] = q[:, j]
-            world_p[:, j] = p[:, j]
-        else:
-            if par >= j:
-                raise ValueError(f"joint {j}'s parent {par} does not come before it")
-            world_q[:, j] = quat_multiply(world_q[:, par], q[:, j])
-            m = quat_to_matrix(world_q[:, par])
-            world_p[:, j] = world_p[:, par] + np.einsum("tij,tj->ti", m, p[:, j])
-    return world_p, world_q
-
-
-def _take_positions(take) -> np.ndarray:
-    if take.positions is not None:
-        return np.asarray(take.positions, dtype=np.float64)
-    if take.offsets is not None:
-        return np.broadcast_to(np.asarray(take.offsets, dtype=np.float64), take.quats.shape[:2] + (3,))
-    raise ValueError(f"take {take.name!r} has neither positions nor offsets")
-
-
-def world_positions(take, frames=None) -> np.ndarray:
-    """World positions ``(T', J, 3)`` of a :class:`takes.Take`'s joints at ``frames`` (default: all)."""
-    q = np.asarray(take.quats, dtype=np.float64)
-    p = _take_positions(take)
-    if frames is not None:
-        q, p = q[frames], p[frames]
-    return forward_kinematics(take.parents, q, p)[0]
-
-
-def rest_positions(parents, offsets) -> np.ndarray:
-    """World positions ``(J, 3)`` of the rest pose (every rotation the identity) from the offsets."""
-    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
-    ident = np.zeros((1, offsets.shape[0], 4))
-    ident[..., 0] = 1.0
-    return forward_kinematics(parents, ident, offsets)[0][0]
 
 
 # ============================================================================================

@@ -22,10 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kinematics
 from .atomic import replacing
 from .dba import align
 from .resample import nearest_indices
-from .rotations import EULER_ORDERS, make_continuous, quat_angle, quat_to_euler, quat_to_matrix
+from .rotations import EULER_ORDERS, make_continuous, quat_angle, quat_to_euler
 
 SCHEMA_VERSION = 1
 
@@ -159,22 +160,13 @@ def forward_kinematics(quats, parents, offsets, root_positions=None) -> np.ndarr
         raise ValueError(f"offsets must be ({n_b}, 3), got shape {off.shape}")
     if par[0] != -1 or np.any(par[1:] < 0) or np.any(par[1:] >= np.arange(1, n_b)):
         raise ValueError("parents must list the root first (-1) and every parent before its children")
-    rot = quat_to_matrix(q)  # (L, B, 3, 3)
-    world = np.empty_like(rot)
-    pos = np.empty((n_l, n_b, 3))
-    if root_positions is None:
-        pos[:, 0] = off[0]
-    else:
+    pos = np.repeat(off[None], n_l, axis=0)
+    if root_positions is not None:
         r = np.asarray(root_positions, dtype=np.float64)
         if r.shape != (n_l, 3):
             raise ValueError(f"root positions must be ({n_l}, 3), got shape {r.shape}")
         pos[:, 0] = r
-    world[:, 0] = rot[:, 0]
-    for b in range(1, n_b):
-        p = par[b]
-        world[:, b] = world[:, p] @ rot[:, b]
-        pos[:, b] = pos[:, p] + world[:, p] @ off[b]
-    return pos
+    return kinematics.forward_kinematics(par, q, pos)[0]
 
 
 # --------------------------------------------------------------------------- Euler display

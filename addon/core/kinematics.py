@@ -1,0 +1,86 @@
+"""Forward kinematics: world positions and rotations of every joint per frame.
+
+Conventions as in :class:`takes.Take`: quaternions ``(w, x, y, z)``, each joint's rotation in its
+parent's frame; a joint's translation is its position in its parent's frame (a root's: the
+world). A joint's world position is its parent's plus the parent's world rotation applied to
+its translation; its world rotation is the parent's times its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import quat_multiply, quat_to_matrix
+
+__all__ = ["forward_kinematics", "local_translations", "world_positions", "rest_positions"]
+
+
+def forward_kinematics(parents, quats, positions):
+    """World positions and rotations of every joint.
+
+    Parameters
+    ----------
+    parents : sequence of int, ``(J,)``
+        Parent index of every joint (-1 for a root); parents come before their children.
+    quats : array ``(T, J, 4)``
+        Local rotations (w, x, y, z).
+    positions : array ``(T, J, 3)`` or ``(J, 3)``
+        Local translations (the joint's position in its parent's frame).
+
+    Returns
+    -------
+    world_positions : ndarray ``(T, J, 3)``
+    world_rotations : ndarray ``(T, J, 4)``
+    """
+    q = np.asarray(quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4:
+        raise ValueError(f"quats must be (frames, joints, 4), got shape {q.shape}")
+    n_t, n_j = q.shape[:2]
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim == 2:
+        p = np.broadcast_to(p, (n_t,) + p.shape)
+    if p.shape != (n_t, n_j, 3):
+        raise ValueError(f"positions must be ({n_t}, {n_j}, 3) or ({n_j}, 3), got shape {p.shape}")
+    parents = [int(x) for x in parents]
+    if len(parents) != n_j:
+        raise ValueError(f"{len(parents)} parents for {n_j} joints")
+    world_p = np.empty((n_t, n_j, 3))
+    world_q = np.empty((n_t, n_j, 4))
+    for j, par in enumerate(parents):
+        if par < 0:
+            world_q[:, j] = q[:, j]
+            world_p[:, j] = p[:, j]
+        else:
+            if par >= j:
+                raise ValueError(f"joint {j}'s parent {par} does not come before it")
+            world_q[:, j] = quat_multiply(world_q[:, par], q[:, j])
+            m = quat_to_matrix(world_q[:, par])
+            world_p[:, j] = world_p[:, par] + np.einsum("tij,tj->ti", m, p[:, j])
+    return world_p, world_q
+
+
+def local_translations(take) -> np.ndarray:
+    """``(T, J, 3)`` every joint's translation in its parent's frame: the take's positions, or
+    its offsets (constant) for a take built without positions."""
+    if take.positions is not None:
+        return np.asarray(take.positions, dtype=np.float64)
+    if take.offsets is not None:
+        return np.broadcast_to(np.asarray(take.offsets, dtype=np.float64), take.quats.shape[:2] + (3,))
+    raise ValueError(f"take {take.name!r} has neither positions nor offsets")
+
+
+def world_positions(take, frames=None) -> np.ndarray:
+    """World positions ``(T', J, 3)`` of a :class:`takes.Take`'s joints at ``frames`` (default: all)."""
+    q = np.asarray(take.quats, dtype=np.float64)
+    p = local_translations(take)
+    if frames is not None:
+        q, p = q[frames], p[frames]
+    return forward_kinematics(take.parents, q, p)[0]
+
+
+def rest_positions(parents, offsets) -> np.ndarray:
+    """World positions ``(J, 3)`` of the rest pose (every rotation the identity) from the offsets."""
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
+    ident = np.zeros((1, offsets.shape[0], 4))
+    ident[..., 0] = 1.0
+    return forward_kinematics(parents, ident, offsets)[0][0]
