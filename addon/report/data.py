@@ -14,6 +14,7 @@ import numpy as np
 from ..core.pipeline import AverageResult
 from . import euler as _euler
 from .format import finite
+from .groups import group_bones
 
 WORST_COUNT = 3
 
@@ -70,6 +71,7 @@ class ReportData:
     mean_deviation: float | None  # mean of spread_deg over frames and bones
     warnings: tuple = ()  # the run's warnings (pose frames, rates, headings, outlier takes, ...)
     outliers: tuple = ()  # indices of takes far from the others
+    groups: tuple = ()  # (body part, [bone indices]) in groups.GROUPS order, every bone once
 
     @property
     def K(self) -> int:
@@ -148,6 +150,7 @@ class ReportData:
             spread_deg=spread, bone_deviation=bone_dev, mean_deviation=mean_dev,
             warnings=tuple(str(w) for w in result.warnings),
             outliers=tuple(int(k) for k in result.outlier_takes),
+            groups=tuple(group_bones(bones, result.parents)),
         )
 
     @property

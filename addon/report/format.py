@@ -4,7 +4,7 @@
 - DTW costs: six significant digits, ``f"{value:.6g}"``;
 - times: seconds with three decimals, ``f"{value:.3f}"``;
 - angles: degrees with one decimal, ``f"{value:.1f}"``;
-- a missing (None) or non-finite value: ``NA``;
+- a missing (None) or non-finite value: ``NA``; a value that rounds to zero: no minus sign;
 - the exact value of a number, for its element's ``data-v`` attribute: ``repr(float(value))``,
   empty when missing.
 """
@@ -29,9 +29,17 @@ def finite(v) -> bool:
         return False
 
 
+def _fixed(v, decimals: int, scale: float = 1.0) -> str:
+    """``v * scale`` with ``decimals`` decimals, never ``-0.000`` ("n/a" if missing)."""
+    if not finite(v):
+        return NA
+    s = f"{float(v) * scale:.{decimals}f}"
+    return s[1:] if s.startswith("-") and not s.strip("-0.") else s
+
+
 def fmt_e3(v) -> str:
-    """A normalized distance as shown: x 10^3, three decimals ("n/a" if missing)."""
-    return f"{float(v) * 1e3:.3f}" if finite(v) else NA
+    """A normalized distance as shown: x 10^3, three decimals."""
+    return _fixed(v, 3, 1e3)
 
 
 def fmt_cost(v) -> str:
@@ -41,12 +49,12 @@ def fmt_cost(v) -> str:
 
 def fmt_seconds(v) -> str:
     """A time in seconds: three decimals."""
-    return f"{float(v):.3f}" if finite(v) else NA
+    return _fixed(v, 3)
 
 
 def fmt_deg(v) -> str:
     """An angle in degrees: one decimal."""
-    return f"{float(v):.1f}" if finite(v) else NA
+    return _fixed(v, 1)
 
 
 def data_value(v) -> str:

@@ -1,4 +1,10 @@
-"""Body parts of bones by their names, for grouping the report's per-bone plots and tables."""
+"""Body parts of bones, for grouping the report's per-bone plots and tables.
+
+A bone's name says where a limb starts (``LeftUpLeg``, ``RightShoulder``); the hierarchy, when
+known, says the rest: every bone below a leg's or an arm's first bone belongs to that limb
+(``LeftToePinky`` under ``LeftFoot`` is in the left leg), and bones below the spine and head
+that start no limb (eyes, jaw) stay with the spine and head.
+"""
 from __future__ import annotations
 
 import re
@@ -8,7 +14,8 @@ _CENTRE = ("hip", "pelvis", "root", "spine", "chest", "torso", "neck", "head", "
            "waist", "jaw", "belly", "back")
 _ARM = ("shoulder", "clavicle", "collar", "arm", "elbow", "hand", "wrist", "finger", "thumb",
         "index", "middle", "ring", "pinky", "little")
-_LEG = ("thigh", "upleg", "leg", "knee", "shin", "calf", "foot", "toe", "ankle", "heel")
+_FOOT = ("toe", "foot", "ankle", "heel")  # a leg's even beside a finger word (``PinkyToe1``)
+_LEG = ("thigh", "upleg", "leg", "knee", "shin", "calf", "hip") + _FOOT
 
 
 def _side(name: str):
@@ -26,21 +33,41 @@ def _side(name: str):
 
 
 def bone_group(name: str) -> str:
-    """The body part of a bone by its name (one of ``GROUPS``), "Other" when nothing matches."""
+    """The body part of a bone by its name alone (one of ``GROUPS``), "Other" when nothing
+    matches."""
     low = name.lower()
     side = _side(name)
-    if side and any(w in low for w in _LEG + ("hip",)) and not any(w in low for w in _ARM):
+    has = lambda words: any(w in low for w in words)  # noqa: E731
+    if side and (has(_FOOT) or has(_LEG) and not has(_ARM)):
         return f"{side} leg"
-    if side and any(w in low for w in _ARM):
+    if side and has(_ARM):
         return f"{side} arm"
-    if any(w in low for w in _CENTRE):
-        return "Spine and head"
-    return "Other"
+    return "Spine and head" if has(_CENTRE) else "Other"
 
 
-def group_bones(names) -> list:
-    """``[(group, [bone indices])]`` in ``GROUPS`` order, empty groups left out."""
-    by = {g: [] for g in GROUPS}
-    for i, n in enumerate(names):
-        by[bone_group(str(n))].append(i)
-    return [(g, by[g]) for g in GROUPS if by[g]]
+def group_bones(names, parents=None) -> list:
+    """``[(group, [bone indices])]`` in ``GROUPS`` order, empty groups left out.
+
+    ``parents`` (optional, ``(B,)``): every bone's parent index, -1 for a root. A bone below an
+    arm or a leg is in that limb; below the spine and head, a bone whose name starts no limb is
+    in the spine and head; without ``parents`` every bone goes by its name (:func:`bone_group`).
+    """
+    names = [str(n) for n in names]
+    n = len(names)
+    groups: list = [None] * n
+
+    def above(j):
+        p = -1 if parents is None else int(parents[j])
+        return p if 0 <= p < n and p != j else None
+
+    for i in range(n):
+        chain, seen = [i], {i}  # i and its ancestors not grouped yet, nearest first
+        while (p := above(chain[-1])) is not None and groups[p] is None and p not in seen:
+            chain.append(p)
+            seen.add(p)
+        for j in reversed(chain):
+            p = above(j)
+            up = None if p is None else groups[p]
+            own = bone_group(names[j])
+            groups[j] = up if up in GROUPS[1:5] or (own == "Other" and up is not None) else own
+    return [(g, [i for i, x in enumerate(groups) if x == g]) for g in GROUPS if g in groups]

@@ -45,7 +45,8 @@ background:#eef1f5}
 .notice{border-radius:8px;padding:10px 14px;margin:0 0 14px;border:1px solid}
 .notice.bad{background:var(--badbg);border-color:#fecdca;color:var(--bad)}
 .notice.warn{background:var(--warnbg);border-color:#fedf89;color:var(--warn)}
-.two{display:grid;grid-template-columns:minmax(0,1fr) minmax(0,1fr);gap:16px;align-items:start}
+.two{display:grid;grid-template-columns:minmax(min-content,1fr) minmax(0,1fr);gap:16px;
+align-items:start}
 .two>section{margin:0}
 .stack>section{margin:0 0 16px}
 table{border-collapse:collapse;width:100%;font-variant-numeric:tabular-nums}

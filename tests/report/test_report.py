@@ -503,6 +503,8 @@ def test_long_takes_are_decimated_but_keep_no_jumps(tmp_path):
     ("thigh_l", "Left leg"), ("upperarm_r", "Right arm"), ("hand.L", "Left arm"),
     ("foot.R", "Right leg"), ("LHipJoint", "Left leg"), ("RClavicle", "Right arm"),
     ("pelvis", "Spine and head"), ("Tail", "Other"), ("prop", "Other"),
+    ("LeftToePinky", "Left leg"), ("RightRingToe1", "Right leg"), ("LeftIndexToe1", "Left leg"),
+    ("LeftHandIndex1", "Left arm"),
 ])
 def test_bone_groups(name, group):
     assert bone_group(name) == group

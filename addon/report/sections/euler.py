@@ -2,12 +2,13 @@
 and the smoothed average against the frames of the average, grouped by body part."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from .. import euler as _curves
 from ..data import ReportData
 from ..format import data_value, esc, fmt_e3
-from ..groups import group_bones
 from ..svg import TAKE_COLOURS, Frame, coord, decimate_index, fmt_tick, nice_ticks
 from ..thin import thin_lines
 
@@ -90,12 +91,43 @@ def _plot(d: ReportData, b: int, axis: str, series: list, keep: list, xs: np.nda
            fr.axes([], ticks_y, ylabel=f"{axis} (\u00b0)", x_ref=X_AXIS_ID)]
     for k in range(K):
         colour_k = TAKE_COLOURS[k % len(TAKE_COLOURS)]
-        out.append(fr.polylines(xs[keep[k]].tolist(), series[k][keep[k]], "take", d.takes[k],
-                                max_jump=MAX_JUMP, extra=f' data-take="{k}" stroke="{colour_k}"'))
+        out.append(_lines(fr, xs[keep[k]], series[k][keep[k]], "take", d.takes[k],
+                          f' data-take="{k}" stroke="{colour_k}"'))
     for s, cls, title in ((K, "raw", "raw DBA average"), (K + 1, "smooth", "smoothed average")):
-        out.append(fr.polylines(xs[keep[s]].tolist(), series[s][keep[s]], cls, title,
-                                max_jump=MAX_JUMP))
+        out.append(_lines(fr, xs[keep[s]], series[s][keep[s]], cls, title))
     out.append("</svg>")
+    return "".join(out)
+
+
+_ZERO = re.compile(r"(?<![^ ,])-?0\.0(?![^ ,])")  # a coordinate "0.0" or "-0.0"
+_POINT_ZERO = re.compile(r"\.0(?![^ ,])")  # a coordinate's trailing ".0"
+
+
+def _points(px: np.ndarray, py: np.ndarray) -> str:
+    """``"x,y x,y ..."`` of pixel coordinates, every number written as ``svg.coord`` does."""
+    text = ("%.1f,%.1f " * len(px) % tuple(np.column_stack([px, py]).ravel().tolist()))[:-1]
+    return _POINT_ZERO.sub("", _ZERO.sub("0", text))
+
+
+def _lines(fr: Frame, xs: np.ndarray, ys: np.ndarray, cls: str, title: str, extra: str = "") -> str:
+    """``fr.polylines(xs, ys, cls, title, MAX_JUMP, extra)`` with the points placed and written
+    by numpy: the same markup (a run of one point is a dot), a line broken at a value that is
+    not finite or a jump of more than ``MAX_JUMP``."""
+    xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+    ok = np.flatnonzero(np.isfinite(xs) & np.isfinite(ys))
+    if not ok.size:
+        return ""
+    cut = (np.diff(ok) > 1) | (np.abs(np.diff(ys[ok])) > MAX_JUMP)
+    px, py = fr.x0 + xs[ok] * fr.xscale, fr.y0 - ys[ok] * fr.yscale
+    bounds = [0, *(np.flatnonzero(cut) + 1).tolist(), ok.size]
+    out, tip = [], f"<title>{esc(title)}</title>"
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b - a == 1:  # a lone point: a dot so it stays visible
+            out.append(f'<circle class="{cls} dot" cx="{coord(px[a])}" cy="{coord(py[a])}" '
+                       f'r="1.5"{extra}>{tip}</circle>')
+        else:
+            out.append(f'<polyline class="{cls}" points="{_points(px[a:b], py[a:b])}"{extra}>'
+                       f'{tip}</polyline>')
     return "".join(out)
 
 
@@ -116,7 +148,7 @@ def euler_section(d: ReportData) -> str:
     out = ['<section id="euler"><h2>Euler angles per bone</h2>', HELP, LEGEND,
            _x_axis(ticks_x, xlim)]
     open_all = B <= OPEN_ALL_BONES
-    for g, members in group_bones(d.bones):
+    for g, members in d.groups:
         has_worst = any(b in worst for b in members)
         is_open = " open" if open_all or has_worst else ""
         out.append(f'<details class="group"{is_open} data-group="{esc(g)}"><summary>{esc(g)} '

@@ -3,14 +3,13 @@ from __future__ import annotations
 
 from ..data import ReportData
 from ..format import data_value, esc, fmt_e3, inline_bar
-from ..groups import group_bones
 from ..svg import scale_max
 
 
 def table1(d: ReportData) -> str:
     worst = d.worst
     mmax = scale_max(d.bone_mean)
-    groups = {b: g for g, idx in group_bones(d.bones) for b in idx}
+    groups = {b: g for g, idx in d.groups for b in idx}
     rows = []
     for b in range(d.B):
         m, s = d.mean_exact[b], d.std_exact[b]
@@ -32,7 +31,7 @@ def table1(d: ReportData) -> str:
         'take (DTW cost divided by the sum of both lengths), mean and standard deviation over '
         'the takes, x10<sup>-3</sup>. Small means the takes agree with the average. The '
         f'{len(worst)} highest means are marked. Click a column header to sort.</p>'
-        '<table class="sortable" id="bone-table"><thead><tr>'
+        '<div class="scroll"><table class="sortable" id="bone-table"><thead><tr>'
         '<th data-key="index">#</th><th data-key="bone">Bone</th><th data-key="group">Body part</th>'
         '<th data-key="mean">Mean x10<sup>-3</sup></th><th data-key="std">Std x10<sup>-3</sup></th>'
-        f'</tr></thead><tbody>{"".join(rows)}</tbody></table></section>')
+        f'</tr></thead><tbody>{"".join(rows)}</tbody></table></div></section>')
