@@ -145,6 +145,7 @@ def average_recordings(takes, options: AverageOptions, *, progress=None, should_
                            take_names=[t.name for t in prep.takes], progress=progress,
                            should_stop=should_stop)
     result.warnings[:0] = prep.warnings  # the report shows every note on the takes
+    result.parents = list(takes[0].parents)  # the report groups bones along the hierarchy
     return prep, result
 
 
