@@ -18,6 +18,8 @@ would still differ by more than 180 degrees.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..core.rotations import quat_to_euler
@@ -59,25 +61,34 @@ def _alternative(e: np.ndarray, order: str) -> np.ndarray:
 
 
 def _near(curve: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """``curve`` (L, 3) with each component shifted by 2*pi*n to lie nearest ``ref`` (L, 3)."""
+    """``curve`` (L, ..., 3) with each component of every curve shifted by 2*pi*n to lie
+    nearest ``ref`` (the same shape), by the median of their finite differences."""
     diff = curve - ref
-    ok = np.isfinite(diff)
-    out = curve.copy()
-    for c in range(curve.shape[-1]):
-        d = diff[ok[:, c], c]
-        if d.size:
-            out[:, c] -= 2 * np.pi * np.round(np.median(d) / (2 * np.pi))
-    return out
+    diff[~np.isfinite(diff)] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a component with no finite value
+        mid = np.nanmedian(diff, axis=0)
+    return curve - 2 * np.pi * np.round(np.nan_to_num(mid) / (2 * np.pi))
+
+
+def _mean_gap(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Mean absolute difference of every curve (over frames and components; inf: none finite)."""
+    d = np.abs(a - ref)
+    d[~np.isfinite(d)] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        m = np.nanmean(np.moveaxis(d, 0, -2).reshape(d.shape[1:-1] + (-1,)), axis=-1)
+    return np.where(np.isnan(m), np.inf, m)
 
 
 def _consistent(curve: np.ndarray, ref: np.ndarray, order: str) -> np.ndarray:
-    """Of ``curve`` and its alternative solution (each shifted next to ``ref``), the nearer."""
+    """Of every curve (L, ..., 3) and its alternative solution (each shifted next to ``ref``),
+    the nearer."""
     a = _near(curve, ref)
     b = _near(_alternative(curve, order), ref)
-    da = np.nanmean(np.abs(a - ref)) if np.isfinite(a - ref).any() else np.inf
-    db = np.nanmean(np.abs(b - ref)) if np.isfinite(b - ref).any() else np.inf
     # Only switch for a clear gain (0.5 degree mean), so ordinary takes keep their own angles.
-    return b if db < da - np.radians(0.5) else a
+    switch = _mean_gap(b, ref) < _mean_gap(a, ref) - np.radians(0.5)
+    return np.where(switch[None, ..., None], b, a)
 
 
 def _unwrap(e: np.ndarray) -> np.ndarray:
@@ -116,11 +127,9 @@ def curves(smoothed, raw, resampled, orders) -> dict:
             # time first for the continuity along axis 0: (L, K, nb, 4)
             t = quat_to_euler(np.moveaxis(takes[:, :, idx], 1, 0), order, continuous=True)
             t = _unwrap(t)
-        for n, b in enumerate(idx):
-            ref = s[:, n]
-            out_s[:, b] = ref
-            out_r[:, b] = _consistent(r[:, n], ref, order)
-            for k in range(K):
-                out_t[k, :, b] = _consistent(t[:, k, n], ref, order)
+        out_s[:, idx] = s
+        out_r[:, idx] = _consistent(r, s, order)
+        if K:  # every take and bone of the order at once
+            out_t[:, :, idx] = np.moveaxis(_consistent(t, np.broadcast_to(s[:, None], t.shape), order), 1, 0)
     return {"smoothed": np.degrees(out_s), "raw": np.degrees(out_r),
             "takes": np.degrees(out_t), "orders": list(orders)}
