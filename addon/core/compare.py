@@ -42,13 +42,13 @@ import numpy as np
 
 from . import dtw as _dtw
 from .dba import MODES, align
+from .kick import PHASES, kick_phases
 from .reference import Reference, euler_near
 from .resample import nearest_indices
 from .timebase import slerp  # noqa: F401  (public here too)
 from .rotations import make_continuous, quat_angle
 
 SCHEMA_VERSION = 1
-PHASES = ("start", "rise", "top speed", "highest point", "return", "end")
 
 
 @dataclass
@@ -183,71 +183,6 @@ def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:
     i0 = np.minimum(np.floor(src).astype(np.intp), n_t - 2)
     f = src - i0
     return slerp(q[i0], q[i0 + 1], np.broadcast_to(f[:, None], (n_out, q.shape[1])))
-
-
-# --------------------------------------------------------------------------- kick phases
-
-
-def up_axis(positions) -> tuple:
-    """``(axis, sign)`` of the vertical in joint positions ``(L, B, 3)`` (bone 0 the root).
-
-    The vertical is the axis along which the body is tallest on average over the frames (a
-    standing or kicking person is taller than wide for most of a motion); its sign puts most
-    joints above the root (the spine, arms and head outnumber the legs)."""
-    p = np.asarray(positions, dtype=np.float64)
-    extent = (p.max(axis=1) - p.min(axis=1)).mean(axis=0)  # (3,)
-    axis = int(np.argmax(extent))
-    rel = p[:, 1:, axis] - p[:, :1, axis]
-    sign = 1.0 if np.median(rel) >= 0 else -1.0
-    return axis, sign
-
-
-def kick_phases(positions, parents, names=None) -> dict:
-    """Start, rise, top speed, highest point, return and end of the fastest end effector.
-
-    The same rule as the renders' kick frames (``addon/blender/render/kick_frames.py``), on
-    joint positions ``(L, B, 3)`` instead of a Blender scene: the end effectors are the leaf
-    joints (no children); the fastest is the one with the highest frame-to-frame speed (after a
-    moving average of ``L // 40`` frames); *top speed* is its fastest frame, *highest point* its
-    highest frame along the vertical (:func:`up_axis`), *rise* the first frame up to then at
-    least half way up from its start height, *return* the first frame after the highest point
-    below half way down to its end height.
-
-    Returns
-    -------
-    dict : ``effector`` (name or index), ``up`` ("+Y", ...), ``frames`` {phase: average frame}.
-    """
-    p = np.asarray(positions, dtype=np.float64)
-    n_l, n_b = p.shape[:2]
-    par = np.asarray(parents, dtype=np.int64).reshape(-1)
-    leaves = [b for b in range(n_b) if not np.any(par == b)]
-    if n_l < 3 or not leaves:
-        return {"effector": None, "up": None,
-                "frames": {"start": 0, "end": max(n_l - 1, 0)}}
-    traj = p[:, leaves]  # (L, E, 3)
-    vel = np.linalg.norm(np.diff(traj, axis=0), axis=2)  # (L-1, E)
-    k = max(1, n_l // 40)
-    if k > 1:  # light smoothing so one noisy frame cannot win
-        kern = np.ones(k) / k
-        vel = np.stack([np.convolve(vel[:, e], kern, mode="same") for e in range(vel.shape[1])], 1)
-    e = int(np.argmax(vel.max(axis=0)))
-    speed_i = int(np.argmax(vel[:, e])) + 1
-    axis, sign = up_axis(p)
-    z = sign * traj[:, e, axis]
-    high_i = int(np.argmax(z))
-    half = z[0] + 0.5 * (z[high_i] - z[0])
-    rise = np.nonzero(z[:high_i + 1] >= half)[0]
-    rise_i = int(rise[0]) if len(rise) else 0
-    half_end = z[-1] + 0.5 * (z[high_i] - z[-1])
-    fall = np.nonzero(z[high_i:] < half_end)[0]
-    fall_i = high_i + int(fall[0]) if len(fall) else n_l - 1
-    eff = leaves[e]
-    return {
-        "effector": str(names[eff]) if names is not None else int(eff),
-        "up": ("+" if sign > 0 else "-") + "XYZ"[axis],
-        "frames": {"start": 0, "rise": rise_i, "top speed": speed_i, "highest point": high_i,
-                   "return": fall_i, "end": n_l - 1},
-    }
 
 
 # --------------------------------------------------------------------------- timing

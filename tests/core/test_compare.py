@@ -18,7 +18,8 @@ import pytest
 
 from addon.core import average_takes
 from addon.core.bvh import read_bvh
-from addon.core.compare import (PHASES, compare_take, kick_phases, resample_rate, slerp, up_axis)
+from addon.core.compare import compare_take, resample_rate, slerp
+from addon.core.kick import PHASES, kick_phases, vertical
 from addon.core.reference import build_reference, forward_kinematics
 from addon.core.rotations import axis_angle_to_quat, quat_angle, quat_multiply
 from addon.core.takes import take_from_bvh
@@ -334,14 +335,14 @@ def test_the_reference_timing_has_the_kick_phases(sample):
     assert c.timing["total"]["verdict"] == "as usual"
 
 
-def test_up_axis_follows_the_body():
+def test_the_vertical_follows_the_body():
     data = read_bvh(SAMPLE / "template.bvh")
     t = take_from_bvh(data)
     p = forward_kinematics(t.quats, t.parents, np.stack([j.offset for j in data.joints]), t.root_positions)
-    assert up_axis(p) == (1, 1.0)
+    assert vertical(p) == (1, 1.0)
     # the same body with Z up (Y -> Z) and upside down (Y -> -Y)
-    assert up_axis(p[..., [0, 2, 1]]) == (2, 1.0)
-    assert up_axis(p * [1, -1, 1]) == (1, -1.0)
+    assert vertical(p[..., [0, 2, 1]]) == (2, 1.0)
+    assert vertical(p * [1, -1, 1]) == (1, -1.0)
 
 
 # --------------------------------------------------------------------------- rate and input

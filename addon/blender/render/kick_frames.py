@@ -8,6 +8,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from ...core.kick import kick_indices
 from . import actors, png, stage
 
 SUBDIR = "kick_frames"
@@ -23,21 +24,8 @@ def pick_frames(scene, arm_obj, f0: int, f1: int):
     names, traj = actors.effector_trajectories(scene, arm_obj, frames)
     if not names or len(frames) < 3:
         return sorted({f0, f1}), {"effector": None}
-    vel = np.linalg.norm(np.diff(traj, axis=0), axis=2)           # (F-1, E)
-    k = max(1, len(frames) // 40)
-    if k > 1:  # light smoothing so one noisy frame cannot win
-        kern = np.ones(k) / k
-        vel = np.stack([np.convolve(vel[:, e], kern, mode="same") for e in range(vel.shape[1])], 1)
-    e = int(np.argmax(vel.max(axis=0)))
-    speed_i = int(np.argmax(vel[:, e])) + 1
-    z = traj[:, e, 2]
-    high_i = int(np.argmax(z))
-    half = z[0] + 0.5 * (z[high_i] - z[0])
-    rise = np.nonzero(z[:high_i + 1] >= half)[0]
-    rise_i = int(rise[0]) if len(rise) else 0
-    half_end = z[-1] + 0.5 * (z[high_i] - z[-1])
-    fall = np.nonzero(z[high_i:] < half_end)[0]
-    fall_i = high_i + int(fall[0]) if len(fall) else len(frames) - 1
+    e, at = kick_indices(traj, traj[:, :, 2])  # the core's kick rule, Z up in Blender
+    rise_i, speed_i, high_i, fall_i = at["rise"], at["top speed"], at["highest point"], at["return"]
     info = {"effector": names[e], "start": f0, "rise_frame": frames[rise_i],
             "max_speed_frame": frames[speed_i], "highest_frame": frames[high_i],
             "return_frame": frames[fall_i], "end": f1}
