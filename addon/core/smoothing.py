@@ -16,6 +16,8 @@ import numpy as np
 
 from .markley import average_from_matrices, outer_products
 
+CHUNK_VALUES = 2**21  # matrix entries per chunk of frames (16 MB of float64)
+
 
 def gaussian_window(window: int):
     """Offsets (int frames) and normalised weights of the smoothing window."""
@@ -40,27 +42,41 @@ def gaussian_window(window: int):
     return offsets, w / w.sum()
 
 
-def _windows(signal, offsets):
+def _weighted_taps(signal, offsets, w, chunk_frames=None):
+    """``sum_k w[k] * signal[clip(t + offsets[k])]`` for every frame ``t`` of ``signal`` ``(T, ...)``
+    (edge padding), tap by tap over chunks of frames (``chunk_frames``, default about
+    ``CHUNK_VALUES`` values): the working memory is one gathered tap of one chunk whatever the
+    window, and every frame gets the same additions in the same order however it is chunked."""
     n = signal.shape[0]
-    idx = np.clip(np.arange(n)[:, None] + offsets[None, :], 0, n - 1)  # edge padding
-    return signal[idx]  # (T, W, ...)
+    if chunk_frames is None:
+        chunk_frames = CHUNK_VALUES // max(1, signal[0].size)
+    chunk_frames = max(1, int(chunk_frames))
+    out = np.zeros(signal.shape)
+    for s in range(0, n, chunk_frames):
+        frames = np.arange(s, min(n, s + chunk_frames))
+        acc = out[s:s + frames.size]
+        for o, wk in zip(offsets, w):
+            acc += wk * signal[np.clip(frames + o, 0, n - 1)]
+    return out
 
 
-def smooth_quaternions(q, window: int = 10) -> np.ndarray:
-    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (time on axis 0)."""
+def smooth_quaternions(q, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
+    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (time on axis 0).
+
+    Memory stays a few copies of the signal's outer products whatever the window (the taps are
+    summed in chunks of ``chunk_frames`` frames); the result does not depend on the chunking.
+    """
     q = np.asarray(q, dtype=np.float64)
     offsets, w = gaussian_window(window)
     if offsets.size == 1 or q.shape[0] < 2:
         return q.copy()
-    outer = outer_products(q)  # (T, ..., 4, 4)
-    m = np.tensordot(w, _windows(outer, offsets), axes=([0], [1]))
-    return average_from_matrices(m, reference=q)
+    return average_from_matrices(_weighted_taps(outer_products(q), offsets, w, chunk_frames), reference=q)
 
 
-def smooth_positions(p, window: int = 10) -> np.ndarray:
+def smooth_positions(p, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
     """Smoothed copy of a position signal ``(T, ...)`` with the same Gaussian window."""
     p = np.asarray(p, dtype=np.float64)
     offsets, w = gaussian_window(window)
     if offsets.size == 1 or p.shape[0] < 2:
         return p.copy()
-    return np.tensordot(w, _windows(p, offsets), axes=([0], [1]))
+    return _weighted_taps(p, offsets, w, chunk_frames)

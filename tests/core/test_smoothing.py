@@ -112,3 +112,28 @@ def test_smooth_positions():
     spike[10] = 1.0
     _, w = gaussian_window(10)
     np.testing.assert_allclose(smooth_positions(spike, 10)[10], w[5], atol=1e-12)
+
+
+@pytest.mark.parametrize("window", [10, 37, 240])
+def test_chunks_equal_one_piece(window):
+    # the taps are summed chunk by chunk: any chunking gives the same numbers as one chunk
+    rng = np.random.default_rng(3)
+    q = from_rotvec(np.cumsum(rng.normal(scale=0.05, size=(300, 3, 3)), axis=0))
+    p = rng.normal(size=(300, 2, 3))
+    whole_q = smooth_quaternions(q, window, chunk_frames=10**6)
+    whole_p = smooth_positions(p, window, chunk_frames=10**6)
+    for chunk in (1, 7, 64, 299):
+        np.testing.assert_array_equal(smooth_quaternions(q, window, chunk_frames=chunk), whole_q)
+        np.testing.assert_array_equal(smooth_positions(p, window, chunk_frames=chunk), whole_p)
+    np.testing.assert_array_equal(smooth_quaternions(q, window), whole_q)  # the default chunks
+
+
+def test_matches_the_windowed_sum():
+    # the direct formula: every frame the Markley average of its edge-padded window
+    rng = np.random.default_rng(4)
+    q = from_rotvec(np.cumsum(rng.normal(scale=0.1, size=(50, 2, 3)), axis=0))
+    offsets, w = gaussian_window(9)
+    idx = np.clip(np.arange(50)[:, None] + offsets[None], 0, 49)
+    expected = markley_mean(q[idx], weights=w[None, :, None], axis=1, reference=q)
+    out = smooth_quaternions(q, 9, chunk_frames=8)
+    np.testing.assert_allclose(np.abs(np.sum(out * expected, axis=-1)), 1.0, atol=1e-12)
