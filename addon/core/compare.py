@@ -47,6 +47,7 @@ from .reference import Reference, euler_near
 from .resample import nearest_indices
 from .timebase import slerp  # noqa: F401  (public here too)
 from .rotations import make_continuous, quat_angle
+from .takes import unit_quaternions
 
 SCHEMA_VERSION = 1
 
@@ -271,9 +272,7 @@ def _per_frame(values, i, n_l, reduce):
 
 
 def _check_take(take_quats, take_name, n_b, bone_names, ref_names):
-    q = np.asarray(take_quats, dtype=np.float64)
-    if q.ndim != 3 or q.shape[-1] != 4:
-        raise ValueError(f"{take_name}: quaternions must be (frames, bones, 4), got shape {q.shape}")
+    q = unit_quaternions(take_quats, take_name, ref_names if bone_names is None else bone_names, 2)
     if bone_names is not None:
         names = [str(n) for n in bone_names]
         if len(names) != q.shape[1]:
@@ -284,15 +283,7 @@ def _check_take(take_quats, take_name, n_b, bone_names, ref_names):
         q = q[:, [names.index(n) for n in ref_names]]
     if q.shape[1] != n_b:
         raise ValueError(f"{take_name}: has {q.shape[1]} bones, the reference has {n_b}")
-    if q.shape[0] < 2:
-        raise ValueError(f"{take_name}: needs at least 2 frames, has {q.shape[0]}")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"{take_name}: contains NaN or infinite rotations")
-    n = np.linalg.norm(q, axis=-1)
-    if np.any(n < 1e-8):
-        f, b = np.argwhere(n < 1e-8)[0]
-        raise ValueError(f"{take_name}: zero quaternion at frame {f}, {ref_names[b]}")
-    return q / n[..., None]
+    return q
 
 
 def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float,

@@ -25,6 +25,7 @@ from .resample import resample_nearest
 from .rotations import make_continuous
 from .smoothing import smooth_positions, smooth_quaternions
 from .stillness import moving_bones
+from .takes import unit_quaternions
 from .timemap import average_along_time_maps, take_time_maps, time_map_window
 
 Cancelled = _dtw.Cancelled
@@ -163,22 +164,10 @@ def _validate(takes, root_positions, bone_names, take_names):
         raise ValueError("no takes to average")
     arrays = []
     for k, t in enumerate(takes):
-        name = take_names[k] if take_names else f"take {k}"
         a = np.asarray(t, dtype=np.float64)
-        if a.ndim == 2 and a.shape[-1] == 4:
-            a = a[:, None, :]
-        if a.ndim != 3 or a.shape[-1] != 4:
-            raise ValueError(f"{name}: quaternions must be (frames, bones, 4), got shape {a.shape}")
-        if a.shape[0] == 0:
-            raise ValueError(f"{name}: has no frames")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name}: contains NaN or infinite rotations")
-        n = np.linalg.norm(a, axis=-1)
-        if np.any(n < 1e-8):
-            f, b = np.argwhere(n < 1e-8)[0]
-            bone = bone_names[b] if bone_names else f"bone {b}"
-            raise ValueError(f"{name}: zero quaternion at frame {f}, {bone}")
-        arrays.append(a / n[..., None])
+        a = a[:, None, :] if a.ndim == 2 and a.shape[-1] == 4 else a  # one bone
+        arrays.append(unit_quaternions(a, take_names[k] if take_names else f"take {k}",
+                                       bone_names or None))
     n_b = arrays[0].shape[1]
     for k, a in enumerate(arrays):
         if a.shape[1] != n_b:

@@ -142,6 +142,28 @@ def take_from_bvh(data: BvhData, name: str | None = None) -> Take:
                 offsets=offsets)
 
 
+def unit_quaternions(quats, name: str, bone_names=None, min_frames: int = 1) -> np.ndarray:
+    """One take's rotations ``(T, B, 4)`` checked and normalized, float64.
+
+    Raises ``ValueError`` naming the take (and the frame and bone): not ``(frames, bones, 4)``,
+    fewer than ``min_frames`` frames, NaN or infinite values, a zero quaternion.
+    """
+    q = np.asarray(quats, dtype=np.float64)
+    if q.ndim != 3 or q.shape[-1] != 4:
+        raise ValueError(f"{name}: quaternions must be (frames, bones, 4), got shape {q.shape}")
+    if q.shape[0] < min_frames:
+        raise ValueError(f"{name}: has no frames" if min_frames == 1 else
+                         f"{name}: needs at least {min_frames} frames, has {q.shape[0]}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{name}: contains NaN or infinite rotations")
+    n = np.linalg.norm(q, axis=-1)
+    if np.any(n < 1e-8):
+        f, b = np.argwhere(n < 1e-8)[0]
+        bone = bone_names[b] if bone_names is not None and b < len(bone_names) else f"bone {b}"
+        raise ValueError(f"{name}: zero quaternion at frame {f}, {bone}")
+    return q / n[..., None]
+
+
 def _as_positions(value, what: str, n_frames: int) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim not in (2, 3) or arr.shape[-1] != 3:
