@@ -91,6 +91,18 @@ def write_reference(folder, result, take) -> Path:
     return path
 
 
+def write_numpy_run(folder, inputs, run) -> None:
+    """The numpy command line's set of ``run`` (a ``file_run.FileRun`` of the files ``inputs``)
+    in ``folder``: ``average.bvh``, ``metrics.json``, ``distances.csv``, ``report.html`` and
+    ``reference.npz``."""
+    takes = run.prep.takes
+    extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(run.prep.fps, 6),
+             "warnings": run.warnings}
+    write_average_bvh(folder, run.datas[0], run.result, fps=run.prep.fps)
+    write_report_files(folder, run.result, extra, orders=takes[0].orders)
+    write_reference(folder, run.result, takes[0])
+
+
 def write_comparison(folder, comparison, reference, images=None) -> dict:
     """``compare.json`` and ``compare.html`` of one compared take in ``folder``."""
     from .report.compare_page import write_compare_page

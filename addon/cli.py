@@ -59,11 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=f"exit status:\n{codes}")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="BVH files, or folders of BVH files")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
-    g = p.add_argument_group("averaging")
-    g.add_argument("--paper", action="store_true",
-                   help="the paper's exact method: cost 1-q.p, every frame pair counts, 10 frames of "
-                        "smoothing, pose frames kept (other options given still apply)")
-    add_options(g, AverageOptions)
+    add_averaging(p)
     r = p.add_argument_group("rendering (Blender only)")
     r.add_argument("--render", type=_wrap(parse_render_kinds), default=None, metavar="KINDS",
                    help="render kick-frames and/or turntable, e.g. kick-frames,turntable")
@@ -81,6 +77,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def add_averaging(p) -> None:
+    """The averaging settings (and ``--paper``), as every averaging command takes them."""
+    g = p.add_argument_group("averaging")
+    g.add_argument("--paper", action="store_true",
+                   help="the paper's exact method: cost 1-q.p, every frame pair counts, 10 frames of "
+                        "smoothing, pose frames kept (other options given still apply)")
+    add_options(g, AverageOptions)
+
+
+def average_options(args) -> AverageOptions:
+    """The averaging settings of parsed arguments (``--paper`` fills those not given)."""
+    given = {n: getattr(args, n) for n in settings_of(AverageOptions)}
+    if getattr(args, "paper", False):
+        paper, default = AverageOptions.paper(), AverageOptions()
+        given = {n: (getattr(paper, n) if v == getattr(default, n) else v) for n, v in given.items()}
+    return AverageOptions.from_mapping(given)
+
+
 def _wrap(fn):
     def parse(text):
         try:
@@ -93,11 +107,7 @@ def _wrap(fn):
 
 def options_from_args(args):
     """``(AverageOptions, RenderOptions, render kinds or None, kick frames or None)``."""
-    given = {n: getattr(args, n) for n in settings_of(AverageOptions)}
-    if getattr(args, "paper", False):
-        paper, default = AverageOptions.paper(), AverageOptions()
-        given = {n: (getattr(paper, n) if v == getattr(default, n) else v) for n, v in given.items()}
-    avg = AverageOptions.from_mapping(given)
+    avg = average_options(args)
     values = {n: getattr(args, n) for n, (s, _d, _k) in settings_of(RenderOptions).items() if s.cli != ""}
     if args.resolution:
         values["width"], values["height"] = args.resolution
@@ -133,15 +143,10 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
 
     datas, caught = read_checked(inputs, options.fps)
     averaged = average_read(inputs, datas, caught, options, progress=progress_printer(quiet), log=log)
-    result, prep, first = averaged.result, averaged.prep, datas[0]
-    takes = prep.takes
-    extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(prep.fps, 6),
-             "warnings": averaged.warnings}
+    result, takes = averaged.result, averaged.prep.takes
     with out:
         with out.writing():
-            artifacts.write_average_bvh(out.staging, first, result, fps=prep.fps)
-            artifacts.write_report_files(out.staging, result, extra, orders=takes[0].orders)
-            artifacts.write_reference(out.staging, result, takes[0])
+            artifacts.write_numpy_run(out.staging, inputs, averaged)
         done = out.commit()
     if render:
         log("warning: --render needs Blender; run the command in Blender to render")
@@ -172,6 +177,13 @@ def main(argv=None) -> int:
         from .compare_cli import main as compare_main
 
         return compare_main(argv[1:])
+    if argv and argv[0] == "dataset":
+        from .dataset import build_parser as dataset_parser, run as run_dataset
+
+        parser = dataset_parser()
+        add_averaging(parser)
+        args = parser.parse_args(argv[1:])
+        return guarded(lambda: run_dataset(args, average_options(args)))
     args = build_parser().parse_args(argv)
     return guarded(lambda: run(args))
 

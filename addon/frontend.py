@@ -11,7 +11,8 @@ from .core.options import OptionError, check_value, settings_of
 
 PROG = "average-actions"
 EXIT_CODES = {0: "done", 1: "anything else (a bug: please report it)", 2: "bad input or settings",
-              3: "rendering failed", 130: "interrupted (Ctrl-C or SIGTERM); nothing was changed"}
+              3: "rendering failed", 4: "dataset: some groups failed (their rows in OUT/index.json)",
+              130: "interrupted (Ctrl-C or SIGTERM); nothing was changed"}
 
 
 class UsageError(Exception):

@@ -1,0 +1,74 @@
+"""``index.html`` of a dataset run: one sortable row per group, each linking to its report, and a
+chart of the groups' consistency (mean normalized distance). Offline, like the report (its
+CSS and sort script, :mod:`.svg` for the chart)."""
+from __future__ import annotations
+
+from .format import NA, data_value, esc, finite, fmt_deg, fmt_e3
+from .page import document
+from .svg import Frame, coord, fmt_tick, nice_ticks
+
+HEADERS = (("group", "group"), ("status", "status"), ("takes", "takes"), ("frames", "frames"),
+           ("fps", "fps"), ("mean_distance", "mean distance x10<sup>-3</sup>"),
+           ("mean_degrees", "mean deviation (&deg;)"), ("worst_bone", "worst bone"),
+           ("outlier_takes", "outlier takes"), ("stop_reason", "stop"), ("seconds", "seconds"),
+           ("error", "error"))
+BAR, GAP, LEFT, RIGHT = 16, 4, 220, 20  # chart: bar height, gap, label and right margins
+
+
+def _cell(row, key) -> str:
+    v = row.get(key)
+    if key == "group":
+        link = f'<a href="{esc(row["folder"])}/report.html">{esc(v)}</a>' if row["status"] != "failed" else esc(v)
+        return f'<td data-v="{esc(v)}">{link}</td>'
+    if key == "outlier_takes":
+        return f'<td>{esc(", ".join(v or []))}</td>'
+    if key == "status":
+        cls = {"done": "ok", "failed": "bad"}.get(v, "")
+        return f'<td data-v="{esc(v)}"><span class="pill {cls}">{esc(v)}</span></td>'
+    if key in ("takes", "frames", "fps", "seconds"):
+        text = NA if not finite(v) else (f"{v:g}" if key != "seconds" else f"{v:.3f}")
+        return f'<td class="num" data-v="{data_value(v)}">{text}</td>'
+    if key == "mean_distance":
+        return f'<td class="num" data-v="{data_value(v)}">{fmt_e3(v)}</td>'
+    if key == "mean_degrees":
+        return f'<td class="num" data-v="{data_value(v)}">{fmt_deg(v)}</td>'
+    return f'<td>{esc("" if v is None else v)}</td>'
+
+
+def chart(rows) -> str:
+    """A horizontal bar per group of its mean normalized distance (x10^-3), worst first."""
+    shown = sorted((r for r in rows if finite(r.get("mean_distance"))),
+                   key=lambda r: -r["mean_distance"])
+    if not shown:
+        return ""
+    ticks, xlim = nice_ticks(0.0, max(r["mean_distance"] for r in shown) * 1e3, 5)
+    height = 30 + len(shown) * (BAR + GAP)
+    fr = Frame(760, height, (0.0, xlim[1]), (0.0, 1.0), margin=(LEFT, RIGHT, 6, 24))
+    out = [fr.open("chart", "mean normalized distance of every group"),
+           fr.axes(ticks, [], xlabel="mean normalized distance x10^-3", yfmt=fmt_tick)]
+    for n, r in enumerate(shown):
+        y = 6 + n * (BAR + GAP)
+        w = fr.px(r["mean_distance"] * 1e3) - fr.px(0.0)
+        out.append(f'<text class="tick" x="{LEFT - 6}" y="{y + BAR / 2}" text-anchor="end" '
+                   f'dominant-baseline="middle">{esc(r["group"])}</text>'
+                   f'<rect class="bar" x="{LEFT}" y="{y}" width="{coord(w)}" height="{BAR}" '
+                   f'fill="#2f6fdb"><title>{esc(r["group"])}: {fmt_e3(r["mean_distance"])}e-3'
+                   f'</title></rect>')
+    out.append("</svg>")
+    return "".join(out)
+
+
+def index_html(rows) -> str:
+    """The whole page for the index rows (dicts with the ``index.json`` keys)."""
+    failed = sum(r["status"] == "failed" for r in rows)
+    head = "".join(f'<th data-key="{k}">{label}</th>' for k, label in HEADERS)
+    body = "".join("<tr>" + "".join(_cell(r, k) for k, _ in HEADERS) + "</tr>" for r in rows)
+    parts = ['<section><h2>Consistency of the groups</h2><p class="help">Mean normalized DTW '
+             'distance of every group\'s takes to its average (lower: the takes agree more).</p>',
+             chart(rows), '</section>',
+             '<section><h2>Groups</h2><p class="help">Click a column to sort; a group\'s name '
+             'opens its report.</p><div style="overflow-x:auto"><table class="sortable" '
+             f'id="group-table"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+             '</div></section>']
+    sub = f"{len(rows)} groups \u00b7 {failed} failed"
+    return document("Average Actions dataset", sub, parts)
