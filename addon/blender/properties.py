@@ -36,8 +36,6 @@ def make_property(name, s, default, kind):
         kw["min"] = s.minimum if kind == "float" else int(s.minimum)
     if s.maximum is not None:
         kw["max"] = s.maximum if kind == "float" else int(s.maximum)
-    if s.soft_maximum is not None:
-        kw["soft_max"] = s.soft_maximum if kind == "float" else int(s.soft_maximum)
     if kind == "int":
         return IntProperty(name=s.label, default=int(default or 0), description=desc, **kw)
     return FloatProperty(name=s.label, default=float(default or 0.0), description=desc,

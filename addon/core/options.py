@@ -60,7 +60,6 @@ class Setting:
     cli: str | None = None
     panel: bool = True
     advanced: bool = False
-    soft_maximum: float | None = None
 
     @property
     def values(self) -> tuple:
@@ -152,10 +151,7 @@ class _Options:
         values = {}
         for name, (s, _default, kind) in settings_of(self).items():
             values[name] = check_value(name, s, _type_name(kind), getattr(self, name))
-        return dataclasses.replace(self, **values)._checked()
-
-    def _checked(self):
-        return self
+        return dataclasses.replace(self, **values)
 
     def replace(self, **changes):
         """A copy with ``changes``; unknown names raise :class:`OptionError`."""
@@ -170,13 +166,6 @@ class _Options:
         merged = dict(values or {})
         merged.update(more)
         return cls().replace(**merged).validated()
-
-    def to_dict(self) -> dict:
-        return {name: _plain(getattr(self, name)) for name in settings_of(self)}
-
-
-def _plain(v):
-    return list(v) if isinstance(v, tuple) else v
 
 
 @dataclass(frozen=True)
