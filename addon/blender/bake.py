@@ -2,9 +2,8 @@
 
 The new armature copies the first take's armature data (its rest pose) and object transform;
 each bone gets the first take's rotation mode and is keyed on every frame, written in bulk.
-Pose-bone locations are in the bone's rest-local frame; the takes' root-location F-curves are in
-the same frame, so the averaged root location is written back as is (consistent as long as all
-takes share the first armature's rest pose). The average is named ``<lead>_average``, its bones
+The average's rotations and translations are in the joint convention of
+:mod:`read_actions` and keyed back as pose-bone values on the lead's rest pose. The average is named ``<lead>_average``, its bones
 get their own colour and it is drawn in front (``mark_average``).
 """
 import numpy as np
@@ -88,16 +87,22 @@ def remove_created(obj=None, armature=None, action=None):
                 pass
 
 
-def bake_result(context, first, inputs, result, root_translation=True, name=None):
-    """Create the averaged armature for ``result`` next to ``first`` (the first take's object).
+def bake_result(context, first, inputs, result, name=None):
+    """Create the averaged armature for ``result`` next to ``first`` (the lead take's object).
 
-    ``inputs`` is the ``read_actions.Inputs`` the result was computed from. Returns the new
-    object; selects it, makes it active and sets the scene's frame range to its action.
+    ``inputs`` is the ``read_actions.Inputs`` the result was computed from: the rotations and
+    translations (joint convention, :mod:`read_actions`) are keyed as pose-bone values, from
+    the lead take's first frame, one key every ``scene fps / average fps`` frames so that the
+    average plays at the takes' speed. Returns the new object; selects it, makes it active and
+    sets the scene's frame range to its action.
     """
     import bpy
+
+    from .read_actions import bvh_pose
     scene = context.scene
     view_layer = context.view_layer
     base = name or average_name(first.name)
+    lead = inputs.takes[0]
     arm = first.data.copy()
     arm.name = base
     obj = action = None
@@ -111,32 +116,34 @@ def bake_result(context, first, inputs, result, root_translation=True, name=None
             pb.rotation_mode = first.pose.bones[pb.name].rotation_mode
 
         action = action_compat.ensure_action(obj, base)
-        quats = np.asarray(result.smoothed, dtype=np.float64)
-        length = quats.shape[0]
-        start = inputs.takes[0].frame_start
-        frames = np.arange(start, start + length, dtype=np.float64)
-        for b, bone in enumerate(inputs.bone_names):
+        quats = np.asarray(result.output, dtype=np.float64)
+        moved = np.asarray(result.output_positions) if result.output_positions is not None else None
+        positions = None
+        if moved is not None:
+            positions = np.repeat(lead.offsets[None], len(quats), axis=0)
+            positions[:, result.position_joints] = moved
+        pose, loc = bvh_pose(obj, lead.bones, lead.parents, quats, positions)
+        src = inputs.sources[0]
+        step = float(scene.render.fps / scene.render.fps_base) / float(result.fps or lead.fps)
+        frames = src.start + step * np.arange(len(quats))
+        for b, bone in enumerate(lead.bones):
             pb = obj.pose.bones[bone]
-            prop, values = rotation_channels(quats[:, b], pb.rotation_mode)
-            path = pb.path_from_id(prop)
+            prop, values = rotation_channels(pose[:, b], pb.rotation_mode)
             for i in range(values.shape[1]):
-                write_fcurve(action, obj, path, i, frames, values[:, i], bone)
-        root_loc = getattr(result, "root_smoothed", None)
-        if root_translation and root_loc is not None:
-            pb = obj.pose.bones[inputs.root_name]
-            path = pb.path_from_id("location")
-            root_loc = np.asarray(root_loc, dtype=np.float64)
+                write_fcurve(action, obj, pb.path_from_id(prop), i, frames, values[:, i], bone)
+        for j in result.position_joints if loc is not None else ():
+            pb = obj.pose.bones[lead.bones[j]]
             for i in range(3):
-                write_fcurve(action, obj, path, i, frames, root_loc[:, i], inputs.root_name)
+                write_fcurve(action, obj, pb.path_from_id("location"), i, frames, loc[:, j, i], pb.name)
 
         for o in list(context.selected_objects):
             o.select_set(False)
         obj.select_set(True)
         view_layer.objects.active = obj
-        scene.frame_start = start
-        scene.frame_end = start + length - 1
+        scene.frame_start = int(np.floor(frames[0]))
+        scene.frame_end = int(np.ceil(frames[-1] - 1e-6))
         if not (scene.frame_start <= scene.frame_current <= scene.frame_end):
-            scene.frame_current = start
+            scene.frame_current = scene.frame_start
         view_layer.update()
         return obj
     except BaseException:

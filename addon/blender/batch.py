@@ -11,13 +11,11 @@ path reads it, and its armature and action are built from that parse
 (:func:`addon.blender.build_armature.armature_from_bvh`); Blender's BVH importer is not used,
 so every file the core reader accepts is averaged. The verdicts are the numpy path's: a file
 the reader rejects, or a skeleton that differs from the first take's, is one line naming the
-file and exit status 2. Blender's BVH exporter writes ``average.bvh``.
+file and exit status 2.
 """
-import math
 import sys
 
 import bpy
-import numpy as np
 
 from .. import artifacts
 from ..core import bvh as core_bvh
@@ -25,13 +23,8 @@ from ..core.options import AverageOptions, RenderOptions
 from ..core.prepare import bone_positions_for_writing
 from ..core.takes import bvh_from_average
 from ..file_run import average_read, read_checked
-from . import bake, run
-from .build_armature import MAX_NAME_BYTES, blender_name, take_armature
-
-#: Blender's range of ``RenderSettings.fps`` and ``fps_base``.
-_FPS_MAX = 32767
-_FPS_BASE_RANGE = (1e-5, 1e6)
-
+from . import bake, reference_store, run
+from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armature
 
 def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
     """Render the kinds asked for with ``--render``; ``(exit status, image paths)``."""
@@ -40,7 +33,8 @@ def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOp
         manifest = render.render(
             out_dir, kinds=tuple(kinds), frames=frames, resolution=ro.resolution,
             engine=ro.engine, samples=ro.samples or None, layout=ro.layout,
-            frame_step=ro.frame_step, average_obj=outcome.object, take_objs=objects,
+            frame_step=ro.frame_step, framing=ro.framing, average_obj=outcome.object,
+            take_objs=objects,
             paths=outcome.result.paths, take_lengths=outcome.result.take_lengths,
             blend_path=str(blend))
     except render.RenderError as exc:
@@ -61,51 +55,10 @@ def log(msg):
     print(f"[average-actions] {msg}", file=sys.stderr, flush=True)
 
 
-def enable_bvh_io():
-    """Make sure Blender's bundled BVH add-on (``io_anim_bvh``) is enabled: its exporter writes
-    ``average.bvh``."""
-    if _op_exists("export_anim.bvh"):
-        return
-    import addon_utils
-    addon_utils.enable("io_anim_bvh", default_set=True)
-    if not _op_exists("export_anim.bvh"):
-        raise RuntimeError("Blender's BVH add-on (io_anim_bvh) could not be enabled")
-
-
-def _op_exists(idname):
-    mod, name = idname.split(".")
-    try:
-        getattr(getattr(bpy.ops, mod), name).get_rna_type()
-        return True
-    except (AttributeError, KeyError):
-        return False
-
-
-def scene_rate(fps):
-    """``(fps, fps_base)`` for Blender's scene so that ``fps / fps_base`` is ``fps``, for every
-    rate the core reader accepts (0.1 to 100,000 frames per second): a whole ``fps`` within
-    Blender's range and a ``fps_base`` within its range."""
-    fps = float(fps)
-    if not math.isfinite(fps) or fps <= 0:
-        raise ValueError(f"frame rate {fps!r} is not a positive number")
-    whole = max(1, min(_FPS_MAX, int(round(fps))))
-    base = whole / fps
-    lo, hi = _FPS_BASE_RANGE
-    if not lo <= base <= hi:
-        raise ValueError(f"frame rate {fps:g} fps is outside what Blender's scene can hold")
-    return whole, base
-
-
 def object_name(label):
     """A Blender object name for a take label: without ``.bvh``, ``/`` replaced by ``_``."""
     name = label[:-4] if label.lower().endswith(".bvh") else label
     return name.replace("/", "_") or "take"
-
-
-def build_take(data, name, upright=True):
-    """The armature object of one parsed BVH, stood upright (see
-    ``build_armature.take_armature``)."""
-    return take_armature(data, name, upright=upright)
 
 
 def _fresh_scene():
@@ -114,65 +67,10 @@ def _fresh_scene():
         bpy.ops.wm.read_homefile(use_empty=True)
 
 
-def _depth(obj):
-    deepest = 0
-    for b in obj.data.bones:
-        deepest = max(deepest, len(b.parent_recursive))
-    return deepest
-
-
-def export_bvh(obj, path, scene):
-    for o in list(bpy.context.selected_objects):
-        o.select_set(False)
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    # the exporter walks the hierarchy recursively: leave room for deep skeletons
-    limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, 4 * _depth(obj) + 1000))
-    try:
-        bpy.ops.export_anim.bvh(filepath=str(path), check_existing=False,
-                                frame_start=scene.frame_start, frame_end=scene.frame_end,
-                                rotate_mode="NATIVE", root_transform_only=True)
-    finally:
-        sys.setrecursionlimit(limit)
-
-
 def _detail(exc):
     text = str(exc)
     last = text.splitlines()[-1][:160] if text.strip() else "no detail"
     return f"{type(exc).__name__}: {last}"
-
-
-def pose_space_result(result, obj):
-    """``result`` with its rotations in ``obj``'s pose-bone space (``R_rest^-1 q R_rest`` per
-    bone, as the armature plays them) and its bones named as in Blender: what Compare Take reads
-    from armatures. Angles between rotations, and so every distance and spread, are the same."""
-    import dataclasses
-
-    from ..core import rotations
-
-    bones = list(obj.data.bones)  # built in joint order by armature_from_bvh
-    rest = np.stack([rotations.matrix_to_quat(np.array(b.matrix_local, dtype=np.float64)[:3, :3])
-                     for b in bones])
-    inv = rotations.quat_conjugate(rest)
-
-    def conv(q):
-        return rotations.quat_multiply(rotations.quat_multiply(inv, q), rest)
-
-    return dataclasses.replace(result, raw=conv(result.raw), smoothed=conv(result.smoothed),
-                               resampled=conv(result.resampled), bone_names=[b.name for b in bones])
-
-
-def store_reference(obj, result, fps):
-    """Keep the run's reference on the averaged armature (see ``reference_store``)."""
-    from types import SimpleNamespace
-
-    from . import reference_store
-
-    posed = pose_space_result(result, obj)
-    modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
-    reference_store.store(obj, posed, SimpleNamespace(bone_names=posed.bone_names, rotation_modes=modes),
-                          fps=fps)
 
 
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
@@ -187,7 +85,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     from ..inputs import InputFilesError, collect_inputs, take_labels
     from ..outputs import OutputError, OutputSet
 
-    options = (options or AverageOptions()).validated()
+    options = options or AverageOptions()
     render_options = render_options or RenderOptions()
     try:
         inputs = collect_inputs(inputs)
@@ -232,19 +130,20 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             name = blender_name(object_name(label), used)
             used.add(name)
             try:
-                objects.append(build_take(data, name))
+                objects.append(take_armature(data, name))
             except Exception as exc:  # one line naming the file, never a traceback
                 log(f"error: {src}: Blender could not build its armature ({_detail(exc)})")
                 return 2
         name = blender_name(f"{objects[0].name}_average", used)
-        average = build_take(average_data, name)
-        average[run.RESULT_TAG] = 1
+        average = take_armature(average_data, name)
+        average[reference_store.RESULT_TAG] = 1
         bake.mark_average(average)
         if average.animation_data and average.animation_data.action:
             average.animation_data.action.name = name
-        run.remember_result(average, objects, result.paths, result.take_lengths)
+        # the shown takes are the prepared ones: the paths are in their frames
+        reference_store.remember_result(average, objects, result.paths, result.take_lengths)
         try:  # the reference Compare Take holds new takes against, saved in average.blend
-            store_reference(average, result, fps)
+            reference_store.store(average, result, fps, bones=list(average.data.bones))
         except ValueError as exc:
             averaged.warnings.append(f"no reference for Compare Take in average.blend: {exc}")
             log(f"warning: {averaged.warnings[-1]}")
@@ -255,7 +154,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         scene.frame_start, scene.frame_end = 1, int(result.output.shape[0])
         outcome = run.Outcome(average, result, None, list(result.warnings))
         if not quiet:
-            s = run.summary(result)
+            s = run.figures(result)
             log(f"averaged {len(objects)} takes into '{name}' ({result.iterations} rounds, "
                 f"{'converged' if result.converged else 'did not converge'}): mean deviation "
                 f"{s.mean_degrees:.1f} deg, distance {s.mean_distance * 1e3:.3f}e-3; worst bone "

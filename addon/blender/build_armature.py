@@ -36,6 +36,8 @@ the name back), and made unique with ``.001``, ``.002`` ... as Blender does.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 import bpy
@@ -50,6 +52,23 @@ __all__ = ["armature_from_bvh", "take_armature", "blender_name", "native_rotatio
 
 ZERO_LENGTH = 0.001
 MAX_NAME_BYTES = 63  # Blender's longest name (bones, objects, actions), in bytes of UTF-8
+_FPS_MAX = 32767  # Blender's range of ``RenderSettings.fps`` and ``fps_base``
+_FPS_BASE_RANGE = (1e-5, 1e6)
+
+
+def scene_rate(fps):
+    """``(fps, fps_base)`` for Blender's scene so that ``fps / fps_base`` is ``fps``, for every
+    rate the core reader accepts (0.1 to 100,000 frames per second): a whole ``fps`` within
+    Blender's range and a ``fps_base`` within its range."""
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"frame rate {fps!r} is not a positive number")
+    whole = max(1, min(_FPS_MAX, int(round(fps))))
+    base = whole / fps
+    lo, hi = _FPS_BASE_RANGE
+    if not lo <= base <= hi:
+        raise ValueError(f"frame rate {fps:g} fps is outside what Blender's scene can hold")
+    return whole, base
 
 
 def _cut(name: str, limit: int) -> str:
@@ -161,7 +180,7 @@ def _key(action, obj, data_path, index, group, frames, values):
     return fc
 
 
-def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context=None):
+def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, step: float = 1.0, context=None):
     """A new armature object (linked to the active collection, selected and active) with an
     action keyed on every frame of ``data``.
 
@@ -173,6 +192,9 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context
         Name of the object, its armature data and its action (Blender may shorten it).
     frame_start : int
         The scene frame of the file's first frame.
+    step : float
+        Scene frames per file frame (1: one frame per BVH frame; ``scene fps / file fps`` to
+        play at the recorded speed).
     context : bpy.types.Context, optional
         Default ``bpy.context``.
 
@@ -219,7 +241,7 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context
         pose_bones[bone_names[i]].rotation_mode = native_rotation_mode(j.channels)
 
     action = action_compat.ensure_action(obj, name)
-    frames = np.arange(frame_start, frame_start + n_frames, dtype=np.float64)
+    frames = frame_start + float(step) * np.arange(n_frames, dtype=np.float64)
     for i, j in enumerate(data.joints):
         bname = bone_names[i]
         pb = pose_bones[bname]
@@ -246,10 +268,10 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, context
 VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 
 
-def take_armature(data, name, *, upright=True, frame_start=1):
+def take_armature(data, name, *, upright=True, frame_start=1, step=1.0):
     """The armature object of one parsed BVH take (:func:`armature_from_bvh`), turned from the
     BVH's Y-up world to Blender's Z up (object transform only) when ``upright``."""
-    obj = armature_from_bvh(data, name, frame_start=frame_start)
+    obj = armature_from_bvh(data, name, frame_start=frame_start, step=step)
     if upright:
         from bpy_extras.io_utils import axis_conversion
         obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world

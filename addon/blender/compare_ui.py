@@ -94,9 +94,10 @@ def _names(items):
     return ", ".join(f"'{n}'" for n in items)
 
 
-def read_take(obj, reference, average_name):
-    """``(quats (T, B, 4), TakeInput)`` of ``obj``'s action, bones by name against the
-    reference's. InputError naming the armature, action or bones when it cannot be compared."""
+def read_take(obj, reference, average_name, fps):
+    """``(quats (T, B, 4), first frame)`` of ``obj``'s action (pose-bone rotations), bones by
+    name against the reference's. InputError naming the armature, action or bones when it
+    cannot be compared."""
     action = action_compat.active_action(obj)
     if action is None:
         raise InputError(f"Armature '{obj.name}' has no active action")
@@ -106,12 +107,12 @@ def read_take(obj, reference, average_name):
     if missing:
         shown = _names(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
         raise InputError(f"Armature '{obj.name}' lacks {shown} (bones of '{average_name}')")
-    take = read_actions.read_take(obj, list(reference.bone_names), reference.bone_names[0])
-    if not np.all(np.isfinite(take.quats)):
+    quats, start = read_actions.pose_rotations(obj, list(reference.bone_names), fps)
+    if not np.all(np.isfinite(quats)):
         raise InputError(f"Non-finite rotations in '{obj.name}'")
-    if take.quats.shape[0] < 2:
+    if quats.shape[0] < 2:
         raise InputError(f"Action '{action.name}' of armature '{obj.name}' has only one frame")
-    return take
+    return quats, start
 
 
 def aligned_take_frames(comparison, frame_start: float, fps: float) -> np.ndarray:
@@ -204,9 +205,9 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
     # 1. read and compare (nothing changes)
     compared = []
     for obj in takes:
-        take = read_take(obj, reference, avg.name)
+        take = read_take(obj, reference, avg.name, fps)
         comparison = compare_take(
-            reference, take.quats, take_name=obj.name, fps=fps, bone_names=list(reference.bone_names),
+            reference, take[0], take_name=obj.name, fps=fps, bone_names=list(reference.bone_names),
             mode=options.compare_mode, threshold_spreads=options.threshold_spreads,
             threshold_deg=options.threshold_deg, min_seconds=options.min_seconds,
             spread_floor_deg=options.spread_floor_deg,
@@ -234,7 +235,7 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
             made.append(("object", copy))
             bake._link(copy, obj, scene)
             copy.matrix_world = avg.matrix_world.copy()
-            take_frames = aligned_take_frames(comparison, take.frame_start, fps)
+            take_frames = aligned_take_frames(comparison, take[1], fps)
             action, ident = retimed_action(obj, frames, take_frames, f"{obj.name}_vs_{avg.name}")
             made.append(("action", action))
             action_compat.assign(copy, action, ident)

@@ -12,13 +12,13 @@ import warnings
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, CollectionProperty, StringProperty
+import numpy as np
+from bpy.props import BoolProperty, CollectionProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..core import bvh as core_bvh
+from .read_actions import FPS_PROP, KEYS_PROP, SOURCE_PROP, keys_digest
 
-FPS_PROP = "average_actions_fps"        # the file's frame rate, shown in the panel's rows
-SOURCE_PROP = "average_actions_source"  # the file the take was imported from
 
 
 def chosen_paths(directory: str, names, whole_folder: bool, filepath: str = "") -> list:
@@ -60,14 +60,37 @@ def check_files(paths):
     return ready, problems
 
 
-def import_take(data, name):
-    """One checked take as its own armature, built from the core reader's parse exactly as the
-    batch command builds it (bones and poses as Blender's BVH importer makes them, stood up
-    Z up), one frame per BVH frame from frame 1; returns the new armature."""
-    from .build_armature import blender_name, take_armature
+def auto_scale(data) -> float:
+    """0.01 for a skeleton whose hips stand more than 10 units above its feet in the rest pose
+    (centimetres: people then stand about 1.8 m tall in Blender's metres), else 1."""
+    from ..core import heading
+    from ..core.takes import take_from_bvh
 
-    used = {o.name for o in bpy.data.objects}
-    return take_armature(data, blender_name(name, used))
+    take = take_from_bvh(data)
+    try:
+        up = heading.up_vector(heading.up_axis(take))
+    except ValueError:  # no hips or legs to tell the up axis from
+        up = heading.up_vector("Y")
+    height = heading.rest_positions(take.parents, take.offsets) @ up
+    hips = next((j for j, n in enumerate(take.bones) if n.lower() in ("hips", "pelvis")), 0)
+    return 0.01 if height[hips] - height.min() > 10.0 else 1.0
+
+
+def no_other_animation(scene) -> bool:
+    """True when no object of ``scene`` is animated (Import Takes may then set its rate)."""
+    return not any(getattr(o.animation_data, "action", None) for o in scene.objects)
+
+
+def frame_in_view(context, objects) -> bool:
+    """Frame ``objects`` (selected) in every 3D view of the window; False without one."""
+    window = getattr(context, "window", None)
+    areas = [a for a in (window.screen.areas if window else ()) if a.type == "VIEW_3D"]
+    for area in areas:
+        region = next(r for r in area.regions if r.type == "WINDOW")
+        with context.temp_override(window=window, area=area, region=region,
+                                   selected_objects=list(objects), selected_editable_objects=list(objects)):
+            bpy.ops.view3d.view_selected()
+    return bool(areas)
 
 
 def _remove(objs):
@@ -81,35 +104,56 @@ def _remove(objs):
             bpy.data.actions.remove(action)
 
 
-def import_takes(context, paths):
-    """Check then import ``paths``; returns ``(objects, problems)``. With any problem nothing is
-    imported and ``objects`` is empty."""
+def import_takes(context, paths, scale=0.0):
+    """Check then import ``paths``; returns ``(objects, problems, note)``. With any problem
+    nothing is imported and ``objects`` is empty. ``scale``: the takes' object scale (0: by
+    :func:`auto_scale`). A scene without other animation is set to the takes' rate (the highest
+    of mixed rates) and the longest take's range; otherwise the takes are keyed in scene time,
+    so they play at their recorded speed either way. ``note`` says which."""
+    from ..core.timebase import nominal_rate
+    from .build_armature import blender_name, scene_rate, take_armature
+
     ready, problems = check_files(paths)
     if problems:
         n = len(problems)
         tail = ("nothing was imported" if n == 1
                 else f"{n} of {len(paths)} files cannot be read, nothing was imported")
-        return [], [f"{line} ({tail})" for line in problems]
-    made = []
-    for path, data in ready:
+        return [], [f"{line} ({tail})" for line in problems], ""
+    scene = context.scene
+    rates = [nominal_rate(d.fps) for _p, d in ready]
+    own = no_other_animation(scene)
+    if own:
+        scene.render.fps, scene.render.fps_base = scene_rate(max(rates))
+    fps = scene.render.fps / scene.render.fps_base
+    made, used = [], {o.name for o in bpy.data.objects}
+    for (path, data), rate in zip(ready, rates):
         try:
-            obj = import_take(data, Path(path).stem)
+            obj = take_armature(data, blender_name(Path(path).stem, used), step=fps / rate)
         except Exception as exc:  # never a traceback: one line naming the file
             _remove(made)
             detail = " ".join(str(exc).split())[:200]
-            return [], [f"{path}: Blender could not build its armature: {detail} (nothing was imported)"]
+            return [], [f"{path}: Blender could not build its armature: {detail} (nothing was imported)"], ""
+        used.add(obj.name)
+        obj.scale = (scale or auto_scale(data),) * 3
         obj[FPS_PROP] = float(data.fps)
         obj[SOURCE_PROP] = str(path)
+        obj[KEYS_PROP] = keys_digest(obj)
         made.append(obj)
     for o in list(context.selected_objects):
         o.select_set(False)
     for obj in made:
         obj.select_set(True)
     context.view_layer.objects.active = made[0]
-    scene = context.scene
-    longest = max(d.n_frames for _p, d in ready)
-    scene.frame_end = max(scene.frame_end, scene.frame_start + longest - 1)
-    return made, []
+    last = max(1 + (d.n_frames - 1) * fps / r for (_p, d), r in zip(ready, rates))
+    if own:
+        scene.frame_start, scene.frame_end = 1, int(np.ceil(last - 1e-6))
+        note = f"scene set to {fps:g} fps, frames 1-{scene.frame_end}"
+    else:
+        scene.frame_end = max(scene.frame_end, int(np.ceil(last - 1e-6)))
+        note = f"keyed at the scene's {fps:g} fps (the scene holds other animation)"
+    context.view_layer.update()
+    frame_in_view(context, made)
+    return made, [], note
 
 
 class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
@@ -126,6 +170,10 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
     whole_folder: BoolProperty(
         name="Whole Folder", default=False,
         description="Import every .bvh file in the folder, not only the selected ones")
+    scale: FloatProperty(
+        name="Scale", default=0.0, min=0.0, soft_max=10.0,
+        description="Object scale of the takes (the bones keep the file's units). 0: automatic, "
+                    "0.01 for centimetre skeletons (hips more than 10 units above the feet)")
 
     @classmethod
     def poll(cls, context):
@@ -136,6 +184,7 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
 
     def draw(self, context):
         self.layout.prop(self, "whole_folder")
+        self.layout.prop(self, "scale")
 
     def execute(self, context):
         paths = chosen_paths(self.directory, [f.name for f in self.files], self.whole_folder,
@@ -144,12 +193,12 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
             where = self.directory or self.filepath or "the chosen folder"
             self.report({"ERROR"}, f"No .bvh files chosen in {where}")
             return {"CANCELLED"}
-        made, problems = import_takes(context, paths)
+        made, problems, note = import_takes(context, paths, self.scale)
         for line in problems:
             self.report({"ERROR"}, line)
         if problems:
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Imported {len(made)} takes; '{made[0].name}' leads")
+        self.report({"INFO"}, f"Imported {len(made)} takes; '{made[0].name}' leads; {note}")
         return {"FINISHED"}
 
 

@@ -53,7 +53,7 @@ def input_problem(context):
 # ---------------------------------------------------------------------------------------------
 # Modal runs
 
-class Run:
+class Job:
     """State of the run in progress (read by the panel and the status bar)."""
 
     def __init__(self):
@@ -106,10 +106,10 @@ def _redraw(context):
 
 
 def start_worker(inputs, options):
-    """Run the core on ``inputs`` in a daemon thread; return ``(Run, thread)``. The thread only
+    """Run the core on ``inputs`` in a daemon thread; return ``(Job, thread)``. The thread only
     touches numpy data: the result (or the exception, ``core.Cancelled`` after ``stop``) lands
-    on the ``Run``."""
-    state = Run()
+    on the ``Job``."""
+    state = Job()
 
     def work():
         try:
@@ -158,14 +158,14 @@ class ANIM_OT_average_actions(bpy.types.Operator):
             line_up_takes(context, outcome.object)
         for w in outcome.warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, run.summary_text(outcome))
+        self.report({"INFO"}, run.outcome_text(outcome))
 
     def execute(self, context):
         try:
             options, report_dir = self._settings(context)
             outcome = run.run_average(context, run.selected_armatures(context), options,
                                       report_dir=report_dir)
-        except (InputError, OptionError) as exc:
+        except (InputError, ValueError) as exc:  # OptionError is a ValueError
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         except core.Cancelled:
@@ -177,14 +177,13 @@ class ANIM_OT_average_actions(bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
-        self._objects = run.selected_armatures(context)
         try:
             self._opts, self._report_dir = self._settings(context)
-            self._inputs = read_actions.read_inputs(self._objects, self._opts.root_translation)
+            objects, self._inputs = run.read(context, run.selected_armatures(context))
         except (InputError, OptionError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self._names = [o.name for o in self._objects if o.type == "ARMATURE"]
+        self._names = [o.name for o in objects]
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
@@ -230,8 +229,8 @@ class ANIM_OT_average_actions(bpy.types.Operator):
             self.report({"ERROR"}, "The input armatures changed during the run, nothing was made")
             return {"CANCELLED"}
         try:
-            outcome = run.finish(context, objects, self._inputs, state.result, self._opts,
-                                 state.started, self._report_dir)
+            outcome = run.finish(context, objects, self._inputs, state.result, state.started,
+                                 self._report_dir)
         except Exception as exc:
             self.report({"ERROR"}, f"Average Actions failed: {exc}")
             return {"CANCELLED"}

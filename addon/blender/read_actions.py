@@ -1,18 +1,36 @@
-"""Read the active action of armatures as takes for the core: ``(T, B, 4)`` quaternions per take
-plus the root bone's location, evaluated on every frame of each action's frame range.
+"""Armatures as takes: the same :class:`addon.core.takes.Take` the BVH reader makes.
 
-Every bone is read in its own ``rotation_mode`` (QUATERNION, the six Euler orders, AXIS_ANGLE)
-and converted with ``addon.core.rotations``. Channels without an F-curve keep the pose bone's
-current (static) value, just like Blender evaluates them.
+Every take is read at its own frames, at its own rate: the file's that Import Takes recorded
+on the object (``FPS_PROP``; the take is read at its keys' times, one key per file frame), else
+the scene's (every scene frame of the action's range). On those times:
+
+- every pose bone's rotation, read in its ``rotation_mode`` (quaternion, the six Euler orders,
+  axis-angle), as the joint's rotation in armature axes: ``R_rest q R_rest^-1``;
+- every bone's translation in its parent's frame: the rest offset (its head from the parent's
+  head, armature axes) plus ``R_rest @ location``; bones with location F-curves are the take's
+  position joints (not only the root);
+- motion keyed on the armature object itself is the root's, relative to the object's place at
+  the take's first frame (so the take stays in the armature's own frame and units: an object
+  scale never changes what is averaged).
+
+Channels without an F-curve keep the pose bone's current (static) value, as Blender evaluates
+them. A take Import Takes made whose keys and file are unchanged is read from its file (the same
+values in 64 bits; the keys hold 32-bit floats). :func:`bvh_pose` turns rotations and translations back into pose-bone values.
 """
+import hashlib
+import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core import rotations
+from ..core.takes import Take
 from . import action_compat
 
-from ..core.rotations import EULER_ORDERS  # noqa: F401  (re-exported)
+FPS_PROP = "average_actions_fps"  # the rate of the file a take was imported from
+SOURCE_PROP = "average_actions_source"  # the file a take was imported from
+KEYS_PROP = "average_actions_keys"  # digest of its keys and its file as imported
 
 
 class InputError(Exception):
@@ -20,25 +38,21 @@ class InputError(Exception):
 
 
 @dataclass
-class TakeInput:
-    """One armature's take as read from Blender."""
+class Source:
+    """Where a take's frames are in the scene: frame ``k`` is at ``start + k * step``."""
     object_name: str
     action_name: str
-    frame_start: int
-    frame_end: int
-    bone_names: list
-    quats: np.ndarray           # (T, B, 4)
-    root_location: np.ndarray   # (T, 3)
+    start: float
+    step: float
 
 
 @dataclass
 class Inputs:
-    """Everything the core needs, read and validated."""
-    takes: list                  # of TakeInput, bones in the common order
-    bone_names: list             # common bones, in the first armature's order
-    root_name: str
-    root_index: int
-    rotation_modes: dict         # bone name -> rotation_mode of the first armature
+    """The armatures read: ``takes`` (bones in hierarchy order, the lead's), their scene frames."""
+    takes: list
+    sources: list
+    bone_names: list
+    rotation_modes: dict  # bone name -> rotation_mode of the lead armature
     warnings: list = field(default_factory=list)
 
 
@@ -57,56 +71,197 @@ def frame_range(action):
     return start, max(start, end)
 
 
-def _evaluate_channels(fcurves, pbone, prop, count, frames):
-    """``(T, count)`` values of ``pbone.<prop>`` evaluated on ``frames``."""
-    static = getattr(pbone, prop)
-    out = np.empty((len(frames), count), dtype=np.float64)
-    path = pbone.path_from_id(prop)
+def take_rate(obj, scene_fps: float) -> float:
+    """The take's own frame rate: the imported file's where recorded, else the scene's."""
+    return float(obj.get(FPS_PROP) or scene_fps)
+
+
+def sample_times(obj, scene_fps: float):
+    """``(times (T,), step)``: the scene frames of the take's own frames, ``step`` scene frames
+    apart. A take imported at a recorded rate is read at its keys' own times (one key per file
+    frame, wherever the scene's rate put them); any other take on every scene frame of its
+    action's range."""
+    start, end = (float(v) for v in action_compat.active_action(obj).frame_range)
+    step = float(scene_fps) / take_rate(obj, scene_fps)
+    if obj.get(FPS_PROP):
+        keys = [np.empty(2 * len(fc.keyframe_points)) for fc in action_compat.iter_fcurves(obj)]
+        for fc, buf in zip(action_compat.iter_fcurves(obj), keys):
+            fc.keyframe_points.foreach_get("co", buf)
+        times = np.unique(np.round(np.concatenate([k[0::2] for k in keys] + [[start]]), 4))
+        return times, float(np.median(np.diff(times))) if len(times) > 1 else step
+    n = int(np.floor(max(end - start, 0.0) + 1e-6)) + 1
+    return start + np.arange(n), 1.0
+
+
+def _channels(fcurves, path, static, count, times):
+    """``((T, count) values, keyed)`` of the property at ``path`` on ``times``."""
+    out = np.empty((len(times), count), dtype=np.float64)
+    keyed = False
     for i in range(count):
         fc = fcurves.get((path, i))
         if fc is None or fc.mute or not len(fc.keyframe_points):
             out[:, i] = static[i]
         else:
             ev = fc.evaluate
-            out[:, i] = [ev(f) for f in frames]
-    return out
+            out[:, i] = [ev(t) for t in times]
+            keyed = True
+    return out, keyed
 
 
-def bone_quaternions(fcurves, pbone, frames):
-    """``(T, 4)`` quaternions of a pose bone over ``frames``, read in its own rotation mode."""
-    mode = pbone.rotation_mode
-    prop, count = _rotation_path(mode)
-    vals = _evaluate_channels(fcurves, pbone, prop, count, frames)
+def _as_quats(values, mode):
     if mode == "QUATERNION":
-        n = np.linalg.norm(vals, axis=-1, keepdims=True)
-        n[n == 0] = 1.0
-        return vals / n
+        n = np.linalg.norm(values, axis=-1, keepdims=True)
+        return values / np.where(n == 0, 1.0, n)
     if mode == "AXIS_ANGLE":
-        return rotations.axis_angle_to_quat(vals)
-    return rotations.euler_to_quat(vals, mode)
+        return rotations.axis_angle_to_quat(values)
+    return rotations.euler_to_quat(values, mode)
 
 
-def root_bone_name(obj):
-    """The first parentless bone of an armature (the root of the first hierarchy)."""
-    for pb in obj.pose.bones:
-        if pb.parent is None:
-            return pb.name
-    return None
+def bone_quaternions(fcurves, pbone, times):
+    """``(T, 4)`` quaternions of a pose bone over ``times``, read in its own rotation mode."""
+    prop, count = _rotation_path(pbone.rotation_mode)
+    vals, _ = _channels(fcurves, pbone.path_from_id(prop), getattr(pbone, prop), count, times)
+    return _as_quats(vals, pbone.rotation_mode)
 
 
-def read_take(obj, bone_names, root_name=None):
-    """Read ``obj``'s active action for ``bone_names``, with the location of bone ``root_name``
-    (default: the armature's own root bone)."""
-    action = action_compat.active_action(obj)
-    start, end = frame_range(action)
-    frames = np.arange(start, end + 1, dtype=np.float64)
+def pose_rotations(obj, names, scene_fps: float):
+    """``(quats (T, B, 4), first frame)``: the pose-bone rotations of the bones ``names`` at the
+    take's own frames (what Compare Take holds against a reference)."""
+    times, _ = sample_times(obj, scene_fps)
     fcurves = action_compat.fcurve_map(obj)
-    quats = np.empty((len(frames), len(bone_names), 4), dtype=np.float64)
-    for b, name in enumerate(bone_names):
-        quats[:, b] = bone_quaternions(fcurves, obj.pose.bones[name], frames)
-    root = obj.pose.bones[root_name or root_bone_name(obj)]
-    loc = _evaluate_channels(fcurves, root, "location", 3, frames)
-    return TakeInput(obj.name, action.name, start, end, list(bone_names), quats, loc)
+    quats = [bone_quaternions(fcurves, obj.pose.bones[n], times) for n in names]
+    return np.stack(quats, axis=1), float(times[0])
+
+
+def hierarchy_order(obj, names):
+    """``(names, parents)``: ``names`` with every parent before its children (depth first, in
+    the armature's order), each bone's parent the nearest ancestor among them (-1: a root)."""
+    keep = set(names)
+    bones = obj.data.bones
+
+    def up(bone):
+        p = bone.parent
+        while p is not None and p.name not in keep:
+            p = p.parent
+        return p
+
+    children = {}
+    for n in names:
+        p = up(bones[n])
+        children.setdefault(None if p is None else p.name, []).append(n)
+    order, stack = [], list(reversed(children.get(None, [])))
+    while stack:
+        n = stack.pop()
+        order.append(n)
+        stack.extend(reversed(children.get(n, [])))
+    index = {n: k for k, n in enumerate(order)}
+    parents = [-1 if up(bones[n]) is None else index[up(bones[n]).name] for n in order]
+    return order, parents
+
+
+def rest(obj, names, parents):
+    """``(q_rest (B, 4), R_rest (B, 3, 3), offsets (B, 3))`` of the bones in armature space."""
+    bones = obj.data.bones
+    mats = np.array([np.array(bones[n].matrix_local, dtype=np.float64) for n in names]).reshape(-1, 4, 4)
+    heads, parents = mats[:, :3, 3], np.asarray(parents)
+    offsets = heads - np.where(parents[:, None] < 0, 0.0, heads[np.maximum(parents, 0)])
+    rot = mats[:, :3, :3]
+    rot = rot / np.linalg.norm(rot, axis=1, keepdims=True)  # bone rest matrices carry no scale
+    return rotations.matrix_to_quat(rot), rot, offsets
+
+
+def bvh_pose(obj, names, parents, quats, positions=None):
+    """Pose-bone values of joint rotations ``(L, B, 4)`` and translations ``(L, B, 3)`` (the
+    inverse of the reading): ``R^-1 q R`` and ``R^T (position - offset)``."""
+    q_rest, rot, offsets = rest(obj, names, parents)
+    pose = rotations.quat_multiply(rotations.quat_multiply(rotations.quat_conjugate(q_rest), quats), q_rest)
+    loc = None if positions is None else np.einsum("bji,tbj->tbi", rot, positions - offsets)
+    return pose, loc
+
+
+def _object_motion(fcurves, obj, times):
+    """``(rotation (T, 4), translation (T, 3))`` of the object's keyed motion relative to its
+    place at the first time, in its own axes and units; None when the object is not keyed."""
+    prop, count = _rotation_path(obj.rotation_mode)
+    vals, rot_keyed = _channels(fcurves, prop, getattr(obj, prop), count, times)
+    loc, loc_keyed = _channels(fcurves, "location", obj.location, 3, times)
+    if not (rot_keyed or loc_keyed):
+        return None
+    q = _as_quats(vals, obj.rotation_mode)
+    q0 = rotations.quat_conjugate(q[:1])
+    rel = rotations.quat_multiply(np.repeat(q0, len(times), axis=0), q)
+    step = rotations.quat_to_matrix(q0[0]) @ (loc - loc[0]).T
+    return rel, step.T / float(np.mean(np.abs(obj.scale)) or 1.0)
+
+
+def keys_digest(obj) -> str:
+    """A digest of ``obj``'s keys and of the file it was imported from (size, time)."""
+    h = hashlib.sha1()
+    for fc in sorted(action_compat.iter_fcurves(obj), key=lambda c: (c.data_path, c.array_index)):
+        buf = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
+        fc.keyframe_points.foreach_get("co", buf)
+        h.update(f"{fc.data_path}[{fc.array_index}]{fc.mute}".encode() + buf.tobytes())
+    try:
+        st = os.stat(obj.get(SOURCE_PROP, ""))
+        h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+    except OSError:
+        return ""
+    return h.hexdigest()
+
+
+def _as_imported(obj, names, label):
+    """The take of an armature Import Takes made whose keys and file are unchanged: the file
+    read again, so the values are the file's (keys hold them as 32-bit floats), else None."""
+    if not obj.get(KEYS_PROP) or len(names) != len(obj.data.bones) or keys_digest(obj) != obj[KEYS_PROP]:
+        return None
+    from ..core.bvh import read_bvh
+    from ..core.takes import take_from_bvh
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        take = take_from_bvh(read_bvh(obj[SOURCE_PROP]), name=label or obj.name)
+    index = {b.name: j for j, b in enumerate(obj.data.bones)}  # built in joint order
+    order = [index[n] for n in names]
+    if order != sorted(order):
+        return None
+    take.bones = list(names)
+    return take
+
+
+def read_take(obj, names, scene_fps: float, label=None):
+    """``(Take, Source)`` of ``obj``'s active action for the bones ``names`` (hierarchy
+    order, see :func:`hierarchy_order`)."""
+    names, parents = hierarchy_order(obj, names)
+    action = action_compat.active_action(obj)
+    times, step = sample_times(obj, scene_fps)
+    imported = _as_imported(obj, names, label)
+    if imported is not None:
+        return imported, Source(obj.name, action.name, float(times[0]), step)
+    fcurves = action_compat.fcurve_map(obj)
+    n_t, n_b = len(times), len(names)
+    quats, loc, joints = np.empty((n_t, n_b, 4)), np.empty((n_t, n_b, 3)), []
+    for b, name in enumerate(names):
+        pb = obj.pose.bones[name]
+        quats[:, b] = bone_quaternions(fcurves, pb, times)
+        loc[:, b], keyed = _channels(fcurves, pb.path_from_id("location"), pb.location, 3, times)
+        if keyed:
+            joints.append(b)
+    q_rest, rot, offsets = rest(obj, names, parents)
+    quats = rotations.quat_multiply(rotations.quat_multiply(q_rest, quats), rotations.quat_conjugate(q_rest))
+    positions = offsets + np.einsum("bij,tbj->tbi", rot, loc)
+    moved = _object_motion(fcurves, obj, times)
+    if moved is not None:  # the object's own keys move the root
+        rel, shift = moved
+        quats[:, 0] = rotations.quat_multiply(rel, quats[:, 0])
+        positions[:, 0] = shift + np.einsum("tij,tj->ti", rotations.quat_to_matrix(rel), positions[:, 0])
+        joints = sorted(set(joints) | {0})
+    if not (np.all(np.isfinite(quats)) and np.all(np.isfinite(positions))):
+        raise InputError(f"Non-finite rotations or locations in '{obj.name}'")
+    orders = [m if m in rotations.EULER_ORDERS else "XYZ"
+              for m in (obj.pose.bones[n].rotation_mode for n in names)]
+    take = Take(label or obj.name, list(names), parents, rotations.make_continuous(quats, axis=0),
+                positions[:, 0].copy() if 0 in joints else None, take_rate(obj, scene_fps), orders,
+                positions=positions, position_joints=joints, offsets=offsets)
+    return take, Source(obj.name, action.name, float(times[0]), step)
 
 
 def _names(items):
@@ -127,6 +282,11 @@ def validate_objects(objects):
         if action_compat.keyframe_count(o) == 0:
             raise InputError(f"Action '{action.name}' of armature '{o.name}' has no keyframes")
     return arms
+
+
+def root_bone_name(obj):
+    """The first parentless bone of an armature (the root of the first hierarchy)."""
+    return next((pb.name for pb in obj.pose.bones if pb.parent is None), None)
 
 
 def common_bones(arms):
@@ -155,21 +315,19 @@ def common_bones(arms):
         if not common:
             raise InputError(f"The armatures share no bones: {detail}")
         warnings.append(f"Bone names differ, averaging the {len(common)} common bones only: {detail}")
-    return common, root, warnings
+    return common, warnings
 
 
-def read_inputs(objects, root_translation=True):
-    """Validate the selected objects and read their takes. Raise InputError on bad input."""
+def read_inputs(objects, scene_fps: float, labels=None):
+    """Validate the armatures and read their takes (the lead first). Raise InputError on bad
+    input. ``labels``: the takes' names (default: the object names)."""
     arms = validate_objects(objects)
-    common, root, warnings = common_bones(arms)
-    takes = [read_take(o, common, root) for o in arms]
-    first = arms[0]
-    modes = {n: first.pose.bones[n].rotation_mode for n in common}
-    if any(not np.all(np.isfinite(t.quats)) for t in takes):
-        bad = [t.object_name for t in takes if not np.all(np.isfinite(t.quats))]
-        raise InputError(f"Non-finite rotations in {_names(bad)}")
-    return Inputs(takes=takes, bone_names=common, root_name=root,
-                  root_index=common.index(root), rotation_modes=modes, warnings=warnings)
+    common, warnings = common_bones(arms)
+    read = [read_take(o, common, scene_fps, None if labels is None else labels[k])
+            for k, o in enumerate(arms)]
+    takes = [t for t, _ in read]
+    modes = {n: arms[0].pose.bones[n].rotation_mode for n in takes[0].bones}
+    return Inputs(takes, [s for _, s in read], list(takes[0].bones), modes, warnings)
 
 
 def ordered_armatures(context_objects, active=None):

@@ -1,4 +1,5 @@
-"""The reference of an average, kept on the averaged armature so that a saved .blend keeps it.
+"""What an average keeps on its armature, saved with the .blend: the tag that marks it, its
+takes and warping paths (for the renders), and its reference (for Compare Take).
 
 Every run of Average Actions builds a :class:`addon.core.reference.Reference` from its result
 (the average and the spread of its takes around it along the whole-body and the per-bone
@@ -8,11 +9,14 @@ in the object's string property ``average_actions_reference``. The property is d
 ``bpy.types.Object`` so that the Custom Properties panel does not list a megabyte of text; the
 value itself is an ordinary ID property, saved with the file and copied with the object.
 
-    store(obj, result, inputs)   # after baking (run.finish)
-    load(obj) -> Reference       # ReferenceMissing when the object has none
+    remember_result(obj, takes, paths, lengths)   # the renders' inputs
+    store(obj, result, fps)                       # after baking
+    load(obj) -> Reference                        # ReferenceMissing when the object has none
 """
 import base64
 import binascii
+import dataclasses
+import json
 import os
 import tempfile
 import zipfile
@@ -20,10 +24,24 @@ import zipfile
 import bpy
 import numpy as np
 
+from ..core import rotations
 from ..core.reference import Reference, ReferenceFileError, build_reference, load_reference, save_reference
 from ..core.rotations import EULER_ORDERS
 
 PROP = "average_actions_reference"
+RENDER_PROP = "average_actions_render"  # the takes and warping paths, for the renders
+RESULT_TAG = "average_actions_result"  # marks an armature made by a run
+
+
+def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> None:
+    """Store what the render operators need on the average object (saved with the file):
+    its takes (objects or names), the warping paths ``[average frame, take frame]`` in the
+    takes' own frames and the takes' lengths."""
+    average_obj[RENDER_PROP] = json.dumps({
+        "takes": [o if isinstance(o, str) else o.name for o in take_objs],
+        "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
+        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
+    })
 
 
 class ReferenceMissing(ValueError):
@@ -60,26 +78,35 @@ def skeleton(obj, bone_names):
     return parents, offsets
 
 
-def orders_of(inputs) -> list:
-    """Every bone's Euler order (XYZ for quaternion and axis-angle bones)."""
-    return [m if m in EULER_ORDERS else "XYZ"
-            for m in (inputs.rotation_modes[n] for n in inputs.bone_names)]
-
-
 def scene_fps(scene) -> float:
     return scene.render.fps / scene.render.fps_base
 
 
-def reference_of(obj, result, inputs, fps=None) -> Reference:
-    """The reference of a run: ``result`` (an ``AverageResult``) on ``obj``'s skeleton (the
-    averaged armature, a copy of the lead take's), every bone in its rotation order, at ``fps``
-    (default: the scene's frame rate)."""
-    if fps is None:
-        scene = obj.users_scene[0] if obj.users_scene else bpy.context.scene
-        fps = scene_fps(scene)
-    parents, offsets = skeleton(obj, list(inputs.bone_names))
-    return build_reference(result, offsets=offsets, parents=parents, orders=orders_of(inputs), fps=fps,
-                           per_bone=True)
+def pose_space_result(result, bones):
+    """``result`` with its rotations (joint convention: the BVH reader's and ``read_actions``')
+    in pose-bone space, ``R_rest^-1 q R_rest`` per bone of ``bones`` (the armature's bones of
+    ``result.bone_names``, in order), bones named as in Blender: what Compare Take reads from
+    armatures. Angles between rotations, so every distance and spread, are the same."""
+    rest = np.stack([rotations.matrix_to_quat(np.array(b.matrix_local, dtype=np.float64)[:3, :3])
+                     for b in bones])
+    inv = rotations.quat_conjugate(rest)
+
+    def conv(q):
+        return rotations.quat_multiply(rotations.quat_multiply(inv, q), rest)
+
+    return dataclasses.replace(result, raw=conv(result.raw), smoothed=conv(result.smoothed),
+                               resampled=conv(result.resampled), bone_names=[b.name for b in bones])
+
+
+def reference_of(obj, result, fps, bones=None) -> Reference:
+    """The reference of a run: ``result`` on ``obj``'s skeleton (the averaged armature), every
+    bone in its rotation order, at ``fps``; ``bones``: see :func:`pose_space_result` (default:
+    ``obj``'s bones named like the result's)."""
+    posed = pose_space_result(result, bones or [obj.data.bones[n] for n in result.bone_names])
+    modes = [obj.pose.bones[n].rotation_mode for n in posed.bone_names]
+    parents, offsets = skeleton(obj, list(posed.bone_names))
+    return build_reference(posed, offsets=offsets, parents=parents, fps=fps, per_bone=True,
+                           orders=[m if m in EULER_ORDERS else "XYZ" for m in modes])
 
 
 def encode(ref: Reference) -> str:
@@ -121,10 +148,10 @@ def decode(text: str, label: str) -> Reference:
         os.rmdir(folder)
 
 
-def store(obj, result, inputs, fps=None) -> int:
-    """Build the reference of ``result`` and keep it on ``obj``; returns its size in bytes
-    (base64 text)."""
-    text = encode(reference_of(obj, result, inputs, fps))
+def store(obj, result, fps, bones=None) -> int:
+    """Build the reference of ``result`` (see :func:`reference_of`) and keep it on ``obj``;
+    returns its size in bytes (base64 text)."""
+    text = encode(reference_of(obj, result, fps, bones))
     obj[PROP] = text
     return len(text)
 

@@ -1,10 +1,13 @@
-"""One averaging run inside Blender, shared by the sidebar button and the batch command.
+"""One averaging run inside Blender: the sidebar button's (the batch builds its own scene).
 
-``run_average`` is the synchronous pipeline: read and validate the armatures, run the core, bake
-the result into a new armature, store the summary on the scene and write the run's report.
-The operator runs ``compute`` in a worker thread (it touches no ``bpy`` data) and ``finish`` on
-the main thread. Nothing here draws UI.
+The armatures are read as the takes the BVH reader makes (:mod:`read_actions`), and the one
+computation of every path runs on them (:func:`addon.core.prepare.average_recordings`:
+pose frames, frame rates, headings, average, measures). ``run_average`` is synchronous;
+the operator runs ``compute`` in a worker thread (it touches no ``bpy`` data) and ``finish``
+on the main thread: bake the result into a new armature, keep its metadata on it, store the
+figures on the scene and write the run's report. Nothing here draws UI.
 """
+import re
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -13,13 +16,13 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from .. import artifacts, core
+from .. import artifacts
 from ..core.options import AverageOptions
-from ..core.rotations import EULER_ORDERS
+from ..core.prepare import average_recordings
 from . import bake, read_actions, reference_store
-from .render.operators import remember_result
+from .reference_store import RESULT_TAG, remember_result
 
-RESULT_TAG = "average_actions_result"  # custom property marking an armature made by a run
+COMPARE_TAG = "average_actions_comparison"  # on the copies Compare Take makes
 
 
 @dataclass
@@ -33,25 +36,23 @@ class Outcome:
     report: Path | None = None
 
 
-def take_names(inputs):
+def take_names(objects):
     """Labels of the takes for the result: the object name, and the action when it differs."""
-    return [t.object_name if t.action_name == t.object_name else f"{t.object_name}:{t.action_name}"
-            for t in inputs.takes]
+    out = []
+    for o in objects:
+        action = getattr(o.animation_data, "action", None)
+        out.append(o.name if action is None or action.name == o.name else f"{o.name}:{action.name}")
+    return out
 
 
-def compute(inputs, options: AverageOptions, progress=None, should_stop=None, names=None):
-    """Run the core on read inputs (no ``bpy`` access: safe in a worker thread).
-    ``names``: the takes' labels in the result (default: :func:`take_names`).
-    Raises ``core.Cancelled`` when ``should_stop`` fires."""
-    roots = [t.root_location for t in inputs.takes] if options.root_translation else None
-    return core.average_takes([t.quats for t in inputs.takes], options, root_positions=roots,
-                              bone_names=list(inputs.bone_names), take_names=list(names) if names is not None else take_names(inputs),
-                              root_index=inputs.root_index, progress=progress,
-                              should_stop=should_stop)
+def compute(inputs, options: AverageOptions, progress=None, should_stop=None):
+    """``(Prepared, AverageResult)`` of read inputs (no ``bpy`` access: safe in a worker
+    thread). Raises ``core.Cancelled`` when ``should_stop`` fires."""
+    return average_recordings(inputs.takes, options, progress=progress, should_stop=should_stop)
 
 
 @dataclass(frozen=True)
-class Summary:
+class Figures:
     """The numbers people read: normalized distance (x 10^-3 in the UI) and degrees."""
     mean_distance: float
     worst_bone: str
@@ -60,51 +61,62 @@ class Summary:
     worst_degrees: float
 
 
-def summary(result) -> Summary:
+def figures(result) -> Figures:
     """Mean and worst bone of the result, as normalized distance and as mean angle in degrees
     between the average and the take frames aligned to it."""
     worst = result.worst_bone
     idx = list(result.bone_names).index(worst)
     deg = np.asarray(result.spread_deg, dtype=np.float64)
-    per_bone_deg = deg.mean(axis=0) if deg.size else np.zeros(len(result.bone_names))
-    return Summary(float(result.mean_distance), worst, float(np.asarray(result.bone_mean)[idx]),
-                   float(per_bone_deg.mean()) if per_bone_deg.size else 0.0,
-                   float(per_bone_deg[idx]) if per_bone_deg.size else 0.0)
+    per_bone = deg.mean(axis=0) if deg.size else np.zeros(len(result.bone_names))
+    return Figures(float(result.mean_distance), worst, float(np.asarray(result.bone_mean)[idx]),
+                   float(per_bone.mean()) if per_bone.size else 0.0,
+                   float(per_bone[idx]) if per_bone.size else 0.0)
 
 
-def summary_text(outcome) -> str:
-    result = outcome.result
-    s = summary(result)
+def outcome_text(outcome) -> str:
+    result, f = outcome.result, figures(outcome.result)
     state = "converged" if result.converged else "did not converge"
-    return (f"Averaged {len(outcome.inputs.takes)} takes into '{outcome.object.name}' "
-            f"({result.iterations} rounds, {state}): mean deviation {s.mean_degrees:.1f} deg, "
-            f"distance {s.mean_distance * 1e3:.3f}e-3; worst bone {s.worst_bone} "
-            f"({s.worst_degrees:.1f} deg, {s.worst_distance * 1e3:.3f}e-3)")
+    return (f"Averaged {len(result.take_names)} takes into '{outcome.object.name}' "
+            f"({result.iterations} rounds, {state}): mean deviation {f.mean_degrees:.1f} deg, "
+            f"distance {f.mean_distance * 1e3:.3f}e-3; worst bone {f.worst_bone} "
+            f"({f.worst_degrees:.1f} deg, {f.worst_distance * 1e3:.3f}e-3)")
 
 
-def store_summary(scene, outcome) -> None:
+def warning_kinds(messages, names) -> list:
+    """One line per kind of warning: messages that differ only in the take they name
+    (``"<take>: ..."``) become ``"take_a, take_b: ..."``."""
+    kinds = {}
+    for msg in dict.fromkeys(messages):
+        who = next((n for n in names if msg.startswith(f"{n}: ")), None)
+        text = msg if who is None else msg[len(who) + 2:]
+        key = re.sub(r"\b\d+(\.\d+)?\b", "#", text) if who is not None else text
+        kinds.setdefault(key, [text, []])[1].extend([who] if who else [])
+    lines = []
+    for text, who in kinds.values():
+        shown = ", ".join(who[:3]) + (f" +{len(who) - 3}" if len(who) > 3 else "")
+        lines.append(f"{shown}: {text}" if who else text)
+    return lines
+
+
+def store_figures(scene, outcome) -> None:
     settings = getattr(scene, "average_actions", None)
     if settings is None:
         return
-    result = outcome.result
-    s = summary(result)
+    result, f = outcome.result, figures(outcome.result)
     settings.has_result = True
     settings.last_object = outcome.object.name
     settings.last_iterations = int(result.iterations)
     settings.last_converged = bool(result.converged)
-    settings.last_mean_distance = s.mean_distance
-    settings.last_worst_bone = s.worst_bone
-    settings.last_worst_distance = s.worst_distance
-    settings.last_mean_degrees = s.mean_degrees
-    settings.last_worst_degrees = s.worst_degrees
-    settings.last_takes = len(outcome.inputs.takes)
-    settings.last_frames = int(np.asarray(result.smoothed).shape[0])
+    settings.last_mean_distance = f.mean_distance
+    settings.last_worst_bone = f.worst_bone
+    settings.last_worst_distance = f.worst_distance
+    settings.last_mean_degrees = f.mean_degrees
+    settings.last_worst_degrees = f.worst_degrees
+    settings.last_takes = len(result.take_names)
+    settings.last_frames = int(np.asarray(result.output).shape[0])
     settings.last_seconds = float(outcome.seconds)
     settings.last_backend = str(result.settings.get("alignment_backend", ""))
-    settings.last_warning = "; ".join(outcome.warnings)
-
-
-COMPARE_TAG = "average_actions_comparison"  # on the copies Compare Take makes
+    settings.last_warning = "\n".join(outcome.warnings)
 
 
 def is_result(obj) -> bool:
@@ -122,11 +134,6 @@ def selected_armatures(context):
     objs = [o for o in context.selected_objects if not is_made_by_us(o)]
     active = context.view_layer.objects.active
     return read_actions.ordered_armatures(objs, None if is_made_by_us(active) else active)
-
-
-def euler_orders(inputs) -> list:
-    """Every bone's Euler order for the report (XYZ for quaternion and axis-angle bones)."""
-    return [m if m in EULER_ORDERS else "XYZ" for m in (inputs.rotation_modes[n] for n in inputs.bone_names)]
 
 
 def report_folder(report_dir: str, result_name: str) -> Path:
@@ -149,11 +156,12 @@ def write_run_report(context, outcome, report_dir: str) -> Path:
     extra = {
         "backend": "blender-panel",
         "blender": bpy.app.version_string,
-        "inputs": take_names(outcome.inputs),
+        "inputs": list(outcome.result.take_names),
         "result_object": outcome.object.name,
         "warnings": list(outcome.warnings),
     }
-    written = artifacts.write_report_files(folder, outcome.result, extra, orders=euler_orders(outcome.inputs))
+    written = artifacts.write_report_files(folder, outcome.result, extra,
+                                           orders=outcome.inputs.takes[0].orders)
     page = written["report"]
     settings = getattr(context.scene, "average_actions", None)
     if settings is not None:
@@ -161,14 +169,17 @@ def write_run_report(context, outcome, report_dir: str) -> Path:
     return Path(page)
 
 
-def finish(context, objects, inputs, result, options: AverageOptions, started=None, report_dir=None):
-    """Bake the result next to the first armature, store the summary, write the report."""
-    obj = bake.bake_result(context, objects[0], inputs, result, root_translation=options.root_translation)
+def finish(context, objects, inputs, computed, started=None, report_dir=None):
+    """Bake the result next to the lead armature, keep its metadata on it (the takes and the
+    paths, the reference), store the figures, write the report."""
+    _prep, result = computed
+    obj = bake.bake_result(context, objects[0], inputs, result)
     obj[RESULT_TAG] = 1
-    outcome = Outcome(obj, result, inputs, list(inputs.warnings),
+    names = [t.name for t in inputs.takes]
+    outcome = Outcome(obj, result, inputs, warning_kinds(inputs.warnings + result.warnings, names),
                       time.perf_counter() - started if started else 0.0)
     try:  # the reference Compare Take holds new takes against, saved with the file
-        reference_store.store(obj, result, inputs, fps=options.fps)
+        reference_store.store(obj, result, fps=result.fps)
     except ValueError as exc:
         outcome.warnings.append(f"no reference for Compare Take: {exc}")
     # the inputs stay selected beside the new armature (which is active), so that the Graph
@@ -177,8 +188,9 @@ def finish(context, objects, inputs, result, options: AverageOptions, started=No
         o.select_set(True)
     obj.select_set(True)
     context.view_layer.objects.active = obj
-    remember_result(obj, objects, result.paths, result.take_lengths)
-    store_summary(context.scene, outcome)
+    # the renders map the paths' resampled frames onto each take's own length
+    remember_result(obj, objects, result.paths, [t.n_frames for t in inputs.takes])
+    store_figures(context.scene, outcome)
     if report_dir:
         try:
             outcome.report = write_run_report(context, outcome, report_dir)
@@ -187,20 +199,24 @@ def finish(context, objects, inputs, result, options: AverageOptions, started=No
     return outcome
 
 
+def read(context, objects):
+    """The armatures (in take order) read as takes at the scene's frame rate."""
+    scene = context.scene
+    arms = [o for o in objects if o.type == "ARMATURE"]
+    return arms, read_actions.read_inputs(arms, scene.render.fps / scene.render.fps_base,
+                                          labels=take_names(arms))
+
+
 def run_average(context, objects=None, options: AverageOptions | None = None, progress=None,
-                should_stop=None, report_dir=None, names=None):
-    """The synchronous pipeline shared by the button and the batch command.
+                should_stop=None, report_dir=None):
+    """The synchronous run (the button in background mode, scripts, the tests).
 
     ``objects``: the armatures in take order (default: the selected armatures, active first).
-    ``names``: the takes' labels in the result (default: object and action names).
     Raises ``InputError`` on bad input, ``OptionError`` on bad settings and ``core.Cancelled``
     when ``should_stop`` fires; in every case nothing in the file is changed.
     """
     started = time.perf_counter()
-    options = (options or AverageOptions()).validated()
-    if objects is None:
-        objects = selected_armatures(context)
-    inputs = read_actions.read_inputs(objects, options.root_translation)
-    objects = [o for o in objects if o.type == "ARMATURE"]
-    result = compute(inputs, options, progress, should_stop, names)
-    return finish(context, objects, inputs, result, options, started, report_dir)
+    options = options or AverageOptions()
+    arms, inputs = read(context, selected_armatures(context) if objects is None else objects)
+    computed = compute(inputs, options, progress, should_stop)
+    return finish(context, arms, inputs, computed, started, report_dir)

@@ -39,13 +39,6 @@ class Prepared:
     up: str | None
     warnings: list = field(default_factory=list)
     trimmed: dict = field(default_factory=dict)  # take name -> (leading, trailing) frames
-    sources: list = field(default_factory=list)  # per take (T_k',) its own frame of every frame
-
-    def source_paths(self, paths) -> list:
-        """Warping paths ``(n, 2)`` [average frame, prepared take frame] with the take's column
-        in the take's own frames (before trimming and resampling)."""
-        return [np.column_stack([p[:, 0], s[p[:, 1]]]) for p, s in
-                zip((np.asarray(p, dtype=np.int64) for p in paths), self.sources)]
 
     def positions(self):
         """Per take ``(T, P, 3)`` translations of the position joints (None when there are none)."""
@@ -79,7 +72,6 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
     warnings = []
     out = list(takes)
     trimmed = {}
-    sources = [np.arange(t.n_frames) for t in out]
     if not opts.keep_pose_frames:
         for k, t in enumerate(out):
             if t.n_frames < 4:
@@ -87,7 +79,6 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
             lead, trail, _reason = posefix.detect_pose_frames(t.quats, t.positions, t.fps)
             if lead or trail:
                 out[k] = posefix.trim(t, lead, trail)
-                sources[k] = sources[k][lead:t.n_frames - trail]
                 trimmed[t.name] = (int(lead), int(trail))
                 parts = [f"{n} {w} frame{'s' if n > 1 else ''}" for n, w in ((lead, "first"), (trail, "last")) if n]
                 warnings.append(f"{t.name}: trimmed its {' and '.join(parts)} (a rest or T-pose; "
@@ -101,8 +92,6 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
                 q, p = timebase.resample_to_rate(t.quats, t.positions, r, fps)
                 root = None if t.root_positions is None else p[:, 0].copy()
                 out[k] = replace(t, quats=q, positions=p, root_positions=root, fps=fps)
-                own = np.rint(np.arange(q.shape[0]) * r / fps).astype(np.int64)
-                sources[k] = sources[k][np.minimum(own, len(sources[k]) - 1)]
                 changed.append(f"{t.name} ({r:g} fps)")
         warnings.append(f"resampled {', '.join(changed[:5])}{' ...' if len(changed) > 5 else ''} "
                         f"to {fps:g} fps")
@@ -118,7 +107,7 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
             raise
         warnings.append(f"headings not checked: {exc}")
     joints = _position_joints(out, warnings)
-    return Prepared(out, float(fps), joints, up, warnings, trimmed, sources)
+    return Prepared(out, float(fps), joints, up, warnings, trimmed)
 
 
 def average_recordings(takes, options: AverageOptions, *, progress=None, should_stop=None):
@@ -143,7 +132,8 @@ def average_recordings(takes, options: AverageOptions, *, progress=None, should_
                            positions=prep.positions(), position_joints=prep.position_joints,
                            fps=prep.fps, bone_names=list(takes[0].bones),
                            take_names=[t.name for t in prep.takes], progress=progress,
-                           should_stop=should_stop)
+                           should_stop=should_stop, parents=list(takes[0].parents),
+                           offsets=takes[0].offsets)
     result.warnings[:0] = prep.warnings  # the report shows every note on the takes
     result.parents = list(takes[0].parents)  # the report groups bones along the hierarchy
     return prep, result

@@ -160,3 +160,17 @@ def quat_angle(a, b):
     b = np.asarray(b, dtype=np.float64)
     d = np.minimum(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
     return 4 * np.arcsin(np.clip(d / 2, 0.0, 1.0))
+
+
+def blender_import(path, name=None, **kw):
+    """``path`` through Blender's own BVH importer (File > Import > BVH, ``io_anim_bvh``, its
+    defaults unless ``kw`` says otherwise); returns the new armature."""
+    import addon_utils
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    before = set(bpy.data.objects)
+    bpy.ops.import_anim.bvh(filepath=str(path), **kw)
+    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
+    assert len(new) == 1, new
+    if name:
+        new[0].name = name
+    return new[0]

@@ -109,8 +109,8 @@ def test_sparse_keys_are_evaluated(clean):
     a = H.make_armature("Sparse", rotation_mode="XYZ")
     q = H.smooth_motion(FRAMES, len(H.BONES), seed=7)
     H.key_take(a, q, name="SparseAct", step=6)
-    inputs_take = read_actions.read_take(a, [pb.name for pb in a.pose.bones])
-    assert inputs_take.quats.shape == (FRAMES, len(H.BONES), 4)
+    quats, _start = read_actions.pose_rotations(a, [pb.name for pb in a.pose.bones], 24.0)
+    assert quats.shape == (FRAMES, len(H.BONES), 4)
     names = [pb.name for pb in a.pose.bones]
     frames = list(range(1, FRAMES + 1))
     scene = bpy.context.scene
@@ -118,7 +118,7 @@ def test_sparse_keys_are_evaluated(clean):
         scene.frame_set(f)
         for b, n in enumerate(names):
             ref = np.array(a.pose.bones[n].matrix_basis.to_quaternion())
-            assert H.quat_angle(ref, inputs_take.quats[i, b]) < 1e-5
+            assert H.quat_angle(ref, quats[i, b]) < 1e-5
 
 
 def test_frame_start_and_root_location(clean):

@@ -31,15 +31,10 @@ def _inputs(n=3):
 
 def _import(path, name):
     """Blender's own BVH importer, as File > Import > BVH runs it without axis conversion."""
-    batch.enable_bvh_io()
-    before = set(bpy.data.objects)
-    bpy.ops.import_anim.bvh(filepath=str(path), rotate_mode="NATIVE", use_fps_scale=False,
-                            update_scene_fps=False, update_scene_duration=False, frame_start=1,
-                            axis_forward="Y", axis_up="Z")
-    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
-    assert len(new) == 1, new
-    new[0].name = name
-    return new[0]
+    from tests.blender.blender_helpers import blender_import
+    return blender_import(path, name, rotate_mode="NATIVE", use_fps_scale=False,
+                          update_scene_fps=False, update_scene_duration=False, frame_start=1,
+                          axis_forward="Y", axis_up="Z")
 
 
 def _digest(paths):
@@ -391,8 +386,8 @@ def test_batch_blend_keeps_a_reference_compare_take_can_use(clean, tmp_path):
     ref = reference_store.load(avg)
     assert ref.bone_names == [b.name for b in avg.data.bones]
     take = next(o for o in bpy.data.objects if o.type == "ARMATURE" and o is not avg)
-    got = read_actions.read_take(take, ref.bone_names)
-    c = compare_take(ref, got.quats, take_name=take.name, fps=ref.fps, bone_names=list(ref.bone_names))
+    got, _start = read_actions.pose_rotations(take, ref.bone_names, ref.fps)
+    c = compare_take(ref, got, take_name=take.name, fps=ref.fps, bone_names=list(ref.bone_names))
     assert c.flagged_bones == []
     # the distances of a reference take to the average, read back in pose space, are the
     # reference's own (angles do not depend on the space)

@@ -25,11 +25,11 @@ def test_every_tolerated_file_imports_with_the_same_poses(clean, tmp_path):
             p.write_bytes(data)
             paths.append(p)
     assert len(paths) >= 5
-    made, problems = import_ui.import_takes(bpy.context, [BASE] + paths)
+    made, problems, _note = import_ui.import_takes(bpy.context, [BASE] + paths)
     assert problems == [] and len(made) == len(paths) + 1
-    first = read_actions.read_take(made[0], [b.name for b in made[0].data.bones])
+    first = read_actions.read_take(made[0], [b.name for b in made[0].data.bones], 24.0)[0]
     for obj in made[1:]:
-        got = read_actions.read_take(obj, [b.name for b in obj.data.bones])
+        got = read_actions.read_take(obj, [b.name for b in obj.data.bones], 24.0)[0]
         np.testing.assert_allclose(np.abs(np.sum(got.quats * first.quats, axis=-1)), 1.0, atol=1e-6)
     assert read_bvh(BASE).n_frames == first.quats.shape[0]
 
@@ -39,7 +39,7 @@ def test_the_panel_shows_the_smoothing_in_frames_at_the_takes_rate(clean, tmp_pa
     from tests.fixtures import realdata
 
     files = realdata.walker_30fps(tmp_path, n=2)
-    made, problems = import_ui.import_takes(bpy.context, files)
+    made, problems, _note = import_ui.import_takes(bpy.context, files)
     assert problems == [] and len(made) == 2
     s = bpy.context.scene.average_actions
     s.window_seconds = 0.1

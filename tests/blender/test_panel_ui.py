@@ -256,7 +256,7 @@ def test_average_button_poll_gives_the_reason(clean):
     bpy.ops.object.mode_set(mode="POSE")
     assert "Switch to Object Mode" in _poll_message(op)
     bpy.ops.object.mode_set(mode="OBJECT")
-    operators._set_current_run(operators.Run())
+    operators._set_current_run(operators.Job())
     try:
         assert "already running" in _poll_message(op)
         assert bpy.ops.anim.average_actions_cancel.poll()
@@ -352,7 +352,7 @@ def test_summary_shows_degrees_and_distance_of_the_result(clean, tmp_path):
     assert mean in lines and worst_line in " ".join(lines)
     assert not any("0.0000" in t for t in lines)
     # the status bar's message has the same numbers
-    msg = run.summary_text(outcome)
+    msg = run.outcome_text(outcome)
     assert f"{deg.mean():.1f} deg" in msg and f"{res.mean_distance * 1e3:.3f}e-3" in msg
     assert res.worst_bone in msg
 
@@ -397,7 +397,7 @@ def test_takes_after_a_run_can_line_up(clean, tmp_path):
 # Progress
 
 def test_progress_text_is_short_human_and_fills_the_bar(clean):
-    state = operators.Run()
+    state = operators.Job()
     assert state.text() == "Starting..."
     for stage in core_progress.STAGES:
         state.progress(core_progress.ProgressEvent(stage, 0.5, "round 12 of 100", 12, 100, 3.871))
@@ -405,7 +405,7 @@ def test_progress_text_is_short_human_and_fills_the_bar(clean):
         assert core_progress.STAGES[stage][0] in text and "3.871" not in text and "cost" not in text
         assert "-" not in text.split(":")[0]
     # a run that settles early: the last round's event, then done -> the bar is full
-    state = operators.Run()
+    state = operators.Job()
     state.progress(core_progress.ProgressEvent("average", 5 / 100, "round 5 of 100", 5, 100))
     assert state.factor < 1.0
     state.done = True
@@ -419,7 +419,7 @@ def test_progress_text_is_short_human_and_fills_the_bar(clean):
 
 def test_the_bar_has_a_cancel_button_that_stops_the_run(clean):
     _takes()
-    state = operators.Run()
+    state = operators.Job()
     state.progress(core_progress.ProgressEvent("average", 0.3, "round 30 of 100", 30, 100))
     operators._set_current_run(state)
     try:
@@ -446,7 +446,7 @@ def _progress_states():
     details = {"start": "comparing 240 takes", "average": "round 10000 of 10000",
                "measure": "the unsmoothed average", "read": "take 240 of 240"}
     for stage in core_progress.STAGES:
-        st = operators.Run()
+        st = operators.Job()
         st.progress(core_progress.ProgressEvent(stage, 0.5, details.get(stage, "")))
         yield st
 

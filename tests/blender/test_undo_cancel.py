@@ -117,7 +117,7 @@ def test_failure_while_baking_leaves_nothing(clean, monkeypatch):
 
 def test_modal_run_state():
     """The progress state the modal operator and the panel share."""
-    state = operators.Run()
+    state = operators.Job()
     state.progress(ProgressEvent("average", 0.3, "round 3 of 10", 3, 10))
     assert 0.0 < state.factor < 1.0 and "round 3 of 10" in state.text()
     assert not state.should_stop()
@@ -136,7 +136,7 @@ def test_modal_worker_cancels_and_finishes(clean):
     a, b = _takes()
     before_state = H.scene_state()
     opts = AverageOptions(iterations=200, tolerance=0.0)
-    inputs = read_actions.read_inputs([a, b])
+    _arms, inputs = run.read(bpy.context, [a, b])
     state, thread = operators.start_worker(inputs, opts)
     state.stop = True
     thread.join(60)
@@ -150,5 +150,5 @@ def test_modal_worker_cancels_and_finishes(clean):
         time.sleep(0.05)
     thread.join(1)
     assert state.done and state.error is None and state.tracker.last is not None
-    outcome = run.finish(bpy.context, [a, b], inputs, state.result, opts, state.started)
+    outcome = run.finish(bpy.context, [a, b], inputs, state.result, state.started)
     assert outcome.object.name == "TakeA_average"

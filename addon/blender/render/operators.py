@@ -18,19 +18,8 @@ import bpy
 
 from ...core.options import RENDER_KIND_LABELS, parse_frames
 from . import api
+from ..reference_store import RENDER_PROP as PROP, remember_result  # noqa: F401
 from .runner import RenderCancelled, RenderError
-
-PROP = "average_actions_render"   # custom property on the average object
-
-
-def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> None:
-    """Store what the render operators need on the average object (saved with the file)."""
-    average_obj[PROP] = json.dumps({
-        "takes": [o if isinstance(o, str) else o.name for o in take_objs],
-        "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
-        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
-    })
-
 
 def find_average(context):
     """The average the render buttons would render (the last run's, else the active armature

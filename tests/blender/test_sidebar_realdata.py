@@ -1,0 +1,113 @@
+"""The sidebar averages what the command line averages: real-data-shaped takes imported with
+Import Takes and with Blender's own BVH importer, averaged by the button's synchronous path,
+measured in the lead take's frame and file units."""
+import numpy as np
+import pytest
+
+from tests.data_paths import import_or_require  # noqa: E402
+
+bpy = import_or_require("bpy", "BPY")
+
+import blender_helpers as H  # noqa: E402
+from addon.blender import import_ui, read_actions, run  # noqa: E402
+from addon.core import heading  # noqa: E402
+from addon.core.bvh import read_bvh  # noqa: E402
+from addon.core.options import AverageOptions  # noqa: E402
+from addon.core.takes import take_from_bvh  # noqa: E402
+from addon.file_run import average_read, read_checked  # noqa: E402
+from tests.fixtures import realdata  # noqa: E402
+
+OPTIONS = AverageOptions(iterations=10)
+FIXTURES = {"walker_30fps": realdata.walker_30fps, "skeleton_100_joints_60fps": realdata.skeleton_100_joints_60fps}
+
+
+def _hips(take):
+    """``(T, 3)`` world positions of the hips and the take's up vector."""
+    up = heading.up_vector(heading.up_axis(take))
+    return heading.world_positions(take)[:, take.bones.index("Hips")], up
+
+
+def _travel(take):
+    p, up = _hips(take)
+    d = p[-1] - p[0]
+    return float(np.linalg.norm(d - np.dot(d, up) * up))
+
+
+def _figures(average_obj, files, scene):
+    """What the issue measures: the average's hips travel, its first frame's distance to the
+    mean of the takes' second frames, its duration, and the takes' own."""
+    fps = scene.render.fps / scene.render.fps_base
+    avg, _src = read_actions.read_take(average_obj, [b.name for b in average_obj.data.bones], fps)
+    takes = [take_from_bvh(read_bvh(f)) for f in files]
+    start, end = average_obj.animation_data.action.frame_range
+    second = np.mean([heading.world_positions(t)[1] for t in takes], axis=0)
+    # the imported skeleton may be turned (Blender's importer: Z up); compare in its own axes
+    first = heading.world_positions(avg)[0]
+    rot = _axes(takes[0], avg)
+    return dict(travel=_travel(avg), takes=float(np.median([_travel(t) for t in takes])),
+                first=float(np.max(np.linalg.norm(first - second @ rot.T, axis=-1))),
+                seconds=(end - start) / fps, longest=max((t.n_frames - 1) / t.fps for t in takes))
+
+
+def _axes(file_take, avg_take):
+    """The rotation from the file's axes to the armature's (identity or Y up -> Z up)."""
+    a = heading.rest_positions(file_take.parents, file_take.offsets)
+    b = heading.rest_positions(avg_take.parents, avg_take.offsets)
+    idx = [file_take.bones.index(n) for n in avg_take.bones]
+    u, _s, vt = np.linalg.svd((a[idx] - a[idx].mean(0)).T @ (b - b.mean(0)))
+    return (u @ vt).T
+
+
+def _file_run(files):
+    datas, caught = read_checked(files)
+    return average_read(files, datas, caught, OPTIONS)
+
+
+def _assert_figures(f, trimmed):
+    assert abs(f["travel"] - f["takes"]) <= 0.15 * f["takes"], f
+    assert abs(f["seconds"] - f["longest"]) <= 0.05 * f["longest"], f
+    if trimmed:
+        assert f["first"] <= 20.0, f  # centimetres: the T-pose frame is not in the average
+
+
+@pytest.mark.parametrize("name", sorted(FIXTURES))
+def test_import_takes_averages_as_the_command_line(clean, tmp_path, name):
+    files = FIXTURES[name](tmp_path, n=4)
+    made, problems, note = import_ui.import_takes(bpy.context, files)
+    assert problems == [] and "scene set to" in note
+    scene = bpy.context.scene
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(read_bvh(files[0]).fps, rel=1e-4)
+    assert all(o.scale[0] == pytest.approx(0.01) for o in made)  # centimetre skeletons
+    H.select(made, active=made[0])
+    outcome = run.run_average(bpy.context, None, OPTIONS)
+    cli = _file_run(files)
+    q, p = np.asarray(outcome.result.output), np.asarray(cli.result.output)
+    sign = np.where(np.sum(q * p, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    assert np.abs(q * sign - p).max() <= 1e-6
+    assert outcome.result.position_joints == cli.result.position_joints
+    lead = cli.prep.takes[0]
+    size = np.ptp(heading.rest_positions(lead.parents, lead.offsets), axis=0).max()
+    assert np.abs(np.asarray(outcome.result.output_positions) - cli.result.output_positions).max() <= 1e-6 * size
+    assert outcome.result.take_names == [o.name for o in made]
+    f = _figures(outcome.object, files, scene)
+    print(name, "Import Takes", f)
+    _assert_figures(f, trimmed=name.startswith("skeleton"))
+
+
+@pytest.mark.parametrize("name", sorted(FIXTURES))
+def test_blenders_importer_averages_as_the_command_line(clean, tmp_path, name):
+    files = FIXTURES[name](tmp_path, n=4)
+    # File > Import > BVH with Update Scene FPS (so the takes play at their recorded speed)
+    made = [H.blender_import(f, update_scene_fps=True) for f in files]
+    H.select(made, active=made[0])
+    outcome = run.run_average(bpy.context, None, OPTIONS)
+    cli = _file_run(files)
+    # keys hold 32-bit floats: the normalized distances per take and over the moving bones agree
+    # to 1 % (single bones may differ more: a 1e-8 change of the takes flips warping paths
+    # between near-equal costs)
+    a, b = outcome.result, cli.result
+    np.testing.assert_allclose(np.mean(a.normalized_distance, 1), np.mean(b.normalized_distance, 1), rtol=0.01)
+    assert a.moving_mean_distance == pytest.approx(b.moving_mean_distance, rel=0.01)
+    f = _figures(outcome.object, files, bpy.context.scene)
+    print(name, "Blender's importer", f)
+    _assert_figures(f, trimmed=name.startswith("skeleton"))
