@@ -53,7 +53,6 @@ __all__ = [
     "frame_steps",
     "detect_pose_frames",
     "trim",
-    "trim_arrays",
     "parse_trim",
 ]
 
@@ -225,15 +224,6 @@ def _check_trim(start, end, n_frames, what="trim"):
     if int(start) + int(end) > n_frames - 1:
         raise ValueError(f"{what} of {start} + {end} frames leaves nothing of {n_frames} frames "
                          f"(at least one must remain)")
-
-
-def trim_arrays(array, start: int, end: int):
-    """A copy of ``array[start : T - end]`` (time on axis 0, any shape after it); None stays None."""
-    if array is None:
-        return None
-    a = np.asarray(array)
-    _check_trim(start, end, a.shape[0])
-    return a[int(start): a.shape[0] - int(end)].copy()
 
 
 def trim(take, start: int, end: int):

@@ -276,9 +276,3 @@ def bvh_channels_to_order(channels) -> str:
     if sorted(letters) != ["X", "Y", "Z"]:
         raise ValueError(f"BVH rotation channels must name X, Y and Z once each, got {list(channels)}")
     return "".join(reversed(letters))
-
-
-def order_to_bvh_channels(order: str) -> list:
-    """The BVH rotation channel names for an Euler order, e.g. ``"XYZ"`` -> Z, Y, X rotation."""
-    o = _check_order(order)
-    return [f"{c}rotation" for c in reversed(o)]

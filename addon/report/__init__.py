@@ -9,7 +9,7 @@
 ``html``           ``render_report`` / ``write_report``: the sections in page order
 ``data``           ``ReportData.from_result(result, orders)``: what the page shows, typed
 ``format``         number formatting and escaping (the rounding rules)
-``groups``         body part of a bone by its name
+``groups``         body part of a bone by its name and the hierarchy
 ``sections/``      one module a section (summary, Table 1, Fig. 9, takes, convergence,
                    whole-body, spread, Euler angles, key frames)
 ``page``           the HTML skeleton, CSS and the sort script
@@ -24,8 +24,7 @@ to a cell budget, so 100 bones x 500 frames x 10 takes stays under 3 MB (about 2
 
 The report reads only ``addon.core``, the standard library and numpy.
 """
-from .csv import write_distances_csv
 from .groups import bone_group, group_bones
 from .html import render_report, write_report
 
-__all__ = ["write_report", "render_report", "write_distances_csv", "group_bones", "bone_group"]
+__all__ = ["write_report", "render_report", "group_bones", "bone_group"]

@@ -7,7 +7,7 @@ import pytest
 
 from addon.core.bvh import read_bvh
 from addon.core.posefix import (
-    MAX_POSE_SECONDS, detect_pose_frames, frame_steps, parse_trim, rest_share, trim, trim_arrays,
+    MAX_POSE_SECONDS, detect_pose_frames, frame_steps, parse_trim, rest_share, trim,
 )
 from addon.core.rotations import euler_to_quat
 from addon.core.takes import take_from_bvh
@@ -186,12 +186,6 @@ def test_trim_leaves_at_least_one_frame(sets):
         trim(take, -1, 0)
     with pytest.raises(ValueError, match="end must be a whole number"):
         trim(take, 0, 1.5)
-
-
-def test_trim_arrays():
-    a = np.arange(10)
-    np.testing.assert_array_equal(trim_arrays(a, 2, 3), [2, 3, 4, 5, 6])
-    assert trim_arrays(None, 1, 1) is None
 
 
 @pytest.mark.parametrize("text, fps, frames", [

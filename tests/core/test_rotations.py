@@ -129,7 +129,6 @@ def test_bvh_channels_to_order(channels):
     for ch in channels:
         m = m @ Rotation.from_euler(ch[0].lower(), angles[AXIS[ch[0]]]).as_matrix()
     np.testing.assert_allclose(R.quat_to_matrix(R.euler_to_quat(angles, order)), m, atol=1e-12)
-    assert R.order_to_bvh_channels(order) == list(channels)
 
 
 def test_bvh_channels_examples_and_errors():
