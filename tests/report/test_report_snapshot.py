@@ -5,7 +5,8 @@ one whole-body coarse-to-fine run; the page of ``sample_bvh/`` is tested in ``te
 are kept in ``tests/report/snapshots/result-<name>.json`` (every array exactly, as JSON, so numpy 1
 and 2 read the same numbers) and rendered with fixed stage times, a fixed title and one
 embedded image. The only part of the page that changes from run to run, the "written <date>"
-stamp, is normalized away, and the page must equal ``snapshots/report-<name>.html``: a change
+stamp, is normalized away, and the page must equal ``snapshots/report-<name>.snapshot`` (HTML,
+one tag a line; named so that code tools do not read it as source): a change
 to the report's code that changes the page fails here with the first differing lines. The
 stored results keep changes in the core out of the comparison.
 
@@ -145,7 +146,7 @@ def test_stored_results_read_back_exactly(tmp_path):
 @pytest.mark.parametrize("name", ["per-bone", "whole-body"])
 def test_page_equals_stored_copy(tmp_path, name):
     update = os.environ.get("AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE") == "1"
-    stored, kept = SNAPSHOTS / f"report-{name}.html", SNAPSHOTS / f"result-{name}.json"
+    stored, kept = SNAPSHOTS / f"report-{name}.snapshot", SNAPSHOTS / f"result-{name}.json"
     if not kept.is_file():
         assert update, f"{kept} is missing (AVERAGE_ACTIONS_REPORT_SNAPSHOT_UPDATE=1 stores it)"
         SNAPSHOTS.mkdir(exist_ok=True)
