@@ -111,3 +111,27 @@ def test_blenders_importer_averages_as_the_command_line(clean, tmp_path, name):
     f = _figures(outcome.object, files, bpy.context.scene)
     print(name, "Blender's importer", f)
     _assert_figures(f, trimmed=name.startswith("skeleton"))
+
+
+def test_sample_metrics_through_the_sidebar(clean):
+    """The stored sample metrics (tests/cli/test_sample_metrics.py) through Import Takes and the
+    button: the same numbers as the command line's."""
+    import json
+    from pathlib import Path
+
+    from tests.cli.test_sample_metrics import STORED, _equal
+
+    files = sorted((Path(__file__).resolve().parents[2] / "sample_bvh").glob("take_*.bvh"))
+    made, problems, _note = import_ui.import_takes(bpy.context, files)
+    assert problems == []
+    H.select(made, active=made[0])
+    outcome = run.run_average(bpy.context, None, AverageOptions(backend="numpy"))
+    old = json.loads(STORED.read_text())
+    # the runner's own entries: the takes are named after their objects here
+    for key in ("seconds", "inputs", "takes", "backend"):
+        old.pop(key, None)
+    new = outcome.result.to_metrics()
+    assert outcome.result.take_names == [f.stem for f in files]
+    assert new["frame_rate"] == pytest.approx(old.pop("fps"))
+    assert outcome.warnings == old.pop("warnings")
+    _equal(old, new, "metrics")
