@@ -129,8 +129,9 @@ def summary_lines(settings) -> list:
         lines.append((f"{worst} {numbers}", "NONE"))
     else:  # a long bone name: the numbers on their own line
         lines += [(worst, "NONE"), (numbers, "BLANK1")]
-    for k, part in enumerate(wrap(settings.last_warning)):
-        lines.append((part, "ERROR" if k == 0 else "BLANK1"))
+    for kind in settings.last_warning.splitlines()[:6]:  # one line per kind of warning
+        for k, part in enumerate(wrap(kind, most=2)):
+            lines.append((part, "ERROR" if k == 0 else "BLANK1"))
     return lines
 
 

@@ -32,23 +32,6 @@ from .kinematics import local_translations as _take_positions
 from .rotations import make_continuous, quat_multiply, quat_to_matrix
 from .takes import take_from_bvh
 
-__all__ = [
-    "UP_AXES",
-    "DEFAULT_SECONDS",
-    "THRESHOLD_DEG",
-    "forward_kinematics",
-    "world_positions",
-    "rest_positions",
-    "up_axis",
-    "up_vector",
-    "ground",
-    "initial_heading",
-    "travel_direction",
-    "heading_warnings",
-    "rotate_about_up",
-    "align_heading",
-]
-
 UP_AXES = ("Y", "Z")
 #: Facing and start positions are measured over the first 0.1 s of a take.
 DEFAULT_SECONDS = 0.1
@@ -273,9 +256,7 @@ def initial_heading(take, up, seconds: float = DEFAULT_SECONDS) -> float:
 def _travel_joint(take) -> int:
     """The joint whose path is the take's travel: named Hips/Pelvis, else joint 0."""
     hips = _find(list(take.bones), _HIPS)
-    if hips is not None:
-        return hips
-    return 0
+    return 0 if hips is None else hips
 
 
 def _height(take) -> float:
@@ -320,10 +301,6 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
     return d / dist
 
 
-def _deg_between(a: float, b: float) -> float:
-    return abs(math.degrees((a - b + math.pi) % (2.0 * math.pi) - math.pi))
-
-
 def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[str]:
     """One line for every take that faces or travels away from the first take.
 
@@ -354,18 +331,16 @@ def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[st
     d0 = travel_direction(first, up)
     out = []
     for take in takes[1:]:
-        diff = _deg_between(initial_heading(take, up), h0)
+        diff = abs(math.degrees((initial_heading(take, up) - h0 + math.pi) % (2.0 * math.pi) - math.pi))
         if diff > threshold_deg:
             out.append(f"take {take.name} faces {diff:.0f} deg away from the first take ({first.name})")
         d = travel_direction(take, up)
         if d is not None and d0 is not None:
             tdiff = math.degrees(math.acos(float(np.clip(np.dot(d, d0), -1.0, 1.0))))
-            if tdiff > 135.0 and tdiff > threshold_deg:
-                out.append(f"take {take.name} travels the other way ({tdiff:.0f} deg from the first "
-                           f"take, {first.name})")
-            elif tdiff > threshold_deg:
-                out.append(f"take {take.name} travels {tdiff:.0f} deg away from the first take "
-                           f"({first.name})")
+            if tdiff > threshold_deg:
+                how = (f"the other way ({tdiff:.0f} deg from the first take, {first.name})"
+                       if tdiff > 135.0 else f"{tdiff:.0f} deg away from the first take ({first.name})")
+                out.append(f"take {take.name} travels {how}")
     return out
 
 

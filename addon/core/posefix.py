@@ -44,18 +44,6 @@ import numpy as np
 
 from .rotations import quat_angle
 
-__all__ = [
-    "MAX_POSE_SECONDS",
-    "MIN_REST_SHARE",
-    "REST_TOLERANCE_DEG",
-    "JUMP_FACTOR",
-    "rest_share",
-    "frame_steps",
-    "detect_pose_frames",
-    "trim",
-    "parse_trim",
-]
-
 MAX_POSE_SECONDS = 0.1
 MIN_REST_SHARE = 0.9
 REST_TOLERANCE_DEG = 5.0
@@ -71,17 +59,6 @@ def _quats(quats) -> np.ndarray:
     return q
 
 
-def _rest(rest, n_b) -> np.ndarray:
-    if rest is None:
-        r = np.zeros((n_b, 4))
-        r[:, 0] = 1.0
-        return r
-    r = np.asarray(rest, dtype=np.float64)
-    if r.shape != (n_b, 4):
-        raise ValueError(f"rest rotations must be ({n_b}, 4) (w, x, y, z), got shape {r.shape}")
-    return r
-
-
 def rest_share(quats, rest=None, tolerance_deg: float = REST_TOLERANCE_DEG) -> np.ndarray:
     """Share ``(T,)`` of the joints within ``tolerance_deg`` of their rest rotation, per frame.
 
@@ -92,9 +69,10 @@ def rest_share(quats, rest=None, tolerance_deg: float = REST_TOLERANCE_DEG) -> n
     tolerance_deg : float
     """
     q = _quats(quats)
-    r = _rest(rest, q.shape[1])
-    ang = np.degrees(quat_angle(q, r[None]))
-    return np.mean(ang <= tolerance_deg, axis=1)
+    r = np.array([1.0, 0.0, 0.0, 0.0]) if rest is None else np.asarray(rest, dtype=np.float64)
+    if rest is not None and r.shape != (q.shape[1], 4):
+        raise ValueError(f"rest rotations must be ({q.shape[1]}, 4) (w, x, y, z), got shape {r.shape}")
+    return np.mean(np.degrees(quat_angle(q, r[None])) <= tolerance_deg, axis=1)
 
 
 def frame_steps(quats, positions=None):
@@ -188,33 +166,21 @@ def detect_pose_frames(quats, positions, fps, rest=None):
             return True, f"a jump of {pos[step_index]:.3g} in position (median step {pos_floor:.3g})"
         return False, ""
 
-    reasons = []
-    n_lead = _run(is_rest, limit)
-    if n_lead and n_lead <= n_t - 2:
-        ok, what = jump(n_lead - 1)
+    reasons, cut = [], [0, 0]  # frames to drop at the start, at the end
+    for end, flags in enumerate((is_rest, is_rest[::-1])):
+        n = _run(flags, limit)
+        if not n or cut[0] + n > n_t - 2:
+            continue
+        ok, what = jump(n - 1 if end == 0 else n_t - 1 - n)  # the step out of the run
         if ok:
-            frames = "frame 0" if n_lead == 1 else f"frames 0-{n_lead - 1}"
-            pct = 100.0 * float(share[:n_lead].min())
-            reasons.append(f"{frames} {'is a' if n_lead == 1 else 'are'} rest pose "
-                           f"({pct:.0f} % of joints within {REST_TOLERANCE_DEG:g} deg) followed by {what}")
-        else:
-            n_lead = 0
-    else:
-        n_lead = 0
-    n_trail = _run(is_rest[::-1], limit)
-    if n_trail and n_lead + n_trail <= n_t - 2:
-        ok, what = jump(n_t - 1 - n_trail)
-        if ok:
-            first = n_t - n_trail
-            frames = f"frame {first}" if n_trail == 1 else f"frames {first}-{n_t - 1}"
-            pct = 100.0 * float(share[first:].min())
-            reasons.append(f"{frames} {'is a' if n_trail == 1 else 'are'} rest pose "
-                           f"({pct:.0f} % of joints within {REST_TOLERANCE_DEG:g} deg) after {what}")
-        else:
-            n_trail = 0
-    else:
-        n_trail = 0
-    return n_lead, n_trail, ("; ".join(reasons) if reasons else None)
+            first, last = (0, n - 1) if end == 0 else (n_t - n, n_t - 1)
+            frames = f"frame {first}" if n == 1 else f"frames {first}-{last}"
+            pct = 100.0 * float(share[first:last + 1].min())
+            reasons.append(f"{frames} {'is a' if n == 1 else 'are'} rest pose ({pct:.0f} % of "
+                           f"joints within {REST_TOLERANCE_DEG:g} deg) "
+                           f"{'after' if end else 'followed by'} {what}")
+            cut[end] = n
+    return cut[0], cut[1], ("; ".join(reasons) if reasons else None)
 
 
 def _check_trim(start, end, n_frames, what="trim"):

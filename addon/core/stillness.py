@@ -2,8 +2,8 @@
 
 A 100-joint skeleton may have 30 or more joints (finger tips, face) that are exactly the same in
 every frame of every take. Their distance to the average is zero, and a mean over all bones
-then hides how well the moving bones are averaged. :func:`moving_bones` tells the moving bones;
-:func:`bone_summary` gives the mean over all bones beside the mean over the moving ones.
+then hides how well the moving bones are averaged. :func:`moving_bones` tells the moving bones
+(``AverageResult.moving``; ``moving_mean_distance`` is the mean over them).
 
 Conventions: quaternions ``(w, x, y, z)``; ``q`` and ``-q`` are the same rotation.
 """
@@ -16,17 +16,8 @@ import numpy as np
 
 from .rotations import quat_angle
 
-__all__ = ["STILL_THRESHOLD_DEG", "bone_motion_deg", "moving_bones", "bone_summary"]
-
 #: A bone whose rotation never differs by more than this (degrees) is still.
 STILL_THRESHOLD_DEG = 1.0
-
-
-def _resampled(resampled) -> np.ndarray:
-    q = np.asarray(resampled, dtype=np.float64)
-    if q.ndim != 4 or q.shape[-1] != 4 or q.shape[0] < 1 or q.shape[1] < 1:
-        raise ValueError(f"takes must be (takes, frames, bones, 4) quaternions, got shape {q.shape}")
-    return q
 
 
 def bone_motion_deg(resampled) -> np.ndarray:
@@ -37,9 +28,10 @@ def bone_motion_deg(resampled) -> np.ndarray:
     resampled : array ``(K, L, B, 4)``
         The takes at one length (e.g. :attr:`AverageResult.resampled`), or any ``(K, T, B, 4)``.
     """
-    q = _resampled(resampled)
-    ref = q[0, 0]  # (B, 4)
-    return np.degrees(quat_angle(q, ref[None, None])).max(axis=(0, 1))
+    q = np.asarray(resampled, dtype=np.float64)
+    if q.ndim != 4 or q.shape[-1] != 4 or q.shape[0] < 1 or q.shape[1] < 1:
+        raise ValueError(f"takes must be (takes, frames, bones, 4) quaternions, got shape {q.shape}")
+    return np.degrees(quat_angle(q, q[None, None, 0, 0])).max(axis=(0, 1))
 
 
 def moving_bones(resampled, threshold_deg: float = STILL_THRESHOLD_DEG) -> np.ndarray:
@@ -67,35 +59,3 @@ def moving_bones(resampled, threshold_deg: float = STILL_THRESHOLD_DEG) -> np.nd
         raise ValueError(f"still threshold must be >= 0 degrees, got {threshold_deg!r}")
     return bone_motion_deg(resampled) > thr
 
-
-def bone_summary(bone_mean, moving, bone_names=None) -> dict:
-    """Mean of a per-bone measure over all bones and over the moving bones.
-
-    Parameters
-    ----------
-    bone_mean : array ``(B,)``
-        A per-bone figure, e.g. :attr:`AverageResult.bone_mean` (mean normalized distance).
-    moving : array of bool ``(B,)``
-        From :func:`moving_bones`.
-    bone_names : list of str, optional
-
-    Returns
-    -------
-    dict
-        ``{"mean_all": float, "mean_moving": float or None (no bone moves), "moving": int,
-        "still": int, "still_bones": [names or indices]}``, JSON-ready.
-    """
-    values = np.asarray(bone_mean, dtype=np.float64).reshape(-1)
-    mask = np.asarray(moving, dtype=bool).reshape(-1)
-    if mask.shape != values.shape:
-        raise ValueError(f"{mask.size} moving flags for {values.size} bones")
-    names = list(bone_names) if bone_names is not None else list(range(values.size))
-    if len(names) != values.size:
-        raise ValueError(f"{len(names)} bone names for {values.size} bones")
-    return {
-        "mean_all": float(values.mean()) if values.size else float("nan"),
-        "mean_moving": float(values[mask].mean()) if mask.any() else None,
-        "moving": int(mask.sum()),
-        "still": int((~mask).sum()),
-        "still_bones": [names[i] for i in np.flatnonzero(~mask)],
-    }

@@ -19,9 +19,6 @@ import numpy as np
 from .bvh import BvhData
 from .rotations import bvh_channels_to_order, euler_to_quat, make_continuous, quat_to_euler
 
-__all__ = ["Take", "take_from_bvh", "joint_positions", "bvh_from_average"]
-
-
 @dataclass
 class Take:
     """One recording. Shapes: T frames, B bones (= J joints of the BVH file).
@@ -164,10 +161,10 @@ def unit_quaternions(quats, name: str, bone_names=None, min_frames: int = 1) -> 
     return q / n[..., None]
 
 
-def _as_positions(value, what: str, n_frames: int) -> np.ndarray:
+def _as_positions(value, what: str, n_frames: int, shape: str) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
-    if arr.ndim not in (2, 3) or arr.shape[-1] != 3:
-        raise ValueError(f"{what} must be (frames, 3) or (frames, joints, 3), got shape {arr.shape}")
+    if arr.ndim != shape.count(",") + 1 or arr.shape[-1] != 3:
+        raise ValueError(f"{what} must be {shape}, got shape {arr.shape}")
     if arr.shape[0] != n_frames:
         raise ValueError(f"{what} has {arr.shape[0]} frames, the rotations {n_frames}")
     return arr
@@ -189,8 +186,7 @@ def bvh_from_average(template: BvhData, quats, positions=None, root_positions=No
         Joint translations in the parent's frame: for every joint (``J``), or only for the
         ``P`` joints that have position channels in ``template`` (in joint order). They fill
         the position channels; a joint whose values are NaN (at any frame) is not carried and
-        keeps the template's first-frame values. For compatibility, a ``(L, 3)`` array here is
-        taken as ``root_positions`` (the old third argument).
+        keeps the template's first-frame values.
     root_positions : array ``(L, 3)``, optional
         Joint 0's positions; they take precedence over ``positions[:, 0]``.
     fps : float, optional
@@ -212,16 +208,9 @@ def bvh_from_average(template: BvhData, quats, positions=None, root_positions=No
     if n_l < 1:
         raise ValueError("the average has no frames")
     if positions is not None:
-        positions = _as_positions(positions, "positions", n_l)
-        if positions.ndim == 2:  # the old call form bvh_from_average(template, quats, root)
-            if root_positions is not None:
-                raise ValueError("positions of shape (frames, 3) are root positions; "
-                                 "root_positions was given too")
-            root_positions, positions = positions, None
+        positions = _as_positions(positions, "positions", n_l, "(frames, joints, 3)")
     if root_positions is not None:
-        root_positions = _as_positions(root_positions, "root_positions", n_l)
-        if root_positions.ndim != 2:
-            raise ValueError(f"root_positions must be (frames, 3), got shape {root_positions.shape}")
+        root_positions = _as_positions(root_positions, "root_positions", n_l, "(frames, 3)")
     frame_time = template.frame_time
     if fps is not None:
         try:

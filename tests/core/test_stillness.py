@@ -6,7 +6,7 @@ import pytest
 from addon.core.bvh import read_bvh
 from addon.core.resample import resample_nearest
 from addon.core.rotations import euler_to_quat
-from addon.core.stillness import bone_motion_deg, bone_summary, moving_bones
+from addon.core.stillness import bone_motion_deg, moving_bones
 from addon.core.takes import take_from_bvh
 from tests.fixtures import realdata
 
@@ -72,16 +72,6 @@ def test_the_sign_of_a_quaternion_is_no_motion():
     assert bone_motion_deg(q)[0] < 1e-5
 
 
-def test_bone_summary():
-    summary = bone_summary([0.0, 0.2, 0.4, 0.0], [False, True, True, False], ["a", "b", "c", "d"])
-    assert summary["mean_all"] == pytest.approx(0.15)
-    assert summary["mean_moving"] == pytest.approx(0.3)
-    assert (summary["moving"], summary["still"]) == (2, 2)
-    assert summary["still_bones"] == ["a", "d"]
-    nothing = bone_summary([0.0, 0.0], [False, False])
-    assert nothing["mean_moving"] is None and nothing["still_bones"] == [0, 1]
-
-
 @pytest.mark.parametrize("args, message", [
     ((np.zeros((5, 3, 4)),), "takes, frames, bones, 4"),
     ((np.zeros((0, 3, 2, 4)),), "takes, frames, bones, 4"),
@@ -93,9 +83,3 @@ def test_bad_input(args, message):
     with pytest.raises(ValueError, match=message):
         moving_bones(*args)
 
-
-def test_bone_summary_checks_lengths():
-    with pytest.raises(ValueError, match="3 moving flags for 2 bones"):
-        bone_summary([0.1, 0.2], [True, False, True])
-    with pytest.raises(ValueError, match="1 bone names for 2 bones"):
-        bone_summary([0.1, 0.2], [True, False], ["a"])

@@ -119,15 +119,12 @@ def test_without_positions_every_position_channel_is_the_first_frame():
     np.testing.assert_array_equal(out.motion[:, [0, 1, 2, 6]], np.tile(data.motion[0, [0, 1, 2, 6]], (4, 1)))
 
 
-def test_old_call_form_with_root_positions_third():
+def test_root_positions_alone_move_only_the_root():
     data = small_bvh()
     take = take_from_bvh(data)
-    root = take.root_positions + 5.0
-    old = bvh_from_average(data, take.quats, root)
-    new = bvh_from_average(data, take.quats, root_positions=root)
-    np.testing.assert_array_equal(old.motion, new.motion)
-    np.testing.assert_allclose(old.motion[:, 0:3], data.motion[:, 0:3] + 5.0)
-    np.testing.assert_array_equal(old.motion[:, 6], np.full(4, data.motion[0, 6]))
+    out = bvh_from_average(data, take.quats, root_positions=take.root_positions + 5.0)
+    np.testing.assert_allclose(out.motion[:, 0:3], data.motion[:, 0:3] + 5.0)
+    np.testing.assert_array_equal(out.motion[:, 6], np.full(4, data.motion[0, 6]))
 
 
 def test_root_positions_take_precedence_over_positions():
@@ -160,7 +157,7 @@ def test_default_frame_time_is_the_template_one():
     (dict(fps=0), "fps"), (dict(fps=-30), "fps"), (dict(fps=float("nan")), "fps"), (dict(fps="fast"), "fps"),
     (dict(positions=np.zeros((4, 4, 3))), "expected 3"),
     (dict(positions=np.zeros((5, 3, 3))), "frames"),
-    (dict(positions=np.zeros((4, 3)), root_positions=np.zeros((4, 3))), "root_positions"),
+    (dict(positions=np.zeros((4, 3))), r"positions must be \(frames, joints, 3\)"),
     (dict(root_positions=np.zeros((4, 3, 3))), "root_positions"),
     (dict(positions=np.full((4, 3, 3), np.inf)), "not finite"),
 ])

@@ -26,7 +26,7 @@ def main(out, n_takes=4):
                         iterations=15)
     avg_path = out / "bvh" / "average.bvh"
     bvh.write_bvh(avg_path, core_takes.bvh_from_average(data[0], res.smoothed,
-                                                        res.root_smoothed))
+                                                        root_positions=res.root_smoothed))
     objs = scenes.import_takes([avg_path, *files])
     avg, takes = objs[0], objs[1:]
     print("average", avg.name, "takes", [t.name for t in takes], "frames", res.frames)
