@@ -1,9 +1,8 @@
-"""Frame rates: one common rate for takes recorded at different rates, and settings in seconds.
+"""Frame rates: one common rate for takes recorded at different rates.
 
 Takes recorded at 30, 60 or 120 fps cannot be matched frame to frame: the pipeline first brings
-every take to one rate (:func:`common_rate`, :func:`resample_to_rate`); durations such as the
-smoothing window are given in seconds and turned into frames at that rate
-(:func:`window_frames`, :func:`clamp_window`).
+every take to one rate (:func:`common_rate`, :func:`resample_to_rate`); settings in seconds
+become frames at that rate (``options.AverageOptions.window_frames``).
 
 Conventions: quaternions ``(w, x, y, z)``, time on axis 0; positions in file units.
 """
@@ -15,18 +14,6 @@ import math
 import numpy as np
 
 from .rotations import make_continuous
-
-__all__ = [
-    "RATE_TOLERANCE",
-    "nominal_rate",
-    "same_rate",
-    "common_rate",
-    "resampled_length",
-    "resample_to_rate",
-    "slerp",
-    "window_frames",
-    "clamp_window",
-]
 
 #: Two rates closer than this (relative) are the same rate (files round their frame time).
 RATE_TOLERANCE = 1e-4
@@ -202,62 +189,3 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
         out_p = (1.0 - uu) * p[i0] + uu * p[i1]
     return out_q, out_p
 
-
-def window_frames(seconds, fps) -> int:
-    """A duration in seconds as a whole number of frames at ``fps`` (nearest, halves up).
-
-    ``window_frames(0.1, 100) == 10`` (the paper's 10-frame smoothing window at 100 Hz);
-    ``window_frames(0.1, 30) == 3``; 0 seconds give 0 frames (smoothing off). A result of 0 or
-    1 frames means no smoothing.
-
-    Parameters
-    ----------
-    seconds : float, >= 0 (the "smoothing window" setting in seconds)
-    fps : float, > 0
-    """
-    try:
-        s = float(seconds)
-    except (TypeError, ValueError):
-        raise ValueError(f"smoothing window must be a number of seconds, got {seconds!r}") from None
-    if not math.isfinite(s) or s < 0:
-        raise ValueError(f"smoothing window must be >= 0 seconds, got {seconds!r}")
-    rate = _rate(fps, "fps")
-    if s == 0.0:
-        return 0
-    return int(math.floor(s * rate + 0.5 + 1e-9))
-
-
-def clamp_window(frames, n_frames):
-    """The smoothing window limited to the length of the average.
-
-    Parameters
-    ----------
-    frames : int, >= 0
-        Window in frames (the "smoothing window" setting).
-    n_frames : int, >= 1
-        Frames of the average.
-
-    Returns
-    -------
-    frames : int
-        ``min(frames, n_frames)``: a Gaussian window longer than the motion would only average
-        the padded ends.
-    warning : str or None
-        One line when the window was shortened.
-    """
-    try:
-        whole = not isinstance(frames, bool) and float(frames).is_integer()
-    except (TypeError, ValueError):
-        whole = False
-    if not whole:
-        raise ValueError(f"smoothing window must be a whole number of frames, got {frames!r}")
-    frames = int(frames)
-    if frames < 0:
-        raise ValueError(f"smoothing window must be >= 0 frames, got {frames}")
-    n_frames = int(n_frames)
-    if n_frames < 1:
-        raise ValueError(f"the average has {n_frames} frames; cannot fit a smoothing window")
-    if frames > n_frames:
-        return n_frames, (f"smoothing window of {frames} frames is longer than the average "
-                          f"({n_frames} frames); using {n_frames} frames")
-    return frames, None

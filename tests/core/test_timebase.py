@@ -8,8 +8,7 @@ from addon.core.bvh import read_bvh
 from addon.core.rotations import euler_to_quat, quat_angle
 from addon.core.takes import take_from_bvh
 from addon.core.timebase import (
-    clamp_window, common_rate, nominal_rate, resample_to_rate, resampled_length, same_rate, slerp,
-    window_frames,
+    common_rate, nominal_rate, resample_to_rate, resampled_length, same_rate, slerp,
 )
 from tests.fixtures import realdata
 
@@ -173,39 +172,3 @@ def test_resample_rejects_bad_input(args, message):
     with pytest.raises(ValueError, match=message):
         resample_to_rate(*args)
 
-
-# --- durations --------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("seconds, fps, frames", [
-    (0.1, 100, 10), (0, 100, 0), (0.0, 30, 0), (0.1, 30, 3), (0.1, 60, 6), (0.1, 120, 12),
-    (0.05, 30, 2), (0.25, 24, 6), (1.0, 29.97, 30),
-])
-def test_window_frames(seconds, fps, frames):
-    assert window_frames(seconds, fps) == frames
-
-
-@pytest.mark.parametrize("seconds, fps, message", [
-    (-0.1, 30, "smoothing window"), ("x", 30, "smoothing window"), (float("nan"), 30, "smoothing window"),
-    (0.1, 0, "fps"),
-])
-def test_window_frames_rejects_bad_settings(seconds, fps, message):
-    with pytest.raises(ValueError, match=message):
-        window_frames(seconds, fps)
-
-
-def test_clamp_window():
-    assert clamp_window(10, 100) == (10, None)
-    assert clamp_window(0, 5) == (0, None)
-    frames, warning = clamp_window(50, 30)
-    assert frames == 30
-    assert "50 frames" in warning and "30 frames" in warning
-    assert clamp_window(30, 30) == (30, None)
-
-
-@pytest.mark.parametrize("frames, n, message", [
-    (-1, 10, "smoothing window"), (2.5, 10, "whole number"), ("ten", 10, "whole number"),
-    (True, 10, "whole number"), (3, 0, "average has 0 frames"),
-])
-def test_clamp_window_rejects_bad_settings(frames, n, message):
-    with pytest.raises(ValueError, match=message):
-        clamp_window(frames, n)
