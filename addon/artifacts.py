@@ -11,13 +11,20 @@ Blender batch command and the sidebar button. The folder is normally the staging
 ``distances.csv``         takes x bones normalized DTW distances
 ``report.html``           the offline report
 ``reference.npz``         the average and its takes' spread, for comparing new takes
+``renders/``              Blender runs only: the rendered images (a folder)
+``compare.json``,         ``compare`` runs: one take against a reference
+``compare.html``
 ========================  ==========================================================
+
+These names, :data:`SET_MEMBERS`, are all an output set may hold.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+
+from .core.atomic import write_text
 
 AVERAGE_BVH = "average.bvh"
 AVERAGE_BLEND = "average.blend"
@@ -28,16 +35,10 @@ REFERENCE = "reference.npz"
 RENDERS = "renders"
 COMPARE_JSON = "compare.json"
 COMPARE_HTML = "compare.html"
-RUN_FILES = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, REFERENCE, RENDERS)
-
-
-def _write_text(path: Path, text: str) -> None:
-    try:
-        from .outputs import write_text
-    except ImportError:  # pragma: no cover - the outputs module ships with the extension
-        Path(path).write_text(text, encoding="utf-8")
-        return
-    write_text(path, text)
+#: every name a run may write into its output folder
+SET_MEMBERS = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, REFERENCE, RENDERS, COMPARE_JSON,
+               COMPARE_HTML)
+FOLDER_MEMBERS = frozenset({RENDERS})  #: the members that are folders
 
 
 def write_metrics(folder, result, extra: dict | None = None) -> Path:
@@ -45,7 +46,7 @@ def write_metrics(folder, result, extra: dict | None = None) -> Path:
     metrics = result.to_metrics()
     metrics.update(extra or {})
     path = Path(folder) / METRICS
-    _write_text(path, json.dumps(metrics, indent=1))
+    write_text(path, json.dumps(metrics, indent=1))
     return path
 
 
@@ -109,6 +110,6 @@ def write_comparison(folder, comparison, reference, images=None) -> dict:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    _write_text(folder / COMPARE_JSON, comparison.to_json_text())
+    write_text(folder / COMPARE_JSON, comparison.to_json_text())
     page = write_compare_page(folder, comparison, reference, images=images)
     return {"json": folder / COMPARE_JSON, "page": Path(page)}

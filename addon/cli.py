@@ -145,6 +145,8 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     averaged = average_read(inputs, datas, caught, options, progress=progress_printer(quiet), log=log)
     result, takes = averaged.result, averaged.prep.takes
     with out:
+        for line in out.recovered:  # what a killed run left, repaired
+            log(line)
         with out.writing():
             artifacts.write_numpy_run(out.staging, inputs, averaged)
         done = out.commit()

@@ -110,6 +110,8 @@ def run(args) -> int:
     results = compare_files(reference, paths, opts, fps=args.fps, quiet=args.quiet)
     for out, (_label, comparison) in zip(outs, results):
         with out:
+            for line in out.recovered:  # what a killed run left, repaired
+                log(line)
             with out.writing():
                 artifacts.write_comparison(out.staging, comparison, reference)
             out.commit()

@@ -120,6 +120,8 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                                     fps=fps)
 
     with out:
+        for line in out.recovered:  # what a killed run left, repaired
+            log(line)
         _fresh_scene()
         scene = bpy.context.scene
         scene.render.fps, scene.render.fps_base = scene_rate(fps)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.atomic import write_text
 from .svg import Frame, colour, nice_ticks
 from .groups import _side  # one reading of a bone's side for both pages
 
@@ -488,7 +489,4 @@ def write_compare_page(out_dir, comparison, reference, title=None, images=None) 
     out.mkdir(parents=True, exist_ok=True)
     path = out / PAGE
     text = render_compare_page(comparison, reference, title=title, images=images, out_dir=out)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_text(path, text)

@@ -102,7 +102,7 @@ def test_previous_set_is_replaced_as_a_set(tmp_path):
     assert not (out / "average.blend").exists()  # a stale member of the old set is gone
     assert (out / "notes.txt").read_text() == "mine"  # other files are never touched
     assert len(json.loads((out / "metrics.json").read_text())["takes"]) == 3
-    assert not [p for p in out.iterdir() if p.name.startswith(".average-actions-run-")]
+    assert not [p for p in out.iterdir() if p.name.startswith(".average-actions")]  # no staging, no lock
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

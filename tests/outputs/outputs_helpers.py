@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from addon.outputs import MANIFEST, SET_MEMBERS, STAGING
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -55,41 +57,89 @@ def make_tree(root, files: dict) -> None:
         p.write_bytes(data)
 
 
+def killed_mid_commit(out):
+    """The staging folder of a run killed after moving the previous set aside and one new member
+    in (``distances.csv``), where ``out`` held a complete set."""
+    stage = out / STAGING
+    (stage / "old").mkdir(parents=True)
+    (stage / "manifest.json").write_text((out / MANIFEST).read_text())
+    (stage / "new.json").write_text(json.dumps(["average.bvh", "distances.csv"]))
+    for name in [MANIFEST] + [n for n in SET_MEMBERS if (out / n).exists()]:
+        os.rename(out / name, stage / "old" / name)
+    make_tree(stage / "new", {"average.bvh": "new"})
+    (out / "distances.csv").write_text("bone,d\n")
+
 
 CHILD = r'''
-import json, os, sys, time
+import errno, json, os, re, sys, time
 sys.path.insert(0, {repo!r})
-from addon import outputs
+from addon.frontend import guarded
+from addon.outputs import OutputError, OutputSet
 
 cfg = json.loads(sys.argv[1])
-
+out_dir = os.path.abspath(cfg["out"])
 failed = []
 
-def hook(step):
-    print("step " + step, flush=True)
-    if cfg.get("pause"):
-        sys.stdin.readline()
-    elif cfg.get("sleep"):
-        time.sleep(cfg["sleep"])
-    if step == cfg.get("fail_at") and not failed:  # a rename that fails: the commit rolls back
-        failed.append(step)
-        raise OSError(5, "Input/output error")
 
-out = outputs.OutputSet(cfg["out"], cfg.get("inputs", ()), kind=cfg.get("kind", "average"))
-out.check()
-with out:
-    for name, text in cfg["files"].items():
-        out.write_text(name, text)
-    print("staged", flush=True)
-    if cfg.get("wait_after_staging"):
-        sys.stdin.readline()
-    outputs._commit_hook = hook
-    try:
-        result = out.commit()
-    except outputs.OutputError as exc:
-        print("failed " + str(exc), flush=True)
-        result = None
-print("committed " + json.dumps(result), flush=True)
+def shown(arg):
+    if not isinstance(arg, (str, os.PathLike)):
+        return str(arg)
+    text = os.fspath(arg)
+    if os.path.isabs(text) and text.startswith(out_dir):
+        text = os.path.relpath(text, out_dir)
+    text = re.sub(r"\.average-actions-probe-.*$", ".average-actions-probe", text)
+    return re.sub(r"\.[0-9a-f]{{8}}\.tmp$", ".tmp", text)  # temporary files' random parts
+
+
+def stepping(op):
+    # the test's wrapper of a file operation: do it (or fail it once), then tell and wait
+    real = getattr(os, op)
+
+    def step(*args, **kw):
+        text = op + " " + " -> ".join(shown(a) for a in args)
+        if text == cfg.get("fail_at") and not failed:
+            failed.append(text)
+            raise OSError(errno.EIO, "Input/output error")
+        result = real(*args, **kw)
+        print("step " + text, flush=True)
+        if cfg.get("pause"):
+            sys.stdin.readline()
+        elif cfg.get("sleep"):
+            time.sleep(cfg["sleep"])
+        return result
+    return step
+
+
+def steps_from_here():
+    for op in ("rename", "replace", "unlink", "rmdir"):
+        setattr(os, op, stepping(op))
+
+
+def body():
+    out = OutputSet(cfg["out"], cfg.get("inputs", ()), kind=cfg.get("kind", "average"))
+    out.check()
+    if cfg.get("repair_only"):
+        steps_from_here()
+        with out:
+            print("repaired " + json.dumps(out.recovered), flush=True)
+        return 0
+    with out:
+        for name, text in cfg["files"].items():
+            out.write_bytes(name, text.encode())
+        print("staged", flush=True)
+        if cfg.get("wait_after_staging"):
+            sys.stdin.readline()
+        steps_from_here()
+        try:
+            result = out.commit()
+        except OutputError as exc:
+            print("failed " + str(exc), flush=True)
+            result = None
+    print("committed " + json.dumps(result), flush=True)
+    return 0
+
+
+sys.exit(guarded(body))
 '''
 
 

@@ -1,18 +1,19 @@
-"""The output set: checks before computing, replacement as one set, abort, manifest, recovery."""
+"""The output set: checks before computing, replacement as one set, abort, manifest, repair."""
 
 import errno
 import json
 import os
+import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from outputs_helpers import contents, hidden_entries, make_tree, snapshot
+from outputs_helpers import REPO, contents, hidden_entries, killed_mid_commit, make_tree, snapshot
 
-from addon import outputs
-from addon.outputs import (FOLDER_MEMBERS, MANIFEST, SET_MEMBERS, OutputError, OutputSet,
-                           is_complete, read_manifest, recover, summary)
+from addon.artifacts import FOLDER_MEMBERS, SET_MEMBERS
+from addon.outputs import LOCK, MANIFEST, STAGING, OutputError, OutputSet, is_complete, read_manifest
 
 OLD_SET = {"average.bvh": "old bvh\n", "average.blend": "old blend", "metrics.json": "{}",
            "report.html": "<html>old</html>", "renders/kick/frame_001.png": b"\x89PNG old",
@@ -24,10 +25,7 @@ def commit_set(out, files, inputs=(), **kw):
     """Write ``files`` (name -> text/bytes) as one set into ``out``; return commit()'s result."""
     with OutputSet(out, inputs, **kw) as o:
         for name, data in files.items():
-            if isinstance(data, bytes):
-                o.write_bytes(name, data)
-            else:
-                o.write_text(name, data)
+            o.write_bytes(name, data.encode() if isinstance(data, str) else data)
         return o.commit()
 
 
@@ -74,7 +72,7 @@ def test_empty_output_folder_is_refused(given, tmp_path, monkeypatch):
     assert "empty" in text
     with pytest.raises(OutputError):
         with OutputSet(given) as o:
-            o.write_text("average.bvh", "x")
+            o.write_bytes("average.bvh", b"x")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -254,15 +252,6 @@ def test_hardlink_to_another_file_is_replaced_not_written_through(tmp_path):
     assert other.read_text() == "other" and (out / "average.bvh").read_text() == "new"
 
 
-def test_write_text_replaces_a_symlink(tmp_path):
-    target = tmp_path / "target"
-    target.write_text("keep")
-    (tmp_path / "link").symlink_to(target)
-    outputs.write_text(tmp_path / "link", "new")
-    assert target.read_text() == "keep" and (tmp_path / "link").read_text() == "new"
-    assert not (tmp_path / "link").is_symlink()
-
-
 # ---------------------------------------------------------------------------------------------
 # replacement as one set
 
@@ -272,8 +261,7 @@ def test_previous_set_is_replaced_as_a_set(old):
                               "distances.csv": "bone,d\n"})
     assert result["replaced"] == ["average.bvh", "metrics.json"]
     assert result["removed"] == ["average.blend", "report.html", "renders"]
-    assert result["written"] == ["average.bvh", "distances.csv", "metrics.json"]
-    assert result["previous_complete"] is True and result["warnings"] == []
+    assert result["written"] == ["average.bvh", "distances.csv", "metrics.json"] and result["kept"] == []
     after = snapshot(old)
     assert {k: v for k, v in after.items() if k in unrelated} == unrelated  # same files, same inodes
     assert sorted(k for k in after if k not in unrelated) == sorted(
@@ -281,8 +269,6 @@ def test_previous_set_is_replaced_as_a_set(old):
     assert (old / "average.bvh").read_text() == "new bvh\n"
     assert hidden_entries(old) == [".hidden"]
     assert is_complete(old, verify=True)
-    assert "replaced the previous run's set (average.bvh, metrics.json)" in summary(result, str(old))
-    assert "removed average.blend, report.html, renders" in summary(result)
 
 
 def test_stale_members_without_a_manifest_are_replaced_too(tmp_path):
@@ -290,7 +276,6 @@ def test_stale_members_without_a_manifest_are_replaced_too(tmp_path):
     make_tree(out, {"average.blend": "from an older version", "report.html": "old", "notes.txt": "n"})
     result = commit_set(out, {"average.bvh": "new"})
     assert result["removed"] == ["average.blend", "report.html"] and result["replaced"] == []
-    assert result["previous_complete"] is False
     assert sorted(os.listdir(out)) == [MANIFEST, "average.bvh", "notes.txt"]
 
 
@@ -327,7 +312,9 @@ def test_is_complete_sees_a_changed_or_missing_file(tmp_path):
 @pytest.mark.parametrize("text", ["", "not json", "[]", '{"schema_version": 1}',
                                   '{"schema_version": 1, "members": ["../x"], "files": {}}',
                                   '{"schema_version": 1, "members": ["average.bvh"], '
-                                  '"files": {"../../etc/passwd": {"size": 1, "sha256": "x"}}}'])
+                                  '"files": {"../../etc/passwd": {"size": 1, "sha256": "x"}}}',
+                                  '{"schema_version": 1, "members": ["average.bvh"], '
+                                  '"files": {"average.bvh": {"size": "1", "sha256": "x"}}}'])
 def test_malformed_manifest_is_no_manifest(tmp_path, text):
     (tmp_path / MANIFEST).write_text(text)
     assert read_manifest(tmp_path) is None and not is_complete(tmp_path)
@@ -392,7 +379,7 @@ def test_files_of_other_writers_in_the_staging_folder_are_refused(old):
     before = snapshot(old)
     with pytest.raises(ValueError, match="scene.blend"):
         with OutputSet(old) as o:
-            o.write_text("average.bvh", "x")
+            o.write_bytes("average.bvh", b"x")
             (o.staging / "scene.blend").write_text("x")
             o.commit()
     assert snapshot(old) == before
@@ -406,8 +393,8 @@ def test_an_exception_aborts_and_leaves_the_folder_as_before(old, exc):
     before = snapshot(old)
     with pytest.raises(type(exc)):
         with OutputSet(old) as o:
-            o.write_text("average.bvh", "half")
-            o.write_text("renders/a.png", "x")
+            o.write_bytes("average.bvh", b"half")
+            o.write_bytes("renders/a.png", b"x")
             raise exc
     assert snapshot(old) == before
 
@@ -417,7 +404,7 @@ def test_abort_removes_the_folders_the_run_created(tmp_path):
     with pytest.raises(RuntimeError):
         with OutputSet(str(tmp_path / "a" / "b" / "out")) as o:
             assert (tmp_path / "a" / "b" / "out").is_dir()
-            o.write_text("average.bvh", "x")
+            o.write_bytes("average.bvh", b"x")
             raise RuntimeError
     assert snapshot(tmp_path) == before
 
@@ -425,22 +412,21 @@ def test_abort_removes_the_folders_the_run_created(tmp_path):
 def test_abort_keeps_an_existing_empty_folder(tmp_path):
     (tmp_path / "out").mkdir()
     with OutputSet(tmp_path / "out") as o:
-        o.write_text("average.bvh", "x")
+        o.write_bytes("average.bvh", b"x")
     assert (tmp_path / "out").is_dir() and list((tmp_path / "out").iterdir()) == []
 
 
 def test_leaving_the_block_without_commit_commits_nothing(old):
     before = snapshot(old)
     with OutputSet(old) as o:
-        o.write_text("average.bvh", "x")
+        o.write_bytes("average.bvh", b"x")
     assert snapshot(old) == before
-    assert o.result is None
 
 
 def test_abort_after_commit_does_nothing(tmp_path):
     out = tmp_path / "out"
     with OutputSet(out) as o:
-        o.write_text("average.bvh", "x")
+        o.write_bytes("average.bvh", b"x")
         o.commit()
         o.abort()
     assert is_complete(out) and sorted(os.listdir(out)) == [MANIFEST, "average.bvh"]
@@ -458,11 +444,11 @@ def test_an_output_set_opens_once(tmp_path):
 # ---------------------------------------------------------------------------------------------
 # failures during the commit: the previous set is put back
 
-def test_a_failing_rename_puts_the_previous_set_back(old, tmp_path, monkeypatch):
-    # moves of a commit over OLD_SET: manifest + 5 old members aside, 3 new members in
-    real = outputs._move
-    n_moves = 1 + 5 + 3
-    for failing in range(n_moves):
+def test_a_failing_rename_puts_the_previous_set_back(old, monkeypatch):
+    # the renames of a commit over OLD_SET: manifest and 5 old members aside, 3 new members in,
+    # the manifest in; each one failing in turn
+    real = os.rename
+    for failing in range(1 + 5 + 3 + 1):
         calls = []
 
         def flaky(src, dst):
@@ -472,30 +458,14 @@ def test_a_failing_rename_puts_the_previous_set_back(old, tmp_path, monkeypatch)
             real(src, dst)
 
         before = snapshot(old)
-        monkeypatch.setattr(outputs, "_move", flaky)
+        monkeypatch.setattr(os, "rename", flaky)
         with pytest.raises(OutputError) as e:
             commit_set(old, {"average.bvh": "n", "metrics.json": "{}", "distances.csv": "d"})
-        monkeypatch.setattr(outputs, "_move", real)
-        assert "cannot move into place: permission denied; the previous set is back" in str(e.value)
-        assert str(e.value).startswith(str(old))
+        monkeypatch.setattr(os, "rename", real)
+        assert str(e.value).startswith(str(old) + os.sep)
+        assert str(e.value).endswith(": cannot move into place: permission denied; the previous set is back")
         assert snapshot(old) == before, failing
-        assert len(calls) > failing  # the failing move was reached (the rollback moves too)
-
-
-def test_a_failing_manifest_replace_puts_the_previous_set_back(old, monkeypatch):
-    before = snapshot(old)
-    real = os.replace
-
-    def fail_manifest(src, dst, *a, **k):
-        if Path(dst).name == MANIFEST and Path(dst).parent == old:
-            raise OSError(errno.EIO, "Input/output error")
-        return real(src, dst, *a, **k)
-
-    monkeypatch.setattr(outputs.os, "replace", fail_manifest)
-    with pytest.raises(OutputError, match="input/output error"):
-        commit_set(old, {"average.bvh": "n"})
-    monkeypatch.setattr(outputs.os, "replace", real)
-    assert snapshot(old) == before
+        assert len(calls) == 2 * failing + 1  # what was moved, moved back
 
 
 def test_errors_name_the_member_not_the_staging_folder(tmp_path):
@@ -513,116 +483,6 @@ def test_errors_name_the_member_not_the_staging_folder(tmp_path):
         assert str(e.value) == os.path.join(out, "report.html") + ": read-only file system"
 
 
-def test_write_text_error_names_the_file(tmp_path):
-    with pytest.raises(OutputError) as e:
-        outputs.write_text(tmp_path / "missing" / "report.html", "x")
-    assert str(e.value) == f"{tmp_path / 'missing' / 'report.html'}: no such file or folder"
-
-
-def test_written_files_are_readable_by_others(tmp_path):
-    old_mask = os.umask(0o022)
-    try:
-        p = outputs.write_text(tmp_path / "a.txt", "x")
-    finally:
-        os.umask(old_mask)
-    assert p.stat().st_mode & 0o777 == 0o644
-
-
-# ---------------------------------------------------------------------------------------------
-# runs of other processes
-
-def dead_pid() -> int:
-    p = subprocess.Popen([sys.executable, "-c", "pass"])
-    p.wait()
-    return p.pid
-
-
-def test_staging_of_a_dead_run_is_removed(old):
-    before = snapshot(old)
-    stale = old / f".average-actions-run-{dead_pid()}-abc123"
-    make_tree(stale, {"new/average.bvh": "half", "new/renders/a.png": "x"})
-    (stale / "old").mkdir()
-    with OutputSet(old) as o:
-        assert len(o.recovered) == 1 and "removed the staging folder of an interrupted run" in o.recovered[0]
-    assert snapshot(old) == before
-
-
-def test_a_run_folder_of_a_live_process_is_left_alone_and_refused(old):
-    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
-    try:
-        live = old / f".average-actions-run-{child.pid}-abc123"
-        make_tree(live, {"new/average.bvh": "x"})
-        assert recover(old) == []
-        text = error_of(old)
-        assert text == f"{old}: another run (pid {child.pid}) is writing into this folder"
-        # once it holds no lock, the same pid is taken for another process: the run is dead
-        (live / "lock").write_text("")
-        assert len(recover(old)) == 1 and not live.exists()
-    finally:
-        child.stdin.close()
-        child.wait()
-
-
-def test_a_second_set_on_the_same_folder_is_refused(tmp_path):
-    out = tmp_path / "out"
-    with OutputSet(out) as first:
-        with pytest.raises(OutputError, match="another run .* is writing into this folder"):
-            with OutputSet(str(out) + "/"):
-                pass
-        first.write_text("average.bvh", "x")
-        first.commit()
-    assert is_complete(out) and hidden_entries(out) == []
-
-
-def test_folders_not_of_runs_are_never_touched(old):
-    make_tree(old, {".average-actions-run-x/keep": "k", ".average-actions-run-12/keep": "k"})
-    before = snapshot(old)
-    assert recover(old) == []
-    assert snapshot(old) == before
-
-
-def test_signal_handlers_are_restored(tmp_path):
-    import signal
-
-    before = signal.getsignal(signal.SIGTERM)
-    if before != signal.SIG_DFL:
-        pytest.skip("SIGTERM has a handler in this test process")
-    with OutputSet(tmp_path / "out") as o:
-        assert signal.getsignal(signal.SIGTERM) == outputs._exit_on_signal
-        o.write_text("average.bvh", "x")
-        o.commit()
-        assert signal.getsignal(signal.SIGTERM) == before
-    assert signal.getsignal(signal.SIGTERM) == before
-
-
-def test_contents_helper_ignores_inodes(tmp_path):
-    make_tree(tmp_path / "a", {"x": "1"})
-    make_tree(tmp_path / "b", {"x": "1"})
-    assert contents(tmp_path / "a") == contents(tmp_path / "b")
-    assert snapshot(tmp_path / "a") != snapshot(tmp_path / "b")
-
-
-def test_recovery_never_deletes_a_previous_file_it_cannot_put_back(old):
-    """A dead run's trash holding a file whose name is taken again: the file stays in the trash."""
-    run = old / f".average-actions-run-{dead_pid()}-abc123"
-    make_tree(run, {"old/average.bvh": "the previous average", "old/compare.json": "{}",
-                    "new/distances.csv": "bone,d\n",
-                    "commit.json": json.dumps({"new": ["distances.csv"], "old": ["average.bvh"]}),
-                    "manifest.json": (old / MANIFEST).read_text()})
-    current = ((old / "average.bvh").read_text(), os.stat(old / "average.bvh").st_ino)
-    lines = recover(old)
-    assert len(lines) == 1 and "left average.bvh" in lines[0] and run.name in lines[0]
-    assert (run / "old" / "average.bvh").read_text() == "the previous average"
-    assert ((old / "average.bvh").read_text(), os.stat(old / "average.bvh").st_ino) == current
-    assert (old / "compare.json").read_text() == "{}"  # its name was free: put back
-    assert not (old / "distances.csv").exists() and not (run / "new").exists()
-    assert is_complete(old)
-    # told again, and still kept, by every later run
-    with OutputSet(old) as o:
-        assert "left average.bvh" in o.recovered[0]
-    assert (run / "old" / "average.bvh").read_text() == "the previous average"
-
-
 def test_writing_into_the_staging_folder_names_the_failing_file(tmp_path):
     out = str(tmp_path / "out")
     with OutputSet(out) as o:
@@ -634,41 +494,150 @@ def test_writing_into_the_staging_folder_names_the_failing_file(tmp_path):
         assert str(e.value).startswith(os.path.join(out, "report.html") + ": no space left on device")
 
 
-def test_a_dead_run_that_created_the_folder_hands_it_on(tmp_path):
-    """Killed while staging into a folder it created: the next run that fails removes the folder."""
+def test_the_signal_handlers_are_the_same_after_a_commit(tmp_path):
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    commit_set(tmp_path / "out", {"average.bvh": "x"})
+    assert {sig: signal.getsignal(sig) for sig in before} == before
+
+
+# ---------------------------------------------------------------------------------------------
+# other runs, and what a killed one left
+
+def test_the_staging_folder_of_a_killed_run_is_removed(old):
+    before = snapshot(old)
+    make_tree(old / STAGING, {"new/average.bvh": "half", "new/renders/a.png": "x"})
+    (old / STAGING / "old").mkdir()
+    (old / LOCK).write_text("")  # left by the killed run, locked by no one
+    with OutputSet(old) as o:
+        assert o.recovered == [f"{old}: removed the staging folder of an interrupted run"]
+    assert snapshot(old) == before
+
+
+def test_a_run_holding_the_lock_is_refused_until_its_process_ends(old):
+    code = ("import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+            "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); sys.stdin.read()")
+    child = subprocess.Popen([sys.executable, "-c", code, str(old / LOCK)], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline() == "locked\n"
+        make_tree(old / STAGING, {"new/average.bvh": "x"})
+        staged = snapshot(old / STAGING)
+        assert error_of(old) == f"{old}: another run is writing into this folder"
+        with pytest.raises(OutputError, match="another run is writing into this folder"):
+            with OutputSet(old):
+                pass
+        assert snapshot(old / STAGING) == staged  # a live run's staging folder is never touched
+    finally:
+        child.kill()  # the operating system lets go of its lock
+        child.wait()
+    with OutputSet(old) as o:
+        assert len(o.recovered) == 1
+    assert hidden_entries(old) == [".hidden"] and is_complete(old)
+
+
+def test_a_file_system_without_locks_is_refused_and_left_as_it_was(old, monkeypatch):
+    import fcntl
+
+    def unsupported(fd, how):
+        raise OSError(errno.EOPNOTSUPP, "Operation not supported")
+
+    before = snapshot(old)
+    monkeypatch.setattr(fcntl, "flock", unsupported)
+    with pytest.raises(OutputError) as e:
+        commit_set(old, {"average.bvh": "new"})
+    assert str(e.value) == f"{old / LOCK}: cannot lock it: operation not supported"
+    assert snapshot(old) == before
+
+
+def test_a_second_set_on_the_same_folder_is_refused(tmp_path):
     out = tmp_path / "out"
-    make_tree(out / f".average-actions-run-{dead_pid()}-abc123", {"created": "", "new/average.bvh": "x"})
-    with pytest.raises(RuntimeError):
-        with OutputSet(out) as o:
-            assert len(o.recovered) == 1
-            raise RuntimeError
-    assert not out.exists()
+    with OutputSet(out) as first:
+        with pytest.raises(OutputError, match="another run is writing into this folder"):
+            with OutputSet(str(out) + "/"):
+                pass
+        first.write_bytes("average.bvh", b"x")
+        first.commit()
+    assert is_complete(out) and hidden_entries(out) == []
+
+
+def test_hidden_folders_of_others_are_never_touched(old):
+    make_tree(old, {".average-actions-run-x/keep": "k", ".average-actions-run-12-ab/new/average.bvh": "k"})
+    before = snapshot(old)
+    commit_set(old, {"average.bvh": "new"})
+    after = snapshot(old)
+    assert {k: v for k, v in after.items() if k.startswith(".average-actions-run")} == \
+        {k: v for k, v in before.items() if k.startswith(".average-actions-run")}
+
+
+def test_contents_helper_ignores_inodes(tmp_path):
+    make_tree(tmp_path / "a", {"x": "1"})
+    make_tree(tmp_path / "b", {"x": "1"})
+    assert contents(tmp_path / "a") == contents(tmp_path / "b")
+    assert snapshot(tmp_path / "a") != snapshot(tmp_path / "b")
+
+
+def test_a_killed_commit_is_rolled_back_with_the_very_same_files(old):
+    before = snapshot(old)
+    killed_mid_commit(old)
+    with OutputSet(old) as o:
+        assert o.recovered == [f"{old}: restored the previous set after an interrupted run"]
+    assert snapshot(old) == before
+
+
+def test_the_previous_set_is_never_deleted_when_its_name_is_taken(old):
+    """The user wrote average.bvh after a kill: the previous one stays in the staging folder, and
+    every run says where, until the name is free again."""
+    previous = (old / "average.bvh").read_text()
+    killed_mid_commit(old)
+    (old / "average.bvh").write_text("written by hand")
+    for _ in range(2):
+        with pytest.raises(OutputError) as e:
+            with OutputSet(old):
+                pass
+        assert str(e.value) == (f"{old / 'average.bvh'}: cannot put the previous set back: already exists; "
+                                f"its files are in {old / STAGING / 'old'}")
+        assert (old / STAGING / "old" / "average.bvh").read_text() == previous
+    (old / "average.bvh").unlink()
+    with OutputSet(old) as o:
+        assert "restored the previous set" in o.recovered[0]
+    assert (old / "average.bvh").read_text() == previous and is_complete(old, verify=True)
+    assert hidden_entries(old) == [".hidden"]
 
 
 def test_a_trash_that_cannot_be_deleted_is_deleted_by_the_next_run(old, monkeypatch):
-    real = outputs._remove
+    real = shutil.rmtree
 
-    def no_trash(path):
-        if f"{os.sep}old{os.sep}" in str(path) or str(path).endswith(f"{os.sep}old"):
-            raise OSError(errno.EBUSY, "Device or resource busy", str(path))
-        real(path)
+    def busy(path, *a, **k):
+        raise OSError(errno.EBUSY, "Device or resource busy", str(path))
 
-    monkeypatch.setattr(outputs, "_remove", no_trash)
-    result = commit_set(old, {"average.bvh": "new"})
-    monkeypatch.setattr(outputs, "_remove", real)
-    assert result["warnings"] and "not removed: busy" in result["warnings"][0]
-    assert is_complete(old, verify=True)
-    runs = [n for n in hidden_entries(old) if n.startswith(".average-actions-run-")]
-    assert len(runs) == 1 and sorted(os.listdir(old / runs[0])) == ["commit.json", "lock", "old"]
+    monkeypatch.setattr(shutil, "rmtree", busy)
+    commit_set(old, {"average.bvh": "new"})
+    monkeypatch.setattr(shutil, "rmtree", real)
+    assert is_complete(old, verify=True) and sorted(os.listdir(old / STAGING)) == ["new", "old"]
     # another process does not take it for a live run
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); from addon.outputs import OutputSet; "
-            "OutputSet(sys.argv[2]).check()")
-    proc = subprocess.run([sys.executable, "-c", code, str(Path(outputs.__file__).parents[1]), str(old)],
+    code = "import sys; sys.path.insert(0, sys.argv[1]); from addon.outputs import OutputSet; OutputSet(sys.argv[2]).check()"
+    proc = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parents[2]), str(old)],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     new_snap = snapshot(old)
-    lines = recover(old)
-    assert len(lines) == 1 and "finished cleaning up" in lines[0]
+    with OutputSet(old) as o:
+        assert len(o.recovered) == 1
     # the previous members stay deleted: average.blend and renders do not come back
-    assert snapshot(old) == {k: v for k, v in new_snap.items() if not k.startswith(runs[0])}
+    assert snapshot(old) == {k: v for k, v in new_snap.items() if not k.startswith(STAGING)}
     assert not (old / "average.blend").exists() and not (old / "renders").exists()
+
+
+def test_the_command_line_says_what_it_repaired(tmp_path):
+    takes = sorted((REPO / "sample_bvh").glob("take_*.bvh"))[:2]
+    out = tmp_path / "out"
+
+    def run():
+        return subprocess.run([sys.executable, "-m", "addon.cli", *map(str, takes), "-o", str(out), "--iterations", "1"],
+                              cwd=REPO, capture_output=True, text=True, timeout=300)
+
+    assert run().returncode == 0
+    killed_mid_commit(out)
+    proc = run()
+    assert proc.returncode == 0, proc.stderr
+    assert f"{out}: restored the previous set after an interrupted run\n" in proc.stderr
+    assert is_complete(out, verify=True) and hidden_entries(out) == []

@@ -22,7 +22,7 @@ def disk(tmp_path, mount_tmpfs, monkeypatch):
     monkeypatch.chdir(root)
     with OutputSet("out") as o:
         for name, text in OLD_SET.items():
-            o.write_text(name, text)
+            o.write_bytes(name, text.encode())
         o.commit()
     (root / "notes.txt").write_text("mine")
     assert is_complete(root / "out")
@@ -33,7 +33,7 @@ def test_a_member_bigger_than_the_disk(disk):
     before = snapshot(disk)
     with pytest.raises(OutputError) as e:
         with OutputSet("out") as o:
-            o.write_text("average.bvh", "new bvh\n")
+            o.write_bytes("average.bvh", b"new bvh\n")
             o.write_bytes("report.html", b"x" * 2_000_000)
             o.commit()
     text = str(e.value)
@@ -72,8 +72,8 @@ def test_disk_full_when_the_commit_starts(disk):
     before = snapshot(disk)
     with pytest.raises(OutputError) as e:
         with OutputSet("out") as o:
-            o.write_text("average.bvh", "new bvh\n")
-            o.write_text("distances.csv", "bone,d\n")
+            o.write_bytes("average.bvh", b"new bvh\n")
+            o.write_bytes("distances.csv", b"bone,d\n")
             with open(disk / "filler", "wb", buffering=0) as f:
                 try:
                     while True:
