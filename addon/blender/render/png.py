@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ...core.atomic import write_bytes
+
 _SIG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -31,11 +33,7 @@ def write_png(path, pixels) -> Path:
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 6 if c == 4 else 2, 0, 0, 0)
     data = _SIG + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) \
         + chunk(b"IEND", b"")
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_bytes(data)
-    tmp.replace(path)
-    return path
+    return write_bytes(path, data)
 
 
 def read_png(path) -> np.ndarray:
