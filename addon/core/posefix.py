@@ -3,7 +3,7 @@
 Many recordings start (or end) with one or a few frames of the skeleton's rest pose, often a
 T-pose at the origin, before the actor's first real frame. Averaged with the rest, such a frame
 smears into the average's first frames. :func:`detect_pose_frames` finds them;
-:func:`trim` removes frames; :func:`parse_trim` reads a trim setting given in frames or seconds.
+:func:`trim` removes frames.
 
 The rule (:func:`detect_pose_frames`)
 -------------------------------------
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 
 import numpy as np
 
@@ -200,8 +199,8 @@ def trim(take, start: int, end: int):
     take : takes.Take
         ``quats (T, B, 4)``, ``positions (T, J, 3)`` or None, ``root_positions (T, 3)`` or None.
     start, end : int, >= 0
-        Frames to drop at the start and at the end (e.g. from :func:`detect_pose_frames` or
-        :func:`parse_trim`); at least one frame must remain.
+        Frames to drop at the start and at the end (e.g. from :func:`detect_pose_frames`); at
+        least one frame must remain.
 
     Returns
     -------
@@ -221,46 +220,3 @@ def trim(take, start: int, end: int):
         root_positions=None if take.root_positions is None else np.asarray(take.root_positions)[cut].copy(),
     )
 
-
-_TRIM_RE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*(s|ms|f|frames?)?\s*$", re.IGNORECASE)
-
-
-def parse_trim(text, fps) -> int:
-    """A trim setting as frames: ``"12"`` (frames), ``"0.2s"`` or ``"200ms"`` (seconds).
-
-    Parameters
-    ----------
-    text : str or int
-        Frames as a whole number (``"12"``, ``"12f"``, ``12``), or a duration with ``s`` or
-        ``ms``, rounded to the nearest frame (halves up).
-    fps : float
-        The take's frames per second (for durations).
-
-    Returns
-    -------
-    int, >= 0
-    """
-    if isinstance(text, bool):
-        raise ValueError(f"trim must be frames (12) or seconds (0.2s), got {text!r}")
-    if isinstance(text, (int, np.integer)):
-        if text < 0:
-            raise ValueError(f"trim must be >= 0 frames, got {text}")
-        return int(text)
-    m = _TRIM_RE.match(str(text))
-    if not m:
-        raise ValueError(f"trim must be frames (12) or seconds (0.2s, 200ms), got {text!r}")
-    value, unit = m.group(1), (m.group(2) or "").lower()
-    if unit in ("s", "ms"):
-        try:
-            rate = float(fps)
-        except (TypeError, ValueError):
-            raise ValueError(f"fps must be a number, got {fps!r}") from None
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"fps must be a positive finite number to read trim {text!r}")
-        seconds = float(value) / (1000.0 if unit == "ms" else 1.0)
-        return int(math.floor(seconds * rate + 0.5 + 1e-9))
-    if "." in value:
-        if float(value).is_integer():
-            return int(float(value))
-        raise ValueError(f"trim {text!r}: frames must be a whole number (or give seconds: {value}s)")
-    return int(value)

@@ -7,7 +7,7 @@ import pytest
 
 from addon.core.bvh import read_bvh
 from addon.core.posefix import (
-    MAX_POSE_SECONDS, detect_pose_frames, frame_steps, parse_trim, rest_share, trim,
+    MAX_POSE_SECONDS, detect_pose_frames, frame_steps, rest_share, trim,
 )
 from addon.core.rotations import euler_to_quat
 from addon.core.takes import take_from_bvh
@@ -187,20 +187,3 @@ def test_trim_leaves_at_least_one_frame(sets):
     with pytest.raises(ValueError, match="end must be a whole number"):
         trim(take, 0, 1.5)
 
-
-@pytest.mark.parametrize("text, fps, frames", [
-    ("12", 30, 12), (12, 30, 12), ("0", 60, 0), ("12f", 30, 12), ("3 frames", 30, 3),
-    ("0.2s", 30, 6), ("0.2 s", 60, 12), ("200ms", 60, 12), ("0.1s", 100, 10), ("1s", 29.97, 30),
-    ("0.05s", 30, 2), ("4.0", 30, 4),
-])
-def test_parse_trim(text, fps, frames):
-    assert parse_trim(text, fps) == frames
-
-
-@pytest.mark.parametrize("text, fps, message", [
-    ("-3", 30, "trim must be"), (-3, 30, ">= 0"), ("2.5", 30, "whole number"), ("abc", 30, "trim must be"),
-    ("0.2s", 0, "fps"), ("0.2h", 30, "trim must be"), (True, 30, "trim must be"), ("", 30, "trim must be"),
-])
-def test_parse_trim_rejects_bad_settings(text, fps, message):
-    with pytest.raises(ValueError, match=message):
-        parse_trim(text, fps)
