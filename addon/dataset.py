@@ -275,7 +275,6 @@ def run(args, options) -> int:
     workers = args.workers or max(1, cores // options.threads if options.threads else cores)
     if workers > 1 and not options.threads and args.scheduler in (None, "local"):
         options = options.replace(threads=max(1, cores // workers))
-    client = _client(args.scheduler, workers) if args.scheduler else None  # fails before writing
 
     out = Path(args.output)
     settings = settings_record(options)
@@ -297,6 +296,7 @@ def run(args, options) -> int:
         data = [Path(f).read_bytes() for f in g.files] if args.send_files else None
         tasks.append(({"name": g.name, "files": [str(f) for f in g.files], "options": options,
                        "data": data}, target, inputs))
+    client = _client(args.scheduler, workers) if args.scheduler and tasks else None  # before writing
     index.write()
     if ungrouped and not args.quiet:
         log(f"not grouped: {len(ungrouped)} files (see --list)")
@@ -307,14 +307,15 @@ def run(args, options) -> int:
     def finished(task, target, inputs, result):
         row = result["row"]
         if row.get("error") is None:
-            with target:
-                for name, data in result["files"].items():
-                    target.write_bytes(name, data)
-                target.commit()
-            _record(out / task["name"], inputs, settings, row)
-            row = dict(row, status="done")
-        else:
-            row = dict(row, status="failed")
+            try:
+                with target:
+                    for name, data in result["files"].items():
+                        target.write_bytes(name, data)
+                    target.commit()
+                _record(out / task["name"], inputs, settings, row)
+            except Exception as exc:  # this group's folder (left as it was): the others go on
+                row = {"error": " ".join(str(exc).split()), "seconds": row["seconds"]}
+        row = dict(row, status="failed" if row.get("error") else "done")
         index.add(task["name"], row)
         index.write()
         if not args.quiet:
@@ -331,8 +332,12 @@ def run(args, options) -> int:
                 finished(task, target, inputs, average_group(task))
         else:
             _run_pool(tasks, finished, workers)
-    finally:
+    except (KeyboardInterrupt, Interrupted):
         index.write()
+        log(f"interrupted: the {len(index.rows)} groups in {out / INDEX_JSON} are done, up to date "
+            "or failed, the others as they were; the same command goes on")
+        raise
+    index.write()
     failed = [n for n, r in index.rows.items() if r["status"] == "failed"]
     if not args.quiet:
         log(f"wrote {out}: {len(index.rows) - len(failed)} groups averaged or up to date, "

@@ -44,8 +44,8 @@ if [[ "$what" == *system* ]]; then
 fi
 
 if [[ "$what" == *core* ]]; then
-  make_venv "$CACHE/venv-core" "numpy>=2" scipy pytest "tslearn==0.6.3" numba hypothesis
-  make_venv "$CACHE/venv-core-np126" "numpy==1.26.4" "scipy<1.14" pytest "tslearn==0.6.3" numba hypothesis
+  make_venv "$CACHE/venv-core" "numpy>=2" scipy pytest "tslearn==0.6.3" numba hypothesis "dask[distributed]"
+  make_venv "$CACHE/venv-core-np126" "numpy==1.26.4" "scipy<1.14" pytest "tslearn==0.6.3" numba hypothesis "dask[distributed]"
 fi
 
 if [[ "$what" == *bpy* ]]; then

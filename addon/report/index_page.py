@@ -43,7 +43,7 @@ def chart(rows) -> str:
         return ""
     ticks, xlim = nice_ticks(0.0, max(r["mean_distance"] for r in shown) * 1e3, 5)
     height = 30 + len(shown) * (BAR + GAP)
-    fr = Frame(760, height, (0.0, xlim[1]), (0.0, 1.0), margin=(LEFT, RIGHT, 6, 24))
+    fr = Frame(1120, height, (0.0, xlim[1]), (0.0, 1.0), margin=(LEFT, RIGHT, 6, 24))
     out = [fr.open("chart", "mean normalized distance of every group"),
            fr.axes(ticks, [], xlabel="mean normalized distance x10^-3", yfmt=fmt_tick)]
     for n, r in enumerate(shown):
