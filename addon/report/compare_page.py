@@ -13,54 +13,33 @@ curves against the average with the reference takes' band, and the images.
 """
 from __future__ import annotations
 
-import math
 import os
-from html import escape
 from pathlib import Path
 
 import numpy as np
 
 from ..core.atomic import write_text
 from .svg import Frame, colour, nice_ticks
-from .groups import _side  # one reading of a bone's side for both pages
+from .format import esc, finite as _finite
+from .groups import bone_group  # one reading of a bone's side and limb for both pages
 
 PAGE = "compare.html"
 PARTS = ("Head", "Spine", "Left arm", "Right arm", "Left leg", "Right leg", "Other")
 _HEAD = ("head", "neck", "jaw", "eye", "skull")
 _SPINE = ("hip", "pelvis", "root", "spine", "chest", "torso", "abdomen", "waist", "back", "belly")
-_ARM = ("shoulder", "clavicle", "collar", "arm", "elbow", "hand", "wrist", "finger", "thumb",
-        "index", "middle", "ring", "pinky", "little")
-_LEG = ("thigh", "upleg", "leg", "knee", "shin", "calf", "foot", "toe", "ankle", "heel")
-
-
-def esc(text) -> str:
-    """HTML-escaped text (quotes too, safe in attributes)."""
-    return escape(str(text), quote=True)
-
-
-def _finite(v) -> bool:
-    try:
-        return v is not None and math.isfinite(float(v))
-    except (TypeError, ValueError):
-        return False
 
 
 # ----------------------------------------------------------------------------- body parts
 
 
 def body_part(name: str) -> str:
-    """The body part of a bone by its name: one of :data:`PARTS` ("Other" when nothing fits).
-
-    A side (left / right, also ``L``/``R`` prefixes and ``.L``/``_R`` suffixes) with an arm word
-    (shoulder, arm, hand, ...) is that side's arm, with a leg word (thigh, leg, foot, ..., or a
-    sided hip) that side's leg; neck and head words are the head; hips, spine and chest the
-    spine."""
+    """The body part of a bone by its name: one of :data:`PARTS` ("Other" when nothing fits):
+    an arm or a leg as the report reads it (:func:`groups.bone_group`), else neck and head
+    words are the head; hips, spine and chest the spine."""
+    part = bone_group(str(name))
+    if part.endswith((" arm", " leg")):
+        return part
     low = str(name).lower()
-    side = _side(str(name))
-    if side and any(w in low for w in _ARM):
-        return f"{side} arm"
-    if side and any(w in low for w in _LEG + ("hip",)):
-        return f"{side} leg"
     if any(w in low for w in _HEAD):
         return "Head"
     if any(w in low for w in _SPINE):

@@ -164,7 +164,8 @@ def test_body_parts_by_name():
     other = {"mixamorig:LeftUpLeg": "Left leg", "mixamorig:RightForeArm": "Right arm",
              "mixamorig:Spine1": "Spine",
              "thigh.L": "Left leg", "upper_arm.R": "Right arm", "LThigh": "Left leg", "r_hand": "Right arm",
-             "Hip_R": "Right leg", "pelvis": "Spine", "Prop": "Other", "Lamp": "Other"}
+             "Hip_R": "Right leg", "pelvis": "Spine", "Prop": "Other", "Lamp": "Other",
+             "LeftToePinky": "Left leg", "RightRingToe1": "Right leg", "LeftEye": "Head"}
     for name, part in {**karate, **other}.items():
         assert body_part(name) == part, name
         assert part in PARTS
