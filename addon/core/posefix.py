@@ -37,11 +37,11 @@ Conventions: quaternions ``(w, x, y, z)``, time on axis 0; positions in file uni
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from .rotations import quat_angle
+from .timebase import frame_rate
 
 MAX_POSE_SECONDS = 0.1
 MIN_REST_SHARE = 0.9
@@ -137,12 +137,7 @@ def detect_pose_frames(quats, positions, fps, rest=None):
     """
     q = _quats(quats)
     n_t, n_b = q.shape[:2]
-    try:
-        rate = float(fps)
-    except (TypeError, ValueError):
-        raise ValueError(f"fps must be a number, got {fps!r}") from None
-    if not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f"fps must be a positive finite number, got {fps!r}")
+    rate = frame_rate(fps)
     p = None if positions is None else np.asarray(positions, dtype=np.float64)
     rot, pos = frame_steps(q, p)
     if n_t < 3:

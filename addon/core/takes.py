@@ -11,13 +11,13 @@ Conventions: quaternions ``(w, x, y, z)``; positions in file units, in the paren
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .bvh import BvhData
 from .rotations import bvh_channels_to_order, euler_to_quat, make_continuous, quat_to_euler
+from .timebase import frame_rate
 
 @dataclass
 class Take:
@@ -211,15 +211,7 @@ def bvh_from_average(template: BvhData, quats, positions=None, root_positions=No
         positions = _as_positions(positions, "positions", n_l, "(frames, joints, 3)")
     if root_positions is not None:
         root_positions = _as_positions(root_positions, "root_positions", n_l, "(frames, 3)")
-    frame_time = template.frame_time
-    if fps is not None:
-        try:
-            fps_value = float(fps)
-        except (TypeError, ValueError):
-            raise ValueError(f"fps must be a number, got {fps!r}") from None
-        if not (math.isfinite(fps_value) and fps_value > 0):
-            raise ValueError(f"fps must be a positive finite number, got {fps!r}")
-        frame_time = 1.0 / fps_value
+    frame_time = template.frame_time if fps is None else 1.0 / frame_rate(fps)
 
     out = template.copy()
     first = template.motion[:1] if template.n_frames else np.zeros((1, template.n_channels))

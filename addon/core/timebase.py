@@ -20,7 +20,8 @@ RATE_TOLERANCE = 1e-4
 _NTSC = 1000.0 / 1001.0
 
 
-def _rate(value, what: str) -> float:
+def frame_rate(value, what: str = "fps") -> float:
+    """``value`` as frames per second (a positive finite number), or ValueError naming ``what``."""
     try:
         rate = float(value)
     except (TypeError, ValueError):
@@ -46,7 +47,7 @@ def nominal_rate(fps, tolerance: float = RATE_TOLERANCE) -> float:
     -------
     float
     """
-    rate = _rate(fps, "fps")
+    rate = frame_rate(fps, "fps")
     whole = float(round(rate))
     if whole > 0 and abs(rate - whole) <= tolerance * rate:
         return whole
@@ -59,8 +60,8 @@ def nominal_rate(fps, tolerance: float = RATE_TOLERANCE) -> float:
 
 def same_rate(a, b, tolerance: float = RATE_TOLERANCE) -> bool:
     """Whether two rates (frames per second) are equal within ``tolerance`` (relative)."""
-    a = _rate(a, "fps")
-    b = _rate(b, "fps")
+    a = frame_rate(a, "fps")
+    b = frame_rate(b, "fps")
     return abs(a - b) <= tolerance * max(a, b)
 
 
@@ -81,9 +82,9 @@ def common_rate(rates, resample_fps=None) -> float:
         30.00003 fps from a rounded frame time becomes 30.0). Resampling up to the highest rate
         keeps every take's detail.
     """
-    values = [_rate(r, f"the frame rate of take {k}") for k, r in enumerate(list(rates))]
+    values = [frame_rate(r, f"the frame rate of take {k}") for k, r in enumerate(list(rates))]
     if resample_fps is not None:
-        return _rate(resample_fps, "resample fps")
+        return frame_rate(resample_fps, "resample fps")
     if not values:
         raise ValueError("no takes: cannot choose a common frame rate")
     return nominal_rate(max(values))
@@ -97,8 +98,8 @@ def resampled_length(n_frames: int, fps_in, fps_out) -> int:
     n_frames = int(n_frames)
     if n_frames < 1:
         raise ValueError(f"cannot resample {n_frames} frames")
-    fps_in = _rate(fps_in, "fps_in")
-    fps_out = _rate(fps_out, "fps_out")
+    fps_in = frame_rate(fps_in, "fps_in")
+    fps_out = frame_rate(fps_out, "fps_out")
     if same_rate(fps_in, fps_out):
         return n_frames
     return int(math.floor((n_frames - 1) * fps_out / fps_in + 0.5)) + 1
@@ -171,8 +172,8 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
         p = np.asarray(positions, dtype=np.float64)
         if p.ndim < 2 or p.shape[0] != n:
             raise ValueError(f"positions must be (frames, joints, 3) with {n} frames, got shape {p.shape}")
-    fps_in = _rate(fps_in, "fps_in")
-    fps_out = _rate(fps_out, "fps_out")
+    fps_in = frame_rate(fps_in, "fps_in")
+    fps_out = frame_rate(fps_out, "fps_out")
     n_out = resampled_length(n, fps_in, fps_out)
     if same_rate(fps_in, fps_out) or n == 1:
         return q.copy(), None if p is None else p.copy()
