@@ -1,7 +1,7 @@
 """Compiled DTW kernels (numba): the recursion of :mod:`dtw` row by row, several problems at once.
 
-This module imports numba. :mod:`dtw` imports it only when the numba backend is used, and falls
-back to its numpy code when the import fails; nothing else imports it.
+This module imports numba. :mod:`dtw_backends` imports it only when the numba backend is used,
+and falls back to :mod:`dtw_numpy` when the import fails; nothing else imports it.
 
 Layout. Problems are processed in *blocks* of up to :data:`LANES` problems, one block per
 thread at a time (``prange`` over blocks). A block copies its problems' frames into
@@ -16,14 +16,14 @@ recursion is three loops over contiguous memory:
    is serial in ``j``, so the block's problems run interleaved in it;
 3. with paths: the step codes of the row, from ``D[i-1, .]`` and ``D[i, .]``, two bits a cell.
 
-Step codes (as in :mod:`dtw`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
+Step codes (as in :mod:`dtw_numpy`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
 ``(i-1, j)``). Ties go to the diagonal, then to the step along ``y``: left is taken only when
 strictly below the diagonal, up only when strictly below both. Only the cells inside the band
 are stored, four to a byte, every row starting on a byte.
 
 Memory of a block: its steps (``LANES`` x the packed band bytes) and frame copies
 (``8 x LANES x B x 4 x (L + T)`` bytes, one lane only of a sequence shared by all problems);
-:func:`dtw.dtw` bounds the blocks in flight.
+:func:`dtw_backends.numba_dtw` bounds the blocks in flight.
 """
 
 from __future__ import annotations
@@ -89,22 +89,36 @@ _OPTS = dict(cache=CACHED, nogil=True, boundscheck=False)
 
 
 @njit(**_OPTS)
-def _load_block(x, y, p0, nl, X, Y):
-    """Copy the frames of problems ``p0 .. p0 + nl - 1`` into the frame-last block arrays (one
-    copy only of a sequence shared by every problem: ``X`` or ``Y`` with a single lane)."""
-    n_ch = x.shape[2]
+def _block(x, y, p0, nl, upper, use_upper):
+    """The arrays of the block of problems ``p0 .. p0 + nl - 1``: its frames, frame last,
+    ``X (LANES, B, 4, L)`` and ``Y (LANES, B, 4, T)`` (one lane only of a sequence shared by
+    every problem); the rows ``prev`` (row -1: ``D(-1, -1) = 0``, else infinite) and ``cur``,
+    the passes' ``C`` and ``A``, all ``(LANES, T + ROW_PAD)``; the bounds ``ub (LANES,)``
+    (infinite without ``use_upper``) and ``low (LANES,)`` for every row's least cost."""
+    n_x, n_ch = x.shape[1], x.shape[2]
+    n_y = y.shape[1]
+    X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
+    Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
     for w in range(min(nl, X.shape[0])):
         px = p0 + w if x.shape[0] > 1 else 0
-        for i in range(x.shape[1]):
+        for i in range(n_x):
             for c in range(n_ch):
                 for k in range(4):
                     X[w, c, k, i] = x[px, i, c, k]
     for w in range(min(nl, Y.shape[0])):
         py = p0 + w if y.shape[0] > 1 else 0
-        for j in range(y.shape[1]):
+        for j in range(n_y):
             for c in range(n_ch):
                 for k in range(4):
                     Y[w, c, k, j] = y[py, j, c, k]
+    prev = np.full((LANES, n_y + ROW_PAD), np.inf)
+    prev[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
+    ub = np.full(LANES, np.inf)
+    if use_upper:
+        for w in range(nl):
+            ub[w] = upper[p0 + w]
+    return (X, Y, prev, np.full((LANES, n_y + ROW_PAD), np.inf), np.zeros((LANES, n_y + ROW_PAD)),
+            np.zeros((LANES, n_y + ROW_PAD)), ub, np.zeros(LANES))
 
 
 @njit(**_OPTS)
@@ -150,40 +164,9 @@ def _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A):
 
 
 @njit(**_OPTS)
-def _scan(C, A, cur, a, b):
-    """Pass 2: ``cur[j + 1] = D[i, j]`` for ``j = a .. b``, the four lanes interleaved."""
-    n = b - a + 1
-    inf = np.inf
-    c0 = C[0, a:b + 1]
-    c1 = C[1, a:b + 1]
-    c2 = C[2, a:b + 1]
-    c3 = C[3, a:b + 1]
-    a0 = A[0, a:b + 1]
-    a1 = A[1, a:b + 1]
-    a2 = A[2, a:b + 1]
-    a3 = A[3, a:b + 1]
-    r0 = cur[0, a + 1:b + 2]
-    r1 = cur[1, a + 1:b + 2]
-    r2 = cur[2, a + 1:b + 2]
-    r3 = cur[3, a + 1:b + 2]
-    l0 = inf
-    l1 = inf
-    l2 = inf
-    l3 = inf
-    for k in range(n):
-        l0 = min(a0[k], c0[k] + l0)
-        l1 = min(a1[k], c1[k] + l1)
-        l2 = min(a2[k], c2[k] + l2)
-        l3 = min(a3[k], c3[k] + l3)
-        r0[k] = l0
-        r1[k] = l1
-        r2[k] = l2
-        r3[k] = l3
-
-
-@njit(**_OPTS)
-def _scan_min(C, A, cur, a, b, low):
-    """:func:`_scan` that also leaves the least ``D[i, j]`` of the row of every lane in ``low``."""
+def _scan(C, A, cur, a, b, low, track):
+    """Pass 2: ``cur[j + 1] = D[i, j]`` for ``j = a .. b``, the four lanes interleaved; with
+    ``track``, ``low (LANES,)`` gets every lane's least ``D[i, j]`` of the row (else infinity)."""
     n = b - a + 1
     inf = np.inf
     c0 = C[0, a:b + 1]
@@ -215,10 +198,11 @@ def _scan_min(C, A, cur, a, b, low):
         r1[k] = l1
         r2[k] = l2
         r3[k] = l3
-        m0 = min(m0, l0)
-        m1 = min(m1, l1)
-        m2 = min(m2, l2)
-        m3 = min(m3, l3)
+        if track:
+            m0 = min(m0, l0)
+            m1 = min(m1, l1)
+            m2 = min(m2, l2)
+            m3 = min(m3, l3)
     low[0] = m0
     low[1] = m1
     low[2] = m2
@@ -255,23 +239,21 @@ def _codes(prev, cur, steps, nl, a, b, start):
             sw[q] = np.uint8(s0 | (s1 << 2) | (s2 << 4) | (s3 << 6))
 
 
-@njit(**_OPTS)
-def _start_rows(prev, cur):
-    inf = np.inf
-    for w in range(prev.shape[0]):
-        for j in range(prev.shape[1]):
-            prev[w, j] = inf
-            cur[w, j] = inf
-        prev[w, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
+@njit(inline="always", **_OPTS)
+def _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, track):
+    """Passes 1 and 2 of row ``i`` over the columns ``a .. b`` (none when ``b < a``; ``low``
+    and ``track`` as in :func:`_scan`); column ``a - 1`` of the row is closed (infinite)."""
+    for w in range(LANES):
+        cur[w, a] = np.inf
+    if b >= a:
+        _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
+        _scan(C, A, cur, a, b, low, track)
 
 
-@njit(**_OPTS)
-def _end_row(prev, cur, i, a, b, next_b):
-    """After row ``i``: column -1 of the start row is closed, and the columns the next row reads
-    beyond this row's band are infinite."""
-    for w in range(cur.shape[0]):
-        if i == 0:
-            prev[w, 0] = np.inf
+@njit(inline="always", **_OPTS)
+def _close(cur, b, next_b):
+    """The columns ``b + 1 .. next_b`` of the row (the next row reads them) are infinite."""
+    for w in range(LANES):
         for j in range(b + 1, next_b + 1):
             cur[w, j + 1] = np.inf
 
@@ -319,8 +301,8 @@ def _live(cur, nl, a, t, ub):
     return first, last
 
 
-@njit(**_OPTS)
-def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A, ub):
+@njit(inline="always", **_OPTS)
+def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A, ub, low):
     """Row ``i`` pruned by the bounds ``ub``: from ``first`` (the previous row's first column
     within a bound) to ``last + 1`` (its last, plus one), then along the row while a problem
     stays within its bound (:func:`_extend`); the column after the row is closed. Returns the
@@ -328,12 +310,7 @@ def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A,
     (``-1, -1`` for none)."""
     a = max(lo_i, first)
     b = min(hi_i, last + 1)
-    if b >= a:
-        _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
-    for w in range(LANES):
-        cur[w, a] = np.inf
-    if b >= a:
-        _scan(C, A, cur, a, b)
+    _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, False)
     t = _extend(X, Y, nl, i, max(b + 1, a), hi_i, use_abs, cur, ub)
     for w in range(LANES):
         cur[w, t + 2] = np.inf
@@ -361,24 +338,11 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
-    n_ch = x.shape[2]
-    n_blocks = bounds.shape[0] - 1
-    for blk in prange(n_blocks):
+    for blk in prange(bounds.shape[0] - 1):
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
-        X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
-        Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
-        _load_block(x, y, p0, nl, X, Y)
+        X, Y, prev, cur, C, A, ub, low = _block(x, y, p0, nl, upper, use_upper)
         steps = np.empty((LANES, row_start[n_x]), np.uint8)
-        prev = np.empty((LANES, n_y + ROW_PAD))
-        cur = np.empty((LANES, n_y + ROW_PAD))
-        C = np.zeros((LANES, n_y + ROW_PAD))
-        A = np.zeros((LANES, n_y + ROW_PAD))
-        ub = np.full(LANES, np.inf)
-        if use_upper:
-            for w in range(nl):
-                ub[w] = upper[p0 + w]
-        _start_rows(prev, cur)
         first = 0  # first column of the previous row within a bound (row -1: column -1)
         last = -1  # its last such column
         t_prev = -1  # its last computed column
@@ -386,7 +350,7 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
         for i in range(n_x):
             if use_upper:
                 a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
-                                                 C, A, ub)
+                                                 C, A, ub, low)
                 if first < 0:
                     failed = True
                     break
@@ -400,17 +364,11 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
                 _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
                 t_prev = t
             else:
-                a = lo[i]
-                b = hi[i]
-                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
-                for w in range(LANES):
-                    cur[w, a] = np.inf
-                _scan(C, A, cur, a, b)
-                _codes(prev, cur, steps, nl, a, b, row_start[i])
-                _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
-            if i == 0:
-                for w in range(LANES):
-                    prev[w, 0] = np.inf
+                _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, False)
+                _close(cur, hi[i], hi[i + 1] if i + 1 < n_x else hi[i])
+                _codes(prev, cur, steps, nl, lo[i], hi[i], row_start[i])
+            if i == 0:  # column -1 of row -1 is closed once the codes of row 0 are made
+                prev[:, 0] = np.inf
             prev, cur = cur, prev
         if use_upper and not failed:
             failed = t_prev != n_y - 1  # the last row must reach the end cell
@@ -482,54 +440,31 @@ def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, upper, use_uppe
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
-    n_ch = x.shape[2]
-    n_blocks = bounds.shape[0] - 1
-    for blk in prange(n_blocks):
+    for blk in prange(bounds.shape[0] - 1):
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
-        X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
-        Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
-        _load_block(x, y, p0, nl, X, Y)
-        prev = np.empty((LANES, n_y + ROW_PAD))
-        cur = np.empty((LANES, n_y + ROW_PAD))
-        C = np.zeros((LANES, n_y + ROW_PAD))
-        A = np.zeros((LANES, n_y + ROW_PAD))
-        low = np.zeros(LANES)
+        X, Y, prev, cur, C, A, ub, low = _block(x, y, p0, nl, upper, use_upper)
         alive = np.zeros(LANES, np.bool_)
-        ub = np.full(LANES, np.inf)
-        for w in range(nl):
-            alive[w] = True
-            if use_upper:
-                ub[w] = upper[p0 + w]
+        alive[:nl] = True
         n_alive = nl
-        _start_rows(prev, cur)
         first = 0
         last = -1
         t = -1
         for i in range(n_x):
             if use_upper:
                 a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
-                                                 C, A, ub)
+                                                 C, A, ub, low)
                 if first < 0:
                     n_alive = 0
-                if i == 0:
-                    for w in range(LANES):
-                        prev[w, 0] = np.inf
             else:
-                a = lo[i]
-                b = hi[i]
-                _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A)
-                for w in range(LANES):
-                    cur[w, a] = np.inf
-                if use_limit:
-                    _scan_min(C, A, cur, a, b, low)
-                    for w in range(nl):
-                        if alive[w] and low[w] > limit[p0 + w]:
-                            alive[w] = False
-                            n_alive -= 1
-                else:
-                    _scan(C, A, cur, a, b)
-                _end_row(prev, cur, i, a, b, hi[i + 1] if i + 1 < n_x else b)
+                _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, use_limit)
+                _close(cur, hi[i], hi[i + 1] if i + 1 < n_x else hi[i])
+                for w in range(nl):
+                    if use_limit and alive[w] and low[w] > limit[p0 + w]:
+                        alive[w] = False
+                        n_alive -= 1
+            if i == 0:
+                prev[:, 0] = np.inf
             prev, cur = cur, prev
             if n_alive == 0:
                 break

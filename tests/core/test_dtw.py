@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from addon.core import dtw as D
+from addon.core import dtw_numpy as N
 from addon.core.dtw import Cancelled, dtw, normalized_distance
 
 
@@ -210,7 +211,8 @@ def test_steps_are_stored_as_int8():
     n_p, n_x, n_y = 3, 20, 31
     x = random_quats(rng, n_p, n_x, 1)
     y = random_quats(rng, n_p, n_y, 1)
-    _, steps = D._accumulate(x, y, "abs", None, True, None)
+    lo_d, hi_d = N.diagonal_ranges(np.zeros(n_x, np.int64), np.full(n_x, n_y - 1, np.int64), n_y)
+    _, steps = N.accumulate(x, y, True, lo_d, hi_d, True, None)
     assert steps.dtype == np.int8
     assert steps.nbytes == n_p * n_x * (n_x + n_y - 1)
 

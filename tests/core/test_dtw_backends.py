@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 from addon.core import dtw as D
+from addon.core import dtw_backends as B
+from addon.core import dtw_numpy as N
 from addon.core.dtw import Cancelled, dtw
 from tests.data_paths import karate_takes, require
 
@@ -162,7 +164,7 @@ def test_exact_ties_give_optimal_paths_on_both_backends(numba_backend):
 
 
 def test_threads_do_not_change_results(numba_backend, monkeypatch):
-    monkeypatch.setattr(D, "NUMPY_THREAD_MIN_CELLS", 1)  # numpy's thread pool for few problems too
+    monkeypatch.setattr(N, "THREAD_MIN_CELLS", 1)  # numpy's thread pool for few problems too
     rng = np.random.default_rng(2)
     x = random_quats(rng, 21, 37, 2)
     y = random_quats(rng, 21, 44, 2)
@@ -180,7 +182,7 @@ def test_threads_do_not_change_results(numba_backend, monkeypatch):
 
 
 def test_numpy_thread_pool_stops_every_chunk_when_asked(monkeypatch):
-    monkeypatch.setattr(D, "NUMPY_THREAD_MIN_CELLS", 1)
+    monkeypatch.setattr(N, "THREAD_MIN_CELLS", 1)
     rng = np.random.default_rng(12)
     x = random_quats(rng, 8, 40, 1)
     calls = []
@@ -266,7 +268,7 @@ def test_numba_polls_should_stop_between_its_calls(numba_backend, monkeypatch):
     rng = np.random.default_rng(8)
     x = random_quats(rng, 40, 30, 1)
     y = random_quats(rng, 40, 30, 1)
-    monkeypatch.setattr(D, "NUMBA_CALL_CELLS", 1)  # one block per thread and call
+    monkeypatch.setattr(B, "NUMBA_CALL_CELLS", 1)  # one block per thread and call
     calls = []
 
     def stop_later():
@@ -317,7 +319,7 @@ def numba_missing(monkeypatch):
     """numba cannot be imported (as if it were not installed)."""
     monkeypatch.setitem(sys.modules, "numba", None)
     monkeypatch.delitem(sys.modules, "addon.core.dtw_kernels", raising=False)
-    monkeypatch.setattr(D, "_kernel_state", {})
+    monkeypatch.setattr(B, "_kernel_state", {})
 
 
 def test_without_numba_everything_falls_back_to_numpy(numba_missing):
@@ -345,7 +347,7 @@ def test_a_broken_numba_is_reported_with_its_error(monkeypatch):
 
     monkeypatch.setitem(sys.modules, "numba", Broken())
     monkeypatch.delitem(sys.modules, "addon.core.dtw_kernels", raising=False)
-    monkeypatch.setattr(D, "_kernel_state", {})
+    monkeypatch.setattr(B, "_kernel_state", {})
     assert D.resolve_backend() == "numpy"
     with pytest.raises(ValueError, match=r"backend: numba is not available \(.*versions do not match\)"):
         D.resolve_backend("numba")
@@ -419,6 +421,18 @@ def test_upper_bounds_change_nothing(numba_backend, shape, band):
             expect = np.where(ref.cost > limit, np.inf, ref.cost)
             np.testing.assert_array_equal(np.isinf(got.cost), np.isinf(expect))
             np.testing.assert_allclose(got.cost[np.isfinite(expect)], expect[np.isfinite(expect)], rtol=1e-12)
+
+
+def test_the_numpy_backend_gives_the_same_results_with_any_upper_bound():
+    """numpy does not take ``upper`` (pruning saves its diagonals nothing): with a bound that is
+    exact, too low or infinite its results are those of the full recursion, as on numba."""
+    rng = np.random.default_rng(13)
+    x, y = _warped_pair(rng, 5, 20, 27, 2)
+    ref = dtw(x, y, backend="numpy")
+    for upper in (ref.cost, ref.cost * 0.5, np.inf):
+        assert_same(ref, dtw(x, y, backend="numpy", upper=upper))
+        got = dtw(x, y, backend="numpy", upper=upper, return_paths=False, abandon=np.median(ref.cost))
+        np.testing.assert_allclose(got.cost, np.where(ref.cost > np.median(ref.cost), np.inf, ref.cost), rtol=1e-12)
 
 
 def test_upper_bounds_on_karate_takes(numba_backend):

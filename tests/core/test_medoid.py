@@ -127,7 +127,7 @@ def test_without_numba_the_medoid_uses_numpy(monkeypatch):
     want = full_argmin(takes, "numpy")
     monkeypatch.setitem(sys.modules, "numba", None)
     monkeypatch.delitem(sys.modules, "addon.core.dtw_kernels", raising=False)
-    monkeypatch.setattr(D, "_kernel_state", {})
+    monkeypatch.setattr("addon.core.dtw_backends._kernel_state", {})
     assert Engine().name() == "numpy"
     assert M.medoid(takes) == want
     with pytest.raises(ValueError, match="backend: numba is not available"):
@@ -150,3 +150,60 @@ def test_karate_medoid_is_the_full_matrix_choice(numba_backend, folder):
     for mode in ("per-bone", "whole-body"):
         want = full_argmin(takes, "numpy", mode=mode)
         assert M.medoid(takes, mode=mode, backend="numba") == want
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_candidates_are_exact_among_themselves(backend):
+    if backend == "numba":
+        require("NUMBA", STATUS["available"], f"numba does not import here: {STATUS['reason']}")
+    rng = np.random.default_rng(8)
+    for trial in range(10):
+        takes = random_quats(rng, int(rng.integers(4, 9)), int(rng.integers(5, 20)), 2)
+        totals = M.pairwise_costs(takes, backend="numpy").sum(axis=1)
+        cand = rng.permutation(len(takes))[:3]
+        stats = {}
+        got = M.medoid(takes, backend=backend, candidates=cand, stats=stats)
+        assert got in cand
+        assert totals[got] == pytest.approx(totals[cand].min(), rel=1e-12)
+        assert stats["computed"] <= 3 * (len(takes) - 1)  # the pairs of two others are never aligned
+
+
+def test_the_shortlist_ranks_on_shortened_takes():
+    rng = np.random.default_rng(9)
+    takes = random_quats(rng, 6, 30, 2)
+    want = np.argsort(M.pairwise_costs(takes[:, ::3], backend="numpy").sum(axis=1), kind="stable")[:2]
+    np.testing.assert_array_equal(M.shortlist(takes, 2, 3, engine=Engine("numpy")), want)
+
+
+def test_many_or_long_takes_start_from_the_shortlist(monkeypatch):
+    rng = np.random.default_rng(10)
+    takes = random_quats(rng, 6, 40, 2)
+    seen = {}
+    real = M.medoid
+
+    def spy(*args, **kw):
+        seen["candidates"] = kw.get("candidates")
+        return real(*args, **kw)
+    monkeypatch.setattr(M, "medoid", spy)
+    M.initial_take(takes, engine=Engine("numpy"))
+    assert seen["candidates"] is None  # few short takes: the exact medoid
+    monkeypatch.setattr(M, "START_FRAMES", 20)
+    monkeypatch.setattr(M, "SHORT_FRAMES", 10)
+    got = M.initial_take(takes, engine=Engine("numpy"))
+    np.testing.assert_array_equal(seen["candidates"], M.shortlist(takes, M.START_CANDIDATES, 4,
+                                                                   engine=Engine("numpy")))
+    assert got in seen["candidates"]
+
+
+def test_karate_groups_start_from_the_same_take_with_the_shortlist():
+    # the cheaper start (ranked on takes shortened to every 4th frame, exact among the
+    # START_CANDIDATES closest) picks the full search's take on every karate group
+    groups = sorted(f"{p.name}/{a.name}" for p in karate_dir().iterdir() if p.is_dir()
+                    for a in p.iterdir() if a.is_dir())
+    assert len(groups) == 24
+    from tests.data_paths import karate_takes
+
+    for group in groups:
+        takes, _lengths = karate_takes(group)
+        cand = M.shortlist(takes, M.START_CANDIDATES, 4)
+        assert M.medoid(takes, candidates=cand) == M.medoid(takes), group
