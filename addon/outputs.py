@@ -91,8 +91,13 @@ def _lock(path: Path):
     another process (or another open set of this one) holds it."""
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        if not _try_lock(fd):
-            return None
+        try:
+            if not _try_lock(fd):
+                return None
+        except OSError:  # a file system without locks: no run holds one there
+            with suppress(OSError):
+                os.unlink(path)
+            raise
         with suppress(OSError):
             if os.path.samestat(os.fstat(fd), os.stat(path)):
                 return fd
@@ -197,11 +202,8 @@ class OutputSet:
 
     def _open(self) -> None:
         self.check()
-        out, missing, p = self.out_dir, [], self.out_dir
-        while not os.path.isdir(p):  # the folders to create, innermost first
-            missing.append(p)
-            p = p.parent
-        for d in reversed(missing):
+        out = self.out_dir
+        for d in reversed([p for p in (out, *out.parents) if not os.path.isdir(p)]):  # outermost first
             try:
                 os.mkdir(d)
             except OSError as exc:
@@ -209,9 +211,7 @@ class OutputSet:
             self._created.append(d)
         try:
             self._lock_fd = _lock(out / LOCK)
-        except OSError as exc:  # a file system without locks: no run locks a file there
-            with suppress(OSError):
-                os.unlink(out / LOCK)
+        except OSError as exc:
             raise OutputError(self._name(LOCK), f"cannot lock it: {problem(exc)}") from exc
         if self._lock_fd is None:
             raise OutputError(self.given, "another run is writing into this folder")
