@@ -289,6 +289,7 @@ def draw_render(layout, context):
     if s.engine != "WORKBENCH":
         col.prop(s, "samples")
     col.prop(s, "layout")
+    col.prop(s, "framing")
     col.prop(s, "frames")
     col.prop(s, "frame_step")
     col.prop(s, "output_dir")

@@ -330,6 +330,16 @@ class RenderOptions(_Options):
         ), help="turntable: how the takes are placed")
     frame_step: int = setting(1, label="Turntable Step", minimum=1, maximum=100,
                               help="render every n-th frame of the turntable")
+    framing: str = setting(
+        "auto", label="Framing", choices=(
+            ("auto", "From the Motion", "Follow when the root travels more than the figure's "
+                                        "height, else Fixed"),
+            ("follow", "Follow", "The camera rides along the hips (smoothed), the figure about "
+                                 "two thirds of the picture's height"),
+            ("path", "Path", "One wide shot of the whole motion, looking across its travel"),
+            ("fixed", "Fixed", "One camera fitted to the whole motion"),
+        ), help="where the camera looks (auto: follow the hips when the root travels more than "
+                "the figure's height, else one fixed camera)")
 
     @property
     def resolution(self) -> tuple:

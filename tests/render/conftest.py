@@ -71,3 +71,24 @@ def turntable_render(scene_blend, tmp_path_factory):
                         average_obj=names[0], take_objs=names[1:], paths=paths,
                         blend_path=blend, frame_step=step)
     return out, result, step
+
+
+WALKS = ("walker_30fps", "skeleton_100_joints_60fps")
+
+
+@pytest.fixture(scope="session", params=WALKS)
+def walk_render(request, need_bpy, tmp_path_factory):
+    """Two takes of a walk fixture (the first one as the average), kick frames and a
+    turntable of 6 or 7 frames rendered once at 160x120: ``(set name, fps, result)``."""
+    import render_scenes as scenes
+    from addon.blender.render import api
+    tmp = tmp_path_factory.mktemp(request.param)
+    files = scenes.walk_files(request.param, tmp / "bvh", n=2)
+    objs = scenes.import_takes(files, scene_fps=True)
+    f0, f1 = objs[0].animation_data.action.frame_range
+    blend = scenes.save(tmp / "scene.blend")
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    result = api.render(tmp, kinds=("kick-frames", "turntable"), resolution=RES,
+                        average_obj=objs[0].name, take_objs=[objs[1].name], blend_path=blend,
+                        frame_step=max(1, int(f1 - f0 + 1) // 6), mp4=False)
+    return request.param, fps, result

@@ -1,4 +1,6 @@
-"""Pixel measures of renders (numpy only)."""
+"""Pixel measures of renders."""
+import functools
+
 import numpy as np
 
 
@@ -18,3 +20,42 @@ def ghost_mask(img):
 
 def mean_abs_diff(a, b):
     return float(np.abs(a[..., :3].astype(float) - b[..., :3].astype(float)).mean())
+
+
+def height_share(mask):
+    """The height of the mask's box over the image's height (0 for an empty mask)."""
+    rows = np.nonzero(mask.any(axis=1))[0]
+    return float(rows.max() - rows.min() + 1) / mask.shape[0] if len(rows) else 0.0
+
+
+def component_sizes(mask):
+    """Pixel counts of the 4-connected parts of ``mask``, largest first."""
+    todo = set(zip(*np.nonzero(mask)))
+    sizes = []
+    while todo:
+        stack, n = [todo.pop()], 0
+        while stack:
+            y, x = stack.pop()
+            n += 1
+            for q in ((y + 1, x), (y - 1, x), (y, x + 1), (y, x - 1)):
+                if q in todo:
+                    todo.remove(q)
+                    stack.append(q)
+        sizes.append(n)
+    return sorted(sizes, reverse=True)
+
+
+@functools.lru_cache(maxsize=256)
+def pixels(path):
+    """``(H, W, 3)`` uint8 pixels of a rendered PNG (top row first), read once: through
+    Blender's loader (``test_png_reader_matches_blender`` checks it against ``png.read_png``)."""
+    import bpy
+    img = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        w, h = img.size
+        buf = np.empty(w * h * img.channels, np.float32)
+        img.pixels.foreach_get(buf)
+        px = buf.reshape(h, w, img.channels)[::-1, :, :3]
+        return np.clip(np.round(px * 255), 0, 255).astype(np.uint8)
+    finally:
+        bpy.data.images.remove(img)

@@ -33,8 +33,9 @@ def fixed_copies(files, tmp: Path, frame_time: float = 0.01) -> list[Path]:
     return out
 
 
-def import_takes(files) -> list:
-    """Import BVH files into the current (emptied) scene; returns the armature objects."""
+def import_takes(files, scene_fps: bool = False) -> list:
+    """Import BVH files into the current (emptied) scene; returns the armature objects.
+    ``scene_fps``: the scene's frame rate becomes the files' (else Blender's default)."""
     import addon_utils
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -42,7 +43,7 @@ def import_takes(files) -> list:
     objs = []
     for f in files:
         bpy.ops.import_anim.bvh(filepath=str(f), frame_start=1, use_fps_scale=False,
-                                update_scene_duration=True)
+                                update_scene_duration=True, update_scene_fps=scene_fps)
         objs.append(bpy.context.active_object)
     return objs
 
@@ -66,3 +67,22 @@ def uniform_path(n_avg: int, n_take: int):
     i = np.arange(n_avg)
     j = np.round((i / max(n_avg - 1, 1)) ** 1.3 * (n_avg - 1)).astype(int)
     return np.stack([i, j], 1)
+
+
+def walk_files(set_name: str, folder: Path, n: int = 2) -> list[Path]:
+    """The first ``n`` takes of a walk fixture (``tests/fixtures/realdata.py``), as the average
+    would have them: the 100-joint set's T-pose frame 0 is dropped (the averaging drops pose
+    frames by default)."""
+    import sys
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    from tests.fixtures import realdata
+    files = getattr(realdata, set_name)(folder, n=n)
+    if set_name == "skeleton_100_joints_60fps":
+        for f in files:
+            head, motion = Path(f).read_text().split("MOTION\n")
+            lines = motion.splitlines()
+            count = int(lines[0].split(":")[1])
+            body = [lines[0].replace(str(count), str(count - 1)), lines[1], *lines[3:]]
+            Path(f).write_text(head + "MOTION\n" + "\n".join(body) + "\n")
+    return files

@@ -40,7 +40,11 @@ def test_one_skinned_mesh_per_armature(fresh_scene):
     assert body.type == "MESH" and body.parent == arm
     mods = [m for m in body.modifiers if m.type == "ARMATURE"]
     assert len(mods) == 1 and mods[0].object == arm and mods[0].use_vertex_groups
-    assert {g.name for g in body.vertex_groups} == {b.name for b in arm.data.bones}
+    # every bone but those without a length of their own (the BVH leaves without an End Site,
+    # which the importer gives a 0.1 stub)
+    hidden = {b.name for b in arm.data.bones if b.length < 1e-3 * figure.rig_size(arm)}
+    assert hidden and body["average_actions_hidden"] == ",".join(sorted(hidden))
+    assert {g.name for g in body.vertex_groups} == {b.name for b in arm.data.bones} - hidden
     weights = [(len(v.groups), v.groups[0].weight) for v in body.data.vertices]
     assert all(n == 1 and w == 1.0 for n, w in weights)
     assert 1000 < len(body.data.vertices) < 20000
@@ -88,6 +92,8 @@ def test_projected_foot_moves_with_the_kick(fresh_scene):
     stage.place_camera(cam, (lo + hi) / 2, d, stage.fit_distance(cam.data, 4 / 3, lo, hi, d))
     frames, info = kick_frames.pick_frames(scene, arm, 1, n)
     foot = info["effector"]
+    if foot not in body.vertex_groups:  # a stub without length of its own: its shin carries it
+        foot = arm.data.bones[foot].parent.name
     boxes = {}
     for f in (1, info["highest_frame"]):
         scene.frame_set(f)

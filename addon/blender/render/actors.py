@@ -174,11 +174,20 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     for actor in result.all:
         actor.base_offset = tuple(actor.offset.location)
     if layout == "row" and takes:
-        lo, hi = stage.motion_bounds(scene, [average.figure], range(f0, f1 + 1, max(1, n_avg // 24)))
-        result.row_spacing = 1.15 * float(max(hi[0] - lo[0], hi[1] - lo[1], 0.3 * (hi[2] - lo[2])))
+        lo, hi = stage.boxes(scene, average.figure, range(f0, f1 + 1, max(1, n_avg // 24)))
+        if not travels(lo, hi):  # on one spot: the whole motion's box, else one frame's
+            lo, hi = lo.min(0, keepdims=True), hi.max(0, keepdims=True)
+        ext = (hi - lo).max(0)
+        result.row_spacing = 1.15 * float(max(ext[0], ext[1], 0.3 * ext[2]))
         arrange_row(result, (1.0, 0.0))
     scene.frame_set(f0)
     return result
+
+
+def travels(lo, hi) -> bool:
+    """True when the middle of a figure's boxes ``(F, 3)`` travels more than its height."""
+    from .framing import travel
+    return travel(0.5 * (lo + hi)[:, :2]) > float(np.median(hi[:, 2] - lo[:, 2]))
 
 
 def arrange_row(cast, axis_xy) -> None:
@@ -235,6 +244,30 @@ def motion_up(scene, arm_obj, frames) -> np.ndarray:
     k = int(np.argmax(np.abs(v)))
     axis[k] = np.sign(v[k])
     return axis if v @ axis > np.cos(np.radians(25)) else v
+
+
+def bone_trajectories(scene, arm_obj, frames):
+    """``(names, heads, tails)``: world positions ``(F, B, 3)`` of every bone's head and tail."""
+    bones = list(arm_obj.pose.bones)
+    heads = np.zeros((len(frames), len(bones), 3))
+    tails = np.zeros_like(heads)
+    for i, f in enumerate(frames):
+        scene.frame_set(int(f))
+        mw = arm_obj.matrix_world
+        for b, pb in enumerate(bones):
+            heads[i, b] = tuple(mw @ pb.head)
+            tails[i, b] = tuple(mw @ pb.tail)
+    return [pb.name for pb in bones], heads, tails
+
+
+def body_root(arm_obj, hidden=()) -> str | None:
+    """The bone the figure hangs from: the first bone shown whose parent is a root or hidden
+    (the hips under a static ``Root``)."""
+    hidden = set(hidden)
+    for pb in arm_obj.pose.bones:
+        if pb.name not in hidden and (pb.parent is None or pb.parent.name in hidden):
+            return pb.name
+    return None
 
 
 def effector_trajectories(scene, arm_obj, frames):

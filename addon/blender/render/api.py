@@ -3,10 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...core.options import ENGINES, LAYOUTS, RenderOptions
+from ...core.options import ENGINES, LAYOUTS, RenderOptions, settings_of
 from .runner import KINDS, ChildRender, RenderError
 
 DEFAULT_RESOLUTION = RenderOptions().resolution
+FRAMINGS = settings_of(RenderOptions)["framing"][0].values
 
 
 def _name(obj):
@@ -36,11 +37,13 @@ def check_engine(engine: str) -> str:
 
 def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH", samples=None,
               layout="overlay", average_obj=None, take_objs=(), paths=None, take_lengths=None,
-              frame_step=1, kick_ghosts=False, **extra) -> dict:
+              frame_step=1, kick_ghosts=False, framing="auto", **extra) -> dict:
     if average_obj is None:
         raise RenderError("render needs the average's armature object (average_obj)")
     if layout not in LAYOUTS:
         raise RenderError(f"layout must be one of {', '.join(LAYOUTS)}, not {layout!r}")
+    if framing not in FRAMINGS:
+        raise RenderError(f"framing must be one of {', '.join(FRAMINGS)}, not {framing!r}")
     w, h = (int(v) for v in resolution)
     if w < 16 or h < 16:
         raise RenderError(f"resolution {w}x{h} is too small")
@@ -52,7 +55,7 @@ def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORK
         "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
         "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
         "frames": None if frames is None else sorted({int(f) for f in frames}),
-        "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts),
+        "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
     }
     job.update(extra)
     return job
@@ -83,7 +86,8 @@ def render(out_dir, kinds=KINDS, frames=None, resolution=DEFAULT_RESOLUTION, eng
            take_lengths=None, blend_path=None, frame_step=1, kick_ghosts=False, blender=None,
            chroot=None, timeout=None, progress=None, **extra) -> dict:
     """Render kick frames and/or the turntable of ``average_obj`` (and ``take_objs`` aligned by
-    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/``.
+    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/``. ``framing``: ``auto``,
+    ``follow``, ``path`` or ``fixed`` (``RenderOptions.framing``).
 
     Returns ``{"kick-frames": {"frames", "files", "contact_sheet", ...},
     "turntable": {"files", "mp4", ...}, "blender": version}`` with ``Path`` values.

@@ -137,11 +137,19 @@ def make_material(name: str, color, *, ghost: bool = False):
 
 
 def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, collection=None,
-                 thickness: float = 1.0, segments: int = 12):
-    """Build the skinned body mesh of ``arm_obj`` and return its object (parented to the rig)."""
+                 thickness: float = 1.0, segments: int = 12, skip=None):
+    """Build the skinned body mesh of ``arm_obj`` and return its object (parented to the rig).
+
+    ``skip``: names of bones left out of the body (default: ``body.helper_bones``, the bones
+    that are not part of the figure); the object's ``average_actions_hidden`` names them
+    (comma-separated)."""
     if arm_obj.type != "ARMATURE":
         raise TypeError(f"{arm_obj.name} is not an armature")
-    bones = list(arm_obj.data.bones)
+    if skip is None:
+        from .body import helper_bones
+        skip = helper_bones(arm_obj)
+    skip = set(skip)
+    bones = [b for b in arm_obj.data.bones if b.name not in skip]
     size = rig_size(arm_obj)
     # size ~ the skeleton's bbox diagonal; a standing human is ~0.9 of it tall
     r_min, r_max = 0.016 * size * thickness, 0.036 * size * thickness
@@ -159,7 +167,7 @@ def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, colle
     for b in bones:
         r = radius[b.name]
         head, tail = np.array(tuple(b.head_local)), np.array(tuple(b.tail_local))
-        is_leaf = len(b.children) == 0
+        is_leaf = not any(c.name not in skip for c in b.children)  # of the body
         if is_leaf and "head" in b.name.lower():
             mb.cylinder(head, head + 0.35 * (tail - head), r * 0.8, r * 0.8, b.name)  # neck
             mb.sphere(head + 0.55 * (tail - head), max(0.55 * b.length, 0.055 * size), b.name)
@@ -170,7 +178,7 @@ def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, colle
                 mb.sphere(tail, 0.85 * r, b.name)
         mb.sphere(head, 1.18 * r, b.name)
         p = b.parent
-        if p is not None:
+        if p is not None and p.name not in skip:
             phead = np.array(tuple(p.head_local))
             gap_tail = np.linalg.norm(np.array(tuple(p.tail_local)) - head)
             if gap_tail > 1e-3 * size and np.linalg.norm(phead - head) > 1e-3 * size:
@@ -198,4 +206,10 @@ def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, colle
     mod.use_vertex_groups = True
     mod.use_bone_envelopes = False
     obj["average_actions_figure"] = arm_obj.name
+    obj["average_actions_hidden"] = ",".join(sorted(skip))
     return obj
+
+
+def hidden_of(figure_obj) -> set:
+    """The bones ``build_figure`` left out of ``figure_obj``'s body."""
+    return set(filter(None, str(figure_obj.get("average_actions_hidden", "")).split(",")))

@@ -21,6 +21,7 @@ from . import api
 from ..reference_store import RENDER_PROP as PROP, remember_result  # noqa: F401
 from .runner import RenderCancelled, RenderError
 
+
 def find_average(context):
     """The average the render buttons would render (the last run's, else the active armature
     when it carries the render data of an average), or None before any average exists."""
@@ -78,7 +79,7 @@ def options_for(settings, kind: str, context) -> dict:
         samples=opts.samples or None, layout=opts.layout,
         average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths,
         frames=parse_frames(settings.frames) if kind == "kick-frames" else None,
-        frame_step=opts.frame_step,
+        frame_step=opts.frame_step, framing=opts.framing,
     )
 
 

@@ -117,8 +117,8 @@ class ChildRender:
     @staticmethod
     def _copy_package(dest: Path) -> Path:
         """Copy what the render child imports (``blender/render/*.py``,
-        ``blender/action_compat.py``, ``core/options.py`` and ``core/kick.py``, in their
-        package folders) to ``dest``; return the job script."""
+        ``blender/action_compat.py`` and the numpy-only ``core/*.py`` modules, in their package
+        folders, the packages' ``__init__`` files empty) to ``dest``; return the job script."""
         render = JOB_SCRIPT.parent
         blender = render.parent
         (dest / "blender" / "render").mkdir(parents=True, exist_ok=True)
@@ -126,8 +126,9 @@ class ChildRender:
         for init in ("__init__.py", "blender/__init__.py", "core/__init__.py"):
             (dest / init).write_text("")
         shutil.copy2(blender / "action_compat.py", dest / "blender" / "action_compat.py")
-        for name in ("options.py", "kick.py"):
-            shutil.copy2(blender.parent / "core" / name, dest / "core" / name)
+        for f in (blender.parent / "core").glob("*.py"):
+            if f.name != "__init__.py":
+                shutil.copy2(f, dest / "core" / f.name)
         for f in render.glob("*.py"):
             shutil.copy2(f, dest / "blender" / "render" / f.name)
         return dest / "blender" / "render" / "job.py"

@@ -137,6 +137,53 @@ def motion_bounds(scene, objs, frames, points=None):
     return lo, hi
 
 
+def boxes(scene, obj, frames):
+    """World-space boxes ``(lo, hi)``, each ``(F, 3)``, of the evaluated ``obj`` per frame."""
+    lo, hi = [], []
+    current = scene.frame_current
+    for f in frames:
+        scene.frame_set(int(f))
+        oe = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        pts = np.array([tuple(oe.matrix_world @ Vector(c)) for c in oe.bound_box])
+        lo.append(pts.min(0))
+        hi.append(pts.max(0))
+    scene.frame_set(current)
+    return np.array(lo).reshape(-1, 3), np.array(hi).reshape(-1, 3)
+
+
+def figure_motion(scene, cast, frames, samples: int = 60):
+    """What the framing needs of the average over ``frames``: ``(root, lo, hi, picked)``:
+    the world head ``(F, 3)`` of the bone its figure hangs from at every frame, and the
+    figure's boxes ``(S, 3)`` at the ``picked`` indices into ``frames`` (at most about
+    ``samples``)."""
+    from . import actors, figure
+    arm = cast.average.armature
+    hidden = figure.hidden_of(cast.average.figure)
+    name = actors.body_root(arm, hidden)
+    picked = sorted({*range(0, len(frames), max(1, len(frames) // samples)), len(frames) - 1})
+    lo, hi = boxes(scene, cast.average.figure, [frames[i] for i in picked])
+    root = np.zeros((len(frames), 3))
+    if name is not None:
+        pb = arm.pose.bones[name]
+        for i, f in enumerate(frames):
+            scene.frame_set(int(f))
+            root[i] = tuple(arm.matrix_world @ pb.head)
+    return root, lo, hi, picked
+
+
+def follow_distance(cam_data, aspect, lo, hi, track, to_camera_list) -> float:
+    """The follow camera's distance: the figure (boxes ``lo``/``hi`` ``(S, 3)`` around the
+    ``track`` ``(S, 3)``) at about two thirds of the picture's height, and whole from every
+    direction in ``to_camera_list``."""
+    from . import framing
+    height = float(np.median(hi[:, 2] - lo[:, 2]))
+    rel = np.concatenate([_corners(a, b) - t for a, b, t in zip(lo, hi, track)])
+    d = framing.follow_distance(cam_data.angle, aspect, height)
+    fit = max(fit_distance(cam_data, aspect, None, None, v, points=rel, center=np.zeros(3))
+              for v in to_camera_list)
+    return max(d, fit)
+
+
 def _corners(lo, hi):
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                      for z in (lo[2], hi[2])])

@@ -8,7 +8,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import actors, stage
+from . import actors, framing, stage
 
 SUBDIR = "turntable"
 
@@ -96,17 +96,25 @@ def run(job: dict, progress) -> dict:
     cam = stage.add_camera(scene, coll)
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 14.0))
-    # one distance for the whole orbit: the widest of all views of the motion's box
-    dist = max(stage.fit_distance(cam.data, aspect, lo, hi, stage.view_direction(a, el),
-                                  points=pts)
-               for a in np.linspace(0.0, 360.0, 24, endpoint=False))
+    views = [stage.view_direction(a, el) for a in np.linspace(0.0, 360.0, 24, endpoint=False)]
+    root, box_lo, box_hi, picked = stage.figure_motion(scene, cast, all_frames)
+    framing_name = framing.choose(job.get("framing", "auto"), root[:, :2],
+                                  float(np.median(box_hi[:, 2] - box_lo[:, 2])))
     center = (lo + hi) / 2
+    if framing_name == "follow":  # the orbit rides along with the figure
+        fps = scene.render.fps / scene.render.fps_base
+        track = framing.follow_track(root, *framing.per_frame(box_lo, box_hi, picked), fps)
+        dist = stage.follow_distance(cam.data, aspect, box_lo, box_hi, track[picked], views)
+        centers = [track[f - f0] for f in frames]
+    else:  # one distance for the whole orbit: the widest of all views of the motion's box
+        dist = max(stage.fit_distance(cam.data, aspect, lo, hi, v, points=pts) for v in views)
+        centers = [center for _ in frames]
     n = len(frames)
     files, cams = [], []
     for k, f in enumerate(frames):
         progress(k, n + 1, f"frame {f}")
         az = az0 + 360.0 * k / n
-        stage.place_camera(cam, center, stage.view_direction(az, el), dist)
+        stage.place_camera(cam, centers[k], stage.view_direction(az, el), dist)
         scene.frame_set(f)
         path = out / f"turntable_{k + 1:04d}.png"
         scene.render.filepath = str(path)
@@ -128,5 +136,6 @@ def run(job: dict, progress) -> dict:
     progress(n + 1, n + 1, "done")
     return {"kind": "turntable", "engine": ident, "layout": layout, "frames": frames,
             "files": files, "mp4": mp4, "mp4_error": mp4_error, "camera_locations": cams,
-            "orbit_center": center.tolist(), "orbit_distance": dist,
+            "orbit_center": center.tolist(), "orbit_distance": dist, "framing": framing_name,
+            "orbit_centers": [list(map(float, c)) for c in centers],
             "takes": [t.source for t in cast.takes], "bounds": [lo.tolist(), hi.tolist()]}

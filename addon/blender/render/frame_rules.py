@@ -1,0 +1,162 @@
+"""Which frames the stills show, and why (numpy only, no bpy).
+
+1. A kick (the fastest end effector rises at least ``KICK_RISE`` of the figure's height): the
+   kick rule's phases (``kick_frames.pick_frames``: start, rise, fastest, highest, return, end).
+2. Otherwise the feet's contact events (touch-down, lift-off) from the core's feet module
+   (``contact_events``),
+3. else the extremes of the joint that moves most relative to the hips.
+
+Frames chosen by 2 and 3 are never closer than ``GAP_SECONDS``. Each frame gets a label saying
+which rule chose it (``"left foot down"``, ``"right toe ahead"``, ``"highest"``).
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+KICK_RISE = 0.25    # of the figure's height: an effector rising this much is a kick
+GAP_SECONDS = 0.25  # chosen frames (rules 2 and 3) are at least this far apart
+MOST = 8            # at most this many frames (rules 2 and 3)
+
+_KICK_LABELS = (("highest_frame", "highest"), ("max_speed_frame", "fastest"),
+                ("rise_frame", "rise"), ("return_frame", "return"), ("start", "start"),
+                ("end", "end"))
+
+
+def is_kick(effector_z, figure_height: float) -> bool:
+    """True when the effector's height ``(F,)`` spans at least ``KICK_RISE`` of the figure's."""
+    z = np.asarray(effector_z, float)
+    return bool(len(z)) and float(np.ptp(z)) >= KICK_RISE * float(figure_height)
+
+
+def kick_labels(frames, info) -> list[str]:
+    """The kick rule's phase of each frame (``info`` from ``pick_frames``)."""
+    out = []
+    for f in frames:
+        out.append(next((label for key, label in _KICK_LABELS if info.get(key) == f), "kick"))
+    return out
+
+
+def joint_label(name: str) -> str:
+    """``"RightToeBase"`` -> ``"right toe"``, ``"mixamorig:LeftHand"`` -> ``"left hand"``."""
+    words = re.sub(r"([a-z])([A-Z])", r"\1 \2", name.split(":")[-1]).replace("_", " ").lower()
+    words = re.sub(r"[^a-z0-9 .]", " ", words)
+    side = ("left " if re.search(r"\bleft\b|(^|[ .])l$|^l ", words) else
+            "right " if re.search(r"\bright\b|(^|[ .])r$|^r ", words) else "")
+    for part in ("toe", "foot", "ankle", "heel", "hand", "finger", "thumb", "wrist", "elbow",
+                 "knee", "head", "shoulder", "hip"):
+        if part in words:
+            return side + part
+    return words.strip()
+
+
+def spaced(candidates, scores, gap: int, most: int = MOST) -> list[int]:
+    """Indices from ``candidates`` (best ``scores`` first) at least ``gap`` apart; when more
+    than ``most`` remain, ``most`` of them spread evenly over time."""
+    kept: list[int] = []
+    for i in sorted(range(len(candidates)), key=lambda k: -scores[k]):
+        c = int(candidates[i])
+        if all(abs(c - k) >= gap for k in kept):
+            kept.append(c)
+    kept.sort()
+    if len(kept) > most:
+        kept = [kept[int(round(k))] for k in np.linspace(0, len(kept) - 1, most)]
+    return kept
+
+
+def _with_ends(chosen, labels, n, gap):
+    """Add the first and the last frame where they are ``gap`` from every chosen one."""
+    out = dict(zip(chosen, labels))
+    for i, label in ((0, "start"), (n - 1, "end")):
+        if all(abs(i - k) >= gap for k in out):
+            out[i] = label
+    keys = sorted(out)
+    return keys, [out[k] for k in keys]
+
+
+def extremes(rel, names, fps: float, forward_xy=None, gap_seconds: float = GAP_SECONDS):
+    """Frames (indices) where the joint moving most relative to the hips turns back.
+
+    ``rel``: ``(F, J, 3)`` joint positions minus the hips' (z up); ``forward_xy``: the
+    direction of travel, if any (the labels then say ahead / behind). Returns
+    ``(indices, labels, joint name)``."""
+    rel = np.asarray(rel, float)
+    n = len(rel)
+    gap = max(1, int(round(gap_seconds * fps)))
+    if n < 3 or not len(names):
+        return _with_ends([], [], n, gap) + (None,)
+    j = int(np.argmax(rel.var(axis=0).sum(-1)))
+    p = rel[:, j] - rel[:, j].mean(0)
+    axis = np.linalg.svd(p, full_matrices=False)[2][0]
+    vertical = abs(axis[2]) > 0.7
+    if vertical:
+        words = ("highest", "lowest")
+        if axis[2] < 0:
+            axis = -axis
+    else:
+        fwd = None if forward_xy is None else np.array([*forward_xy, 0.0], float)
+        if fwd is not None and np.linalg.norm(fwd) > 0:
+            words = ("ahead", "behind")
+            if axis @ fwd < 0:
+                axis = -axis
+        else:
+            words = ("out", "back")
+    s = p @ axis
+    k = max(1, int(round(0.05 * fps)))  # 0.05 s of smoothing: one noisy frame turns nothing
+    s = np.convolve(np.pad(s, k, mode="edge"), np.ones(2 * k + 1) / (2 * k + 1), mode="valid")
+    d = np.sign(np.diff(s))
+    turns = [i for i in range(1, n - 1) if d[i - 1] != d[i] and d[i - 1] != 0]
+    mid, half = 0.5 * (s.max() + s.min()), 0.5 * float(np.ptp(s)) or 1.0
+    turns = [i for i in turns if abs(s[i] - mid) > 0.5 * half]  # real swings, not wiggles
+    chosen = spaced(turns, [abs(s[i] - mid) for i in turns], gap)
+    who = joint_label(names[j])
+    labels = [f"{who} {words[0] if s[i] > mid else words[1]}" for i in chosen]
+    return _with_ends(chosen, labels, n, gap) + (names[j],)
+
+
+def contact_events(names, parents, positions, fps: float):
+    """Touch-down and lift-off frames of the feet, from the core's feet module (its contact
+    rule: foot joints by name, height over their own floor, speed, hysteresis, minimum length):
+    ``(indices, labels)``, or None without contacts or without the module.
+
+    ``positions``: ``(F, J, 3)`` world joint positions (z up), ``parents`` their parent
+    indices (-1 for a root)."""
+    try:
+        from ...core import feet
+    except ImportError:  # a copy of the render modules without the core's feet module
+        return None
+    pos = np.asarray(positions, float)
+    ground = feet.ground_of(pos, names, parents, "Z")
+    if not ground.feet or len(pos) < 3:
+        return None
+    mask = feet.contacts(pos, ground, fps)
+    events = []
+    for k, j in enumerate(ground.feet):
+        m = np.r_[False, mask[:, k], False].astype(np.int8)
+        who = joint_label(names[j])
+        events += [(int(i), f"{who} down") for i in np.flatnonzero(np.diff(m) == 1) if i > 0]
+        events += [(int(i), f"{who} up") for i in np.flatnonzero(np.diff(m) == -1) if i < len(pos)]
+    if not events:
+        return None
+    events.sort()
+    return [e[0] for e in events], [e[1] for e in events]
+
+
+def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
+    """The frames of a motion without a kick: ``(indices, labels, rule)``, ``rule`` one of
+    ``"contacts"``, ``"extremes"``; indices at least ``GAP_SECONDS`` apart.
+
+    ``names``/``parents``: the joints; ``positions``: ``(F, J, 3)`` their world positions (z
+    up); ``root``: ``(F, 3)`` the hips'."""
+    gap = max(1, int(round(GAP_SECONDS * fps)))
+    events = contact_events(names, parents, positions, fps)
+    if events:
+        idx, labels = events
+        keep = spaced(idx, [0.0] * len(idx), gap)   # ties: the earliest event of a cluster
+        first = dict(zip(idx[::-1], labels[::-1]))
+        keep, labels = _with_ends(keep, [first[i] for i in keep], len(positions), gap)
+        return keep, labels, "contacts"
+    rel = np.asarray(positions, float) - np.asarray(root, float)[:, None, :]
+    idx, labels, _ = extremes(rel, names, fps, forward_xy)
+    return idx, labels, "extremes"

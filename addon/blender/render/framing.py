@@ -1,0 +1,96 @@
+"""Where the camera looks: the framing rules of the renders (numpy only, no bpy).
+
+- ``fixed``: one camera fitted to the whole motion (the renders of kicks on one spot);
+- ``follow``: the camera rides along the hips' path, smoothed so it never shakes, at the
+  distance that makes the figure about two thirds of the picture's height;
+- ``path``: one wide shot of the whole motion, looking across the root's travel.
+
+``auto`` picks ``follow`` when the root travels more than the figure's height, else ``fixed``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+FIGURE_SHARE = 2.0 / 3.0   # follow: the figure's height over the picture's height
+SMOOTH_SECONDS = 0.5       # follow: sigma of the Gaussian that smooths the hips' path
+
+
+def travel(root_xy) -> float:
+    """The root's horizontal travel: the diagonal of its path's box. ``root_xy`` is ``(F, 2)``."""
+    p = np.asarray(root_xy, float).reshape(-1, 2)
+    return float(np.linalg.norm(np.ptp(p, axis=0))) if len(p) else 0.0
+
+
+def choose(framing: str, root_xy, figure_height: float) -> str:
+    """The framing to use: ``framing`` itself unless it is ``auto``; then ``follow`` when the
+    root travels more than ``figure_height``, else ``fixed``."""
+    if framing and framing != "auto":
+        return framing
+    return "follow" if travel(root_xy) > figure_height else "fixed"
+
+
+def smooth_track(points, fps: float, seconds: float = SMOOTH_SECONDS) -> np.ndarray:
+    """``(F, D)`` points smoothed along the frames by a Gaussian of ``seconds`` (sigma).
+
+    The ends are padded by odd reflection, so a straight walk at constant speed stays exactly
+    on its line to the last frame (no lag at the ends)."""
+    p = np.asarray(points, float)
+    sigma = max(float(seconds) * float(fps), 1e-6)
+    r = int(min(math.ceil(3 * sigma), len(p) - 1))
+    if r < 1:
+        return p.copy()
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    padded = np.pad(p, ((r, r), (0, 0)), mode="reflect", reflect_type="odd")
+    return np.stack([np.convolve(padded[:, d], k, mode="valid") for d in range(p.shape[1])], 1)
+
+
+def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
+    """The follow camera's target per frame ``(F, 3)``: the hips' horizontal path smoothed, at
+    the figure's median middle height (constant: the camera does not bob with the steps).
+
+    ``root``: ``(F, 3)`` world positions of the hips; ``figure_lo``/``figure_hi``: ``(F, 3)``
+    the figure's box per frame (z up)."""
+    root = np.asarray(root, float)
+    mid = 0.5 * (np.asarray(figure_lo, float)[:, 2] + np.asarray(figure_hi, float)[:, 2])
+    out = np.empty_like(root)
+    out[:, :2] = smooth_track(root[:, :2], fps)
+    out[:, 2] = float(np.median(mid))
+    return out
+
+
+def per_frame(lo, hi, picked):
+    """Boxes ``lo``/``hi`` ``(S, 3)`` sampled at the frame indices ``picked`` (increasing, the
+    last one the last frame), interpolated to every frame: ``(F, 3)`` each."""
+    idx = np.arange(int(picked[-1]) + 1)
+    return tuple(np.stack([np.interp(idx, picked, np.asarray(a)[:, k]) for k in range(3)], 1)
+                 for a in (lo, hi))
+
+
+def half_tangents(fov: float, aspect: float):
+    """``(tan x, tan y)`` of half the horizontal and vertical view angles of a camera whose
+    ``fov`` spans the larger side of a picture ``aspect`` (width / height) wide."""
+    t = math.tan(fov / 2)
+    return (t, t / aspect) if aspect >= 1 else (t * aspect, t)
+
+
+def follow_distance(fov: float, aspect: float, figure_height: float,
+                    share: float = FIGURE_SHARE) -> float:
+    """Distance at which a figure ``figure_height`` tall fills ``share`` of the picture's
+    height."""
+    return float(figure_height) / (2.0 * share * half_tangents(fov, aspect)[1])
+
+
+def across_azimuth(root_xy, fallback: float) -> float:
+    """Azimuth (degrees) looking across the root's travel (its main horizontal direction,
+    turned 90 degrees), or ``fallback`` when the root stays on one spot."""
+    p = np.asarray(root_xy, float).reshape(-1, 2)
+    p = p - p.mean(0)
+    if len(p) < 2 or not np.any(p):
+        return float(fallback)
+    a = np.linalg.svd(p, full_matrices=False)[2][0]
+    if (p[-1] - p[0]) @ a < 0:
+        a = -a
+    return math.degrees(math.atan2(a[1], a[0])) + 90.0
