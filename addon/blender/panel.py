@@ -20,7 +20,6 @@ from .render import operators as render_operators
 
 PANEL_ID = "VIEW3D_PT_average_actions"
 CATEGORY = "Average"
-MAX_ROWS = 8  # takes listed one per row; more are summed up in one line
 WRAP_CHARS = 32  # longer result lines are wrapped (about 190 px of the UI font)
 
 # Texts drawn as they are (the tests measure them with the others).
@@ -38,6 +37,7 @@ class TakeRow:
     icon: str
     lead: bool
     ok: bool
+    use: bool = True
 
 
 def _fps_text(fps: float) -> str:
@@ -56,25 +56,55 @@ def scene_fps(scene) -> float:
 
 
 def take_rows(context) -> list:
-    """The rows of the takes list: the selected armatures in take order (the lead first),
-    averages made earlier left out."""
+    """The rows of the takes list: the selected armatures in take order (the lead first), the
+    takes left out among them, averages made earlier left out; a take the last run found far
+    from the others says so."""
     fps = scene_fps(context.scene)
+    lead = next(iter(run.selected_armatures(context)), None)
     rows = []
-    for k, obj in enumerate(run.selected_armatures(context)):
+    for obj in run.candidate_armatures(context):
+        use = bool(getattr(obj, run.USE_PROP, True))
         action = action_compat.active_action(obj)
-        take_fps = float(obj.get(import_ui.FPS_PROP, fps))
-        if action is None:
-            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, "no action"), "ERROR",
-                                k == 0, False))
+        problem = ("no action" if action is None else "no keys" if action_compat.keyframe_count(obj) == 0
+                   else "")
+        if problem:
+            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, problem), "ERROR", obj == lead, False, use))
             continue
-        if action_compat.keyframe_count(obj) == 0:
-            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, "no keys"), "ERROR",
-                                k == 0, False))
-            continue
-        start, end = read_actions.frame_range(action)
-        rows.append(TakeRow(obj.name, take_text(obj.name, end - start + 1, take_fps),
-                            "SOLO_ON" if k == 0 else "ARMATURE_DATA", k == 0, True))
+        take_fps = read_actions.take_rate(obj, fps)
+        start, end = action.frame_range
+        frames = int(round((end - start) * take_fps / fps)) + 1
+        outlier = obj.get(run.OUTLIER_PROP, "")
+        icon = "SOLO_ON" if obj == lead else "ERROR" if outlier else "ARMATURE_DATA"
+        rows.append(TakeRow(obj.name, take_text(obj.name, frames, take_fps, outlier), icon, obj == lead, True, use))
     return rows
+
+
+def draw_row(layout, obj, row) -> None:
+    """One take's row: the checkbox that leaves it out, its text, Make Lead."""
+    line = layout.row(align=True)
+    line.prop(obj, run.USE_PROP, text="")
+    line.label(text=row.text, icon=row.icon)
+    if row.lead or not (row.ok and row.use):
+        line.label(text="", icon="BLANK1")
+    else:
+        line.operator(operators.ANIM_OT_average_actions_make_lead.bl_idname, text="",
+                      icon="SOLO_OFF").name = row.name
+
+
+class AVERAGE_UL_takes(bpy.types.UIList):
+    """The selected takes, the lead first; the checkbox leaves a take out."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = next((r for r in take_rows(context) if r.name == item.name), None)
+        if row is not None:
+            draw_row(layout, item, row)
+
+    def filter_items(self, context, data, propname):
+        objs = getattr(data, propname)
+        rank = {o.name: k for k, o in enumerate(run.candidate_armatures(context))}
+        flags = [self.bitflag_filter_item if o.name in rank else 0 for o in objs]
+        hidden = iter(range(len(rank), len(objs)))
+        return flags, [rank[o.name] if o.name in rank else next(hidden) for o in objs]
 
 
 def left_out_text(n: int) -> str:
@@ -82,10 +112,6 @@ def left_out_text(n: int) -> str:
     if n <= 0:
         return ""
     return f"{n} average{'' if n == 1 else 's'} left out"
-
-
-def more_text(n: int) -> str:
-    return f"+ {n} more take{'' if n == 1 else 's'}"
 
 
 def short_problem(context, rows) -> str:
@@ -129,8 +155,9 @@ def summary_lines(settings) -> list:
         lines.append((f"{worst} {numbers}", "NONE"))
     else:  # a long bone name: the numbers on their own line
         lines += [(worst, "NONE"), (numbers, "BLANK1")]
-    for kind in settings.last_warning.splitlines()[:6]:  # one line per kind of warning
-        for k, part in enumerate(wrap(kind, most=2)):
+    kinds = settings.last_warning.splitlines()[:6]  # one line per kind of warning
+    for kind in kinds:
+        for k, part in enumerate(wrap(kind, most=max(2, 6 // len(kinds)))):
             lines.append((part, "ERROR" if k == 0 else "BLANK1"))
     return lines
 
@@ -156,22 +183,15 @@ def _split(layout):
 def draw_inputs(layout, context, settings):
     rows = take_rows(context)
     left_out = sum(1 for o in context.selected_objects if run.is_made_by_us(o))
+    if rows:
+        layout.template_list("AVERAGE_UL_takes", "", bpy.data, "objects", settings, "take_index",
+                             rows=min(max(len(rows), 2), 8))
     col = layout.column(align=True)
-    for r in rows[:MAX_ROWS]:
-        row = col.row(align=True)
-        row.label(text=r.text, icon=r.icon)
-        if r.lead:
-            row.label(text="", icon="BLANK1")
-        elif r.ok:
-            op = row.operator(operators.ANIM_OT_average_actions_make_lead.bl_idname, text="",
-                              icon="SOLO_OFF")
-            op.name = r.name
-    if len(rows) > MAX_ROWS:
-        col.label(text=more_text(len(rows) - MAX_ROWS), icon="THREE_DOTS")
     if len(rows) >= 2:
         col.label(text=HINT_LEAD, icon="INFO")
     if left_out:
         col.label(text=left_out_text(left_out), icon="HIDE_ON")
+    rows = [r for r in rows if r.use]
     problem = short_problem(context, rows)
     if problem:
         layout.label(text=problem, icon="INFO")
@@ -373,6 +393,7 @@ class _Holder:
         self.layout = layout
 
 
-CLASSES = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
-           VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
-           VIEW3D_PT_average_actions_compare, VIEW3D_PT_average_actions_render)
+PANELS = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
+          VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
+          VIEW3D_PT_average_actions_compare, VIEW3D_PT_average_actions_render)
+CLASSES = (AVERAGE_UL_takes, *PANELS)

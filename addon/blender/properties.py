@@ -81,6 +81,7 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
         "report_path": StringProperty(
             name="Report", get=lambda self: self.last_report,
             description="The last run's report page. Hover and press Ctrl+C to copy the path"),
+        "take_index": IntProperty(name="Take", default=0, options={"SKIP_SAVE"}),
         "takes_after_run": EnumProperty(
             name="Takes After a Run", default="KEEP",
             items=(("KEEP", "Keep Shown", "Leave the takes shown beside the average", 0),
@@ -149,12 +150,16 @@ CLASSES = (AverageActionsSettings, AverageActionsRenderSettings, AverageActionsC
 
 
 def register():
+    bpy.types.Object.average_actions_use = BoolProperty(
+        name="Use", default=True, description="Average this take (off: leave it out, as --exclude does)")
     bpy.types.Scene.average_actions = bpy.props.PointerProperty(type=AverageActionsSettings)
     bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(type=AverageActionsRenderSettings)
     bpy.types.Scene.average_actions_compare = bpy.props.PointerProperty(type=AverageActionsCompareSettings)
 
 
 def unregister():
+    if hasattr(bpy.types.Object, "average_actions_use"):
+        del bpy.types.Object.average_actions_use
     for name in ("average_actions_compare", "average_actions_render", "average_actions"):
         if hasattr(bpy.types.Scene, name):
             delattr(bpy.types.Scene, name)

@@ -129,11 +129,32 @@ def is_made_by_us(obj) -> bool:
     return obj is not None and (RESULT_TAG in obj.keys() or COMPARE_TAG in obj.keys())
 
 
-def selected_armatures(context):
-    """The selected armatures in take order (active first), without averages made earlier."""
+USE_PROP = "average_actions_use"  # Object property: off leaves the take out (--exclude)
+OUTLIER_PROP = "average_actions_outlier"  # why the last run found the take far from the others
+
+
+def candidate_armatures(context):
+    """The selected armatures in take order (active first), without averages made earlier,
+    with the takes left out (:data:`USE_PROP` off)."""
     objs = [o for o in context.selected_objects if not is_made_by_us(o)]
     active = context.view_layer.objects.active
     return read_actions.ordered_armatures(objs, None if is_made_by_us(active) else active)
+
+
+def selected_armatures(context):
+    """The takes to average: :func:`candidate_armatures` without those left out."""
+    return [o for o in candidate_armatures(context) if getattr(o, USE_PROP, True)]
+
+
+def mark_outliers(objects, result) -> None:
+    """Note on every take whether the run found it far from the others (shown in its row)."""
+    per_take = np.mean(np.asarray(result.normalized_distance), axis=1)
+    median = float(np.median(per_take)) or 1.0
+    for k, obj in enumerate(objects):
+        if k in result.outlier_takes:
+            obj[OUTLIER_PROP] = f"far: {per_take[k] / median:.1f}x median"
+        elif OUTLIER_PROP in obj:
+            del obj[OUTLIER_PROP]
 
 
 def report_folder(report_dir: str, result_name: str) -> Path:
@@ -188,6 +209,7 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None):
         o.select_set(True)
     obj.select_set(True)
     context.view_layer.objects.active = obj
+    mark_outliers(objects, result)
     # the renders map the paths' resampled frames onto each take's own length
     remember_result(obj, objects, result.paths, [t.n_frames for t in inputs.takes])
     store_figures(context.scene, outcome)

@@ -260,7 +260,7 @@ class AverageOptions(_Options):
         none_label="joints named foot, toe, ankle or heel",
         help="comma-separated names of the joints that touch the floor")
     tempo: str = setting(
-        "longest", label="Tempo", panel=False, choices=(
+        "longest", label="Tempo", choices=(
             ("longest", "Longest Take", "The average lasts as long as the longest take (the paper)"),
             ("mean", "Mean of the Takes", "The average is retimed to the takes' mean duration"),
         ), help="how long the average lasts")

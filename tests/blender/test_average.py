@@ -163,5 +163,5 @@ def test_panel_draws(clean, registered):
     from addon.blender import panel
     assert panel.VIEW3D_PT_average_actions.bl_category == "Average"
     assert hasattr(bpy.types, "VIEW3D_PT_average_actions")
-    for sub in panel.CLASSES[1:]:
+    for sub in panel.PANELS[1:]:
         assert sub.bl_parent_id == panel.PANEL_ID and hasattr(bpy.types, sub.bl_idname)

@@ -134,6 +134,12 @@ class FakeLayout:
         w.value_column = self.use_property_split and rna.type == "BOOLEAN"
         self.children.append(w)
 
+    def template_list(self, listtype, list_id, data, propname, active_data, active_propname, **kw):
+        _check_call("template_list", kw)
+        assert hasattr(bpy.types, listtype) and hasattr(active_data, active_propname)
+        for r in panel.take_rows(bpy.context):  # the rows the list draws (AVERAGE_UL_takes)
+            panel.draw_row(self.column(), bpy.data.objects[r.name], r)
+
     def template_icon(self, **kw):
         _check_call("template_icon", kw)
         assert kw.get("icon_value", 0) > 0
@@ -306,6 +312,38 @@ def test_rows_show_each_take_once_with_frames_and_rate_and_mark_the_lead(clean):
     drawn = draw_all(bpy.context)[panel.PANEL_ID]
     leads = [w for w in drawn if w.idname == operators.ANIM_OT_average_actions_make_lead.bl_idname]
     assert len(leads) == 2  # one per take that is not the lead
+
+
+def test_a_row_left_out_is_not_averaged_and_outliers_are_marked(clean, tmp_path):
+    names = ("kick_take_01", "kick_take_02", "kick_take_03", "kick_take_04")
+    objs = _takes(names)
+    # the fourth take moves unlike the others: far from the average
+    H.key_take(objs[3], H.smooth_motion(FRAMES + 9, len(H.BONES), seed=99, amplitude=2.5),
+               name="odd_act")
+    H.select(objs, active=objs[0])
+    avg = _average(tmp_path)
+    res = json.loads((Path(bpy.context.scene.average_actions.last_report).parent / "metrics.json").read_text())
+    labels = run.take_names(objs)
+    assert res["outlier_takes"] == [labels[3]]
+    rows = {r.name: r for r in panel.take_rows(_reselect(objs, avg))}
+    assert rows[objs[3].name].icon == "ERROR" and "far: " in rows[objs[3].name].text
+    assert not any("far" in rows[o.name].text for o in objs[:3])
+    # its checkbox leaves it out: the next run averages three takes, and its row stays listed
+    objs[3].average_actions_use = False
+    rows = panel.take_rows(bpy.context)
+    assert [r.name for r in rows] == list(names) and not rows[3].use
+    second = _average(tmp_path)
+    assert second.name != avg.name
+    res = json.loads((Path(bpy.context.scene.average_actions.last_report).parent / "metrics.json").read_text())
+    assert res["takes"] == labels[:3]
+    drawn = draw_all(_reselect(objs, second))[panel.PANEL_ID]
+    assert sum(1 for w in drawn if w.icon == "CHECKBOX_HLT") == 4  # a checkbox per row
+
+
+def _reselect(objs, avg):
+    H.select(objs, active=objs[0])
+    avg.select_set(False)
+    return bpy.context
 
 
 def test_the_average_is_never_an_input_and_the_panel_says_so(clean, tmp_path):
@@ -498,7 +536,7 @@ def test_every_label_fits_the_default_sidebar_width(clean, tmp_path):
 
 
 def test_sub_panels_are_collapsible_children_of_the_main_panel(registered):
-    subs = panel.CLASSES[1:]
+    subs = panel.PANELS[1:]
     labels = [c.bl_label for c in subs]
     order = [lb for lb in labels if lb in ("Settings", "Advanced", "Report", "Render")]
     assert order == ["Settings", "Advanced", "Report", "Render"], labels
@@ -507,7 +545,7 @@ def test_sub_panels_are_collapsible_children_of_the_main_panel(registered):
     closed = {c.bl_label for c in subs if "DEFAULT_CLOSED" in getattr(c, "bl_options", set())}
     assert {"Advanced", "Render"} <= closed and not {"Settings", "Report"} & closed
     # every panel's draw is measured by the width test
-    assert {cls for cls, _draw in panel.DRAWS} == set(panel.CLASSES)
+    assert {cls for cls, _draw in panel.DRAWS} == set(panel.PANELS)
 
 
 # ---------------------------------------------------------------------------------------------
