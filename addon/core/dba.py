@@ -26,13 +26,17 @@ from .markley import average_from_matrices, outer_products
 from .medoid import diagonal_costs, initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
 from .options import MODES, AverageOptions
 from .progress import ProgressEvent, emit
+from .rotations import make_continuous
 from .smoothing import smooth_quaternions
+from .timebase import slerp
 
 # coarse-to-fine: smoothing windows of the coarse stages as fractions of the length, and the
 # share of the iterations each coarse stage gets (the rest run on the takes themselves)
 COARSE_FRACTIONS = (1 / 7, 1 / 14, 1 / 28)
 COARSE_SHARE = 0.15
 COARSE_MAX_WINDOW = 100
+MIN_LEVEL_FRAMES = 16  # a coarse level keeps at least this many frames (shorter takes: fewer levels)
+AUTO_STARTS = 10  # the most starts --budget (automatic starts) tries
 _EMPTY = np.zeros(0, dtype=np.intp)
 
 
@@ -43,10 +47,14 @@ class Alignment:
     costs; ``total``: their sum; ``take``, ``bone`` (``None`` in whole-body mode), ``i`` (average
     frame) and ``j`` (take frame): one entry per step of every warping path, unpacked on first
     use from ``paths`` (the :class:`dtw.DTWResult`, problem ``b * K + k`` per bone) when given.
+    ``cells``: the work of computing it, in frame pairs times bones of the alignments computed
+    (the full grids, whatever the backend skipped; 0 for what was reused).
     """
 
-    def __init__(self, cost, total, take=None, bone=None, i=None, j=None, *, paths=None, per_bone=False):
+    def __init__(self, cost, total, take=None, bone=None, i=None, j=None, *, paths=None, per_bone=False,
+                 cells=0):
         self.cost = cost
+        self.cells = int(cells)
         self.total = total
         self.paths = paths
         self.per_bone = per_bone if paths is not None else bone is not None
@@ -79,6 +87,8 @@ class DBAResult:
     position_joints: list = field(default_factory=list)  # bone index of every position column
     stop_reason: str = "iterations"  # "tolerance", "unchanged" (a fixed point), "cycle", "iterations"
     start_seconds: float = 0.0  # choosing the starting take (the medoid search)
+    cells: int = 0  # work of the rounds: frame pairs x bones aligned (see Alignment.cells)
+    levels: list = field(default_factory=list)  # (shortening factor, rounds) of the coarse levels
 
 
 def _check_mode(mode: str) -> str:
@@ -104,6 +114,7 @@ def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
     average = np.asarray(average, dtype=np.float64)
     n_k, n_t, n_b = takes.shape[:3]
     n_l = average.shape[0]
+    cells = n_k * n_b * n_l * n_t
     if mode == "per-bone" and paths and previous is not None and previous.paths is not None \
             and unchanged is not None and np.any(unchanged):
         return _align_changed(average, takes, np.asarray(unchanged, dtype=bool), cost, band, engine, previous)
@@ -114,14 +125,14 @@ def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
         res = engine.dtw(x, y, cost=cost, band=band, return_paths=paths, upper=_bounds(x, y, previous, cost, engine))
         costs = res.cost.reshape(n_b, n_k).T.copy()
         if not paths:
-            return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY, _EMPTY, _EMPTY)
-        return Alignment(costs, float(costs.sum()), paths=res, per_bone=True)
+            return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY, _EMPTY, _EMPTY, cells=cells)
+        return Alignment(costs, float(costs.sum()), paths=res, per_bone=True, cells=cells)
     x = np.broadcast_to(average[None], (n_k, n_l, n_b, 4))
     res = engine.dtw(x, takes, cost=cost, band=band, return_paths=paths,
                      upper=_bounds(x, takes, previous, cost, engine))
     if not paths:
-        return Alignment(res.cost.copy(), float(res.cost.sum()), _EMPTY, None, _EMPTY, _EMPTY)
-    return Alignment(res.cost.copy(), float(res.cost.sum()), paths=res, per_bone=False)
+        return Alignment(res.cost.copy(), float(res.cost.sum()), _EMPTY, None, _EMPTY, _EMPTY, cells=cells)
+    return Alignment(res.cost.copy(), float(res.cost.sum()), paths=res, per_bone=False, cells=cells)
 
 
 def _align_changed(average, takes, unchanged, cost, band, engine, previous: Alignment) -> Alignment:
@@ -131,6 +142,7 @@ def _align_changed(average, takes, unchanged, cost, band, engine, previous: Alig
     old = previous.paths
     costs = previous.cost.copy()
     path_i, path_j, path_valid = old.path_i.copy(), old.path_j.copy(), old.path_valid.copy()
+    cells = 0
     if changed.size:
         sub_prev = Alignment(previous.cost[:, changed], 0.0, paths=_dtw.DTWResult(
             old.cost.reshape(-1, n_k)[changed].ravel(),
@@ -139,11 +151,12 @@ def _align_changed(average, takes, unchanged, cost, band, engine, previous: Alig
         sub = align(average[:, changed], takes[:, :, changed], mode="per-bone", cost=cost, band=band,
                     engine=engine, previous=sub_prev)
         costs[:, changed] = sub.cost
+        cells = sub.cells
         cols = (changed[:, None] * n_k + np.arange(n_k)[None]).ravel()
         path_i[:, cols], path_j[:, cols], path_valid[:, cols] = (sub.paths.path_i, sub.paths.path_j,
                                                                   sub.paths.path_valid)
     res = _dtw.DTWResult(costs.T.ravel().copy(), path_i, path_j, path_valid)
-    return Alignment(costs, float(costs.sum()), paths=res, per_bone=True)
+    return Alignment(costs, float(costs.sum()), paths=res, per_bone=True, cells=cells)
 
 
 def _bounds(x, y, previous: Alignment | None, cost: str, engine: Engine):
@@ -305,31 +318,48 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     run of equals), whole-body mode the best whole run. The history is the first run's, then
     the combination's cost; the first start is the one of ``opts.init`` (or ``initial_average``)."""
     takes = np.asarray(takes, dtype=np.float64)
-    schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" else (opts.schedule,)
-    n_runs = len(schedules) * max(1, int(opts.starts))
+    auto = opts.budget > 0
+    schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
+    n_starts = min(AUTO_STARTS, len(takes)) if auto else max(1, int(opts.starts))
+    n_runs = len(schedules) * n_starts if not auto else int(np.ceil(1 + opts.budget))
 
-    def run(k, schedule, init):
-        lo, hi = k / n_runs, (k + 1) / n_runs
+    def run(k, schedule, init, iterations):
+        lo, hi = min(k, n_runs - 1) / n_runs, min(k + 1, n_runs) / n_runs
 
         def relay(event):
             if progress is not None and event.stage == "average":
                 progress(ProgressEvent(event.stage, lo + (hi - lo) * event.fraction,
-                                       f"run {k + 1} of {n_runs} ({schedule}): {event.message}",
-                                       event.step, event.steps, event.cost))
+                                       f"run {k + 1}{'' if auto else f' of {n_runs}'} ({schedule}): "
+                                       f"{event.message}", event.step, event.steps, event.cost))
             elif progress is not None:
                 progress(event)
-        return dba(takes, opts.replace(schedule=schedule, starts=1), lengths=lengths, positions=positions,
-                   position_joints=position_joints, initial_average=init, progress=relay, engine=engine)
+        return dba(takes, opts.replace(schedule=schedule, starts=1, budget=0.0, iterations=iterations),
+                   lengths=lengths, positions=positions, position_joints=position_joints,
+                   initial_average=init, progress=relay, engine=engine)
 
-    runs = [run(0, schedules[0], initial_average)]
+    runs = [run(0, schedules[0], initial_average, opts.iterations)]
     first = runs[0].initial_take
-    starts = [first] + (start_takes(takes, first, int(opts.starts), opts.cost)[1:] if first >= 0 else [])
+    starts = [first] + (start_takes(takes, first, n_starts, opts.cost)[1:] if first >= 0 else [])
+    # automatic starts: the further runs share opts.budget times the first run's work, each
+    # stopped after the rounds that still fit (work in aligned cells: the same on every machine)
+    left = opts.budget * runs[0].cells
+    n_k, n_l, n_b = takes.shape[:3]
+    round_cells = n_k * n_l * n_l * n_b * (1 + sum(1 / f ** 2 for f in level_factors(opts.levels, n_l)))
     for s_index, start in enumerate(starts):
         for sched in schedules:
             if s_index == 0 and sched == schedules[0]:
                 continue  # the first run
+            rounds = int(opts.iterations)
+            if auto:
+                rounds = min(rounds, int(left // round_cells) - 1)  # the first alignment, then rounds
+                if rounds < 1:
+                    break
             init = initial_average if s_index == 0 and first < 0 else takes[start]
-            runs.append(run(len(runs), sched, init))
+            runs.append(run(len(runs), sched, init, rounds))
+            left -= runs[-1].cells
+        else:
+            continue
+        break
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     head = runs[0]
     if opts.mode == "per-bone":
@@ -351,7 +381,71 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     return DBAResult(average, pos, sum(r.iterations for r in runs), all(r.converged for r in runs),
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
                      list(head.history_window) + [0], head.position_joints, head.stop_reason,
-                     head.start_seconds)
+                     head.start_seconds, sum(r.cells for r in runs), head.levels)
+
+
+def level_factors(levels: int, n_frames: int) -> list:
+    """The shortening factors of the coarse levels, coarsest first (``levels=3``: ``[4, 2]``),
+    leaving out those that would keep fewer than ``MIN_LEVEL_FRAMES`` frames."""
+    return [f for f in (2 ** e for e in range(int(levels) - 1, 0, -1)) if -(-n_frames // f) >= MIN_LEVEL_FRAMES]
+
+
+def carry_up(average, n_frames: int, factor: int = 2) -> np.ndarray:
+    """An average ``(L, B, 4)`` of takes shortened to every ``factor``-th frame brought to the
+    ``n_frames`` frames of the longer takes: frame ``t`` is the slerp at ``t / factor``."""
+    a = make_continuous(np.asarray(average, dtype=np.float64), axis=0)
+    t = np.minimum(np.arange(n_frames) / factor, len(a) - 1)
+    i0 = np.floor(t).astype(np.intp)
+    i1 = np.minimum(i0 + 1, len(a) - 1)
+    return slerp(a[i0], a[i1], np.broadcast_to((t - i0)[:, None], (n_frames, a.shape[1])))
+
+
+def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
+               engine) -> DBAResult:
+    """DBA on the takes shortened to every 4th, then every 2nd frame (``opts.levels``: how many
+    levels, full length included), each level starting from the one before's average carried up
+    (:func:`carry_up`), the last one at full length from the start rule's take (or
+    ``initial_average``) carried through. Every level has ``opts.iterations`` rounds and the
+    tolerance; the history, rounds and stop reason are the full-length level's."""
+    takes = np.asarray(takes, dtype=np.float64)
+    kw = dict(mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
+    factors = level_factors(opts.levels, takes.shape[1])
+    plain = opts.replace(levels=1)
+    start, start_seconds = -1, 0.0
+    if initial_average is None:
+        emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
+        t0 = time.perf_counter()
+        start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
+        start_seconds = time.perf_counter() - t0
+        emit(progress, "start", 1.0, f"take {start + 1}")
+        initial_average = takes[start]
+    average = np.asarray(initial_average, dtype=np.float64)
+    if average.shape != takes.shape[1:]:
+        raise ValueError(f"initial average must be {takes.shape[1:]}, got {average.shape}")
+    average = average[::factors[0]] if factors else average
+    weights = [1.0 / f ** 2 for f in factors] + [1.0]
+    edges = np.concatenate([[0.0], np.cumsum(weights) / sum(weights)])
+    done, cells = [], 0
+
+    def relay(level):
+        def forward(event):
+            if progress is not None and event.stage == "average":
+                lo, hi = edges[level], edges[level + 1]
+                f = factors[level] if level < len(factors) else 1
+                note = f"1/{f} of the frames: " if f > 1 else ""
+                progress(ProgressEvent(event.stage, lo + (hi - lo) * event.fraction, note + event.message,
+                                       event.step, event.steps, event.cost))
+        return forward
+
+    for level, f in enumerate(factors):
+        res = dba(takes[:, ::f], plain, initial_average=average, progress=relay(level), engine=engine)
+        done.append((f, res.iterations))
+        cells += res.cells
+        average = carry_up(res.average, -(-takes.shape[1] // (f // 2)), 2)
+    res = dba(takes, plain, lengths=lengths, positions=positions, position_joints=position_joints,
+              initial_average=average, progress=relay(len(factors)), engine=engine)
+    res.initial_take, res.start_seconds, res.cells, res.levels = start, start_seconds, res.cells + cells, done
+    return res
 
 
 def dba(
@@ -410,10 +504,13 @@ def dba(
         opts = opts.replace(**settings)
     opts = opts.validated()
     engine = engine or Engine()
-    if opts.schedule == "best" or opts.starts > 1:
+    if opts.schedule == "best" or opts.starts > 1 or opts.budget > 0:
         return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
                              position_joints=position_joints, initial_average=initial_average,
                              progress=progress, engine=engine)
+    if opts.levels > 1:
+        return _by_levels(takes, opts, lengths=lengths, positions=positions, position_joints=position_joints,
+                          initial_average=initial_average, progress=progress, engine=engine)
     mode, iterations, tolerance = opts.mode, int(opts.iterations), float(opts.tolerance)
     _check_mode(mode)
     takes = np.asarray(takes, dtype=np.float64)
@@ -440,12 +537,15 @@ def dba(
     stages = coarse_to_fine_stages(iterations, n_l) if opts.schedule == "coarse-to-fine" else []
     stages.append((0, iterations - sum(n for _, n in stages)))
     al = align(average, takes, **kw)
+    cells = al.cells
     history = [al.total]
     history_window = [0]
     best = _Best(al.total, average, None, 0)
     converged = False
     stop_reason = "iterations"
     done = 0
+    settle = bool(opts.settle) and mode == "per-bone"
+    settled = np.zeros(takes.shape[2], dtype=bool)  # bones that keep their average and alignment
     for window, n_iter in stages:
         if n_iter <= 0:
             continue
@@ -459,10 +559,13 @@ def dba(
         for _ in range(n_iter):
             engine.check()
             new_average = updater.average(target_al, n_l, reference=average)
+            if settled.any():
+                new_average[:, settled] = average[:, settled]
             producing = target_al  # the alignment the new frames were collected along
             done += 1
             unchanged = np.all(new_average == average, axis=(0, 2)) if mode == "per-bone" else None
             target_al = align(new_average, target, previous=producing, unchanged=unchanged, **kw)
+            cells += target_al.cells
             history.append(target_al.total)
             history_window.append(window)
             emit(progress, "average", done / max(iterations, 1), f"round {done} of {iterations}",
@@ -474,7 +577,7 @@ def dba(
                 continue
             if target_al.total < best.total:
                 best = _Best(target_al.total, new_average, producing, done)
-            previous = al.total
+            previous, before = al.total, al
             average, al = new_average, target_al
             scale = max(abs(previous), 1e-300)
             if abs(previous - al.total) <= 1e-12 * scale:
@@ -486,6 +589,13 @@ def dba(
                 break
             if tolerance > 0:
                 if previous <= 0 or (previous - al.total) < tolerance * previous:
+                    converged, stop_reason = True, "tolerance"
+                    break
+            if settle:
+                # a bone whose own cost fell by no more than the tolerance (or rose) has settled
+                old, new = before.cost.sum(axis=0), al.cost.sum(axis=0)
+                settled |= (old - new) <= tolerance * old
+                if settled.all():
                     converged, stop_reason = True, "tolerance"
                     break
         if window:
@@ -506,4 +616,4 @@ def dba(
             producing = best.producing if best.rounds else align(best.average, takes, **kw)
             joints = _Updater(takes, pos, position_joints, opts.weighting).position_average(producing, n_l)
     return DBAResult(best.average, joints, done, converged, history, start, best.rounds, stages,
-                     history_window, position_joints, stop_reason, start_seconds)
+                     history_window, position_joints, stop_reason, start_seconds, cells)

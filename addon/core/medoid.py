@@ -30,6 +30,10 @@ from .dtw import resolve_threads
 from .engine import Engine
 from .options import INITS, MODES
 
+START_FRAMES = 256  # takes longer than this (or more than START_TAKES of them): a cheaper start
+START_TAKES = 16
+START_CANDIDATES = 3  # ... exact among the takes closest to the others on the shortened takes
+SHORT_FRAMES = 128  # about how many frames the shortened takes keep
 TIE_MARGIN = 1e-9  # relative: a bound rules a candidate out only beyond this above the best
 SEARCH_BATCH_CELLS = 2e6  # cells per thread in one batch of the search (at least 64 problems)
 
@@ -126,14 +130,25 @@ def diagonal_costs(takes, *, cost="abs") -> np.ndarray:
                      for k in range(takes.shape[0])])
 
 
+def shortlist(takes, count: int, shorten: int, *, mode="per-bone", cost="abs", band=None,
+              engine: Engine | None = None) -> np.ndarray:
+    """The ``count`` takes of the least total DTW cost to the others on the takes shortened to
+    every ``shorten``-th frame, closest first (the first of equals first)."""
+    short = np.ascontiguousarray(_check(takes, mode)[:, ::max(1, int(shorten))])
+    totals = pairwise_costs(short, mode=mode, cost=cost, band=band, engine=engine or Engine()).sum(axis=1)
+    return np.argsort(totals, kind="stable")[:count]
+
+
 def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
-           backend: str | None = None, threads: int | None = None, stats: dict | None = None) -> int:
+           backend: str | None = None, threads: int | None = None, stats: dict | None = None,
+           candidates=None) -> int:
     """Index of the take with the least total DTW cost to the others (the first of equals).
 
     With the numpy backend: the full :func:`pairwise_costs` matrix. With numba: the early-
-    stopping search of the module docstring, same result. ``stats``, if given, receives
-    ``pairs`` (all pairs), ``computed`` (pairs aligned, some of them abandoned part way),
-    ``skipped`` and ``abandoned``.
+    stopping search of the module docstring, same result. ``candidates``, if given: only these
+    takes can be the medoid (their totals are exact; the pairs of two others are never aligned),
+    the first is tried first. ``stats``, if given, receives ``pairs`` (all pairs), ``computed``
+    (pairs aligned, some of them abandoned part way), ``skipped`` and ``abandoned``.
     """
     takes = _check(takes, mode)
     engine = _engine(engine, backend, threads)
@@ -143,15 +158,30 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
         if stats is not None:
             stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
         return 0
-    if engine.name() != "numba":
+    chosen = np.arange(n_k) if candidates is None else np.asarray(candidates, dtype=np.intp).ravel()
+    if engine.name() != "numba" and candidates is None:
         if stats is not None:
             stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
         return int(np.argmin(pairwise_costs(takes, mode=mode, cost=cost, band=band, engine=engine).sum(axis=1)))
+    if engine.name() != "numba":
+        rows = np.sort(chosen)
+        a = np.repeat(rows, n_k - 1)
+        b = np.concatenate([np.delete(np.arange(n_k), r) for r in rows])
+        full = np.zeros((rows.size, n_k))  # the rows of the pairwise matrix, summed as it is
+        full[np.repeat(np.arange(rows.size), n_k - 1), b] = _align_pairs(
+            takes, np.minimum(a, b), np.maximum(a, b), mode, cost, band, engine)
+        if stats is not None:
+            computed = rows.size * (n_k - 1) - rows.size * (rows.size - 1) // 2
+            stats.update(pairs=n_pairs, computed=computed, skipped=0, abandoned=0)
+        return int(rows[np.argmin(full.sum(axis=1))])
     n_t, n_b = takes.shape[1], takes.shape[2]
     per_pair = n_b if mode == "per-bone" else 1
     matrix = np.full((n_k, n_k), np.nan)
     np.fill_diagonal(matrix, 0.0)
-    order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
+    if candidates is None:
+        order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
+    else:
+        order = np.concatenate([chosen, np.setdiff1d(np.arange(n_k), chosen)])
     first = int(order[0])
     others = np.array([k for k in range(n_k) if k != first])
     # 1. the first candidate against everybody, in full: the first best total
@@ -167,6 +197,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     known[others] = 1
     known[first] = n_k - 1
     dead = np.zeros(n_k, dtype=bool)
+    dead[order[len(chosen):]] = True  # not candidates
     # 2. the other pairs, candidate by candidate in the order of step 1, in batches
     rank = np.empty(n_k, dtype=np.intp)
     rank[order] = np.arange(n_k)
@@ -201,8 +232,8 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
             break
         a = np.array([p[0] for p in todo])
         b = np.array([p[1] for p in todo])
-        # a pair may stop once its cost alone rules out both of its takes
-        limit = margin() - np.minimum(bound[a], bound[b])
+        # a pair may stop once its cost alone rules out both of its takes (those still in the race)
+        limit = margin() - np.minimum(np.where(dead[a], np.inf, bound[a]), np.where(dead[b], np.inf, bound[b]))
         c = _align_pairs(takes, a, b, mode, cost, band, engine, limit)
         computed += a.size
         for q in range(a.size):
@@ -231,7 +262,10 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
                  threads: int | None = None, start_band: float | None = None) -> int:
     """Index of the take the average starts from.
 
-    ``medoid``: the take with the least total DTW cost to the others (:func:`medoid`);
+    ``medoid``: the take with the least total DTW cost to the others (:func:`medoid`); for more
+    than ``START_TAKES`` takes or takes longer than ``START_FRAMES`` frames, the least among the
+    ``START_CANDIDATES`` takes closest to the others on the takes shortened to about
+    ``SHORT_FRAMES`` frames (:func:`shortlist`; a cheaper start that can pick another take);
     ``longest``: the take with the most original frames (``lengths``; the first of equals);
     ``first``: take 0; ``random``: a take drawn with ``numpy.random.default_rng(seed)``.
     ``start_band``: a Sakoe-Chiba band for the medoid search only (a cheaper start on long
@@ -248,5 +282,12 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
         return int(np.argmax(lens))
     if init == "random":
         return int(np.random.default_rng(seed).integers(n_k))
-    return medoid(takes, mode=mode, cost=cost, band=band if start_band is None else start_band,
-                  engine=engine, backend=backend, threads=threads)
+    band = band if start_band is None else start_band
+    engine = _engine(engine, backend, threads)
+    takes = _check(takes, mode)
+    candidates = None
+    n_t = takes.shape[1]
+    if n_k > START_CANDIDATES and (n_t > START_FRAMES or n_k > START_TAKES):
+        candidates = shortlist(takes, START_CANDIDATES, max(1, n_t // SHORT_FRAMES), mode=mode, cost=cost,
+                               band=band, engine=engine)
+    return medoid(takes, mode=mode, cost=cost, band=band, engine=engine, candidates=candidates)

@@ -240,6 +240,19 @@ class AverageOptions(_Options):
         1, label="Starts", minimum=1, maximum=10, advanced=True,
         help="takes the averaging starts from: the first by the start rule, then the takes closest "
              "to the others frame by frame; every bone keeps the closest fit (each start adds a run)")
+    budget: float = setting(
+        0.0, label="Start Budget", minimum=0.0, maximum=100.0, advanced=True,
+        help="automatic starts: further starts and both schedules within this many times the "
+             "first run's work (aligned frame pairs, so the result never depends on the machine); "
+             "every bone keeps the closest fit (0: off)")
+    levels: int = setting(
+        1, label="Levels", minimum=1, maximum=4, advanced=True,
+        help="first rounds on the takes shortened to 1/2, 1/4, ... of their frames, the average "
+             "carried up to the next level, the last rounds at full length (1: full length only)")
+    settle: bool = setting(
+        False, label="Settled Bones Stop", advanced=True,
+        help="a bone whose own fit improves by less than Stop Below keeps its average while the "
+             "others go on (per-bone mode)")
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
     translation_timing: str = setting(

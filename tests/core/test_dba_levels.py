@@ -1,0 +1,113 @@
+"""Coarse levels (``levels``), settled bones (``settle``) and automatic starts within a work
+budget (``budget``) of addon/core/dba.py."""
+
+import numpy as np
+import pytest
+
+from addon.core import dba as DBA
+from addon.core import dtw as D
+from addon.core.engine import Engine
+from addon.core.markley import markley_mean
+from tests.core.test_dba import from_rotvec, warped_takes
+from tests.data_paths import require
+
+STATUS = D.backend_status()
+PLAIN = dict(schedule="plain", tolerance=0.0, iterations=60)
+
+
+def fast_takes(seed, n=80, n_takes=5, n_bones=3):
+    """Takes of a fast motion with little noise and no warping: every alignment is the
+    diagonal, so DBA from any nearby start reaches the one fixed point, the frames' mean."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0, 1, n)
+    rv = rng.uniform(0.8, 1.2, (n_bones, 3)) * np.sin(4 * np.pi * u[:, None, None] + rng.uniform(0, 6, (n_bones, 3)))
+    return np.stack([from_rotvec(rv + rng.normal(scale=0.002, size=rv.shape)) for _ in range(n_takes)])
+
+
+def engines():
+    out = [Engine("numpy")]
+    if STATUS["available"]:
+        out += [Engine("numba", threads=1), Engine("numba", threads=2)]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_levels_and_settled_bones_reach_the_plain_fixed_point(seed):
+    takes = fast_takes(seed)
+    plain = DBA.dba(takes, **PLAIN)
+    assert plain.stop_reason == "unchanged"
+    np.testing.assert_allclose(plain.average, markley_mean(takes, axis=0, reference=plain.average), atol=1e-12)
+    for kw in (dict(levels=3), dict(settle=True), dict(levels=3, settle=True)):
+        res = DBA.dba(takes, **PLAIN, **kw)
+        assert res.stop_reason == "unchanged", kw
+        np.testing.assert_array_equal(res.average, plain.average)
+    assert DBA.dba(takes, **PLAIN, levels=3).levels == [(4, 2), (2, 2)]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_settled_bones_give_the_plain_average_when_it_reaches_its_fixed_point(seed):
+    takes = warped_takes(seed, n_takes=6, lengths=(70, 90), noise_deg=0.5)
+    plain = DBA.dba(takes, **PLAIN)
+    assert plain.stop_reason == "unchanged"
+    res = DBA.dba(takes, **PLAIN, settle=True)
+    np.testing.assert_array_equal(res.average, plain.average)
+    assert res.cost_history == plain.cost_history  # the history is every bone's total
+
+
+def test_settled_bones_keep_their_average_and_the_history_stays_the_total():
+    takes = warped_takes(0, n_takes=6, lengths=(70, 90), noise_deg=2.0)
+    # bone 0 holds still (noise only): it settles while the others still improve
+    rng = np.random.default_rng(0)
+    takes[:, :, 0] = from_rotvec(rng.normal(scale=0.01, size=takes.shape[:2] + (3,)))
+    opts = dict(schedule="plain", tolerance=0.025, iterations=30)  # bone 0 improves 2.2 % in round 2
+    plain = DBA.dba(takes, **opts)
+    res = DBA.dba(takes, **opts, settle=True)
+    assert res.iterations >= 3
+    same_rounds = DBA.dba(takes, schedule="plain", tolerance=0.0, iterations=res.iterations)
+    assert res.cells < same_rounds.cells  # bone 0 was not aligned again
+    assert res.cost_history[:2] == plain.cost_history[:2]
+    # the returned average's total over every bone and take is the least of the history
+    assert DBA.align(res.average, takes).total == pytest.approx(min(res.cost_history), rel=1e-12)
+
+
+def test_the_full_length_cost_after_the_last_level_is_no_higher_than_after_the_one_before():
+    takes = warped_takes(5, n_takes=6, lengths=(90, 100), noise_deg=1.0)
+    opts = dict(schedule="plain", tolerance=1e-5, iterations=50)
+    res = DBA.dba(takes, **opts, levels=3)
+    assert [f for f, _ in res.levels] == [4, 2]
+    # the level before the last: the same two coarse levels, its average carried to full length
+    half = DBA.dba(takes[:, ::2], **opts, levels=2, initial_average=takes[res.initial_take][::2])
+    carried = DBA.carry_up(half.average, takes.shape[1], 2)
+    before = DBA.align(carried, takes).total
+    assert res.cost_history[0] == pytest.approx(before, rel=1e-12)
+    assert DBA.align(res.average, takes).total <= before
+
+
+def test_carry_up_interpolates_between_the_coarse_frames():
+    takes = warped_takes(1, n_takes=1, lengths=(41, 42))[0]
+    up = DBA.carry_up(takes[::2], takes.shape[0], 2)
+    assert up.shape == takes.shape
+    np.testing.assert_allclose(np.abs(np.sum(up[::2] * takes[::2], axis=-1)), 1.0, atol=1e-12)
+    assert DBA.level_factors(3, 100) == [4, 2]
+    assert DBA.level_factors(4, 100) == [4, 2]  # 1/8 would keep 13 frames: too few
+    assert DBA.level_factors(1, 100) == []
+
+
+def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
+    takes = warped_takes(2, n_takes=6, lengths=(60, 70), noise_deg=2.0)
+    first = DBA.dba(takes, **PLAIN)
+    auto = DBA.dba(takes, **PLAIN, budget=3.0)
+    assert first.cells < auto.cells <= 4.0 * first.cells
+    assert auto.iterations > first.iterations  # further runs were made
+    cost = lambda r: DBA.align(r.average, takes).cost.sum(axis=0)  # noqa: E731
+    assert np.all(cost(auto) <= cost(first))  # every bone keeps its closest fit
+
+
+def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count():
+    takes = warped_takes(4, n_takes=6, lengths=(50, 60), noise_deg=2.0)
+    results = [DBA.dba(takes, **PLAIN, budget=2.0, engine=e) for e in engines()]
+    if len(results) == 1:
+        require("NUMBA", False, f"numba does not import here: {STATUS['reason']}")
+    for r in results[1:]:
+        assert r.cells == results[0].cells and r.iterations == results[0].iterations
+        np.testing.assert_allclose(r.average, results[0].average, atol=1e-12)
