@@ -60,6 +60,8 @@ def test_bad_options(scene_blend, tmp_path):
         api.render(tmp_path, kinds="poster", average_obj=names[0], blend_path=blend)
     with pytest.raises(RenderError, match="layout"):
         api.render(tmp_path, layout="grid", average_obj=names[0], blend_path=blend)
+    with pytest.raises(RenderError, match="framing must be one of auto, follow, path, fixed"):
+        api.render(tmp_path, framing="orbit", average_obj=names[0], blend_path=blend)
     with pytest.raises(RenderError, match="average"):
         api.render(tmp_path, blend_path=blend)
 
