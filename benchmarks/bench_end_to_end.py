@@ -1,14 +1,20 @@
 """End to end on long takes: 30 takes x 20 bones x about 1200 frames with the product's defaults.
 
-The takes are the real karate takes of ``ShoriunRiu_1/mae_geri_right`` upsampled 9, 10 and 11
-times by nearest neighbour (990-1474 frames, like a 10 s kick recorded at 120 Hz), averaged with
+The takes are the real karate takes of ``ShoriunRiu_1/mae_geri_right`` interpolated (slerp, so
+no repeated frames) to 9, 10 and 11 times their rate (about 1000-1500 frames, like a 10 s kick
+recorded at 120 Hz), averaged with
 ``average_takes`` and the default options (medoid start, plain schedule, tolerance, smoothing,
-measures), on the compiled backend and, with ``--numpy``, the numpy one. Prints the seconds of
-every stage (compile or cache load, start, averaging rounds, measures), the rounds and why they
-stopped, and the per-round time.
+measures), on the compiled backend and, with ``--numpy``, the numpy one; then the same with
+the paper's plain rounds (``levels=1``, no settled bones: the peer in the same run). Prints the
+seconds of every stage (compile or cache load, start, averaging rounds, measures), the rounds
+and why they stopped, the per-round time and the cost reached.
+
+``--smoothing``: instead, the peak memory (max RSS of a child process) of smoothing 20 bones x
+4000 frames with a 240-frame window (2 s at 120 fps) against a child that only holds the data.
 
 Usage:  python benchmarks/bench_end_to_end.py [--takes 30] [--factors 9,10,11] [--threads 0]
-            [--numpy] [--iterations N] [--json OUT.json]
+            [--numpy] [--iterations N] [--variant NAME=key=value,...] [--json OUT.json]
+        python benchmarks/bench_end_to_end.py --smoothing
 """
 
 from __future__ import annotations
@@ -28,14 +34,14 @@ from bench_dba import karate_quats  # noqa: E402  (one reader of the karate take
 
 
 def long_takes(n_takes: int, factors):
-    from addon.core.resample import resample_nearest
+    from addon.core.timebase import resample_to_rate
 
     base = karate_quats()
-    takes = [resample_nearest(t, len(t) * f) for f in factors for t in base]
+    takes = [resample_to_rate(t, None, 100.0, 100.0 * float(f))[0] for f in factors for t in base]
     return takes[:n_takes]
 
 
-def run(takes, backend: str, threads: int, iterations):
+def run(takes, backend: str, threads: int, iterations, name="defaults", **variant):
     from addon.core import dtw as D
     from addon.core.pipeline import average_takes
 
@@ -50,16 +56,17 @@ def run(takes, backend: str, threads: int, iterations):
         if ev.stage == "average" and ev.step:
             rounds.append(now)
 
-    settings = dict(backend=backend, threads=threads)
+    settings = dict(backend=backend, threads=threads, **variant)
     if iterations is not None:
         settings["iterations"] = iterations
     t1 = time.perf_counter()
     result = average_takes(takes, fps=100, progress=progress, **settings)
     end = time.perf_counter()
     names = list(stages)
-    out = {"backend": backend, "threads": threads, "compile_s": compile_s, "total_s": end - t0,
-           "rounds": result.iterations, "stop_reason": result.stop_reason,
-           "final_cost": float(result.cost_history[-1]) if result.cost_history else None}
+    out = {"variant": name, "backend": backend, "threads": threads, "compile_s": compile_s,
+           "total_s": end - t0, "rounds": result.iterations, "stop_reason": result.stop_reason,
+           "final_cost": float(min(result.cost_history)) if result.cost_history else None,
+           "distance": float(result.bone_mean_raw.mean())}
     starts = [stages[n][0] for n in names] + [end]
     starts[0] = t1
     for k, n in enumerate(names):
@@ -70,6 +77,36 @@ def run(takes, backend: str, threads: int, iterations):
     return out
 
 
+SMOOTH_CHILD = """
+import resource, sys, time
+import numpy as np
+sys.path.insert(0, {repo!r})
+from addon.core.smoothing import smooth_quaternions
+rng = np.random.default_rng(0)
+q = rng.normal(size=({frames}, {bones}, 4))
+q /= np.linalg.norm(q, axis=-1, keepdims=True)
+t0 = time.perf_counter()
+if {window}:
+    smooth_quaternions(q, {window})
+print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+"""
+
+
+def smoothing_memory(frames=4000, bones=20, window=240):
+    """Peak memory (MB, max RSS of a child process) and seconds of smoothing, and of a child
+    that only holds the same data (the peer)."""
+    import subprocess
+
+    print(f"Smoothing {bones} bones x {frames} frames, window {window} frames (2 s at 120 fps); "
+          "max RSS of a child process\n")
+    print("| case | peak MB | seconds |\n| --- | --- | --- |")
+    for label, w in (("data only (peer)", 0), (f"smoothing, window {window}", window)):
+        code = SMOOTH_CHILD.format(repo=str(REPO), frames=frames, bones=bones, window=w)
+        secs, peak = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                    check=True).stdout.split()
+        print(f"| {label} | {float(peak):.0f} | {float(secs):.2f} |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--takes", type=int, default=30)
@@ -77,20 +114,42 @@ def main():
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--numpy", action="store_true", help="also run the numpy backend (slow: about 25 minutes)")
     ap.add_argument("--iterations", type=int)
+    ap.add_argument("--variant", action="append", default=[],
+                    help="another run with these settings, e.g. levels=3,settle=true=... (repeatable; "
+                         "default: the plain rounds, levels=1,settle=false)")
+    ap.add_argument("--smoothing", action="store_true", help="measure the smoothing's peak memory instead")
     ap.add_argument("--json")
     args = ap.parse_args()
     import numpy as np
+
+    if args.smoothing:
+        smoothing_memory()
+        return
 
     takes = long_takes(args.takes, [int(f) for f in args.factors.split(",")])
     lengths = [len(t) for t in takes]
     print(f"Machine: {os.cpu_count()} cores ({platform.processor() or platform.machine()}), Python "
           f"{platform.python_version()}, numpy {np.__version__}")
-    print(f"{len(takes)} takes x {takes[0].shape[1]} bones x {min(lengths)}-{max(lengths)} frames, defaults\n")
+    print(f"{len(takes)} takes x {takes[0].shape[1]} bones x {min(lengths)}-{max(lengths)} frames "
+          "(slerp-interpolated karate takes); the machine is shared, so compare rows of one run\n")
     rows = [run(takes, "auto", args.threads, args.iterations)]
     if args.numpy:
         rows.append(run(takes, "numpy", args.threads, args.iterations))
-    keys = ["backend", "total_s", "compile_s", "start_s", "average_s", "measure_s", "rounds", "round_median_s",
-            "stop_reason", "final_cost"]
+    for text in args.variant or ["plain=levels=1,settle=false"]:
+        name, _, pairs = text.partition("=")
+        values = {}
+        for pair in filter(None, pairs.split(",")):
+            k, _, v = pair.partition("=")
+            values[k] = {"true": True, "false": False}.get(v.lower(), v)
+            for kind in (int, float):
+                try:
+                    values[k] = kind(v)
+                    break
+                except ValueError:
+                    pass
+        rows.append(run(takes, "auto", args.threads, args.iterations, name=name, **values))
+    keys = ["variant", "backend", "total_s", "compile_s", "start_s", "average_s", "measure_s", "rounds",
+            "round_median_s", "stop_reason", "final_cost", "distance"]
     print("| " + " | ".join(keys) + " |")
     print("|" + " --- |" * len(keys))
     for r in rows:

@@ -1,12 +1,15 @@
-"""Plain, coarse-to-fine, best-of-both and best-of-both from several starts (``--starts``, 3 by
-default: the first take, then the takes closest to the others along the diagonal) against
+"""Plain, coarse-to-fine, best-of-both, best-of-both from several starts (``--starts``, 3 by
+default: the first take, then the takes closest to the others along the diagonal) and the
+automatic starts (``--budget``, 3 by default: further starts and both schedules within three
+times the first run's aligned cells) against
 tslearn's DBA, bone by bone, on every karate group (or the first N): tslearn and the first run
 of every variant start from the first take; the same sign-aligned and
 resampled quaternions, 100 rounds without early stopping, no smoothing; every average is
 measured the same way (normalized DTW distance, cost 1 - |q.p|, mean over the takes).
 
 Prints per group the mean and the worst bone's ratio to tslearn for each schedule, then a
-summary. Usage: python benchmarks/bench_starts.py [--groups N] [--iterations N]
+summary with the seconds of every variant (the machine: see the first line).
+Usage: python benchmarks/bench_starts.py [--groups N] [--iterations N] [--starts N] [--budget X]
 """
 import argparse
 import os
@@ -24,7 +27,7 @@ from addon.core.dtw import dtw, normalized_distance  # noqa: E402
 from addon.core.takes import take_from_bvh  # noqa: E402
 
 DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "karate"))
-SCHEDULES = ("plain", "coarse-to-fine", "best", "starts")
+SCHEDULES = ("plain", "coarse-to-fine", "best", "starts", "auto")
 
 
 def tslearn_per_bone(resampled, iterations):
@@ -48,6 +51,7 @@ def main():
     ap.add_argument("--groups", type=int, default=0, help="only the first N groups (default: all)")
     ap.add_argument("--iterations", type=int, default=100, help="rounds of every run (default: 100)")
     ap.add_argument("--starts", type=int, default=3, help="starts of the several-starts variant (default: 3)")
+    ap.add_argument("--budget", type=float, default=3.0, help="work budget of the automatic starts (default: 3)")
     args = ap.parse_args()
     if not DATA.is_dir():
         raise SystemExit(f"no karate takes in {DATA} (set AVERAGE_ACTIONS_DATA)")
@@ -55,18 +59,24 @@ def main():
     groups = [(f"{p.name}/{a.name}", sorted(a.glob("*.bvh")))
               for p in sorted(DATA.iterdir()) if p.is_dir() for a in sorted(p.iterdir()) if a.is_dir()]
     groups = groups[: args.groups or None]
+    print(f"Machine: {os.cpu_count()} cores, numpy {np.__version__}; ratios to tslearn in the same run")
     print(f"{'group':32s} " + " ".join(f"{s[:6]:>6s} mean/max" for s in SCHEDULES) + "  seconds")
     worst = {s: [] for s in SCHEDULES}
     means = {s: [] for s in SCHEDULES}
+    seconds = {s: 0.0 for s in SCHEDULES}
+    variants = {s: dict(schedule=s) for s in SCHEDULES[:3]}
+    variants["starts"] = dict(schedule="best", starts=args.starts)
+    variants["auto"] = dict(schedule="plain", budget=args.budget)
     for name, files in groups:
         takes = [take_from_bvh(read_bvh(f), name=f.name) for f in files]
         q = [t.quats for t in takes]
         res, secs = {}, {}
         for s in SCHEDULES:
             t0 = time.perf_counter()
-            extra = dict(schedule="best", starts=args.starts) if s == "starts" else dict(schedule=s)
-            res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first", **extra)
+            res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first",
+                                   levels=1, settle=False, **variants[s])
             secs[s] = time.perf_counter() - t0
+            seconds[s] += secs[s]
         theirs = tslearn_per_bone(res["plain"].resampled, args.iterations)
         cells = []
         for s in SCHEDULES:
@@ -80,7 +90,8 @@ def main():
     for s in SCHEDULES:
         w = np.array(worst[s])
         print(f"{s:15s} mean ratio {np.mean(means[s]):.4f}; worst bone over all groups {w.max():.4f}; "
-              f"groups with a bone > 0.5 % worse than tslearn: {int((w > 1.005).sum())} of {len(w)}")
+              f"groups with a bone > 0.5 % worse than tslearn: {int((w > 1.005).sum())} of {len(w)}; "
+              f"{seconds[s]:.0f} s")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import numpy as np
 
 from .markley import average_from_matrices, outer_products
 
-CHUNK_VALUES = 2**21  # matrix entries per chunk of frames (16 MB of float64)
+CHUNK_VALUES = 2**15  # values per chunk of frames (256 kB of float64: the sums stay in the cache)
 
 
 def gaussian_window(window: int):
@@ -45,18 +45,22 @@ def gaussian_window(window: int):
 def _weighted_taps(signal, offsets, w, chunk_frames=None):
     """``sum_k w[k] * signal[clip(t + offsets[k])]`` for every frame ``t`` of ``signal`` ``(T, ...)``
     (edge padding), tap by tap over chunks of frames (``chunk_frames``, default about
-    ``CHUNK_VALUES`` values): the working memory is one gathered tap of one chunk whatever the
-    window, and every frame gets the same additions in the same order however it is chunked."""
+    ``CHUNK_VALUES`` values): the working memory is the padded signal and one chunk's product,
+    whatever the window, and every frame gets the same additions in the same order however it
+    is chunked."""
     n = signal.shape[0]
+    half = int(np.abs(offsets).max())
+    padded = np.concatenate([np.repeat(signal[:1], half, axis=0), signal, np.repeat(signal[-1:], half, axis=0)])
     if chunk_frames is None:
         chunk_frames = CHUNK_VALUES // max(1, signal[0].size)
     chunk_frames = max(1, int(chunk_frames))
     out = np.zeros(signal.shape)
     for s in range(0, n, chunk_frames):
-        frames = np.arange(s, min(n, s + chunk_frames))
-        acc = out[s:s + frames.size]
+        e = min(n, s + chunk_frames)
+        acc, tap = out[s:e], np.empty((e - s,) + signal.shape[1:])
         for o, wk in zip(offsets, w):
-            acc += wk * signal[np.clip(frames + o, 0, n - 1)]
+            np.multiply(padded[s + o + half:e + o + half], wk, out=tap)
+            acc += tap
     return out
 
 
