@@ -31,8 +31,7 @@ import numpy as np
 
 from .dtw_backends import (backend_status, compile_events, numba_dtw, numba_path_costs, numba_threads,
                            resolve_backend, resolve_threads, update_kernels)
-from .dtw_numpy import numpy_dtw
-from .dtw_numpy import path_costs as numpy_path_costs
+from .dtw_numpy import numpy_dtw, numpy_path_costs
 from .options import BACKENDS, COSTS
 
 __all__ = ["BACKENDS", "COSTS", "COMPILE_MESSAGE", "DEFAULT_CHUNK_BYTES", "Cancelled", "DTWResult", "backend_status",
@@ -151,12 +150,9 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
     return_paths : bool
         Also backtrack the warping paths.
     chunk_bytes : int
-        Upper bound on the working memory in flight. numpy: chunks of problems, each its int8
-        steps (one byte per cell of an ``(L + T - 1) x W`` layout, ``W`` the widest
-        anti-diagonal inside the band), frame copies and cost blocks. numba: the blocks of
-        problems in flight (one per thread), each its packed steps (a quarter byte per cell of
-        the band, per problem) and frame copies; fewer threads run when the blocks would not
-        fit. A single problem (block) is always processed.
+        Upper bound on the working memory in flight (numpy: chunks of problems, see
+        :func:`dtw_numpy.numpy_dtw`; numba: blocks of problems, fewer threads when they would
+        not fit, see :func:`dtw_backends.numba_dtw`). A single problem is always processed.
     should_stop : callable, optional
         Polled between chunks (and, numpy, blocks of diagonals); returning True raises
         :class:`Cancelled` (and every later poll of this call raises without asking again).

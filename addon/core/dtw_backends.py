@@ -165,12 +165,11 @@ def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, 
         The cost ``1 - |x.y|`` (else ``1 - x.y``).
     lo, hi : int64 arrays ``(L,)``
         The band's inclusive columns of every row.
-    out : array ``(P,)``
-        Receives the costs.
-    paths : tuple of three arrays ``(L + T - 1, P)``, or None
-        ``path_i``, ``path_j``, ``path_valid`` (zeroed), which receive the paths.
+    out : array ``(P,)``; paths : three arrays ``(L + T - 1, P)`` or None
+        Receive the costs and the paths (``path_i``, ``path_j``, ``path_valid``, zeroed).
     chunk_bytes, n_threads : int
-        Memory of the blocks of problems in flight (one per thread), and threads.
+        Memory of the blocks of problems in flight (one per thread: packed steps, a quarter
+        byte per cell of the band, and frame copies), and threads.
     check : callable or None
         Raises to stop; called between kernel calls of about :data:`NUMBA_CALL_CELLS` per thread.
     limit, bound : arrays ``(P,)``, optional

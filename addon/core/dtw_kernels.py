@@ -89,36 +89,34 @@ _OPTS = dict(cache=CACHED, nogil=True, boundscheck=False)
 
 
 @njit(**_OPTS)
+def _frames_last(a, p0, nl):
+    """The frames of problems ``p0 .. p0 + nl - 1`` of ``a (1 or P, N, B, 4)`` frame last,
+    ``(LANES, B, 4, N)`` (one lane only of a sequence shared by every problem)."""
+    out = np.zeros((LANES if a.shape[0] > 1 else 1, a.shape[2], 4, a.shape[1]))
+    for w in range(min(nl, out.shape[0])):
+        pa = p0 + w if a.shape[0] > 1 else 0
+        for i in range(a.shape[1]):
+            for c in range(a.shape[2]):
+                for k in range(4):
+                    out[w, c, k, i] = a[pa, i, c, k]
+    return out
+
+
+@njit(**_OPTS)
 def _block(x, y, p0, nl, upper, use_upper):
-    """The arrays of the block of problems ``p0 .. p0 + nl - 1``: its frames, frame last,
-    ``X (LANES, B, 4, L)`` and ``Y (LANES, B, 4, T)`` (one lane only of a sequence shared by
-    every problem); the rows ``prev`` (row -1: ``D(-1, -1) = 0``, else infinite) and ``cur``,
-    the passes' ``C`` and ``A``, all ``(LANES, T + ROW_PAD)``; the bounds ``ub (LANES,)``
-    (infinite without ``use_upper``) and ``low (LANES,)`` for every row's least cost."""
-    n_x, n_ch = x.shape[1], x.shape[2]
-    n_y = y.shape[1]
-    X = np.zeros((LANES if x.shape[0] > 1 else 1, n_ch, 4, n_x))
-    Y = np.zeros((LANES if y.shape[0] > 1 else 1, n_ch, 4, n_y))
-    for w in range(min(nl, X.shape[0])):
-        px = p0 + w if x.shape[0] > 1 else 0
-        for i in range(n_x):
-            for c in range(n_ch):
-                for k in range(4):
-                    X[w, c, k, i] = x[px, i, c, k]
-    for w in range(min(nl, Y.shape[0])):
-        py = p0 + w if y.shape[0] > 1 else 0
-        for j in range(n_y):
-            for c in range(n_ch):
-                for k in range(4):
-                    Y[w, c, k, j] = y[py, j, c, k]
-    prev = np.full((LANES, n_y + ROW_PAD), np.inf)
+    """The arrays of the block of problems ``p0 .. p0 + nl - 1``: its frames ``X (LANES, B, 4,
+    L)`` and ``Y (LANES, B, 4, T)`` (:func:`_frames_last`); the rows ``prev`` (row -1:
+    ``D(-1, -1) = 0``, else infinite) and ``cur``, the passes' ``C`` and ``A``, all
+    ``(LANES, T + ROW_PAD)``; the bounds ``ub (LANES,)`` (infinite without ``use_upper``) and
+    ``low (LANES,)`` for every row's least cost."""
+    width = y.shape[1] + ROW_PAD
+    prev = np.full((LANES, width), np.inf)
     prev[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
     ub = np.full(LANES, np.inf)
     if use_upper:
-        for w in range(nl):
-            ub[w] = upper[p0 + w]
-    return (X, Y, prev, np.full((LANES, n_y + ROW_PAD), np.inf), np.zeros((LANES, n_y + ROW_PAD)),
-            np.zeros((LANES, n_y + ROW_PAD)), ub, np.zeros(LANES))
+        ub[:nl] = upper[p0:p0 + nl]
+    return (_frames_last(x, p0, nl), _frames_last(y, p0, nl), prev, np.full((LANES, width), np.inf),
+            np.zeros((LANES, width)), np.zeros((LANES, width)), ub, np.zeros(LANES))
 
 
 @njit(**_OPTS)

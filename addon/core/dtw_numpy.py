@@ -28,10 +28,9 @@ THREAD_MIN_CELLS = 2**16
 def numpy_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads):
     """The numpy backend of :func:`dtw.dtw`; arguments as for :func:`dtw_backends.numba_dtw`.
 
-    ``check()`` (raises to stop) is called about 16 times per chunk of problems. The working
-    memory of a chunk: its int8 steps, its frame copies and recursion state, and cost blocks
-    of at most ``chunk_bytes / 8`` (and 4 MiB) each; with several threads every chunk gets its
-    share of ``chunk_bytes``.
+    ``check()`` (raises to stop) is called about 16 times per chunk of problems. ``chunk_bytes``
+    bounds the chunks in flight (each its share with several threads): their int8 steps, frame
+    copies, recursion state and cost blocks (at most ``chunk_bytes / 8`` and 4 MiB each).
     """
     n_p, n_x, n_ch = x.shape[:3]
     n_y = y.shape[1]
@@ -179,7 +178,7 @@ def backtrack(steps, n_x: int, lo_d):
     return out_i, out_j, valid
 
 
-def path_costs(x, y, problems, i, j, use_abs, n_p: int) -> np.ndarray:
+def numpy_path_costs(x, y, problems, i, j, use_abs, n_p: int) -> np.ndarray:
     """``(P,)`` the sums of the local costs of the cells ``(problems, i, j)`` (flat arrays, the
     steps of every path) of ``x``, ``y`` as in :func:`numpy_dtw`."""
     d = np.sum(x[problems, i] * y[problems, j], axis=-1)  # (n, B)
