@@ -106,8 +106,9 @@ BLOCKER = textwrap.dedent(
 
 @pytest.mark.parametrize("optional", [[], ["numba"]], ids=["with-numba", "without-numba"])
 def test_core_imports_and_runs_with_blender_modules_blocked(optional):
-    # numba is optional: blocked too, the core still imports and averages (numpy backend)
+    # numba is optional: blocked too, the core still imports and averages (numpy backend);
+    # the timeout only stops a hung child (numba compiles slowly on a busy machine)
     proc = subprocess.run([sys.executable, "-c", BLOCKER, *sorted(FORBIDDEN), *optional],
-                          cwd=str(REPO), capture_output=True, text=True, timeout=120)
+                          cwd=str(REPO), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().endswith("ok")
