@@ -17,6 +17,7 @@ import numpy as np
 
 from . import dtw as _dtw
 from .dba import align, dba
+from .feet import feet_of_run
 from .engine import Engine
 from .measures import bone_distances, measure
 from .options import AverageOptions, OptionError  # noqa: F401  (raised by validation)
@@ -72,6 +73,7 @@ class AverageResult:
     outlier_takes: list = field(default_factory=list)  # indices of takes far from the others
     played: np.ndarray | None = None  # (D, B, 4) the average as written and keyed (tempo)
     played_positions: np.ndarray | None = None  # (D, P, 3)
+    feet: dict | None = None  # contacts and skating of the takes and the average (feet.feet_of_run)
     parents: list | None = None  # (B,) every bone's parent index (-1: a root), when known
 
     @property
@@ -143,6 +145,7 @@ class AverageResult:
             "warnings_core": list(self.warnings),
             "outlier_takes": [self.take_names[k] for k in self.outlier_takes],
             "frames_written": int(self.output.shape[0]),
+            "feet": self.feet,
         }
 
 
@@ -215,6 +218,8 @@ def average_takes(
     bone_names=None,
     take_names=None,
     root_index: int = 0,
+    parents=None,
+    offsets=None,
     progress=None,
     should_stop=None,
     chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
@@ -241,6 +246,9 @@ def average_takes(
         The takes' frame rate, to turn ``options.window_seconds`` into frames (default 100).
     bone_names, take_names : labels for the result and for error messages.
     root_index : index of the root bone.
+    parents, offsets : the skeleton, ``(B,)`` parent indices and ``(B, 3)`` rest offsets, optional:
+        with them the feet's contacts and skating are measured (``result.feet``) and, with
+        ``options.feet="lock"``, the average's feet planted (:mod:`feet`).
     progress : callable, optional
         Receives :class:`progress.ProgressEvent` objects (stages ``start``, ``average``,
         ``measure``).
@@ -313,7 +321,7 @@ def average_takes(
               progress=progress, engine=engine)
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
-    pos_avg = res.positions
+    pos_avg, al = res.positions, None
     if pos_avg is not None and opts.translation_timing == "time-map":
         al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
         maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving_bones(resampled)))
@@ -324,6 +332,15 @@ def average_takes(
     smoothed = make_continuous(smooth_quaternions(raw, window), axis=0)
     pos_smoothed = None if pos_avg is None else np.stack(
         [smooth_positions(pos_avg[:, c], window) for c in range(len(joints))], axis=1)
+    feet = None
+    if parents is not None and offsets is not None:
+        if al is None:
+            al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
+        smoothed, pos_smoothed, feet = feet_of_run(
+            arrays, positions, joints, smoothed, pos_smoothed, al, parents=list(parents), offsets=offsets,
+            names=bone_names, take_names=take_names, fps=fps, up=opts.up, given=opts.foot_joints,
+            lock=opts.feet == "lock", distance=lambda avg, bones: bone_distances(
+                avg, resampled[:, :, bones], cost=opts.cost, band=opts.band, engine=engine)[0])
     root_col = joints.index(root_index) if root_index in joints else None
     root_raw = None if root_col is None or pos_avg is None else pos_avg[:, root_col].copy()
     root_smoothed = None if root_col is None or pos_smoothed is None else pos_smoothed[:, root_col].copy()
@@ -374,7 +391,7 @@ def average_takes(
         positions_raw=pos_avg, positions_smoothed=pos_smoothed, position_joints=joints,
         fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
         moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
-        played=played, played_positions=played_pos,
+        played=played, played_positions=played_pos, feet=feet,
     )
 
 

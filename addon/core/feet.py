@@ -1,0 +1,617 @@
+"""Feet on the floor: contacts, the skating measure, and planting the average's feet.
+
+The measure (as used to evaluate motion synthesis): lengths are scaled so that the hips stand
+:data:`HIPS_HEIGHT_M` above the feet (median over the motion); a foot joint is in contact in a
+pair of frames when its height above its own floor (the :data:`FLOOR_PERCENTILE` th percentile
+of its height over the motion) is under :data:`CONTACT_M` in both; it skates there when its
+horizontal speed exceeds :data:`SKATE_M_S`. Skating ratio = frame pairs where any foot skates /
+frame pairs; slide = the mean horizontal travel of a foot over its contact pairs.
+
+Locking (:func:`lock_feet`): in each contact interval a foot joint gets one target (its mean
+position over the interval); every leg (thigh, shin, the topmost foot joint: the ankle) is solved
+by analytic two-bone IK towards its ankle's target, the knee bending in the plane it bent in, the
+ankle's world rotation kept (the toes ride along), blended in and out over :data:`BLEND_S`; where
+a target is out of reach the hips come down by the shortfall, smoothly.
+
+Conventions: world positions ``(T, J, 3)`` from :mod:`kinematics`; ``up`` is ``"Y"`` or ``"Z"``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import forward_kinematics
+from .rotations import (axis_angle_to_quat, make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
+                        quat_to_matrix)
+from .smoothing import smooth_positions
+
+__all__ = ["FOOT_WORDS", "foot_joints", "hips_joint", "Ground", "ground_of", "skating",
+           "contacts", "intervals", "average_contacts", "lock_feet", "knee_angles", "legs"]
+
+FOOT_WORDS = ("foot", "toe", "ankle", "heel")
+HIPS_HEIGHT_M = 0.95
+FLOOR_PERCENTILE = 5.0
+CONTACT_M = 0.05
+SKATE_M_S = 0.5
+MIN_CONTACT_S = 0.05
+HYSTERESIS = 1.5  # a contact ends when height or speed exceed this many times the thresholds
+BLEND_S = 0.1
+#: Turning the legs may make the average at most this much farther from its takes (mean
+#: normalized distance, relative); beyond it they turn part of the way.
+DISTANCE_BUDGET = 0.02
+#: Soft IK: a leg straightens smoothly over the last 2 % of its reach (no knee snapping straight)
+SOFT = 0.02
+
+
+def foot_joints(names, given=None) -> list:
+    """Indices of the foot joints: those named in ``given`` (comma-separated text or a list),
+    else every joint whose name contains foot, toe, ankle or heel (any case)."""
+    names = [str(n) for n in names]
+    if given:
+        wanted = [w.strip() for w in (given.split(",") if isinstance(given, str) else given)]
+        out = []
+        for w in (w for w in wanted if w):
+            if w not in names:
+                raise ValueError(f"foot-joints: no joint named {w!r}")
+            out.append(names.index(w))
+        return sorted(set(out))
+    return [j for j, n in enumerate(names) if any(w in n.lower() for w in FOOT_WORDS)]
+
+
+def hips_joint(names, parents, feet) -> int:
+    """The joint both legs hang from: the deepest common ancestor of the foot joints (the root
+    when there are none or no common one)."""
+    chains = []
+    for f in feet:
+        chain, j = [], int(f)
+        while j >= 0:
+            chain.append(j)
+            j = int(parents[j])
+        chains.append(chain[::-1])
+    if not chains:
+        return 0
+    common = 0
+    for level in zip(*chains):
+        if len(set(level)) > 1:
+            break
+        common = level[0]
+    return int(common) if common not in feet else int(parents[common])
+
+
+class Ground:
+    """How one motion stands: up axis, scale to metres, every foot joint's floor.
+
+    ``world (T, J, 3)``, ``feet`` foot joint indices, ``hips`` the hips joint, ``up`` "Y"/"Z".
+    Attributes ``axis`` (index of up), ``scale`` (file units -> metres), ``floor`` ``(F,)``
+    (file units).
+    """
+
+    def __init__(self, world, feet, hips, up):
+        self.axis = "XYZ".index(str(up).upper())
+        self.feet = list(feet)
+        h = world[:, :, self.axis]
+        lift = np.median(h[:, hips] - h[:, self.feet].min(axis=1)) if self.feet else 0.0
+        self.scale = HIPS_HEIGHT_M / lift if lift > 1e-12 else 1.0
+        self.floor = np.percentile(h[:, self.feet], FLOOR_PERCENTILE, axis=0) if self.feet else np.zeros(0)
+
+    def heights(self, world) -> np.ndarray:
+        """``(T, F)`` every foot joint's height above its floor in metres."""
+        return (world[:, self.feet, self.axis] - self.floor) * self.scale
+
+    def horizontal(self, world) -> np.ndarray:
+        """``(T, F, 2)`` every foot joint's ground position in metres."""
+        keep = [a for a in range(3) if a != self.axis]
+        return world[:, self.feet][:, :, keep] * self.scale
+
+
+def ground_of(world, names, parents, up, given=None) -> Ground:
+    feet = foot_joints(names, given)
+    return Ground(world, feet, hips_joint(names, parents, feet), up)
+
+
+def skating(world, ground: Ground, fps: float) -> dict:
+    """The skating measure of a motion ``world (T, J, 3)``.
+
+    Returns
+    -------
+    dict
+        ``ratio``: frame pairs where any foot skates / frame pairs; ``slide``: mean horizontal
+        travel (metres) of a foot per contact pair (0 without contacts); ``contact_pairs``.
+    """
+    h = ground.heights(world)
+    g = ground.horizontal(world)
+    if h.shape[0] < 2 or not ground.feet:
+        return {"ratio": 0.0, "slide": 0.0, "contact_pairs": 0}
+    contact = (h[1:] < CONTACT_M) & (h[:-1] < CONTACT_M)  # (T-1, F)
+    travel = np.linalg.norm(np.diff(g, axis=0), axis=-1)
+    skate = contact & (travel * fps > SKATE_M_S)
+    n = int(contact.sum())
+    return {"ratio": float(np.mean(np.any(skate, axis=1))),
+            "slide": float(travel[contact].sum() / n) if n else 0.0, "contact_pairs": n}
+
+
+def _runs(mask):
+    """``(start, end)`` inclusive frame ranges where ``mask (T,)`` is True."""
+    m = np.r_[False, np.asarray(mask, dtype=bool), False]
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
+
+
+def _min_length(mask, frames: int):
+    out = np.zeros_like(mask)
+    for s, e in _runs(mask):
+        if e - s + 1 >= frames:
+            out[s:e + 1] = True
+    return out
+
+
+def contacts(world, ground: Ground, fps: float) -> np.ndarray:
+    """``(T, F)`` bool: every foot joint's contacts, with hysteresis and a minimum length.
+
+    A contact starts where the height is under :data:`CONTACT_M` and the horizontal speed
+    under :data:`SKATE_M_S`, lasts while both stay under :data:`HYSTERESIS` times those (in
+    both directions of time), and counts when it lasts at least :data:`MIN_CONTACT_S`.
+    """
+    h = ground.heights(world)
+    g = ground.horizontal(world)
+    n_t, n_f = h.shape
+    speed = np.linalg.norm(np.gradient(g, axis=0), axis=-1) * fps if n_t > 1 else np.zeros_like(h)
+    enter = (h < CONTACT_M) & (speed < SKATE_M_S)
+    stay = (h < HYSTERESIS * CONTACT_M) & (speed < HYSTERESIS * SKATE_M_S)
+    out = np.zeros((n_t, n_f), dtype=bool)
+    for f in range(n_f):
+        on = False
+        for t in range(n_t):
+            on = enter[t, f] or (on and stay[t, f])
+            out[t, f] = on
+        for t in range(n_t - 2, -1, -1):
+            out[t, f] = out[t, f] or (out[t + 1, f] and stay[t, f])
+    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
+    return np.stack([_min_length(out[:, f], frames) for f in range(n_f)], axis=1) if n_f else out
+
+
+def intervals(mask, fps: float) -> list:
+    """``[[start, end], ...]`` in seconds (frame / fps) of the runs of ``mask (T,)``."""
+    return [[round(s / fps, 6), round(e / fps, 6)] for s, e in _runs(mask)]
+
+
+def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: float) -> np.ndarray:
+    """``(n_l, F)`` contacts of the average, carried along every foot's warping path.
+
+    An average frame is in contact where most takes' aligned frames are: per take, where at
+    least half of the frames aligned to it are; then where more than half of the takes are.
+
+    Parameters
+    ----------
+    take_contacts : list of K bool arrays ``(T_k, F)`` on the takes' own frames.
+    alignment : dba.Alignment of the takes resampled to ``n_l`` frames (per bone: the foot
+        joint's own bone's paths; whole body: the shared ones).
+    feet : ``(F,)`` the foot joints' bone indices.
+    lengths : ``(K,)`` the takes' own frame counts.
+    """
+    from .resample import nearest_indices
+
+    take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
+    votes = np.zeros((n_l, len(feet)))
+    for k, c in enumerate(take_contacts):
+        own = nearest_indices(int(lengths[k]), n_l)  # resampled frame -> the take's frame
+        for f, joint in enumerate(feet):
+            sel = (take == k) if bone is None else (take == k) & (bone == joint)
+            hit = c[own[j[sel]], f].astype(np.float64)
+            share = np.bincount(i[sel], weights=hit, minlength=n_l) / np.maximum(
+                np.bincount(i[sel], minlength=n_l), 1)
+            votes[:, f] += share >= 0.5
+    out = votes > 0.5 * len(take_contacts)
+    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
+    return np.stack([_min_length(out[:, f], frames) for f in range(len(feet))], axis=1)
+
+
+def legs(parents, feet) -> list:
+    """``[(hip, knee, ankle, [ankle, its first foot joint below]), ...]``: every leg whose topmost
+    foot joint (the ankle) hangs from a knee that hangs from a hip (the thigh joint). The joints
+    below the first (more toes) ride along."""
+    feet = set(int(f) for f in feet)
+    tops = {}
+    for f in sorted(feet):
+        a = f
+        while int(parents[a]) in feet:
+            a = int(parents[a])
+        tops.setdefault(a, []).append(f)
+    out = []
+    for a, members in sorted(tops.items()):
+        knee = int(parents[a])
+        hip = int(parents[knee]) if knee >= 0 else -1
+        below = [f for f in members if int(parents[f]) == a][:1]  # the toes' first joint
+        if knee >= 0 and hip >= 0:
+            out.append((hip, knee, a, ([a] if a in members else []) + below))
+    return out
+
+
+def knee_angles(world, leg_list) -> np.ndarray:
+    """``(T, legs)`` the angle (radians) at every knee between the thigh and the shin."""
+    out = []
+    for hip, knee, ankle, _ in leg_list:
+        u = world[:, hip] - world[:, knee]
+        v = world[:, ankle] - world[:, knee]
+        c = np.sum(u * v, axis=-1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1), 1e-300)
+        out.append(np.arccos(np.clip(c, -1.0, 1.0)))
+    return np.stack(out, axis=1) if out else np.zeros((world.shape[0], 0))
+
+
+def _ramps(mask, blend: int):
+    """Per contact interval of ``mask (T,)``: ``(start, end, weight (T,))``, the weight 1 on the
+    interval and a smoothstep over ``blend`` frames on each side."""
+    n_t = mask.shape[0]
+    t = np.arange(n_t, dtype=np.float64)
+    out = []
+    for s, e in _runs(mask):
+        if blend > 0:
+            x = np.clip(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend), 0.0, 1.0)
+            w = x * x * (3.0 - 2.0 * x)
+        else:
+            w = ((t >= s) & (t <= e)).astype(np.float64)
+        out.append((s, e, w))
+    return out
+
+
+def _unit(v):
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+
+
+def _basis(e1, n):
+    """Rotation matrices ``(T, 3, 3)`` with columns ``e1``, ``n`` (made orthogonal to ``e1``)
+    and ``e1 x n``."""
+    n = _unit(n - np.sum(n * e1, axis=-1, keepdims=True) * e1)
+    return np.stack([e1, n, np.cross(e1, n)], axis=-1)
+
+
+def soft_reach(hip, knee, ankle, soft: float = SOFT) -> np.ndarray:
+    """``(T,)`` how far from the hip the ankle is reached exactly: ``r (1 - soft)``, or the
+    ankle's distance now where the leg is straighter than that (a straight leg stays so)."""
+    reach = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1)
+    return np.minimum(np.maximum(reach * (1.0 - soft), np.linalg.norm(ankle - hip, axis=-1)), reach)
+
+
+def two_bone_ik(hip, knee, ankle, target, normal, soft: float = SOFT):
+    """Analytic two-bone IK: the knee and ankle moved so the ankle reaches ``target``.
+
+    Parameters
+    ----------
+    hip, knee, ankle, target : arrays ``(T, 3)`` world positions (the hip fixed).
+    normal : array ``(T, 3)`` unit normal of the plane the leg bends in (``(ankle - hip) x
+        (knee - hip)`` normalized); the new plane is the one through the hip and the target
+        closest to it, so the knee bends the way it bent.
+    soft : share of the reach ``r`` over which the leg straightens smoothly: a target farther
+        than ``a = max(r (1 - soft), the ankle's distance now)`` is met at
+        ``r - s exp(-(d - a) / s)``, ``s = r - a`` (0: hard).
+
+    Returns
+    -------
+    thigh, shin : ndarrays ``(T, 3, 3)``: the world rotations to apply (left-multiply) to the
+        hip joint's and the knee joint's world rotations; ``reached`` ``(T, 3)``: where the
+        ankle ends (``target`` within ``a``, else short of it along the same line).
+    """
+    l1 = np.linalg.norm(knee - hip, axis=-1)
+    l2 = np.linalg.norm(ankle - knee, axis=-1)
+    to = target - hip
+    d = np.linalg.norm(to, axis=-1)
+    if soft > 0:
+        start = soft_reach(hip, knee, ankle, soft)
+        s = l1 + l2 - start
+        d = np.where(d > start, l1 + l2 - s * np.exp(-(d - start) / np.maximum(s, 1e-300)), d)
+    d = np.clip(d, np.abs(l1 - l2) + 1e-12, l1 + l2)
+    u = _unit(to)
+    n_new = _unit(normal - np.sum(normal * u, axis=-1, keepdims=True) * u)
+    a = (l1 ** 2 - l2 ** 2 + d ** 2) / (2.0 * d)
+    h = np.sqrt(np.maximum(l1 ** 2 - a ** 2, 0.0))
+    new_knee = hip + a[:, None] * u + h[:, None] * np.cross(n_new, u)
+    reached = hip + d[:, None] * u
+    thigh = _basis(_unit(new_knee - hip), n_new) @ np.swapaxes(_basis(_unit(knee - hip), normal), -1, -2)
+    shin = _basis(_unit(reached - new_knee), n_new) @ np.swapaxes(_basis(_unit(ankle - knee), normal), -1, -2)
+    return thigh, shin, reached
+
+
+def _bend_normals(hip, knee, ankle, thigh_rot):
+    """``(T, 3)`` unit normals of the legs' bending planes, ``(ankle - hip) x (knee - hip)``.
+
+    Their side is the one the knee bends to in the thigh's frame (``thigh_rot (T, 3, 3)`` the
+    hip joint's world rotation; the mean over the clearly bent frames), so a leg passing
+    through straight keeps its knee on its side; a straight leg takes that normal itself.
+    """
+    n = np.cross(ankle - hip, knee - hip)
+    size = np.linalg.norm(n, axis=-1)
+    sine = size / np.maximum(np.linalg.norm(ankle - hip, axis=-1) * np.linalg.norm(knee - hip, axis=-1), 1e-300)
+    n = n / np.maximum(size, 1e-300)[:, None]
+    local = np.einsum("tji,tj->ti", thigh_rot, n)  # in the thigh's frame
+    bent = sine > 0.05
+    axis = _unit(local[bent].mean(axis=0)) if np.any(bent) else np.array([1.0, 0.0, 0.0])
+    side = np.einsum("tij,j->ti", thigh_rot, axis)
+    n = n * np.where(np.sum(n * side, axis=-1) < 0, -1.0, 1.0)[:, None]
+    return np.where((sine > 1e-3)[:, None], n, side)
+
+
+def _hip_drop(hip, target, reach, up_vec):
+    """``(T,)`` how far the hip must come down (along ``-up``) so ``target`` is within ``reach``."""
+    v = target - hip
+    b = v @ up_vec
+    c = np.sum(v * v, axis=-1) - reach ** 2
+    disc = b * b - c
+    drop = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0.0)), -b)
+    return np.where(c > 0, np.maximum(drop, 0.0), 0.0)
+
+
+def _swing(u, v, weight):
+    """Quaternions ``(T, 4)``: ``weight`` of the shortest rotation taking direction ``u`` to ``v``."""
+    axis = np.cross(u, v)
+    angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(u * v, axis=-1)) * weight
+    return axis_angle_to_quat(np.concatenate([angle[:, None], axis], axis=-1))
+
+
+def _targets(world, mask, f, blend):
+    """Weight ``(T,)`` and target ``(T, 3)`` of foot joint ``f``: per contact interval of
+    ``mask (T,)`` its mean position there, the weight 1 on the interval, blended out around it."""
+    weight = np.zeros(len(mask))
+    goal = np.zeros((len(mask), 3))
+    for s, e, w in _ramps(mask, blend):
+        better = w > weight
+        weight[better] = w[better]
+        goal[better] = world[s:e + 1, f].mean(axis=0)
+    return weight, goal
+
+
+def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
+              turn=True, strength=1.0):
+    """The average's feet planted in their contact intervals.
+
+    Per leg (:func:`legs`) the ankle goes to its target; where the ankle is not in contact, a
+    foot joint below it that is (the toes) sets the ankle's target through the foot's world
+    rotation (kept); where both are, the foot pitches about the ankle so the first of them
+    stays on its target too. Where the roots may move, they first carry the locked feet's
+    mean slide on the ground (so one planted foot costs no rotation at all), then come down
+    where a leg is short; the hip joint and the knee joint turn by :func:`two_bone_ik` for the
+    rest.
+
+    Parameters
+    ----------
+    quats : array ``(L, B, 4)`` local rotations of the average.
+    translations : array ``(L, B, 3)`` local translations (position joints' averaged, the
+        others' offsets).
+    parents : ``(B,)`` parent indices (-1: root).
+    foot_contacts : bool array ``(L, F)`` the average's contacts (:func:`average_contacts`).
+    feet : ``(F,)`` foot joint indices (columns of ``foot_contacts``).
+    up : ``"Y"`` or ``"Z"``.
+    fps : frame rate (the blend of :data:`BLEND_S`).
+    root_moves : the roots' translations may move (on the ground with the feet, down where a
+        leg is short).
+    turn : solve the legs (False: the roots' move on the ground only).
+    strength : share (0 to 1) of the way to the targets (the blend weights scaled).
+
+    Returns
+    -------
+    quats ``(L, B, 4)``, translations ``(L, B, 3)``: new arrays (every leg's hip, knee and
+    ankle joints' rotations and the roots' translations changed, nothing else).
+    """
+    q = np.array(quats, dtype=np.float64, copy=True)
+    tr = np.array(translations, dtype=np.float64, copy=True)
+    world, wq = forward_kinematics(parents, q, tr)
+    up_vec = np.zeros(3)
+    up_vec["XYZ".index(str(up).upper())] = 1.0
+    column = {int(f): c for c, f in enumerate(feet)}
+    blend = int(round(BLEND_S * fps))
+    plans = []
+    for hip, knee, ankle, members in legs(parents, feet):
+        desired = world[:, ankle].copy()
+        remaining = np.ones(len(q))
+        held = {f: _targets(world, foot_contacts[:, column[f]], f, blend) for f in members}
+        for f in members:  # the ankle first, then the joints below it where it is not locked
+            w_f, goal = held[f]
+            w_f = w_f * strength
+            implied = goal - (world[:, f] - world[:, ankle])  # the foot's world rotation kept
+            desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
+            remaining *= 1.0 - w_f
+        if np.any(remaining < 1.0):
+            reach = soft_reach(world[:, hip], world[:, knee], world[:, ankle])
+            toe = (members[1], *held[members[1]]) if len(members) > 1 and members[0] == ankle else None
+            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, held[members[0]][0], toe))
+    if not plans:
+        return q, tr
+    drop = np.zeros(len(q))
+    roots = [j for j, p in enumerate(parents) if p < 0]
+    if root_moves:
+        # the hips carry the feet's shared slide on the ground: the legs turn only for the rest
+        weights = np.stack([plan[4] for plan in plans])  # (legs, L)
+        slide = np.stack([plan[3] - world[:, plan[2]] for plan in plans])  # (legs, L, 3)
+        shift = np.sum(weights[..., None] * slide, axis=0) / np.maximum(weights.sum(axis=0), 1.0)[:, None]
+        shift -= (shift @ up_vec)[:, None] * up_vec
+        # smoothed (a Gaussian of sigma = the blend) so the path does not step from foot to foot;
+        # the legs take up what is left
+        shift = smooth_positions(shift, 4 * max(blend, 1))
+        tr[:, roots] += shift[:, None]
+        world = world + shift[:, None]
+        for hip, _knee, _ankle, desired, _w, reach, _wa, _toe in (plans if turn else []):
+            drop = np.maximum(drop, _hip_drop(world[:, hip], desired, reach, up_vec))
+        if np.any(drop > 0):
+            # a running maximum over the blend, then a Gaussian inside it: smooth, never less
+            half = max(blend, 1)
+            padded = np.pad(drop, half, mode="edge")
+            held_drop = np.max(np.stack([padded[o:o + len(drop)] for o in range(2 * half + 1)]), axis=0)
+            drop = np.maximum(smooth_positions(held_drop[:, None], 2 * half)[:, 0], drop)
+            tr[:, roots] -= drop[:, None, None] * up_vec
+            world = world - drop[:, None, None] * up_vec
+    for hip, knee, ankle, desired, weight, _reach, w_ankle, toe in plans:
+        if not turn:
+            continue
+        frames = np.flatnonzero((weight > 0) | (drop > 0))
+        h, k, a = world[frames, hip], world[frames, knee], world[frames, ankle]
+        normal = _bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
+        thigh, shin, reached = two_bone_ik(h, k, a, desired[frames], normal)
+        hip_w = quat_multiply(matrix_to_quat(thigh), wq[frames, hip])
+        knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
+        ankle_w = wq[frames, ankle]
+        if toe is not None:  # both in contact: the foot pitches so the toe stays too
+            f, w_toe, goal = toe
+            ankle_w = quat_multiply(_swing(world[frames, f] - a, goal[frames] - reached,
+                                           w_toe[frames] * w_ankle[frames]), ankle_w)
+        parent_w = wq[frames, parents[hip]] if parents[hip] >= 0 else None
+        q[frames, hip] = hip_w if parent_w is None else quat_multiply(quat_conjugate(parent_w), hip_w)
+        q[frames, knee] = quat_multiply(quat_conjugate(hip_w), knee_w)
+        q[frames, ankle] = quat_multiply(quat_conjugate(knee_w), ankle_w)
+    return make_continuous(q, axis=0), tr
+
+
+def sliding_contacts(avg_contacts, avg_world, avg_ground, take_worlds, take_grounds, alignment,
+                     feet, n_l: int) -> np.ndarray:
+    """``(n_l, F)`` the contacts of the average where its foot slides more than its takes'.
+
+    Per contact interval of the average and foot: its mean horizontal travel per frame there
+    against the median over the takes of theirs along the frames aligned to the interval (on
+    the foot's own warping path), each in metres at its own scale. Where the average's foot is
+    as steady as its takes', it moves like them and is left as it is.
+    """
+    from .resample import nearest_indices
+
+    take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
+    out = np.zeros_like(avg_contacts)
+    avg_xy = avg_ground.horizontal(avg_world)
+    xys = [g.horizontal(w) for w, g in zip(take_worlds, take_grounds)]
+    for f, joint in enumerate(feet):
+        travel = np.linalg.norm(np.diff(avg_xy[:, f], axis=0), axis=-1)
+        for s, e in _runs(avg_contacts[:, f]):
+            if e == s:
+                continue
+            mine = travel[s:e].mean()
+            theirs = []
+            for k, xy in enumerate(xys):
+                sel = (take == k) & (i >= s) & (i <= e)
+                if bone is not None:
+                    sel &= bone == joint
+                own = nearest_indices(len(xy), n_l)[j[sel]]
+                a, b = int(own.min()), int(own.max())
+                if b > a:
+                    theirs.append(np.linalg.norm(np.diff(xy[a:b + 1, f], axis=0), axis=-1).mean())
+            if not theirs or mine > np.median(theirs):
+                out[s:e + 1, f] = True
+    return out
+
+
+def _strength(locked_with, average, distance, knee_limit, knee_step, rounds: int = 6) -> float:
+    """The largest share (1, or found by bisection to 1/2**rounds) of the legs' turn that keeps
+    the mean normalized distance within :data:`DISTANCE_BUDGET` of ``average``'s (with
+    ``distance``) and no knee angle step (``knee_step(locked)``) above ``knee_limit``."""
+    full = locked_with(1.0)
+    bones = np.flatnonzero(np.any(np.abs(full[0] - average) > 1e-12, axis=(0, 2)))
+    if bones.size == 0:
+        return 1.0
+    if distance is not None:
+        base = distance(average, np.arange(average.shape[1]))  # (K, B)
+        here, limit = base[:, bones].sum(), DISTANCE_BUDGET * base.sum()
+
+    def fits(a):
+        locked = full if a == 1.0 else locked_with(a)
+        if knee_step(locked) > knee_limit:
+            return False
+        return distance is None or distance(locked[0][:, bones], bones).sum() - here <= limit
+
+    if fits(1.0):
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(rounds):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return lo
+
+
+def _local(offsets, n_t, positions=None, joints=()):
+    out = np.repeat(np.asarray(offsets, dtype=np.float64)[None], n_t, axis=0)
+    if positions is not None:
+        out[:, list(joints)] = positions
+    return out
+
+
+def feet_of_run(takes, positions, joints, average, average_positions, alignment, *, parents,
+                offsets, names, take_names, fps, up="auto", given=None, lock=False, distance=None):
+    """Contacts and skating of the takes and the average, and the average's feet locked.
+
+    Parameters
+    ----------
+    takes : list of K arrays ``(T_k, B, 4)``; positions : list of ``(T_k, P, 3)`` or None.
+    joints : ``(P,)`` bone index of every position column.
+    average : ``(L, B, 4)``; average_positions : ``(L, P, 3)`` or None (smoothed).
+    alignment : dba.Alignment of the resampled takes to the average.
+    parents, offsets : the skeleton ``(B,)``, ``(B, 3)``; names : ``(B,)`` bone names.
+    fps : frame rate; up : "auto", "Y" or "Z" (auto: from hips to head, :func:`heading.up_axis`);
+    given : the foot-joints setting; lock : plant the average's feet (:func:`lock_feet`).
+    distance : callable ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances of
+        those bones to the takes, optional: with it the legs turn at most as far as keeps the
+        mean distance within :data:`DISTANCE_BUDGET` of the unlocked average's.
+
+    Returns
+    -------
+    average, average_positions : locked (or the inputs); info : dict for ``metrics.json``
+    (None when the skeleton has no foot joints).
+    """
+    from .heading import up_axis
+
+    feet = foot_joints(names, given)
+    if not feet:
+        return average, average_positions, None
+    fps = float(fps or 100.0)
+    worlds = [forward_kinematics(parents, q, _local(offsets, len(q), None if positions is None else positions[k], joints))[0]
+              for k, q in enumerate(takes)]
+    up = up_axis(np.asarray(offsets), worlds[0][: max(1, int(round(0.1 * fps)))], parents=parents,
+                 names=names, up=up)
+    hips = hips_joint(names, parents, feet)
+    grounds = [Ground(w, feet, hips, up) for w in worlds]
+    take_contacts = [contacts(w, g, fps) for w, g in zip(worlds, grounds)]
+    n_l = average.shape[0]
+    local = _local(offsets, n_l, average_positions, joints)
+    before = forward_kinematics(parents, average, local)[0]
+    # carried along the paths, where the average's own foot is near its floor
+    low = Ground(before, feet, hips, up).heights(before) < HYSTERESIS * CONTACT_M
+    carried = average_contacts(take_contacts, alignment, feet, [len(q) for q in takes], n_l, fps)
+    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
+    avg_contacts = np.stack([_min_length(carried[:, f] & low[:, f], frames) for f in range(len(feet))], axis=1)
+    locked, strength = np.zeros_like(avg_contacts), 0.0
+    if lock:
+        root_moves = all(r in joints for r, p in enumerate(parents) if p < 0)
+        if root_moves:  # the hips carry the feet's shared slide: no rotation changes
+            average, local = lock_feet(average, local, parents, avg_contacts, feet, up, fps, turn=False)
+            before = forward_kinematics(parents, average, local)[0]
+        # the legs turn for the feet that still slide more than their takes'
+        locked = sliding_contacts(avg_contacts, before, Ground(before, feet, hips, up), worlds, grounds,
+                                  alignment, feet, n_l)
+        leg_list = legs(parents, feet)
+
+        def knee_step(pose):
+            a = knee_angles(forward_kinematics(parents, pose[0], pose[1])[0], leg_list)
+            return float(np.abs(np.diff(a, axis=0)).max()) if a.size and len(a) > 1 else 0.0
+
+        # no knee angle step larger than the largest of any take (or of the average as it is)
+        knee_limit = max([knee_step((average, local))] + [
+            float(np.abs(np.diff(knee_angles(w, leg_list), axis=0)).max()) if len(w) > 1 and leg_list else 0.0
+            for w in worlds])
+        strength = _strength(
+            lambda a: lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a),
+            average, distance, knee_limit + 1e-9, knee_step)
+        average, local = lock_feet(average, local, parents, locked, feet, up, fps, root_moves,
+                                   strength=strength)
+        if average_positions is not None:
+            average_positions = local[:, list(joints)]
+    world = forward_kinematics(parents, average, local)[0]
+    measured = [skating(w, g, fps) for w, g in zip(worlds, grounds)]
+    own = skating(world, Ground(world, feet, hips, up), fps)
+    foot_names = [names[f] for f in feet]
+
+    def named(c):
+        return {foot_names[f]: intervals(c[:, f], fps) for f in range(len(feet))}
+
+    info = {
+        "joints": foot_names, "up": up, "legs_turned": round(float(strength), 6),
+        "contacts": {"takes": {n: named(c) for n, c in zip(take_names, take_contacts)},
+                     "average": named(avg_contacts), "locked": named(locked)},
+        "skating_ratio": {"takes": {n: m["ratio"] for n, m in zip(take_names, measured)},
+                          "average": own["ratio"]},
+        "slide_m_per_contact_frame": {"takes": {n: m["slide"] for n, m in zip(take_names, measured)},
+                                      "average": own["slide"]},
+    }
+    return average, average_positions, info

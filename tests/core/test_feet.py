@@ -1,0 +1,248 @@
+"""Feet: contacts, the skating measure, two-bone IK and locking, on synthetic walks with known
+contacts and on the walk fixtures."""
+
+import json
+
+import numpy as np
+import pytest
+
+from addon.core import feet as F
+from addon.core.dba import Alignment
+from addon.core.kinematics import forward_kinematics
+from addon.core.rotations import axis_angle_to_quat, quat_angle, quat_multiply, quat_to_matrix
+
+# a Y-up leg in metres: Hips -> LeftUpLeg -> LeftLeg -> LeftFoot -> LeftToeBase
+NAMES = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"]
+PARENTS = [-1, 0, 1, 2, 3]
+OFFSETS = np.array([[0, 0.95, 0], [0.1, -0.05, 0], [0, -0.45, 0], [0, -0.45, 0], [0, -0.05, 0.12]])
+LEG = 0.9  # thigh + shin
+FPS = 60.0
+
+
+def rot(axis, angle):
+    angle = np.broadcast_to(np.asarray(angle, dtype=np.float64), np.shape(angle))
+    aa = np.zeros(np.shape(angle) + (4,))
+    aa[..., 0] = angle
+    aa[..., 1:] = axis
+    return axis_angle_to_quat(aa)
+
+
+def walk(n=90, slide=0.6, bob=0.0, knee_deg=45.0):
+    """The leg walking forward on the spot: hips travel +Z, the foot is down (on the floor, the
+    knee bent forward) on frames 20..59 and slides ``slide`` m/s there; ``bob`` m of hip rise."""
+    t = np.arange(n) / FPS
+    q = np.zeros((n, 5, 4))
+    q[..., 0] = 1.0
+    knee = np.radians(knee_deg) + 0.1 * np.sin(2 * np.pi * t)
+    q[:, 1] = rot([1, 0, 0], -knee / 2)  # the thigh forward
+    q[:, 2] = rot([1, 0, 0], knee)  # the knee bends (shin back)
+    q[:, 3] = rot([1, 0, 0], -knee / 2)  # the foot flat
+    tr = np.repeat(OFFSETS[None], n, axis=0)
+    down = (np.arange(n) >= 20) & (np.arange(n) < 60)
+    height = np.where(down, 0.0, 0.15 * np.sin(np.pi * np.clip((np.arange(n) - 60) / 30.0, 0, 1)))
+    w, _ = forward_kinematics(PARENTS, q, tr)
+    tr[:, 0, 1] += (w[0, 3, 1] - w[:, 3, 1]) + height + bob * np.sin(np.pi * t)  # the ankle at `height`
+    tr[:, 0, 2] += np.cumsum(np.where(down, slide, 1.2)) / FPS
+    return q, tr, down
+
+
+def world(q, tr):
+    return forward_kinematics(PARENTS, q, tr)
+
+
+def test_foot_joints_and_the_hips():
+    names = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToe_End", "RightAnkle", "Spine"]
+    assert F.foot_joints(names) == [3, 4, 5]
+    assert F.foot_joints(names, "LeftFoot, RightAnkle") == [3, 5]
+    with pytest.raises(ValueError, match="^foot-joints: no joint named 'Heel'"):
+        F.foot_joints(names, "Heel")
+    assert F.hips_joint(NAMES, PARENTS, [3, 4]) == 2  # one leg: the knee is their last common joint
+    assert F.hips_joint(["Root", "Hips", "L", "LF", "R", "RF"], [-1, 0, 1, 2, 1, 4], [3, 5]) == 1
+    assert F.legs(PARENTS, [3, 4]) == [(1, 2, 3, [3, 4])]
+
+
+def test_skating_counts_sliding_frame_pairs_near_the_floor():
+    n = 11
+    w = np.zeros((n, 2, 3))
+    w[:, 0, 1] = 0.95  # the hips
+    w[:5, 1, 2] = np.arange(5) * 0.02  # 0.02 m per frame at 50 fps: 1 m/s, on the floor
+    w[5:, 1, 2] = 0.08
+    w[5:, 1, 1] = np.r_[0.0, 0.0, 0.2, 0.2, 0.2, 0.2]  # then still, then up
+    g = F.Ground(w, [1], 0, "Y")
+    assert g.scale == pytest.approx(1.0) and g.floor[0] == pytest.approx(0.0)
+    m = F.skating(w, g, 50.0)
+    assert m["contact_pairs"] == 6  # frames 0..6
+    assert m["ratio"] == pytest.approx(4 / 10)  # the 4 sliding pairs of 10
+    assert m["slide"] == pytest.approx(0.08 / 6)
+
+
+def test_contacts_with_hysteresis_and_a_minimum_length():
+    n = 40
+    w = np.zeros((n, 2, 3))
+    w[:, 0, 1] = 0.95
+    h = np.full(n, 0.3)
+    h[5:15] = 0.0
+    h[15:18] = 0.06  # over the threshold, under 1.5 x: still in contact
+    h[25:27] = 0.0  # too short at 60 fps (0.05 s = 3 frames)
+    w[:, 1, 1] = h
+    w[:, 1, 2] = np.where(np.arange(n) < 10, 0.0, (np.arange(n) - 10) * 0.001)  # slow
+    g = F.Ground(w, [1], 0, "Y")
+    g.floor[:], g.scale = 0.0, 1.0
+    c = F.contacts(w, g, 60.0)[:, 0]
+    assert np.flatnonzero(c).tolist() == list(range(5, 18))
+    assert F.intervals(c, 60.0) == [[round(5 / 60, 6), round(17 / 60, 6)]]
+
+
+def test_contacts_of_the_average_follow_most_takes_along_the_path():
+    n, k = 10, 3
+    i = np.tile(np.arange(n), k)
+    j = i.copy()
+    take = np.repeat(np.arange(k), n)
+    al = Alignment(np.zeros(k), 0.0, take, None, i, j)
+    cs = [np.zeros((n, 1), bool) for _ in range(k)]
+    cs[0][2:8] = cs[1][3:9] = cs[2][0:2] = True
+    got = F.average_contacts(cs, al, [0], [n] * k, n, 60.0)[:, 0]
+    assert np.flatnonzero(got).tolist() == list(range(3, 8))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_two_bone_ik_reaches_the_target_with_the_knee_on_its_side(seed):
+    rng = np.random.default_rng(seed)
+    n = 200
+    q = np.zeros((n, 5, 4))
+    q[..., 0] = 1.0
+    q[:, 0] = rot(rng.normal(size=(n, 3)) / np.sqrt(3), rng.uniform(-0.5, 0.5, n))
+    q[:, 1] = rot([1, 0, 0], rng.uniform(-1.0, 0.2, n))
+    q[:, 2] = rot([1, 0, 0], rng.uniform(0.2, 1.5, n))  # bent forward
+    tr = np.repeat(OFFSETS[None], n, axis=0)
+    w, wq = world(q, tr)
+    hip, knee, ankle = w[:, 1], w[:, 2], w[:, 3]
+    # targets anywhere within reach of the hip
+    direction = rng.normal(size=(n, 3))
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    target = hip + direction * rng.uniform(0.1, LEG * (1 - F.SOFT), n)[:, None]  # within the hard reach
+    normal = F._bend_normals(hip, knee, ankle, quat_to_matrix(wq[:, 1]))
+    thigh, shin, reached = F.two_bone_ik(hip, knee, ankle, target, normal)
+    np.testing.assert_allclose(reached, target, atol=1e-12)
+    # turn the joints as lock_feet does and run the kinematics again
+    from addon.core.rotations import matrix_to_quat, quat_conjugate
+
+    hip_w = quat_multiply(matrix_to_quat(thigh), wq[:, 1])
+    knee_w = quat_multiply(matrix_to_quat(shin), wq[:, 2])
+    q2 = q.copy()
+    q2[:, 1] = quat_multiply(quat_conjugate(wq[:, 0]), hip_w)
+    q2[:, 2] = quat_multiply(quat_conjugate(hip_w), knee_w)
+    w2, _ = world(q2, tr)
+    assert np.abs(w2[:, 3] - target).max() < 1e-6 * LEG
+    np.testing.assert_allclose(np.linalg.norm(w2[:, 2] - w2[:, 1], axis=-1), 0.45, atol=1e-12)
+    # the knee on its side: the plane through hip, knee and ankle turns the least, its normal
+    # keeps its direction (the knee bends forward as it did)
+    assert np.all(np.sum(np.cross(ankle - hip, knee - hip) * normal, axis=-1) > 0)
+    new_n = np.cross(w2[:, 3] - w2[:, 1], w2[:, 2] - w2[:, 1])
+    assert np.all(np.sum(new_n * normal, axis=-1) > 0)
+
+
+def test_locking_plants_the_foot_keeps_its_rotation_and_blends_continuously():
+    q, tr, down = walk(slide=0.15)
+    w0, wq0 = world(q, tr)
+    assert np.linalg.norm(np.diff(w0[20:60, 3], axis=0), axis=-1).min() > 0.002  # it slides
+    contact = down[:, None] & np.array([[True, False]])
+    q2, tr2 = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, root_moves=False)
+    w2, wq2 = world(q2, tr2)
+    spot = w2[20:60, 3]
+    assert np.abs(spot - spot.mean(axis=0)).max() < 1e-6 * LEG  # one target through the interval
+    np.testing.assert_allclose(spot.mean(axis=0), w0[20:60, 3].mean(axis=0), atol=1e-9)
+    # the foot's world rotation kept, the toes riding along, nothing else changed
+    assert np.degrees(quat_angle(wq2[:, 3], wq0[:, 3])).max() < 1e-5  # matrix_to_quat's precision
+    np.testing.assert_allclose(w2[:, 4] - w2[:, 3], w0[:, 4] - w0[:, 3], atol=1e-9)
+    np.testing.assert_allclose(q2[:, [0, 4]], q[:, [0, 4]], atol=1e-12)
+    np.testing.assert_allclose(tr2, tr)  # the hips stay
+    far = np.r_[0:20 - 7, 60 + 7:len(q)]  # beyond the 0.1 s blends nothing moves
+    np.testing.assert_allclose(w2[far], w0[far], atol=1e-9)
+    # the blends are continuous: the ankle steps at most the walk's step plus the smoothstep's
+    # steepest share (1.5 / 6 frames) of its distance to the target; no knee flips
+    step0 = np.linalg.norm(np.diff(w0[:, 3], axis=0), axis=-1).max()
+    gap = np.linalg.norm(w0[:, 3] - spot.mean(axis=0), axis=-1)[[19, 60]].max() + 6 * step0
+    assert np.linalg.norm(np.diff(w2[:, 3], axis=0), axis=-1).max() <= step0 + 1.5 / 6 * gap
+    k2 = F.knee_angles(w2, F.legs(PARENTS, [3, 4]))
+    assert np.degrees(np.abs(np.diff(k2, axis=0))).max() < 10.0 and np.all(k2 < np.pi)
+    weights = F._ramps(down, 6)[0][2]
+    assert weights.max() == 1.0 and np.abs(np.diff(weights)).max() <= 1.5 / 6
+
+
+def test_the_hips_carry_most_of_a_lone_planted_foots_slide():
+    q, tr, down = walk(slide=0.15)
+    contact = down[:, None] & np.array([[True, False]])
+    q2, tr2 = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS)
+    w2, _ = world(q2, tr2)
+    assert np.abs(w2[20:60, 3] - w2[20:60, 3].mean(axis=0)).max() < 1e-6 * LEG
+    q3, _ = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, root_moves=False)
+    turned, alone = quat_angle(q2[:, 2], q[:, 2]), quat_angle(q3[:, 2], q[:, 2])
+    assert turned.mean() < 0.75 * alone.mean()  # the knee turns less than with the hips held
+    np.testing.assert_allclose(tr2[:, 1:], tr[:, 1:])  # only the root moved
+    step = np.linalg.norm(np.diff(tr2[:, 0], axis=0), axis=-1)
+    assert step.max() < 1.5 * np.linalg.norm(np.diff(tr[:, 0], axis=0), axis=-1).max()  # no jumps
+
+
+def test_out_of_reach_the_hips_come_down_smoothly():
+    q, tr, down = walk(slide=0.15, bob=0.06, knee_deg=8.0)  # nearly straight; the hips rise 6 cm
+    contact = down[:, None] & np.array([[True, False]])
+    q2, tr2 = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS)
+    w2, _ = world(q2, tr2)
+    drop = tr[:, 0, 1] - tr2[:, 0, 1]
+    assert drop.max() > 0.01 and drop.min() >= 0
+    assert np.abs(np.diff(drop, 2)).max() < 0.1 * drop.max()  # smooth
+    spot = w2[20:60, 3]
+    assert np.abs(spot - spot.mean(axis=0)).max() < 1e-6 * LEG
+
+
+
+@pytest.fixture(scope="module")
+def walk_sets(tmp_path_factory):
+    from tests.fixtures import realdata
+
+    d = tmp_path_factory.mktemp("walks")
+    return {"walker_30fps": realdata.walker_30fps(d / "w"),
+            "walk100_60fps": realdata.skeleton_100_joints_60fps(d / "h")}
+
+
+def _run(paths, **kw):
+    from pathlib import Path
+
+    from addon.core.bvh import read_bvh
+    from addon.core.options import AverageOptions
+    from addon.core.prepare import average_recordings
+    from addon.core.takes import take_from_bvh
+
+    takes = [take_from_bvh(read_bvh(p), name=Path(p).stem) for p in paths]
+    return average_recordings(takes, AverageOptions(**kw).validated())
+
+
+def _hips_world(prep, quats, positions, joints):
+    t0 = prep.takes[0]
+    local = np.repeat(t0.offsets[None], len(quats), axis=0)
+    if positions is not None:
+        local[:, joints] = positions
+    feet = F.foot_joints(t0.bones)
+    return forward_kinematics(t0.parents, quats, local)[0][:, F.hips_joint(t0.bones, t0.parents, feet)]
+
+
+def _step(p):
+    return np.linalg.norm(np.diff(p, axis=0), axis=-1).max()
+
+
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+@pytest.mark.parametrize("name", ["walker_30fps", "walk100_60fps"])
+def test_on_the_walks_the_root_has_no_steps_and_locking_skates_less(walk_sets, name, backend):
+    prep, res = _run(walk_sets[name], backend=backend, feet="lock")
+    takes = max(_step(_hips_world(prep, t.quats, t.positions[:, prep.position_joints], prep.position_joints))
+                for t in prep.takes)
+    assert _step(_hips_world(prep, res.raw, res.positions_raw, res.position_joints)) <= 1.5 * takes
+    assert _step(_hips_world(prep, res.smoothed, res.positions_smoothed, res.position_joints)) <= 1.2 * takes
+    feet = json.loads(json.dumps(res.to_metrics()))["feet"]
+    assert feet["up"] == "Y" and "LeftFoot" in feet["joints"]
+    ratios = feet["skating_ratio"]
+    assert ratios["average"] <= np.median(list(ratios["takes"].values()))
+    for intervals in feet["contacts"]["takes"].values():
+        for spans in intervals.values():
+            assert all(0 <= s <= e <= (res.frames + 5) / prep.fps for s, e in spans)
