@@ -9,7 +9,7 @@ get their own colour and it is drawn in front (``mark_average``).
 import numpy as np
 
 from ..core import rotations
-from . import action_compat
+from . import action_compat, reduce_keys
 
 
 def rotation_channels(quats, mode):
@@ -87,13 +87,13 @@ def remove_created(obj=None, armature=None, action=None):
                 pass
 
 
-def bake_result(context, first, inputs, result, name=None):
+def bake_result(context, first, inputs, result, name=None, skip=0, keys=None):
     """Create the averaged armature for ``result`` next to ``first`` (the lead take's object).
 
     ``inputs`` is the ``read_actions.Inputs`` the result was computed from: the rotations and
     translations (joint convention, :mod:`read_actions`) are keyed as pose-bone values, from
-    the lead take's first frame, one key every ``scene fps / average fps`` frames so that the
-    average plays at the takes' speed. Returns the new object; selects it, makes it active and
+    the lead take's first frame (after the ``skip`` frames trimmed from it), one key every
+    ``scene fps / average fps`` frames so that the average plays at the takes' speed. Returns the new object; selects it, makes it active and
     sets the scene's frame range to its action.
     """
     import bpy
@@ -125,7 +125,7 @@ def bake_result(context, first, inputs, result, name=None):
         pose, loc = bvh_pose(obj, lead.bones, lead.parents, quats, positions)
         src = inputs.sources[0]
         step = float(scene.render.fps / scene.render.fps_base) / float(result.fps or lead.fps)
-        frames = src.start + step * np.arange(len(quats))
+        frames = src.start + src.step * skip + step * np.arange(len(quats))
         for b, bone in enumerate(lead.bones):
             pb = obj.pose.bones[bone]
             prop, values = rotation_channels(pose[:, b], pb.rotation_mode)
@@ -135,12 +135,13 @@ def bake_result(context, first, inputs, result, name=None):
             pb = obj.pose.bones[lead.bones[j]]
             for i in range(3):
                 write_fcurve(action, obj, pb.path_from_id("location"), i, frames, loc[:, j, i], pb.name)
+        reduce_keys.apply(obj, result, lead, keys)  # Keys: Reduced of the options ``keys``
 
         for o in list(context.selected_objects):
             o.select_set(False)
         obj.select_set(True)
         view_layer.objects.active = obj
-        scene.frame_start = int(np.floor(frames[0]))
+        scene.frame_start = int(np.floor(src.start))  # the lead's first frame, trimmed or not
         scene.frame_end = int(np.ceil(frames[-1] - 1e-6))
         if not (scene.frame_start <= scene.frame_current <= scene.frame_end):
             scene.frame_current = scene.frame_start

@@ -63,34 +63,15 @@ def check_files(paths):
 def auto_scale(data) -> float:
     """0.01 for a skeleton whose hips stand more than 10 units above its feet in the rest pose
     (centimetres: people then stand about 1.8 m tall in Blender's metres), else 1."""
-    from ..core import heading
+    from ..core.keys import centimetres
     from ..core.takes import take_from_bvh
 
-    take = take_from_bvh(data)
-    try:
-        up = heading.up_vector(heading.up_axis(take))
-    except ValueError:  # no hips or legs to tell the up axis from
-        up = heading.up_vector("Y")
-    height = heading.rest_positions(take.parents, take.offsets) @ up
-    hips = next((j for j, n in enumerate(take.bones) if n.lower() in ("hips", "pelvis")), 0)
-    return 0.01 if height[hips] - height.min() > 10.0 else 1.0
+    return 0.01 if centimetres(take_from_bvh(data)) else 1.0
 
 
 def no_other_animation(scene) -> bool:
     """True when no object of ``scene`` is animated (Import Takes may then set its rate)."""
     return not any(getattr(o.animation_data, "action", None) for o in scene.objects)
-
-
-def frame_in_view(context, objects) -> bool:
-    """Frame ``objects`` (selected) in every 3D view of the window; False without one."""
-    window = getattr(context, "window", None)
-    areas = [a for a in (window.screen.areas if window else ()) if a.type == "VIEW_3D"]
-    for area in areas:
-        region = next(r for r in area.regions if r.type == "WINDOW")
-        with context.temp_override(window=window, area=area, region=region,
-                                   selected_objects=list(objects), selected_editable_objects=list(objects)):
-            bpy.ops.view3d.view_selected()
-    return bool(areas)
 
 
 def _remove(objs):
@@ -152,6 +133,7 @@ def import_takes(context, paths, scale=0.0):
         scene.frame_end = max(scene.frame_end, int(np.ceil(last - 1e-6)))
         note = f"keyed at the scene's {fps:g} fps (the scene holds other animation)"
     context.view_layer.update()
+    from .run import frame_in_view
     frame_in_view(context, made)
     return made, [], note
 

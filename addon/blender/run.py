@@ -190,11 +190,13 @@ def write_run_report(context, outcome, report_dir: str) -> Path:
     return Path(page)
 
 
-def finish(context, objects, inputs, computed, started=None, report_dir=None):
-    """Bake the result next to the lead armature, keep its metadata on it (the takes and the
-    paths, the reference), store the figures, write the report."""
-    _prep, result = computed
-    obj = bake.bake_result(context, objects[0], inputs, result)
+def finish(context, objects, inputs, computed, started=None, report_dir=None, options=None):
+    """Bake the result next to the lead armature (keyed as ``options.keys`` says), keep its
+    metadata on it (the takes and the paths, the reference), store the figures, write the report."""
+    prep, result = computed
+    skip = prep.trimmed.get(inputs.takes[0].name, (0, 0))[0]  # the average starts where the lead's kept frames do
+    shown = list(context.selected_objects)  # the takes left out stay selected (their rows stay)
+    obj = bake.bake_result(context, objects[0], inputs, result, skip=skip, keys=options)
     obj[RESULT_TAG] = 1
     names = [t.name for t in inputs.takes]
     outcome = Outcome(obj, result, inputs, warning_kinds(inputs.warnings + result.warnings, names),
@@ -205,7 +207,7 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None):
         outcome.warnings.append(f"no reference for Compare Take: {exc}")
     # the inputs stay selected beside the new armature (which is active), so that the Graph
     # Editor shows the averaged curves together with the takes' curves
-    for o in objects:
+    for o in set(objects) | set(shown):
         o.select_set(True)
     obj.select_set(True)
     context.view_layer.objects.active = obj
@@ -213,12 +215,25 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None):
     # the renders map the paths' resampled frames onto each take's own length
     remember_result(obj, objects, result.paths, [t.n_frames for t in inputs.takes])
     store_figures(context.scene, outcome)
+    frame_in_view(context, list(objects) + [obj])
     if report_dir:
         try:
             outcome.report = write_run_report(context, outcome, report_dir)
         except OSError as exc:
             outcome.warnings.append(f"the report could not be written: {exc}")
     return outcome
+
+
+def frame_in_view(context, objects) -> bool:
+    """Frame ``objects`` (selected) in every 3D view of the window; False without one."""
+    window = getattr(context, "window", None)
+    areas = [a for a in (window.screen.areas if window else ()) if a.type == "VIEW_3D"]
+    for area in areas:
+        region = next(r for r in area.regions if r.type == "WINDOW")
+        with context.temp_override(window=window, area=area, region=region,
+                                   selected_objects=list(objects), selected_editable_objects=list(objects)):
+            bpy.ops.view3d.view_selected()
+    return bool(areas)
 
 
 def read(context, objects):
@@ -241,4 +256,4 @@ def run_average(context, objects=None, options: AverageOptions | None = None, pr
     options = options or AverageOptions()
     arms, inputs = read(context, selected_armatures(context) if objects is None else objects)
     computed = compute(inputs, options, progress, should_stop)
-    return finish(context, arms, inputs, computed, started, report_dir)
+    return finish(context, arms, inputs, computed, started, report_dir, options)
