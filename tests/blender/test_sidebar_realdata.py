@@ -135,3 +135,35 @@ def test_sample_metrics_through_the_sidebar(clean):
     assert new["frame_rate"] == pytest.approx(old.pop("fps"))
     assert outcome.warnings == old.pop("warnings")
     _equal(old, new, "metrics")
+
+
+def _duration(obj, scene):
+    start, end = obj.animation_data.action.frame_range
+    return (end - start) / (scene.render.fps / scene.render.fps_base)
+
+
+def test_mixed_rates_and_a_scene_with_other_animation_play_at_the_recorded_speed(clean, tmp_path):
+    """A scene that holds other animation keeps its rate: the takes are keyed in scene time and
+    read at their own keys; mixed rates are resampled to the highest, as on the command line."""
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    cube.keyframe_insert("location", frame=1)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    files = realdata.multi_rate(tmp_path)  # 30, 60 and 120 fps
+    made, problems, note = import_ui.import_takes(bpy.context, files)
+    assert problems == [] and "keyed at the scene's 24 fps" in note
+    assert scene.render.fps == 24
+    takes = [take_from_bvh(read_bvh(f)) for f in files]
+    for obj, t in zip(made, takes):  # each take lasts as long as recorded, in scene time
+        assert _duration(obj, scene) == pytest.approx((t.n_frames - 1) / t.fps, rel=1e-3)
+    H.select(made, active=made[0])
+    outcome = run.run_average(bpy.context, None, OPTIONS)
+    assert outcome.result.fps == pytest.approx(120.0, rel=1e-4)
+    assert any("to 120 fps" in w for w in outcome.warnings)
+    longest = max((t.n_frames - 1) / t.fps for t in takes)
+    assert _duration(outcome.object, scene) == pytest.approx(longest, rel=0.05)
+    cli = _file_run(files)
+    q, p = np.asarray(outcome.result.output), np.asarray(cli.result.output)
+    sign = np.where(np.sum(q * p, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    assert np.abs(q * sign - p).max() <= 1e-6
