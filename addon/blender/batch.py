@@ -23,7 +23,7 @@ from ..core.options import AverageOptions, RenderOptions
 from ..core.prepare import bone_positions_for_writing
 from ..core.takes import bvh_from_average
 from ..file_run import average_read, read_checked
-from . import bake, reference_store, run
+from . import bake, reduce_keys, reference_store, run
 from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armature
 
 def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
@@ -138,6 +138,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
                 return 2
         name = blender_name(f"{objects[0].name}_average", used)
         average = take_armature(average_data, name)
+        reduce_keys.apply(average, result, prep.takes[0], options)  # Keys: Reduced
         average[reference_store.RESULT_TAG] = 1
         bake.mark_average(average)
         if average.animation_data and average.animation_data.action:

@@ -230,7 +230,7 @@ class ANIM_OT_average_actions(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             outcome = run.finish(context, objects, self._inputs, state.result, state.started,
-                                 self._report_dir)
+                                 self._report_dir, self._opts)
         except Exception as exc:
             self.report({"ERROR"}, f"Average Actions failed: {exc}")
             return {"CANCELLED"}

@@ -145,6 +145,8 @@ def summary_lines(settings) -> list:
     lines = [
         (settings.last_object, "CHECKMARK"),
         (f"{settings.last_takes} takes, {settings.last_frames} frames", "NONE"),
+        *[(f"{action_compat.keyframe_count(o):,} keys kept", "NONE")
+          for o in [bpy.data.objects.get(settings.last_object)] if o is not None],
         (rounds_text(settings.last_iterations, settings.last_converged), "NONE"),
         ("Mean deviation "
          + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),

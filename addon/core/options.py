@@ -294,6 +294,21 @@ class AverageOptions(_Options):
             ("Y", "Y", "Y is up (most BVH files)"),
             ("Z", "Z", "Z is up"),
         ), help="the takes' up axis, for headings", advanced=True)
+    keys: str = setting(
+        "every", label="Keys", choices=(
+            ("every", "Every Frame", "A key on every frame of every channel"),
+            ("reduced", "Reduced", "Few keys per bone (all its channels on the same frames), "
+                                   "Bezier, within Key Angle and Key Distance on every frame"),
+        ), help="how the averaged action is keyed in Blender (BVH output has every frame)")
+    key_error_deg: float = setting(
+        0.5, label="Key Angle", minimum=0.0, exclusive_minimum=True, maximum=90.0, unit="deg",
+        advanced=True, help="reduced keys: the largest angle between a bone's keyed and averaged "
+                            "rotation on any frame")
+    key_error_cm: float = setting(
+        0.5, label="Key Distance", minimum=0.0, exclusive_minimum=True, maximum=1000.0,
+        unit="cm", advanced=True,
+        help="reduced keys: the largest distance between a bone's keyed and averaged location on "
+             "any frame (file units for centimetre skeletons, else metres)")
     fps: float | None = setting(
         None, label="Frame Rate", minimum=0.0, exclusive_minimum=True, maximum=100000.0,
         optional=True, none_label="100", unit="fps", panel=False,
