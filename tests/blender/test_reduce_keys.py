@@ -107,3 +107,23 @@ def test_reduced_quaternion_keys_with_a_moving_root(clean):
     assert deg <= 0.5 and dist <= 0.005, (deg, dist)
     assert action_compat.keyframe_count(reduced) * 5 <= action_compat.keyframe_count(every)
     assert bpy.context.scene.average_actions.has_result
+
+
+def test_the_batch_average_blend_gets_the_same_reduced_curves(clean, tmp_path):
+    from addon.blender import batch
+    from addon.blender.reference_store import RESULT_TAG
+
+    inputs = sorted((ROOT / "sample_bvh").glob("take_0[0-1].bvh"))
+    opts = AverageOptions(iterations=1)
+    for name, o in (("every", opts), ("reduced", opts.replace(keys="reduced"))):
+        assert batch.run_batch(inputs, tmp_path / name, o, quiet=True) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "reduced" / "average.blend"))
+    reduced = next(o for o in bpy.data.objects if RESULT_TAG in o.keys())
+    with bpy.data.libraries.load(str(tmp_path / "every" / "average.blend")) as (src, dst):
+        dst.objects = [reduced.name]
+    every = dst.objects[0]
+    assert action_compat.keyframe_count(reduced) * 5 <= action_compat.keyframe_count(every)
+    from addon.core import bvh, takes
+    bound = 0.5 * keys.units_per_cm(takes.take_from_bvh(bvh.read_bvh(str(inputs[0]))))
+    deg, dist = worst_errors(every, reduced)
+    assert deg <= 0.5 and dist <= bound, (deg, dist, bound)
