@@ -262,6 +262,13 @@ def _props(layout, settings, advanced):
         col.prop(settings, "takes_after_run", text="Takes After")
 
 
+def draw_main(layout, context):
+    settings = context.scene.average_actions
+    draw_inputs(layout, context, settings)
+    draw_run(layout, context, settings)
+    draw_summary(layout, context, settings)
+
+
 class VIEW3D_PT_average_actions(bpy.types.Panel):
     bl_idname = PANEL_ID
     bl_label = "Average Actions"
@@ -270,10 +277,7 @@ class VIEW3D_PT_average_actions(bpy.types.Panel):
     bl_category = CATEGORY
 
     def draw(self, context):
-        settings = context.scene.average_actions
-        draw_inputs(self.layout, context, settings)
-        draw_run(self.layout, context, settings)
-        draw_summary(self.layout, context, settings)
+        draw_main(self.layout, context)
 
 
 class _SubPanel:
@@ -334,68 +338,22 @@ def draw_render(layout, context):
             layout.template_icon(icon_value=preview.icon_id, scale=8.0)
 
 
-class VIEW3D_PT_average_actions_settings(_SubPanel, bpy.types.Panel):
-    bl_idname = "VIEW3D_PT_average_actions_settings"
-    bl_label = "Settings"
-
-    def draw(self, context):
-        draw_settings(self.layout, context)
-
-
-class VIEW3D_PT_average_actions_advanced(_SubPanel, bpy.types.Panel):
-    bl_idname = "VIEW3D_PT_average_actions_advanced"
-    bl_label = "Advanced"
-    bl_options = {"DEFAULT_CLOSED"}
-
-    def draw(self, context):
-        draw_advanced(self.layout, context)
+def _sub_panel(name, label, draw, closed=False):
+    """A sub-panel of the main panel that draws with ``draw(layout, context)``."""
+    return type(f"VIEW3D_PT_average_actions_{name}", (_SubPanel, bpy.types.Panel), {
+        "bl_idname": f"VIEW3D_PT_average_actions_{name}", "bl_label": label,
+        "bl_options": {"DEFAULT_CLOSED"} if closed else set(), "draw_layout": staticmethod(draw),
+        "draw": lambda self, context: draw(self.layout, context)})
 
 
-class VIEW3D_PT_average_actions_report(_SubPanel, bpy.types.Panel):
-    bl_idname = "VIEW3D_PT_average_actions_report"
-    bl_label = "Report"
-
-    def draw(self, context):
-        draw_report(self.layout, context)
-
-
-class VIEW3D_PT_average_actions_compare(_SubPanel, bpy.types.Panel):
-    bl_idname = "VIEW3D_PT_average_actions_compare"
-    bl_label = "Compare"
-
-    def draw(self, context):
-        compare_ui.draw_compare(self.layout, context)
-
-
-class VIEW3D_PT_average_actions_render(_SubPanel, bpy.types.Panel):
-    bl_idname = "VIEW3D_PT_average_actions_render"
-    bl_label = "Render"
-    bl_options = {"DEFAULT_CLOSED"}
-
-    def draw(self, context):
-        draw_render(self.layout, context)
-
-
-# every draw function, for the tests: (panel class, draw(layout, context))
-DRAWS = (
-    (VIEW3D_PT_average_actions, lambda layout, context: VIEW3D_PT_average_actions.draw(
-        _Holder(layout), context)),
-    (VIEW3D_PT_average_actions_settings, draw_settings),
-    (VIEW3D_PT_average_actions_advanced, draw_advanced),
-    (VIEW3D_PT_average_actions_report, draw_report),
-    (VIEW3D_PT_average_actions_compare, compare_ui.draw_compare),
-    (VIEW3D_PT_average_actions_render, draw_render),
-)
-
-
-class _Holder:
-    """Stands for a panel when its ``draw`` is called with another layout."""
-
-    def __init__(self, layout):
-        self.layout = layout
-
-
+VIEW3D_PT_average_actions_settings = _sub_panel("settings", "Settings", draw_settings)
+VIEW3D_PT_average_actions_advanced = _sub_panel("advanced", "Advanced", draw_advanced, closed=True)
+VIEW3D_PT_average_actions_report = _sub_panel("report", "Report", draw_report)
+VIEW3D_PT_average_actions_compare = _sub_panel("compare", "Compare", compare_ui.draw_compare)
+VIEW3D_PT_average_actions_render = _sub_panel("render", "Render", draw_render, closed=True)
 PANELS = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
           VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
           VIEW3D_PT_average_actions_compare, VIEW3D_PT_average_actions_render)
+# every draw function, for the tests: (panel class, draw(layout, context))
+DRAWS = ((VIEW3D_PT_average_actions, draw_main),) + tuple((c, c.draw_layout) for c in PANELS[1:])
 CLASSES = (AVERAGE_UL_takes, *PANELS)
