@@ -280,3 +280,22 @@ def effector_trajectories(scene, arm_obj, frames):
         for e, pb in enumerate(leaves):
             out[i, e] = tuple(mw @ pb.tail)
     return [pb.name for pb in leaves], out
+
+
+def figure_motion(scene, cast, frames, samples: int = 60):
+    """What the framing needs of the average over ``frames``: ``(root, lo, hi, picked)``:
+    the world head ``(F, 3)`` of the bone its figure hangs from at every frame, and the
+    figure's boxes ``(S, 3)`` at the ``picked`` indices into ``frames`` (at most about
+    ``samples``)."""
+    arm = cast.average.armature
+    hidden = figure.hidden_of(cast.average.figure)
+    name = body_root(arm, hidden)
+    picked = sorted({*range(0, len(frames), max(1, len(frames) // samples)), len(frames) - 1})
+    lo, hi = stage.boxes(scene, cast.average.figure, [frames[i] for i in picked])
+    root = np.zeros((len(frames), 3))
+    if name is not None:
+        pb = arm.pose.bones[name]
+        for i, f in enumerate(frames):
+            scene.frame_set(int(f))
+            root[i] = tuple(arm.matrix_world @ pb.head)
+    return root, lo, hi, picked

@@ -129,7 +129,7 @@ def run(job: dict, progress) -> dict:
     frames_all = list(range(f0, f1 + 1))
     fps = scene.render.fps / scene.render.fps_base
     names, traj = actors.effector_trajectories(scene, avg, frames_all)
-    root, box_lo, box_hi, picked = stage.figure_motion(scene, cast, frames_all)
+    root, box_lo, box_hi, picked = actors.figure_motion(scene, cast, frames_all)
     height = float(np.median(box_hi[:, 2] - box_lo[:, 2]))
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2], height)
     if job.get("frames"):

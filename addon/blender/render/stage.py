@@ -151,26 +151,6 @@ def boxes(scene, obj, frames):
     return np.array(lo).reshape(-1, 3), np.array(hi).reshape(-1, 3)
 
 
-def figure_motion(scene, cast, frames, samples: int = 60):
-    """What the framing needs of the average over ``frames``: ``(root, lo, hi, picked)``:
-    the world head ``(F, 3)`` of the bone its figure hangs from at every frame, and the
-    figure's boxes ``(S, 3)`` at the ``picked`` indices into ``frames`` (at most about
-    ``samples``)."""
-    from . import actors, figure
-    arm = cast.average.armature
-    hidden = figure.hidden_of(cast.average.figure)
-    name = actors.body_root(arm, hidden)
-    picked = sorted({*range(0, len(frames), max(1, len(frames) // samples)), len(frames) - 1})
-    lo, hi = boxes(scene, cast.average.figure, [frames[i] for i in picked])
-    root = np.zeros((len(frames), 3))
-    if name is not None:
-        pb = arm.pose.bones[name]
-        for i, f in enumerate(frames):
-            scene.frame_set(int(f))
-            root[i] = tuple(arm.matrix_world @ pb.head)
-    return root, lo, hi, picked
-
-
 def follow_distance(cam_data, aspect, lo, hi, track, to_camera_list) -> float:
     """The follow camera's distance: the figure (boxes ``lo``/``hi`` ``(S, 3)`` around the
     ``track`` ``(S, 3)``) at about two thirds of the picture's height, and whole from every

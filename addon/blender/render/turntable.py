@@ -97,7 +97,7 @@ def run(job: dict, progress) -> dict:
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 14.0))
     views = [stage.view_direction(a, el) for a in np.linspace(0.0, 360.0, 24, endpoint=False)]
-    root, box_lo, box_hi, picked = stage.figure_motion(scene, cast, all_frames)
+    root, box_lo, box_hi, picked = actors.figure_motion(scene, cast, all_frames)
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2],
                                   float(np.median(box_hi[:, 2] - box_lo[:, 2])))
     center = (lo + hi) / 2
