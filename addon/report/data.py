@@ -72,6 +72,7 @@ class ReportData:
     warnings: tuple = ()  # the run's warnings (pose frames, rates, headings, outlier takes, ...)
     outliers: tuple = ()  # indices of takes far from the others
     groups: tuple = ()  # (body part, [bone indices]) in groups.GROUPS order, every bone once
+    feet: dict | None = None  # metrics.json "feet": contacts and skating (None: not measured)
 
     @property
     def K(self) -> int:
@@ -151,6 +152,7 @@ class ReportData:
             warnings=tuple(str(w) for w in result.warnings),
             outliers=tuple(int(k) for k in result.outlier_takes),
             groups=tuple(group_bones(bones, result.parents)),
+            feet=m.get("feet"),
         )
 
     @property

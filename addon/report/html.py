@@ -30,6 +30,7 @@ from .format import fmt_e3  # noqa: F401  (the distance rule, named here since v
 from .page import document, guarded
 from .sections.convergence import convergence, times_table
 from .sections.euler import MAX_PLOT_POINTS, euler_section  # noqa: F401
+from .sections.feet import feet
 from .sections.heatmap import heatmap
 from .sections.images import IMAGE_INLINE_MAX, images as image_gallery  # noqa: F401
 from .sections.spread import spread
@@ -65,6 +66,7 @@ def _page(d: ReportData, images, title, out_dir: Path) -> str:
         parts.append(guarded(whole_body, d))
     parts += [
         guarded(spread, d),
+        guarded(feet, d),
         guarded(image_gallery, out_dir, images),
         guarded(euler_section, d),
     ]

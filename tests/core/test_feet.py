@@ -246,3 +246,20 @@ def test_on_the_walks_the_root_has_no_steps_and_locking_skates_less(walk_sets, n
     for intervals in feet["contacts"]["takes"].values():
         for spans in intervals.values():
             assert all(0 <= s <= e <= (res.frames + 5) / prep.fps for s, e in spans)
+
+
+def test_the_report_draws_the_contact_timeline(walk_sets):
+    from addon.report.data import ReportData
+    from addon.report.sections.feet import feet
+
+    _prep, res = _run(walk_sets["walker_30fps"], feet="lock")
+    d = ReportData.from_result(res)
+    html = feet(d)
+    assert html.startswith('<section id="feet">') and "Skating ratio" in html
+    drawn = html.count("<rect ")
+    c = res.feet["contacts"]
+    want = sum(len(iv) for foot in res.feet["joints"] for iv in
+               [*(c["takes"][t][foot] for t in res.take_names), c["average"][foot], c["locked"][foot]])
+    assert drawn == want > 0
+    res.feet = None
+    assert feet(ReportData.from_result(res)) == ""

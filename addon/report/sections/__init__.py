@@ -9,6 +9,7 @@ its HTML (a ``<section>``, or a part of one).
 ``convergence``           DTW cost per DBA iteration, time per stage
 ``whole_body``            whole-body mode: distance per take
 ``spread``                the spread around the average in degrees, bones by frames
+``feet``                  contact timeline (takes, average, locked) and skating figures
 ``euler``                 the paper's Figs. 2-7: Euler angles per bone
 ``images``                key frames (renders)
 ========================  ==============================================================
