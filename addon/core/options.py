@@ -256,14 +256,14 @@ class AverageOptions(_Options):
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
     translation_timing: str = setting(
-        "time-map", label="Translation Timing", advanced=True, choices=(
+        "time-map", label="Path Timing", advanced=True, choices=(
             ("time-map", "Time Map", "Every take's locations sampled along a smooth, non-decreasing "
                                      "time map from its warping path: a path without steps"),
             ("aligned-frames", "Aligned Frames", "The mean of the take frames aligned to each frame "
                                                  "(as the rotations; steps where a take lingers)"),
         ), help="how the joints' locations are averaged over the takes")
     feet: str = setting(
-        "off", label="Keep Feet Planted", choices=(
+        "off", label="Plant Feet", choices=(
             ("lock", "Lock", "Feet in contact stay on one spot: the legs solved by two-bone IK, "
                              "the hips lowered where a leg is short"),
             ("off", "Off", "The feet as averaged"),
