@@ -14,7 +14,7 @@ every variant with the same settings and the same code, into a fresh OUT. Then, 
 averaging and of writing its output set, and their ratio.
 
 Usage:  python benchmarks/bench_dataset.py [--karate DIR] [--groups 200] [--takes 3]
-            [--frames 60] [--skip-sequential] [--only karate|synthetic] [--json OUT.json]
+            [--frames 60] [--sequential-groups N] [--only karate|synthetic] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -61,18 +61,19 @@ def cli(*args) -> float:
     return time.perf_counter() - t
 
 
-def variants(root: Path, work: Path, sequential: bool) -> dict:
+def variants(root: Path, work: Path, sequential: int) -> dict:
+    """The wall times; (a) over the first ``sequential`` groups only (0: none), scaled to all."""
     from addon.dataset import find_groups
 
     groups, _ = find_groups([root], work)
     cli(*groups[0].files, "-o", work / "warm-up")  # the compiled kernels cached, not timed
-    wall = {}
-    if sequential:
+    wall, measured = {}, min(sequential, len(groups))
+    if measured:
         t = time.perf_counter()
-        for g in groups:
+        for g in groups[:measured]:
             cli(*g.files, "-o", work / "a" / g.name)
-        wall["a"] = time.perf_counter() - t
-        print(f"  (a) {wall['a']:.1f} s", flush=True)
+        wall["a"] = (time.perf_counter() - t) * len(groups) / measured
+        print(f"  (a) {wall['a']:.1f} s ({measured} groups measured)", flush=True)
     for v, extra in (("b", ["--workers", "1"]), ("c", []),
                      ("d", ["--scheduler", "local", "--workers", "2"])):
         if v == "d" and importlib.util.find_spec("distributed") is None:
@@ -81,8 +82,9 @@ def variants(root: Path, work: Path, sequential: bool) -> dict:
         wall[v] = cli("dataset", root, "-o", work / v, *extra)
         print(f"  ({v}) {wall[v]:.1f} s", flush=True)
     same = all(_metrics(work / v, g.name) == _metrics(work / "b", g.name)
-               for v in wall for g in groups)
-    return {"groups": len(groups), "wall": wall, "same_metrics": same, **per_group(groups)}
+               for v in wall for g in (groups[:measured] if v == "a" else groups))
+    return {"groups": len(groups), "sequential_groups": measured, "wall": wall, "same_metrics": same,
+            **per_group(groups)}
 
 
 def _metrics(out: Path, name: str) -> dict:
@@ -117,6 +119,8 @@ def table(name: str, r: dict) -> str:
     def cell(v):
         if v not in w:
             return "-"
+        if v == "a" and r["sequential_groups"] < r["groups"]:
+            return f"{w[v]:.1f} s (the first {r['sequential_groups']} groups x {r['groups'] / r['sequential_groups']:g})"
         return f"{w[v]:.1f} s" + (f" ({w[v] / a:.2f} x a)" if a and v != "a" else "")
     ratio_dc = f"{w['d'] / w['c']:.2f}" if "d" in w else "-"
     return (f"| {name} | {r['groups']} | {cell('a')} | {cell('b')} | {cell('c')} | {cell('d')} | "
@@ -132,7 +136,8 @@ def main(argv=None) -> int:
     p.add_argument("--groups", type=int, default=200, help="synthetic groups (default 200)")
     p.add_argument("--takes", type=int, default=3, help="takes of a synthetic group (default 3)")
     p.add_argument("--frames", type=int, default=60, help="frames of a synthetic take (default 60)")
-    p.add_argument("--skip-sequential", action="store_true", help="leave out (a)")
+    p.add_argument("--sequential-groups", type=int, default=None, metavar="N",
+                   help="(a) over the first N groups only, scaled to all (0: leave (a) out; default all)")
     p.add_argument("--only", choices=("karate", "synthetic"), help="one of the two datasets")
     p.add_argument("--json", help="write the results here too")
     args = p.parse_args(argv)
@@ -140,6 +145,7 @@ def main(argv=None) -> int:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     results = {}
+    seq = 1 << 30 if args.sequential_groups is None else args.sequential_groups
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as tmp:
         tmp = Path(tmp)
         karate = Path(args.karate)
@@ -147,7 +153,7 @@ def main(argv=None) -> int:
             pass
         elif karate.is_dir():
             print(f"karate: {karate} ...", flush=True)
-            results["karate (24 x 10 takes)"] = variants(karate, tmp / "karate", not args.skip_sequential)
+            results["karate (24 x 10 takes)"] = variants(karate, tmp / "karate", seq)
             print(table("karate (24 x 10 takes)", results["karate (24 x 10 takes)"]), flush=True)
         else:
             print(f"karate takes not found at {karate}: that row is left out")
@@ -155,7 +161,7 @@ def main(argv=None) -> int:
         if args.only != "karate":
             print(f"{name} ...", flush=True)
             root = synthetic(tmp / "synthetic-data", args.groups, args.takes, args.frames)
-            results[name] = variants(root, tmp / "synthetic", not args.skip_sequential)
+            results[name] = variants(root, tmp / "synthetic", seq)
     print("\n| dataset | groups | (a) one process per group | (b) dataset, 1 worker | "
           "(c) dataset, default workers | (d) LocalCluster, 2 workers | d / c | averaging s/group | "
           "outputs s/group | outputs / averaging | same metrics.json |")
