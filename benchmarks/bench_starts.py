@@ -52,7 +52,9 @@ def main():
     ap.add_argument("--iterations", type=int, default=100, help="rounds of every run (default: 100)")
     ap.add_argument("--starts", type=int, default=3, help="starts of the several-starts variant (default: 3)")
     ap.add_argument("--budget", type=float, default=3.0, help="work budget of the automatic starts (default: 3)")
+    ap.add_argument("--only", default=",".join(SCHEDULES), help=f"these variants (default: {','.join(SCHEDULES)})")
     args = ap.parse_args()
+    chosen = [s for s in SCHEDULES if s in args.only.split(",")]
     if not DATA.is_dir():
         raise SystemExit(f"no karate takes in {DATA} (set AVERAGE_ACTIONS_DATA)")
     warnings.simplefilter("ignore")
@@ -60,7 +62,7 @@ def main():
               for p in sorted(DATA.iterdir()) if p.is_dir() for a in sorted(p.iterdir()) if a.is_dir()]
     groups = groups[: args.groups or None]
     print(f"Machine: {os.cpu_count()} cores, numpy {np.__version__}; ratios to tslearn in the same run")
-    print(f"{'group':32s} " + " ".join(f"{s[:6]:>6s} mean/max" for s in SCHEDULES) + "  seconds")
+    print(f"{'group':32s} " + " ".join(f"{s[:6]:>6s} mean/max" for s in chosen) + "  seconds")
     worst = {s: [] for s in SCHEDULES}
     means = {s: [] for s in SCHEDULES}
     seconds = {s: 0.0 for s in SCHEDULES}
@@ -71,23 +73,23 @@ def main():
         takes = [take_from_bvh(read_bvh(f), name=f.name) for f in files]
         q = [t.quats for t in takes]
         res, secs = {}, {}
-        for s in SCHEDULES:
+        for s in chosen:
             t0 = time.perf_counter()
             res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first",
                                    levels=1, settle=False, **variants[s])
             secs[s] = time.perf_counter() - t0
             seconds[s] += secs[s]
-        theirs = tslearn_per_bone(res["plain"].resampled, args.iterations)
+        theirs = tslearn_per_bone(res[chosen[0]].resampled, args.iterations)
         cells = []
-        for s in SCHEDULES:
+        for s in chosen:
             ratio = res[s].bone_mean / theirs
             worst[s].append(ratio.max())
             means[s].append(ratio.mean())
             cells.append(f"{ratio.mean():6.3f}/{ratio.max():5.3f}")
-        print(f"{name:32s} " + "   ".join(cells) + "  " + " ".join(f"{secs[s]:.1f}" for s in SCHEDULES),
+        print(f"{name:32s} " + "   ".join(cells) + "  " + " ".join(f"{secs[s]:.1f}" for s in chosen),
               flush=True)
     print()
-    for s in SCHEDULES:
+    for s in chosen:
         w = np.array(worst[s])
         print(f"{s:15s} mean ratio {np.mean(means[s]):.4f}; worst bone over all groups {w.max():.4f}; "
               f"groups with a bone > 0.5 % worse than tslearn: {int((w > 1.005).sum())} of {len(w)}; "

@@ -35,7 +35,9 @@ from .timebase import slerp
 COARSE_FRACTIONS = (1 / 7, 1 / 14, 1 / 28)
 COARSE_SHARE = 0.15
 COARSE_MAX_WINDOW = 100
-MIN_LEVEL_FRAMES = 16  # a coarse level keeps at least this many frames (shorter takes: fewer levels)
+# a coarse level keeps at least this many frames: takes of a few hundred frames (the karate
+# takes at 100 Hz) run at full length only, where coarse levels were not better (PERFORMANCE.md)
+MIN_LEVEL_FRAMES = 128
 AUTO_STARTS = 10  # the most starts --budget (automatic starts) tries
 _EMPTY = np.zeros(0, dtype=np.intp)
 
@@ -544,7 +546,7 @@ def dba(
     converged = False
     stop_reason = "iterations"
     done = 0
-    settle = bool(opts.settle) and mode == "per-bone"
+    settle = bool(opts.settle) and mode == "per-bone" and tolerance > 0  # tolerance 0: every round
     settled = np.zeros(takes.shape[2], dtype=bool)  # bones that keep their average and alignment
     for window, n_iter in stages:
         if n_iter <= 0:

@@ -179,7 +179,7 @@ class AverageOptions(_Options):
     def paper(cls, **changes) -> "AverageOptions":
         return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
                    align_heading=False, translation_timing="aligned-frames",
-                   feet="off").replace(**changes)
+                   feet="off", levels=1, settle=False, budget=0.0).replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -246,11 +246,12 @@ class AverageOptions(_Options):
              "first run's work (aligned frame pairs, so the result never depends on the machine); "
              "every bone keeps the closest fit (0: off)")
     levels: int = setting(
-        1, label="Levels", minimum=1, maximum=4, advanced=True,
-        help="first rounds on the takes shortened to 1/2, 1/4, ... of their frames, the average "
-             "carried up to the next level, the last rounds at full length (1: full length only)")
+        3, label="Levels", minimum=1, maximum=4, advanced=True,
+        help="first rounds on the takes shortened to 1/4 and 1/2 of their frames (each level at "
+             "least 128 frames, so only long takes have them), the average carried up, the last "
+             "rounds at full length (1: full length only)")
     settle: bool = setting(
-        False, label="Settled Bones Stop", advanced=True,
+        True, label="Settled Bones Stop", advanced=True,
         help="a bone whose own fit improves by less than Stop Below keeps its average while the "
              "others go on (per-bone mode)")
     root_translation: bool = setting(

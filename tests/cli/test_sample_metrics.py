@@ -3,7 +3,10 @@
 The copy was made by version 1 of the command line before the options model and the run
 pipeline were restructured; timings and input paths aside, every value must be equal (floats to
 1e-9 relative: the alignment backends agree to about 1e-13). Settings may gain keys, never
-change one.
+change one. The run uses ``--no-settle``: by default a bone whose own cost improves by less than
+the tolerance stops (docs/PERFORMANCE.md), which on these takes stops one bone two rounds early
+and moves the last two costs by 1.7e-7 (3.870920222 instead of 3.870920054); the stored numbers
+are those of every bone running every round. (Levels do not apply: 245 frames are too short.)
 """
 import json
 import subprocess
@@ -39,7 +42,7 @@ def test_sample_metrics_equal_version_1(tmp_path):
     out = tmp_path / "out"
     takes = sorted(str(p) for p in (REPO / "sample_bvh").glob("take_*.bvh"))
     proc = subprocess.run([sys.executable, "-m", "addon.cli", *takes, "-o", str(out), "--quiet",
-                           "--runner", "numpy"], cwd=REPO, capture_output=True, text=True, timeout=600)
+                           "--runner", "numpy", "--no-settle"], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     new = json.loads((out / "metrics.json").read_text())
     old = json.loads(STORED.read_text())

@@ -12,15 +12,16 @@ from tests.core.test_dba import from_rotvec, warped_takes
 from tests.data_paths import require
 
 STATUS = D.backend_status()
-PLAIN = dict(schedule="plain", tolerance=0.0, iterations=60)
+PLAIN = dict(schedule="plain", tolerance=0.0, iterations=60, levels=1, settle=False)
+EXACT = dict(PLAIN, tolerance=1e-12)  # stops at a fixed point; bones settle at theirs
 
 
-def fast_takes(seed, n=80, n_takes=5, n_bones=3):
+def fast_takes(seed, n=520, n_takes=4, n_bones=2):
     """Takes of a fast motion with little noise and no warping: every alignment is the
     diagonal, so DBA from any nearby start reaches the one fixed point, the frames' mean."""
     rng = np.random.default_rng(seed)
     u = np.linspace(0, 1, n)
-    rv = rng.uniform(0.8, 1.2, (n_bones, 3)) * np.sin(4 * np.pi * u[:, None, None] + rng.uniform(0, 6, (n_bones, 3)))
+    rv = rng.uniform(0.8, 1.2, (n_bones, 3)) * np.sin(16 * np.pi * u[:, None, None] + rng.uniform(0, 6, (n_bones, 3)))
     return np.stack([from_rotvec(rv + rng.normal(scale=0.002, size=rv.shape)) for _ in range(n_takes)])
 
 
@@ -34,22 +35,24 @@ def engines():
 @pytest.mark.parametrize("seed", range(3))
 def test_levels_and_settled_bones_reach_the_plain_fixed_point(seed):
     takes = fast_takes(seed)
-    plain = DBA.dba(takes, **PLAIN)
+    plain = DBA.dba(takes, **EXACT)
     assert plain.stop_reason == "unchanged"
     np.testing.assert_allclose(plain.average, markley_mean(takes, axis=0, reference=plain.average), atol=1e-12)
     for kw in (dict(levels=3), dict(settle=True), dict(levels=3, settle=True)):
-        res = DBA.dba(takes, **PLAIN, **kw)
+        res = DBA.dba(takes, **dict(EXACT, **kw))
         assert res.stop_reason == "unchanged", kw
         np.testing.assert_array_equal(res.average, plain.average)
-    assert DBA.dba(takes, **PLAIN, levels=3).levels == [(4, 2), (2, 2)]
+    assert DBA.dba(takes, **dict(EXACT, levels=3)).levels == [(4, 2), (2, 2)]
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_settled_bones_give_the_plain_average_when_it_reaches_its_fixed_point(seed):
+    # with tolerance 0 nothing settles (every round runs); just above, bones settle at their own
+    # fixed points
     takes = warped_takes(seed, n_takes=6, lengths=(70, 90), noise_deg=0.5)
-    plain = DBA.dba(takes, **PLAIN)
+    plain = DBA.dba(takes, **EXACT)
     assert plain.stop_reason == "unchanged"
-    res = DBA.dba(takes, **PLAIN, settle=True)
+    res = DBA.dba(takes, **dict(EXACT, settle=True))
     np.testing.assert_array_equal(res.average, plain.average)
     assert res.cost_history == plain.cost_history  # the history is every bone's total
 
@@ -59,11 +62,11 @@ def test_settled_bones_keep_their_average_and_the_history_stays_the_total():
     # bone 0 holds still (noise only): it settles while the others still improve
     rng = np.random.default_rng(0)
     takes[:, :, 0] = from_rotvec(rng.normal(scale=0.01, size=takes.shape[:2] + (3,)))
-    opts = dict(schedule="plain", tolerance=0.025, iterations=30)  # bone 0 improves 2.2 % in round 2
+    opts = dict(PLAIN, tolerance=0.025, iterations=30)  # bone 0 improves 2.2 % in round 2
     plain = DBA.dba(takes, **opts)
-    res = DBA.dba(takes, **opts, settle=True)
+    res = DBA.dba(takes, **dict(opts, settle=True))
     assert res.iterations >= 3
-    same_rounds = DBA.dba(takes, schedule="plain", tolerance=0.0, iterations=res.iterations)
+    same_rounds = DBA.dba(takes, **dict(PLAIN, iterations=res.iterations))
     assert res.cells < same_rounds.cells  # bone 0 was not aligned again
     assert res.cost_history[:2] == plain.cost_history[:2]
     # the returned average's total over every bone and take is the least of the history
@@ -71,12 +74,12 @@ def test_settled_bones_keep_their_average_and_the_history_stays_the_total():
 
 
 def test_the_full_length_cost_after_the_last_level_is_no_higher_than_after_the_one_before():
-    takes = warped_takes(5, n_takes=6, lengths=(90, 100), noise_deg=1.0)
-    opts = dict(schedule="plain", tolerance=1e-5, iterations=50)
-    res = DBA.dba(takes, **opts, levels=3)
+    takes = warped_takes(5, n_takes=4, n_bones=2, lengths=(520, 530), noise_deg=1.0)
+    opts = dict(PLAIN, tolerance=1e-5, iterations=50)
+    res = DBA.dba(takes, **dict(opts, levels=3))
     assert [f for f, _ in res.levels] == [4, 2]
     # the level before the last: the same two coarse levels, its average carried to full length
-    half = DBA.dba(takes[:, ::2], **opts, levels=2, initial_average=takes[res.initial_take][::2])
+    half = DBA.dba(takes[:, ::2], **dict(opts, levels=2), initial_average=takes[res.initial_take][::2])
     carried = DBA.carry_up(half.average, takes.shape[1], 2)
     before = DBA.align(carried, takes).total
     assert res.cost_history[0] == pytest.approx(before, rel=1e-12)
@@ -88,15 +91,17 @@ def test_carry_up_interpolates_between_the_coarse_frames():
     up = DBA.carry_up(takes[::2], takes.shape[0], 2)
     assert up.shape == takes.shape
     np.testing.assert_allclose(np.abs(np.sum(up[::2] * takes[::2], axis=-1)), 1.0, atol=1e-12)
-    assert DBA.level_factors(3, 100) == [4, 2]
-    assert DBA.level_factors(4, 100) == [4, 2]  # 1/8 would keep 13 frames: too few
-    assert DBA.level_factors(1, 100) == []
+    assert DBA.level_factors(3, 600) == [4, 2]
+    assert DBA.level_factors(4, 600) == [4, 2]  # 1/8 would keep 75 frames: too few
+    assert DBA.level_factors(4, 1100) == [8, 4, 2]
+    assert DBA.level_factors(3, 250) == []  # short takes: full length only
+    assert DBA.level_factors(1, 1100) == []
 
 
 def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
     takes = warped_takes(2, n_takes=6, lengths=(60, 70), noise_deg=2.0)
     first = DBA.dba(takes, **PLAIN)
-    auto = DBA.dba(takes, **PLAIN, budget=3.0)
+    auto = DBA.dba(takes, **dict(PLAIN, budget=3.0))
     assert first.cells < auto.cells <= 4.0 * first.cells
     assert auto.iterations > first.iterations  # further runs were made
     cost = lambda r: DBA.align(r.average, takes).cost.sum(axis=0)  # noqa: E731
@@ -105,7 +110,7 @@ def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
 
 def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count():
     takes = warped_takes(4, n_takes=6, lengths=(50, 60), noise_deg=2.0)
-    results = [DBA.dba(takes, **PLAIN, budget=2.0, engine=e) for e in engines()]
+    results = [DBA.dba(takes, **dict(PLAIN, budget=2.0), engine=e) for e in engines()]
     if len(results) == 1:
         require("NUMBA", False, f"numba does not import here: {STATUS['reason']}")
     for r in results[1:]:
