@@ -51,10 +51,10 @@ def fresh_scene(scene_blend):
 
 @pytest.fixture(scope="session")
 def kick_render(scene_blend, tmp_path_factory):
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = scene_blend
     out = tmp_path_factory.mktemp("kick_out")
-    result = api.render(out, kinds=("kick-frames",), resolution=RES, engine="WORKBENCH",
+    result = runner.render(out, kinds=("kick-frames",), resolution=RES, engine="WORKBENCH",
                         average_obj=names[0], take_objs=names[1:], blend_path=blend)
     return out, result
 
@@ -62,12 +62,12 @@ def kick_render(scene_blend, tmp_path_factory):
 @pytest.fixture(scope="session")
 def turntable_render(scene_blend, tmp_path_factory):
     import render_scenes as scenes
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = scene_blend
     out = tmp_path_factory.mktemp("turntable_out")
     step = max(1, n // 20)
     paths = [scenes.identity_path(n), scenes.uniform_path(n, n)]
-    result = api.render(out, kinds=("turntable",), resolution=(96, 72), engine="WORKBENCH",
+    result = runner.render(out, kinds=("turntable",), resolution=(96, 72), engine="WORKBENCH",
                         average_obj=names[0], take_objs=names[1:], paths=paths,
                         blend_path=blend, frame_step=step)
     return out, result, step
@@ -81,14 +81,14 @@ def walk_render(request, need_bpy, tmp_path_factory):
     """Two takes of a walk fixture (the first one as the average), kick frames and a
     turntable of 6 or 7 frames rendered once at 160x120: ``(set name, fps, result)``."""
     import render_scenes as scenes
-    from addon.blender.render import api
+    from addon.blender.render import runner
     tmp = tmp_path_factory.mktemp(request.param)
     files = scenes.walk_files(request.param, tmp / "bvh", n=2)
     objs = scenes.import_takes(files, scene_fps=True)
     f0, f1 = objs[0].animation_data.action.frame_range
     blend = scenes.save(tmp / "scene.blend")
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
-    result = api.render(tmp, kinds=("kick-frames", "turntable"), resolution=RES,
+    result = runner.render(tmp, kinds=("kick-frames", "turntable"), resolution=RES,
                         average_obj=objs[0].name, take_objs=[objs[1].name], blend_path=blend,
                         frame_step=max(1, int(f1 - f0 + 1) // 6), mp4=False)
     return request.param, fps, result

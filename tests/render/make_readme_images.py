@@ -14,7 +14,7 @@ import bpy  # noqa: E402
 
 import render_scenes as scenes  # noqa: E402
 from addon.core import average_takes, bvh, takes as core_takes  # noqa: E402
-from addon.blender.render import api  # noqa: E402
+from addon.blender.render import runner  # noqa: E402
 
 
 def main(out, n_takes=4):
@@ -34,14 +34,14 @@ def main(out, n_takes=4):
     common = dict(average_obj=avg, take_objs=takes, paths=res.paths,
                   take_lengths=res.take_lengths, blend_path=blend,
                   progress=lambda f, label: print(f"{f:5.0%} {label}", flush=True))
-    r = api.render(out, kinds="kick-frames", resolution=(480, 360), **common)
+    r = runner.render(out, kinds="kick-frames", resolution=(480, 360), **common)
     print(r["kick-frames"]["contact_sheet"])
     peak = r["kick-frames"]["picks"]["highest_frame"]
     step = 4
-    r = api.render(out, kinds="turntable", resolution=(640, 360), frame_step=step, **common)
+    r = runner.render(out, kinds="turntable", resolution=(640, 360), frame_step=step, **common)
     files = r["turntable"]["files"]
     print(files[min(len(files) - 1, (peak - 1) // step)], r["turntable"]["mp4"])
-    r = api.render(out / "row", kinds="turntable", resolution=(800, 360), layout="row",
+    r = runner.render(out / "row", kinds="turntable", resolution=(800, 360), layout="row",
                    frame_step=peak - 1, mp4=False, **common)
     print(r["turntable"]["files"][1])
 

@@ -5,21 +5,21 @@ import time
 
 import pytest
 
-from addon.blender.render import api, runner
+from addon.blender.render import runner
 from addon.blender.render.runner import RenderError
 
 
 def test_unknown_engine_name_is_refused(scene_blend, tmp_path):
     blend, names, _ = scene_blend
     with pytest.raises(RenderError, match="unknown render engine 'FOO'"):
-        api.render(tmp_path, kinds="kick-frames", engine="FOO", average_obj=names[0],
+        runner.render(tmp_path, kinds="kick-frames", engine="FOO", average_obj=names[0],
                    blend_path=blend)
 
 
 def test_engine_that_cannot_start_fails_with_its_name_and_stderr(scene_blend, tmp_path):
     blend, names, _ = scene_blend
     with pytest.raises(RenderError) as err:
-        api.render(tmp_path, kinds="kick-frames", engine="BLENDER_NOPE", frames=[1],
+        runner.render(tmp_path, kinds="kick-frames", engine="BLENDER_NOPE", frames=[1],
                    resolution=(32, 24), average_obj=names[0], blend_path=blend)
     msg = str(err.value)
     assert "engine BLENDER_NOPE" in msg and "exited with code" in msg
@@ -30,7 +30,7 @@ def test_engine_that_cannot_start_fails_with_its_name_and_stderr(scene_blend, tm
 
 def test_killed_child_is_reported(scene_blend, tmp_path):
     blend, names, _ = scene_blend
-    child = api.start_render(tmp_path, kinds="turntable", engine="WORKBENCH",
+    child = runner.start_render(tmp_path, kinds="turntable", engine="WORKBENCH",
                              resolution=(32, 24), average_obj=names[0], blend_path=blend)
     time.sleep(1.0)
     os.kill(child.proc.pid, signal.SIGKILL)
@@ -41,7 +41,7 @@ def test_killed_child_is_reported(scene_blend, tmp_path):
 
 def test_cancel_stops_the_child(scene_blend, tmp_path):
     blend, names, _ = scene_blend
-    child = api.start_render(tmp_path, kinds="turntable", resolution=(32, 24),
+    child = runner.start_render(tmp_path, kinds="turntable", resolution=(32, 24),
                              average_obj=names[0], blend_path=blend)
     child.cancel()
     assert child.proc.poll() is not None
@@ -51,23 +51,23 @@ def test_cancel_stops_the_child(scene_blend, tmp_path):
 
 def test_missing_blend_file(tmp_path):
     with pytest.raises(RenderError, match="no such .blend"):
-        runner.render_in_child(tmp_path / "nope.blend", tmp_path, {"kinds": ["kick-frames"]})
+        runner.ChildRender(tmp_path / "nope.blend", tmp_path, {"kinds": ["kick-frames"]}).start()
 
 
 def test_bad_options(scene_blend, tmp_path):
     blend, names, _ = scene_blend
     with pytest.raises(RenderError, match="kind"):
-        api.render(tmp_path, kinds="poster", average_obj=names[0], blend_path=blend)
+        runner.render(tmp_path, kinds="poster", average_obj=names[0], blend_path=blend)
     with pytest.raises(RenderError, match="layout"):
-        api.render(tmp_path, layout="grid", average_obj=names[0], blend_path=blend)
+        runner.render(tmp_path, layout="grid", average_obj=names[0], blend_path=blend)
     with pytest.raises(RenderError, match="framing must be one of auto, follow, path, fixed"):
-        api.render(tmp_path, framing="orbit", average_obj=names[0], blend_path=blend)
+        runner.render(tmp_path, framing="orbit", average_obj=names[0], blend_path=blend)
     with pytest.raises(RenderError, match="average"):
-        api.render(tmp_path, blend_path=blend)
+        runner.render(tmp_path, blend_path=blend)
 
 
 def test_frames_outside_the_motion(scene_blend, tmp_path):
     blend, names, n = scene_blend
     with pytest.raises(RenderError, match="outside"):
-        api.render(tmp_path, kinds="kick-frames", frames=[n + 50], resolution=(32, 24),
+        runner.render(tmp_path, kinds="kick-frames", frames=[n + 50], resolution=(32, 24),
                    average_obj=names[0], blend_path=blend)

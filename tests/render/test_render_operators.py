@@ -28,10 +28,11 @@ def test_operators_are_registered_and_hooked_into_the_panel(registered):
 def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
     import bpy
     from addon.core.options import parse_frames
+    from addon.blender import reference_store
     from addon.blender.render import operators
     _, names, n = fresh_scene
     avg = bpy.data.objects[names[0]]
-    operators.remember_result(avg, [names[1]], paths=None)
+    reference_store.remember_result(avg, [names[1]], paths=None)
     for o in bpy.context.view_layer.objects:
         o.select_set(False)
     bpy.context.view_layer.objects.active = avg
@@ -51,9 +52,9 @@ def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
 
 def test_operator_reports_a_failure(registered, fresh_scene, tmp_path):
     import bpy
-    from addon.blender.render import operators
+    from addon.blender import reference_store
     _, names, n = fresh_scene
-    operators.remember_result(bpy.data.objects[names[0]], [names[1]])  # the buttons need an average
+    reference_store.remember_result(bpy.data.objects[names[0]], [names[1]])  # the buttons need an average
     bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
     s = bpy.context.scene.average_actions_render
     s.output_dir = str(tmp_path)

@@ -116,17 +116,17 @@ def test_turntable_movie(turntable_render):
 
 
 def test_rendering_again_overwrites_only_its_own_files(scene_blend, tmp_path):
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = scene_blend
     (tmp_path / "mine.txt").write_text("keep")
     folder = tmp_path / "renders" / "kick_frames"
     folder.mkdir(parents=True)
     (folder / "notes.txt").write_text("keep")
-    r1 = api.render(tmp_path, kinds="kick-frames", frames=[1, 40], resolution=(64, 48),
+    r1 = runner.render(tmp_path, kinds="kick-frames", frames=[1, 40], resolution=(64, 48),
                     average_obj=names[0], blend_path=blend)
     assert [Path(f).name for f in r1["kick-frames"]["files"]] == ["frame_0001.png",
                                                                  "frame_0040.png"]
-    r2 = api.render(tmp_path, kinds="kick-frames", frames=[1, 60], resolution=(64, 48),
+    r2 = runner.render(tmp_path, kinds="kick-frames", frames=[1, 60], resolution=(64, 48),
                     average_obj=names[0], blend_path=blend)
     names2 = sorted(p.name for p in folder.iterdir())
     assert names2 == ["contact_sheet.png", "frame_0001.png", "frame_0060.png", "notes.txt"]
@@ -137,9 +137,9 @@ def test_rendering_again_overwrites_only_its_own_files(scene_blend, tmp_path):
 
 
 def test_row_layout_spreads_the_figures(scene_blend, tmp_path):
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = scene_blend
-    res = api.render(tmp_path, kinds="turntable", resolution=(128, 72), layout="row",
+    res = runner.render(tmp_path, kinds="turntable", resolution=(128, 72), layout="row",
                      average_obj=names[0], take_objs=names[1:], blend_path=blend,
                      frame_step=n, mp4=False)
     img = png.read_png(res["turntable"]["files"][0])
@@ -151,9 +151,9 @@ def test_row_layout_spreads_the_figures(scene_blend, tmp_path):
 
 
 def test_cycles_cpu_option(scene_blend, tmp_path):
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = scene_blend
-    res = api.render(tmp_path, kinds="kick-frames", frames=[n // 2], resolution=(80, 60),
+    res = runner.render(tmp_path, kinds="kick-frames", frames=[n // 2], resolution=(80, 60),
                      engine="CYCLES", samples=4, average_obj=names[0], blend_path=blend)
     kick = res["kick-frames"]
     assert kick["engine"] == "CYCLES"
@@ -163,11 +163,11 @@ def test_cycles_cpu_option(scene_blend, tmp_path):
 
 def test_render_saves_the_open_scene_for_the_child(fresh_scene, tmp_path):
     import bpy
-    from addon.blender.render import api
+    from addon.blender.render import runner
     blend, names, n = fresh_scene
     bpy.data.objects[names[0]].location.x += 0.0  # the open file, as the user has it
     opened = bpy.data.filepath
-    res = api.render(tmp_path, kinds="kick-frames", frames=[2], resolution=(48, 36),
+    res = runner.render(tmp_path, kinds="kick-frames", frames=[2], resolution=(48, 36),
                      average_obj=bpy.data.objects[names[0]])
     assert Path(res["kick-frames"]["files"][0]).is_file()
     assert bpy.data.filepath == opened                      # still the user's file
@@ -175,9 +175,9 @@ def test_render_saves_the_open_scene_for_the_child(fresh_scene, tmp_path):
 
 
 def test_missing_object_is_named(scene_blend, tmp_path):
-    from addon.blender.render import api
+    from addon.blender.render import runner
     from addon.blender.render.runner import RenderError
     blend, names, n = scene_blend
     with pytest.raises(RenderError, match="no armature object named 'Nobody'"):
-        api.render(tmp_path, kinds="kick-frames", frames=[1], resolution=(32, 24),
+        runner.render(tmp_path, kinds="kick-frames", frames=[1], resolution=(32, 24),
                    average_obj="Nobody", blend_path=blend)

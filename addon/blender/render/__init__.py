@@ -7,14 +7,4 @@ Everything runs in a child process (``runner``) so an engine that cannot start b
 - ``operators``: "Render Kick Frames" and "Render Turntable" (registered by
   ``blender/registration.py``; the panel draws their buttons).
 """
-from .runner import KINDS, RenderCancelled, RenderError, render_in_child  # noqa: F401
-
-
-def render(*args, **kwargs):
-    from .api import render as _render
-    return _render(*args, **kwargs)
-
-
-def start_render(*args, **kwargs):
-    from .api import start_render as _start
-    return _start(*args, **kwargs)
+from .runner import KINDS, RenderCancelled, RenderError, render, start_render  # noqa: F401

@@ -17,12 +17,8 @@ from .. import action_compat
 from . import figure, stage
 
 
-def action_of(obj):
-    return action_compat.active_action(obj)
-
-
 def frame_range(obj) -> tuple[int, int]:
-    act = action_of(obj)
+    act = action_compat.active_action(obj)
     if act is None:
         s = bpy.context.scene
         return s.frame_start, s.frame_end
@@ -56,7 +52,7 @@ def aligned_take_frames(path, n_average: int, take_length: int, take_start: floa
 def retimed_action(take_obj, average_frames, take_frames, name=None):
     """A copy of ``take_obj``'s action whose key at average_frames[i] holds the take's value at
     take_frames[i] (fractional frames are interpolated by the original curves)."""
-    src = action_of(take_obj)
+    src = action_compat.active_action(take_obj)
     if src is None:
         return None
     ident = action_compat.slot_identifier(take_obj)
@@ -68,13 +64,6 @@ def retimed_action(take_obj, average_frames, take_frames, name=None):
         values = [orig.evaluate(float(t)) for t in take_frames]
         action_compat.replace_keys(fc, average_frames, values)
     return new
-
-
-def root_bone(obj):
-    for pb in obj.pose.bones:
-        if pb.parent is None:
-            return pb
-    return None
 
 
 @dataclass
@@ -102,7 +91,7 @@ class Cast:
 
 
 def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
-         layout: str = "overlay", align_roots: bool = True, ghost_alpha: float | None = None):
+         layout: str = "overlay"):
     """Build the shown copies, their figures and layout; returns a ``Cast``."""
     for name in [average_name, *take_names]:
         obj = bpy.data.objects.get(name)
@@ -136,8 +125,6 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     average.figure = figure.build_figure(a_cp, name="Average body", color=figure.AVERAGE_COLOR,
                                          collection=coll)
     takes = []
-    ghost = layout == "overlay"
-    alpha = ghost_alpha if ghost_alpha is not None else (figure.GHOST_ALPHA if ghost else 1.0)
     for k, name in enumerate(take_names):
         src = bpy.data.objects[name]
         t0, t1 = frame_range(src)
@@ -149,13 +136,10 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         if act is not None:
             action_compat.assign(cp, act, action_compat.slot_identifier(src))
         actor = Actor(name, cp, off, index=k)
-        actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body",
-                                           color=figure.take_color(k, alpha), collection=coll)
-        if not ghost:
-            r, g, b, _ = figure.take_color(k, 1.0)
-            lighter = tuple(0.55 * c + 0.45 for c in (r, g, b))
-            actor.figure.active_material.diffuse_color = (*lighter, 1.0)
-            figure.make_material(actor.figure.active_material.name, (*lighter, 1.0))
+        color = (figure.take_color(k) if layout == "overlay"  # ghosts, else a lighter colour
+                 else (*(0.55 * c + 0.45 for c in figure.take_color(k)[:3]), 1.0))
+        actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body", color=color,
+                                           collection=coll)
         takes.append(actor)
     result = Cast(average, takes, (f0, f1))
     for actor in result.all:
@@ -165,7 +149,7 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     upright.rotation_quaternion = Vector(tuple(up)).rotation_difference(Vector((0, 0, 1)))
     result.up = up.tolist()
     bpy.context.view_layer.update()
-    if align_roots and takes:
+    if takes:
         scene.frame_set(f0)
         ref = _root_xy(a_cp)
         for t in takes:
@@ -196,24 +180,18 @@ def arrange_row(cast, axis_xy) -> None:
         return
     a = np.array(axis_xy, float)
     a /= np.linalg.norm(a) or 1.0
-    order = _row_order(len(cast.all))
-    for slot_index, actor in zip(order, cast.all):
-        k = (slot_index - (len(order) - 1) / 2) * cast.row_spacing
+    n = len(cast.all)
+    slots = [(n - 1) // 2] + [i for i in range(n) if i != (n - 1) // 2]
+    for slot, actor in zip(slots, cast.all):
+        k = (slot - (n - 1) / 2) * cast.row_spacing
         bx, by, bz = actor.base_offset
         actor.offset.location = (bx + k * a[0], by + k * a[1], bz)
     bpy.context.view_layer.update()
 
 
-def _row_order(n):
-    """Slots left-to-right with the average (actor 0) in the middle."""
-    mid = (n - 1) // 2
-    slots = [mid] + [i for i in range(n) if i != mid]
-    return slots
-
-
 def _root_xy(obj):
     bpy.context.view_layer.update()
-    pb = root_bone(obj)
+    pb = next((pb for pb in obj.pose.bones if pb.parent is None), None)
     if pb is None:
         return np.array(tuple(obj.matrix_world.translation))[:2]
     return np.array(tuple(obj.matrix_world @ pb.head))[:2]
@@ -271,15 +249,20 @@ def body_root(arm_obj, hidden=()) -> str | None:
 
 
 def effector_trajectories(scene, arm_obj, frames):
-    """World positions ``(F, E, 3)`` of the end effectors (tails of leaf bones) over frames."""
-    leaves = [pb for pb in arm_obj.pose.bones if not pb.children]
-    out = np.zeros((len(frames), len(leaves), 3))
-    for i, f in enumerate(frames):
-        scene.frame_set(int(f))
-        mw = arm_obj.matrix_world
-        for e, pb in enumerate(leaves):
-            out[i, e] = tuple(mw @ pb.tail)
-    return [pb.name for pb in leaves], out
+    """``(names, positions)``: world positions ``(F, E, 3)`` of the end effectors (tails of
+    leaf bones) over frames."""
+    names, _, tails = bone_trajectories(scene, arm_obj, frames)
+    leaves = [b for b, pb in enumerate(arm_obj.pose.bones) if not pb.children]
+    return [names[b] for b in leaves], tails[:, leaves]
+
+
+def fastest_path_xy(scene, arm_obj, frames):
+    """``(F, 2)`` horizontal path of the end effector moving fastest over ``frames`` (one
+    frame's largest step), or None without effectors."""
+    names, traj = effector_trajectories(scene, arm_obj, frames)
+    if not names:
+        return None
+    return traj[:, int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0))), :2]
 
 
 def figure_motion(scene, cast, frames, samples: int = 60):

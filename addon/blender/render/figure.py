@@ -37,13 +37,14 @@ def _basis(d):
 
 
 class _MeshBuilder:
-    def __init__(self, segments: int = 12, rings: int = 8):
+    """Vertices, quads/triangles and vertex groups of cylinders (12 sides) and spheres (12 x 8)."""
+
+    def __init__(self):
         self.verts: list = []
         self.faces: list = []
         self.groups: dict[str, list[int]] = {}
-        self.seg = segments
-        self.rings = rings
-        ang = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+        self.seg, self.rings = 12, 8
+        ang = np.linspace(0.0, 2 * math.pi, self.seg, endpoint=False)
         self._cos, self._sin = np.cos(ang), np.sin(ang)
 
     def _add(self, pts, group):
@@ -100,7 +101,7 @@ def rig_size(arm_obj) -> float:
     return float(np.linalg.norm(a.max(0) - a.min(0))) or 1.0
 
 
-def make_material(name: str, color, *, ghost: bool = False):
+def make_material(name: str, color):
     """A material that looks the same in Workbench (diffuse_color) and Cycles/EEVEE (nodes)."""
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     rgba = tuple(color) if len(color) == 4 else (*color, 1.0)
@@ -137,7 +138,7 @@ def make_material(name: str, color, *, ghost: bool = False):
 
 
 def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, collection=None,
-                 thickness: float = 1.0, segments: int = 12, skip=None):
+                 skip=None):
     """Build the skinned body mesh of ``arm_obj`` and return its object (parented to the rig).
 
     ``skip``: names of bones left out of the body (default: ``body.helper_bones``, the bones
@@ -152,18 +153,16 @@ def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, colle
     bones = [b for b in arm_obj.data.bones if b.name not in skip]
     size = rig_size(arm_obj)
     # size ~ the skeleton's bbox diagonal; a standing human is ~0.9 of it tall
-    r_min, r_max = 0.016 * size * thickness, 0.036 * size * thickness
     radius = {}
     for b in bones:
         low = b.name.lower()
         if any(w in low for w in _TORSO):
-            r = 0.050 * size
+            radius[b.name] = 0.050 * size
         elif "neck" in low:
-            r = 0.024 * size
+            radius[b.name] = 0.024 * size
         else:
-            r = float(np.clip(0.14 * b.length, r_min / thickness, r_max / thickness))
-        radius[b.name] = r * thickness
-    mb = _MeshBuilder(segments=segments, rings=max(6, segments * 2 // 3))
+            radius[b.name] = float(np.clip(0.14 * b.length, 0.016 * size, 0.036 * size))
+    mb = _MeshBuilder()
     for b in bones:
         r = radius[b.name]
         head, tail = np.array(tuple(b.head_local)), np.array(tuple(b.tail_local))
@@ -196,7 +195,7 @@ def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, colle
     (collection or bpy.context.scene.collection).objects.link(obj)
     for bone_name, idx in mb.groups.items():
         obj.vertex_groups.new(name=bone_name).add(idx, 1.0, "REPLACE")
-    mat = make_material(f"{obj.name} material", color, ghost=len(color) == 4 and color[3] < 1)
+    mat = make_material(f"{obj.name} material", color)
     mesh.materials.append(mat)
     obj.parent = arm_obj
     obj.matrix_parent_inverse = Matrix.Identity(4)

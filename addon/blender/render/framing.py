@@ -83,14 +83,30 @@ def follow_distance(fov: float, aspect: float, figure_height: float,
     return float(figure_height) / (2.0 * share * half_tangents(fov, aspect)[1])
 
 
-def across_azimuth(root_xy, fallback: float) -> float:
-    """Azimuth (degrees) looking across the root's travel (its main horizontal direction,
-    turned 90 degrees), or ``fallback`` when the root stays on one spot."""
-    p = np.asarray(root_xy, float).reshape(-1, 2)
+def _azimuth(xy, toward, turn: float, fallback: float) -> float:
+    """Azimuth (degrees) of the main direction of the points ``xy`` ``(F, 2)``, signed to point
+    along ``toward(centred points)``, turned by ``turn``; ``fallback`` when they do not spread
+    (or are None)."""
+    if xy is None:
+        return float(fallback)
+    p = np.asarray(xy, float).reshape(-1, 2)
     p = p - p.mean(0)
     if len(p) < 2 or not np.any(p):
         return float(fallback)
     a = np.linalg.svd(p, full_matrices=False)[2][0]
-    if (p[-1] - p[0]) @ a < 0:
+    if toward(p) @ a < 0:
         a = -a
-    return math.degrees(math.atan2(a[1], a[0])) + 90.0
+    return math.degrees(math.atan2(a[1], a[0])) + turn
+
+
+def motion_azimuth(xy) -> float:
+    """Azimuth (degrees) of the camera 60 degrees off the main horizontal motion ``xy``
+    ``(F, 2)`` (toward its farthest point), so the motion runs across the picture and slightly
+    toward the viewer; -60 without motion."""
+    return _azimuth(xy, lambda p: p[int(np.argmax(np.linalg.norm(p, axis=1)))], 60.0, -60.0)
+
+
+def across_azimuth(root_xy, fallback: float) -> float:
+    """Azimuth (degrees) looking across the root's travel (its main horizontal direction,
+    turned 90 degrees), or ``fallback`` when the root stays on one spot."""
+    return _azimuth(root_xy, lambda p: p[-1] - p[0], 90.0, fallback)

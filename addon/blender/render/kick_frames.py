@@ -2,16 +2,11 @@
 contact sheet with the frame numbers (runs inside the render child)."""
 from __future__ import annotations
 
-import math
-from pathlib import Path
-
 import bpy
 import numpy as np
 
 from ...core.kick import kick_indices
-from . import actors, figure, png, stage
-
-SUBDIR = "kick_frames"
+from . import actors, figure, framing, png, stage
 
 
 def pick_frames(scene, arm_obj, f0: int, f1: int):
@@ -36,21 +31,6 @@ def pick_frames(scene, arm_obj, f0: int, f1: int):
             continue
         chosen.append(f)
     return chosen, info
-
-
-def motion_azimuth(traj_xy) -> float:
-    """Azimuth (degrees) of the camera: 60 degrees off the effector's main horizontal motion,
-    so the motion runs across the picture and slightly toward the viewer."""
-    p = np.asarray(traj_xy, float)
-    p = p - p.mean(0)
-    if len(p) < 2 or not np.any(p):
-        return -60.0
-    _, _, vt = np.linalg.svd(p, full_matrices=False)
-    a = vt[0]
-    far = p[int(np.argmax(np.linalg.norm(p, axis=1)))]
-    if far @ a < 0:
-        a = -a
-    return math.degrees(math.atan2(a[1], a[0])) + 60.0
 
 
 def image_pixels(path) -> np.ndarray:
@@ -95,32 +75,9 @@ def choose_frames(scene, cast, frames_all, fps, height):
     return [frames_all[i] for i in idx], labels, info
 
 
-def place_still_camera(cam, job, framing_name, traj_xy, root, lo, hi, pts, aspect):
-    """Aim ``cam`` for the stills of a ``fixed`` or ``path`` framing; returns ``(azimuth,
-    elevation, direction)``, the direction to the camera for ``follow`` (placed per frame by
-    the caller), else None."""
-    from . import framing
-    el = float(job.get("elevation", 12.0))
-    if framing_name == "path":
-        az = float(job.get("azimuth", framing.across_azimuth(root[:, :2], motion_azimuth(traj_xy))))
-        el = float(job.get("elevation", 18.0))
-    else:
-        moving = framing_name == "follow"
-        az = float(job.get("azimuth", motion_azimuth(root[:, :2] if moving else traj_xy)))
-    d = stage.view_direction(az, el)
-    if framing_name == "follow":
-        return az, el, d
-    center, dist = stage.frame_points(cam.data, aspect, lo, hi, d, points=pts)
-    stage.place_camera(cam, center, d, dist)
-    return az, el, None
-
-
 def run(job: dict, progress) -> dict:
-    from . import framing
     scene = bpy.context.scene
-    out = Path(job["out_dir"]) / "renders" / SUBDIR
-    out.mkdir(parents=True, exist_ok=True)
-    stage.clear_outputs(out, ["frame_*.png", "contact_sheet.png"])
+    out = stage.output_folder(job, "kick_frames", ["frame_*.png", "contact_sheet.png"])
     ghosts = bool(job.get("kick_ghosts", False))
     cast = actors.cast(scene, job["average"], job.get("takes", []) if ghosts else [],
                        job.get("paths"), job.get("take_lengths"), layout="overlay")
@@ -128,8 +85,7 @@ def run(job: dict, progress) -> dict:
     avg = cast.average.armature
     frames_all = list(range(f0, f1 + 1))
     fps = scene.render.fps / scene.render.fps_base
-    names, traj = actors.effector_trajectories(scene, avg, frames_all)
-    root, box_lo, box_hi, picked = actors.figure_motion(scene, cast, frames_all)
+    motion = root, box_lo, box_hi, _ = actors.figure_motion(scene, cast, frames_all)
     height = float(np.median(box_hi[:, 2] - box_lo[:, 2]))
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2], height)
     if job.get("frames"):
@@ -141,40 +97,31 @@ def run(job: dict, progress) -> dict:
     if bad:
         raise ValueError(f"frames {bad} lie outside the average's frames {f0}..{f1}")
 
-    figures = [a.figure for a in cast.all]
-    stage.isolate(scene, {o.name for o in stage.render_collection(scene).objects})
-    ident = stage.setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
-                               job.get("samples"))
-    step = max(1, len(frames_all) // 60)
-    pts = []
-    lo, hi = stage.motion_bounds(scene, figures, frames_all[::step] + [f1], pts)
-    coll = stage.render_collection(scene)
-    stage.add_world(scene)
-    stage.add_ground(scene, coll, lo, hi)
-    stage.add_lights(scene, coll, lo, hi)
-    cam = stage.add_camera(scene, coll)
-    e = int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0))) if names else 0
-    traj_xy = traj[:, e, :2] if names else np.zeros((2, 2))
+    ident, cam, lo, hi, pts = stage.set_stage(scene, cast, job)
+    # the camera: across the fastest effector's motion (fixed), the root's (follow) or the
+    # root's travel (path); follow places it per frame
+    traj_xy = actors.fastest_path_xy(scene, avg, frames_all)
     aspect = job["resolution"][0] / job["resolution"][1]
-    az, el, follow_dir = place_still_camera(cam, job, framing_name, traj_xy, root, lo, hi, pts,
-                                            aspect)
-    if follow_dir is not None:
-        track = framing.follow_track(root, *framing.per_frame(box_lo, box_hi, picked), fps)
-        dist = stage.follow_distance(cam.data, aspect, box_lo, box_hi, track[picked], [follow_dir])
+    el = float(job.get("elevation", 18.0 if framing_name == "path" else 12.0))
+    if framing_name == "path":
+        az = framing.across_azimuth(root[:, :2], framing.motion_azimuth(traj_xy))
+    else:
+        az = framing.motion_azimuth(root[:, :2] if framing_name == "follow" else traj_xy)
+    az = float(job.get("azimuth", az))
+    view = stage.view_direction(az, el)
+    if framing_name == "follow":
+        track, dist = stage.follow_camera(cam.data, aspect, motion, fps, [view])
+    else:
+        center, dist = stage.frame_points(cam.data, aspect, lo, hi, view, points=pts)
+        stage.place_camera(cam, center, view, dist)
 
     files, cams = [], []
     for i, f in enumerate(frames):
         progress(i, len(frames) + 1, f"frame {f}")
-        if follow_dir is not None:
-            stage.place_camera(cam, track[f - f0], follow_dir, dist)
+        if framing_name == "follow":
+            stage.place_camera(cam, track[f - f0], view, dist)
         cams.append(list(cam.location))
-        scene.frame_set(f)
-        path = out / f"frame_{f:04d}.png"
-        scene.render.filepath = str(path)
-        bpy.ops.render.render(write_still=True)
-        if not path.exists():
-            raise RuntimeError(f"{ident} wrote no image for frame {f}")
-        files.append(str(path))
+        files.append(stage.render_still(scene, out / f"frame_{f:04d}.png", f, ident))
     progress(len(frames), len(frames) + 1, "contact sheet")
     sheet = png.contact_sheet([image_pixels(p) for p in files],
                               [f"F {f} - {t}" if t else f"F {f}" for f, t in zip(frames, labels)],

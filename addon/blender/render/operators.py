@@ -17,8 +17,8 @@ from pathlib import Path
 import bpy
 
 from ...core.options import RENDER_KIND_LABELS, parse_frames
-from . import api
-from ..reference_store import RENDER_PROP as PROP, remember_result  # noqa: F401
+from . import runner
+from ..reference_store import RENDER_PROP as PROP
 from .runner import RenderCancelled, RenderError
 
 
@@ -43,20 +43,13 @@ def progress_text(kind: str, percent: int) -> str:
 
 def render_inputs(context):
     """``(average_obj, take_objs, paths, take_lengths)`` for the render operators."""
-    scene = context.scene
-    candidates = []
-    aa = getattr(scene, "average_actions", None)
-    if aa is not None and getattr(aa, "has_result", False) and aa.last_object:
-        candidates.append(bpy.data.objects.get(aa.last_object))
-    candidates.append(context.active_object)
-    for obj in candidates:
-        if obj is not None and obj.type == "ARMATURE" and PROP in obj:
-            data = json.loads(obj[PROP])
-            takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
-            paths, lengths = data.get("paths"), data.get("take_lengths")
-            if len(takes) != len(data["takes"]):
-                paths = lengths = None
-            return obj, takes, paths, lengths
+    obj = find_average(context)
+    if obj is not None:
+        data = json.loads(obj[PROP])
+        takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
+        if len(takes) != len(data["takes"]):
+            return obj, takes, None, None
+        return obj, takes, data.get("paths"), data.get("take_lengths")
     avg = context.active_object
     if avg is None or avg.type != "ARMATURE":
         raise RenderError("Make the averaged armature active (or run Average Actions first)")
@@ -113,20 +106,21 @@ class _RenderOperator:
             return False
         return True
 
-    def _outputs_text(self, manifest):
+    def _show(self, settings, manifest):
+        """Remember the folder of the kind's images (``manifest[kind]``), show its sheet."""
         m = manifest[self.kind]
         first = m.get("contact_sheet") or (m["files"][0] if m["files"] else "")
-        return str(Path(first).parent) if first else ""
+        settings.last_output = str(Path(first).parent) if first else ""
+        show_contact_sheet(settings)
 
     def execute(self, context):
         settings = context.scene.average_actions_render
         try:
-            out = api.render(output_dir(settings), **options_for(settings, self.kind, context))
+            out = runner.render(output_dir(settings), **options_for(settings, self.kind, context))
         except (RenderError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        settings.last_output = self._outputs_text(out)
-        show_contact_sheet(settings)
+        self._show(settings, out)
         self.report({"INFO"}, f"Rendered {len(out[self.kind]['files'])} images to "
                               f"{settings.last_output}")
         return {"FINISHED"}
@@ -136,8 +130,8 @@ class _RenderOperator:
             return self.execute(context)
         settings = context.scene.average_actions_render
         try:
-            self._child = api.start_render(output_dir(settings),
-                                           **options_for(settings, self.kind, context))
+            self._child = runner.start_render(output_dir(settings),
+                                              **options_for(settings, self.kind, context))
         except (RenderError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -202,8 +196,7 @@ class _RenderOperator:
             os.unlink(self._child.blend_path)
         except OSError:
             pass
-        settings.last_output = self._outputs_text(manifest["kinds"])
-        show_contact_sheet(settings)
+        self._show(settings, manifest["kinds"])
         self.report({"INFO"}, f"Rendered to {settings.last_output}")
         return {"FINISHED"}
 
@@ -255,6 +248,14 @@ def contact_sheet_image():
     return bpy.data.images.get(CONTACT_IMAGE)
 
 
+def _setting_poll(cls, context, name, message) -> bool:
+    """True when the render setting ``name`` is set, else the poll message says why not."""
+    if not getattr(getattr(context.scene, "average_actions_render", None), name, None):
+        cls.poll_message_set(message)
+        return False
+    return True
+
+
 class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
     """Stop the render in progress (the images rendered so far stay)"""
     bl_idname = "render.average_actions_cancel_render"
@@ -263,11 +264,7 @@ class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        s = getattr(context.scene, "average_actions_render", None)
-        if s is None or not s.running:
-            cls.poll_message_set("No render is running")
-            return False
-        return True
+        return _setting_poll(cls, context, "running", "No render is running")
 
     def execute(self, context):
         global _cancel_requested
@@ -283,11 +280,8 @@ class RENDER_OT_average_actions_open_renders(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        s = getattr(context.scene, "average_actions_render", None)
-        if s is None or not s.last_output:
-            cls.poll_message_set("Nothing rendered yet: render Kick Frames or a Turntable first")
-            return False
-        return True
+        return _setting_poll(cls, context, "last_output",
+                             "Nothing rendered yet: render Kick Frames or a Turntable first")
 
     def execute(self, context):
         from .. import report_ui

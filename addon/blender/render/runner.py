@@ -1,5 +1,6 @@
 """Render in a child process, so that a missing GPU context (which aborts Blender's process
-instead of raising) or any crash becomes a clear ``RenderError`` in the caller.
+instead of raising) or any crash becomes a clear ``RenderError`` in the caller; ``render`` and
+``start_render`` are the entries of the batch command and the panel.
 
 No bpy at import time: the batch command and the system tests import this from plain Python.
 """
@@ -14,8 +15,11 @@ import sys
 import time
 from pathlib import Path
 
+from ...core.options import ENGINES, LAYOUTS, RENDER_KINDS as KINDS, RenderOptions, settings_of
+
 JOB_SCRIPT = Path(__file__).with_name("job.py")
-from ...core.options import RENDER_KINDS as KINDS  # noqa: E402
+DEFAULT_RESOLUTION = RenderOptions().resolution
+FRAMINGS = settings_of(RenderOptions)["framing"][0].values
 
 
 class RenderError(RuntimeError):
@@ -78,11 +82,8 @@ class ChildRender:
         self.blend_path = Path(blend_path).resolve()
         self.out_dir = Path(out_dir).resolve()
         self.job = dict(job)
-        kinds = self.job.get("kinds") or [self.job.get("kind", "kick-frames")]
-        self.job["kinds"] = [k for k in kinds]
-        for k in self.job["kinds"]:
-            if k not in KINDS:
-                raise RenderError(f"unknown render kind {k!r}; choose from {', '.join(KINDS)}")
+        self.job["kinds"] = normalize_kinds(self.job.get("kinds")
+                                            or [self.job.get("kind", "kick-frames")])
         self.engine = self.job.get("engine", "WORKBENCH")
         self.blender = blender if blender is not None else default_blender()
         if isinstance(self.blender, (str, Path)):
@@ -164,7 +165,6 @@ class ChildRender:
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
             self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
                                          env=env, start_new_session=True)
-        self.cmd = cmd
         self._t0 = time.monotonic()
         return self
 
@@ -245,8 +245,7 @@ class ChildRender:
                 engine=self.engine, returncode=rc, stderr_tail=tail)
         manifest = json.loads(self.manifest_path.read_text())
         for kind, m in manifest["kinds"].items():
-            for key in ("files",):
-                m[key] = [self._host(p) for p in m.get(key, [])]
+            m["files"] = [self._host(p) for p in m.get("files", [])]
             for key in ("contact_sheet", "mp4"):
                 if m.get(key):
                     m[key] = self._host(m[key])
@@ -259,14 +258,86 @@ class ChildRender:
         return manifest
 
 
-def render_in_child(blend_path, out_dir, job: dict, **kwargs) -> list[Path]:
-    """Render ``job`` (kinds, engine, resolution, ...) of ``blend_path`` in a child process;
-    returns the image/movie files written. Raises ``RenderError`` when the child fails."""
-    manifest = ChildRender(blend_path, out_dir, job, **kwargs).start().wait()
-    files = []
-    for m in manifest["kinds"].values():
-        files.extend(Path(p) for p in m["files"])
-        for key in ("contact_sheet", "mp4"):
-            if m.get(key):
-                files.append(Path(m[key]))
-    return files
+def normalize_kinds(kinds) -> list[str]:
+    """``"kick_frames, turntable"`` or a sequence of kinds -> the kinds, each once."""
+    if isinstance(kinds, str):
+        kinds = [k for k in kinds.replace(" ", "").split(",") if k]
+    out = []
+    for k in (k.replace("_", "-").lower() for k in kinds):
+        if k not in KINDS:
+            raise RenderError(f"unknown render kind {k!r}; choose from {', '.join(KINDS)}")
+        if k not in out:
+            out.append(k)
+    return out
+
+
+def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH", samples=None,
+              layout="overlay", average_obj=None, take_objs=(), paths=None, take_lengths=None,
+              frame_step=1, kick_ghosts=False, framing="auto", **extra) -> dict:
+    """The child's job (JSON-ready) from the render options; raises ``RenderError``."""
+    if average_obj is None:
+        raise RenderError("render needs the average's armature object (average_obj)")
+    if layout not in LAYOUTS:
+        raise RenderError(f"layout must be one of {', '.join(LAYOUTS)}, not {layout!r}")
+    if framing not in FRAMINGS:
+        raise RenderError(f"framing must be one of {', '.join(FRAMINGS)}, not {framing!r}")
+    w, h = (int(v) for v in resolution)
+    if w < 16 or h < 16:
+        raise RenderError(f"resolution {w}x{h} is too small")
+    kinds, e = normalize_kinds(kinds), (engine or "WORKBENCH").upper()
+    if e not in ENGINES and not e.startswith("BLENDER_"):
+        raise RenderError(f"unknown render engine {engine!r}; choose from {', '.join(ENGINES)}",
+                          engine=engine)
+    name = (lambda o: o if isinstance(o, str) else o.name)
+    return dict({
+        "kinds": kinds, "engine": e,
+        "resolution": [w, h], "samples": None if samples is None else int(samples),
+        "layout": layout, "average": name(average_obj),
+        "takes": [name(o) for o in take_objs or ()],
+        "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
+        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
+        "frames": None if frames is None else sorted({int(f) for f in frames}),
+        "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
+    }, **extra)
+
+
+def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=None,
+                 timeout=None, **options) -> ChildRender:
+    """Start a render child (the modal operator polls it); see ``render`` for the options.
+    Without ``blend_path`` the open file is saved as a copy under ``out_dir/renders/.work``."""
+    job = build_job(kinds, **options)
+    out_dir = Path(out_dir).resolve()
+    if blend_path is None:
+        import bpy
+        blend_path = out_dir / "renders" / ".work" / "scene.blend"
+        blend_path.parent.mkdir(parents=True, exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), copy=True, check_existing=False,
+                                    compress=False, relative_remap=False)
+    return ChildRender(blend_path, out_dir, job, blender=blender, chroot=chroot, timeout=timeout,
+                       name="-".join(job["kinds"])).start()
+
+
+def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -> dict:
+    """Render kick frames and/or the turntable of ``average_obj`` (and ``take_objs`` aligned by
+    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/``; the options are
+    ``build_job``'s and ``start_render``'s. ``framing``: ``auto``, ``follow``, ``path`` or
+    ``fixed`` (``RenderOptions.framing``).
+
+    Returns ``{"kick-frames": {"frames", "files", "contact_sheet", ...},
+    "turntable": {"files", "mp4", ...}, "blender": version}`` with ``Path`` values.
+    ``progress(fraction, label)`` is called while the child runs. Raises ``RenderError``.
+    """
+    child = start_render(out_dir, kinds, blend_path=blend_path, **options)
+    last = None
+    while not child.poll():
+        if progress is not None and child.progress != last:
+            last = child.progress
+            progress(child.fraction(), f"{last[0]}: {last[3]}")
+        time.sleep(0.2)
+    manifest = child.result()
+    if blend_path is None:
+        try:
+            child.blend_path.unlink()
+        except OSError:
+            pass
+    return dict(manifest["kinds"], blender=manifest.get("blender"), log=child.stderr_path)

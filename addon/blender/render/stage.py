@@ -6,12 +6,14 @@ a rig in centimetres and one in metres frame the same way.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import bpy
 import numpy as np
 from mathutils import Vector
 
-from ...core.options import RenderOptions  # noqa: E402
+from . import framing
+
 COLLECTION = "Average Actions Render"
 
 
@@ -46,7 +48,7 @@ def isolate(scene, keep) -> None:
             obj.hide_render = True
 
 
-def setup_engine(scene, engine: str, resolution=RenderOptions().resolution, samples: int | None = None,
+def setup_engine(scene, engine: str, resolution, samples: int | None = None,
                  fast: bool = False) -> str:
     """Engine, resolution, PNG output and the look. ``samples``: Workbench anti-aliasing samples
     (1: FXAA only), Cycles/EEVEE render samples; ``fast``: the Workbench default for many
@@ -124,9 +126,7 @@ def motion_bounds(scene, objs, frames, points=None):
         scene.frame_set(int(f))
         dg = bpy.context.evaluated_depsgraph_get()
         for o in objs:
-            oe = o.evaluated_get(dg)
-            mw = oe.matrix_world
-            pts = np.array([tuple(mw @ Vector(c)) for c in oe.bound_box])
+            pts = _box_corners(o, dg)
             if points is not None:
                 points.extend(pts)
             lo = np.minimum(lo, pts.min(0))
@@ -143,25 +143,31 @@ def boxes(scene, obj, frames):
     current = scene.frame_current
     for f in frames:
         scene.frame_set(int(f))
-        oe = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        pts = np.array([tuple(oe.matrix_world @ Vector(c)) for c in oe.bound_box])
+        pts = _box_corners(obj, bpy.context.evaluated_depsgraph_get())
         lo.append(pts.min(0))
         hi.append(pts.max(0))
     scene.frame_set(current)
     return np.array(lo).reshape(-1, 3), np.array(hi).reshape(-1, 3)
 
 
-def follow_distance(cam_data, aspect, lo, hi, track, to_camera_list) -> float:
-    """The follow camera's distance: the figure (boxes ``lo``/``hi`` ``(S, 3)`` around the
-    ``track`` ``(S, 3)``) at about two thirds of the picture's height, and whole from every
-    direction in ``to_camera_list``."""
-    from . import framing
-    height = float(np.median(hi[:, 2] - lo[:, 2]))
-    rel = np.concatenate([_corners(a, b) - t for a, b, t in zip(lo, hi, track)])
-    d = framing.follow_distance(cam_data.angle, aspect, height)
+def _box_corners(obj, depsgraph) -> np.ndarray:
+    """``(8, 3)`` world corners of the evaluated ``obj``'s bounding box."""
+    oe = obj.evaluated_get(depsgraph)
+    return np.array([tuple(oe.matrix_world @ Vector(c)) for c in oe.bound_box])
+
+
+def follow_camera(cam_data, aspect, motion, fps: float, to_camera_list):
+    """``(targets (F, 3), distance)`` of the follow camera: the hips' smoothed path
+    (``framing.follow_track``) and one distance that shows the figure at about two thirds of
+    the picture's height, and whole from every direction in ``to_camera_list``. ``motion`` is
+    ``actors.figure_motion``'s ``(root, lo, hi, picked)``."""
+    root, lo, hi, picked = motion
+    track = framing.follow_track(root, *framing.per_frame(lo, hi, picked), fps)
+    rel = np.concatenate([_corners(a, b) - t for a, b, t in zip(lo, hi, track[picked])])
+    d = framing.follow_distance(cam_data.angle, aspect, float(np.median(hi[:, 2] - lo[:, 2])))
     fit = max(fit_distance(cam_data, aspect, None, None, v, points=rel, center=np.zeros(3))
               for v in to_camera_list)
-    return max(d, fit)
+    return track, max(d, fit)
 
 
 def _corners(lo, hi):
@@ -179,33 +185,30 @@ def fit_distance(cam_data, aspect: float, lo, hi, to_camera, margin: float = 1.0
                  points=None, center=None) -> float:
     """Distance from the box centre along ``to_camera`` that fits the whole box (or the given
     ``points``) in view."""
-    fov = cam_data.angle
-    t = math.tan(fov / 2)
-    tx, ty = (t, t / aspect) if aspect >= 1 else (t * aspect, t)
-    tx, ty = tx / margin, ty / margin
+    tx, ty = (t / margin for t in framing.half_tangents(cam_data.angle, aspect))
     center = (lo + hi) / 2 if center is None else np.asarray(center, float)
-    back = np.asarray(to_camera, float)
-    back /= np.linalg.norm(back)
-    fwd = -back
-    right = np.cross(fwd, (0.0, 0.0, 1.0))
-    if np.linalg.norm(right) < 1e-6:
-        right = np.array([1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
+    back, right, up = _camera_axes(to_camera)
     q = (np.asarray(points, float) if points is not None and len(points) else
          _corners(lo, hi)) - center
     qx, qy, qz = q @ right, q @ up, q @ back
     return float(max(np.max(np.abs(qx) / tx + qz), np.max(np.abs(qy) / ty + qz)))
 
 
+def _camera_axes(to_camera):
+    """``(back, right, up)`` unit vectors of a camera looking along ``-to_camera``, z up."""
+    back = np.asarray(to_camera, float) / np.linalg.norm(to_camera)
+    right = np.cross(-back, (0.0, 0.0, 1.0))
+    if np.linalg.norm(right) < 1e-6:
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    return back, right, np.cross(right, -back)
+
+
 def frame_points(cam_data, aspect: float, lo, hi, to_camera, points=None, margin=1.08):
     """``(target, distance)`` of a camera looking along ``-to_camera`` that fits the box (or the
     points) with the picture centred on their projection, not on the box centre."""
     target = (lo + hi) / 2
-    back = np.asarray(to_camera, float) / np.linalg.norm(to_camera)
-    right = np.cross(-back, (0.0, 0.0, 1.0))
-    right = right / (np.linalg.norm(right) or 1.0)
-    up = np.cross(right, -back)
+    back, right, up = _camera_axes(to_camera)
     pts = np.asarray(points, float) if points is not None and len(points) else _corners(lo, hi)
     for _ in range(3):
         d = fit_distance(cam_data, aspect, lo, hi, back, margin, points=pts, center=target)
@@ -225,11 +228,11 @@ def place_camera(cam, target, to_camera, distance) -> None:
     cam.data.clip_end = distance * 20
 
 
-def add_camera(scene, coll, name="Average Actions Camera", lens=50.0):
-    data = bpy.data.cameras.new(name)
-    data.lens = lens
+def add_camera(scene, coll):
+    data = bpy.data.cameras.new("Average Actions Camera")
+    data.lens = 50.0
     data.sensor_fit = "AUTO"
-    cam = bpy.data.objects.new(name, data)
+    cam = bpy.data.objects.new("Average Actions Camera", data)
     coll.objects.link(cam)
     scene.camera = cam
     return cam
@@ -250,14 +253,14 @@ def add_world(scene):
     return world
 
 
-def add_ground(scene, coll, lo, hi, tiles: int = 100):
-    """A checker floor under the motion: two materials on a grid of quads."""
+def add_ground(scene, coll, lo, hi):
+    """A checker floor under the motion: two materials on a grid of 100 x 100 quads."""
     from . import figure
     size = float(max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]))
     tile = size / 4.0
     center = (lo + hi) / 2
     z = float(lo[2]) - 1e-4 * size
-    n = tiles
+    n = 100
     x0 = center[0] - n * tile / 2
     y0 = center[1] - n * tile / 2
     verts = [(x0 + i * tile, y0 + j * tile, z) for j in range(n + 1) for i in range(n + 1)]
@@ -305,8 +308,41 @@ def add_lights(scene, coll, lo, hi):
     return made
 
 
-def clear_outputs(folder, patterns) -> None:
-    """Remove a render's own earlier files (``patterns`` in ``folder``), nothing else."""
+def output_folder(job, subdir: str, patterns) -> Path:
+    """``out_dir/renders/subdir``, made, without the render's own earlier files (``patterns``);
+    nothing else is removed."""
+    out = Path(job["out_dir"]) / "renders" / subdir
+    out.mkdir(parents=True, exist_ok=True)
     for pattern in patterns:
-        for f in folder.glob(pattern):
+        for f in out.glob(pattern):
             f.unlink()
+    return out
+
+
+def set_stage(scene, cast, job, fast: bool = False):
+    """Show only the render's objects, set the engine (``setup_engine``) and build the world,
+    ground, lights and camera around the motion of the cast's figures (their boxes over about
+    60 frames): ``(engine identifier, camera, lo, hi, points)``, ``lo``/``hi`` ``(3,)`` the
+    motion's box, ``points`` the corners of its boxes (a tighter camera fit)."""
+    coll = render_collection(scene)
+    isolate(scene, {o.name for o in coll.objects})
+    ident = setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
+                         job.get("samples"), fast=fast)
+    f0, f1 = cast.frames
+    frames, pts = list(range(f0, f1 + 1)), []
+    lo, hi = motion_bounds(scene, [a.figure for a in cast.all],
+                           frames[::max(1, len(frames) // 60)] + [f1], pts)
+    add_world(scene)
+    add_ground(scene, coll, lo, hi)
+    add_lights(scene, coll, lo, hi)
+    return ident, add_camera(scene, coll), lo, hi, pts
+
+
+def render_still(scene, path: Path, frame: int, ident: str) -> str:
+    """Render ``frame`` to the PNG ``path``; returns the path as text."""
+    scene.frame_set(frame)
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    if not path.exists():
+        raise RuntimeError(f"{ident} wrote no image for frame {frame}")
+    return str(path)

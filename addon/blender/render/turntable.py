@@ -10,12 +10,6 @@ import numpy as np
 
 from . import actors, framing, stage
 
-SUBDIR = "turntable"
-
-
-def has_ffmpeg() -> bool:
-    return bool(getattr(bpy.app.build_options, "codec_ffmpeg", False))
-
 
 def encode_mp4(pngs, mp4_path: Path, fps: int, resolution) -> Path:
     """Encode a PNG sequence to H.264 MP4 through the sequencer of a scratch scene."""
@@ -55,9 +49,7 @@ def encode_mp4(pngs, mp4_path: Path, fps: int, resolution) -> Path:
 
 def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
-    out = Path(job["out_dir"]) / "renders" / SUBDIR
-    out.mkdir(parents=True, exist_ok=True)
-    stage.clear_outputs(out, ["turntable_*.png", "turntable.mp4"])
+    out = stage.output_folder(job, "turntable", ["turntable_*.png", "turntable.mp4"])
     layout = job.get("layout", "overlay")
     if layout not in ("overlay", "row"):
         raise ValueError(f"layout must be 'overlay' or 'row', not {layout!r}")
@@ -68,43 +60,26 @@ def run(job: dict, progress) -> dict:
     frames = list(range(f0, f1 + 1, step))
     if job.get("max_frames"):
         frames = frames[: int(job["max_frames"])]
-    figures = [a.figure for a in cast.all]
-    stage.isolate(scene, {o.name for o in stage.render_collection(scene).objects})
-    ident = stage.setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
-                               job.get("samples"), fast=True)
     all_frames = list(range(f0, f1 + 1))
     if "azimuth" in job:
         az0 = float(job["azimuth"])
     else:  # start where the kick frames look from: across the fastest effector's motion
-        from .kick_frames import motion_azimuth
-        names, traj = actors.effector_trajectories(scene, cast.average.armature, all_frames)
-        if names:
-            e = int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0)))
-            az0 = motion_azimuth(traj[:, e, :2])
-        else:
-            az0 = -90.0
+        xy = actors.fastest_path_xy(scene, cast.average.armature, all_frames)
+        az0 = framing.motion_azimuth(xy) if xy is not None else -90.0
     if layout == "row":  # side by side as seen from the first view
         rad = np.radians(az0)
         actors.arrange_row(cast, (-np.sin(rad), np.cos(rad)))
-    pts = []
-    lo, hi = stage.motion_bounds(scene, figures, all_frames[:: max(1, len(all_frames) // 60)]
-                                 + [f1], pts)
-    coll = stage.render_collection(scene)
-    stage.add_world(scene)
-    stage.add_ground(scene, coll, lo, hi)
-    stage.add_lights(scene, coll, lo, hi)
-    cam = stage.add_camera(scene, coll)
+    ident, cam, lo, hi, pts = stage.set_stage(scene, cast, job, fast=True)
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 14.0))
     views = [stage.view_direction(a, el) for a in np.linspace(0.0, 360.0, 24, endpoint=False)]
-    root, box_lo, box_hi, picked = actors.figure_motion(scene, cast, all_frames)
+    motion = root, box_lo, box_hi, _ = actors.figure_motion(scene, cast, all_frames)
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2],
                                   float(np.median(box_hi[:, 2] - box_lo[:, 2])))
     center = (lo + hi) / 2
+    fps = scene.render.fps / scene.render.fps_base
     if framing_name == "follow":  # the orbit rides along with the figure
-        fps = scene.render.fps / scene.render.fps_base
-        track = framing.follow_track(root, *framing.per_frame(box_lo, box_hi, picked), fps)
-        dist = stage.follow_distance(cam.data, aspect, box_lo, box_hi, track[picked], views)
+        track, dist = stage.follow_camera(cam.data, aspect, motion, fps, views)
         centers = [track[f - f0] for f in frames]
     else:  # one distance for the whole orbit: the widest of all views of the motion's box
         dist = max(stage.fit_distance(cam.data, aspect, lo, hi, v, points=pts) for v in views)
@@ -115,23 +90,18 @@ def run(job: dict, progress) -> dict:
         progress(k, n + 1, f"frame {f}")
         az = az0 + 360.0 * k / n
         stage.place_camera(cam, centers[k], stage.view_direction(az, el), dist)
-        scene.frame_set(f)
-        path = out / f"turntable_{k + 1:04d}.png"
-        scene.render.filepath = str(path)
-        bpy.ops.render.render(write_still=True)
-        if not path.exists():
-            raise RuntimeError(f"{ident} wrote no image for frame {f}")
-        files.append(str(path))
+        files.append(stage.render_still(scene, out / f"turntable_{k + 1:04d}.png", f, ident))
         cams.append([*cam.location])
     progress(n, n + 1, "movie")
     mp4, mp4_error = None, None
-    if job.get("mp4", True) and has_ffmpeg() and n > 1:
+    ffmpeg = bool(getattr(bpy.app.build_options, "codec_ffmpeg", False))
+    if job.get("mp4", True) and ffmpeg and n > 1:
         try:
-            fps = job.get("fps") or max(1, round(scene.render.fps / scene.render.fps_base / step))
-            mp4 = str(encode_mp4(files, out / "turntable.mp4", fps, job["resolution"]))
+            rate = job.get("fps") or max(1, round(fps / step))
+            mp4 = str(encode_mp4(files, out / "turntable.mp4", rate, job["resolution"]))
         except Exception as exc:  # the PNG sequence stands; say why there is no movie
             mp4_error = f"{type(exc).__name__}: {exc}"
-    elif not has_ffmpeg():
+    elif not ffmpeg:
         mp4_error = "this Blender build has no FFmpeg"
     progress(n + 1, n + 1, "done")
     return {"kind": "turntable", "engine": ident, "layout": layout, "frames": frames,
