@@ -2,7 +2,8 @@
 
 Used by the sidebar's bake and by the batch's ``average.blend`` (Keys: Reduced), so both get
 the same curves. Every bone's rotation and location channels are fitted together (keyed on
-the same frames) and written as Bezier keys with ``ALIGNED`` handles.
+the same frames; a channel that never changes gets one key) and written as Bezier keys with
+``FREE`` handles.
 """
 import numpy as np
 
@@ -33,7 +34,7 @@ def _values(fcurves, frames):
 
 def write_curve(fc, co, left, right) -> None:
     """Replace the keys of ``fc`` by Bezier keys ``co (n, 2)`` with handles ``left, right
-    (n, 2)`` (``ALIGNED``)."""
+    (n, 2)`` (``FREE``: Blender keeps them where they are)."""
     kp = fc.keyframe_points
     kp.clear()
     n = len(co)
@@ -41,9 +42,9 @@ def write_curve(fc, co, left, right) -> None:
     for name, arr in (("co", co), ("handle_left", left), ("handle_right", right)):
         kp.foreach_set(name, np.ascontiguousarray(arr, dtype=np.float32).ravel())
     kp.foreach_set("interpolation", [_enum("interpolation", "BEZIER")] * n)
-    aligned = [_enum("handle_left_type", "ALIGNED")] * n
-    kp.foreach_set("handle_left_type", aligned)
-    kp.foreach_set("handle_right_type", aligned)
+    free = [_enum("handle_left_type", "FREE")] * n
+    kp.foreach_set("handle_left_type", free)
+    kp.foreach_set("handle_right_type", free)
     fc.update()
 
 
@@ -80,11 +81,10 @@ def reduce_keys(obj, error_deg, error_len, fixed=()) -> int:
             loc_values[:, present] = _values([loc[i] for i in present], frames)
         fit = core_keys.fit_bone(frames, rot_values, pb.rotation_mode, loc_values, fixed=fixed,
                                  error_deg=error_deg, error_len=error_len)
-        co, left, right = core_keys.curves(fit, frames)
         channels = (rot if rot_values is not None else []) + (loc if loc_values is not None else [])
-        for c, fc in enumerate(channels):
+        for fc, curve in zip(channels, core_keys.channel_curves(fit, frames)):
             if fc is not None:
-                write_curve(fc, co[:, c], left[:, c], right[:, c])
+                write_curve(fc, *curve)
     return action_compat.keyframe_count(obj)
 
 

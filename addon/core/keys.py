@@ -2,11 +2,12 @@
 
 The average is keyed per bone on a subset of its frames: every channel of one bone (rotation
 and location) on the same frames, first and last frame and the given fixed frames (the starts
-and ends of the feet's contacts) always among them. Every key gets one slope per channel (the
-data's own derivative there, :func:`numpy.gradient`), and Bezier handles a third of the way to
-the neighbouring keys along that slope: each segment is then the cubic Hermite curve of its
-two ends, the handles of a key are collinear (Blender's ``ALIGNED`` keeps them) and the curve is
-smooth through the key, so an animator can move a key and its tangent.
+and ends of the feet's contacts) always among them; a channel that never changes gets one key.
+Every segment between two keys is a cubic Bezier with its handles a third of the way to the
+other key in time (so ``x(t)`` is linear and a frame's parameter is exact), the handles' values
+fitted by least squares to the frames between (held lightly towards the data's own slope,
+:func:`numpy.gradient`); the handles are ``FREE`` (the two sides of a key fit their own
+segments).
 
 Frames are chosen greedily (from a key, the farthest next key whose segment stays within the
 bounds). The bounds are checked on every original frame with Blender's own evaluation of a
@@ -28,30 +29,33 @@ from .rotations import axis_angle_to_quat, euler_to_quat, normalize
 
 _SMALL = -1.0e-10  # Blender's SMALL: the tolerance of a root of t in [0, 1]
 _START_SPAN = 32  # candidate next keys examined at once (doubled while the farthest fits)
+_PULL = 1e-3  # how strongly a segment's handles are held towards the data's slopes
 
 
 @dataclass
 class BoneKeys:
     """The keys of one bone: ``index (n,)`` frame indices into the original frames, ``values
-    (n, C)`` and ``slopes (n, C)`` (value per frame unit of ``x``) of its C channels."""
+    (n, C)`` of its C channels and the values of their handles, ``left`` and ``right`` (n, C)
+    (the handles' frames are a third of the way to the neighbouring keys); a channel in
+    ``constant`` needs one key only (:func:`channel_curves`)."""
 
     index: np.ndarray
     values: np.ndarray
-    slopes: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    constant: np.ndarray | None = None  # (C,) bool: channels with one value on every frame
 
     def handles(self, x):
         """``(left, right)``: the ``(n, C, 2)`` (frame, value) handle positions of the keys at
-        original frames ``x (L,)``: a third of the way to the neighbouring key along the slope
-        (the first key's left and last key's right handles mirror their other one)."""
+        original frames ``x (L,)`` (the first key's left and the last key's right handle
+        mirror their other one)."""
         kx = np.asarray(x, dtype=np.float64)[self.index]
         gap = np.diff(kx) / 3.0
         before = np.r_[gap[:1], gap] if len(gap) else np.ones(1)
         after = np.r_[gap, gap[-1:]] if len(gap) else np.ones(1)
-        left = np.stack([np.broadcast_to((kx - before)[:, None], self.values.shape),
-                         self.values - self.slopes * before[:, None]], axis=-1)
-        right = np.stack([np.broadcast_to((kx + after)[:, None], self.values.shape),
-                          self.values + self.slopes * after[:, None]], axis=-1)
-        return left, right
+        shape = self.values.shape
+        return (np.stack([np.broadcast_to((kx - before)[:, None], shape), self.left], axis=-1),
+                np.stack([np.broadcast_to((kx + after)[:, None], shape), self.right], axis=-1))
 
 
 def rotation_quats(values, mode) -> np.ndarray:
@@ -84,11 +88,26 @@ def _errors(fitted, rot, mode, loc):
     return deg, dist
 
 
-def _hermite(y0, m0, y1, m1, h, t):
-    """Cubic Hermite values at ``t``: ends ``y0, y1``, slopes ``m0, m1`` over a span ``h``."""
-    t2, t3 = t * t, t * t * t
-    return ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0
-            + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1)
+def _segment(y0, y1, w1, w2, t, inner, inside):
+    """Least-squares handle values of Bezier segments (handles a third of the way in x, so
+    ``x(t)`` is linear): ends ``y0, y1`` ``(..., C)``, the interior frames' values ``inner
+    (..., K, C)`` at parameters ``t (..., K)`` where ``inside (..., K)``; pulled lightly towards
+    ``w1, w2`` (the handles along the data's slopes), which they are without interior frames.
+    Returns ``(p1, p2, fitted)``: handle values ``(..., C)`` and the curve at ``t``."""
+    s = 1.0 - t
+    b0, b1, b2, b3 = s ** 3, 3 * s * s * t, 3 * s * t * t, t ** 3
+    b1m, b2m = b1 * inside, b2 * inside
+    r = (inner - b0[..., None] * y0[..., None, :] - b3[..., None] * y1[..., None, :]) * inside[..., None]
+    lam = _PULL
+    a11, a12, a22 = (b1m * b1m).sum(-1) + lam, (b1m * b2m).sum(-1), (b2m * b2m).sum(-1) + lam
+    r1 = (b1m[..., None] * r).sum(-2) + lam * w1
+    r2 = (b2m[..., None] * r).sum(-2) + lam * w2
+    det = (a11 * a22 - a12 * a12)[..., None]
+    p1 = (a22[..., None] * r1 - a12[..., None] * r2) / det
+    p2 = (a11[..., None] * r2 - a12[..., None] * r1) / det
+    fitted = (b0[..., None] * y0[..., None, :] + b1[..., None] * p1[..., None, :]
+              + b2[..., None] * p2[..., None, :] + b3[..., None] * y1[..., None, :])
+    return p1, p2, fitted
 
 
 def _farthest(x, y, m, quats, mode, loc, i, limit, error_deg, error_len):
@@ -101,8 +120,10 @@ def _farthest(x, y, m, quats, mode, loc, i, limit, error_deg, error_len):
         f = np.minimum(i + off, limit)  # interior frames, clipped
         inside = (i + off)[None, :] < j[:, None]  # (S, S-1)
         h = (x[j] - x[i])[:, None]
-        t = np.where(inside, (x[f][None, :] - x[i]) / h, 0.0)[..., None]
-        val = _hermite(y[i], m[i], y[j][:, None], m[j][:, None], h[..., None], t)
+        t = np.where(inside, (x[f][None, :] - x[i]) / h, 0.0)
+        y0 = np.broadcast_to(y[i], y[j].shape)
+        _p1, _p2, val = _segment(y0, y[j], y0 + m[i] * h / 3, y[j] - m[j] * h / 3, t,
+                                 np.broadcast_to(y[f][None], inside.shape + y.shape[1:]), inside)
         deg, dist = _errors(val, quats[f][None], mode, None if loc is None else loc[f][None])
         bad = ((deg > error_deg) | (dist > error_len)) & inside
         ok = ~bad.any(axis=1)
@@ -110,6 +131,22 @@ def _farthest(x, y, m, quats, mode, loc, i, limit, error_deg, error_len):
         if best < i + span or i + span >= limit:
             return best
         span *= 2
+
+
+def _bone_keys(x, y, m, index, constant) -> BoneKeys:
+    """The keys at ``index`` with every segment's handles fitted (:func:`_segment`)."""
+    n, c = len(index), y.shape[1]
+    left, right = y[index] - 0.0, y[index] + 0.0
+    for s in range(n - 1):
+        i, j = int(index[s]), int(index[s + 1])
+        h = x[j] - x[i]
+        t = (x[i + 1:j] - x[i]) / h
+        p1, p2, _ = _segment(y[i], y[j], y[i] + m[i] * h / 3, y[j] - m[j] * h / 3, t, y[i + 1:j],
+                             np.ones(len(t), dtype=bool))
+        right[s], left[s + 1] = p1, p2
+    if n > 1:  # the outer handles mirror the inner ones (constant extrapolation ignores them)
+        left[0], right[-1] = 2 * y[index[0]] - right[0], 2 * y[index[-1]] - left[-1]
+    return BoneKeys(index, y[index], left, right, constant.reshape(c))
 
 
 def _solve_x(q0, q1, q2, q3, x):
@@ -209,6 +246,15 @@ def curves(keys: BoneKeys, x):
     return co, left, right
 
 
+def channel_curves(keys: BoneKeys, x) -> list:
+    """Per channel ``(co, left, right)``, ``(n_c, 2)`` each: the keys of :func:`curves`, or one
+    key for a constant channel (Blender holds it on every frame)."""
+    co, left, right = curves(keys, x)
+    constant = keys.constant if keys.constant is not None else np.zeros(co.shape[1], dtype=bool)
+    return [(co[:1, c], left[:1, c], right[:1, c]) if constant[c] else (co[:, c], left[:, c], right[:, c])
+            for c in range(co.shape[1])]
+
+
 def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=0.5,
              error_len=0.005) -> BoneKeys:
     """The keys of one bone.
@@ -247,8 +293,9 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
             i = _farthest(x, y, m, quats, mode, loc, i, int(limit), error_deg, error_len)
             index.append(i)
     index = np.asarray(index, dtype=np.int64)
+    constant = np.all(y == y[:1], axis=0)
     while True:  # check on Blender's evaluation, split failing segments at their worst frame
-        keys = BoneKeys(index, y[index], m[index])
+        keys = _bone_keys(x, y, m, index, constant)
         deg, dist = _errors(evaluate(*curves(keys, x), x), quats, mode, loc)
         over = np.maximum(deg / error_deg, dist / error_len)
         worst = np.flatnonzero(over > 1.0)
@@ -258,13 +305,9 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
         split = [int(worst[seg == s][np.argmax(over[worst[seg == s]])]) for s in np.unique(seg)]
         index = np.union1d(index, split)
     if rotation is None:
-        keys = BoneKeys(index, y[index, 4:], m[index, 4:])
+        keys = BoneKeys(index, keys.values[:, 4:], keys.left[:, 4:], keys.right[:, 4:],
+                        keys.constant[4:])
     return keys
-
-
-def count_keys(bone_keys) -> int:
-    """Keyframe points summed over the F-curves (as Blender counts them): keys x channels."""
-    return int(sum(k.values.shape[0] * k.values.shape[1] for k in bone_keys))
 
 
 def centimetres(take) -> bool:

@@ -78,13 +78,13 @@ def test_reduced_keys_of_the_sample_kick_stay_within_the_bound(clean):
     assert deg <= 0.5 and dist <= bound, (deg, dist, bound)
     assert dist > 0  # the root slides: its location keys were reduced too
     assert deg > 0.05  # keys were really left out where the curve bends
-    # every bone's channels are keyed on the same frames, Bezier with aligned handles
+    # every bone's channels are keyed on the same frames, Bezier with free handles
     for pb in reduced.pose.bones:
         rot, loc = _bone_curves(reduced, pb)
         keyed = [fc for fc in rot + loc if fc is not None]
         frames = {tuple(k.co[0] for k in fc.keyframe_points) for fc in keyed}
-        assert len(frames) == 1, pb.name
-        assert all(k.interpolation == "BEZIER" and k.handle_left_type == "ALIGNED"
+        assert len(frames - {(keyed[0].keyframe_points[0].co[0],)}) <= 1, pb.name  # or held
+        assert all(k.interpolation == "BEZIER" and k.handle_left_type == "FREE"
                    for fc in keyed for k in fc.keyframe_points)
     # the starts and ends of the feet's contacts keep their keys
     contacts = keys.contact_frames(result)
@@ -92,6 +92,8 @@ def test_reduced_keys_of_the_sample_kick_stay_within_the_bound(clean):
     first = [k.co[0] for k in next(iter(action_compat.iter_fcurves(every))).keyframe_points]
     for fc in action_compat.iter_fcurves(reduced):
         kept = {round(k.co[0], 3) for k in fc.keyframe_points}
+        if len(kept) == 1:
+            continue  # a channel that never changes: one key holds it
         assert {round(first[i], 3) for i in contacts} <= kept, fc.data_path
 
 

@@ -70,14 +70,15 @@ def _check(path, mode, bones=None):
         rot = q[:, b] if mode == "QUATERNION" else rotations.quat_to_euler(q[:, b], mode)
         loc = pos[:, b] if b in take.position_joints else None
         fit = keys.fit_bone(x, rot, mode, loc, error_deg=0.5, error_len=err_len)
-        ev = keys.evaluate(*keys.curves(fit, x), x)
+        ev = np.stack([keys.evaluate(co[:, None], left[:, None], right[:, None], x)[:, 0]
+                       for co, left, right in keys.channel_curves(fit, x)], axis=1)
         r = 3 if mode != "QUATERNION" else 4
         deg = keys.angle_deg(keys.rotation_quats(ev[:, :r], mode), q[:, b])
         assert deg.max() <= 0.5, (take.bones[b], deg.max())
         if loc is not None:
             assert np.linalg.norm(ev[:, r:] - loc, axis=1).max() <= err_len
         assert fit.index[0] == 0 and fit.index[-1] == len(x) - 1
-        kept += fit.values.size
+        kept += sum(len(c[0]) for c in keys.channel_curves(fit, x))
         every += fit.values.shape[1] * len(x)
     return kept, every
 
@@ -121,9 +122,11 @@ def test_a_still_bone_needs_two_keys_and_handles_follow_the_slope():
     x = np.arange(50, dtype=np.float64)
     still = keys.fit_bone(x, np.tile([1.0, 0.0, 0.0, 0.0], (50, 1)))
     assert still.index.tolist() == [0, 49]
+    assert [len(c[0]) for c in keys.channel_curves(still, x)] == [1, 1, 1, 1]  # held by Blender
     line = np.stack([x * 0.01, np.zeros(50), np.zeros(50)], -1)
     fit = keys.fit_bone(x, np.tile([1.0, 0, 0, 0], (50, 1)), location=line, error_len=1e-4)
     left, right = fit.handles(x)
     assert fit.index.tolist() == [0, 49]
+    assert [len(c[0]) for c in keys.channel_curves(fit, x)] == [1, 1, 1, 1, 2, 1, 1]
     assert right[0, 4] == pytest.approx([49 / 3, 0.49 / 3])  # a third of the way, along the slope
     assert left[1, 4] == pytest.approx([49 - 49 / 3, 0.49 - 0.49 / 3])
