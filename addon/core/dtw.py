@@ -16,7 +16,7 @@ The accumulated cost follows the usual recursion with steps (1, 1), (1, 0) and (
 Two backends compute it with the same costs (to rounding) and the same paths (the same
 tie-breaking): ``"numba"``, compiled kernels row by row, threads over problems
 (:mod:`dtw_kernels`, driven by :mod:`dtw_backends`; they compile once per machine), and
-``"numpy"``, anti-diagonals over all problems at once (:mod:`dtw_numpy`), always available, the
+``"numpy"``, anti-diagonals over all problems at once (:mod:`dtw_diagonals`), always available, the
 reference. ``"auto"`` (the default) takes numba when it imports; see :func:`resolve_backend`,
 :func:`backend_status` and :func:`warm_up`. Memory stays bounded by ``chunk_bytes``: 10 takes
 x 19 bones x 4000 frames fit in well under 2 GB.
@@ -31,7 +31,7 @@ import numpy as np
 
 from .dtw_backends import (backend_status, compile_events, numba_dtw, numba_path_costs, numba_threads,
                            resolve_backend, resolve_threads, update_kernels)
-from .dtw_numpy import numpy_dtw, numpy_path_costs
+from .dtw_diagonals import numpy_dtw, numpy_path_costs
 from .options import BACKENDS, COSTS
 
 __all__ = ["BACKENDS", "COSTS", "COMPILE_MESSAGE", "DEFAULT_CHUNK_BYTES", "Cancelled", "DTWResult", "backend_status",
@@ -151,7 +151,7 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
         Also backtrack the warping paths.
     chunk_bytes : int
         Upper bound on the working memory in flight (numpy: chunks of problems, see
-        :func:`dtw_numpy.numpy_dtw`; numba: blocks of problems, fewer threads when they would
+        :func:`dtw_diagonals.numpy_dtw`; numba: blocks of problems, fewer threads when they would
         not fit, see :func:`dtw_backends.numba_dtw`). A single problem is always processed.
     should_stop : callable, optional
         Polled between chunks (and, numpy, blocks of diagonals); returning True raises

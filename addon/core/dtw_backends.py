@@ -2,7 +2,7 @@
 
 The compiled kernels (:mod:`dtw_kernels`, and the DBA update's :mod:`dba_kernels`) are imported
 here only, on first use, and only when numba imports; the reason is kept when it does not. The
-numpy backend (:mod:`dtw_numpy`) needs nothing loaded. :mod:`dtw` is the public face of both.
+numpy backend (:mod:`dtw_diagonals`) needs nothing loaded. :mod:`dtw` is the public face of both.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Compiled DTW kernels (numba): the recursion of :mod:`dtw` row by row, several problems at once.
 
 This module imports numba. :mod:`dtw_backends` imports it only when the numba backend is used,
-and falls back to :mod:`dtw_numpy` when the import fails; nothing else imports it.
+and falls back to :mod:`dtw_diagonals` when the import fails; nothing else imports it.
 
 Layout. Problems are processed in *blocks* of up to :data:`LANES` problems, one block per
 thread at a time (``prange`` over blocks). A block copies its problems' frames into
@@ -16,7 +16,7 @@ recursion is three loops over contiguous memory:
    is serial in ``j``, so the block's problems run interleaved in it;
 3. with paths: the step codes of the row, from ``D[i-1, .]`` and ``D[i, .]``, two bits a cell.
 
-Step codes (as in :mod:`dtw_numpy`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
+Step codes (as in :mod:`dtw_diagonals`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
 ``(i-1, j)``). Ties go to the diagonal, then to the step along ``y``: left is taken only when
 strictly below the diagonal, up only when strictly below both. Only the cells inside the band
 are stored, four to a byte, every row starting on a byte.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from addon.core import dtw as D
-from addon.core import dtw_numpy as N
+from addon.core import dtw_diagonals as N
 from addon.core.dtw import Cancelled, dtw, normalized_distance
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from addon.core import dtw as D
 from addon.core import dtw_backends as B
-from addon.core import dtw_numpy as N
+from addon.core import dtw_diagonals as N
 from addon.core.dtw import Cancelled, dtw
 from tests.data_paths import karate_takes, require
 
