@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .smoothing import smooth_positions
+from .smoothing import gaussian_window
 
-#: Standard deviation of the time map's Gaussian smoothing in seconds (3 frames at 30 fps).
-SIGMA_SECONDS = 0.1
+#: Standard deviation of the time map's Gaussian smoothing in seconds (4.5 frames at 30 fps).
+SIGMA_SECONDS = 0.15
 
 __all__ = ["SIGMA_SECONDS", "time_map_window", "time_map", "sample_at", "take_time_maps",
            "average_along_time_maps"]
@@ -68,6 +68,21 @@ def sample_at(values, t) -> np.ndarray:
     return values[lo] * (1.0 - f) + values[hi] * f
 
 
+def _smooth(tau, window: int) -> np.ndarray:
+    """``tau`` smoothed by the Gaussian ``window`` (:func:`smoothing.gaussian_window`), padded at
+    both ends along its overall slope: a straight map (identical takes) stays exactly itself,
+    and a steep end of the path (a take that runs on past the average's end) is flattened."""
+    offsets, w = gaussian_window(window)
+    if offsets.size == 1 or tau.size < 2:
+        return tau
+    half = int(offsets[-1])
+    slope = (tau[-1] - tau[0]) / (tau.size - 1)
+    steps = np.arange(1, half + 1) * slope
+    padded = np.concatenate([tau[0] - steps[::-1], tau, tau[-1] + steps])
+    # the maximum guards exact monotonicity against rounding
+    return np.maximum.accumulate(np.convolve(padded, w[::-1], mode="valid"))
+
+
 def take_time_maps(alignment, n_k: int, n_l: int, window: int = 0, bones=None) -> np.ndarray:
     """Every take's time map ``(K, n_l)`` in its resampled frames (see :func:`time_map`).
 
@@ -92,11 +107,7 @@ def take_time_maps(alignment, n_k: int, n_l: int, window: int = 0, bones=None) -
             chosen = np.unique(bone) if bones is None or len(bones) == 0 else np.asarray(bones)
             tau = np.mean([time_map(i[on_take & (bone == b)], j[on_take & (bone == b)], n_l)
                            for b in chosen], axis=0)
-        if window > 1 and n_l > 1:
-            # the ends padded with the end frames, as the result's smoothing; the maximum guards
-            # exact monotonicity against rounding
-            tau = np.maximum.accumulate(smooth_positions(tau[:, None], window)[:, 0])
-        out[k] = tau
+        out[k] = _smooth(tau, window)
     return out
 
 

@@ -72,3 +72,24 @@ def test_per_bone_time_maps_average_the_chosen_bones_and_sample_the_takes_own_fr
     own = np.arange(9.0)[:, None, None] * np.ones((1, 1, 3))  # 9 frames: resampled frame r = 2 r
     np.testing.assert_allclose(average_along_time_maps([np.arange(n)], [own])[:, 0, 0], 2 * np.arange(n))
     np.testing.assert_allclose(sample_at(own[:, 0], [0.25, 8.0, 9.5])[:, 0], [0.25, 8.0, 8.0])
+
+
+def test_identical_takes_give_back_their_path_to_the_ends():
+    from addon.core import average_takes
+
+    rng = np.random.default_rng(4)
+    n = 60
+    q = np.zeros((n, 3, 4))
+    q[..., 0] = 1.0
+    q[:, 1:, 1] = 0.3 * np.sin(np.linspace(0, 6, n))[:, None] + 0.01 * rng.normal(size=(n, 2))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    root = np.stack([np.linspace(0, 3, n), np.sin(np.linspace(0, 4, n)), np.zeros(n)], axis=-1)
+    res = average_takes([q, q, q], root_positions=[root] * 3, fps=30.0, window=0)
+    np.testing.assert_allclose(res.root_raw, root, atol=1e-12)
+    line = np.linspace(2.0, 40.0, 30)
+    np.testing.assert_allclose(take_time_maps(Alignment(np.zeros(1), 0.0, np.zeros(30, dtype=np.intp), None,
+                                                        np.arange(30), np.arange(30)), 1, 30, 12)[0],
+                               np.arange(30.0), atol=1e-12)
+    from addon.core.timemap import _smooth
+
+    np.testing.assert_allclose(_smooth(line, 12), line, atol=1e-12)  # a straight map stays
