@@ -72,8 +72,6 @@ class Actor:
     armature: object
     offset: object
     figure: object = None
-    is_average: bool = False
-    index: int = 0
     base_offset: tuple = (0.0, 0.0, 0.0)
 
 
@@ -82,7 +80,6 @@ class Cast:
     average: Actor
     takes: list = field(default_factory=list)
     frames: tuple = (1, 1)
-    up: list = field(default_factory=lambda: [0.0, 0.0, 1.0])
     row_spacing: float = 0.0
 
     @property
@@ -121,7 +118,7 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     coll.objects.link(upright)
 
     a_cp, a_off = shown_copy(avg_src, "Average")
-    average = Actor(average_name, a_cp, a_off, is_average=True)
+    average = Actor(average_name, a_cp, a_off)
     average.figure = figure.build_figure(a_cp, name="Average body", color=figure.AVERAGE_COLOR,
                                          collection=coll)
     takes = []
@@ -135,7 +132,7 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         act = retimed_action(src, avg_frames, t_frames, name=f"{src.name} aligned to average")
         if act is not None:
             action_compat.assign(cp, act, action_compat.slot_identifier(src))
-        actor = Actor(name, cp, off, index=k)
+        actor = Actor(name, cp, off)
         color = (figure.take_color(k) if layout == "overlay"  # ghosts, else a lighter colour
                  else (*(0.55 * c + 0.45 for c in figure.take_color(k)[:3]), 1.0))
         actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body", color=color,
@@ -147,7 +144,6 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     up = motion_up(scene, a_cp, range(f0, f1 + 1, max(1, n_avg // 12)))
     upright.rotation_mode = "QUATERNION"
     upright.rotation_quaternion = Vector(tuple(up)).rotation_difference(Vector((0, 0, 1)))
-    result.up = up.tolist()
     bpy.context.view_layer.update()
     if takes:
         scene.frame_set(f0)

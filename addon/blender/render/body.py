@@ -52,23 +52,15 @@ def helper_mask(parents, rest_heads, rest_tails, heads, tails) -> np.ndarray:
     return no_length | still
 
 
-def _sample_frames(arm_obj, frames, count=40):
-    if frames is not None:
-        return [int(f) for f in frames]
-    from .. import action_compat
-    import bpy
-    act = action_compat.active_action(arm_obj)
-    a, b = act.frame_range if act is not None else (bpy.context.scene.frame_start,
-                                                   bpy.context.scene.frame_end)
-    a, b = int(round(a)), int(round(b))
-    return sorted({*range(a, b + 1, max(1, (b - a) // count)), b})
-
-
-def helper_bones(arm_obj, frames=None, scene=None) -> set:
+def helper_bones(arm_obj) -> set:
     """Names of the bones of ``arm_obj`` that are not part of the figure (``helper_mask``),
-    its pose sampled at ``frames`` (default: about 40 frames over its action)."""
+    its pose sampled at about 40 frames over its action (else the scene's frames)."""
     import bpy
-    scene = scene or bpy.context.scene
+    from .. import action_compat
+    scene = bpy.context.scene
+    act = action_compat.active_action(arm_obj)
+    f0, f1 = act.frame_range if act is not None else (scene.frame_start, scene.frame_end)
+    f0, f1 = int(round(f0)), int(round(f1))
     bones = list(arm_obj.data.bones)
     if not bones:
         return set()
@@ -79,7 +71,7 @@ def helper_bones(arm_obj, frames=None, scene=None) -> set:
     current = scene.frame_current
     heads, tails = [], []
     pose = [arm_obj.pose.bones[b.name] for b in bones]
-    for f in _sample_frames(arm_obj, frames):
+    for f in sorted({*range(f0, f1 + 1, max(1, (f1 - f0) // 40)), f1}):
         scene.frame_set(f)
         heads.append([tuple(pb.head) for pb in pose])
         tails.append([tuple(pb.tail) for pb in pose])
@@ -88,10 +80,10 @@ def helper_bones(arm_obj, frames=None, scene=None) -> set:
     return {b.name for b, m in zip(bones, mask) if m}
 
 
-def hide_helpers(arm_obj, frames=None, scene=None) -> set:
+def hide_helpers(arm_obj) -> set:
     """Hide the bones of ``arm_obj`` that are not part of the figure in the viewport (bone
     display only); returns their names. For the baked average: ``hide_helpers(obj)``."""
-    names = helper_bones(arm_obj, frames, scene)
+    names = helper_bones(arm_obj)
     for name in names:
         arm_obj.data.bones[name].hide = True
     return names

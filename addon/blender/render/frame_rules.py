@@ -51,17 +51,17 @@ def joint_label(name: str) -> str:
     return words.strip()
 
 
-def spaced(candidates, scores, gap: int, most: int = MOST) -> list[int]:
+def spaced(candidates, scores, gap: int) -> list[int]:
     """Indices from ``candidates`` (best ``scores`` first) at least ``gap`` apart; when more
-    than ``most`` remain, ``most`` of them spread evenly over time."""
+    than ``MOST`` remain, ``MOST`` of them spread evenly over time."""
     kept: list[int] = []
     for i in sorted(range(len(candidates)), key=lambda k: -scores[k]):
         c = int(candidates[i])
         if all(abs(c - k) >= gap for k in kept):
             kept.append(c)
     kept.sort()
-    if len(kept) > most:
-        kept = [kept[int(round(k))] for k in np.linspace(0, len(kept) - 1, most)]
+    if len(kept) > MOST:
+        kept = [kept[int(round(k))] for k in np.linspace(0, len(kept) - 1, MOST)]
     return kept
 
 
@@ -75,7 +75,7 @@ def _with_ends(chosen, labels, n, gap):
     return keys, [out[k] for k in keys]
 
 
-def extremes(rel, names, fps: float, forward_xy=None, gap_seconds: float = GAP_SECONDS):
+def extremes(rel, names, fps: float, forward_xy=None):
     """Frames (indices) where the joint moving most relative to the hips turns back.
 
     ``rel``: ``(F, J, 3)`` joint positions minus the hips' (z up); ``forward_xy``: the
@@ -83,7 +83,7 @@ def extremes(rel, names, fps: float, forward_xy=None, gap_seconds: float = GAP_S
     ``(indices, labels, joint name)``."""
     rel = np.asarray(rel, float)
     n = len(rel)
-    gap = max(1, int(round(gap_seconds * fps)))
+    gap = max(1, int(round(GAP_SECONDS * fps)))
     if n < 3 or not len(names):
         return _with_ends([], [], n, gap) + (None,)
     j = int(np.argmax(rel.var(axis=0).sum(-1)))

@@ -31,13 +31,13 @@ def choose(framing: str, root_xy, figure_height: float) -> str:
     return "follow" if travel(root_xy) > figure_height else "fixed"
 
 
-def smooth_track(points, fps: float, seconds: float = SMOOTH_SECONDS) -> np.ndarray:
-    """``(F, D)`` points smoothed along the frames by a Gaussian of ``seconds`` (sigma).
+def smooth_track(points, fps: float) -> np.ndarray:
+    """``(F, D)`` points smoothed along the frames by a Gaussian of ``SMOOTH_SECONDS`` (sigma).
 
     The ends are padded by odd reflection, so a straight walk at constant speed stays exactly
     on its line to the last frame (no lag at the ends)."""
     p = np.asarray(points, float)
-    sigma = max(float(seconds) * float(fps), 1e-6)
+    sigma = max(SMOOTH_SECONDS * float(fps), 1e-6)
     r = int(min(math.ceil(3 * sigma), len(p) - 1))
     if r < 1:
         return p.copy()
@@ -76,11 +76,10 @@ def half_tangents(fov: float, aspect: float):
     return (t, t / aspect) if aspect >= 1 else (t * aspect, t)
 
 
-def follow_distance(fov: float, aspect: float, figure_height: float,
-                    share: float = FIGURE_SHARE) -> float:
-    """Distance at which a figure ``figure_height`` tall fills ``share`` of the picture's
-    height."""
-    return float(figure_height) / (2.0 * share * half_tangents(fov, aspect)[1])
+def follow_distance(fov: float, aspect: float, figure_height: float) -> float:
+    """Distance at which a figure ``figure_height`` tall fills ``FIGURE_SHARE`` of the
+    picture's height."""
+    return float(figure_height) / (2.0 * FIGURE_SHARE * half_tangents(fov, aspect)[1])
 
 
 def _azimuth(xy, toward, turn: float, fallback: float) -> float:

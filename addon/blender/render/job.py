@@ -4,10 +4,10 @@ Run by a Blender binary:  blender -b FILE --factory-startup --python-exit-code 1
 or, with the bpy module:  python job.py --blend FILE -- JOB.json
 
 It loads the extension's ``addon`` folder (two levels up) as a package by file location, so it
-works whatever the extension's package is called and from a copy inside a chroot; the render
-modules then import ``addon.blender.action_compat`` like every other part. It runs each requested kind on a fresh load of
-the .blend, prints ``AA-PROGRESS kind done total label`` lines, and writes the manifest JSON.
-Any failure leaves through a traceback and a non-zero exit code.
+works whatever the extension's package is called and from a copy inside a chroot. It runs each
+requested kind on a fresh load of the .blend, prints ``AA-PROGRESS kind done total label``
+lines and writes the manifest JSON; any failure leaves through a traceback and a non-zero
+exit code.
 """
 import importlib
 import importlib.util

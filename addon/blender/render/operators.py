@@ -106,6 +106,10 @@ class _RenderOperator:
             return False
         return True
 
+    def _error(self, exc):
+        self.report({"ERROR"}, str(exc))
+        return {"CANCELLED"}
+
     def _show(self, settings, manifest):
         """Remember the folder of the kind's images (``manifest[kind]``), show its sheet."""
         m = manifest[self.kind]
@@ -118,8 +122,7 @@ class _RenderOperator:
         try:
             out = runner.render(output_dir(settings), **options_for(settings, self.kind, context))
         except (RenderError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._error(exc)
         self._show(settings, out)
         self.report({"INFO"}, f"Rendered {len(out[self.kind]['files'])} images to "
                               f"{settings.last_output}")
@@ -133,8 +136,7 @@ class _RenderOperator:
             self._child = runner.start_render(output_dir(settings),
                                               **options_for(settings, self.kind, context))
         except (RenderError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._error(exc)
         global _cancel_requested
         _cancel_requested = False
         settings.running = self.kind
@@ -172,8 +174,7 @@ class _RenderOperator:
             done = self._child.poll()
         except RenderError as exc:
             self._finish(context)
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._error(exc)
         pct = int(100 * self._child.fraction())
         settings.progress = pct
         context.window_manager.progress_update(pct)
@@ -190,8 +191,7 @@ class _RenderOperator:
         except RenderCancelled:
             return {"CANCELLED"}
         except RenderError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+            return self._error(exc)
         try:
             os.unlink(self._child.blend_path)
         except OSError:

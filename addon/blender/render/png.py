@@ -37,7 +37,7 @@ def write_png(path, pixels) -> Path:
 
 
 def read_png(path) -> np.ndarray:
-    """Read an 8/16-bit, non-interlaced grey/RGB/RGBA PNG into ``(H, W, C)`` uint8."""
+    """Read an 8-bit, non-interlaced RGB/RGBA PNG into ``(H, W, C)`` uint8."""
     data = Path(path).read_bytes()
     if data[:8] != _SIG:
         raise ValueError(f"{path}: not a PNG file")
@@ -56,11 +56,10 @@ def read_png(path) -> np.ndarray:
     if hdr is None:
         raise ValueError(f"{path}: no IHDR chunk")
     w, h, depth, ctype, _, _, interlace = hdr
-    channels = {0: 1, 2: 3, 4: 2, 6: 4}.get(ctype)
-    if channels is None or depth not in (8, 16) or interlace:
+    bpp = {2: 3, 6: 4}.get(ctype)  # bytes per pixel: RGB, RGBA
+    if bpp is None or depth != 8 or interlace:
         raise ValueError(f"{path}: unsupported PNG (colour type {ctype}, depth {depth}, "
                          f"interlace {interlace})")
-    bpp = channels * depth // 8
     stride = w * bpp
     raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8).reshape(h, stride + 1)
     out = np.zeros((h, stride), dtype=np.uint8)
@@ -88,10 +87,7 @@ def read_png(path) -> np.ndarray:
             raise ValueError(f"{path}: bad filter type {ftype} on row {y}")
         out[y] = cur
         prev = cur
-    px = out.reshape(h, w, bpp)
-    if depth == 16:
-        px = px.reshape(h, w, channels, 2)[..., 0]
-    return np.ascontiguousarray(px.reshape(h, w, channels))
+    return out.reshape(h, w, bpp)
 
 
 # The 5x7 font of the contact sheet's labels: per glyph its character, then its 7 rows top

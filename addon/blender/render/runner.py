@@ -36,17 +36,9 @@ class RenderCancelled(RenderError):
     pass
 
 
-def is_blender_binary(path) -> bool:
-    """True for a real Blender executable (the PyPI bpy module reports a non-Blender path)."""
-    if not path:
-        return False
-    p = Path(path)
-    return p.is_file() and os.access(p, os.X_OK) and p.name.lower().startswith("blender")
-
-
 def default_blender():
     """The Blender to launch: $AVERAGE_ACTIONS_BLENDER, else bpy.app.binary_path when it is a
-    real Blender, else None (the bpy module: run ``sys.executable``)."""
+    real Blender executable, else None (the PyPI bpy module: run ``sys.executable``)."""
     env = os.environ.get("AVERAGE_ACTIONS_BLENDER")
     if env:
         return env.split()
@@ -54,7 +46,9 @@ def default_blender():
         import bpy
     except ImportError:
         return None
-    return [bpy.app.binary_path] if is_blender_binary(bpy.app.binary_path) else None
+    p = Path(bpy.app.binary_path or "")
+    real = p.is_file() and os.access(p, os.X_OK) and p.name.lower().startswith("blender")
+    return [bpy.app.binary_path] if real else None
 
 
 def _tail(path: Path, n: int = 25) -> str:

@@ -40,14 +40,6 @@ def render_collection(scene):
     return coll
 
 
-def isolate(scene, keep) -> None:
-    """Hide from the render every object of the scene that is not in ``keep``."""
-    keep = set(keep)
-    for obj in scene.objects:
-        if obj.name not in keep and obj.type not in ("ARMATURE",):
-            obj.hide_render = True
-
-
 def setup_engine(scene, engine: str, resolution, samples: int | None = None,
                  fast: bool = False) -> str:
     """Engine, resolution, PNG output and the look. ``samples``: Workbench anti-aliasing samples
@@ -320,12 +312,16 @@ def output_folder(job, subdir: str, patterns) -> Path:
 
 
 def set_stage(scene, cast, job, fast: bool = False):
-    """Show only the render's objects, set the engine (``setup_engine``) and build the world,
-    ground, lights and camera around the motion of the cast's figures (their boxes over about
-    60 frames): ``(engine identifier, camera, lo, hi, points)``, ``lo``/``hi`` ``(3,)`` the
-    motion's box, ``points`` the corners of its boxes (a tighter camera fit)."""
+    """Hide from the render the scene's objects outside the render's collection (but the
+    armatures), set the engine (``setup_engine``) and build the world, ground, lights and
+    camera around the motion of the cast's figures (their boxes over about 60 frames):
+    ``(engine identifier, camera, lo, hi, points)``, ``lo``/``hi`` ``(3,)`` the motion's box,
+    ``points`` the corners of its boxes (a tighter camera fit)."""
     coll = render_collection(scene)
-    isolate(scene, {o.name for o in coll.objects})
+    keep = {o.name for o in coll.objects}
+    for obj in scene.objects:
+        if obj.name not in keep and obj.type != "ARMATURE":
+            obj.hide_render = True
     ident = setup_engine(scene, job.get("engine", "WORKBENCH"), job["resolution"],
                          job.get("samples"), fast=fast)
     f0, f1 = cast.frames
