@@ -11,6 +11,11 @@ it collected. Two ways to align:
 The collection step never loops over frames: the outer products ``q q^T`` of every take frame are
 computed once, gathered along all paths at once and summed per average frame with ``bincount``;
 the new average is one batched ``eigh``.
+
+Long takes: the first rounds can run on the takes at every 4th and 2nd frame (``levels``, see
+:func:`_by_levels`), and a bone whose own cost stops improving can keep its average and
+alignment while the others go on (``settle``); further starts can be spent within a budget of
+aligned cells (``budget``, see :func:`_best_of_runs`).
 """
 
 from __future__ import annotations
