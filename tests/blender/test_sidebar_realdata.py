@@ -125,7 +125,8 @@ def test_sample_metrics_through_the_sidebar(clean):
     made, problems, _note = import_ui.import_takes(bpy.context, files)
     assert problems == []
     H.select(made, active=made[0])
-    outcome = run.run_average(bpy.context, None, AverageOptions(backend="numpy"))
+    # as the command line test runs it (--no-settle: settled bones move the last costs by 1.7e-7)
+    outcome = run.run_average(bpy.context, None, AverageOptions(backend="numpy", settle=False))
     old = json.loads(STORED.read_text())
     # the runner's own entries: the takes are named after their objects here
     for key in ("seconds", "inputs", "takes", "backend"):
