@@ -98,15 +98,20 @@ def find_groups(roots, out, pattern=None) -> tuple:
     """``(groups, ungrouped)``: the :class:`Group` list (sorted by name) and the BVH paths that
     belong to no group. Nothing under ``out`` is scanned. Raises :class:`UsageError` for a
     missing ROOT or two groups of one name."""
-    out = Path(os.path.abspath(out))
-    groups, ungrouped, seen = [], [], {}
+    out = os.path.realpath(out)
+    groups, ungrouped, seen, visited = [], [], {}, set()
     for root in roots:
         base = Path(root)
         if not base.is_dir():
             raise UsageError(f"{root}: no such folder")
-        for folder, dirs, names in os.walk(base):
+        for folder, dirs, names in os.walk(base, followlinks=True):
             here = Path(folder)
-            dirs[:] = sorted(d for d in dirs if Path(os.path.abspath(here / d)) != out)
+            st = os.stat(here)
+            if (st.st_dev, st.st_ino) in visited:  # a folder reached twice (links): once only
+                dirs[:] = []
+                continue
+            visited.add((st.st_dev, st.st_ino))
+            dirs[:] = sorted(d for d in dirs if os.path.realpath(here / d) != out)
             files = sorted(here / n for n in names if n.lower().endswith(".bvh") and (here / n).is_file())
             rel = here.relative_to(base).as_posix()
             prefix = "" if rel == "." else rel

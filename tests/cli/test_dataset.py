@@ -63,6 +63,16 @@ def test_groups_by_folder_named_by_their_path_and_out_never_scanned(tmp_path):
     assert [p.name for p in loose] == ["take0.bvh"] and loose[0].parent.name == "lonely"
     groups, _ = find_groups([root / "kick"], tmp_path / "out")
     assert [g.name for g in groups] == ["kick"]  # the ROOT itself by its name
+    (root / "linked").symlink_to(root / "arm")  # a linked folder is followed, a loop is not
+    (root / "arm" / "loop").symlink_to(root)
+    groups, _ = find_groups([root], root / "res")
+    assert [g.name for g in groups] == ["arm/left", "kick"]
+    (root / "arm").rename(root / "zz")  # now the link is reached first (and OUT by a link too)
+    (root / "linked").unlink()
+    (root / "linked").symlink_to(root / "zz")
+    (root / "to-res").symlink_to(root / "res")
+    groups, _ = find_groups([root], root / "res")
+    assert [g.name for g in groups] == ["kick", "linked/left"]
 
 
 def test_groups_by_pattern_and_unmatched_files(tmp_path):
