@@ -49,7 +49,7 @@ def aligned_take_frames(path, n_average: int, take_length: int, take_start: floa
     return take_start + j * scale
 
 
-def retimed_action(take_obj, average_frames, take_frames, name=None):
+def retimed_action(take_obj, average_frames, take_frames, name):
     """A copy of ``take_obj``'s action whose key at average_frames[i] holds the take's value at
     take_frames[i] (fractional frames are interpolated by the original curves)."""
     src = action_compat.active_action(take_obj)
@@ -57,7 +57,7 @@ def retimed_action(take_obj, average_frames, take_frames, name=None):
         return None
     ident = action_compat.slot_identifier(take_obj)
     new = src.copy()
-    new.name = name or f"{src.name} aligned"
+    new.name = name
     src_curves = {(fc.data_path, fc.array_index): fc for fc in action_compat.fcurves_for_slot(src, ident)}
     for fc in action_compat.fcurves_for_slot(new, ident):
         orig = src_curves.get((fc.data_path, fc.array_index), fc)

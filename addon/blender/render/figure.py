@@ -137,19 +137,15 @@ def make_material(name: str, color):
     return mat
 
 
-def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, collection=None,
-                 skip=None):
+def build_figure(arm_obj, *, name: str | None = None, color=AVERAGE_COLOR, collection=None):
     """Build the skinned body mesh of ``arm_obj`` and return its object (parented to the rig).
 
-    ``skip``: names of bones left out of the body (default: ``body.helper_bones``, the bones
-    that are not part of the figure); the object's ``average_actions_hidden`` names them
-    (comma-separated)."""
+    The bones that are not part of the figure (``body.helper_bones``) get no body; the object's
+    ``average_actions_hidden`` names them (comma-separated)."""
     if arm_obj.type != "ARMATURE":
         raise TypeError(f"{arm_obj.name} is not an armature")
-    if skip is None:
-        from .body import helper_bones
-        skip = helper_bones(arm_obj)
-    skip = set(skip)
+    from .body import helper_bones
+    skip = helper_bones(arm_obj)
     bones = [b for b in arm_obj.data.bones if b.name not in skip]
     size = rig_size(arm_obj)
     # size ~ the skeleton's bbox diagonal; a standing human is ~0.9 of it tall

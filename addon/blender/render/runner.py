@@ -215,8 +215,13 @@ class ChildRender:
     def _what(self):
         return f"{'+'.join(self.job['kinds'])} render with engine {self.engine}"
 
-    def wait(self) -> dict:
+    def wait(self, progress=None) -> dict:
+        """``result()`` once the child ends; ``progress(fraction, label)`` on each new report."""
+        last = None
         while not self.poll():
+            if progress is not None and self.progress != last:
+                last = self.progress
+                progress(self.fraction(), f"{last[0]}: {last[3]}")
             time.sleep(0.2)
         return self.result()
 
@@ -322,13 +327,7 @@ def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -
     ``progress(fraction, label)`` is called while the child runs. Raises ``RenderError``.
     """
     child = start_render(out_dir, kinds, blend_path=blend_path, **options)
-    last = None
-    while not child.poll():
-        if progress is not None and child.progress != last:
-            last = child.progress
-            progress(child.fraction(), f"{last[0]}: {last[3]}")
-        time.sleep(0.2)
-    manifest = child.result()
+    manifest = child.wait(progress)
     if blend_path is None:
         try:
             child.blend_path.unlink()

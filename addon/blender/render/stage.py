@@ -15,6 +15,7 @@ from mathutils import Vector
 from . import framing
 
 COLLECTION = "Average Actions Render"
+MARGIN = 1.08  # the camera fits the motion with this much room around it
 
 
 def engine_identifier(name: str) -> str:
@@ -173,11 +174,10 @@ def view_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
     return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
 
 
-def fit_distance(cam_data, aspect: float, lo, hi, to_camera, margin: float = 1.08,
-                 points=None, center=None) -> float:
+def fit_distance(cam_data, aspect: float, lo, hi, to_camera, points=None, center=None) -> float:
     """Distance from the box centre along ``to_camera`` that fits the whole box (or the given
     ``points``) in view."""
-    tx, ty = (t / margin for t in framing.half_tangents(cam_data.angle, aspect))
+    tx, ty = (t / MARGIN for t in framing.half_tangents(cam_data.angle, aspect))
     center = (lo + hi) / 2 if center is None else np.asarray(center, float)
     back, right, up = _camera_axes(to_camera)
     q = (np.asarray(points, float) if points is not None and len(points) else
@@ -196,19 +196,19 @@ def _camera_axes(to_camera):
     return back, right, np.cross(right, -back)
 
 
-def frame_points(cam_data, aspect: float, lo, hi, to_camera, points=None, margin=1.08):
+def frame_points(cam_data, aspect: float, lo, hi, to_camera, points=None):
     """``(target, distance)`` of a camera looking along ``-to_camera`` that fits the box (or the
     points) with the picture centred on their projection, not on the box centre."""
     target = (lo + hi) / 2
     back, right, up = _camera_axes(to_camera)
     pts = np.asarray(points, float) if points is not None and len(points) else _corners(lo, hi)
     for _ in range(3):
-        d = fit_distance(cam_data, aspect, lo, hi, back, margin, points=pts, center=target)
+        d = fit_distance(cam_data, aspect, lo, hi, back, points=pts, center=target)
         q = pts - target
         depth = d - q @ back
         x, y = (q @ right) / depth, (q @ up) / depth
         target = target + right * (x.max() + x.min()) / 2 * d + up * (y.max() + y.min()) / 2 * d
-    return target, fit_distance(cam_data, aspect, lo, hi, back, margin, points=pts, center=target)
+    return target, fit_distance(cam_data, aspect, lo, hi, back, points=pts, center=target)
 
 
 def place_camera(cam, target, to_camera, distance) -> None:
