@@ -17,7 +17,7 @@ import numpy as np
 
 from . import dtw as _dtw
 from .dba import align, dba
-from .feet import feet_of_run
+from .feet import feet_of_run, foot_joints
 from .engine import Engine
 from .measures import bone_distances, measure
 from .options import AverageOptions, OptionError  # noqa: F401  (raised by validation)
@@ -282,6 +282,7 @@ def average_takes(
     bone_names = list(bone_names) if bone_names is not None else [f"bone_{b}" for b in range(n_b)]
     if len(bone_names) != n_b:
         raise ValueError(f"{len(bone_names)} bone names for {n_b} bones")
+    foot_joints(bone_names, opts.foot_joints)  # a name that is no bone: said before averaging
     take_names = list(take_names) if take_names is not None else [f"take_{k}" for k in range(len(arrays))]
     if len(take_names) != len(arrays):
         raise ValueError(f"{len(take_names)} take names for {len(arrays)} takes")

@@ -263,3 +263,13 @@ def test_the_report_draws_the_contact_timeline(walk_sets):
     assert drawn == want > 0
     res.feet = None
     assert feet(ReportData.from_result(res)) == ""
+
+
+def test_a_foot_joint_that_is_no_bone_is_said_before_averaging():
+    from addon.core import average_takes
+
+    q = np.zeros((4, 2, 4))
+    q[..., 0] = 1.0
+    with pytest.raises(ValueError, match="^foot-joints: no joint named 'Toe'$"):
+        average_takes([q, q], bone_names=["Hips", "LeftFoot"], foot_joints="LeftFoot, Toe",
+                      should_stop=lambda: pytest.fail("averaged first"))
