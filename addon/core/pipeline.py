@@ -379,6 +379,7 @@ def average_takes(
         "stages": [[int(w), int(n)] for w, n in res.stages],
         "history_window": [int(w) for w in res.history_window],
         "alignment_backend": engine.name(), "threads": int(opts.threads),
+        "translation_timing": opts.translation_timing, "feet": opts.feet, "foot_joints": opts.foot_joints,
     }
     return AverageResult(
         raw=raw, smoothed=smoothed, root_raw=root_raw, root_smoothed=root_smoothed,
