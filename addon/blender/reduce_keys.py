@@ -48,12 +48,13 @@ def write_curve(fc, co, left, right) -> None:
     fc.update()
 
 
-def reduce_keys(obj, error_deg, error_len, fixed=()) -> int:
+def reduce_keys(obj, error_deg, error_len, fixed=None) -> int:
     """Replace the keys of every bone of ``obj`` (an armature keyed on every frame) by the
     fewest keys :func:`core.keys.fit_bone` finds within ``error_deg`` (rotation) and
     ``error_len`` (location, in the bones' units) on every keyed frame.
 
-    ``fixed``: indices of the keyed frames that keep their keys (the feet's contacts).
+    ``fixed``: ``{bone name: indices of its keyed frames that keep their keys}`` (the legs at
+    the feet's contacts, :func:`core.keys.contact_frames`).
     Returns the keyframe points over the object's F-curves afterwards (as Blender counts them).
     """
     curves = action_compat.fcurve_map(obj)
@@ -79,7 +80,8 @@ def reduce_keys(obj, error_deg, error_len, fixed=()) -> int:
             loc_values = np.repeat(np.asarray(pb.location, dtype=np.float64)[None], len(frames), axis=0)
             present = [i for i, fc in enumerate(loc) if fc is not None]
             loc_values[:, present] = _values([loc[i] for i in present], frames)
-        fit = core_keys.fit_bone(frames, rot_values, pb.rotation_mode, loc_values, fixed=fixed,
+        fit = core_keys.fit_bone(frames, rot_values, pb.rotation_mode, loc_values,
+                                 fixed=(fixed or {}).get(pb.name, ()),
                                  error_deg=error_deg, error_len=error_len)
         channels = (rot if rot_values is not None else []) + (loc if loc_values is not None else [])
         for fc, curve in zip(channels, core_keys.channel_curves(fit, frames)):

@@ -330,11 +330,25 @@ def units_per_cm(take) -> float:
     return 1.0 if centimetres(take) else 0.01
 
 
-def contact_frames(result) -> list:
-    """Frame indices of the output where the average's feet's contacts start and end
-    (``result.feet``, seconds at ``result.fps``); none when the output is retimed (Tempo)."""
-    feet = getattr(result, "feet", None) or {}
-    spans = (feet.get("contacts") or {}).get("average") or {}
-    if getattr(result, "played", None) is not None or not result.fps:
-        return []
-    return sorted({int(round(s * float(result.fps))) for runs in spans.values() for run in runs for s in run})
+def contact_frames(result) -> dict:
+    """``{bone name: frame indices}`` of the output where each foot's contacts start and end
+    (``result.feet``, seconds at ``result.fps``), for the bones of that leg: the foot joint and
+    its parents below the joint both legs hang from (:func:`feet.hips_joint`). Empty when the
+    output is retimed (Tempo) or the skeleton is unknown."""
+    from .feet import hips_joint
+
+    spans = ((getattr(result, "feet", None) or {}).get("contacts") or {}).get("average") or {}
+    parents = getattr(result, "parents", None)
+    if getattr(result, "played", None) is not None or not result.fps or parents is None:
+        return {}
+    names = list(result.bone_names)
+    feet = [names.index(n) for n in spans if n in names]
+    hips = hips_joint(names, parents, feet)
+    out = {}
+    for f in feet:
+        frames = {int(round(t * float(result.fps))) for run in spans[names[f]] for t in run}
+        j = f
+        while j >= 0 and j != hips:
+            out.setdefault(names[j], set()).update(frames)
+            j = int(parents[j])
+    return {name: sorted(v) for name, v in out.items() if v}

@@ -86,15 +86,15 @@ def test_reduced_keys_of_the_sample_kick_stay_within_the_bound(clean):
         assert len(frames - {(keyed[0].keyframe_points[0].co[0],)}) <= 1, pb.name  # or held
         assert all(k.interpolation == "BEZIER" and k.handle_left_type == "FREE"
                    for fc in keyed for k in fc.keyframe_points)
-    # the starts and ends of the feet's contacts keep their keys
+    # the starts and ends of the feet's contacts keep their keys on the legs' bones
     contacts = keys.contact_frames(result)
-    assert contacts
+    assert "LeftFoot" in contacts and "SpineLow" not in contacts and "Hips" not in contacts
     first = [k.co[0] for k in next(iter(action_compat.iter_fcurves(every))).keyframe_points]
-    for fc in action_compat.iter_fcurves(reduced):
-        kept = {round(k.co[0], 3) for k in fc.keyframe_points}
-        if len(kept) == 1:
-            continue  # a channel that never changes: one key holds it
-        assert {round(first[i], 3) for i in contacts} <= kept, fc.data_path
+    for name, frames in contacts.items():
+        rot, loc = _bone_curves(reduced, reduced.pose.bones[name])
+        for fc in (fc for fc in rot + loc if fc is not None and len(fc.keyframe_points) > 1):
+            kept = {round(k.co[0], 3) for k in fc.keyframe_points}
+            assert {round(first[i], 3) for i in frames} <= kept, fc.data_path
 
 
 def test_reduced_quaternion_keys_with_a_moving_root(clean):

@@ -109,13 +109,17 @@ def test_contact_frames_keep_their_keys():
     assert set(fixed) <= set(fit.index.tolist())
 
 
-def test_contact_frames_of_a_result():
+def test_contact_frames_of_a_result_hold_the_legs_only():
     class Result:
         fps, played = 100.0, None
+        bone_names = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg",
+                      "RightFoot", "Spine"]
+        parents = [-1, 0, 1, 2, 0, 4, 5, 0]
         feet = {"contacts": {"average": {"LeftFoot": [[0.0, 0.58], [1.88, 2.44]], "RightFoot": []}}}
-    assert keys.contact_frames(Result()) == [0, 58, 188, 244]
+    got = keys.contact_frames(Result())
+    assert got == {n: [0, 58, 188, 244] for n in ("LeftUpLeg", "LeftLeg", "LeftFoot")}
     Result.played = np.zeros((3, 1, 4))  # retimed: the contacts are not in the output's frames
-    assert keys.contact_frames(Result()) == []
+    assert keys.contact_frames(Result()) == {}
 
 
 def test_a_still_bone_needs_two_keys_and_handles_follow_the_slope():
