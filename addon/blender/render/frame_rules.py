@@ -15,6 +15,8 @@ import re
 
 import numpy as np
 
+from ...core import feet
+
 KICK_RISE = 0.25    # of the figure's height: an effector rising this much is a kick
 GAP_SECONDS = 0.25  # chosen frames (rules 2 and 3) are at least this far apart
 MOST = 8            # at most this many frames (rules 2 and 3)
@@ -118,14 +120,10 @@ def extremes(rel, names, fps: float, forward_xy=None):
 def contact_events(names, parents, positions, fps: float):
     """Touch-down and lift-off frames of the feet, from the core's feet module (its contact
     rule: foot joints by name, height over their own floor, speed, hysteresis, minimum length):
-    ``(indices, labels)``, or None without contacts or without the module.
+    ``(indices, labels)``, or None without contacts.
 
     ``positions``: ``(F, J, 3)`` world joint positions (z up), ``parents`` their parent
     indices (-1 for a root)."""
-    try:
-        from ...core import feet
-    except ImportError:  # a copy of the render modules without the core's feet module
-        return None
     pos = np.asarray(positions, float)
     ground = feet.ground_of(pos, names, parents, "Z")
     if not ground.feet or len(pos) < 3:

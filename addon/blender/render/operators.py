@@ -225,9 +225,8 @@ CONTACT_IMAGE = "Average Kick Frames"  # the image data-block of the last contac
 def show_contact_sheet(settings):
     """Load the last kick-frames contact sheet as an image data-block (the Render panel shows
     its preview, the Image Editor can open it); returns the image or None."""
-    folder = Path(settings.last_output) if settings.last_output else None
-    sheet = folder / "contact_sheet.png" if folder is not None else None
-    if sheet is None or not sheet.is_file():
+    sheet = Path(settings.last_output) / "contact_sheet.png"
+    if not settings.last_output or not sheet.is_file():
         return None
     img = bpy.data.images.get(CONTACT_IMAGE)
     if img is None:
