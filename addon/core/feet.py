@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import ik
 from .kinematics import forward_kinematics
-from .rotations import (axis_angle_to_quat, make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
+from .rotations import (make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
                         quat_to_matrix)
 from .smoothing import smooth_positions
 
@@ -39,8 +40,6 @@ BLEND_S = 0.1
 #: Turning the legs may make the average at most this much farther from its takes (mean
 #: normalized distance, relative); beyond it they turn part of the way.
 DISTANCE_BUDGET = 0.02
-#: Soft IK: a leg straightens smoothly over the last 2 % of its reach (no knee snapping straight)
-SOFT = 0.02
 
 
 def foot_joints(names, given=None) -> list:
@@ -254,99 +253,6 @@ def _ramps(mask, blend: int):
     return out
 
 
-def _unit(v):
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
-
-
-def _basis(e1, n):
-    """Rotation matrices ``(T, 3, 3)`` with columns ``e1``, ``n`` (made orthogonal to ``e1``)
-    and ``e1 x n``."""
-    n = _unit(n - np.sum(n * e1, axis=-1, keepdims=True) * e1)
-    return np.stack([e1, n, np.cross(e1, n)], axis=-1)
-
-
-def soft_reach(hip, knee, ankle, soft: float = SOFT) -> np.ndarray:
-    """``(T,)`` how far from the hip the ankle is reached exactly: ``r (1 - soft)``, or the
-    ankle's distance now where the leg is straighter than that (a straight leg stays so)."""
-    reach = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1)
-    return np.minimum(np.maximum(reach * (1.0 - soft), np.linalg.norm(ankle - hip, axis=-1)), reach)
-
-
-def two_bone_ik(hip, knee, ankle, target, normal, soft: float = SOFT):
-    """Analytic two-bone IK: the knee and ankle moved so the ankle reaches ``target``.
-
-    Parameters
-    ----------
-    hip, knee, ankle, target : arrays ``(T, 3)`` world positions (the hip fixed).
-    normal : array ``(T, 3)`` unit normal of the plane the leg bends in (``(ankle - hip) x
-        (knee - hip)`` normalized); the new plane is the one through the hip and the target
-        closest to it, so the knee bends the way it bent.
-    soft : share of the reach ``r`` over which the leg straightens smoothly: a target farther
-        than ``a = max(r (1 - soft), the ankle's distance now)`` is met at
-        ``r - s exp(-(d - a) / s)``, ``s = r - a`` (0: hard).
-
-    Returns
-    -------
-    thigh, shin : ndarrays ``(T, 3, 3)``: the world rotations to apply (left-multiply) to the
-        hip joint's and the knee joint's world rotations; ``reached`` ``(T, 3)``: where the
-        ankle ends (``target`` within ``a``, else short of it along the same line).
-    """
-    l1 = np.linalg.norm(knee - hip, axis=-1)
-    l2 = np.linalg.norm(ankle - knee, axis=-1)
-    to = target - hip
-    d = np.linalg.norm(to, axis=-1)
-    if soft > 0:
-        start = soft_reach(hip, knee, ankle, soft)
-        s = l1 + l2 - start
-        d = np.where(d > start, l1 + l2 - s * np.exp(-(d - start) / np.maximum(s, 1e-300)), d)
-    d = np.clip(d, np.abs(l1 - l2) + 1e-12, l1 + l2)
-    u = _unit(to)
-    n_new = _unit(normal - np.sum(normal * u, axis=-1, keepdims=True) * u)
-    a = (l1 ** 2 - l2 ** 2 + d ** 2) / (2.0 * d)
-    h = np.sqrt(np.maximum(l1 ** 2 - a ** 2, 0.0))
-    new_knee = hip + a[:, None] * u + h[:, None] * np.cross(n_new, u)
-    reached = hip + d[:, None] * u
-    thigh = _basis(_unit(new_knee - hip), n_new) @ np.swapaxes(_basis(_unit(knee - hip), normal), -1, -2)
-    shin = _basis(_unit(reached - new_knee), n_new) @ np.swapaxes(_basis(_unit(ankle - knee), normal), -1, -2)
-    return thigh, shin, reached
-
-
-def _bend_normals(hip, knee, ankle, thigh_rot):
-    """``(T, 3)`` unit normals of the legs' bending planes, ``(ankle - hip) x (knee - hip)``.
-
-    Their side is the one the knee bends to in the thigh's frame (``thigh_rot (T, 3, 3)`` the
-    hip joint's world rotation; the mean over the clearly bent frames), so a leg passing
-    through straight keeps its knee on its side; a straight leg takes that normal itself.
-    """
-    n = np.cross(ankle - hip, knee - hip)
-    size = np.linalg.norm(n, axis=-1)
-    sine = size / np.maximum(np.linalg.norm(ankle - hip, axis=-1) * np.linalg.norm(knee - hip, axis=-1), 1e-300)
-    n = n / np.maximum(size, 1e-300)[:, None]
-    local = np.einsum("tji,tj->ti", thigh_rot, n)  # in the thigh's frame
-    bent = sine > 0.05
-    axis = _unit(local[bent].mean(axis=0)) if np.any(bent) else np.array([1.0, 0.0, 0.0])
-    side = np.einsum("tij,j->ti", thigh_rot, axis)
-    n = n * np.where(np.sum(n * side, axis=-1) < 0, -1.0, 1.0)[:, None]
-    return np.where((sine > 1e-3)[:, None], n, side)
-
-
-def _hip_drop(hip, target, reach, up_vec):
-    """``(T,)`` how far the hip must come down (along ``-up``) so ``target`` is within ``reach``."""
-    v = target - hip
-    b = v @ up_vec
-    c = np.sum(v * v, axis=-1) - reach ** 2
-    disc = b * b - c
-    drop = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0.0)), -b)
-    return np.where(c > 0, np.maximum(drop, 0.0), 0.0)
-
-
-def _swing(u, v, weight):
-    """Quaternions ``(T, 4)``: ``weight`` of the shortest rotation taking direction ``u`` to ``v``."""
-    axis = np.cross(u, v)
-    angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(u * v, axis=-1)) * weight
-    return axis_angle_to_quat(np.concatenate([angle[:, None], axis], axis=-1))
-
-
 def _targets(world, mask, f, blend):
     """Weight ``(T,)`` and target ``(T, 3)`` of foot joint ``f``: per contact interval of
     ``mask (T,)`` its mean position there, the weight 1 on the interval, blended out around it."""
@@ -410,7 +316,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
             remaining *= 1.0 - w_f
         if np.any(remaining < 1.0):
-            reach = soft_reach(world[:, hip], world[:, knee], world[:, ankle])
+            reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
             toe = (members[1], *held[members[1]]) if len(members) > 1 and members[0] == ankle else None
             plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, held[members[0]][0], toe))
     if not plans:
@@ -429,7 +335,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         tr[:, roots] += shift[:, None]
         world = world + shift[:, None]
         for hip, _knee, _ankle, desired, _w, reach, _wa, _toe in (plans if turn else []):
-            drop = np.maximum(drop, _hip_drop(world[:, hip], desired, reach, up_vec))
+            drop = np.maximum(drop, ik.hip_drop(world[:, hip], desired, reach, up_vec))
         if np.any(drop > 0):
             # a running maximum over the blend, then a Gaussian inside it: smooth, never less
             half = max(blend, 1)
@@ -443,14 +349,14 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             continue
         frames = np.flatnonzero((weight > 0) | (drop > 0))
         h, k, a = world[frames, hip], world[frames, knee], world[frames, ankle]
-        normal = _bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
-        thigh, shin, reached = two_bone_ik(h, k, a, desired[frames], normal)
+        normal = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
+        thigh, shin, reached = ik.two_bone_ik(h, k, a, desired[frames], normal)
         hip_w = quat_multiply(matrix_to_quat(thigh), wq[frames, hip])
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
         if toe is not None:  # both in contact: the foot pitches so the toe stays too
             f, w_toe, goal = toe
-            ankle_w = quat_multiply(_swing(world[frames, f] - a, goal[frames] - reached,
+            ankle_w = quat_multiply(ik.swing(world[frames, f] - a, goal[frames] - reached,
                                            w_toe[frames] * w_ankle[frames]), ankle_w)
         parent_w = wq[frames, parents[hip]] if parents[hip] >= 0 else None
         q[frames, hip] = hip_w if parent_w is None else quat_multiply(quat_conjugate(parent_w), hip_w)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from addon.core import feet as F
+from addon.core import ik
 from addon.core.dba import Alignment
 from addon.core.kinematics import forward_kinematics
 from addon.core.rotations import axis_angle_to_quat, quat_angle, quat_multiply, quat_to_matrix
@@ -120,9 +121,9 @@ def test_two_bone_ik_reaches_the_target_with_the_knee_on_its_side(seed):
     # targets anywhere within reach of the hip
     direction = rng.normal(size=(n, 3))
     direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
-    target = hip + direction * rng.uniform(0.1, LEG * (1 - F.SOFT), n)[:, None]  # within the hard reach
-    normal = F._bend_normals(hip, knee, ankle, quat_to_matrix(wq[:, 1]))
-    thigh, shin, reached = F.two_bone_ik(hip, knee, ankle, target, normal)
+    target = hip + direction * rng.uniform(0.1, LEG * (1 - ik.SOFT), n)[:, None]  # within the hard reach
+    normal = ik.bend_normals(hip, knee, ankle, quat_to_matrix(wq[:, 1]))
+    thigh, shin, reached = ik.two_bone_ik(hip, knee, ankle, target, normal)
     np.testing.assert_allclose(reached, target, atol=1e-12)
     # turn the joints as lock_feet does and run the kinematics again
     from addon.core.rotations import matrix_to_quat, quat_conjugate
