@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.data_paths import import_or_require
+
 REPO = Path(__file__).resolve().parents[2]
 TAKES = sorted((REPO / "sample_bvh").glob("take_*.bvh"))[:3]
 
@@ -18,7 +20,13 @@ def run_batch(*args, env=None):
                           cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
 
 
-def test_batch_renders_kick_frames_into_the_output_folder(tmp_path):
+@pytest.fixture
+def bpy_here():
+    """The batch renders through the bpy module of this Python."""
+    import_or_require("bpy", "BPY")
+
+
+def test_batch_renders_kick_frames_into_the_output_folder(bpy_here, tmp_path):
     out = tmp_path / "out"
     proc = run_batch("-o", out, "--iterations", "2", "--render", "kick-frames", "--frames", "1,110",
                      "--resolution", "160x120", "--quiet")
@@ -41,7 +49,7 @@ def test_bad_render_kind_is_refused_before_any_work(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_batch_render_failure_exits_3_with_a_clear_message(tmp_path):
+def test_batch_render_failure_exits_3_with_a_clear_message(bpy_here, tmp_path):
     # without a usable EGL driver the Workbench child cannot get a GPU context and dies
     env = {"__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "no-such-vendor.json"),
            "__EGL_VENDOR_LIBRARY_DIRS": str(tmp_path), "LIBGL_DRIVERS_PATH": str(tmp_path)}

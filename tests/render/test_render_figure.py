@@ -108,7 +108,7 @@ def test_projected_foot_moves_with_the_kick(fresh_scene):
     assert b1[1] > a1[1] + 0.05        # the kicking foot is higher in the picture
 
 
-def test_aligned_take_frames_follow_the_path():
+def test_aligned_take_frames_follow_the_path(need_bpy):
     actors = _load("actors")
     path = np.array([[0, 0], [1, 0], [2, 1], [2, 2], [3, 3], [4, 3], [4, 4]])
     j = actors.aligned_take_frames(path, 5, 5, take_start=1)
