@@ -99,6 +99,7 @@ def bake_result(context, first, inputs, result, name=None, skip=0, keys=None):
     import bpy
 
     from .read_actions import bvh_pose
+    from .render.body import hide_helpers
     scene = context.scene
     view_layer = context.view_layer
     base = name or average_name(first.name)
@@ -146,6 +147,7 @@ def bake_result(context, first, inputs, result, name=None, skip=0, keys=None):
         if not (scene.frame_start <= scene.frame_current <= scene.frame_end):
             scene.frame_current = scene.frame_start
         view_layer.update()
+        hide_helpers(obj)  # the bones that are not the body, as the renders leave them out
         return obj
     except BaseException:
         remove_created(obj, arm, action)

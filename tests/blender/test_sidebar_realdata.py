@@ -92,6 +92,9 @@ def test_import_takes_averages_as_the_command_line(clean, tmp_path, name):
     f = _figures(outcome.object, files, scene)
     print(name, "Import Takes", f)
     _assert_figures(f, trimmed=name.startswith("skeleton"))
+    if name == "walker_30fps":  # the static Root is not the body: hidden, as the renders leave it out
+        bones = outcome.object.data.bones
+        assert bones["Root"].hide and not any(bones[n].hide for n in ("Hips", "LeftFoot", "Head"))
 
 
 @pytest.mark.parametrize("name", sorted(FIXTURES))
