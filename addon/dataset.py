@@ -28,7 +28,9 @@ import re
 import shutil
 import signal
 import tempfile
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -310,6 +312,10 @@ def run(args, options) -> int:
             f"to average on {'dask ' + args.scheduler if client else f'{workers} worker' + ('s' if workers > 1 else '')}")
 
     def finished(task, target, inputs, result):
+        with _signals_deferred():  # a group is written and indexed whole, or not at all
+            _finished(task, target, inputs, result)
+
+    def _finished(task, target, inputs, result):
         row = result["row"]
         if row.get("error") is None:
             try:
@@ -348,6 +354,28 @@ def run(args, options) -> int:
         log(f"wrote {out}: {len(index.rows) - len(failed)} groups averaged or up to date, "
             f"{len(failed)} failed; {out / INDEX_HTML}")
     return 4 if failed else 0
+
+
+@contextmanager
+def _signals_deferred():
+    """SIGINT and SIGTERM wait until the block is over (in the main thread), then act as usual."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = {n: signal.signal(n, lambda signum, _frame: got.append(signum))
+           for n in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for n, handler in old.items():
+            signal.signal(n, handler)
+        if got:
+            handler = old[got[0]]
+            if callable(handler):
+                handler(got[0], None)
+            else:
+                os.kill(os.getpid(), got[0])
 
 
 def _failed(exc) -> dict:
