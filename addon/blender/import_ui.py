@@ -61,7 +61,7 @@ def check_files(paths):
 
 
 def auto_scale(data) -> float:
-    """0.01 for a skeleton whose hips stand more than 10 units above its feet in the rest pose
+    """0.01 for a skeleton whose feet are more than 10 units from its hips in the rest pose
     (centimetres: people then stand about 1.8 m tall in Blender's metres), else 1."""
     from ..core.keys import centimetres
     from ..core.takes import take_from_bvh
@@ -155,7 +155,7 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
     scale: FloatProperty(
         name="Scale", default=0.0, min=0.0, soft_max=10.0,
         description="Object scale of the takes (the bones keep the file's units). 0: automatic, "
-                    "0.01 for centimetre skeletons (hips more than 10 units above the feet)")
+                    "0.01 for centimetre skeletons (feet more than 10 units from the hips)")
 
     @classmethod
     def poll(cls, context):

@@ -311,17 +311,16 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
 
 
 def centimetres(take) -> bool:
-    """Whether ``take`` (a :class:`takes.Take`) is a centimetre skeleton: its hips stand more
-    than 10 units above its lowest joint in the rest pose (Import Takes' rule)."""
+    """Whether ``take`` (a :class:`takes.Take`) is a centimetre skeleton (Import Takes' rule):
+    in the rest pose its feet (else its farthest joint) are more than 10 units from its hips,
+    measured along no axis, since a file's rest pose need not stand on its motion's up axis."""
     from . import heading
+    from .feet import foot_joints
 
-    try:
-        up = heading.up_vector(heading.up_axis(take))
-    except ValueError:  # no hips or legs to tell the up axis from
-        up = heading.up_vector("Y")
-    height = heading.rest_positions(take.parents, take.offsets) @ up
+    rest = heading.rest_positions(take.parents, take.offsets)
     hips = next((j for j, n in enumerate(take.bones) if n.lower() in ("hips", "pelvis")), 0)
-    return bool(height[hips] - height.min() > 10.0)
+    feet = foot_joints(take.bones) or list(range(len(take.bones)))
+    return bool(np.linalg.norm(rest[feet] - rest[hips], axis=-1).max() > 10.0)
 
 
 def units_per_cm(take) -> float:

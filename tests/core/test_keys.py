@@ -134,3 +134,16 @@ def test_a_still_bone_needs_two_keys_and_handles_follow_the_slope():
     assert [len(c[0]) for c in keys.channel_curves(fit, x)] == [1, 1, 1, 1, 2, 1, 1]
     assert right[0, 4] == pytest.approx([49 / 3, 0.49 / 3])  # a third of the way, along the slope
     assert left[1, 4] == pytest.approx([49 - 49 / 3, 0.49 - 0.49 / 3])
+
+
+def test_centimetre_rule_measures_the_rest_pose_along_no_axis(tmp_path):
+    """The sample takes stand along Z at rest while their motion is Y up: still centimetres
+    (183 units tall); the same skeletons in metres are not."""
+    import dataclasses
+
+    files = [Path(__file__).resolve().parents[2] / "sample_bvh" / "take_00.bvh",
+             *realdata.walker_30fps(tmp_path, n=1), *realdata.skeleton_100_joints_60fps(tmp_path, n=1)]
+    for f in files:
+        take = take_from_bvh(bvh.read_bvh(str(f)))
+        assert keys.centimetres(take), f
+        assert not keys.centimetres(dataclasses.replace(take, offsets=take.offsets * 0.01)), f
