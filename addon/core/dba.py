@@ -31,18 +31,9 @@ from .markley import average_from_matrices, outer_products
 from .medoid import diagonal_costs, initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
 from .options import MODES, AverageOptions
 from .progress import ProgressEvent, emit
-from .rotations import make_continuous
+from .schedules import carry_up, coarse_to_fine_stages, level_factors  # noqa: F401  (public here too)
 from .smoothing import smooth_quaternions
-from .timebase import slerp
 
-# coarse-to-fine: smoothing windows of the coarse stages as fractions of the length, and the
-# share of the iterations each coarse stage gets (the rest run on the takes themselves)
-COARSE_FRACTIONS = (1 / 7, 1 / 14, 1 / 28)
-COARSE_SHARE = 0.15
-COARSE_MAX_WINDOW = 100
-# a coarse level keeps at least this many frames: takes of a few hundred frames (the karate
-# takes at 100 Hz) run at full length only, where coarse levels were not better (PERFORMANCE.md)
-MIN_LEVEL_FRAMES = 128
 AUTO_STARTS = 10  # the most starts --budget (automatic starts) tries
 _EMPTY = np.zeros(0, dtype=np.intp)
 
@@ -274,28 +265,6 @@ class _Updater:
         return out
 
 
-def coarse_to_fine_stages(iterations: int, n_frames: int) -> list:
-    """The coarse stages ``[(window, iterations), ...]`` of a coarse-to-fine DBA run.
-
-    DBA is a local descent: from a given start, small differences in the first alignments can
-    settle in a worse fixed point. Aligning first to Gaussian-smoothed takes (windows of 1/7,
-    1/14 and 1/28 of the length, 15 % of the iterations each) removes the fine detail that
-    creates those poor fixed points; the remaining iterations then refine on the takes
-    themselves. It is a heuristic too: it can also settle in a worse fixed point than plain DBA,
-    for example when a fast movement comes out compressed in time. Runs with fewer than 7 iterations, or takes too short for a 3-frame window,
-    have no coarse stages.
-    """
-    per = int(iterations * COARSE_SHARE)
-    stages = []
-    if per < 1:
-        return stages
-    for f in COARSE_FRACTIONS:
-        w = min(COARSE_MAX_WINDOW, int(round(n_frames * f)))
-        if w >= 3:
-            stages.append((w, per))
-    return stages
-
-
 @dataclass
 class _Best:
     """The lowest-cost average seen: its total cost against the (target) takes, the average, the
@@ -389,22 +358,6 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
                      list(head.history_window) + [0], head.position_joints, head.stop_reason,
                      head.start_seconds, sum(r.cells for r in runs), head.levels)
-
-
-def level_factors(levels: int, n_frames: int) -> list:
-    """The shortening factors of the coarse levels, coarsest first (``levels=3``: ``[4, 2]``),
-    leaving out those that would keep fewer than ``MIN_LEVEL_FRAMES`` frames."""
-    return [f for f in (2 ** e for e in range(int(levels) - 1, 0, -1)) if -(-n_frames // f) >= MIN_LEVEL_FRAMES]
-
-
-def carry_up(average, n_frames: int, factor: int = 2) -> np.ndarray:
-    """An average ``(L, B, 4)`` of takes shortened to every ``factor``-th frame brought to the
-    ``n_frames`` frames of the longer takes: frame ``t`` is the slerp at ``t / factor``."""
-    a = make_continuous(np.asarray(average, dtype=np.float64), axis=0)
-    t = np.minimum(np.arange(n_frames) / factor, len(a) - 1)
-    i0 = np.floor(t).astype(np.intp)
-    i1 = np.minimum(i0 + 1, len(a) - 1)
-    return slerp(a[i0], a[i1], np.broadcast_to((t - i0)[:, None], (n_frames, a.shape[1])))
 
 
 def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_average, progress,

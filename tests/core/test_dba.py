@@ -8,6 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from addon.core import Cancelled, average_takes
 from addon.core import dba as DBA
+from addon.core import schedules as SCHEDULES
 from addon.core.dtw import dtw
 from addon.core.engine import Engine
 from addon.core.rotations import quat_angle, quat_multiply
@@ -333,7 +334,7 @@ def test_coarse_to_fine_stages_split_the_iterations():
     assert DBA.coarse_to_fine_stages(100, 140) == [(20, 15), (10, 15), (5, 15)]
     assert DBA.coarse_to_fine_stages(6, 140) == []  # too few iterations for coarse stages
     assert DBA.coarse_to_fine_stages(100, 40) == [(6, 15), (3, 15)]  # no window under 3 frames
-    assert DBA.coarse_to_fine_stages(100, 4000)[0] == (DBA.COARSE_MAX_WINDOW, 15)
+    assert DBA.coarse_to_fine_stages(100, 4000)[0] == (SCHEDULES.COARSE_MAX_WINDOW, 15)
 
 
 def test_coarse_to_fine_history_and_tolerance_in_the_last_stage():
