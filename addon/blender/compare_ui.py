@@ -30,6 +30,7 @@ from ..core.compare import compare_take
 from ..core.options import CompareOptions, OptionError, settings_of
 from . import action_compat, bake, read_actions, reference_store, report_ui, run
 from .read_actions import InputError
+from .render.actors import retimed_action
 
 COMPARE_TAG = run.COMPARE_TAG  # on the copies Compare Take makes (JSON: take, average, page)
 FLAGGED_PALETTE = "THEME01"  # the flagged bones of a compared take (the average uses bake.AVERAGE_PALETTE)
@@ -119,22 +120,6 @@ def aligned_take_frames(comparison, frame_start: float, fps: float) -> np.ndarra
     """For every average frame, the take frame aligned to it (fractional, in the take's own
     frames): ``frame_start + take_time_s * fps``."""
     return float(frame_start) + np.asarray(comparison.take_time_s, dtype=np.float64) * float(fps)
-
-
-def retimed_action(take_obj, average_frames, take_frames, name):
-    """A copy of ``take_obj``'s action keyed on ``average_frames`` with the take's values at
-    ``take_frames`` (the original curves evaluated between their keys); the original stays."""
-    src = action_compat.active_action(take_obj)
-    ident = action_compat.slot_identifier(take_obj)
-    new = src.copy()
-    new.name = name
-    originals = {(fc.data_path, fc.array_index): fc for fc in action_compat.fcurves_for_slot(src, ident)}
-    for fc in action_compat.fcurves_for_slot(new, ident):
-        orig = originals.get((fc.data_path, fc.array_index), fc)
-        ev = orig.evaluate
-        values = [ev(float(t)) for t in take_frames]
-        action_compat.replace_keys(fc, average_frames, values)
-    return new, ident
 
 
 def _prop_path(key: str) -> str:
@@ -236,7 +221,8 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
             bake._link(copy, obj, scene)
             copy.matrix_world = avg.matrix_world.copy()
             take_frames = aligned_take_frames(comparison, take[1], fps)
-            action, ident = retimed_action(obj, frames, take_frames, f"{obj.name}_vs_{avg.name}")
+            action = retimed_action(obj, frames, take_frames, f"{obj.name}_vs_{avg.name}")
+            ident = action_compat.slot_identifier(obj)
             made.append(("action", action))
             action_compat.assign(copy, action, ident)
             key_deviations(copy, action, frames, comparison, options.threshold_spreads)
