@@ -33,14 +33,17 @@ RENDER_PROP = "average_actions_render"  # the takes and warping paths, for the r
 RESULT_TAG = "average_actions_result"  # marks an armature made by a run
 
 
-def remember_result(average_obj, take_objs, paths=None, take_lengths=None) -> None:
+def remember_result(average_obj, take_objs, paths=None, take_lengths=None, take_starts=None) -> None:
     """Store what the render operators need on the average object (saved with the file):
     its takes (objects or names), the warping paths ``[average frame, take frame]`` in the
-    takes' own frames and the takes' lengths."""
+    averaged (resampled) frames, and where the averaged part of every take lies in the scene:
+    ``take_starts`` (its first kept frame, default the action's start) and ``take_lengths``
+    (scene frames it spans, plus one)."""
     average_obj[RENDER_PROP] = json.dumps({
         "takes": [o if isinstance(o, str) else o.name for o in take_objs],
         "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
-        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
+        "take_lengths": None if take_lengths is None else [float(n) for n in take_lengths],
+        "take_starts": None if take_starts is None else [float(s) for s in take_starts],
     })
 
 

@@ -212,8 +212,13 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None, op
     obj.select_set(True)
     context.view_layer.objects.active = obj
     mark_outliers(objects, result)
-    # the renders map the paths' resampled frames onto each take's own length
-    remember_result(obj, objects, result.paths, [t.n_frames for t in inputs.takes])
+    # the renders map the paths' resampled frames onto the scene frames of each take's kept part
+    # (trimmed pose frames left out; a take keyed in scene time spans step frames a frame)
+    kept = [prep.trimmed.get(t.name, (0, 0)) for t in inputs.takes]
+    starts = [s.start + s.step * lead for s, (lead, _) in zip(inputs.sources, kept)]
+    spans = [s.step * (t.n_frames - lead - trail - 1) + 1
+             for s, t, (lead, trail) in zip(inputs.sources, inputs.takes, kept)]
+    remember_result(obj, objects, result.paths, spans, starts)
     store_figures(context.scene, outcome)
     frame_in_view(context, list(objects) + [obj])
     if report_dir:

@@ -171,3 +171,29 @@ def test_mixed_rates_and_a_scene_with_other_animation_play_at_the_recorded_speed
     q, p = np.asarray(outcome.result.output), np.asarray(cli.result.output)
     sign = np.where(np.sum(q * p, axis=-1, keepdims=True) < 0, -1.0, 1.0)
     assert np.abs(q * sign - p).max() <= 1e-6
+
+
+def test_renders_map_the_paths_onto_the_kept_frames_of_trimmed_takes(clean, tmp_path):
+    """A take whose T-pose first frame was trimmed: the renders' aligned frames start at its
+    second frame, and a take averaged with its own copy is aligned frame for frame."""
+    import json
+    import shutil
+
+    from addon.blender.reference_store import RENDER_PROP
+    from addon.blender.render.actors import aligned_take_frames
+
+    first = realdata.skeleton_100_joints_60fps(tmp_path, n=1)[0]
+    copy = tmp_path / "copy.bvh"
+    shutil.copy(first, copy)
+    made, problems, _note = import_ui.import_takes(bpy.context, [first, copy])
+    assert problems == []
+    H.select(made, active=made[0])
+    outcome = run.run_average(bpy.context, None, OPTIONS)
+    data = json.loads(outcome.object[RENDER_PROP])
+    f0, f1 = made[0].animation_data.action.frame_range
+    assert data["take_starts"] == pytest.approx([f0 + 1] * 2)  # the T-pose frame left out
+    assert data["take_lengths"] == pytest.approx([f1 - f0] * 2)
+    a0, a1 = outcome.object.animation_data.action.frame_range
+    n_avg = int(round(a1 - a0)) + 1
+    frames = aligned_take_frames(data["paths"][0], n_avg, data["take_lengths"][0], data["take_starts"][0])
+    np.testing.assert_allclose(frames, f0 + 1 + np.arange(n_avg), atol=1e-6)

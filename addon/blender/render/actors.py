@@ -88,8 +88,10 @@ class Cast:
 
 
 def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
-         layout: str = "overlay"):
-    """Build the shown copies, their figures and layout; returns a ``Cast``."""
+         layout: str = "overlay", take_starts=None):
+    """Build the shown copies, their figures and layout; returns a ``Cast``. ``take_starts`` /
+    ``take_lengths``: where each take's averaged part starts in the scene and the scene frames it
+    spans plus one (default: its action's range)."""
     for name in [average_name, *take_names]:
         obj = bpy.data.objects.get(name)
         if obj is None or obj.type != "ARMATURE":
@@ -125,9 +127,10 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     for k, name in enumerate(take_names):
         src = bpy.data.objects[name]
         t0, t1 = frame_range(src)
-        length = int(take_lengths[k]) if take_lengths and take_lengths[k] else t1 - t0 + 1
+        length = float(take_lengths[k]) if take_lengths and take_lengths[k] else t1 - t0 + 1
+        start = float(take_starts[k]) if take_starts else t0
         path = paths[k] if paths is not None and k < len(paths) else None
-        t_frames = aligned_take_frames(path, n_avg, length, t0)
+        t_frames = aligned_take_frames(path, n_avg, length, start)
         cp, off = shown_copy(src, f"Take {k + 1}")
         act = retimed_action(src, avg_frames, t_frames, name=f"{src.name} aligned to average")
         if act is not None:

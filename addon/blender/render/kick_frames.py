@@ -80,7 +80,8 @@ def run(job: dict, progress) -> dict:
     out = stage.output_folder(job, "kick_frames", ["frame_*.png", "contact_sheet.png"])
     ghosts = bool(job.get("kick_ghosts", False))
     cast = actors.cast(scene, job["average"], job.get("takes", []) if ghosts else [],
-                       job.get("paths"), job.get("take_lengths"), layout="overlay")
+                       job.get("paths"), job.get("take_lengths"), layout="overlay",
+                       take_starts=job.get("take_starts"))
     f0, f1 = cast.frames
     avg = cast.average.armature
     frames_all = list(range(f0, f1 + 1))

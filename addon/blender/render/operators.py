@@ -42,19 +42,19 @@ def progress_text(kind: str, percent: int) -> str:
 
 
 def render_inputs(context):
-    """``(average_obj, take_objs, paths, take_lengths)`` for the render operators."""
+    """``(average_obj, take_objs, paths, (take_lengths, take_starts))`` for the render operators."""
     obj = find_average(context)
     if obj is not None:
         data = json.loads(obj[PROP])
         takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
         if len(takes) != len(data["takes"]):
-            return obj, takes, None, None
-        return obj, takes, data.get("paths"), data.get("take_lengths")
+            return obj, takes, None, (None, None)
+        return obj, takes, data.get("paths"), (data.get("take_lengths"), data.get("take_starts"))
     avg = context.active_object
     if avg is None or avg.type != "ARMATURE":
         raise RenderError("Make the averaged armature active (or run Average Actions first)")
     takes = [o for o in context.selected_objects if o.type == "ARMATURE" and o != avg]
-    return avg, takes, None, None
+    return avg, takes, None, (None, None)
 
 
 def output_dir(settings) -> Path:
@@ -65,12 +65,12 @@ def output_dir(settings) -> Path:
 
 
 def options_for(settings, kind: str, context) -> dict:
-    avg, takes, paths, lengths = render_inputs(context)
+    avg, takes, paths, (lengths, starts) = render_inputs(context)
     opts = settings.to_options()
     return dict(
         kinds=(kind,), resolution=opts.resolution, engine=opts.engine,
         samples=opts.samples or None, layout=opts.layout,
-        average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths,
+        average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths, take_starts=starts,
         frames=parse_frames(settings.frames) if kind == "kick-frames" else None,
         frame_step=opts.frame_step, framing=opts.framing,
     )

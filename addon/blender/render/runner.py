@@ -272,7 +272,7 @@ def normalize_kinds(kinds) -> list[str]:
 
 def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH", samples=None,
               layout="overlay", average_obj=None, take_objs=(), paths=None, take_lengths=None,
-              frame_step=1, kick_ghosts=False, framing="auto", **extra) -> dict:
+              take_starts=None, frame_step=1, kick_ghosts=False, framing="auto", **extra) -> dict:
     """The child's job (JSON-ready) from the render options; raises ``RenderError``."""
     if average_obj is None:
         raise RenderError("render needs the average's armature object (average_obj)")
@@ -294,7 +294,8 @@ def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORK
         "layout": layout, "average": name(average_obj),
         "takes": [name(o) for o in take_objs or ()],
         "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
-        "take_lengths": None if take_lengths is None else [int(n) for n in take_lengths],
+        "take_lengths": None if take_lengths is None else [float(n) for n in take_lengths],
+        "take_starts": None if take_starts is None else [float(s) for s in take_starts],
         "frames": None if frames is None else sorted({int(f) for f in frames}),
         "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
     }, **extra)

@@ -54,7 +54,7 @@ def run(job: dict, progress) -> dict:
     if layout not in ("overlay", "row"):
         raise ValueError(f"layout must be 'overlay' or 'row', not {layout!r}")
     cast = actors.cast(scene, job["average"], job.get("takes", []), job.get("paths"),
-                       job.get("take_lengths"), layout=layout)
+                       job.get("take_lengths"), layout=layout, take_starts=job.get("take_starts"))
     f0, f1 = cast.frames
     step = max(1, int(job.get("frame_step", 1)))
     frames = list(range(f0, f1 + 1, step))
