@@ -117,8 +117,8 @@ def read_take(obj, reference, average_name, fps):
 
 
 def aligned_take_frames(comparison, frame_start: float, fps: float) -> np.ndarray:
-    """For every average frame, the take frame aligned to it (fractional, in the take's own
-    frames): ``frame_start + take_time_s * fps``."""
+    """For every average frame, the scene frame of the take aligned to it (fractional):
+    ``frame_start + take_time_s * fps`` (``fps`` the scene's)."""
     return float(frame_start) + np.asarray(comparison.take_time_s, dtype=np.float64) * float(fps)
 
 
@@ -191,8 +191,9 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
     compared = []
     for obj in takes:
         take = read_take(obj, reference, avg.name, fps)
-        comparison = compare_take(
-            reference, take[0], take_name=obj.name, fps=fps, bone_names=list(reference.bone_names),
+        comparison = compare_take(  # at the take's own rate (a take keyed in scene time too)
+            reference, take[0], take_name=obj.name, fps=read_actions.take_rate(obj, fps),
+            bone_names=list(reference.bone_names),
             mode=options.compare_mode, threshold_spreads=options.threshold_spreads,
             threshold_deg=options.threshold_deg, min_seconds=options.min_seconds,
             spread_floor_deg=options.spread_floor_deg,
@@ -220,7 +221,7 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
             made.append(("object", copy))
             bake._link(copy, obj, scene)
             copy.matrix_world = avg.matrix_world.copy()
-            take_frames = aligned_take_frames(comparison, take[1], fps)
+            take_frames = aligned_take_frames(comparison, take[1], fps)  # seconds -> scene frames
             action = retimed_action(obj, frames, take_frames, f"{obj.name}_vs_{avg.name}")
             ident = action_compat.slot_identifier(obj)
             made.append(("action", action))

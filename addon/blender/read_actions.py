@@ -126,7 +126,7 @@ def bone_quaternions(fcurves, pbone, times):
 
 def pose_rotations(obj, names, scene_fps: float):
     """``(quats (T, B, 4), first frame)``: the pose-bone rotations of the bones ``names`` at the
-    take's own frames (what Compare Take holds against a reference)."""
+    take's own frames (what Compare Take holds against a reference), ``take_rate`` apart."""
     times, _ = sample_times(obj, scene_fps)
     fcurves = action_compat.fcurve_map(obj)
     quats = [bone_quaternions(fcurves, obj.pose.bones[n], times) for n in names]

@@ -197,3 +197,25 @@ def test_renders_map_the_paths_onto_the_kept_frames_of_trimmed_takes(clean, tmp_
     n_avg = int(round(a1 - a0)) + 1
     frames = aligned_take_frames(data["paths"][0], n_avg, data["take_lengths"][0], data["take_starts"][0])
     np.testing.assert_allclose(frames, f0 + 1 + np.arange(n_avg), atol=1e-6)
+
+
+def test_compare_take_reads_a_take_keyed_in_scene_time_at_its_recorded_rate(clean, tmp_path):
+    """30 fps takes keyed into a 24 fps scene: Compare Take times the take in seconds at its own
+    rate, so a take of the average lines up frame for frame over its recorded duration."""
+    from addon.blender import compare_ui
+    from addon.core.options import CompareOptions
+
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.active_object.keyframe_insert("location", frame=1)  # other animation: keep 24 fps
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    files = realdata.walker_30fps(tmp_path, n=3)
+    made, problems, note = import_ui.import_takes(bpy.context, files)
+    assert problems == [] and "keyed at the scene's 24 fps" in note
+    H.select(made, active=made[0])
+    avg = run.run_average(bpy.context, None, OPTIONS).object
+    H.select([made[1], avg], active=avg)
+    (_take, _copy, comparison, _page), = compare_ui.compare_selected(
+        bpy.context, CompareOptions(), str(tmp_path / "reports"))
+    recorded = (read_bvh(files[1]).n_frames - 1) / 30.0
+    assert comparison.take_time_s[-1] == pytest.approx(recorded, rel=0.03)
