@@ -199,7 +199,9 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None, op
     obj = bake.bake_result(context, objects[0], inputs, result, skip=skip, keys=options)
     obj[RESULT_TAG] = 1
     names = [t.name for t in inputs.takes]
-    outcome = Outcome(obj, result, inputs, warning_kinds(inputs.warnings + result.warnings, names),
+    said = [m.replace("leave it out with --exclude", "untick its row to leave it out")  # the panel's way
+            for m in inputs.warnings + result.warnings]
+    outcome = Outcome(obj, result, inputs, warning_kinds(said, names),
                       time.perf_counter() - started if started else 0.0)
     try:  # the reference Compare Take holds new takes against, saved with the file
         reference_store.store(obj, result, fps=result.fps)

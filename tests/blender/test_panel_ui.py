@@ -325,6 +325,8 @@ def test_a_row_left_out_is_not_averaged_and_outliers_are_marked(clean, tmp_path)
     res = json.loads((Path(bpy.context.scene.average_actions.last_report).parent / "metrics.json").read_text())
     labels = run.take_names(objs)
     assert res["outlier_takes"] == [labels[3]]
+    said = bpy.context.scene.average_actions.last_warning  # the panel's way to leave a take out
+    assert "far from the other takes" in said and "untick its row" in said and "--exclude" not in said
     rows = {r.name: r for r in panel.take_rows(_reselect(objs, avg))}
     assert rows[objs[3].name].icon == "ERROR" and "far: " in rows[objs[3].name].text
     assert not any("far" in rows[o.name].text for o in objs[:3])
