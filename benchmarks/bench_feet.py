@@ -35,21 +35,14 @@ from addon.core.options import AverageOptions  # noqa: E402
 from addon.core.prepare import average_recordings  # noqa: E402
 from addon.core.takes import take_from_bvh  # noqa: E402
 from tests.fixtures import realdata  # noqa: E402
-
-DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "karate"
+from bench_weighting import DATA, groups  # noqa: E402  (the karate groups, listed once)
 
 
 def karate_groups():
     if not DATA.is_dir():
         print(f"(no karate takes at {DATA}: walk fixtures only)")
         return []
-    out = []
-    for perf in sorted(p for p in DATA.iterdir() if p.is_dir()):
-        for act in sorted(p for p in perf.iterdir() if p.is_dir()):
-            files = sorted(act.glob("*.bvh"))
-            if len(files) >= 2:
-                out.append((f"{perf.name}/{act.name}", files))
-    return out
+    return groups()
 
 
 def world(parents, offsets, quats, joints, positions):

@@ -360,6 +360,16 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                      head.start_seconds, sum(r.cells for r in runs), head.levels)
 
 
+def _start(takes, opts, lengths, progress, kw):
+    """``(index, seconds)``: the starting take by ``opts.init`` and the time its search took."""
+    emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
+    t0 = time.perf_counter()
+    start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
+    seconds = time.perf_counter() - t0
+    emit(progress, "start", 1.0, f"take {start + 1}")
+    return start, seconds
+
+
 def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                engine) -> DBAResult:
     """DBA on the takes shortened to every 4th, then every 2nd frame (``opts.levels``: how many
@@ -373,11 +383,7 @@ def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_aver
     plain = opts.replace(levels=1)
     start, start_seconds = -1, 0.0
     if initial_average is None:
-        emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
-        t0 = time.perf_counter()
-        start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
-        start_seconds = time.perf_counter() - t0
-        emit(progress, "start", 1.0, f"take {start + 1}")
+        start, start_seconds = _start(takes, opts, lengths, progress, kw)
         initial_average = takes[start]
     average = np.asarray(initial_average, dtype=np.float64)
     if average.shape != takes.shape[1:]:
@@ -479,11 +485,7 @@ def dba(
     n_l = takes.shape[1]
     kw = dict(mode=mode, cost=opts.cost, band=opts.band, engine=engine)
     if initial_average is None:
-        emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
-        t0 = time.perf_counter()
-        start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
-        start_seconds = time.perf_counter() - t0
-        emit(progress, "start", 1.0, f"take {start + 1}")
+        start, start_seconds = _start(takes, opts, lengths, progress, kw)
         average = takes[start].copy()
     else:
         start, start_seconds = -1, 0.0
