@@ -45,7 +45,7 @@ from .dba import MODES, align
 from .kick import PHASES, kick_phases
 from .reference import Reference, euler_near
 from .resample import nearest_indices
-from .timebase import slerp  # noqa: F401  (public here too)
+from .timebase import runs, slerp  # noqa: F401  (slerp: public here too)
 from .rotations import make_continuous, quat_angle
 from .takes import unit_quaternions
 
@@ -252,15 +252,6 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
 # --------------------------------------------------------------------------- comparing
 
 
-def _runs(mask):
-    """``[(start, end), ...]`` inclusive index ranges of the True runs of a 1-D bool array."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    starts = np.nonzero(d == 1)[0]
-    ends = np.nonzero(d == -1)[0] - 1
-    return list(zip(starts.tolist(), ends.tolist()))
-
-
 def _per_frame(values, i, n_l, reduce):
     """Per average frame ``i`` (0..L-1) the mean / min / max of ``values`` at the path steps."""
     counts = np.bincount(i, minlength=n_l)
@@ -404,7 +395,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     pct = 100.0 * np.arange(n_l) / max(n_l - 1, 1)
     for b in range(n_b):
         ivs = []
-        for i0, i1 in _runs(beyond[:, b]):
+        for i0, i1 in runs(beyond[:, b]):
             f0, f1 = int(t_first[i0, b]), int(t_last[i1, b])
             if (f1 - f0 + 1) / work_fps < float(min_seconds) - 1e-9:
                 continue

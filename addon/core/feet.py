@@ -25,6 +25,7 @@ from .kinematics import forward_kinematics
 from .rotations import (make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
                         quat_to_matrix)
 from .smoothing import smooth_positions
+from .timebase import runs
 
 __all__ = ["FOOT_WORDS", "foot_joints", "hips_joint", "Ground", "ground_of", "skating",
            "contacts", "intervals", "average_contacts", "lock_feet", "knee_angles", "legs"]
@@ -129,16 +130,9 @@ def skating(world, ground: Ground, fps: float) -> dict:
             "slide": float(travel[contact].sum() / n) if n else 0.0, "contact_pairs": n}
 
 
-def _runs(mask):
-    """``(start, end)`` inclusive frame ranges where ``mask (T,)`` is True."""
-    m = np.r_[False, np.asarray(mask, dtype=bool), False]
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
-
-
 def _min_length(mask, frames: int):
     out = np.zeros_like(mask)
-    for s, e in _runs(mask):
+    for s, e in runs(mask):
         if e - s + 1 >= frames:
             out[s:e + 1] = True
     return out
@@ -171,7 +165,7 @@ def contacts(world, ground: Ground, fps: float) -> np.ndarray:
 
 def intervals(mask, fps: float) -> list:
     """``[[start, end], ...]`` in seconds (frame / fps) of the runs of ``mask (T,)``."""
-    return [[round(s / fps, 6), round(e / fps, 6)] for s, e in _runs(mask)]
+    return [[round(s / fps, 6), round(e / fps, 6)] for s, e in runs(mask)]
 
 
 def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: float) -> np.ndarray:
@@ -243,7 +237,7 @@ def _ramps(mask, blend: int):
     n_t = mask.shape[0]
     t = np.arange(n_t, dtype=np.float64)
     out = []
-    for s, e in _runs(mask):
+    for s, e in runs(mask):
         if blend > 0:
             x = np.clip(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend), 0.0, 1.0)
             w = x * x * (3.0 - 2.0 * x)
@@ -382,7 +376,7 @@ def sliding_contacts(avg_contacts, avg_world, avg_ground, take_worlds, take_grou
     xys = [g.horizontal(w) for w, g in zip(take_worlds, take_grounds)]
     for f, joint in enumerate(feet):
         travel = np.linalg.norm(np.diff(avg_xy[:, f], axis=0), axis=-1)
-        for s, e in _runs(avg_contacts[:, f]):
+        for s, e in runs(avg_contacts[:, f]):
             if e == s:
                 continue
             mine = travel[s:e].mean()

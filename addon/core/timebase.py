@@ -190,3 +190,8 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
         out_p = (1.0 - uu) * p[i0] + uu * p[i1]
     return out_q, out_p
 
+
+def runs(mask) -> list:
+    """``[(start, end), ...]`` inclusive index ranges of the True runs of a 1-D bool array."""
+    d = np.diff(np.concatenate([[False], np.asarray(mask, dtype=bool), [False]]).astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))

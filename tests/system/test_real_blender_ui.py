@@ -177,15 +177,16 @@ bpy.app.timers.register(tick, first_interval=1.0)
 '''
 
 
-@pytest.fixture(scope="module")
-def work():
+def window_folder(prefix: str, script: str):
+    """``(host, inside)``: a fresh folder in the chroot (``inside`` its path there) holding the
+    extension sources (``ext/``), ``ui_check.py`` = ``script``, Blender's ``user/`` folder and
+    Xvfb's ``fb/``; skips (or fails, AVERAGE_ACTIONS_REQUIRE_CHROOT=1) without the chroot."""
     if not (CHROOT / "usr" / "bin" / "blender").exists():
-        msg = f"no Blender chroot at {CHROOT} (run tools/setup_env.sh chroot)"
         from tests.data_paths import require
-        require("CHROOT", False, msg)
+        require("CHROOT", False, f"no Blender chroot at {CHROOT} (run tools/setup_env.sh chroot)")
     if not (CHROOT / "usr" / "bin" / "xvfb-run").exists():
         pytest.fail(f"xvfb-run missing in {CHROOT} (Debian packages xvfb xauth)")
-    inside = f"/tmp/aa-ui-{uuid.uuid4().hex[:10]}"
+    inside = f"/tmp/{prefix}-{uuid.uuid4().hex[:10]}"
     host = CHROOT / inside.lstrip("/")
     ext = host / "ext"
     ext.mkdir(parents=True)
@@ -193,35 +194,46 @@ def work():
     for name in ("__init__.py", "blender_manifest.toml", "addon"):
         p = REPO / name
         (shutil.copytree(p, ext / name, ignore=ignore) if p.is_dir() else shutil.copy2(p, ext / name))
+    (host / "ui_check.py").write_text(script)
+    (host / "user").mkdir()
+    (host / "fb").mkdir()
+    return host, inside
+
+
+def run_window(host, inside, timeout: int):
+    """Run ``ui_check.py`` in the chroot's Blender with a window on Xvfb; ``(result, steps)``
+    from its ``ui_result.json`` (the test fails with the output when it is missing or not ok)."""
+    # mount /proc, /sys, /dev through the wrapper, then run Blender with a window on Xvfb
+    subprocess.run(["bash", str(WRAPPER), "-b", "--factory-startup", "--version"],
+                   capture_output=True, timeout=120, check=True)
+    env = dict(os.environ, AA_WORK=inside, BLENDER_USER_RESOURCES=f"{inside}/user")
+    cmd = ["chroot", str(CHROOT), "/usr/bin/xvfb-run", "-a", "-s",
+           f"-screen 0 {SCREEN[0]}x{SCREEN[1]}x24 -fbdir {inside}/fb",
+           "/usr/bin/blender", "--factory-startup", "--enable-event-simulate",
+           "--python-exit-code", "1", "--python", f"{inside}/ui_check.py"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    out = proc.stdout + proc.stderr
+    assert (host / "ui_result.json").exists(), out[-6000:]
+    result = json.loads((host / "ui_result.json").read_text())
+    if not result["ok"]:
+        pytest.fail(f"{result['msg']}\nsteps: {result['steps']}\n{out[-3000:]}")
+    return result, {s[0]: s[1:] for s in result["steps"]}
+
+
+@pytest.fixture(scope="module")
+def work():
+    host, inside = window_folder("aa-ui", UI_SCRIPT)
     shutil.copy2(REPO / "tests" / "blender" / "blender_helpers.py", host / "blender_helpers.py")
     (host / "samples").mkdir()
     for f in sorted((REPO / "sample_bvh").glob("take_*.bvh"))[:TAKES]:
         shutil.copy2(f, host / "samples" / f.name)
-    (host / "ui_check.py").write_text(UI_SCRIPT)
-    (host / "user").mkdir()
     yield host, inside
     shutil.rmtree(host, ignore_errors=True)
 
 
 def test_modal_progress_escape_and_finish(work):
     host, inside = work
-    # mount /proc, /sys, /dev through the wrapper, then run Blender with a window on Xvfb
-    subprocess.run(["bash", str(WRAPPER), "-b", "--factory-startup", "--version"],
-                   capture_output=True, timeout=120, check=True)
-    env = dict(os.environ, AA_WORK=inside, BLENDER_USER_RESOURCES=f"{inside}/user")
-    (host / "fb").mkdir(exist_ok=True)
-    cmd = ["chroot", str(CHROOT), "/usr/bin/xvfb-run", "-a", "-s",
-           f"-screen 0 {SCREEN[0]}x{SCREEN[1]}x24 -fbdir {inside}/fb",
-           "/usr/bin/blender", "--factory-startup", "--enable-event-simulate",
-           "--python-exit-code", "1", "--python", f"{inside}/ui_check.py"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
-    out = proc.stdout + proc.stderr
-    result_file = host / "ui_result.json"
-    assert result_file.exists(), out[-6000:]
-    result = json.loads(result_file.read_text())
-    if not result["ok"]:
-        pytest.fail(f"{result['msg']}\nsteps: {result['steps']}\n{out[-3000:]}")
-    steps = {s[0]: s[1:] for s in result["steps"]}
+    result, steps = run_window(host, inside, timeout=600)
     assert steps["import"] == [["FINISHED"], TAKES]
     assert steps["invoke"] == [["RUNNING_MODAL"]]
     step, steps_total, bar_text, status, factor = steps["progress"]

@@ -6,17 +6,14 @@ average project are not the empty viewport's. ``AVERAGE_ACTIONS_WRITE_DOCS=1`` w
 window after the run to ``docs/panel.png`` (takes and average in view, the trim warning, the
 excluded take's row).
 """
-import json
 import os
 import shutil
-import subprocess
-import uuid
 
 import numpy as np
 import pytest
 
 from tests.fixtures import realdata
-from tests.system.test_real_blender_ui import CHROOT, REPO, SCREEN, WRAPPER, read_xwd
+from tests.system.test_real_blender_ui import REPO, read_xwd, run_window, window_folder
 
 UI_SCRIPT = r'''
 import json, os, sys, time
@@ -147,21 +144,8 @@ bpy.app.timers.register(tick, first_interval=1.0)
 
 @pytest.fixture(scope="module")
 def work():
-    if not (CHROOT / "usr" / "bin" / "blender").exists():
-        from tests.data_paths import require
-        require("CHROOT", False, f"no Blender chroot at {CHROOT} (run tools/setup_env.sh chroot)")
-    inside = f"/tmp/aa-view-{uuid.uuid4().hex[:10]}"
-    host = CHROOT / inside.lstrip("/")
-    ext = host / "ext"
-    ext.mkdir(parents=True)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for name in ("__init__.py", "blender_manifest.toml", "addon"):
-        p = REPO / name
-        (shutil.copytree(p, ext / name, ignore=ignore) if p.is_dir() else shutil.copy2(p, ext / name))
+    host, inside = window_folder("aa-view", UI_SCRIPT)
     realdata.skeleton_100_joints_60fps(host / "samples", n=4)
-    (host / "ui_check.py").write_text(UI_SCRIPT)
-    (host / "user").mkdir()
-    (host / "fb").mkdir()
     yield host, inside
     shutil.rmtree(host, ignore_errors=True)
 
@@ -174,20 +158,7 @@ def _crop(screen, box, pad=4):
 
 def test_takes_and_average_are_drawn_in_the_view(work):
     host, inside = work
-    subprocess.run(["bash", str(WRAPPER), "-b", "--factory-startup", "--version"],
-                   capture_output=True, timeout=120, check=True)
-    env = dict(os.environ, AA_WORK=inside, BLENDER_USER_RESOURCES=f"{inside}/user")
-    cmd = ["chroot", str(CHROOT), "/usr/bin/xvfb-run", "-a", "-s",
-           f"-screen 0 {SCREEN[0]}x{SCREEN[1]}x24 -fbdir {inside}/fb",
-           "/usr/bin/blender", "--factory-startup", "--enable-event-simulate",
-           "--python-exit-code", "1", "--python", f"{inside}/ui_check.py"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
-    out = proc.stdout + proc.stderr
-    assert (host / "ui_result.json").exists(), out[-6000:]
-    result = json.loads((host / "ui_result.json").read_text())
-    if not result["ok"]:
-        pytest.fail(f"{result['msg']}\nsteps: {result['steps']}\n{out[-3000:]}")
-    steps = {s[0]: s[1:] for s in result["steps"]}
+    result, steps = run_window(host, inside, timeout=900)
     res, takes, fps, scales = steps["import"]
     assert res == ["FINISHED"] and len(takes) == 4
     assert fps == pytest.approx(60.0, rel=1e-3) and scales == pytest.approx([0.01] * 4)
