@@ -25,7 +25,7 @@ from addon.core.bvh import read_bvh  # noqa: E402
 from addon.core.rotations import quat_angle  # noqa: E402
 from addon.core.takes import take_from_bvh  # noqa: E402
 
-DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / "karate"
+DATA = Path(os.environ.get("AVERAGE_ACTIONS_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "karate"))
 
 
 def groups():
