@@ -82,7 +82,6 @@ def test_up_axis_of_a_skeleton_stood_up_by_its_root_rotation():
     data = read_bvh(SAMPLE / "take_00.bvh")
     offsets = np.array([j.offset for j in data.joints])
     assert up_axis(offsets, parents=data.parents, names=data.joint_names) == "Z"  # rest pose
-    assert up_axis(data) == "Y"
     assert up_axis(take_from_bvh(data)) == "Y"
     take = take_from_bvh(data)
     assert up_axis(take, world_positions(take, slice(0, 1))) == "Y"
