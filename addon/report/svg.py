@@ -1,12 +1,8 @@
-"""Small inline-SVG chart primitives for the report (pure Python + numpy).
-
-Every function returns SVG markup as a string. Nothing here divides by a range or a count
-without a guard, and nothing formats a non-finite number: such values are skipped (lines break
-there) or shown as "n/a".
-"""
+"""Inline-SVG chart primitives of the report pages; non-finite values are skipped or "n/a"."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -27,6 +23,8 @@ TAKE_COLOURS = (
     "#8fb3d9", "#9fd3a0", "#d9b38f", "#c3a3d9", "#d99fb3",
     "#9fd3d3", "#c9c98f", "#b3b3b3", "#a3bfe0", "#d3b0a0",
 )
+_ZERO = re.compile(r"(?<![^ ,])-?0\.0(?![^ ,])")  # a coordinate "0.0" or "-0.0"
+_POINT_ZERO = re.compile(r"\.0(?![^ ,])")  # a coordinate's trailing ".0"
 
 
 def colour(t: float) -> str:
@@ -41,11 +39,6 @@ def colour(t: float) -> str:
             return f"#{r:02x}{g:02x}{b:02x}"
     r, g, b = _STOPS[-1][1]
     return f"#{r:02x}{g:02x}{b:02x}"
-
-
-def text_colour(t: float) -> str:
-    """Black or white text, whichever reads on ``colour(t)``."""
-    return "#ffffff" if finite(t) and float(t) > 0.62 else "#1a1a1a"
 
 
 def scale_max(values) -> float:
@@ -66,16 +59,11 @@ def nice_ticks(lo: float, hi: float, n: int = 5):
         lo, hi = lo - pad, hi + pad
     raw = (hi - lo) / max(n, 1)
     mag = 10.0 ** math.floor(math.log10(raw))
-    step = mag
-    for m in (1.0, 2.0, 2.5, 5.0, 10.0):
-        if raw <= m * mag:
-            step = m * mag
-            break
+    step = next((m * mag for m in (1.0, 2.0, 2.5, 5.0, 10.0) if raw <= m * mag), mag)
     start = math.floor(lo / step + 1e-9) * step
     stop = math.ceil(hi / step - 1e-9) * step
     count = int(round((stop - start) / step))
-    ticks = [start + i * step for i in range(count + 1)]
-    return ticks, (start, stop)
+    return [start + i * step for i in range(count + 1)], (start, stop)
 
 
 def fmt_tick(v: float) -> str:
@@ -92,53 +80,25 @@ def coord(v: float) -> str:
     return "0" if s in ("-0.0", "0.0") else (s[:-2] if s.endswith(".0") else s)
 
 
-def segments(xs, ys, max_jump=None):
-    """Split a polyline where a value is not finite or (in data units) jumps more than
-    ``max_jump``; returns lists of (x, y) runs with at least one point each."""
-    runs, cur = [], []
-    prev = None
-    for x, y in zip(xs, ys):
-        if not (finite(x) and finite(y)):
-            if cur:
-                runs.append(cur)
-            cur, prev = [], None
-            continue
-        if prev is not None and max_jump is not None and abs(y - prev) > max_jump:
-            runs.append(cur)
-            cur = []
-        cur.append((float(x), float(y)))
-        prev = y
-    if cur:
-        runs.append(cur)
-    return runs
-
-
-def decimate_index(n: int, max_points: int) -> np.ndarray:
-    """Indices of at most ``max_points`` evenly spread samples of ``n`` (first and last kept)."""
-    if n <= max_points:
-        return np.arange(n)
-    return np.unique(np.round(np.linspace(0, n - 1, max_points)).astype(int))
+def svg_open(cls: str, width, height, label: str, extra: str = "", ident: str = "") -> str:
+    """An ``<svg>`` start tag of ``width`` x ``height`` px; ``extra``: more attributes."""
+    ident = f' id="{ident}"' if ident else ""
+    return (f'<svg class="{cls}"{ident} viewBox="0 0 {width} {height}" width="{width}" height="{height}" '
+            f'role="img" aria-label="{esc(label)}"{(" " + extra) if extra else ""}>')
 
 
 class Frame:
-    """A plot frame: data -> pixel mapping, exposed as data attributes.
-
-    ``px = x0 + x * xscale`` and ``py = y0 - y * yscale``.
-    """
+    """A plot of ``width`` x ``height`` px, ``margin`` (left, right, top, bottom) around the data
+    box ``xlim`` x ``ylim``: ``px = x0 + x * xscale``, ``py = y0 - y * yscale``."""
 
     def __init__(self, width, height, xlim, ylim, margin=(40, 10, 16, 24)):
         self.width, self.height = width, height
         self.ml, self.mr, self.mt, self.mb = margin
-        self.xlo, self.xhi = xlim
-        self.ylo, self.yhi = ylim
-        pw = width - self.ml - self.mr
-        ph = height - self.mt - self.mb
-        xr = self.xhi - self.xlo
-        yr = self.yhi - self.ylo
-        self.xscale = pw / xr if xr > 0 else 0.0
-        self.yscale = ph / yr if yr > 0 else 0.0
-        self.x0 = self.ml - self.xlo * self.xscale
-        self.y0 = self.mt + self.yhi * self.yscale
+        xr, yr = xlim[1] - xlim[0], ylim[1] - ylim[0]
+        self.xscale = (width - self.ml - self.mr) / xr if xr > 0 else 0.0
+        self.yscale = (height - self.mt - self.mb) / yr if yr > 0 else 0.0
+        self.x0 = self.ml - xlim[0] * self.xscale
+        self.y0 = self.mt + ylim[1] * self.yscale
 
     def px(self, x):
         return self.x0 + x * self.xscale
@@ -151,60 +111,64 @@ class Frame:
                 f'data-y0="{self.y0!r}" data-yscale="{self.yscale!r}"')
 
     def open(self, cls, label, extra="") -> str:
-        return (f'<svg class="{cls}" '
-                f'viewBox="0 0 {self.width} {self.height}" width="{self.width}" '
-                f'height="{self.height}" role="img" aria-label="{esc(label)}" '
-                f'{self.attrs()}{(" " + extra) if extra else ""}>')
+        return svg_open(cls, self.width, self.height, label,
+                        self.attrs() + (" " + extra if extra else ""))
 
     def axes(self, xticks, yticks, xlabel="", ylabel="", yfmt=fmt_tick, x_ref=None) -> str:
-        """Background, grid, ticks and axis labels. With ``x_ref``, the x grid, ticks and label
-        are a ``<use>`` of the element with that id (made once by :meth:`x_axis` for many
-        plots of the same frame) instead of drawn here."""
-        out = []
+        """Background, grid, ticks and axis labels; with ``x_ref``, the x axis is a ``<use>`` of
+        that id (made once by :meth:`x_axis` for many plots of the same frame)."""
         left, right = self.ml, self.width - self.mr
         top, bottom = self.mt, self.height - self.mb
-        out.append(f'<rect class="plotbg" x="{left}" y="{top}" width="{right - left}" '
-                   f'height="{bottom - top}" />')
+        out = [f'<rect class="plotbg" x="{left}" y="{top}" width="{right - left}" '
+               f'height="{bottom - top}" />']
         for t in yticks:
             y = coord(self.py(t))
-            out.append(f'<line class="grid" x1="{left}" y1="{y}" x2="{right}" y2="{y}" />')
-            out.append(f'<text class="tick" x="{left - 4}" y="{y}" text-anchor="end" '
+            out.append(f'<line class="grid" x1="{left}" y1="{y}" x2="{right}" y2="{y}" />'
+                       f'<text class="tick" x="{left - 4}" y="{y}" text-anchor="end" '
                        f'dominant-baseline="middle">{esc(yfmt(t))}</text>')
-        if x_ref:
-            out.append(f'<use href="#{esc(x_ref)}" />')
-        else:
-            out.append(self.x_axis(xticks, xlabel))
+        out.append(f'<use href="#{esc(x_ref)}" />' if x_ref else self.x_axis(xticks, xlabel))
         if ylabel:
             out.append(f'<text class="axlabel" x="{left}" y="{top - 5}">{esc(ylabel)}</text>')
         return "".join(out)
 
-    def x_axis(self, xticks, xlabel="") -> str:
-        """The x grid lines, tick labels and axis label."""
-        out = []
-        right = self.width - self.mr
-        top, bottom = self.mt, self.height - self.mb
-        for t in xticks:
-            x = coord(self.px(t))
-            out.append(f'<line class="grid" x1="{x}" y1="{top}" x2="{x}" y2="{bottom}" />')
-            out.append(f'<text class="tick" x="{x}" y="{bottom + 12}" '
-                       f'text-anchor="middle">{esc(fmt_tick(t))}</text>')
-        if xlabel:
-            out.append(f'<text class="axlabel" x="{right}" y="{self.height - 1}" '
-                       f'text-anchor="end">{esc(xlabel)}</text>')
-        return "".join(out)
+    def x_axis(self, xticks, xlabel="", define=None) -> str:
+        """The x grid lines, tick labels and axis label; with ``define``, a hidden definition of
+        id ``define`` for ``axes(x_ref=define)``, styled by attributes (CSS selectors do not
+        reach a ``<use>`` copy)."""
+        bottom = self.height - self.mb
+        xs = [coord(self.px(t)) for t in xticks]
+        grid = [f'<line class="grid" x1="{x}" y1="{self.mt}" x2="{x}" y2="{bottom}" />' for x in xs]
+        ticks = [f'<text class="tick" x="{x}" y="{bottom + 12}" text-anchor="middle">'
+                 f'{esc(fmt_tick(t))}</text>' for x, t in zip(xs, xticks)]
+        label = (f'<text class="axlabel" x="{self.width - self.mr}" y="{self.height - 1}" '
+                 f'text-anchor="end">{esc(xlabel)}</text>' if xlabel else "")
+        if define is None:
+            return "".join(a + b for a, b in zip(grid, ticks)) + label
+        return ('<svg class="shared" width="0" height="0" aria-hidden="true" '
+                'style="position:absolute;width:0;height:0;overflow:hidden">'
+                f'<defs><g id="{define}"><g stroke="#eaecf0" stroke-width="0.6">{"".join(grid)}</g>'
+                f'<g font-size="10" fill="#667085">{"".join(ticks)}{label}</g></g></defs></svg>')
 
     def polylines(self, xs, ys, cls, title, max_jump=None, extra="") -> str:
-        out = []
-        for run in segments(xs, ys, max_jump=max_jump):
-            pts = " ".join(f"{coord(self.px(x))},{coord(self.py(y))}" for x, y in run)
-            if len(run) == 1:  # a lone point: draw a dot so it stays visible
-                x, y = run[0]
-                out.append(f'<circle class="{cls} dot" cx="{coord(self.px(x))}" '
-                           f'cy="{coord(self.py(y))}" r="1.5"{extra}><title>{esc(title)}'
-                           f'</title></circle>')
-            else:
-                out.append(f'<polyline class="{cls}" points="{pts}"{extra}><title>'
-                           f'{esc(title)}</title></polyline>')
+        """A ``<polyline>`` per unbroken run of the points (broken where a value is not finite or
+        jumps by more than ``max_jump``), a dot for a lone point; ``extra``: more attributes."""
+        xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+        ok = np.flatnonzero(np.isfinite(xs) & np.isfinite(ys))
+        if not ok.size:
+            return ""
+        jump = np.inf if max_jump is None else max_jump
+        cut = (np.diff(ok) > 1) | (np.abs(np.diff(ys[ok])) > jump)
+        px, py = self.px(xs[ok]), self.py(ys[ok])
+        bounds = [0, *(np.flatnonzero(cut) + 1).tolist(), ok.size]
+        out, tip = [], f"<title>{esc(title)}</title>"
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if b - a == 1:  # a lone point: a dot so it stays visible
+                out.append(f'<circle class="{cls} dot" cx="{coord(px[a])}" cy="{coord(py[a])}" '
+                           f'r="1.5"{extra}>{tip}</circle>')
+                continue
+            text = ("%.1f,%.1f " * (b - a) % tuple(np.column_stack([px[a:b], py[a:b]]).ravel().tolist()))
+            points = _POINT_ZERO.sub("", _ZERO.sub("0", text[:-1]))
+            out.append(f'<polyline class="{cls}" points="{points}"{extra}>{tip}</polyline>')
         return "".join(out)
 
 
@@ -213,15 +177,10 @@ def legend_bar(vmax: float, width=260, label="", fmt=lambda v: f"{v:.3f}", gid="
     h = 34
     stops = "".join(f'<stop offset="{t:.2f}" stop-color="{colour(t)}" />'
                     for t in np.linspace(0, 1, 11))
-    ticks = []
-    for f in (0.0, 0.5, 1.0):
-        x = 10 + f * (width - 20)
-        anchor = "start" if f == 0 else ("end" if f == 1 else "middle")
-        ticks.append(f'<text class="tick" x="{coord(x)}" y="{h - 2}" text-anchor="{anchor}">'
-                     f'{esc(fmt(f * vmax))}</text>')
-    return (f'<svg class="legend" viewBox="0 0 {width} {h}" '
-            f'width="{width}" height="{h}" role="img" aria-label="colour scale {esc(label)}">'
-            f'<defs><linearGradient id="{gid}" x1="0" x2="1" y1="0" y2="0">{stops}'
-            f'</linearGradient></defs>'
-            f'<rect x="10" y="4" width="{width - 20}" height="14" fill="url(#{gid})" '
-            f'stroke="#999" stroke-width="0.5" />{"".join(ticks)}</svg>')
+    ticks = "".join(f'<text class="tick" x="{coord(10 + f * (width - 20))}" y="{h - 2}" '
+                    f'text-anchor="{anchor}">{esc(fmt(f * vmax))}</text>'
+                    for f, anchor in ((0.0, "start"), (0.5, "middle"), (1.0, "end")))
+    return (svg_open("legend", width, h, f"colour scale {label}")
+            + f'<defs><linearGradient id="{gid}" x1="0" x2="1" y1="0" y2="0">{stops}'
+            f'</linearGradient></defs><rect x="10" y="4" width="{width - 20}" height="14" fill="url(#{gid})" '
+            f'stroke="#999" stroke-width="0.5" />{ticks}</svg>')

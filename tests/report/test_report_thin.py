@@ -4,13 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from addon.report.svg import segments
-from addon.report.thin import lttb, thin_lines
+from addon.report.thin import lttb, thin_lines, unbroken
 
 
 def _runs(x, y, keep=None):
+    """``(first x, last x)`` of every unbroken run of the points ``keep`` (default all)."""
     keep = np.arange(len(y)) if keep is None else keep
-    return [(r[0][0], r[-1][0]) for r in segments(x[keep], y[keep], max_jump=180.0)]
+    return [(x[keep][a], x[keep][b - 1]) for a, b in unbroken(y[keep], 180.0)]
 
 
 def test_short_lines_are_kept_whole():

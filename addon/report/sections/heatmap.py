@@ -5,7 +5,7 @@ import math
 
 from ..data import ReportData
 from ..format import data_value, esc, finite, fmt_e3
-from ..svg import colour, legend_bar, scale_max, text_colour
+from ..svg import colour, legend_bar, scale_max, svg_open
 
 
 def heatmap(d: ReportData) -> str:
@@ -19,9 +19,7 @@ def heatmap(d: ReportData) -> str:
     height = int(math.ceil(top + cell_h * K + 6))
     show_text = cell_w >= 38 and cell_h >= 16
     worst = set(d.worst)
-    out = [f'<svg class="heatmap" id="heatmap" '
-           f'viewBox="0 0 {width} {height}" width="{width}" height="{height}" role="img" '
-           f'aria-label="normalized DTW distance, takes by bones">']
+    out = [svg_open("heatmap", width, height, "normalized DTW distance, takes by bones", ident="heatmap")]
     for b in range(B):
         x = label_w + (b + 0.5) * cell_w
         cls = "collabel worst" if b in worst else "collabel"
@@ -45,7 +43,7 @@ def heatmap(d: ReportData) -> str:
             if show_text:
                 out.append(f'<text class="celltext" x="{x + cell_w / 2:.1f}" '
                            f'y="{y + cell_h / 2:.1f}" text-anchor="middle" '
-                           f'dominant-baseline="middle" style="fill:{text_colour(t)}">'
+                           f'dominant-baseline="middle" style="fill:{"#ffffff" if t > 0.62 else "#1a1a1a"}">'
                            f'{fmt_e3(v)}</text>')
     out.append('</svg>')
     legend = legend_bar(vmax * 1e3, width=300, label="distance x10^-3", gid="hm-grad")

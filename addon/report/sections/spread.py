@@ -6,7 +6,7 @@ import numpy as np
 
 from ..data import ReportData
 from ..format import esc, fmt_deg
-from ..svg import Frame, colour, legend_bar, nice_ticks, scale_max
+from ..svg import Frame, colour, legend_bar, nice_ticks, scale_max, svg_open
 
 MAX_SPREAD_COLUMNS = 240  # columns of frames at most
 CELL_BUDGET = 4000  # cells (bones x columns) at most, unless that leaves too few columns
@@ -52,9 +52,8 @@ def spread(d: ReportData) -> str:
     height = int(18 + ch * B + 28)
     fr = Frame(int(label_w + plot_w + 10), height, (0, max(L, 1)), (0, 1),
                margin=(label_w, 10, 18, 28))
-    out = [f'<svg class="spreadmap" id="spread-map" '
-           f'viewBox="0 0 {fr.width} {height}" width="{fr.width}" height="{height}" role="img" '
-           f'aria-label="spread in degrees, bones by frames" {fr.attrs()}>']
+    out = [svg_open("spreadmap", fr.width, height, "spread in degrees, bones by frames", fr.attrs(),
+                    ident="spread-map")]
     for b in range(B):
         y = 18 + b * ch
         out.append(f'<text class="rowlabel" x="{label_w - 6}" y="{y + ch / 2:.1f}" '

@@ -5,7 +5,7 @@ import math
 
 from ..data import ReportData
 from ..format import data_value, esc, finite, fmt_e3
-from ..svg import colour, scale_max
+from ..svg import colour, scale_max, svg_open
 
 
 def whole_body(d: ReportData) -> str:
@@ -15,9 +15,7 @@ def whole_body(d: ReportData) -> str:
     bar_h = 22
     width, height = 760, 20 + bar_h * K + 10
     plot_w = width - label_w - 90
-    out = [f'<svg class="wholebody" id="wholebody-plot" '
-           f'viewBox="0 0 {width} {height}" width="{width}" height="{height}" role="img" '
-           'aria-label="whole-body distance per take">']
+    out = [svg_open("wholebody", width, height, "whole-body distance per take", ident="wholebody-plot")]
     for k in range(K):
         y = 10 + k * bar_h
         v = d.whole_exact[k]
