@@ -1,35 +1,10 @@
 """Compare a new take against a reference: where, when and by how much it leaves the normal range.
 
-The method (``docs/COMPARE.md`` has the full text):
-
-1. The take is brought to the reference's frame rate (spherical interpolation between
-   neighbouring frames) when its rate differs, then resampled to the average's length by nearest
-   neighbour, exactly as the reference takes were before they were averaged.
-2. It is aligned to the average with one warping path for the whole body (``mode="whole-body"``,
-   default) or one per bone (``mode="per-bone"``), with the cost the average was built with.
-3. For every average frame ``i`` and bone ``b``, its *deviation* ``d[i, b]`` is the mean angle in
-   degrees between the average's frame ``i`` and the take frames aligned to it.
-4. That deviation is measured in *spreads* of the reference takes at that frame::
-
-       z[i, b] = (d[i, b] - mean[i, b]) / max(std[i, b], spread_floor_deg)
-
-   ``mean`` and ``std`` are the reference's ``spread_mean_deg`` and ``spread_std_deg`` (over the
-   reference takes, the mean and standard deviation of the same angle), each scaled by
-   ``sqrt((K + 1) / (K - 1))`` for K reference takes: the reference takes were part of the
-   average they are measured against (they pulled it towards them), a new take was not (the
-   factor is the ratio of a new observation's spread around a sample mean to the sample's own).
-   The floor keeps bones that hardly move in the reference from turning a fraction of a degree
-   into many spreads.
-5. A bone is *beyond* at a frame when ``z >= threshold_spreads`` and ``d > threshold_deg``; it is
-   *flagged* where it stays beyond for at least ``min_seconds`` of the take's own time.
-6. Per bone a score: the take's normalized per-bone DTW distance to the average against the
-   reference takes' distances (the paper's measure): ``bone_score`` is the ratio to their mean
-   (1 = as far as a typical reference take), ``bone_percentile`` the percentage of reference
-   takes closer to the average than the take.
-7. Timing: the take's duration of every tenth of the motion and of every phase of the kick
-   (start, rise, top speed, highest point, return, end of the fastest end effector of the
-   average, found in the average's joint positions) against the reference takes' durations of
-   the same stretch.
+The take is brought to the reference's rate and length, aligned to the average, and per average
+frame ``i`` and bone ``b`` its deviation ``d[i, b]`` (degrees) is measured in spreads of the
+reference takes, ``z = (d - f mean) / max(f std, spread_floor_deg)`` with the new-take factor
+``f = sqrt((K + 1) / (K - 1))``; then flagged intervals, per-bone scores and the timing of every
+tenth and kick phase. ``docs/COMPARE.md`` has the method step by step.
 """
 
 from __future__ import annotations
@@ -43,9 +18,9 @@ import numpy as np
 from . import dtw as _dtw
 from .dba import MODES, align
 from .kick import PHASES, kick_phases
-from .reference import Reference, euler_near
+from .reference import Reference, euler_near, middle_frames
 from .resample import nearest_indices
-from .timebase import runs, slerp  # noqa: F401  (slerp: public here too)
+from .timebase import runs, slerp
 from .rotations import make_continuous, quat_angle
 from .takes import unit_quaternions
 
@@ -314,12 +289,12 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     if cost not in _dtw.COSTS:
         raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
-    for label, v, lo in (("threshold_spreads", threshold_spreads, 0.0), ("threshold_deg", threshold_deg, 0.0),
-                         ("min_seconds", min_seconds, 0.0), ("spread_floor_deg", spread_floor_deg, 0.0)):
+    for label, v in (("threshold_spreads", threshold_spreads), ("threshold_deg", threshold_deg),
+                     ("min_seconds", min_seconds), ("spread_floor_deg", spread_floor_deg)):
         if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))):
             raise ValueError(f"{label} must be a finite number, got {v!r}")
-        if lo is not None and float(v) < lo:
-            raise ValueError(f"{label} must be >= {lo}, got {v}")
+        if float(v) < 0:
+            raise ValueError(f"{label} must be >= 0.0, got {v}")
     if float(spread_floor_deg) <= 0:
         raise ValueError(f"spread_floor_deg must be > 0, got {spread_floor_deg}")
     fps = float(fps)
@@ -372,11 +347,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         t_first[:, b] = _per_frame(tf, i, n_l, "min").astype(np.int64)
         t_last[:, b] = _per_frame(tf, i, n_l, "max").astype(np.int64)
         t_bone[:, b] = _per_frame(tf, i, n_l, "mean") / work_fps
-        order = np.lexsort((j, i))
-        i_s, j_s = i[order], j[order]
-        counts = np.bincount(i_s, minlength=n_l)
-        starts = np.searchsorted(i_s, np.arange(n_l))
-        mid[:, b] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
+        mid[:, b] = middle_frames(i, j, n_l)
 
     if mode == "whole-body":
         mean, std = reference.spread_mean_deg, reference.spread_std_deg

@@ -1,16 +1,10 @@
 """The reference a new take is compared against: the average and how far its takes stray from it.
 
-A :class:`Reference` holds the averaged motion (one quaternion per frame and bone, the root path
-and, when the skeleton is known, every joint's position) and the *spread* of the reference takes
-around it: every reference take is aligned to the smoothed average with one warping path for the
-whole body (the same alignment the report uses), and for every average frame and bone the angle
-between the average and the take frames aligned to it is measured. Per frame and bone the mean
-and the standard deviation of that angle over the reference takes are what "the normal range"
-means when a new take is compared (:mod:`addon.core.compare`).
-
-It is stored as ``reference.npz`` (``numpy.savez_compressed``, no pickled objects, readable with
-``allow_pickle=False``); the keys and their shapes are listed in ``docs/COMPARE.md`` and in
-:data:`KEYS`. ``schema_version`` is 1.
+The spread: every reference take aligned to the smoothed average by one whole-body warp (the
+report's alignment); per average frame and bone, the mean and standard deviation over the takes
+of the angle between the average and the take frames aligned to it (:mod:`compare` uses them).
+Stored as ``reference.npz`` (``numpy.savez_compressed``, no pickles; keys and shapes in
+:data:`KEYS` and ``docs/COMPARE.md``).
 """
 
 from __future__ import annotations
@@ -26,36 +20,35 @@ from . import kinematics
 from .atomic import replacing
 from .dba import align
 from .resample import nearest_indices
-from .rotations import EULER_ORDERS, make_continuous, quat_angle, quat_to_euler
+from .rotations import EULER_ORDERS, euler_alternative, make_continuous, quat_angle, quat_to_euler
 
 SCHEMA_VERSION = 1
 
-# key -> (required, kind); kind is the dtype family checked on load
+# key -> (required, kind, shape): kind the dtype family checked on load; shape in L frames,
+# B bones and K takes (None: not checked)
 KEYS = {
-    "schema_version": (True, "i"),
-    "average": (True, "f"),  # (L, B, 4)
-    "fps": (True, "f"),  # ()
-    "bone_names": (True, "U"),  # (B,)
-    "orders": (True, "U"),  # (B,)
-    "take_names": (True, "U"),  # (K,)
-    "take_lengths": (True, "i"),  # (K,)
-    "distances": (True, "f"),  # (K, B)
-    "spread_mean_deg": (True, "f"),  # (L, B)
-    "spread_std_deg": (True, "f"),  # (L, B)
-    "take_time_s": (True, "f"),  # (K, L)
-    "euler_average_deg": (True, "f"),  # (L, B, 3)
-    "euler_mean_deg": (True, "f"),  # (L, B, 3)
-    "euler_std_deg": (True, "f"),  # (L, B, 3)
-    "settings_json": (True, "U"),  # ()
-    "root_positions": (False, "f"),  # (L, 3)
-    "joint_positions": (False, "f"),  # (L, B, 3)
-    "parents": (False, "i"),  # (B,)
-    "offsets": (False, "f"),  # (B, 3)
-    "spread_mean_bone_deg": (False, "f"),  # (L, B)
-    "spread_std_bone_deg": (False, "f"),  # (L, B)
+    "schema_version": (True, "i", None),
+    "average": (True, "f", "LB4"),
+    "fps": (True, "f", ""),
+    "bone_names": (True, "U", "B"),
+    "orders": (True, "U", "B"),
+    "take_names": (True, "U", "K"),
+    "take_lengths": (True, "i", "K"),
+    "distances": (True, "f", "KB"),
+    "spread_mean_deg": (True, "f", "LB"),
+    "spread_std_deg": (True, "f", "LB"),
+    "take_time_s": (True, "f", "KL"),
+    "euler_average_deg": (True, "f", "LB3"),
+    "euler_mean_deg": (True, "f", "LB3"),
+    "euler_std_deg": (True, "f", "LB3"),
+    "settings_json": (True, "U", None),
+    "root_positions": (False, "f", "L3"),
+    "joint_positions": (False, "f", "LB3"),
+    "parents": (False, "i", "B"),
+    "offsets": (False, "f", "B3"),
+    "spread_mean_bone_deg": (False, "f", "LB"),
+    "spread_std_bone_deg": (False, "f", "LB"),
 }
-
-
 _KIND_NAMES = {"f": "numbers", "i": "integers", "U": "text"}
 
 
@@ -131,55 +124,7 @@ class Reference:
         return float(np.mean((np.asarray(self.take_lengths) - 1) / self.fps))
 
 
-# --------------------------------------------------------------------------- skeleton
-
-
-def forward_kinematics(quats, parents, offsets, root_positions=None) -> np.ndarray:
-    """World positions ``(L, B, 3)`` of every joint, BVH style.
-
-    Parameters
-    ----------
-    quats : (L, B, 4) every joint's rotation in its parent's space (as BVH and the takes store).
-    parents : (B,) parent index of every joint, -1 for the root (exactly one root, bone 0).
-    offsets : (B, 3) every joint's rest offset from its parent (the root's is its rest position).
-    root_positions : (L, 3) the root's position per frame (BVH position channels), or None for
-        the root's offset.
-
-    A joint's position is its parent's position plus the parent's world rotation applied to the
-    joint's offset; a joint's world rotation is its parent's world rotation times its own.
-    """
-    q = np.asarray(quats, dtype=np.float64)
-    if q.ndim != 3 or q.shape[-1] != 4:
-        raise ValueError(f"quaternions must be (frames, bones, 4), got shape {q.shape}")
-    n_l, n_b = q.shape[:2]
-    par = np.asarray(parents, dtype=np.int64).reshape(-1)
-    off = np.asarray(offsets, dtype=np.float64)
-    if par.shape != (n_b,):
-        raise ValueError(f"{par.size} parents for {n_b} bones")
-    if off.shape != (n_b, 3):
-        raise ValueError(f"offsets must be ({n_b}, 3), got shape {off.shape}")
-    if par[0] != -1 or np.any(par[1:] < 0) or np.any(par[1:] >= np.arange(1, n_b)):
-        raise ValueError("parents must list the root first (-1) and every parent before its children")
-    pos = np.repeat(off[None], n_l, axis=0)
-    if root_positions is not None:
-        r = np.asarray(root_positions, dtype=np.float64)
-        if r.shape != (n_l, 3):
-            raise ValueError(f"root positions must be ({n_l}, 3), got shape {r.shape}")
-        pos[:, 0] = r
-    return kinematics.forward_kinematics(par, q, pos)[0]
-
-
 # --------------------------------------------------------------------------- Euler display
-
-
-def _alternative(e: np.ndarray, order: str) -> np.ndarray:
-    """The other Euler solution of the same rotations (radians, components X, Y, Z)."""
-    i, j, k = ("XYZ".index(c) for c in order)
-    alt = e.copy()
-    alt[..., i] = e[..., i] + np.pi
-    alt[..., j] = np.pi - e[..., j]
-    alt[..., k] = e[..., k] + np.pi
-    return alt
 
 
 def _shift_near(curve: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -194,7 +139,7 @@ def euler_near(q, reference_euler, order: str) -> np.ndarray:
     Many curves at once: ``q`` (L, N, 4) and ``reference_euler`` (L, N, 3), each on its own."""
     e = np.unwrap(quat_to_euler(q, order, continuous=True), axis=0)
     a = _shift_near(e, reference_euler)
-    b = _shift_near(_alternative(e, order), reference_euler)
+    b = _shift_near(euler_alternative(e, order), reference_euler)
     # switch branch only for a clear gain (0.5 degree mean) so ordinary curves keep their angles
     gain = np.mean(np.abs(a - reference_euler), axis=(0, -1)) - np.mean(np.abs(b - reference_euler), axis=(0, -1))
     return np.where(np.reshape(gain > np.radians(0.5), np.shape(gain) + (1,)), b, a)
@@ -216,6 +161,15 @@ def _by_order(orders) -> list:
 
 
 # --------------------------------------------------------------------------- building
+
+
+def middle_frames(i, j, n_l: int) -> np.ndarray:
+    """``(L,)`` per average frame the middle one of the take frames aligned to it by the path
+    steps ``(i, j)`` (average frame, take frame)."""
+    order = np.lexsort((j, i))
+    i_s, j_s = i[order], j[order]
+    starts = np.searchsorted(i_s, np.arange(n_l))
+    return j_s[np.minimum(starts + np.bincount(i_s, minlength=n_l) // 2, len(j_s) - 1)]
 
 
 def _path_statistics(average, takes, al, n_k, n_l, n_b):
@@ -324,7 +278,10 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
         if joints.shape != (n_l, n_b, 3) or not np.all(np.isfinite(joints)):
             raise ValueError(f"positions must be ({n_l}, {n_b}, 3) finite numbers, got shape {joints.shape}")
     elif par is not None and off is not None:
-        joints = forward_kinematics(avg, par, off, root)
+        local = np.repeat(off[None], n_l, axis=0)
+        if root is not None:
+            local[:, 0] = root
+        joints = kinematics.forward_kinematics(par, avg, local)[0]
 
     whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
     per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
@@ -336,18 +293,14 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
 
     # every reference take's own clock at every average frame (mean of its aligned frames)
     take_time = np.empty((n_k, n_l))
-    middle = np.empty((n_k, n_l), dtype=np.int64)
+    middle = np.empty((n_k, n_l), dtype=np.int64)  # for the Euler band
     for k in range(n_k):
         sel = whole.take == k
         i, j = whole.i[sel], whole.j[sel]
         orig = nearest_indices(int(lengths[k]), n_l)[j]
         counts = np.bincount(i, minlength=n_l)
         take_time[k] = np.bincount(i, weights=orig, minlength=n_l) / np.maximum(counts, 1) / fps
-        # the middle aligned take frame of every average frame, for the Euler band
-        order = np.lexsort((j, i))
-        i_s, j_s = i[order], j[order]
-        starts = np.searchsorted(i_s, np.arange(n_l))
-        middle[k] = j_s[np.minimum(starts + counts // 2, len(j_s) - 1)]
+        middle[k] = middle_frames(i, j, n_l)
 
     e_avg = euler_curves(avg, orders)
     e_takes = np.empty((n_k, n_l, n_b, 3))
@@ -389,31 +342,14 @@ def save_reference(path, ref: Reference) -> str:
     path = os.fspath(path)
     if not path.endswith(".npz"):
         raise ValueError(f"{path}: a reference file name must end in .npz")
-    arrays = {
-        "schema_version": np.array(SCHEMA_VERSION, dtype=np.int64),
-        "average": np.asarray(ref.average, dtype=np.float64),
-        "fps": np.array(float(ref.fps)),
-        "bone_names": np.array([str(n) for n in ref.bone_names], dtype=str),
-        "orders": np.array([str(o) for o in ref.orders], dtype=str),
-        "take_names": np.array([str(n) for n in ref.take_names], dtype=str),
-        "take_lengths": np.asarray(ref.take_lengths, dtype=np.int64),
-        "distances": np.asarray(ref.distances, dtype=np.float64),
-        "spread_mean_deg": np.asarray(ref.spread_mean_deg, dtype=np.float64),
-        "spread_std_deg": np.asarray(ref.spread_std_deg, dtype=np.float64),
-        "take_time_s": np.asarray(ref.take_time_s, dtype=np.float64),
-        "euler_average_deg": np.asarray(ref.euler_average_deg, dtype=np.float64),
-        "euler_mean_deg": np.asarray(ref.euler_mean_deg, dtype=np.float64),
-        "euler_std_deg": np.asarray(ref.euler_std_deg, dtype=np.float64),
-        "settings_json": np.array(json.dumps(ref.settings, sort_keys=True, default=_json_value)),
-    }
-    optional = {
-        "root_positions": ref.root_positions, "joint_positions": ref.joint_positions,
-        "parents": ref.parents, "offsets": ref.offsets,
-        "spread_mean_bone_deg": ref.spread_mean_bone_deg, "spread_std_bone_deg": ref.spread_std_bone_deg,
-    }
-    for key, value in optional.items():
-        if value is not None:
-            kind = KEYS[key][1]
+    arrays = {}
+    for key, (_, kind, _) in KEYS.items():
+        value = SCHEMA_VERSION if key == "schema_version" else getattr(ref, key, None)
+        if key == "settings_json":
+            arrays[key] = np.array(json.dumps(ref.settings, sort_keys=True, default=_json_value))
+        elif kind == "U":
+            arrays[key] = np.array([str(v) for v in value], dtype=str)
+        elif value is not None:
             arrays[key] = np.asarray(value, dtype=np.int64 if kind == "i" else np.float64)
     with replacing(path) as fh:  # a file object: numpy adds no suffix; a reader never sees half a file
         np.savez_compressed(fh, **arrays)
@@ -442,7 +378,7 @@ def load_reference(path) -> Reference:
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise bad(f"not a reference file (cannot read it as .npz: {reason})") from None
-    if not isinstance(data, dict) or "schema_version" not in data:
+    if "schema_version" not in data:
         raise bad("not a reference file (no schema_version)")
     try:
         version = int(data["schema_version"])
@@ -451,7 +387,7 @@ def load_reference(path) -> Reference:
     if version != SCHEMA_VERSION:
         raise bad(f"reference schema version {version}; this version of Average Actions reads "
                   f"version {SCHEMA_VERSION} (build the reference again)")
-    for key, (required, kind) in KEYS.items():
+    for key, (required, kind, _) in KEYS.items():
         if key not in data:
             if required:
                 raise bad(f"reference file lacks '{key}'")
@@ -465,16 +401,10 @@ def load_reference(path) -> Reference:
         raise bad(f"'average' must be (frames, bones, 4), got shape {avg.shape}")
     n_l, n_b = avg.shape[:2]
     n_k = int(data["take_lengths"].size)
-    expected = {
-        "bone_names": (n_b,), "orders": (n_b,), "take_names": (n_k,), "take_lengths": (n_k,),
-        "distances": (n_k, n_b), "spread_mean_deg": (n_l, n_b), "spread_std_deg": (n_l, n_b),
-        "take_time_s": (n_k, n_l), "euler_average_deg": (n_l, n_b, 3),
-        "euler_mean_deg": (n_l, n_b, 3), "euler_std_deg": (n_l, n_b, 3), "fps": (),
-        "root_positions": (n_l, 3), "joint_positions": (n_l, n_b, 3), "parents": (n_b,),
-        "offsets": (n_b, 3), "spread_mean_bone_deg": (n_l, n_b), "spread_std_bone_deg": (n_l, n_b),
-    }
-    for key, shape in expected.items():
-        if key in data and data[key].shape != shape:
+    size = {"L": n_l, "B": n_b, "K": n_k, "3": 3, "4": 4}
+    for key, (_, _, spec) in KEYS.items():
+        shape = None if spec is None else tuple(size[c] for c in spec)
+        if key in data and shape is not None and data[key].shape != shape:
             raise bad(f"'{key}' has shape {data[key].shape}, expected {shape} "
                       f"for {n_l} frames, {n_b} bones and {n_k} takes")
     for key in ("average", "fps", "distances", "spread_mean_deg", "spread_std_deg", "take_time_s"):
@@ -496,21 +426,9 @@ def load_reference(path) -> Reference:
         if par.size and (par[0] != -1 or np.any(par[1:] < 0) or np.any(par[1:] >= np.arange(1, n_b))):
             raise bad("'parents' must list the root first (-1) and every parent before its children")
 
-    def opt(key, dtype=np.float64):
-        return data[key].astype(dtype) if key in data else None
-
-    return Reference(
-        average=avg, fps=fps, bone_names=[str(n) for n in data["bone_names"]], orders=orders,
-        take_names=[str(n) for n in data["take_names"]], take_lengths=data["take_lengths"].astype(np.int64),
-        distances=data["distances"].astype(np.float64),
-        spread_mean_deg=data["spread_mean_deg"].astype(np.float64),
-        spread_std_deg=data["spread_std_deg"].astype(np.float64),
-        take_time_s=data["take_time_s"].astype(np.float64),
-        euler_average_deg=data["euler_average_deg"].astype(np.float64),
-        euler_mean_deg=data["euler_mean_deg"].astype(np.float64),
-        euler_std_deg=data["euler_std_deg"].astype(np.float64),
-        root_positions=opt("root_positions"), joint_positions=opt("joint_positions"),
-        parents=opt("parents", np.int64), offsets=opt("offsets"),
-        spread_mean_bone_deg=opt("spread_mean_bone_deg"), spread_std_bone_deg=opt("spread_std_bone_deg"),
-        settings=settings, schema_version=version,
-    )
+    values = {key: data[key].astype(np.int64 if kind == "i" else np.float64)
+              for key, (_, kind, _) in KEYS.items() if key in data and kind != "U"}
+    values.update(schema_version=version, fps=fps, orders=orders, settings=settings,
+                  bone_names=[str(n) for n in data["bone_names"]],
+                  take_names=[str(n) for n in data["take_names"]])
+    return Reference(**values)

@@ -1,4 +1,5 @@
-"""Rotations as arrays: Euler angles, axis-angle and unit quaternions, batched.
+"""Rotations as arrays: Euler angles, axis-angle and unit quaternions, batched over any
+leading axes.
 
 Conventions (the same as Blender's):
 
@@ -9,10 +10,6 @@ Conventions (the same as Blender's):
   the matrix is ``Rz @ Ry @ Rx`` (scipy's extrinsic ``"xyz"``).
 - A BVH joint with channels ``Zrotation Yrotation Xrotation`` has the matrix ``Rz @ Ry @ Rx``,
   which is order ``"XYZ"``: the BVH channel order read backwards.
-
-Every function works on any leading axes and never loops over frames in Python, except
-:func:`quat_to_euler` with ``continuous=True``, which walks the time axis once (vectorised over
-every other axis) to pick, frame by frame, the Euler solution nearest to the previous one.
 """
 
 from __future__ import annotations
@@ -173,35 +170,29 @@ def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0)
     like Blender's ``to_euler(order, compat)``. No jump of 2*pi remains between frames.
     """
     o = _check_order(order)
-    q = _as_quat(q)
-    e = _euler_from_matrix(quat_to_matrix(q), o)
+    e = _euler_from_matrix(quat_to_matrix(_as_quat(q)), o)
     if not continuous or e.ndim < 2 or e.shape[axis if axis >= 0 else axis - 1] < 2:
         return e
-    i, j, k = (_AXIS[c] for c in o)
-    alt = e.copy()  # the second solution (a + pi, pi - b, c + pi)
-    alt[..., i] = e[..., i] + np.pi
-    alt[..., j] = np.pi - e[..., j]
-    alt[..., k] = e[..., k] + np.pi
     ax = axis if axis >= 0 else e.ndim - 1 + axis
-    e = np.moveaxis(e, ax, 0)
-    alt = np.moveaxis(alt, ax, 0)
-    out = np.empty_like(e)
-    out[0] = e[0]
-    for t in range(1, e.shape[0]):
-        prev = out[t - 1]
-        best = None
-        best_d = None
-        for cand in (e[t], alt[t]):
-            shifted = cand + TWO_PI * np.round((prev - cand) / TWO_PI)
-            d = np.abs(shifted - prev).sum(axis=-1)
-            if best is None:
-                best, best_d = shifted, d
-            else:
-                take = d < best_d - 1e-12
-                best = np.where(take[..., None], shifted, best)
-                best_d = np.where(take, d, best_d)
-        out[t] = best
+    both = np.stack([np.moveaxis(e, ax, 0), np.moveaxis(euler_alternative(e, o), ax, 0)], axis=1)
+    out = np.empty_like(both[:, 0])
+    out[0] = both[0, 0]
+    for t in range(1, out.shape[0]):
+        shifted = both[t] + TWO_PI * np.round((out[t - 1] - both[t]) / TWO_PI)
+        d = np.abs(shifted - out[t - 1]).sum(axis=-1)
+        out[t] = np.where((d[1] < d[0] - 1e-12)[..., None], shifted[1], shifted[0])
     return np.moveaxis(out, 0, ax)
+
+
+def euler_alternative(e, order: str) -> np.ndarray:
+    """The other Euler solution ``(a + pi, pi - b, c + pi)`` of the same rotations: ``e``
+    ``(..., 3)`` radians, X/Y/Z components, ``a, b, c`` the angles in ``order``'s sequence."""
+    i, j, k = (_AXIS[c] for c in order)
+    alt = np.array(e, dtype=np.float64, copy=True)
+    alt[..., i] += np.pi
+    alt[..., j] = np.pi - alt[..., j]
+    alt[..., k] += np.pi
+    return alt
 
 
 def axis_angle_to_quat(aa) -> np.ndarray:

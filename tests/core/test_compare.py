@@ -18,11 +18,13 @@ import pytest
 
 from addon.core import average_takes
 from addon.core.bvh import read_bvh
-from addon.core.compare import compare_take, resample_rate, slerp
+from addon.core.compare import compare_take, resample_rate
 from addon.core.kick import PHASES, kick_phases, vertical
-from addon.core.reference import build_reference, forward_kinematics
+from addon.core.kinematics import world_positions
+from addon.core.reference import build_reference
 from addon.core.rotations import axis_angle_to_quat, quat_angle, quat_multiply
 from addon.core.takes import take_from_bvh
+from addon.core.timebase import slerp
 
 from data_paths import karate_dir
 
@@ -308,7 +310,7 @@ def test_a_slower_take_is_called_slower_and_a_faster_one_faster(sample):
 def test_kick_phases_of_the_template():
     data = read_bvh(SAMPLE / "template.bvh")
     t = take_from_bvh(data)
-    p = forward_kinematics(t.quats, t.parents, np.stack([j.offset for j in data.joints]), t.root_positions)
+    p = world_positions(t)
     truth = json.loads((SAMPLE / "truth.json").read_text())["template"]["phases"]
     ph = kick_phases(p, t.parents, t.bones)
     assert ph["effector"] == "RightFoot" and ph["up"] == "+Y"
@@ -338,7 +340,7 @@ def test_the_reference_timing_has_the_kick_phases(sample):
 def test_the_vertical_follows_the_body():
     data = read_bvh(SAMPLE / "template.bvh")
     t = take_from_bvh(data)
-    p = forward_kinematics(t.quats, t.parents, np.stack([j.offset for j in data.joints]), t.root_positions)
+    p = world_positions(t)
     assert vertical(p) == (1, 1.0)
     # the same body with Z up (Y -> Z) and upside down (Y -> -Y)
     assert vertical(p[..., [0, 2, 1]]) == (2, 1.0)

@@ -1,7 +1,7 @@
 """The reference a take is compared against: its spread statistics, forward kinematics and file.
 
-The spread is checked against a plain double loop over takes, frames and path steps; forward
-kinematics against a hand-built chain and against the sample template's known geometry (the
+The spread is checked against a plain double loop over takes, frames and path steps; the joints
+against forward kinematics of the average and the sample template's known geometry (the
 kicking ankle at about 1.15 x hip height at the extension frame); the file against a round
 trip and against every kind of bad file, each of which must give one line naming the file.
 """
@@ -17,9 +17,9 @@ import pytest
 from addon.core import average_takes
 from addon.core.bvh import read_bvh
 from addon.core.dba import align
+from addon.core.kinematics import forward_kinematics, world_positions
 from addon.core.reference import (KEYS, SCHEMA_VERSION, Reference, ReferenceFileError,
-                                  build_reference, euler_near, forward_kinematics,
-                                  load_reference, save_reference)
+                                  build_reference, euler_near, load_reference, save_reference)
 from addon.core.resample import nearest_indices
 from addon.core.rotations import axis_angle_to_quat, euler_to_quat, quat_angle, quat_multiply
 from addon.core.takes import take_from_bvh
@@ -141,26 +141,17 @@ def test_sample_reference_contents(sample):
 # --------------------------------------------------------------------------- kinematics
 
 
-def test_forward_kinematics_of_a_hand_built_chain():
-    # root at (1, 2, 3) turned 90 degrees about Z; child 2 along X; grandchild 3 along X, the
-    # child bent 90 degrees about Z as well
-    rz = axis_angle_to_quat([np.pi / 2, 0, 0, 1])
-    ident = np.array([1.0, 0, 0, 0])
-    q = np.stack([rz, rz, ident])[None]
-    offsets = np.array([[0.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
-    p = forward_kinematics(q, [-1, 0, 1], offsets, np.array([[1.0, 2, 3]]))
-    np.testing.assert_allclose(p[0], [[1, 2, 3], [1, 4, 3], [-2, 4, 3]], atol=1e-12)
-    with pytest.raises(ValueError, match="parent before"):
-        forward_kinematics(q, [-1, 2, 0], offsets)
-    with pytest.raises(ValueError, match=r"offsets must be \(3, 3\)"):
-        forward_kinematics(q, [-1, 0, 1], offsets[:2])
+def test_the_reference_joints_are_the_average_posed_on_the_skeleton(sample):
+    takes, ref = sample[1], sample[3]
+    local = np.repeat(np.asarray(takes[0].offsets)[None], ref.frames, axis=0)
+    local[:, 0] = ref.root_positions
+    np.testing.assert_allclose(ref.joint_positions, forward_kinematics(ref.parents, ref.average, local)[0])
 
 
 def test_forward_kinematics_puts_the_sample_kick_where_the_template_says():
     data = read_bvh(SAMPLE / "template.bvh")
     t = take_from_bvh(data)
-    offsets = np.stack([j.offset for j in data.joints])
-    p = forward_kinematics(t.quats, t.parents, offsets, t.root_positions)
+    p = world_positions(t)
     truth = json.loads((SAMPLE / "truth.json").read_text())["template"]["phases"]
     rf = t.bones.index("RightFoot")
     # world Y up; the right ankle peaks at the extension frame, about 1.15 x hip height
@@ -209,7 +200,7 @@ def test_round_trip_without_pickle(sample, tmp_path):
         keys = set(z.files)
         assert int(z["schema_version"]) == SCHEMA_VERSION == 1
         assert all(z[k].dtype.kind != "O" for k in keys)
-    assert keys <= set(KEYS) and {k for k, (req, _) in KEYS.items() if req} <= keys
+    assert keys <= set(KEYS) and {k for k, (req, _, _) in KEYS.items() if req} <= keys
     back = load_reference(path)
     _assert_equal_refs(ref, back)
     assert back.settings["per_bone"] is True and back.settings["cost"] == "abs"
