@@ -106,11 +106,8 @@ class AverageResult:
     def to_metrics(self) -> dict:
         """The JSON-ready ``metrics.json`` document."""
 
-        def arr(a):
+        def arr(a):  # JSON has no NaN or infinity: a value that is not finite is written as null
             a = np.round(np.asarray(a, dtype=np.float64), 12)
-            if np.all(np.isfinite(a)):
-                return a.tolist()
-            # JSON has no NaN or infinity: a value that is not finite is written as null
             return np.where(np.isfinite(a), a, None).tolist()
 
         return {
@@ -149,10 +146,23 @@ class AverageResult:
         }
 
 
-def _validate_positions(positions, arrays, joints, take_names):
+def _unit_takes(takes, bone_names, take_names):
+    """Every take ``(T_k, B, 4)`` checked and normalized (a ``(T, 4)`` take is one bone)."""
+    arrays = []
+    for t, name in zip(takes, take_names):
+        a = np.asarray(t, dtype=np.float64)
+        arrays.append(unit_quaternions(a[:, None, :] if a.ndim == 2 and a.shape[-1] == 4 else a, name,
+                                       bone_names))
+        if arrays[-1].shape[1] != arrays[0].shape[1]:
+            raise ValueError(f"{name}: has {arrays[-1].shape[1]} bones, the first take has {arrays[0].shape[1]}")
+    return arrays
+
+
+def _checked_positions(positions, arrays, joints, take_names):
+    if len(positions) != len(arrays):
+        raise ValueError(f"{len(positions)} position tracks for {len(arrays)} takes")
     out = []
-    for k, (p, a) in enumerate(zip(positions, arrays)):
-        name = take_names[k] if take_names else f"take {k}"
+    for p, a, name in zip(positions, arrays, take_names):
         p = np.asarray(p, dtype=np.float64)
         if p.shape != (a.shape[0], len(joints), 3):
             raise ValueError(f"{name}: positions must be ({a.shape[0]}, {len(joints)}, 3), got {p.shape}")
@@ -160,36 +170,6 @@ def _validate_positions(positions, arrays, joints, take_names):
             raise ValueError(f"{name}: positions contain NaN or infinite values")
         out.append(p)
     return out
-
-
-def _validate(takes, root_positions, bone_names, take_names):
-    if takes is None or len(takes) == 0:
-        raise ValueError("no takes to average")
-    arrays = []
-    for k, t in enumerate(takes):
-        a = np.asarray(t, dtype=np.float64)
-        a = a[:, None, :] if a.ndim == 2 and a.shape[-1] == 4 else a  # one bone
-        arrays.append(unit_quaternions(a, take_names[k] if take_names else f"take {k}",
-                                       bone_names or None))
-    n_b = arrays[0].shape[1]
-    for k, a in enumerate(arrays):
-        if a.shape[1] != n_b:
-            name = take_names[k] if take_names else f"take {k}"
-            raise ValueError(f"{name}: has {a.shape[1]} bones, the first take has {n_b}")
-    roots = None
-    if root_positions is not None:
-        if len(root_positions) != len(arrays):
-            raise ValueError(f"{len(root_positions)} root position tracks for {len(arrays)} takes")
-        roots = []
-        for k, (r, a) in enumerate(zip(root_positions, arrays)):
-            name = take_names[k] if take_names else f"take {k}"
-            r = np.asarray(r, dtype=np.float64)
-            if r.shape != (a.shape[0], 3):
-                raise ValueError(f"{name}: root positions must be ({a.shape[0]}, 3), got {r.shape}")
-            if not np.all(np.isfinite(r)):
-                raise ValueError(f"{name}: root positions contain NaN or infinite values")
-            roots.append(r)
-    return arrays, roots
 
 
 def agree_signs(takes):
@@ -275,26 +255,29 @@ def average_takes(
         root_positions = positions = None
     if positions is not None and root_positions is not None:
         raise ValueError("give positions or root_positions, not both")
+    if root_positions is not None:  # the root's track is one position joint
+        positions = [np.asarray(r, dtype=np.float64)[:, None] for r in root_positions]
+        position_joints = [root_index]
     seconds = {}
     t0 = time.perf_counter()
-    arrays, roots = _validate(takes, root_positions, bone_names, take_names)
+    if takes is None or len(takes) == 0:
+        raise ValueError("no takes to average")
+    take_names = list(take_names) if take_names is not None else [f"take_{k}" for k in range(len(takes))]
+    if len(take_names) != len(takes):
+        raise ValueError(f"{len(take_names)} take names for {len(takes)} takes")
+    arrays = _unit_takes(takes, bone_names, take_names)
     n_b = arrays[0].shape[1]
     bone_names = list(bone_names) if bone_names is not None else [f"bone_{b}" for b in range(n_b)]
     if len(bone_names) != n_b:
         raise ValueError(f"{len(bone_names)} bone names for {n_b} bones")
     foot_joints(bone_names, opts.foot_joints)  # a name that is no bone: said before averaging
-    take_names = list(take_names) if take_names is not None else [f"take_{k}" for k in range(len(arrays))]
-    if len(take_names) != len(arrays):
-        raise ValueError(f"{len(take_names)} take names for {len(arrays)} takes")
     if not 0 <= root_index < n_b:
         raise ValueError(f"root bone index {root_index} is not one of the {n_b} bones")
-    if roots is not None:
-        positions, position_joints = [r[:, None, :] for r in roots], [root_index]
     joints = list(position_joints or [])
     if positions is not None:
         if any(not 0 <= j < n_b for j in joints) or len(set(joints)) != len(joints):
             raise ValueError(f"position joints {joints} must be distinct bone indices below {n_b}")
-        positions = _validate_positions(positions, arrays, joints, take_names)
+        positions = _checked_positions(positions, arrays, joints, take_names)
     lengths = [a.shape[0] for a in arrays]
     prepared = agree_signs(arrays)
     n_l = max(lengths)
@@ -306,7 +289,7 @@ def average_takes(
         warnings.append(f"smoothing window of {window} frames is longer than the average "
                         f"({n_l} frames); using {n_l}")
         window = n_l
-    if opts.starts > len(resampled):
+    if opts.starts is not None and opts.starts > len(resampled):
         warnings.append(f"starts: {opts.starts} asked for, but there are only {len(resampled)} takes to start "
                         f"from; {len(resampled)} used")
     seconds["prepare"] = time.perf_counter() - t0
@@ -375,7 +358,10 @@ def average_takes(
         "window": int(window), "window_seconds": None if fps is None else round(window / float(fps), 6),
         "weighting": opts.weighting, "tempo": opts.tempo, "init": opts.init, "seed": int(opts.seed),
         "band": None if opts.band is None else float(opts.band), "cost": opts.cost,
-        "root_index": int(root_index), "schedule": opts.schedule, "starts": int(opts.starts),
+        "root_index": int(root_index), "schedule": opts.schedule,
+        "starts": "auto" if opts.starts is None else int(opts.starts), "budget": float(opts.budget),
+        "levels": int(opts.levels), "level_rounds": [[int(f), int(n)] for f, n in res.levels],
+        "settle": bool(opts.settle), "cells": int(res.cells),
         "stages": [[int(w), int(n)] for w, n in res.stages],
         "history_window": [int(w) for w in res.history_window],
         "alignment_backend": engine.name(), "threads": int(opts.threads),
