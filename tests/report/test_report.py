@@ -469,14 +469,14 @@ def test_alternative_euler_solution_is_the_same_rotation():
 
 def test_take_on_the_other_euler_solution_is_drawn_with_the_others(tmp_path):
     from addon.core.rotations import euler_to_quat
-    from addon.report.euler import _alternative, euler_curves
+    from addon.report.euler import _alternative, curves as euler_curves
     r = make_result(K=3, B=1, L=50, bones=["Hips"])
     e = np.stack([np.linspace(-0.5, 0.5, 50), np.full(50, 1.2), np.linspace(0, 1, 50)], -1)
     alt = _alternative(e, "XYZ")  # same rotations, angles ~180 degrees away
     r.smoothed = euler_to_quat(e, "XYZ")[:, None]
     r.raw = r.smoothed.copy()
     r.resampled = np.stack([euler_to_quat(x, "XYZ")[:, None] for x in (e, alt, e)])
-    curves = euler_curves(r)
+    curves = euler_curves(r.smoothed, r.raw, r.resampled, ["XYZ"])
     assert np.allclose(curves["takes"][1, :, 0], curves["smoothed"][:, 0], atol=1e-6)
 
 

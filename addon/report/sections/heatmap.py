@@ -32,7 +32,7 @@ def heatmap(d: ReportData) -> str:
                    f'text-anchor="end" dominant-baseline="middle">{esc(name)}'
                    f'<title>{esc(d.takes[k])}</title></text>')
         for b in range(B):
-            v = d.nd_exact[k][b]
+            v = d.nd[k, b]
             t = d.nd[k, b] / vmax if finite(v) else math.nan
             x = label_w + b * cell_w
             out.append(

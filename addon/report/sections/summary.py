@@ -1,6 +1,8 @@
 """The top of the page: notices (not converged, one take, one bone) and the summary cards."""
 from __future__ import annotations
 
+import numpy as np
+
 from ..data import ReportData
 from ..format import NA, data_value, esc, finite, fmt_deg, fmt_e3
 
@@ -43,27 +45,26 @@ def _degrees(ident: str, v) -> str:
 
 
 def summary(d: ReportData) -> str:
-    """The summary cards. Beside the paper's normalized distance (x10^-3), the mean deviation
-    in degrees: the mean over bones and frames of ``spread_deg`` (the mean angle between the
-    average and the take frames aligned to it), for all bones and for the least consistent
-    bone (and, when another bone deviates visibly more in degrees, that bone)."""
+    """The summary cards: the mean normalized distance (x10^-3) and the mean deviation in degrees
+    (of ``spread_deg``) of all bones and of the least consistent bone (and of the bone that
+    deviates most in degrees, when visibly more)."""
     if d.converged:
         conv = '<span class="pill ok">converged</span>'
     else:
         conv = '<span class="pill bad">did not converge</span>'
     mode_text = MODE_TEXT.get(d.mode, d.mode)
+    dev = d.bone_deviation
     if d.worst:
         b = d.worst[0]
         worst_html = f'<a href="#bone-{b}">{esc(d.bones[b])}</a>'
-        worst_sub = (f'mean distance <span class="num" data-v="{data_value(d.mean_exact[b])}">'
-                     f'{fmt_e3(d.mean_exact[b])}</span> x10<sup>-3</sup>, '
-                     f'{_degrees("sum-worst-deviation", d.bone_deviation[b])} mean deviation')
-        most = d.most_deviating
-        dev = d.bone_deviation
-        if most is not None and most != b and fmt_deg(dev[most]) != fmt_deg(dev[b]):
+        worst_sub = (f'mean distance <span class="num" data-v="{data_value(d.bone_mean[b])}">'
+                     f'{fmt_e3(d.bone_mean[b])}</span> x10<sup>-3</sup>, '
+                     f'{_degrees("sum-worst-deviation", dev[b])} mean deviation')
+        most = int(np.argmax(np.where(np.isfinite(dev), dev, -np.inf)))
+        if np.isfinite(dev).any() and most != b and fmt_deg(dev[most]) != fmt_deg(dev[b]):
             worst_sub += (f'; in degrees <a href="#bone-{most}" id="sum-most-deviating">'
                           f'{esc(d.bones[most])}</a> '
-                          f'({_degrees("sum-most-deviation", d.bone_deviation[most])})')
+                          f'({_degrees("sum-most-deviation", dev[most])})')
     else:
         worst_html, worst_sub = NA, "highest mean distance"
     cards = [

@@ -12,7 +12,7 @@ def table1(d: ReportData) -> str:
     groups = {b: g for g, idx in d.groups for b in idx}
     rows = []
     for b in range(d.B):
-        m, s = d.mean_exact[b], d.std_exact[b]
+        m, s = d.bone_mean[b], d.bone_std[b]
         cls = ' class="worst"' if b in worst else ""
         badge = (f' <span class="badge">#{worst.index(b) + 1} worst</span>'
                  if b in worst else "")

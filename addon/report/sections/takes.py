@@ -13,7 +13,7 @@ def takes_table(d: ReportData) -> str:
     wmax = scale_max(d.whole)
     for k in range(d.K):
         n = d.lengths[k]
-        w = d.whole_exact[k]
+        w = d.whole[k]
         bar = inline_bar(d.whole[k], wmax)
         sw = TAKE_COLOURS[k % len(TAKE_COLOURS)]
         rows.append(f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(d.takes[k])}">'

@@ -18,7 +18,7 @@ def whole_body(d: ReportData) -> str:
     out = [svg_open("wholebody", width, height, "whole-body distance per take", ident="wholebody-plot")]
     for k in range(K):
         y = 10 + k * bar_h
-        v = d.whole_exact[k]
+        v = d.whole[k]
         w = plot_w * d.whole[k] / vmax if finite(v) else 0.0
         t = d.whole[k] / vmax if finite(v) else math.nan
         out.append(f'<text class="rowlabel" x="{label_w - 6}" y="{y + bar_h / 2:.1f}" '
