@@ -32,37 +32,20 @@ def frame_rate(value, what: str = "fps") -> float:
 
 
 def nominal_rate(fps, tolerance: float = RATE_TOLERANCE) -> float:
-    """The rate a file means: a whole number (or an NTSC rate n*1000/1001) near ``fps``.
-
-    A file's ``Frame Time: 0.033333`` reads as 30.00003 fps; this returns 30.0. Rates that are
-    not within ``tolerance`` (relative) of a whole number or of ``n * 1000 / 1001`` for a whole
-    ``n`` (29.97, 59.94, ...) are returned unchanged.
-
-    Parameters
-    ----------
-    fps : float, > 0
-    tolerance : float, relative
-
-    Returns
-    -------
-    float
-    """
+    """The rate a file means: the whole number or NTSC rate ``n * 1000 / 1001`` within
+    ``tolerance`` (relative) of ``fps`` (``Frame Time: 0.033333``, 30.00003 fps, means 30.0),
+    else ``fps`` unchanged."""
     rate = frame_rate(fps, "fps")
     whole = float(round(rate))
     if whole > 0 and abs(rate - whole) <= tolerance * rate:
         return whole
-    n = round(rate / _NTSC)
-    ntsc = n * _NTSC
-    if n > 0 and abs(rate - ntsc) <= tolerance * rate:
-        return ntsc
-    return rate
+    ntsc = round(rate / _NTSC) * _NTSC
+    return ntsc if ntsc > 0 and abs(rate - ntsc) <= tolerance * rate else rate
 
 
 def same_rate(a, b, tolerance: float = RATE_TOLERANCE) -> bool:
     """Whether two rates (frames per second) are equal within ``tolerance`` (relative)."""
-    a = frame_rate(a, "fps")
-    b = frame_rate(b, "fps")
-    return abs(a - b) <= tolerance * max(a, b)
+    return abs(float(a) - float(b)) <= tolerance * max(float(a), float(b))
 
 
 def common_rate(rates, resample_fps=None) -> float:
@@ -91,18 +74,11 @@ def common_rate(rates, resample_fps=None) -> float:
 
 
 def resampled_length(n_frames: int, fps_in, fps_out) -> int:
-    """``round((n_frames - 1) * fps_out / fps_in) + 1``: the frames of the same duration at ``fps_out``.
-
-    Equal rates (see :func:`same_rate`) keep ``n_frames``.
-    """
-    n_frames = int(n_frames)
-    if n_frames < 1:
-        raise ValueError(f"cannot resample {n_frames} frames")
-    fps_in = frame_rate(fps_in, "fps_in")
-    fps_out = frame_rate(fps_out, "fps_out")
+    """The frames of the same duration at ``fps_out``: ``round((n_frames - 1) * fps_out / fps_in) + 1``,
+    ``n_frames`` for equal rates (:func:`same_rate`)."""
     if same_rate(fps_in, fps_out):
-        return n_frames
-    return int(math.floor((n_frames - 1) * fps_out / fps_in + 0.5)) + 1
+        return int(n_frames)
+    return int(math.floor((int(n_frames) - 1) * float(fps_out) / float(fps_in) + 0.5)) + 1
 
 
 def slerp(q0, q1, u) -> np.ndarray:
@@ -156,24 +132,13 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
 
     Notes
     -----
-    ``N = round((T - 1) * fps_out / fps_in) + 1``. Output frame ``i`` is at ``i / fps_out``
-    seconds, source frame ``i * fps_in / fps_out`` (the last one clamped to the last source
-    frame, so the result never extrapolates). Equal rates (within 1e-4, relative) return
-    copies of the inputs unchanged.
+    ``N`` is :func:`resampled_length`; output frame ``i`` is source frame ``i * fps_in / fps_out``
+    (clamped to the last one: no extrapolation). Equal rates return copies of the inputs.
     """
     q = np.asarray(quats, dtype=np.float64)
-    if q.ndim != 3 or q.shape[-1] != 4:
-        raise ValueError(f"quats must be (frames, bones, 4), got shape {q.shape}")
+    p = None if positions is None else np.asarray(positions, dtype=np.float64)
     n = q.shape[0]
-    if n < 1:
-        raise ValueError("cannot resample a take without frames")
-    p = None
-    if positions is not None:
-        p = np.asarray(positions, dtype=np.float64)
-        if p.ndim < 2 or p.shape[0] != n:
-            raise ValueError(f"positions must be (frames, joints, 3) with {n} frames, got shape {p.shape}")
-    fps_in = frame_rate(fps_in, "fps_in")
-    fps_out = frame_rate(fps_out, "fps_out")
+    fps_in, fps_out = float(fps_in), float(fps_out)
     n_out = resampled_length(n, fps_in, fps_out)
     if same_rate(fps_in, fps_out) or n == 1:
         return q.copy(), None if p is None else p.copy()

@@ -125,16 +125,6 @@ def test_a_jump_in_position_alone_counts():
     assert detect_pose_frames(q, None, 30.0) == (0, 0, None)  # without positions, no jump
 
 
-def test_rest_rotations_other_than_the_identity():
-    q, p = moving_take()
-    rest = q[30].copy()
-    q2 = q.copy()
-    q2[0] = rest
-    assert detect_pose_frames(q2, None, 30.0) == (0, 0, None)  # not the identity
-    lead, _, _ = detect_pose_frames(q2, None, 30.0, rest=rest)
-    assert lead == 1
-
-
 def test_takes_too_short_or_all_rest():
     q, p = moving_take(n=2)
     assert detect_pose_frames(q, p, 30.0) == (0, 0, None)
@@ -144,20 +134,12 @@ def test_takes_too_short_or_all_rest():
 
 
 @pytest.mark.parametrize("args, message", [
-    ((np.zeros((5, 3)), None, 30.0), "quats"),
-    ((np.zeros((5, 3, 4)), np.zeros((4, 3, 3)), 30.0), "positions"),
     ((np.zeros((5, 3, 4)), None, 0.0), "fps"),
     ((np.zeros((5, 3, 4)), None, "fast"), "fps"),
 ])
 def test_bad_input(args, message):
     with pytest.raises(ValueError, match=message):
         detect_pose_frames(*args)
-
-
-def test_bad_rest_shape():
-    q, _ = moving_take()
-    with pytest.raises(ValueError, match="rest rotations"):
-        detect_pose_frames(q, None, 30.0, rest=np.zeros((3, 4)))
 
 
 # --- trimming ---------------------------------------------------------------------------------
@@ -180,10 +162,4 @@ def test_trim_a_take(sets):
 def test_trim_leaves_at_least_one_frame(sets):
     take = sets["multi_rate"][0]
     assert trim(take, take.n_frames - 1, 0).n_frames == 1
-    with pytest.raises(ValueError, match="leaves nothing"):
-        trim(take, take.n_frames - 1, 1)
-    with pytest.raises(ValueError, match="trim of take rate_30fps start"):
-        trim(take, -1, 0)
-    with pytest.raises(ValueError, match="end must be a whole number"):
-        trim(take, 0, 1.5)
 

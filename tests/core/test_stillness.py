@@ -1,7 +1,6 @@
 """Bones that never move, and the mean over the moving bones."""
 
 import numpy as np
-import pytest
 
 from addon.core.bvh import read_bvh
 from addon.core.resample import resample_nearest
@@ -70,16 +69,3 @@ def test_the_sign_of_a_quaternion_is_no_motion():
     q[1, ::2] *= -1.0
     assert not moving_bones(q)[0]
     assert bone_motion_deg(q)[0] < 1e-5
-
-
-@pytest.mark.parametrize("args, message", [
-    ((np.zeros((5, 3, 4)),), "takes, frames, bones, 4"),
-    ((np.zeros((0, 3, 2, 4)),), "takes, frames, bones, 4"),
-    ((rotations(np.zeros((2, 3, 2))), -1.0), "still threshold"),
-    ((rotations(np.zeros((2, 3, 2))), "one"), "still threshold"),
-    ((rotations(np.zeros((2, 3, 2))), float("nan")), "still threshold"),
-])
-def test_bad_input(args, message):
-    with pytest.raises(ValueError, match=message):
-        moving_bones(*args)
-

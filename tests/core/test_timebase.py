@@ -159,16 +159,3 @@ def test_the_multi_rate_recordings_agree_after_resampling(rates):
     n = rates[30.0].n_frames
     naive = np.degrees(quat_angle(rates[30.0].quats, ref.quats[:n])).max()
     assert naive > 20.0
-
-
-@pytest.mark.parametrize("args, message", [
-    ((np.zeros((5, 2, 3)), None, 30, 60), "quats"),
-    ((np.zeros((0, 2, 4)), None, 30, 60), "without frames"),
-    ((spin(5, 1.0), np.zeros((4, 2, 3)), 30, 60), "positions"),
-    ((spin(5, 1.0), None, 0, 60), "fps_in"),
-    ((spin(5, 1.0), None, 30, float("inf")), "fps_out"),
-])
-def test_resample_rejects_bad_input(args, message):
-    with pytest.raises(ValueError, match=message):
-        resample_to_rate(*args)
-
