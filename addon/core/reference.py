@@ -195,89 +195,37 @@ def _mean_std(values):
     return mean, std
 
 
-def _orders(orders, n_b):
-    if orders is None:
-        return ["XYZ"] * n_b
-    if isinstance(orders, str):
-        orders = [orders] * n_b
-    orders = [str(o).upper() for o in orders]
-    if len(orders) != n_b:
-        raise ValueError(f"{len(orders)} rotation orders for {n_b} bones")
-    for b, o in enumerate(orders):
-        if o not in EULER_ORDERS:
-            raise ValueError(f"bone {b}: unknown Euler order {o!r}; "
-                             f"expected one of {', '.join(EULER_ORDERS)}")
-    return orders
-
-
-def build_reference(result, *, offsets=None, parents=None, orders=None, fps, positions=None,
+def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
                     per_bone: bool = False) -> Reference:
     """The reference of an averaging run: the average and the spread of its takes around it.
 
     Parameters
     ----------
     result : AverageResult
-        An :func:`addon.core.average_takes` result: ``smoothed`` (L, B, 4), ``resampled``
-        (K, L, B, 4), ``normalized_distance`` (K, B), ``take_lengths``, ``settings``.
-    offsets : (B, 3), optional
-        The skeleton's rest offsets (BVH ``OFFSET``); with ``parents``, joint positions are
-        computed by forward kinematics (needed for the kick phases of the timing).
-    parents : (B,), optional
-        Parent index of every bone (-1 for the root).
-    orders : list of B Euler orders, optional
-        Every bone's rotation order ("XYZ" when not given), for the Euler curves.
-    fps : float
-        Frame rate of the reference takes (and of the average), frames per second.
-    positions : (L, B, 3), optional
-        Joint positions of the average, given directly (they take precedence over forward
-        kinematics).
-    per_bone : bool
-        Also measure the spread along per-bone warps (``spread_*_bone_deg``), for comparisons
-        with ``mode="per-bone"``.
-
-    Returns
-    -------
-    Reference
+        ``smoothed`` (L, B, 4), ``resampled`` (K, L, B, 4), ``normalized_distance`` (K, B),
+        ``take_lengths`` (K,), ``bone_names``, ``take_names``, ``settings``, ``root_smoothed``.
+    offsets, parents : (B, 3) rest offsets and (B,) parent indices (-1: root), optional; with
+        both, the joint positions by forward kinematics (the kick phases of the timing need them).
+    orders : B Euler orders (Blender's ``rotation_mode``; "XYZ" when not given).
+    fps : frame rate of the reference takes and of the average.
+    per_bone : also measure the spread along per-bone warps (``spread_*_bone_deg``), for
+        comparisons with ``mode="per-bone"``.
     """
     fps = float(fps)
-    if not np.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps must be a positive number of frames per second, got {fps}")
     avg = make_continuous(np.asarray(result.smoothed, dtype=np.float64), axis=0)
     takes = np.asarray(result.resampled, dtype=np.float64)
-    if avg.ndim != 3 or avg.shape[-1] != 4:
-        raise ValueError(f"the average must be (frames, bones, 4), got shape {avg.shape}")
-    n_l, n_b = avg.shape[:2]
-    if takes.ndim != 4 or takes.shape[1:] != (n_l, n_b, 4):
-        raise ValueError(f"the resampled takes must be (takes, {n_l}, {n_b}, 4), got shape {takes.shape}")
-    n_k = takes.shape[0]
-    names = list(result.bone_names)
-    if len(names) != n_b:
-        raise ValueError(f"{len(names)} bone names for {n_b} bones")
-    orders = _orders(orders, n_b)
+    n_k, n_l, n_b = takes.shape[:3]
+    orders = ["XYZ"] * n_b if orders is None else [str(o).upper() for o in orders]
     settings = dict(getattr(result, "settings", {}) or {})
     cost = settings.get("cost", "abs")
     band = settings.get("band")
     lengths = np.asarray(result.take_lengths, dtype=np.int64)
-    if lengths.shape != (n_k,) or np.any(lengths < 1):
-        raise ValueError(f"take_lengths must hold {n_k} positive frame counts, got {list(lengths)}")
-
     root = getattr(result, "root_smoothed", None)
     root = None if root is None else np.asarray(root, dtype=np.float64)
-    par = off = None
-    if parents is not None:
-        par = np.asarray(parents, dtype=np.int64).reshape(-1)
-        if par.shape != (n_b,):
-            raise ValueError(f"{par.size} parents for {n_b} bones")
-    if offsets is not None:
-        off = np.asarray(offsets, dtype=np.float64)
-        if off.shape != (n_b, 3) or not np.all(np.isfinite(off)):
-            raise ValueError(f"offsets must be ({n_b}, 3) finite numbers, got shape {off.shape}")
+    par = None if parents is None else np.asarray(parents, dtype=np.int64)
+    off = None if offsets is None else np.asarray(offsets, dtype=np.float64)
     joints = None
-    if positions is not None:
-        joints = np.asarray(positions, dtype=np.float64)
-        if joints.shape != (n_l, n_b, 3) or not np.all(np.isfinite(joints)):
-            raise ValueError(f"positions must be ({n_l}, {n_b}, 3) finite numbers, got shape {joints.shape}")
-    elif par is not None and off is not None:
+    if par is not None and off is not None:
         local = np.repeat(off[None], n_l, axis=0)
         if root is not None:
             local[:, 0] = root
@@ -314,7 +262,7 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps, pos
 
     settings["per_bone"] = bool(per_bone)
     return Reference(
-        average=avg, fps=fps, bone_names=names, orders=orders,
+        average=avg, fps=fps, bone_names=list(result.bone_names), orders=orders,
         take_names=[str(t) for t in result.take_names], take_lengths=lengths,
         distances=np.asarray(result.normalized_distance, dtype=np.float64).reshape(n_k, n_b),
         spread_mean_deg=mean, spread_std_deg=std, take_time_s=take_time,

@@ -276,16 +276,7 @@ def test_bad_files_give_one_line_naming_the_file(sample, tmp_path, monkeypatch):
     _one_line_error("obj.npz", "not a reference file")
 
 
-def test_build_reference_validates_its_input(sample):
-    datas, takes, result, _ = sample
-    with pytest.raises(ValueError, match="fps must be a positive"):
-        build_reference(result, fps=0)
-    with pytest.raises(ValueError, match="offsets must be"):
-        build_reference(result, fps=100, parents=takes[0].parents, offsets=np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="rotation orders for"):
-        build_reference(result, fps=100, orders=["XYZ"])
-    with pytest.raises(ValueError, match="unknown Euler order"):
-        build_reference(result, fps=100, orders=["XYQ"] * len(takes[0].bones))
+def test_a_reference_file_name_ends_in_npz(sample):
     with pytest.raises(ValueError, match="file name must end in .npz"):
         save_reference("reference.bin", sample[3])
 
