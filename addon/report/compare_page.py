@@ -1,53 +1,64 @@
-"""The comparison page: one take against a reference (``compare.html``, offline).
-
-``write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path`` writes
-``out_dir/compare.html`` from a :class:`addon.core.compare.Comparison` and the
-:class:`addon.core.reference.Reference` it was made against. Everything is inline (CSS and SVG;
-no script is needed, nothing is fetched); rendered images, when given, are linked by their path
-relative to ``out_dir``.
-
-Sections: a plain-language summary by body part, the timing against the reference takes, a
-bones x time map of the deviation in spreads, a per-bone table (distance score and
-percentile), per flagged bone its angle to the average against the normal range and its Euler
-curves against the average with the reference takes' band, and the images.
-"""
+"""The comparison page ``compare.html`` of one take against a reference (offline, no script):
+a summary by body part, a bones x time map of the deviation in spreads, per flagged bone its
+angle to the average and its Euler curves against the reference takes' band, the timing, a
+per-bone table and the renders (linked relative to the page)."""
 from __future__ import annotations
 
 import os
+from itertools import groupby
 from pathlib import Path
 
 import numpy as np
 
 from ..core.atomic import write_text
-from .svg import Frame, colour, nice_ticks
-from .format import esc, finite as _finite
+from .format import esc, finite
 from .groups import bone_group  # one reading of a bone's side and limb for both pages
+from .page import CSS as REPORT_CSS, document
+from .svg import Frame, colour, nice_ticks, svg_open
 
 PAGE = "compare.html"
 PARTS = ("Head", "Spine", "Left arm", "Right arm", "Left leg", "Right leg", "Other")
 _HEAD = ("head", "neck", "jaw", "eye", "skull")
 _SPINE = ("hip", "pelvis", "root", "spine", "chest", "torso", "abdomen", "waist", "back", "belly")
-
-
-# ----------------------------------------------------------------------------- body parts
+PCT_TICKS = (0, 20, 40, 60, 80, 100)
+CSS = REPORT_CSS + """
+main{max-width:1000px}h3{margin:12px 0 4px}table{margin:4px 0 8px}th,td{padding:3px 8px}
+ul.parts{margin:6px 0;padding-left:20px}ul.parts li{margin:3px 0}
+.verdict{border-radius:8px;padding:10px 14px;margin:0 0 10px;border:1px solid}
+.verdict.bad{background:var(--badbg);border-color:#fecdca;color:var(--bad)}
+.verdict.ok{background:var(--okbg);border-color:#abefc6;color:var(--ok)}
+tr.flagged td,tr.slower td,tr.faster td{background:#fff4ed}
+svg .tick.sub{fill:#98a2b3}svg .flagname{font-weight:700;fill:#b42318}svg .tickline{stroke:#98a2b3}
+svg .flagbox{fill:none;stroke:#1d2430;stroke-width:1.6}
+svg .band{fill:#d0d5dd;opacity:.6;stroke:none}svg .flagspan{fill:#fee4e2;opacity:.8}
+svg .refmean{stroke:#667085;stroke-width:1;stroke-dasharray:3 2}
+svg .flagline{stroke:#f79009;stroke-width:1.2;stroke-dasharray:5 3}
+svg .takeline{stroke:#d92d20;stroke-width:1.8}svg circle.takeline{fill:#d92d20}
+svg .avgline{stroke:#1d2430;stroke-width:1.6}svg circle.avgline{fill:#1d2430}
+.legend{display:flex;align-items:center;gap:6px;color:var(--muted);font-size:12px;margin:4px 0}
+.legend .key{display:inline-block;width:18px;height:11px;border:1px solid #d0d5dd;margin-left:10px}
+.legend .key.box{border:1.6px solid #1d2430;background:none}
+.legend .sw{display:inline-block;width:22px;height:0;border-top:3px solid;margin:0 4px 0 12px}
+.sw.take{border-color:#d92d20}.sw.avg{border-color:#1d2430}
+.sw.ref{border-color:#667085;border-top-style:dashed;border-top-width:1px}
+.sw.flag{border-color:#f79009;border-top-style:dashed;border-top-width:2px}
+.sw.band{border-color:#d0d5dd;border-top-width:10px}.sw.span{border-color:#fee4e2;border-top-width:10px}
+.plots{grid-template-columns:repeat(2,minmax(0,1fr));gap:6px}
+@media (max-width:760px){.plots{grid-template-columns:1fr}}
+"""
 
 
 def body_part(name: str) -> str:
-    """The body part of a bone by its name: one of :data:`PARTS` ("Other" when nothing fits):
-    an arm or a leg as the report reads it (:func:`groups.bone_group`), else neck and head
-    words are the head; hips, spine and chest the spine."""
+    """The body part of a bone by its name, one of :data:`PARTS`: an arm or a leg as the report
+    reads it (:func:`groups.bone_group`), else the head by neck and head words, the spine by hip,
+    spine and chest words, else "Other"."""
     part = bone_group(str(name))
     if part.endswith((" arm", " leg")):
         return part
     low = str(name).lower()
     if any(w in low for w in _HEAD):
         return "Head"
-    if any(w in low for w in _SPINE):
-        return "Spine"
-    return "Other"
-
-
-# ----------------------------------------------------------------------------- summary text
+    return "Spine" if any(w in low for w in _SPINE) else "Other"
 
 
 def _merge(spans):
@@ -62,34 +73,30 @@ def _merge(spans):
     return out
 
 
-def _secs(v: float) -> str:
-    return f"{v:.2f} s"
-
-
 def part_summaries(comparison) -> list:
-    """Per flagged body part, worst first: ``{"part", "bones", "spans", "max_deg", "text"}``;
-    ``spans`` are the merged flagged intervals of its bones in the take's time."""
+    """Per flagged body part, worst first: ``{"part", "bones", "spans", "max_deg", "excess",
+    "text"}``; ``spans`` are the merged flagged intervals of its bones in the take's time."""
     groups = {}
     for bone in comparison.flagged_bones:
         groups.setdefault(body_part(bone), []).append(bone)
     rows = []
     for part, bones in groups.items():
+        ivs = [iv for b in bones for iv in comparison.intervals[b]]
         spans = _merge([(iv["start_s"], iv["end_s"], iv["max_deg"], iv["start_pct"], iv["end_pct"])
-                        for b in bones for iv in comparison.intervals[b]])
+                        for iv in ivs])
         worst = max(s[2] for s in spans)
-        excess = max(iv["max_excess_deg"] for b in bones for iv in comparison.intervals[b])
-        when = " and ".join(f"from {_secs(a)} to {_secs(b)}" for a, b, *_ in spans)
+        when = " and ".join(f"from {a:.2f} s to {b:.2f} s" for a, b, *_ in spans)
         pcts = ", ".join(f"{p0:.0f}-{p1:.0f} %" for *_, p0, p1 in spans)
-        text = (f"{part}: outside the normal range {when}, up to {worst:.0f} degrees "
-                f"({', '.join(bones)}; {pcts} of the motion).")
         rows.append({"part": part, "bones": bones, "spans": spans, "max_deg": worst,
-                     "excess": excess, "text": text})
-    rows.sort(key=lambda r: -r["excess"])
-    return rows
+                     "excess": max(iv["max_excess_deg"] for iv in ivs),
+                     "text": f"{part}: outside the normal range {when}, up to {worst:.0f} degrees "
+                             f"({', '.join(bones)}; {pcts} of the motion)."})
+    return sorted(rows, key=lambda r: -r["excess"])
 
 
 def timing_sentences(timing) -> list:
-    """Plain sentences for the phases (or tenths) whose duration is unusual."""
+    """Plain sentences for the phases (or, without phases, the tenths) of unusual duration and
+    for the whole motion."""
     out = []
     phases = timing.get("phases") or []
     for r in phases:
@@ -98,11 +105,9 @@ def timing_sentences(timing) -> list:
                        f"{r['to']}: {r['take_s']:.2f} s against {r['reference_mean_s']:.2f} s "
                        f"(+- {r['reference_std_s']:.2f} s).")
     if not phases:
-        for r in timing.get("tenths", []):
-            if r["verdict"] != "as usual":
-                out.append(f"{r['verdict'].capitalize()} than the reference takes from "
-                           f"{r['from_pct']} % to {r['to_pct']} % of the motion: {r['take_s']:.2f} s "
-                           f"against {r['reference_mean_s']:.2f} s.")
+        out += [f"{r['verdict'].capitalize()} than the reference takes from {r['from_pct']} % to "
+                f"{r['to_pct']} % of the motion: {r['take_s']:.2f} s against "
+                f"{r['reference_mean_s']:.2f} s." for r in timing.get("tenths", []) if r["verdict"] != "as usual"]
     tot = timing.get("total")
     if tot:
         verdict = {"as usual": "as long as", "slower": "longer than",
@@ -112,45 +117,31 @@ def timing_sentences(timing) -> list:
     return out
 
 
-# ----------------------------------------------------------------------------- charts
-
-
-def _pct_ticks():
-    return [0, 20, 40, 60, 80, 100]
-
-
 def heatmap(comparison, width=940) -> str:
-    """Bones x time (percent of the motion) map of the deviation in spreads; flagged intervals
-    outlined. Colour: 0 (or closer than usual) light, the threshold mid, twice it dark."""
+    """Bones x time (percent of the motion) map of the deviation in spreads, flagged intervals
+    outlined: 0 (or closer than usual) light, the threshold mid, twice it dark."""
     z = np.asarray(comparison.spreads, dtype=float)
     n_l, n_b = z.shape
     thr = float(comparison.settings.get("threshold_spreads", 2.0)) or 2.0
-    zmax = 2.0 * thr
     levels = 16
-    q = np.clip(np.nan_to_num(z, nan=0.0) / zmax, 0.0, 1.0)
-    qi = np.round(q * levels).astype(int)
+    qi = np.round(np.clip(np.nan_to_num(z, nan=0.0) / (2.0 * thr), 0.0, 1.0) * levels).astype(int)
     left, top, row_h = 112, 8, 14
-    plot_w = width - left - 12
     height = top + n_b * row_h + 40
-    cw = plot_w / max(n_l, 1)
+    cw = (width - left - 12) / max(n_l, 1)
     tt = comparison.take_time_s
-    out = [f'<svg class="heat" viewBox="0 0 {width} {height}" width="{width}" height="{height}" '
-           f'role="img" aria-label="deviation in spreads, bones by time">']
+    out = [svg_open("heat", width, height, "deviation in spreads, bones by time")]
     for b, name in enumerate(comparison.bones):
         y = top + b * row_h
         cls = ' class="flagname"' if name in comparison.intervals else ""
         out.append(f'<text x="{left - 6}" y="{y + row_h - 3}" text-anchor="end"{cls}>{esc(name)}</text>')
         i = 0
-        while i < n_l:
-            j = i
-            while j + 1 < n_l and qi[j + 1, b] == qi[i, b]:
-                j += 1
-            seg = slice(i, j + 1)
+        for level, run in groupby(qi[:, b]):
+            j = i + len(list(run)) - 1
             tip = (f"{name}, {comparison.pct[i]:.0f}-{comparison.pct[j]:.0f} % "
-                   f"({tt[i]:.2f}-{tt[j]:.2f} s): up to {np.nanmax(z[seg, b]):.1f} spreads, "
-                   f"{np.nanmax(comparison.deviation_deg[seg, b]):.1f} degrees")
+                   f"({tt[i]:.2f}-{tt[j]:.2f} s): up to {np.nanmax(z[i:j + 1, b]):.1f} spreads, "
+                   f"{np.nanmax(comparison.deviation_deg[i:j + 1, b]):.1f} degrees")
             out.append(f'<rect x="{left + i * cw:.1f}" y="{y}" width="{(j - i + 1) * cw + 0.3:.1f}" '
-                       f'height="{row_h - 1}" fill="{colour(qi[i, b] / levels)}"><title>{esc(tip)}'
+                       f'height="{row_h - 1}" fill="{colour(level / levels)}"><title>{esc(tip)}'
                        f'</title></rect>')
             i = j + 1
         for iv in comparison.intervals.get(name, []):
@@ -160,18 +151,17 @@ def heatmap(comparison, width=940) -> str:
                        f'{iv["start_s"]:.2f}-{iv["end_s"]:.2f} s, up to {iv["max_deg"]:.0f} degrees'
                        f'</title></rect>')
     base = top + n_b * row_h
-    for p in _pct_ticks():
+    for p in PCT_TICKS:
         i = int(round(p / 100 * (n_l - 1)))
         x = left + (i + 0.5) * cw
-        anchor = "start" if p == 0 else ("end" if p == 100 else "middle")
-        tx = left if p == 0 else (left + n_l * cw if p == 100 else x)
-        out.append(f'<line class="tickline" x1="{x:.1f}" y1="{base}" x2="{x:.1f}" y2="{base + 4}" />')
-        out.append(f'<text class="tick" x="{tx:.1f}" y="{base + 15}" text-anchor="{anchor}">{p} %</text>')
-        out.append(f'<text class="tick sub" x="{tx:.1f}" y="{base + 27}" text-anchor="{anchor}">'
+        anchor, tx = {0: ("start", left), 100: ("end", left + n_l * cw)}.get(p, ("middle", x))
+        out.append(f'<line class="tickline" x1="{x:.1f}" y1="{base}" x2="{x:.1f}" y2="{base + 4}" />'
+                   f'<text class="tick" x="{tx:.1f}" y="{base + 15}" text-anchor="{anchor}">{p} %</text>'
+                   f'<text class="tick sub" x="{tx:.1f}" y="{base + 27}" text-anchor="{anchor}">'
                    f'{tt[i]:.2f} s</text>')
-    out.append(f'<text class="axlabel" x="{left - 6}" y="{base + 15}" text-anchor="end">motion</text>')
-    out.append(f'<text class="axlabel" x="{left - 6}" y="{base + 27}" text-anchor="end">take time</text>')
-    out.append("</svg>")
+    out.append(f'<text class="axlabel" x="{left - 6}" y="{base + 15}" text-anchor="end">motion</text>'
+               f'<text class="axlabel" x="{left - 6}" y="{base + 27}" text-anchor="end">take time</text>'
+               '</svg>')
     legend = "".join(
         f'<span class="key" style="background:{colour(t)}"></span>{esc(label)}'
         for t, label in ((0.0, "within the usual spread"), (0.5, f"{thr:g} spreads"),
@@ -179,92 +169,67 @@ def heatmap(comparison, width=940) -> str:
     return "".join(out) + f'<div class="legend">{legend}<span class="key box"></span>flagged</div>'
 
 
-def _band_polygon(fr: Frame, xs, lo, hi, cls, title) -> str:
-    pts = [f"{fr.px(x):.1f},{fr.py(y):.1f}" for x, y in zip(xs, hi)]
-    pts += [f"{fr.px(x):.1f},{fr.py(y):.1f}" for x, y in zip(xs[::-1], lo[::-1])]
-    return f'<polygon class="{cls}" points="{" ".join(pts)}"><title>{esc(title)}</title></polygon>'
-
-
-def _shade_flags(fr: Frame, comparison, name, ylo, yhi) -> str:
-    out = []
+def _plot(comparison, name, cls, label, yt, ylim, ylabel, band, lines, margin_right) -> str:
+    """One plot against % of the motion: the flagged stretches shaded, ``band`` ``(lo, hi,
+    title)`` as a polygon, then ``lines`` ``[(values, class, title, max_jump)]``."""
+    fr = Frame(460, 200, (0.0, 100.0), ylim, margin=(40, margin_right, 18, 26))
+    x = comparison.pct
+    out = [fr.open(cls, label), fr.axes(PCT_TICKS, yt, xlabel="% of the motion", ylabel=ylabel)]
     for iv in comparison.intervals.get(name, []):
         x0, x1 = fr.px(iv["start_pct"]), fr.px(iv["end_pct"])
-        out.append(f'<rect class="flagspan" x="{x0:.1f}" y="{fr.py(yhi):.1f}" '
-                   f'width="{max(x1 - x0, 1.0):.1f}" height="{fr.py(ylo) - fr.py(yhi):.1f}" />')
-    return "".join(out)
+        out.append(f'<rect class="flagspan" x="{x0:.1f}" y="{fr.py(ylim[1]):.1f}" '
+                   f'width="{max(x1 - x0, 1.0):.1f}" height="{fr.py(ylim[0]) - fr.py(ylim[1]):.1f}" />')
+    lo, hi, title = band
+    pts = [f"{fr.px(a):.1f},{fr.py(b):.1f}" for a, b in [*zip(x, hi), *zip(x[::-1], lo[::-1])]]
+    out.append(f'<polygon class="band" points="{" ".join(pts)}"><title>{esc(title)}</title></polygon>')
+    out += [fr.polylines(x, ys, c, t, max_jump=j) for ys, c, t, j in lines]
+    return "".join(out) + "</svg>"
 
 
-def angle_plot(comparison, b: int, width=460, height=200) -> str:
-    """The take's angle to the average (degrees) against the normal range of the reference."""
-    name = comparison.bones[b]
-    thr_s = float(comparison.settings["threshold_spreads"])
-    thr_d = float(comparison.settings["threshold_deg"])
-    x = comparison.pct
-    dev = comparison.deviation_deg[:, b]
-    mean = comparison.band_mean_deg[:, b]
-    std = comparison.band_std_deg[:, b]
+def bone_plots(comparison, reference, b: int) -> str:
+    """The take's angle to the average (degrees) against the normal range of the reference, and
+    its Euler X, Y, Z against the average's with the reference takes' band."""
+    name, s = comparison.bones[b], comparison.settings
+    thr_s, thr_d = float(s["threshold_spreads"]), float(s["threshold_deg"])
+    dev, mean, std = (a[:, b] for a in (comparison.deviation_deg, comparison.band_mean_deg,
+                                         comparison.band_std_deg))
     hi = mean + thr_s * std
-    lo = np.maximum(mean - thr_s * std, 0.0)
     line = np.maximum(hi, thr_d)
-    ymax = float(max(np.nanmax(dev), np.nanmax(line), thr_d) * 1.08)
-    yt, (ylo, yhi) = nice_ticks(0.0, ymax, 4)
-    fr = Frame(width, height, (0.0, 100.0), (0.0, yhi), margin=(40, 10, 18, 26))
-    out = [fr.open("plot angle", f"{name}: angle to the average"),
-           fr.axes(_pct_ticks(), yt, xlabel="% of the motion", ylabel="degrees from the average"),
-           _shade_flags(fr, comparison, name, 0.0, yhi),
-           _band_polygon(fr, x, lo, hi, "band", f"reference takes: mean +- {thr_s:g} spreads"),
-           fr.polylines(x, mean, "refmean", "reference takes: mean angle"),
-           fr.polylines(x, line, "flagline", f"flag line: {thr_s:g} spreads and {thr_d:g} degrees"),
-           fr.polylines(x, dev, "takeline", f"{comparison.take}: angle to the average"),
-           "</svg>"]
-    return "".join(out)
-
-
-def euler_plots(comparison, reference, b: int, width=460, height=200) -> str:
-    """Euler X, Y, Z (degrees) of the take and the average, with the reference takes' band."""
-    name = comparison.bones[b]
-    thr_s = float(comparison.settings["threshold_spreads"])
-    floor = float(comparison.settings["spread_floor_deg"])
-    x = comparison.pct
-    out = []
+    yt, (_, yhi) = nice_ticks(0.0, float(max(np.nanmax(dev), np.nanmax(line), thr_d) * 1.08), 4)
+    out = [_plot(comparison, name, "plot angle", f"{name}: angle to the average", yt, (0.0, yhi),
+                 "degrees from the average",
+                 (np.maximum(mean - thr_s * std, 0.0), hi, f"reference takes: mean +- {thr_s:g} spreads"),
+                 [(mean, "refmean", "reference takes: mean angle", None),
+                  (line, "flagline", f"flag line: {thr_s:g} spreads and {thr_d:g} degrees", None),
+                  (dev, "takeline", f"{comparison.take}: angle to the average", None)], 10)]
     for c, axis in enumerate("XYZ"):
-        avg = reference.euler_average_deg[:, b, c]
-        take = comparison.take_euler_deg[:, b, c]
+        avg, take = reference.euler_average_deg[:, b, c], comparison.take_euler_deg[:, b, c]
         m = reference.euler_mean_deg[:, b, c]
-        s = np.maximum(reference.euler_std_deg[:, b, c], floor)
-        lo, hi = m - thr_s * s, m + thr_s * s
+        sd = np.maximum(reference.euler_std_deg[:, b, c], float(s["spread_floor_deg"]))
+        lo, hi = m - thr_s * sd, m + thr_s * sd
         vals = np.concatenate([avg, take, lo, hi])
         vals = vals[np.isfinite(vals)]
-        yt, (ylo, yhi) = nice_ticks(float(vals.min()), float(vals.max()), 4)
-        fr = Frame(width, height, (0.0, 100.0), (ylo, yhi), margin=(40, 8, 18, 26))
-        out.append(
-            fr.open("plot euler", f"{name} Euler {axis}")
-            + fr.axes(_pct_ticks(), yt, xlabel="% of the motion",
-                      ylabel=f"{axis} (degrees, {reference.orders[b]})")
-            + _shade_flags(fr, comparison, name, ylo, yhi)
-            + _band_polygon(fr, x, lo, hi, "band", f"reference takes: mean +- {thr_s:g} standard deviations")
-            + fr.polylines(x, avg, "avgline", "average", max_jump=180.0)
-            + fr.polylines(x, take, "takeline", comparison.take, max_jump=180.0)
-            + "</svg>")
+        yt, ylim = nice_ticks(float(vals.min()), float(vals.max()), 4)
+        out.append(_plot(comparison, name, "plot euler", f"{name} Euler {axis}", yt, ylim,
+                         f"{axis} (degrees, {reference.orders[b]})",
+                         (lo, hi, f"reference takes: mean +- {thr_s:g} standard deviations"),
+                         [(avg, "avgline", "average", 180.0),
+                          (take, "takeline", comparison.take, 180.0)], 8))
     return "".join(out)
-
-
-# ----------------------------------------------------------------------------- tables
 
 
 def _timing_table(rows, first_label) -> str:
-    head = (f"<tr><th>{esc(first_label)}</th><th>% of the motion</th><th>take s</th>"
-            "<th>reference s</th><th>take / reference</th><th></th></tr>")
     body = []
     for r in rows:
         label = f"{r['from']} to {r['to']}" if "from" in r else f"{r['from_pct']}-{r['to_pct']} %"
         cls = "" if r["verdict"] == "as usual" else f' class="{r["verdict"]}"'
-        ratio = f"{r['ratio']:.2f}" if _finite(r.get("ratio")) else "n/a"
+        ratio = f"{r['ratio']:.2f}" if finite(r.get("ratio")) else "n/a"
         body.append(f"<tr{cls}><td>{esc(label)}</td><td class=num>{r['from_pct']:.0f}-{r['to_pct']:.0f}</td>"
                     f"<td class=num>{r['take_s']:.2f}</td>"
                     f"<td class=num>{r['reference_mean_s']:.2f} +- {r['reference_std_s']:.2f}</td>"
                     f"<td class=num>{ratio}</td><td>{esc(r['verdict'])}</td></tr>")
-    return f"<table>{head}{''.join(body)}</table>"
+    return (f"<table><tr><th>{esc(first_label)}</th><th>% of the motion</th><th>take s</th>"
+            f"<th>reference s</th><th>take / reference</th><th></th></tr>{''.join(body)}</table>")
 
 
 def _bone_table(comparison) -> str:
@@ -272,86 +237,31 @@ def _bone_table(comparison) -> str:
     for b, name in enumerate(comparison.bones):
         ivs = comparison.intervals.get(name, [])
         spans = "; ".join(f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s ({iv['max_deg']:.0f} deg)" for iv in ivs)
-        cls = ' class="flagged"' if ivs else ""
         score = comparison.bone_score[b]
-        score = f"{score:.2f}" if _finite(score) else "n/a"
-        rows.append(f"<tr{cls}><td>{esc(name)}</td><td class=muted>{esc(body_part(name))}</td>"
-                    f"<td class=num>{score}</td>"
+        cls = ' class="flagged"' if ivs else ""
+        rows.append(f"<tr{cls}><td>{esc(name)}</td>"
+                    f"<td class=muted>{esc(body_part(name))}</td>"
+                    f"<td class=num>{f'{score:.2f}' if finite(score) else 'n/a'}</td>"
                     f"<td class=num>{comparison.bone_percentile[b]:.0f} %</td>"
                     f"<td class=num>{np.nanmax(comparison.deviation_deg[:, b]):.1f}</td>"
                     f"<td class=num>{np.nanmax(comparison.spreads[:, b]):.1f}</td>"
                     f"<td>{esc(spans) if spans else '<span class=muted>none</span>'}</td></tr>")
-    head = ("<tr><th>Bone</th><th>Body part</th><th>distance score</th><th>reference takes closer</th>"
-            "<th>max degrees</th><th>max spreads</th><th>flagged</th></tr>")
-    return f"<table>{head}{''.join(rows)}</table>"
+    return ("<table><tr><th>Bone</th><th>Body part</th><th>distance score</th><th>reference takes "
+            f"closer</th><th>max degrees</th><th>max spreads</th><th>flagged</th></tr>{''.join(rows)}</table>")
 
 
-# ----------------------------------------------------------------------------- page
-
-_CSS = """
-:root{--ink:#1d2430;--muted:#667085;--line:#e3e7ee;--bad:#b42318;--badbg:#fef3f2;--ok:#067647;
---okbg:#ecfdf3}
-*{box-sizing:border-box}
-body{margin:0;background:#f6f7f9;color:var(--ink);font:14px/1.45 system-ui,-apple-system,"Segoe UI",
-Roboto,"DejaVu Sans",Arial,sans-serif}
-header{background:#1d2430;color:#fff;padding:16px 26px}header h1{margin:0;font-size:21px}
-header p{margin:4px 0 0;color:#c8d0dc;font-size:13px}
-main{max-width:1000px;margin:0 auto;padding:16px 22px 36px}
-section{background:#fff;border:1px solid var(--line);border-radius:10px;padding:14px 18px;margin:0 0 16px}
-h2{font-size:17px;margin:0 0 8px}h3{font-size:15px;margin:12px 0 4px}
-.help{color:var(--muted);max-width:95ch;margin:4px 0 10px}.muted{color:var(--muted)}
-ul.parts{margin:6px 0;padding-left:20px}ul.parts li{margin:3px 0}
-.verdict{border-radius:8px;padding:10px 14px;margin:0 0 10px;border:1px solid}
-.verdict.bad{background:var(--badbg);border-color:#fecdca;color:var(--bad)}
-.verdict.ok{background:var(--okbg);border-color:#abefc6;color:var(--ok)}
-table{border-collapse:collapse;width:100%;font-variant-numeric:tabular-nums;margin:4px 0 8px}
-th,td{padding:3px 8px;border-bottom:1px solid var(--line);text-align:left;white-space:nowrap}
-th{font-size:12px;color:var(--muted);font-weight:600;background:#fafbfc}td.num{text-align:right}
-tr.flagged td,tr.slower td,tr.faster td{background:#fff4ed}
-.scroll{overflow-x:auto}
-svg{max-width:100%;height:auto}svg text{font-size:11px;fill:#344054}
-svg .tick{font-size:10px;fill:#667085}svg .tick.sub{fill:#98a2b3}svg .axlabel{font-size:10px;fill:#667085}
-svg .flagname{font-weight:700;fill:#b42318}svg .tickline{stroke:#98a2b3}
-svg .flagbox{fill:none;stroke:#1d2430;stroke-width:1.6}
-svg .plotbg{fill:#fff;stroke:#d0d5dd;stroke-width:.6}svg .grid{stroke:#eaecf0;stroke-width:.6}
-svg polyline{fill:none;stroke-linejoin:round}
-svg .band{fill:#d0d5dd;opacity:.6;stroke:none}svg .flagspan{fill:#fee4e2;opacity:.8}
-svg .refmean{stroke:#667085;stroke-width:1;stroke-dasharray:3 2}
-svg .flagline{stroke:#f79009;stroke-width:1.2;stroke-dasharray:5 3}
-svg .takeline{stroke:#d92d20;stroke-width:1.8}svg circle.takeline{fill:#d92d20}
-svg .avgline{stroke:#1d2430;stroke-width:1.6}svg circle.avgline{fill:#1d2430}
-.legend{display:flex;align-items:center;gap:6px;color:var(--muted);font-size:12px;margin:4px 0}
-.legend .key{display:inline-block;width:18px;height:11px;border:1px solid #d0d5dd;margin-left:10px}
-.legend .key.box{border:1.6px solid #1d2430;background:none}
-.legend .sw{display:inline-block;width:22px;height:0;border-top:3px solid;margin:0 4px 0 12px}
-.sw.take{border-color:#d92d20}.sw.avg{border-color:#1d2430}
-.sw.ref{border-color:#667085;border-top-style:dashed;border-top-width:1px}
-.sw.flag{border-color:#f79009;border-top-style:dashed;border-top-width:2px}
-.sw.band{border-color:#d0d5dd;border-top-width:10px}.sw.span{border-color:#fee4e2;border-top-width:10px}
-.plots{display:grid;grid-template-columns:repeat(2,minmax(0,1fr));gap:6px}
-@media (max-width:760px){.plots{grid-template-columns:1fr}}
-.gallery{display:grid;grid-template-columns:repeat(auto-fill,minmax(260px,1fr));gap:10px}
-figure{margin:0}figure img{width:100%;border:1px solid var(--line);border-radius:6px}
-figcaption{color:var(--muted);font-size:12px}
-"""
-
-
-def _summary(comparison, reference) -> str:
-    parts = part_summaries(comparison)
-    s = comparison.settings
+def _summary(comparison) -> str:
+    parts, s, n = part_summaries(comparison), comparison.settings, comparison.reference_takes
     rule = (f"at least {s['threshold_spreads']:g} spreads and more than {s['threshold_deg']:g} degrees "
             f"from the average for at least {s['min_seconds']:g} s")
     if parts:
         head = (f'<div class="verdict bad">{len(comparison.flagged_bones)} bone(s) in {len(parts)} body '
-                f'part(s) leave the normal range of the {comparison.reference_takes} reference takes.</div>')
-        items = "".join(f"<li>{esc(p['text'])}</li>" for p in parts)
-        body = f'<ul class="parts">{items}</ul>'
+                f'part(s) leave the normal range of the {n} reference takes.</div><ul class="parts">'
+                + "".join(f"<li>{esc(p['text'])}</li>" for p in parts) + "</ul>")
     else:
-        head = (f'<div class="verdict ok">Every bone stays within the normal range of the '
-                f'{comparison.reference_takes} reference takes.</div>')
-        body = ""
+        head = f'<div class="verdict ok">Every bone stays within the normal range of the {n} reference takes.</div>'
     timing = "".join(f"<li>{esc(t)}</li>" for t in timing_sentences(comparison.timing))
-    return (f'<section id="summary"><h2>Summary</h2>{head}{body}'
+    return (f'<section id="summary"><h2>Summary</h2>{head}'
             f'<p class="help">Outside the normal range means: {esc(rule)}. A spread is the standard '
             f'deviation, at that moment of the motion, of how far the reference takes themselves are '
             f'from the average (at least {s["spread_floor_deg"]:g} degrees). Times are the take\'s own, '
@@ -373,10 +283,7 @@ def _timing_section(comparison) -> str:
         out.append(_timing_table([r for r in t["phases"] if r["to_frame"] > r["from_frame"]], "phase"))
     elif t.get("phase_note"):
         out.append(f'<p class="help">No kick phases: {esc(t["phase_note"])}.</p>')
-    out.append("<h3>Tenths of the motion</h3>")
-    out.append(_timing_table(t["tenths"], "tenth"))
-    out.append("</section>")
-    return "".join(out)
+    return "".join(out) + f'<h3>Tenths of the motion</h3>{_timing_table(t["tenths"], "tenth")}</section>'
 
 
 def _bone_sections(comparison, reference) -> str:
@@ -397,35 +304,35 @@ def _bone_sections(comparison, reference) -> str:
            '<span class="sw ref"></span>reference mean<span class="sw band"></span>normal range'
            '<span class="sw flag"></span>flag line<span class="sw span"></span>flagged</div>']
     for name in comparison.flagged_bones:
-        b = comparison.bones.index(name)
-        ivs = comparison.intervals[name]
         spans = "; ".join(f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s, up to {iv['max_deg']:.0f} degrees "
-                          f"({iv['max_spreads']:.1f} spreads)" for iv in ivs)
+                          f"({iv['max_spreads']:.1f} spreads)" for iv in comparison.intervals[name])
         out.append(f'<h3 id="bone-{esc(name)}">{esc(name)} <span class="muted">({esc(body_part(name))}): '
-                   f'{esc(spans)}</span></h3><div class="plots">{angle_plot(comparison, b)}'
-                   f'{euler_plots(comparison, reference, b)}</div>')
-    out.append("</section>")
-    return "".join(out)
+                   f'{esc(spans)}</span></h3><div class="plots">'
+                   f'{bone_plots(comparison, reference, comparison.bones.index(name))}</div>')
+    return "".join(out) + "</section>"
 
 
 def _images(images, out_dir: Path) -> str:
-    if not images:
-        return ""
     figs = []
-    for p in images:
-        p = Path(p)
+    for p in map(Path, images or []):
         try:
             src = os.path.relpath(p.resolve(), out_dir.resolve())
         except ValueError:  # another drive on Windows
             src = p.resolve().as_uri()
-        src = Path(src).as_posix()
-        figs.append(f'<figure><img src="{esc(src)}" alt="{esc(p.name)}" loading="lazy">'
+        figs.append(f'<figure><img src="{esc(Path(src).as_posix())}" alt="{esc(p.name)}" loading="lazy">'
                     f'<figcaption>{esc(p.name)}</figcaption></figure>')
-    return f'<section id="images"><h2>Renders</h2><div class="gallery">{"".join(figs)}</div></section>'
+    return f'<section id="images"><h2>Renders</h2><div class="gallery">{"".join(figs)}</div></section>' if figs else ""
 
 
-def render_compare_page(comparison, reference, title=None, images=None, out_dir=".") -> str:
-    """The HTML text of the comparison page (see :func:`write_compare_page`)."""
+def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:
+    """Write ``out_dir/compare.html`` (the folder made when missing) and return its path.
+
+    ``comparison``: an :class:`addon.core.compare.Comparison` against ``reference`` (an
+    :class:`addon.core.reference.Reference`); ``title`` default "<take> against the average";
+    ``images``: render paths shown at the end, linked relative to ``out_dir``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     title = title or f"{comparison.take} against the average"
     s = comparison.settings
     resampled = (f"; resampled from {s['resampled_from_fps']:g} fps" if s.get("resampled_from_fps") else "")
@@ -444,28 +351,6 @@ def render_compare_page(comparison, reference, title=None, images=None, out_dir=
              'the share of reference takes nearer the average than this take (100 %: farther than '
              'all of them).</p>'
              f'<div class="scroll">{_bone_table(comparison)}</div></section>')
-    body = (_summary(comparison, reference) + heat + _bone_sections(comparison, reference)
-            + _timing_section(comparison) + table + _images(images, Path(out_dir)))
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>{esc(title)}</title><style>{_CSS}</style></head><body>"
-            f"<header><h1>{esc(title)}</h1><p>{esc(sub)}</p></header><main>{body}</main></body></html>\n")
-
-
-def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:
-    """Write ``out_dir/compare.html`` and return its path.
-
-    Parameters
-    ----------
-    out_dir : folder (created when missing).
-    comparison : :class:`addon.core.compare.Comparison`.
-    reference : the :class:`addon.core.reference.Reference` it was compared against.
-    title : the page title (default: "<take> against the average").
-    images : optional list of image paths (renders) shown at the end, linked relative to
-        ``out_dir``.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / PAGE
-    text = render_compare_page(comparison, reference, title=title, images=images, out_dir=out)
-    return write_text(path, text)
+    parts = [_summary(comparison), heat, _bone_sections(comparison, reference),
+             _timing_section(comparison), table, _images(images, out)]
+    return write_text(out / PAGE, document(title, sub, parts, css=CSS, tail=""))

@@ -129,11 +129,12 @@ def guarded(fn, *args) -> str:
                 f'could not be drawn: {esc(type(exc).__name__)}: {esc(exc)}</p></section>')
 
 
-def document(title: str, subtitle: str, parts) -> str:
+def document(title: str, subtitle: str, parts, css: str = CSS, tail: str = None) -> str:
     """The whole page: header (``title``, ``subtitle``), ``parts`` (HTML strings) in ``<main>``,
-    the footer, the CSS and the script."""
+    then ``tail`` (default the footer and the sort script), styled by ``css``."""
+    tail = f"{FOOTER}<script>{JS}</script>" if tail is None else tail
     return ('<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8" />'
             '<meta name="viewport" content="width=device-width, initial-scale=1" />'
-            f'<title>{esc(title)}</title><style>{CSS}</style></head><body>'
+            f'<title>{esc(title)}</title><style>{css}</style></head><body>'
             f'<header><h1>{esc(title)}</h1><p>{esc(subtitle)}</p></header><main>'
-            + "".join(parts) + f'</main>{FOOTER}<script>{JS}</script></body></html>\n')
+            + "".join(parts) + f'</main>{tail}</body></html>\n')
