@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from addon.core.bvh import BvhData, BvhJoint, read_bvh, write_bvh
-from addon.core.takes import bvh_from_average, joint_positions, take_from_bvh
+from addon.core.takes import bvh_from_average, take_from_bvh
 from tests.fixtures import realdata
 
 ROOT6 = ["Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"]
@@ -59,14 +59,6 @@ def test_root_without_position_channels_has_no_root_positions():
     np.testing.assert_array_equal(take.positions[:, 0], np.tile([1.0, 2.0, 3.0], (4, 1)))
 
 
-def test_joint_positions_helper_matches_the_take():
-    data = small_bvh()
-    pos, joints = joint_positions(data)
-    take = take_from_bvh(data)
-    np.testing.assert_array_equal(pos, take.positions)
-    assert joints == take.position_joints
-
-
 def test_walker_hips_carries_the_walk(walker):
     take = take_from_bvh(read_bvh(walker[0]))
     assert take.position_joints == list(range(len(take.bones)))
@@ -91,13 +83,10 @@ def test_write_every_joint_position_round_trip(walker, tmp_path):
     assert np.ptp(back.positions[:, hips, 2]) > 300.0
 
 
-def test_positions_of_the_position_joints_only():
+def test_positions_fill_the_position_channels():
     data = small_bvh()
     take = take_from_bvh(data)
-    shifted = take.positions + 7.0
-    full = bvh_from_average(data, take.quats, shifted)
-    only = bvh_from_average(data, take.quats, shifted[:, take.position_joints])
-    np.testing.assert_array_equal(full.motion, only.motion)
+    full = bvh_from_average(data, take.quats, take.positions + 7.0)
     np.testing.assert_allclose(full.motion[:, 0:3], data.motion[:, 0:3] + 7.0)
     np.testing.assert_allclose(full.motion[:, 6], data.motion[:, 6] + 7.0)
 
@@ -119,20 +108,14 @@ def test_without_positions_every_position_channel_is_the_first_frame():
     np.testing.assert_array_equal(out.motion[:, [0, 1, 2, 6]], np.tile(data.motion[0, [0, 1, 2, 6]], (4, 1)))
 
 
-def test_root_positions_alone_move_only_the_root():
+def test_the_root_alone_moves_only_the_root():
     data = small_bvh()
     take = take_from_bvh(data)
-    out = bvh_from_average(data, take.quats, root_positions=take.root_positions + 5.0)
+    positions = np.full(take.positions.shape, np.nan)
+    positions[:, 0] = take.root_positions + 5.0
+    out = bvh_from_average(data, take.quats, positions)
     np.testing.assert_allclose(out.motion[:, 0:3], data.motion[:, 0:3] + 5.0)
     np.testing.assert_array_equal(out.motion[:, 6], np.full(4, data.motion[0, 6]))
-
-
-def test_root_positions_take_precedence_over_positions():
-    data = small_bvh()
-    take = take_from_bvh(data)
-    out = bvh_from_average(data, take.quats, take.positions + 1.0, root_positions=take.root_positions - 1.0)
-    np.testing.assert_allclose(out.motion[:, 0:3], data.motion[:, 0:3] - 1.0)
-    np.testing.assert_allclose(out.motion[:, 6], data.motion[:, 6] + 1.0)
 
 
 @pytest.mark.parametrize("fps", [30.0, 60.0, 120.0, 24.0, 100.0, 30000.0 / 1001.0, 25.0, 50.0])
@@ -155,11 +138,6 @@ def test_default_frame_time_is_the_template_one():
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(fps=0), "fps"), (dict(fps=-30), "fps"), (dict(fps=float("nan")), "fps"), (dict(fps="fast"), "fps"),
-    (dict(positions=np.zeros((4, 4, 3))), "expected 3"),
-    (dict(positions=np.zeros((5, 3, 3))), "frames"),
-    (dict(positions=np.zeros((4, 3))), r"positions must be \(frames, joints, 3\)"),
-    (dict(root_positions=np.zeros((4, 3, 3))), "root_positions"),
-    (dict(positions=np.full((4, 3, 3), np.inf)), "not finite"),
 ])
 def test_bad_arguments_name_the_setting(kwargs, message):
     data = small_bvh()
