@@ -14,6 +14,7 @@ import bpy  # noqa: E402
 
 import render_scenes as scenes  # noqa: E402
 from addon.core import average_takes, bvh, takes as core_takes  # noqa: E402
+from addon.core.prepare import bone_positions_for_writing  # noqa: E402
 from addon.blender.render import runner  # noqa: E402
 
 
@@ -25,8 +26,8 @@ def main(out, n_takes=4):
     res = average_takes([t.quats for t in tk], root_positions=[t.root_positions for t in tk],
                         iterations=15)
     avg_path = out / "bvh" / "average.bvh"
-    bvh.write_bvh(avg_path, core_takes.bvh_from_average(data[0], res.smoothed,
-                                                        root_positions=res.root_smoothed))
+    bvh.write_bvh(avg_path, core_takes.bvh_from_average(
+        data[0], res.smoothed, bone_positions_for_writing(res, len(data[0].joints))))
     objs = scenes.import_takes([avg_path, *files])
     avg, takes = objs[0], objs[1:]
     print("average", avg.name, "takes", [t.name for t in takes], "frames", res.frames)
