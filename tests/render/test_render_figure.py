@@ -87,10 +87,12 @@ def test_projected_foot_moves_with_the_kick(fresh_scene):
     body = figure.build_figure(arm, name="body")
     coll = stage.render_collection(scene)
     cam = stage.add_camera(scene, coll)
-    lo, hi = stage.motion_bounds(scene, [body], range(1, n + 1, 10))
+    pts = stage.corners(scene, [body], range(1, n + 1, 10)).reshape(-1, 3)
+    center = (pts.min(0) + pts.max(0)) / 2
     d = stage.view_direction(-90, 10)
-    stage.place_camera(cam, (lo + hi) / 2, d, stage.fit_distance(cam.data, 4 / 3, lo, hi, d))
-    frames, info = kick_frames.pick_frames(scene, arm, 1, n)
+    stage.place_camera(cam, center, d, stage.fit_distance(cam.data, 4 / 3, pts, center, d))
+    tails = actors.bone_trajectories(scene, arm, range(1, n + 1))[2]
+    frames, info = kick_frames.pick_frames(arm, list(range(1, n + 1)), tails)
     foot = info["effector"]
     if foot not in body.vertex_groups:  # a stub without length of its own: its shin carries it
         foot = arm.data.bones[foot].parent.name

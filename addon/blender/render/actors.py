@@ -10,43 +10,37 @@ from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
-
 from mathutils import Vector
 
 from .. import action_compat
-from . import figure, stage
+from . import figure, framing, stage
 
 
 def frame_range(obj) -> tuple[int, int]:
+    """The frames of ``obj``'s action (rounded), else the scene's."""
     act = action_compat.active_action(obj)
     if act is None:
-        s = bpy.context.scene
-        return s.frame_start, s.frame_end
-    a, b = act.frame_range
-    return int(round(a)), int(round(b))
+        return bpy.context.scene.frame_start, bpy.context.scene.frame_end
+    return tuple(int(round(f)) for f in act.frame_range)
 
 
 def aligned_take_frames(path, n_average: int, take_length: int, take_start: float):
-    """For each average frame i, the take frame aligned to it: the mean of the path's j for i,
-    mapped from the resampled index (0..n_average-1) onto the take's own frames."""
+    """``(n_average,)`` for each average frame i the take frame aligned to it: the mean of the
+    path's j for i, mapped from the resampled index (0..n_average-1) onto the take's frames."""
     n_average = max(int(n_average), 1)
-    if path is None or len(path) == 0:
-        j = np.arange(n_average, dtype=float)
-    else:
+    j = np.arange(n_average, dtype=float)
+    if path is not None and len(path):
         p = np.asarray(path, dtype=float).reshape(-1, 2)
-        n_path = int(p[:, 0].max()) + 1
-        sums = np.bincount(p[:, 0].astype(int), weights=p[:, 1], minlength=n_path)
-        cnt = np.bincount(p[:, 0].astype(int), minlength=n_path)
-        jm = np.where(cnt > 0, sums / np.maximum(cnt, 1), np.nan)
+        i = p[:, 0].astype(int)
+        n_path = i.max() + 1
+        cnt = np.bincount(i, minlength=n_path)
+        ok = cnt > 0
         idx = np.arange(n_path)
-        ok = ~np.isnan(jm)
-        jm = np.interp(idx, idx[ok], jm[ok])
+        jm = np.interp(idx, idx[ok], np.bincount(i, weights=p[:, 1], minlength=n_path)[ok] / cnt[ok])
         # the path indexes the average's frames; rescale if the baked average is longer/shorter
         j = np.interp(np.linspace(0, n_path - 1, n_average), idx, jm)
-        n_res = max(int(p[:, 1].max()) + 1, n_path)
-        j = j * (n_average - 1) / max(n_res - 1, 1)
-    scale = (take_length - 1) / max(n_average - 1, 1)
-    return take_start + j * scale
+        j = j * (n_average - 1) / max(max(int(p[:, 1].max()) + 1, n_path) - 1, 1)
+    return take_start + j * (take_length - 1) / max(n_average - 1, 1)
 
 
 def retimed_action(take_obj, average_frames, take_frames, name):
@@ -58,11 +52,11 @@ def retimed_action(take_obj, average_frames, take_frames, name):
     ident = action_compat.slot_identifier(take_obj)
     new = src.copy()
     new.name = name
-    src_curves = {(fc.data_path, fc.array_index): fc for fc in action_compat.fcurves_for_slot(src, ident)}
+    src_curves = {(fc.data_path, fc.array_index): fc
+                  for fc in action_compat.fcurves_for_slot(src, ident)}
     for fc in action_compat.fcurves_for_slot(new, ident):
         orig = src_curves.get((fc.data_path, fc.array_index), fc)
-        values = [orig.evaluate(float(t)) for t in take_frames]
-        action_compat.replace_keys(fc, average_frames, values)
+        action_compat.replace_keys(fc, average_frames, [orig.evaluate(float(t)) for t in take_frames])
     return new
 
 
@@ -97,80 +91,63 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         if obj is None or obj.type != "ARMATURE":
             raise ValueError(f"the file has no armature object named {name!r}")
     coll = stage.render_collection(scene)
-    avg_src = bpy.data.objects[average_name]
-    f0, f1 = frame_range(avg_src)
-    n_avg = f1 - f0 + 1
-    avg_frames = np.arange(f0, f1 + 1, dtype=float)
-
-    def shown_copy(src, label):
-        empty = bpy.data.objects.new(f"{label} offset", None)
-        coll.objects.link(empty)
-        cp = src.copy()
-        cp.name = f"{label} shown"
-        coll.objects.link(cp)
-        basis = src.matrix_world.copy()
-        cp.parent = empty
-        cp.matrix_parent_inverse.identity()
-        cp.matrix_basis = basis
-        src.hide_render = True
-        src.hide_viewport = True
-        return cp, empty
-
     upright = bpy.data.objects.new("Average Actions upright", None)
     coll.objects.link(upright)
 
-    a_cp, a_off = shown_copy(avg_src, "Average")
-    average = Actor(average_name, a_cp, a_off)
-    average.figure = figure.build_figure(a_cp, name="Average body", color=figure.AVERAGE_COLOR,
-                                         collection=coll)
-    takes = []
+    def actor(name, label, color, action=None):
+        src = bpy.data.objects[name]
+        empty = bpy.data.objects.new(f"{label} offset", None)
+        empty.parent = upright
+        cp = src.copy()
+        cp.name = f"{label} shown"
+        for o in (empty, cp):
+            coll.objects.link(o)
+        cp.parent = empty
+        cp.matrix_parent_inverse.identity()
+        cp.matrix_basis = src.matrix_world.copy()
+        src.hide_render = True
+        src.hide_viewport = True
+        if action is not None:
+            action_compat.assign(cp, action, action_compat.slot_identifier(src))
+        return Actor(name, cp, empty, figure.build_figure(
+            cp, name=f"{label} body", color=color, collection=coll))
+
+    f0, f1 = frame_range(bpy.data.objects[average_name])
+    n_avg = f1 - f0 + 1
+    result = Cast(actor(average_name, "Average", figure.AVERAGE_COLOR), frames=(f0, f1))
     for k, name in enumerate(take_names):
         src = bpy.data.objects[name]
         t0, t1 = frame_range(src)
         length = float(take_lengths[k]) if take_lengths and take_lengths[k] else t1 - t0 + 1
         start = float(take_starts[k]) if take_starts else t0
         path = paths[k] if paths is not None and k < len(paths) else None
-        t_frames = aligned_take_frames(path, n_avg, length, start)
-        cp, off = shown_copy(src, f"Take {k + 1}")
-        act = retimed_action(src, avg_frames, t_frames, name=f"{src.name} aligned to average")
-        if act is not None:
-            action_compat.assign(cp, act, action_compat.slot_identifier(src))
-        actor = Actor(name, cp, off)
-        color = (figure.take_color(k) if layout == "overlay"  # ghosts, else a lighter colour
-                 else (*(0.55 * c + 0.45 for c in figure.take_color(k)[:3]), 1.0))
-        actor.figure = figure.build_figure(cp, name=f"Take {k + 1} body", color=color,
-                                           collection=coll)
-        takes.append(actor)
-    result = Cast(average, takes, (f0, f1))
-    for actor in result.all:
-        actor.offset.parent = upright
-    up = motion_up(scene, a_cp, range(f0, f1 + 1, max(1, n_avg // 12)))
+        color = figure.take_color(k)
+        if layout != "overlay":  # side by side: a lighter colour, not a ghost
+            color = (*(0.55 * c + 0.45 for c in color[:3]), 1.0)
+        act = retimed_action(src, np.arange(f0, f1 + 1, dtype=float),
+                             aligned_take_frames(path, n_avg, length, start),
+                             name=f"{src.name} aligned to average")
+        result.takes.append(actor(name, f"Take {k + 1}", color, act))
+    up = motion_up(scene, result.average.armature, range(f0, f1 + 1, max(1, n_avg // 12)))
     upright.rotation_mode = "QUATERNION"
     upright.rotation_quaternion = Vector(tuple(up)).rotation_difference(Vector((0, 0, 1)))
-    bpy.context.view_layer.update()
-    if takes:
-        scene.frame_set(f0)
-        ref = _root_xy(a_cp)
-        for t in takes:
-            d = ref - _root_xy(t.armature)
-            t.offset.location = (d[0], d[1], 0.0)
-    for actor in result.all:
-        actor.base_offset = tuple(actor.offset.location)
-    if layout == "row" and takes:
-        lo, hi = stage.boxes(scene, average.figure, range(f0, f1 + 1, max(1, n_avg // 24)))
-        if not travels(lo, hi):  # on one spot: the whole motion's box, else one frame's
+    scene.frame_set(f0)
+    ref = _root_xy(result.average.armature)
+    for t in result.takes:
+        t.offset.location = (*(ref - _root_xy(t.armature)), 0.0)
+    for a in result.all:
+        a.base_offset = tuple(a.offset.location)
+    if layout == "row" and result.takes:
+        c = stage.corners(scene, [result.average.figure], range(f0, f1 + 1, max(1, n_avg // 24)))
+        lo, hi = c.min(1), c.max(1)
+        # on one spot: the whole motion's box, else one frame's
+        if framing.travel(0.5 * (lo + hi)[:, :2]) <= float(np.median(hi[:, 2] - lo[:, 2])):
             lo, hi = lo.min(0, keepdims=True), hi.max(0, keepdims=True)
         ext = (hi - lo).max(0)
         result.row_spacing = 1.15 * float(max(ext[0], ext[1], 0.3 * ext[2]))
         arrange_row(result, (1.0, 0.0))
     scene.frame_set(f0)
     return result
-
-
-def travels(lo, hi) -> bool:
-    """True when the middle of a figure's boxes ``(F, 3)`` travels more than its height."""
-    from .framing import travel
-    return travel(0.5 * (lo + hi)[:, :2]) > float(np.median(hi[:, 2] - lo[:, 2]))
 
 
 def arrange_row(cast, axis_xy) -> None:
@@ -191,28 +168,20 @@ def arrange_row(cast, axis_xy) -> None:
 def _root_xy(obj):
     bpy.context.view_layer.update()
     pb = next((pb for pb in obj.pose.bones if pb.parent is None), None)
-    if pb is None:
-        return np.array(tuple(obj.matrix_world.translation))[:2]
-    return np.array(tuple(obj.matrix_world @ pb.head))[:2]
+    return np.array(obj.matrix_world @ (pb.head if pb else Vector()))[:2]
 
 
 def motion_up(scene, arm_obj, frames) -> np.ndarray:
     """The body's up direction in world space over ``frames``: from the feet to the head (bones
     named so), snapped to the nearest world axis when within 25 degrees; +Z if unknown.
     Renders stand the figures on a Z-up ground whatever axes the importer was given."""
-    names = [pb.name.lower() for pb in arm_obj.pose.bones]
+    names = [n.lower() for n in arm_obj.pose.bones.keys()]
     head = [i for i, n in enumerate(names) if "head" in n and "end" not in n]
     feet = [i for i, n in enumerate(names) if any(w in n for w in ("foot", "toe", "ankle"))]
     if not head or not feet:
         return np.array([0.0, 0.0, 1.0])
-    v = np.zeros(3)
-    bones = arm_obj.pose.bones
-    for f in frames:
-        scene.frame_set(int(f))
-        mw = arm_obj.matrix_world
-        hp = np.mean([tuple(mw @ bones[i].head) for i in head], axis=0)
-        fp = np.mean([tuple(mw @ bones[i].head) for i in feet], axis=0)
-        v += hp - fp
+    heads = bone_trajectories(scene, arm_obj, frames)[1]
+    v = (heads[:, head].mean(1) - heads[:, feet].mean(1)).sum(0)
     n = np.linalg.norm(v)
     if n < 1e-9:
         return np.array([0.0, 0.0, 1.0])
@@ -232,33 +201,28 @@ def bone_trajectories(scene, arm_obj, frames):
         scene.frame_set(int(f))
         mw = arm_obj.matrix_world
         for b, pb in enumerate(bones):
-            heads[i, b] = tuple(mw @ pb.head)
-            tails[i, b] = tuple(mw @ pb.tail)
+            heads[i, b] = mw @ pb.head
+            tails[i, b] = mw @ pb.tail
     return [pb.name for pb in bones], heads, tails
 
 
 def body_root(arm_obj, hidden=()) -> str | None:
     """The bone the figure hangs from: the first bone shown whose parent is a root or hidden
     (the hips under a static ``Root``)."""
-    hidden = set(hidden)
-    for pb in arm_obj.pose.bones:
-        if pb.name not in hidden and (pb.parent is None or pb.parent.name in hidden):
-            return pb.name
-    return None
+    return next((pb.name for pb in arm_obj.pose.bones if pb.name not in hidden
+                 and (pb.parent is None or pb.parent.name in hidden)), None)
 
 
-def effector_trajectories(scene, arm_obj, frames):
-    """``(names, positions)``: world positions ``(F, E, 3)`` of the end effectors (tails of
-    leaf bones) over frames."""
-    names, _, tails = bone_trajectories(scene, arm_obj, frames)
+def effectors(arm_obj, tails):
+    """``(names, positions (F, E, 3))`` of the end effectors, the tails of the leaf bones."""
     leaves = [b for b, pb in enumerate(arm_obj.pose.bones) if not pb.children]
-    return [names[b] for b in leaves], tails[:, leaves]
+    return [arm_obj.pose.bones[b].name for b in leaves], tails[:, leaves]
 
 
-def fastest_path_xy(scene, arm_obj, frames):
-    """``(F, 2)`` horizontal path of the end effector moving fastest over ``frames`` (one
-    frame's largest step), or None without effectors."""
-    names, traj = effector_trajectories(scene, arm_obj, frames)
+def fastest_path_xy(arm_obj, tails):
+    """``(F, 2)`` horizontal path of the end effector moving fastest (one frame's largest
+    step), or None without effectors; ``tails`` from ``bone_trajectories``."""
+    names, traj = effectors(arm_obj, tails)
     if not names:
         return None
     return traj[:, int(np.argmax(np.linalg.norm(np.diff(traj, axis=0), axis=2).max(0))), :2]
@@ -270,14 +234,9 @@ def figure_motion(scene, cast, frames, samples: int = 60):
     figure's boxes ``(S, 3)`` at the ``picked`` indices into ``frames`` (at most about
     ``samples``)."""
     arm = cast.average.armature
-    hidden = figure.hidden_of(cast.average.figure)
-    name = body_root(arm, hidden)
+    name = body_root(arm, figure.hidden_of(cast.average.figure))
     picked = sorted({*range(0, len(frames), max(1, len(frames) // samples)), len(frames) - 1})
-    lo, hi = stage.boxes(scene, cast.average.figure, [frames[i] for i in picked])
-    root = np.zeros((len(frames), 3))
-    if name is not None:
-        pb = arm.pose.bones[name]
-        for i, f in enumerate(frames):
-            scene.frame_set(int(f))
-            root[i] = tuple(arm.matrix_world @ pb.head)
-    return root, lo, hi, picked
+    c = stage.corners(scene, [cast.average.figure], [frames[i] for i in picked])
+    root = (np.zeros((len(frames), 3)) if name is None else
+            bone_trajectories(scene, arm, frames)[1][:, arm.pose.bones.find(name)])
+    return root, c.min(1), c.max(1), picked

@@ -34,20 +34,18 @@ def helper_mask(parents, rest_heads, rest_tails, heads, tails) -> np.ndarray:
     """
     rh, rt = np.asarray(rest_heads, float), np.asarray(rest_tails, float)
     h, t = np.asarray(heads, float), np.asarray(tails, float)
-    n = len(rh)
-    pts = np.concatenate([rh, rt]) if n else np.zeros((1, 3))
-    size = float(np.linalg.norm(np.ptp(pts, axis=0))) or 1.0
-    length = np.linalg.norm(rt - rh, axis=1)
-    no_length = length < LENGTH * size
-    for b in range(n):
-        kids = [c for c in range(n) if parents[c] == b]
-        if kids and np.all(np.linalg.norm(rh[kids] - rh[b], axis=1) < LENGTH * size):
+    parents = np.asarray(parents)
+    size = float(np.linalg.norm(np.ptp(np.concatenate([rh, rt]), axis=0))) or 1.0
+    no_length = np.linalg.norm(rt - rh, axis=1) < LENGTH * size
+    for b in range(len(rh)):  # every child starts where the bone starts
+        kids = parents == b
+        if kids.any() and np.all(np.linalg.norm(rh[kids] - rh[b], axis=1) < LENGTH * size):
             no_length[b] = True
-    moved = np.zeros(n)
+    moved = np.zeros(len(rh))
     if len(h) > 1:
         moved = np.maximum(np.ptp(h, axis=0).max(-1), np.ptp(t, axis=0).max(-1))
     still = moved < STILL * size
-    if not np.any(~still):  # nothing moves (one frame, a held pose): keep every bone
+    if still.all():  # nothing moves (one frame, a held pose): keep every bone
         still[:] = False
     return no_length | still
 
@@ -56,33 +54,28 @@ def helper_bones(arm_obj) -> set:
     """Names of the bones of ``arm_obj`` that are not part of the figure (``helper_mask``),
     its pose sampled at about 40 frames over its action (else the scene's frames)."""
     import bpy
-    from .. import action_compat
-    scene = bpy.context.scene
-    act = action_compat.active_action(arm_obj)
-    f0, f1 = act.frame_range if act is not None else (scene.frame_start, scene.frame_end)
-    f0, f1 = int(round(f0)), int(round(f1))
+    from .actors import frame_range
     bones = list(arm_obj.data.bones)
     if not bones:
         return set()
-    index = {b.name: i for i, b in enumerate(bones)}
-    parents = [index[b.parent.name] if b.parent else -1 for b in bones]
-    rest_h = np.array([tuple(b.head_local) for b in bones])
-    rest_t = np.array([tuple(b.tail_local) for b in bones])
-    current = scene.frame_current
-    heads, tails = [], []
+    scene = bpy.context.scene
+    f0, f1 = frame_range(arm_obj)
     pose = [arm_obj.pose.bones[b.name] for b in bones]
+    current, heads, tails = scene.frame_current, [], []
     for f in sorted({*range(f0, f1 + 1, max(1, (f1 - f0) // 40)), f1}):
         scene.frame_set(f)
         heads.append([tuple(pb.head) for pb in pose])
         tails.append([tuple(pb.tail) for pb in pose])
     scene.frame_set(current)
-    mask = helper_mask(parents, rest_h, rest_t, np.array(heads), np.array(tails))
+    mask = helper_mask([bones.index(b.parent) if b.parent else -1 for b in bones],
+                       [tuple(b.head_local) for b in bones], [tuple(b.tail_local) for b in bones],
+                       heads, tails)
     return {b.name for b, m in zip(bones, mask) if m}
 
 
 def hide_helpers(arm_obj) -> set:
     """Hide the bones of ``arm_obj`` that are not part of the figure in the viewport (bone
-    display only); returns their names. For the baked average: ``hide_helpers(obj)``."""
+    display only); returns their names."""
     names = helper_bones(arm_obj)
     for name in names:
         arm_obj.data.bones[name].hide = True

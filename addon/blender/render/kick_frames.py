@@ -6,30 +6,30 @@ import bpy
 import numpy as np
 
 from ...core.kick import kick_indices
-from . import actors, figure, framing, png, stage
+from . import actors, figure, frame_rules, framing, png, stage
 
 
-def pick_frames(scene, arm_obj, f0: int, f1: int):
+def pick_frames(arm_obj, frames, tails):
     """Where the motion peaks, for the fastest end effector (e.g. the kicking foot): start,
     the rise (half way up to its highest point), its maximum speed, its highest point, the
     return (half way down again) and the end. Frames closer than 3 apart are merged.
+    ``tails``: ``(F, B, 3)`` from ``actors.bone_trajectories`` over ``frames``.
 
     Returns ``(frames, info)``; ``info`` names the effector and why each frame was chosen."""
-    frames = list(range(f0, f1 + 1))
-    names, traj = actors.effector_trajectories(scene, arm_obj, frames)
+    f0, f1 = frames[0], frames[-1]
+    names, traj = actors.effectors(arm_obj, tails)
     if not names or len(frames) < 3:
         return sorted({f0, f1}), {"effector": None}
     e, at = kick_indices(traj, traj[:, :, 2])  # the core's kick rule, Z up in Blender
-    rise_i, speed_i, high_i, fall_i = at["rise"], at["top speed"], at["highest point"], at["return"]
-    info = {"effector": names[e], "start": f0, "rise_frame": frames[rise_i],
-            "max_speed_frame": frames[speed_i], "highest_frame": frames[high_i],
-            "return_frame": frames[fall_i], "end": f1}
+    info = {"effector": names[e], "start": f0, "rise_frame": frames[at["rise"]],
+            "max_speed_frame": frames[at["top speed"]],
+            "highest_frame": frames[at["highest point"]], "return_frame": frames[at["return"]],
+            "end": f1}
     chosen = []
-    must = {frames[speed_i], frames[high_i], f0, f1}
-    for f in sorted({f0, frames[rise_i], frames[speed_i], frames[high_i], frames[fall_i], f1}):
-        if chosen and f - chosen[-1] < 3 and f not in must:
-            continue
-        chosen.append(f)
+    must = {info["max_speed_frame"], info["highest_frame"], f0, f1}
+    for f in sorted({f0, info["rise_frame"], *must, info["return_frame"]}):
+        if not chosen or f - chosen[-1] >= 3 or f in must:
+            chosen.append(f)
     return chosen, info
 
 
@@ -46,31 +46,27 @@ def image_pixels(path) -> np.ndarray:
         bpy.data.images.remove(img)
 
 
-def choose_frames(scene, cast, frames_all, fps, height):
+def choose_frames(cast, frames_all, trajectories, fps, height):
     """``(frames, labels, info)``: the kick rule's frames where the fastest effector kicks,
     else ``frame_rules.motion_frames`` (contacts or the extremes of the most moving joint)."""
-    from . import frame_rules
     avg = cast.average.armature
-    frames, info = pick_frames(scene, avg, frames_all[0], frames_all[-1])
+    names, heads, tails = trajectories
+    frames, info = pick_frames(avg, frames_all, tails)
     info["chosen_by"] = "peaks"
-    names, heads, tails = actors.bone_trajectories(scene, avg, frames_all)
-    if info.get("effector") in names:
-        z = tails[:, names.index(info["effector"]), 2]
-        if frame_rules.is_kick(z, height):
-            return frames, frame_rules.kick_labels(frames, info), info
+    if info["effector"] is not None and frame_rules.is_kick(
+            tails[:, names.index(info["effector"]), 2], height):
+        return frames, frame_rules.kick_labels(frames, info), info
     hidden = figure.hidden_of(cast.average.figure)
     shown = [b for b, n in enumerate(names) if n not in hidden]
-    at = {b: k for k, b in enumerate(shown)}
-    bones = avg.pose.bones
-    parents = [at.get(names.index(bones[names[b]].parent.name), -1) if bones[names[b]].parent
-               else -1 for b in shown]
+    at = {names[b]: k for k, b in enumerate(shown)}
+    parents = [at.get(getattr(avg.pose.bones[b].parent, "name", None), -1) for b in shown]
     root_name = actors.body_root(avg, hidden)
     root = heads[:, names.index(root_name)] if root_name else heads.mean(1)
     step = root[-1, :2] - root[0, :2]
-    forward = step if np.linalg.norm(step) > 0.25 * height else None
-    idx, labels, rule = frame_rules.motion_frames([names[b] for b in shown], parents,
-                                                  heads[:, shown], root, fps, forward)
-    info = {"chosen_by": rule, "effector": info.get("effector"), "fps": fps,
+    idx, labels, rule = frame_rules.motion_frames(
+        [names[b] for b in shown], parents, heads[:, shown], root, fps,
+        step if np.linalg.norm(step) > 0.25 * height else None)
+    info = {"chosen_by": rule, "effector": info["effector"], "fps": fps,
             "min_gap_seconds": frame_rules.GAP_SECONDS}
     return [frames_all[i] for i in idx], labels, info
 
@@ -78,14 +74,13 @@ def choose_frames(scene, cast, frames_all, fps, height):
 def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
     out = stage.output_folder(job, "kick_frames", ["frame_*.png", "contact_sheet.png"])
-    ghosts = bool(job.get("kick_ghosts", False))
-    cast = actors.cast(scene, job["average"], job.get("takes", []) if ghosts else [],
+    cast = actors.cast(scene, job["average"], job.get("takes", []) if job.get("kick_ghosts") else [],
                        job.get("paths"), job.get("take_lengths"), layout="overlay",
                        take_starts=job.get("take_starts"))
     f0, f1 = cast.frames
-    avg = cast.average.armature
     frames_all = list(range(f0, f1 + 1))
     fps = scene.render.fps / scene.render.fps_base
+    traj = actors.bone_trajectories(scene, cast.average.armature, frames_all)
     motion = root, box_lo, box_hi, _ = actors.figure_motion(scene, cast, frames_all)
     height = float(np.median(box_hi[:, 2] - box_lo[:, 2]))
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2], height)
@@ -93,7 +88,7 @@ def run(job: dict, progress) -> dict:
         frames = sorted({int(f) for f in job["frames"]})
         labels, info = ["" for _ in frames], {"chosen_by": "user"}
     else:
-        frames, labels, info = choose_frames(scene, cast, frames_all, fps, height)
+        frames, labels, info = choose_frames(cast, frames_all, traj, fps, height)
     bad = [f for f in frames if not f0 <= f <= f1]
     if bad:
         raise ValueError(f"frames {bad} lie outside the average's frames {f0}..{f1}")
@@ -101,7 +96,7 @@ def run(job: dict, progress) -> dict:
     ident, cam, lo, hi, pts = stage.set_stage(scene, cast, job)
     # the camera: across the fastest effector's motion (fixed), the root's (follow) or the
     # root's travel (path); follow places it per frame
-    traj_xy = actors.fastest_path_xy(scene, avg, frames_all)
+    traj_xy = actors.fastest_path_xy(cast.average.armature, traj[2])
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 18.0 if framing_name == "path" else 12.0))
     if framing_name == "path":
@@ -113,7 +108,7 @@ def run(job: dict, progress) -> dict:
     if framing_name == "follow":
         track, dist = stage.follow_camera(cam.data, aspect, motion, fps, [view])
     else:
-        center, dist = stage.frame_points(cam.data, aspect, lo, hi, view, points=pts)
+        center, dist = stage.frame_points(cam.data, aspect, pts, view)
         stage.place_camera(cam, center, view, dist)
 
     files, cams = [], []
@@ -135,4 +130,3 @@ def run(job: dict, progress) -> dict:
             "camera": {"location": list(cam.location), "azimuth": az, "elevation": el},
             "camera_locations": cams,
             "bounds": [lo.tolist(), hi.tolist()]}
-

@@ -15,19 +15,18 @@ import sys
 import time
 from pathlib import Path
 
-from ...core.options import ENGINES, LAYOUTS, RENDER_KINDS as KINDS, RenderOptions, settings_of
+from ...core.options import (ENGINES, LAYOUTS, RENDER_KINDS as KINDS, OptionError,
+                             RenderOptions, parse_render_kinds, settings_of)
 
 JOB_SCRIPT = Path(__file__).with_name("job.py")
-DEFAULT_RESOLUTION = RenderOptions().resolution
 FRAMINGS = settings_of(RenderOptions)["framing"][0].values
 
 
 class RenderError(RuntimeError):
     """A render that did not produce its files; the message names the engine and the cause."""
 
-    def __init__(self, message, *, engine=None, returncode=None, stderr_tail=""):
+    def __init__(self, message, *, returncode=None, stderr_tail=""):
         super().__init__(message)
-        self.engine = engine
         self.returncode = returncode
         self.stderr_tail = stderr_tail
 
@@ -48,23 +47,26 @@ def default_blender():
         return None
     p = Path(bpy.app.binary_path or "")
     real = p.is_file() and os.access(p, os.X_OK) and p.name.lower().startswith("blender")
-    return [bpy.app.binary_path] if real else None
+    return [str(p)] if real else None
 
 
-def _tail(path: Path, n: int = 25) -> str:
+def _text(path: Path) -> str:
     try:
-        lines = path.read_text(errors="replace").splitlines()
+        return path.read_text(errors="replace")
     except OSError:
         return ""
-    lines = [ln for ln in lines if not ln.startswith("AA-PROGRESS")]
+
+
+def _tail(path: Path, n: int) -> str:
+    lines = [ln for ln in _text(path).splitlines() if not ln.startswith("AA-PROGRESS")]
     return "\n".join(lines[-n:])
 
 
-def _signal_name(rc: int) -> str:
+def _signal_name(number: int) -> str:
     try:
-        return signal.Signals(-rc).name
+        return signal.Signals(number).name
     except ValueError:
-        return f"signal {-rc}"
+        return f"signal {number}"
 
 
 class ChildRender:
@@ -75,9 +77,7 @@ class ChildRender:
                  timeout=None, name="render"):
         self.blend_path = Path(blend_path).resolve()
         self.out_dir = Path(out_dir).resolve()
-        self.job = dict(job)
-        self.job["kinds"] = normalize_kinds(self.job.get("kinds")
-                                            or [self.job.get("kind", "kick-frames")])
+        self.job = dict(job, kinds=normalize_kinds(job.get("kinds") or ["kick-frames"]))
         self.engine = self.job.get("engine", "WORKBENCH")
         self.blender = blender if blender is not None else default_blender()
         if isinstance(self.blender, (str, Path)):
@@ -86,18 +86,15 @@ class ChildRender:
         self.timeout = timeout
         self.name = name
         self.work = self.out_dir / "renders" / ".work"
-        self.log_dir = self.out_dir / "renders" / "logs"
-        self.stdout_path = self.log_dir / f"{name}.stdout.log"
-        self.stderr_path = self.log_dir / f"{name}.stderr.log"
+        self.stdout_path = self.out_dir / "renders" / "logs" / f"{name}.stdout.log"
+        self.stderr_path = self.stdout_path.with_name(f"{name}.stderr.log")
         self.manifest_path = self.work / f"{name}.manifest.json"
         self.proc = None
         self.progress = (self.job["kinds"][0], 0, 1, "starting")
-        self._read = 0
-        self._t0 = None
         self._cancelled = False
 
-    # paths as the child sees them (inside the chroot when there is one)
     def _child(self, p) -> str:
+        """``p`` as the child sees it (inside the chroot when there is one)."""
         p = Path(p).resolve()
         if self.chroot is None:
             return str(p)
@@ -112,20 +109,15 @@ class ChildRender:
     @staticmethod
     def _copy_package(dest: Path) -> Path:
         """Copy what the render child imports (``blender/render/*.py``,
-        ``blender/action_compat.py`` and the numpy-only ``core/*.py`` modules, in their package
-        folders, the packages' ``__init__`` files empty) to ``dest``; return the job script."""
-        render = JOB_SCRIPT.parent
-        blender = render.parent
-        (dest / "blender" / "render").mkdir(parents=True, exist_ok=True)
-        (dest / "core").mkdir(parents=True, exist_ok=True)
+        ``blender/action_compat.py`` and the numpy-only ``core/*.py`` modules, the packages'
+        ``__init__`` files empty) to ``dest``; return the job script."""
+        addon = JOB_SCRIPT.parents[2]
+        for src in [*JOB_SCRIPT.parent.glob("*.py"), addon / "blender" / "action_compat.py",
+                    *(addon / "core").glob("*.py")]:
+            (dest / src.relative_to(addon)).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / src.relative_to(addon))
         for init in ("__init__.py", "blender/__init__.py", "core/__init__.py"):
             (dest / init).write_text("")
-        shutil.copy2(blender / "action_compat.py", dest / "blender" / "action_compat.py")
-        for f in (blender.parent / "core").glob("*.py"):
-            if f.name != "__init__.py":
-                shutil.copy2(f, dest / "core" / f.name)
-        for f in render.glob("*.py"):
-            shutil.copy2(f, dest / "blender" / "render" / f.name)
         return dest / "blender" / "render" / "job.py"
 
     def command(self) -> list[str]:
@@ -145,11 +137,10 @@ class ChildRender:
 
     def start(self) -> "ChildRender":
         if not self.blend_path.is_file():
-            raise RenderError(f"no such .blend file: {self.blend_path}", engine=self.engine)
+            raise RenderError(f"no such .blend file: {self.blend_path}")
+        self.stdout_path.parent.mkdir(parents=True, exist_ok=True)
         self.work.mkdir(parents=True, exist_ok=True)
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        if self.manifest_path.exists():
-            self.manifest_path.unlink()
+        self.manifest_path.unlink(missing_ok=True)
         cmd = self.command()
         job = dict(self.job, blend=self._child(self.blend_path),
                    out_dir=self._child(self.out_dir), manifest=self._child(self.manifest_path))
@@ -162,24 +153,6 @@ class ChildRender:
         self._t0 = time.monotonic()
         return self
 
-    def _update_progress(self):
-        try:
-            with open(self.stdout_path, "rb") as f:
-                f.seek(self._read)
-                chunk = f.read()
-        except OSError:
-            return
-        if not chunk:
-            return
-        cut = chunk.rfind(b"\n") + 1
-        self._read += cut
-        for line in chunk[:cut].decode(errors="replace").splitlines():
-            if line.startswith("AA-PROGRESS "):
-                parts = line.split(" ", 4)
-                if len(parts) >= 4:
-                    self.progress = (parts[1], int(parts[2]), int(parts[3]),
-                                     parts[4] if len(parts) > 4 else "")
-
     def fraction(self) -> float:
         kind, done, total, _ = self.progress
         kinds = self.job["kinds"]
@@ -187,14 +160,23 @@ class ChildRender:
         return min(1.0, (i + done / max(total, 1)) / len(kinds))
 
     def poll(self) -> bool:
-        self._update_progress()
+        """Read the last progress report; True once the child has ended."""
+        text = "\n" + _text(self.stdout_path)
+        text = text[:text.rfind("\n")]  # whole lines: the last one may be unfinished
+        last = text[text.rfind("\nAA-PROGRESS ") + 1:].split("\n")[0].split(" ", 4)
+        if len(last) >= 4 and last[0] == "AA-PROGRESS":
+            self.progress = (last[1], int(last[2]), int(last[3]), "".join(last[4:]))
         if self.proc.poll() is not None:
             return True
         if self.timeout and time.monotonic() - self._t0 > self.timeout:
             self._stop()
             raise RenderError(f"{self._what()} timed out after {self.timeout:.0f} s",
-                              engine=self.engine, stderr_tail=_tail(self.stderr_path))
+                              stderr_tail=_tail(self.stderr_path, 25))
         return False
+
+    def cancel(self):
+        self._cancelled = True
+        self._stop()
 
     def _stop(self):
         if self.proc and self.proc.poll() is None:
@@ -207,10 +189,6 @@ class ChildRender:
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
-
-    def cancel(self):
-        self._cancelled = True
-        self._stop()
 
     def _what(self):
         return f"{'+'.join(self.job['kinds'])} render with engine {self.engine}"
@@ -229,73 +207,65 @@ class ChildRender:
         """The manifest (host paths) of a finished child; raises ``RenderError`` otherwise."""
         rc = self.proc.returncode
         if self._cancelled:
-            raise RenderCancelled(f"{self._what()} was cancelled", engine=self.engine,
-                                  returncode=rc)
+            raise RenderCancelled(f"{self._what()} was cancelled", returncode=rc)
+        if rc is None:
+            raise RenderError(f"{self._what()} is still running")
         err, out = _tail(self.stderr_path, 15), _tail(self.stdout_path, 8)
         tail = "\n".join(t for t in (err, out and f"(standard output:)\n{out}") if t)
-        if rc is None:
-            raise RenderError(f"{self._what()} is still running", engine=self.engine)
         if rc != 0 or not self.manifest_path.is_file():
-            how = (f"was killed by {_signal_name(rc)}" if rc < 0 else
-                   f"exited with code {rc}" if rc else "exited without writing its results")
+            how = (f"exited with code {rc}" if rc > 0 else "exited without writing its results"
+                   if rc == 0 else f"was killed by {_signal_name(-rc)}")
             raise RenderError(
                 f"{self._what()} failed: the Blender child process {how} "
                 f"(log: {self.stderr_path}). Last lines of its error output:\n{tail}",
-                engine=self.engine, returncode=rc, stderr_tail=tail)
+                returncode=rc, stderr_tail=tail)
         manifest = json.loads(self.manifest_path.read_text())
-        for kind, m in manifest["kinds"].items():
+        for m in manifest["kinds"].values():
             m["files"] = [self._host(p) for p in m.get("files", [])]
             for key in ("contact_sheet", "mp4"):
                 if m.get(key):
                     m[key] = self._host(m[key])
-            missing = [str(p) for p in m["files"] if not Path(p).is_file()
-                       or Path(p).stat().st_size == 0]
+            missing = [str(p) for p in m["files"] if not p.is_file() or p.stat().st_size == 0]
             if not m["files"] or missing:
                 raise RenderError(f"{self._what()}: the child reported success but "
                                   f"{'these files are missing: ' + ', '.join(missing) if missing else 'wrote no image'}",
-                                  engine=self.engine, returncode=rc, stderr_tail=tail)
+                                  returncode=rc, stderr_tail=tail)
         return manifest
 
 
 def normalize_kinds(kinds) -> list[str]:
     """``"kick_frames, turntable"`` or a sequence of kinds -> the kinds, each once."""
-    if isinstance(kinds, str):
-        kinds = [k for k in kinds.replace(" ", "").split(",") if k]
-    out = []
-    for k in (k.replace("_", "-").lower() for k in kinds):
-        if k not in KINDS:
-            raise RenderError(f"unknown render kind {k!r}; choose from {', '.join(KINDS)}")
-        if k not in out:
-            out.append(k)
-    return out
+    try:
+        return parse_render_kinds(kinds)
+    except OptionError as exc:
+        raise RenderError(str(exc)) from None
 
 
-def build_job(kinds, *, frames=None, resolution=DEFAULT_RESOLUTION, engine="WORKBENCH", samples=None,
-              layout="overlay", average_obj=None, take_objs=(), paths=None, take_lengths=None,
-              take_starts=None, frame_step=1, kick_ghosts=False, framing="auto", **extra) -> dict:
+def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engine="WORKBENCH",
+              samples=None, layout="overlay", average_obj=None, take_objs=(), paths=None,
+              take_lengths=None, take_starts=None, frame_step=1, kick_ghosts=False,
+              framing="auto", **extra) -> dict:
     """The child's job (JSON-ready) from the render options; raises ``RenderError``."""
     if average_obj is None:
         raise RenderError("render needs the average's armature object (average_obj)")
-    if layout not in LAYOUTS:
-        raise RenderError(f"layout must be one of {', '.join(LAYOUTS)}, not {layout!r}")
-    if framing not in FRAMINGS:
-        raise RenderError(f"framing must be one of {', '.join(FRAMINGS)}, not {framing!r}")
+    for name, value, choices in (("layout", layout, LAYOUTS), ("framing", framing, FRAMINGS)):
+        if value not in choices:
+            raise RenderError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
     w, h = (int(v) for v in resolution)
     if w < 16 or h < 16:
         raise RenderError(f"resolution {w}x{h} is too small")
     kinds, e = normalize_kinds(kinds), (engine or "WORKBENCH").upper()
     if e not in ENGINES and not e.startswith("BLENDER_"):
-        raise RenderError(f"unknown render engine {engine!r}; choose from {', '.join(ENGINES)}",
-                          engine=engine)
+        raise RenderError(f"unknown render engine {engine!r}; choose from {', '.join(ENGINES)}")
     name = (lambda o: o if isinstance(o, str) else o.name)
+    floats = (lambda v: None if v is None else [float(x) for x in v])
     return dict({
         "kinds": kinds, "engine": e,
         "resolution": [w, h], "samples": None if samples is None else int(samples),
         "layout": layout, "average": name(average_obj),
         "takes": [name(o) for o in take_objs or ()],
         "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
-        "take_lengths": None if take_lengths is None else [float(n) for n in take_lengths],
-        "take_starts": None if take_starts is None else [float(s) for s in take_starts],
+        "take_lengths": floats(take_lengths), "take_starts": floats(take_starts),
         "frames": None if frames is None else sorted({int(f) for f in frames}),
         "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
     }, **extra)
@@ -306,10 +276,9 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
     """Start a render child (the modal operator polls it); see ``render`` for the options.
     Without ``blend_path`` the open file is saved as a copy under ``out_dir/renders/.work``."""
     job = build_job(kinds, **options)
-    out_dir = Path(out_dir).resolve()
     if blend_path is None:
         import bpy
-        blend_path = out_dir / "renders" / ".work" / "scene.blend"
+        blend_path = Path(out_dir).resolve() / "renders" / ".work" / "scene.blend"
         blend_path.parent.mkdir(parents=True, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), copy=True, check_existing=False,
                                     compress=False, relative_remap=False)
@@ -330,8 +299,5 @@ def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -
     child = start_render(out_dir, kinds, blend_path=blend_path, **options)
     manifest = child.wait(progress)
     if blend_path is None:
-        try:
-            child.blend_path.unlink()
-        except OSError:
-            pass
+        child.blend_path.unlink(missing_ok=True)
     return dict(manifest["kinds"], blender=manifest.get("blender"), log=child.stderr_path)

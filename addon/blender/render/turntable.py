@@ -51,20 +51,17 @@ def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
     out = stage.output_folder(job, "turntable", ["turntable_*.png", "turntable.mp4"])
     layout = job.get("layout", "overlay")
-    if layout not in ("overlay", "row"):
-        raise ValueError(f"layout must be 'overlay' or 'row', not {layout!r}")
     cast = actors.cast(scene, job["average"], job.get("takes", []), job.get("paths"),
                        job.get("take_lengths"), layout=layout, take_starts=job.get("take_starts"))
     f0, f1 = cast.frames
     step = max(1, int(job.get("frame_step", 1)))
-    frames = list(range(f0, f1 + 1, step))
-    if job.get("max_frames"):
-        frames = frames[: int(job["max_frames"])]
+    frames = list(range(f0, f1 + 1, step))[:job.get("max_frames") or None]
     all_frames = list(range(f0, f1 + 1))
     if "azimuth" in job:
         az0 = float(job["azimuth"])
     else:  # start where the kick frames look from: across the fastest effector's motion
-        xy = actors.fastest_path_xy(scene, cast.average.armature, all_frames)
+        arm = cast.average.armature
+        xy = actors.fastest_path_xy(arm, actors.bone_trajectories(scene, arm, all_frames)[2])
         az0 = framing.motion_azimuth(xy) if xy is not None else -90.0
     if layout == "row":  # side by side as seen from the first view
         rad = np.radians(az0)
@@ -82,14 +79,13 @@ def run(job: dict, progress) -> dict:
         track, dist = stage.follow_camera(cam.data, aspect, motion, fps, views)
         centers = [track[f - f0] for f in frames]
     else:  # one distance for the whole orbit: the widest of all views of the motion's box
-        dist = max(stage.fit_distance(cam.data, aspect, lo, hi, v, points=pts) for v in views)
+        dist = max(stage.fit_distance(cam.data, aspect, pts, center, v) for v in views)
         centers = [center for _ in frames]
     n = len(frames)
     files, cams = [], []
     for k, f in enumerate(frames):
         progress(k, n + 1, f"frame {f}")
-        az = az0 + 360.0 * k / n
-        stage.place_camera(cam, centers[k], stage.view_direction(az, el), dist)
+        stage.place_camera(cam, centers[k], stage.view_direction(az0 + 360.0 * k / n, el), dist)
         files.append(stage.render_still(scene, out / f"turntable_{k + 1:04d}.png", f, ident))
         cams.append([*cam.location])
     progress(n, n + 1, "movie")
