@@ -1,21 +1,12 @@
-"""Real recordings made ready for averaging: pose frames, frame rates, headings, translations.
+"""Real recordings made ready for averaging, and averaged: :func:`average_recordings`, the one
+computation of every path (the numpy command line, the Blender batch, the sidebar).
 
-:func:`prepare_takes` applies, in this order, what recordings from other sources than the
-100 Hz karate set need (each step's rule is in its module):
-
-1. leading or trailing rest/T-pose frames are trimmed (:mod:`posefix`), unless
-   ``options.keep_pose_frames``;
-2. takes at different frame rates are resampled by SLERP to one rate, the highest or
-   ``options.resample_fps`` (:mod:`timebase`); the result carries that rate;
-3. takes that face or travel more than 45 degrees away from the lead take are reported, and
-   with ``options.align_heading`` turned about the up axis to its heading and moved to its
-   start (:mod:`heading`);
-4. the joints whose translation is averaged: those with position channels in every take (a
-   joint with position channels in some takes only is reported and keeps the lead take's).
-
-Every step that changes something says so in ``warnings``. :func:`average_recordings` is
-the one computation of every path (the numpy command line, the Blender batch, the sidebar):
-these steps, then :func:`pipeline.average_takes` (average and measure).
+:func:`prepare_takes` applies in order, each step saying in ``warnings`` what it changed:
+rest/T-pose frames at the ends trimmed (:mod:`posefix`; not with ``keep_pose_frames``); takes
+at other frame rates resampled by SLERP to the highest or ``resample_fps`` (:mod:`timebase`);
+takes that face or travel away from the lead take reported, and with ``align_heading`` turned
+to its heading and start (:mod:`heading`); the joints whose translation is averaged: those with
+position channels in every take.
 """
 
 from __future__ import annotations
@@ -36,15 +27,8 @@ class Prepared:
     takes: list
     fps: float
     position_joints: list
-    up: str | None
     warnings: list = field(default_factory=list)
     trimmed: dict = field(default_factory=dict)  # take name -> (leading, trailing) frames
-
-    def positions(self):
-        """Per take ``(T, P, 3)`` translations of the position joints (None when there are none)."""
-        if not self.position_joints:
-            return None
-        return [t.positions[:, self.position_joints] for t in self.takes]
 
 
 def _position_joints(takes, warnings) -> list:
@@ -85,17 +69,16 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
                                 f"--keep-pose-frames keeps them)")
     rates = [timebase.nominal_rate(t.fps) for t in out]
     fps = timebase.common_rate(rates, opts.resample_fps)
-    if any(not timebase.same_rate(r, fps) for r in rates):
-        changed = []
-        for k, (t, r) in enumerate(zip(out, rates)):
-            if not timebase.same_rate(r, fps):
-                q, p = timebase.resample_to_rate(t.quats, t.positions, r, fps)
-                root = None if t.root_positions is None else p[:, 0].copy()
-                out[k] = replace(t, quats=q, positions=p, root_positions=root, fps=fps)
-                changed.append(f"{t.name} ({r:g} fps)")
+    changed = []
+    for k, (t, r) in enumerate(zip(out, rates)):
+        if not timebase.same_rate(r, fps):
+            q, p = timebase.resample_to_rate(t.quats, t.positions, r, fps)
+            root = None if t.root_positions is None else p[:, 0].copy()
+            out[k] = replace(t, quats=q, positions=p, root_positions=root, fps=fps)
+            changed.append(f"{t.name} ({r:g} fps)")
+    if changed:
         warnings.append(f"resampled {', '.join(changed[:5])}{' ...' if len(changed) > 5 else ''} "
                         f"to {fps:g} fps")
-    up = None
     try:
         up = heading.up_axis(out[0], up=opts.up)
         warnings.extend(heading.heading_warnings(out, up))
@@ -107,29 +90,20 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
             raise
         warnings.append(f"headings not checked: {exc}")
     joints = _position_joints(out, warnings)
-    return Prepared(out, float(fps), joints, up, warnings, trimmed)
+    return Prepared(out, float(fps), joints, warnings, trimmed)
 
 
 def average_recordings(takes, options: AverageOptions, *, progress=None, should_stop=None):
-    """The takes prepared (:func:`prepare_takes`), averaged and measured
-    (:func:`pipeline.average_takes`) with every position joint's translation.
-
-    Parameters
-    ----------
-    takes : list of :class:`takes.Take`
-        The lead take first, all on one skeleton (joint 0 the root).
-    options : AverageOptions (validated)
-    progress, should_stop : see :func:`pipeline.average_takes`.
-
-    Returns
-    -------
-    prep : Prepared
-    result : AverageResult
-        Its ``warnings`` start with the preparation's; its frame rate is ``prep.fps``.
-    """
+    """``(Prepared, AverageResult)``: the takes (:class:`takes.Take`, the lead take first, one
+    skeleton, joint 0 the root) prepared (:func:`prepare_takes`), then averaged and measured
+    (:func:`pipeline.average_takes`) with every position joint's translation at ``prep.fps``;
+    the result's ``warnings`` start with the preparation's. ``options`` validated; ``progress``,
+    ``should_stop`` as for :func:`pipeline.average_takes`."""
     prep = prepare_takes(takes, options)
+    joints = prep.position_joints
     result = average_takes([t.quats for t in prep.takes], options.replace(fps=prep.fps),
-                           positions=prep.positions(), position_joints=prep.position_joints,
+                           positions=[t.positions[:, joints] for t in prep.takes] if joints else None,
+                           position_joints=joints,
                            fps=prep.fps, bone_names=list(takes[0].bones),
                            take_names=[t.name for t in prep.takes], progress=progress,
                            should_stop=should_stop, parents=list(takes[0].parents),
