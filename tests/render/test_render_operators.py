@@ -46,8 +46,8 @@ def test_kick_frames_operator_in_background(registered, fresh_scene, tmp_path):
     assert sorted(p.name for p in folder.glob("*.png")) == [
         "contact_sheet.png", "frame_0001.png", "frame_0030.png", "frame_0031.png"]
     assert Path(s.last_output) == folder
-    avg_, takes, paths, (lengths, starts) = operators.render_inputs(bpy.context)
-    assert avg_ == avg and [t.name for t in takes] == [names[1]]
+    opts = operators.options_for(s, "kick-frames", bpy.context)
+    assert opts["average_obj"] == avg and [t.name for t in opts["take_objs"]] == [names[1]]
 
 
 def test_operator_reports_a_failure(registered, fresh_scene, tmp_path):

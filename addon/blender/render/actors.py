@@ -66,7 +66,6 @@ class Actor:
     armature: object
     offset: object
     figure: object = None
-    base_offset: tuple = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -74,7 +73,6 @@ class Cast:
     average: Actor
     takes: list = field(default_factory=list)
     frames: tuple = (1, 1)
-    row_spacing: float = 0.0
 
     @property
     def all(self):
@@ -83,7 +81,8 @@ class Cast:
 
 def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
          layout: str = "overlay", take_starts=None):
-    """Build the shown copies, their figures and layout; returns a ``Cast``. ``take_starts`` /
+    """Build the shown copies and their figures, the takes' roots on the average's (ghosts,
+    or for ``layout="row"`` lighter colours); returns a ``Cast``. ``take_starts`` /
     ``take_lengths``: where each take's averaged part starts in the scene and the scene frames it
     spans plus one (default: its action's range)."""
     for name in [average_name, *take_names]:
@@ -135,33 +134,26 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
     ref = _root_xy(result.average.armature)
     for t in result.takes:
         t.offset.location = (*(ref - _root_xy(t.armature)), 0.0)
-    for a in result.all:
-        a.base_offset = tuple(a.offset.location)
-    if layout == "row" and result.takes:
-        c = stage.corners(scene, [result.average.figure], range(f0, f1 + 1, max(1, n_avg // 24)))
-        lo, hi = c.min(1), c.max(1)
-        # on one spot: the whole motion's box, else one frame's
-        if framing.travel(0.5 * (lo + hi)[:, :2]) <= float(np.median(hi[:, 2] - lo[:, 2])):
-            lo, hi = lo.min(0, keepdims=True), hi.max(0, keepdims=True)
-        ext = (hi - lo).max(0)
-        result.row_spacing = 1.15 * float(max(ext[0], ext[1], 0.3 * ext[2]))
-        arrange_row(result, (1.0, 0.0))
-    scene.frame_set(f0)
     return result
 
 
-def arrange_row(cast, axis_xy) -> None:
-    """Put the actors side by side along the horizontal ``axis_xy``, the average in the middle."""
-    if not cast.row_spacing:
+def arrange_row(scene, cast, axis_xy) -> None:
+    """Put the actors side by side along the horizontal ``axis_xy``, the average in the middle,
+    spaced by the width of the average's motion (on one spot) or of one of its frames."""
+    if not cast.takes:
         return
-    a = np.array(axis_xy, float)
-    a /= np.linalg.norm(a) or 1.0
+    f0, f1 = cast.frames
+    c = stage.corners(scene, [cast.average.figure], range(f0, f1 + 1, max(1, (f1 - f0 + 1) // 24)))
+    lo, hi = c.min(1), c.max(1)
+    if framing.travel(0.5 * (lo + hi)[:, :2]) <= float(np.median(hi[:, 2] - lo[:, 2])):
+        lo, hi = lo.min(0, keepdims=True), hi.max(0, keepdims=True)
+    ext = (hi - lo).max(0)
+    spacing = 1.15 * float(max(ext[0], ext[1], 0.3 * ext[2]))
+    a = np.array(axis_xy, float) / (np.linalg.norm(axis_xy) or 1.0)
     n = len(cast.all)
     slots = [(n - 1) // 2] + [i for i in range(n) if i != (n - 1) // 2]
     for slot, actor in zip(slots, cast.all):
-        k = (slot - (n - 1) / 2) * cast.row_spacing
-        bx, by, bz = actor.base_offset
-        actor.offset.location = (bx + k * a[0], by + k * a[1], bz)
+        actor.offset.location += Vector((*((slot - (n - 1) / 2) * spacing * a), 0.0))
     bpy.context.view_layer.update()
 
 

@@ -119,7 +119,6 @@ def build_figure(arm_obj, *, name: str, color=AVERAGE_COLOR, collection=None):
     mod.object = arm_obj
     mod.use_vertex_groups = True
     mod.use_bone_envelopes = False
-    obj["average_actions_figure"] = arm_obj.name
     obj["average_actions_hidden"] = ",".join(sorted(skip))
     return obj
 

@@ -1,13 +1,8 @@
-"""Which frames the stills show, and why (numpy only, no bpy).
-
-1. A kick (the fastest end effector rises at least ``KICK_RISE`` of the figure's height): the
-   kick rule's phases (``kick_frames.pick_frames``: start, rise, fastest, highest, return, end).
-2. Otherwise the feet's contact events (touch-down, lift-off) from the core's feet module
-   (``contact_events``),
-3. else the extremes of the joint that moves most relative to the hips.
-
-Frames chosen by 2 and 3 are never closer than ``GAP_SECONDS``. Each frame gets a label saying
-which rule chose it (``"left foot down"``, ``"right toe ahead"``, ``"highest"``).
+"""Which frames the stills show, and why (numpy only): a kick's phases
+(``kick_frames.pick_frames``) when the fastest end effector rises ``KICK_RISE`` of the figure's
+height, else the feet's touch-downs and lift-offs, else the turning points of the joint moving
+most relative to the hips, at least ``GAP_SECONDS`` apart; each with a label
+(``"left foot down"``, ``"right toe ahead"``, ``"highest"``).
 """
 from __future__ import annotations
 
@@ -34,10 +29,8 @@ def is_kick(effector_z, figure_height: float) -> bool:
 
 def kick_labels(frames, info) -> list[str]:
     """The kick rule's phase of each frame (``info`` from ``pick_frames``)."""
-    out = []
-    for f in frames:
-        out.append(next((label for key, label in _KICK_LABELS if info.get(key) == f), "kick"))
-    return out
+    return [next((label for key, label in _KICK_LABELS if info.get(key) == f), "kick")
+            for f in frames]
 
 
 def joint_label(name: str) -> str:
@@ -57,10 +50,9 @@ def spaced(candidates, scores, gap: int) -> list[int]:
     """Indices from ``candidates`` (best ``scores`` first) at least ``gap`` apart; when more
     than ``MOST`` remain, ``MOST`` of them spread evenly over time."""
     kept: list[int] = []
-    for i in sorted(range(len(candidates)), key=lambda k: -scores[k]):
-        c = int(candidates[i])
-        if all(abs(c - k) >= gap for k in kept):
-            kept.append(c)
+    for i in np.argsort(-np.asarray(scores, float), kind="stable"):
+        if all(abs(int(candidates[i]) - k) >= gap for k in kept):
+            kept.append(int(candidates[i]))
     kept.sort()
     if len(kept) > MOST:
         kept = [kept[int(round(k))] for k in np.linspace(0, len(kept) - 1, MOST)]
@@ -118,12 +110,9 @@ def extremes(rel, names, fps: float, forward_xy=None):
 
 
 def contact_events(names, parents, positions, fps: float):
-    """Touch-down and lift-off frames of the feet, from the core's feet module (its contact
-    rule: foot joints by name, height over their own floor, speed, hysteresis, minimum length):
-    ``(indices, labels)``, or None without contacts.
-
-    ``positions``: ``(F, J, 3)`` world joint positions (z up), ``parents`` their parent
-    indices (-1 for a root)."""
+    """``(indices, labels)`` of the feet's touch-downs and lift-offs by the core's contact rule
+    (``feet.contacts``), or None without contacts; ``positions`` ``(F, J, 3)`` world (z up),
+    ``parents`` their parent indices (-1 for a root)."""
     pos = np.asarray(positions, float)
     ground = feet.ground_of(pos, names, parents, "Z")
     if not ground.feet or len(pos) < 3:
@@ -135,18 +124,13 @@ def contact_events(names, parents, positions, fps: float):
         who = joint_label(names[j])
         events += [(int(i), f"{who} down") for i in np.flatnonzero(np.diff(m) == 1) if i > 0]
         events += [(int(i), f"{who} up") for i in np.flatnonzero(np.diff(m) == -1) if i < len(pos)]
-    if not events:
-        return None
-    events.sort()
-    return [e[0] for e in events], [e[1] for e in events]
+    return [list(e) for e in zip(*sorted(events))] if events else None
 
 
 def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
-    """The frames of a motion without a kick: ``(indices, labels, rule)``, ``rule`` one of
-    ``"contacts"``, ``"extremes"``; indices at least ``GAP_SECONDS`` apart.
-
-    ``names``/``parents``: the joints; ``positions``: ``(F, J, 3)`` their world positions (z
-    up); ``root``: ``(F, 3)`` the hips'."""
+    """The frames of a motion without a kick: ``(indices, labels, rule)``, ``rule``
+    ``"contacts"`` or ``"extremes"``; ``positions`` ``(F, J, 3)`` the joints' world positions
+    (z up), ``root`` ``(F, 3)`` the hips'."""
     gap = max(1, int(round(GAP_SECONDS * fps)))
     events = contact_events(names, parents, positions, fps)
     if events:
@@ -156,5 +140,4 @@ def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
         keep, labels = _with_ends(keep, [first[i] for i in keep], len(positions), gap)
         return keep, labels, "contacts"
     rel = np.asarray(positions, float) - np.asarray(root, float)[:, None, :]
-    idx, labels, _ = extremes(rel, names, fps, forward_xy)
-    return idx, labels, "extremes"
+    return (*extremes(rel, names, fps, forward_xy)[:2], "extremes")

@@ -1,11 +1,7 @@
-"""Where the camera looks: the framing rules of the renders (numpy only, no bpy).
-
-- ``fixed``: one camera fitted to the whole motion (the renders of kicks on one spot);
-- ``follow``: the camera rides along the hips' path, smoothed so it never shakes, at the
-  distance that makes the figure about two thirds of the picture's height;
-- ``path``: one wide shot of the whole motion, looking across the root's travel.
-
-``auto`` picks ``follow`` when the root travels more than the figure's height, else ``fixed``.
+"""Where the camera looks (numpy only): ``fixed``, one camera fitted to the whole motion;
+``follow``, riding along the hips' smoothed path with the figure two thirds of the picture's
+height; ``path``, one wide shot across the root's travel; ``auto``, ``follow`` when the root
+travels more than the figure's height, else ``fixed``.
 """
 from __future__ import annotations
 
@@ -24,18 +20,15 @@ def travel(root_xy) -> float:
 
 
 def choose(framing: str, root_xy, figure_height: float) -> str:
-    """The framing to use: ``framing`` itself unless it is ``auto``; then ``follow`` when the
-    root travels more than ``figure_height``, else ``fixed``."""
+    """``framing``, or for ``auto`` the framing that the root's travel ``(F, 2)`` asks for."""
     if framing and framing != "auto":
         return framing
     return "follow" if travel(root_xy) > figure_height else "fixed"
 
 
 def smooth_track(points, fps: float) -> np.ndarray:
-    """``(F, D)`` points smoothed along the frames by a Gaussian of ``SMOOTH_SECONDS`` (sigma).
-
-    The ends are padded by odd reflection, so a straight walk at constant speed stays exactly
-    on its line to the last frame (no lag at the ends)."""
+    """``(F, D)`` points smoothed along the frames by a Gaussian of ``SMOOTH_SECONDS`` (sigma);
+    the ends padded by odd reflection, so a straight walk stays exactly on its line."""
     p = np.asarray(points, float)
     sigma = max(SMOOTH_SECONDS * float(fps), 1e-6)
     r = int(min(math.ceil(3 * sigma), len(p) - 1))
@@ -48,11 +41,9 @@ def smooth_track(points, fps: float) -> np.ndarray:
 
 
 def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
-    """The follow camera's target per frame ``(F, 3)``: the hips' horizontal path smoothed, at
-    the figure's median middle height (constant: the camera does not bob with the steps).
-
-    ``root``: ``(F, 3)`` world positions of the hips; ``figure_lo``/``figure_hi``: ``(F, 3)``
-    the figure's box per frame (z up)."""
+    """The follow camera's target per frame ``(F, 3)``: the hips' (``root`` ``(F, 3)``)
+    horizontal path smoothed, at the median middle height of the figure's boxes ``(F, 3)``
+    (constant: the camera does not bob with the steps)."""
     root = np.asarray(root, float)
     mid = 0.5 * (np.asarray(figure_lo, float)[:, 2] + np.asarray(figure_hi, float)[:, 2])
     out = np.empty_like(root)

@@ -1,13 +1,10 @@
-"""Entry script of the render child.
+"""Entry script of the render child: ``blender -b FILE --python job.py -- JOB.json`` or, with
+the bpy module, ``python job.py --blend FILE -- JOB.json``.
 
-Run by a Blender binary:  blender -b FILE --factory-startup --python-exit-code 1 --python job.py -- JOB.json
-or, with the bpy module:  python job.py --blend FILE -- JOB.json
-
-It loads the extension's ``addon`` folder (two levels up) as a package by file location, so it
-works whatever the extension's package is called and from a copy inside a chroot. It runs each
-requested kind on a fresh load of the .blend, prints ``AA-PROGRESS kind done total label``
-lines and writes the manifest JSON; any failure leaves through a traceback and a non-zero
-exit code.
+It loads the ``addon`` folder two levels up as a package by file location (whatever the
+extension's package is called, also from a copy inside a chroot), runs each kind on a fresh load
+of the .blend, prints ``AA-PROGRESS kind done total label`` lines and writes the manifest JSON;
+a failure leaves through a traceback and a non-zero exit code.
 """
 import importlib
 import importlib.util
@@ -42,12 +39,11 @@ def main(argv):
     if "--blend" in pre or Path(bpy.data.filepath or "/nonexistent").resolve() != Path(blend).resolve():
         bpy.ops.wm.open_mainfile(filepath=blend)
     _package()
-    modules = {"kick-frames": "kick_frames", "turntable": "turntable"}
     manifest = {"blender": bpy.app.version_string, "kinds": {}}
     for n, kind in enumerate(job["kinds"]):
         if n:
             bpy.ops.wm.open_mainfile(filepath=blend)
-        mod = importlib.import_module(f"{PACKAGE}.{modules[kind]}")
+        mod = importlib.import_module(f"{PACKAGE}.{kind.replace('-', '_')}")
 
         def progress(done, total, label, _kind=kind):
             print(f"AA-PROGRESS {_kind} {done} {total} {label}", flush=True)

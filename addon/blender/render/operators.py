@@ -1,11 +1,9 @@
 """Operators "Render Kick Frames" and "Render Turntable" (their settings are
 ``scene.average_actions_render``, declared in ``blender/properties.py``).
 
-In the UI the operators are modal: the render child runs while a timer polls its progress
-(panel bar + status bar), and Esc cancels it. In background mode (scripts, batch) they render
-synchronously. What to render comes from the average object's ``average_actions_render`` property (written
-when an average is baked: its takes and warping paths), else the active armature is the
-average and the other selected armatures are its takes, aligned by uniform retiming.
+In the UI they are modal: a timer polls the render child (panel bar + status bar), Esc cancels
+it; in background mode (scripts, batch) they render synchronously. They render the average that
+``find_average`` finds with the takes and warping paths stored on it.
 """
 from __future__ import annotations
 
@@ -17,9 +15,12 @@ from pathlib import Path
 import bpy
 
 from ...core.options import RENDER_KIND_LABELS, parse_frames
-from . import runner
 from ..reference_store import RENDER_PROP as PROP
+from . import runner
 from .runner import RenderCancelled, RenderError
+
+CONTACT_IMAGE = "Average Kick Frames"  # the image data-block of the last contact sheet
+_cancel_requested = False  # set by the Cancel button beside the render's bar
 
 
 def find_average(context):
@@ -30,31 +31,13 @@ def find_average(context):
     if aa is not None and getattr(aa, "has_result", False) and aa.last_object:
         candidates.append(bpy.data.objects.get(aa.last_object))
     candidates.append(getattr(context, "active_object", None))
-    for obj in candidates:
-        if obj is not None and obj.type == "ARMATURE" and PROP in obj:
-            return obj
-    return None
+    return next((o for o in candidates if o is not None and o.type == "ARMATURE" and PROP in o),
+                None)
 
 
 def progress_text(kind: str, percent: int) -> str:
     """The render bar's text: ``"Kick Frames: 40 %"``."""
     return f"{RENDER_KIND_LABELS.get(kind, kind)}: {int(percent)} %"
-
-
-def render_inputs(context):
-    """``(average_obj, take_objs, paths, (take_lengths, take_starts))`` for the render operators."""
-    obj = find_average(context)
-    if obj is not None:
-        data = json.loads(obj[PROP])
-        takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
-        if len(takes) != len(data["takes"]):
-            return obj, takes, None, (None, None)
-        return obj, takes, data.get("paths"), (data.get("take_lengths"), data.get("take_starts"))
-    avg = context.active_object
-    if avg is None or avg.type != "ARMATURE":
-        raise RenderError("Make the averaged armature active (or run Average Actions first)")
-    takes = [o for o in context.selected_objects if o.type == "ARMATURE" and o != avg]
-    return avg, takes, None, (None, None)
 
 
 def output_dir(settings) -> Path:
@@ -65,12 +48,18 @@ def output_dir(settings) -> Path:
 
 
 def options_for(settings, kind: str, context) -> dict:
-    avg, takes, paths, (lengths, starts) = render_inputs(context)
+    """``runner.render``'s options for ``kind`` of ``find_average``'s average; without one of
+    its takes the others are retimed uniformly."""
+    avg = find_average(context)
+    data = json.loads(avg[PROP])
+    takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
+    stored = (lambda key: data.get(key) if len(takes) == len(data["takes"]) else None)
     opts = settings.to_options()
     return dict(
         kinds=(kind,), resolution=opts.resolution, engine=opts.engine,
-        samples=opts.samples or None, layout=opts.layout,
-        average_obj=avg, take_objs=takes, paths=paths, take_lengths=lengths, take_starts=starts,
+        samples=opts.samples or None, layout=opts.layout, average_obj=avg, take_objs=takes,
+        paths=stored("paths"), take_lengths=stored("take_lengths"),
+        take_starts=stored("take_starts"),
         frames=parse_frames(settings.frames) if kind == "kick-frames" else None,
         frame_step=opts.frame_step, framing=opts.framing,
     )
@@ -110,12 +99,14 @@ class _RenderOperator:
         self.report({"ERROR"}, str(exc))
         return {"CANCELLED"}
 
-    def _show(self, settings, manifest):
-        """Remember the folder of the kind's images (``manifest[kind]``), show its sheet."""
-        m = manifest[self.kind]
+    def _done(self, settings, kinds, message):
+        """Remember the folder of the kind's images (``kinds[kind]``), show its sheet, report."""
+        m = kinds[self.kind]
         first = m.get("contact_sheet") or (m["files"][0] if m["files"] else "")
         settings.last_output = str(Path(first).parent) if first else ""
         show_contact_sheet(settings)
+        self.report({"INFO"}, message.format(n=len(m["files"]), folder=settings.last_output))
+        return {"FINISHED"}
 
     def execute(self, context):
         settings = context.scene.average_actions_render
@@ -123,10 +114,7 @@ class _RenderOperator:
             out = runner.render(output_dir(settings), **options_for(settings, self.kind, context))
         except (RenderError, ValueError) as exc:
             return self._error(exc)
-        self._show(settings, out)
-        self.report({"INFO"}, f"Rendered {len(out[self.kind]['files'])} images to "
-                              f"{settings.last_output}")
-        return {"FINISHED"}
+        return self._done(settings, out, "Rendered {n} images to {folder}")
 
     def invoke(self, context, event):
         if bpy.app.background:
@@ -192,13 +180,8 @@ class _RenderOperator:
             return {"CANCELLED"}
         except RenderError as exc:
             return self._error(exc)
-        try:
-            os.unlink(self._child.blend_path)
-        except OSError:
-            pass
-        self._show(settings, manifest["kinds"])
-        self.report({"INFO"}, f"Rendered to {settings.last_output}")
-        return {"FINISHED"}
+        self._child.blend_path.unlink(missing_ok=True)
+        return self._done(settings, manifest["kinds"], "Rendered to {folder}")
 
 
 class RENDER_OT_average_actions_kick_frames(_RenderOperator, bpy.types.Operator):
@@ -214,12 +197,6 @@ class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
     bl_idname = "render.average_actions_turntable"
     bl_label = "Render Turntable"
     kind = "turntable"
-
-
-_cancel_requested = False  # set by the Cancel button beside the render's bar
-
-
-CONTACT_IMAGE = "Average Kick Frames"  # the image data-block of the last contact sheet
 
 
 def show_contact_sheet(settings):

@@ -19,21 +19,16 @@ _SIG = b"\x89PNG\r\n\x1a\n"
 def write_png(path, pixels) -> Path:
     """Write ``(H, W, 3|4)`` uint8 pixels (top row first) as an 8-bit PNG."""
     px = np.ascontiguousarray(pixels, dtype=np.uint8)
-    if px.ndim != 3 or px.shape[2] not in (3, 4):
-        raise ValueError(f"expected (H, W, 3|4) pixels, got {px.shape}")
     h, w, c = px.shape
-    raw = np.empty((h, 1 + w * c), dtype=np.uint8)
-    raw[:, 0] = 0  # filter type None
-    raw[:, 1:] = px.reshape(h, w * c)
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), px.reshape(h, w * c)], 1)  # filter None
 
     def chunk(tag: bytes, data: bytes) -> bytes:
         return (struct.pack(">I", len(data)) + tag + data
                 + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
 
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 6 if c == 4 else 2, 0, 0, 0)
-    data = _SIG + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) \
-        + chunk(b"IEND", b"")
-    return write_bytes(path, data)
+    return write_bytes(path, _SIG + chunk(b"IHDR", ihdr)
+                       + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
 
 
 def read_png(path) -> np.ndarray:
@@ -41,41 +36,28 @@ def read_png(path) -> np.ndarray:
     data = Path(path).read_bytes()
     if data[:8] != _SIG:
         raise ValueError(f"{path}: not a PNG file")
-    pos, idat, hdr = 8, [], None
+    chunks, pos = {}, 8
     while pos < len(data):
-        (n,) = struct.unpack(">I", data[pos:pos + 4])
-        tag = data[pos + 4:pos + 8]
-        body = data[pos + 8:pos + 8 + n]
+        n, tag = struct.unpack(">I4s", data[pos:pos + 8])
+        chunks.setdefault(tag, []).append(data[pos + 8:pos + 8 + n])
         pos += 12 + n
-        if tag == b"IHDR":
-            hdr = struct.unpack(">IIBBBBB", body)
-        elif tag == b"IDAT":
-            idat.append(body)
-        elif tag == b"IEND":
-            break
-    if hdr is None:
+    if b"IHDR" not in chunks:
         raise ValueError(f"{path}: no IHDR chunk")
-    w, h, depth, ctype, _, _, interlace = hdr
+    w, h, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", chunks[b"IHDR"][0])
     bpp = {2: 3, 6: 4}.get(ctype)  # bytes per pixel: RGB, RGBA
     if bpp is None or depth != 8 or interlace:
         raise ValueError(f"{path}: unsupported PNG (colour type {ctype}, depth {depth}, "
                          f"interlace {interlace})")
-    stride = w * bpp
-    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8).reshape(h, stride + 1)
-    out = np.zeros((h, stride), dtype=np.uint8)
-    prev = np.zeros(stride, dtype=np.int32)
-    for y in range(h):
-        ftype = raw[y, 0]
-        line = raw[y, 1:].astype(np.int32)
-        if ftype == 0:
-            cur = line
-        elif ftype == 2:
-            cur = (line + prev) & 0xFF
+    raw = np.frombuffer(zlib.decompress(b"".join(chunks[b"IDAT"])), np.uint8).reshape(h, -1)
+    out = np.zeros((h + 1, w * bpp), np.int32)  # row 0: the zeros above the first row
+    for y, (ftype, line) in enumerate(zip(raw[:, 0], raw[:, 1:].astype(np.int32)), 1):
+        prev, cur = out[y - 1], out[y]
+        if ftype in (0, 2):
+            cur[:] = (line + prev * (ftype == 2)) & 0xFF
         elif ftype == 1:
-            cur = (np.cumsum(line.reshape(w, bpp), axis=0) & 0xFF).reshape(stride)
+            cur[:] = (np.cumsum(line.reshape(w, bpp), axis=0) & 0xFF).reshape(-1)
         elif ftype in (3, 4):
-            cur = np.zeros(stride, dtype=np.int32)
-            for x in range(stride):  # sequential by nature; PNGs here are small
+            for x in range(len(line)):  # sequential by nature; PNGs here are small
                 a, b, c = (cur[x - bpp], prev[x], prev[x - bpp]) if x >= bpp else (0, prev[x], 0)
                 if ftype == 3:
                     p = (a + b) >> 1
@@ -84,10 +66,8 @@ def read_png(path) -> np.ndarray:
                     p = a if (pa <= pb and pa <= pc) else (b if pb <= pc else c)
                 cur[x] = (line[x] + p) & 0xFF
         else:
-            raise ValueError(f"{path}: bad filter type {ftype} on row {y}")
-        out[y] = cur
-        prev = cur
-    return out.reshape(h, w, bpp)
+            raise ValueError(f"{path}: bad filter type {ftype} on row {y - 1}")
+    return out[1:].astype(np.uint8).reshape(h, w, bpp)
 
 
 # The 5x7 font of the contact sheet's labels: per glyph its character, then its 7 rows top

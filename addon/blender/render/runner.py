@@ -74,7 +74,7 @@ class ChildRender:
     or ``wait()``. ``progress`` is ``(kind, done, total, label)`` of the last report."""
 
     def __init__(self, blend_path, out_dir, job: dict, *, blender=None, chroot=None,
-                 timeout=None, name="render"):
+                 name="render"):
         self.blend_path = Path(blend_path).resolve()
         self.out_dir = Path(out_dir).resolve()
         self.job = dict(job, kinds=normalize_kinds(job.get("kinds") or ["kick-frames"]))
@@ -83,7 +83,6 @@ class ChildRender:
         if isinstance(self.blender, (str, Path)):
             self.blender = [str(self.blender)]
         self.chroot = Path(chroot).resolve() if chroot else None
-        self.timeout = timeout
         self.name = name
         self.work = self.out_dir / "renders" / ".work"
         self.stdout_path = self.out_dir / "renders" / "logs" / f"{name}.stdout.log"
@@ -150,7 +149,6 @@ class ChildRender:
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
             self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
                                          env=env, start_new_session=True)
-        self._t0 = time.monotonic()
         return self
 
     def fraction(self) -> float:
@@ -166,19 +164,10 @@ class ChildRender:
         last = text[text.rfind("\nAA-PROGRESS ") + 1:].split("\n")[0].split(" ", 4)
         if len(last) >= 4 and last[0] == "AA-PROGRESS":
             self.progress = (last[1], int(last[2]), int(last[3]), "".join(last[4:]))
-        if self.proc.poll() is not None:
-            return True
-        if self.timeout and time.monotonic() - self._t0 > self.timeout:
-            self._stop()
-            raise RenderError(f"{self._what()} timed out after {self.timeout:.0f} s",
-                              stderr_tail=_tail(self.stderr_path, 25))
-        return False
+        return self.proc.poll() is not None
 
     def cancel(self):
         self._cancelled = True
-        self._stop()
-
-    def _stop(self):
         if self.proc and self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGTERM)
@@ -272,7 +261,7 @@ def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engi
 
 
 def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=None,
-                 timeout=None, **options) -> ChildRender:
+                 **options) -> ChildRender:
     """Start a render child (the modal operator polls it); see ``render`` for the options.
     Without ``blend_path`` the open file is saved as a copy under ``out_dir/renders/.work``."""
     job = build_job(kinds, **options)
@@ -282,7 +271,7 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
         blend_path.parent.mkdir(parents=True, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), copy=True, check_existing=False,
                                     compress=False, relative_remap=False)
-    return ChildRender(blend_path, out_dir, job, blender=blender, chroot=chroot, timeout=timeout,
+    return ChildRender(blend_path, out_dir, job, blender=blender, chroot=chroot,
                        name="-".join(job["kinds"])).start()
 
 

@@ -65,7 +65,7 @@ def run(job: dict, progress) -> dict:
         az0 = framing.motion_azimuth(xy) if xy is not None else -90.0
     if layout == "row":  # side by side as seen from the first view
         rad = np.radians(az0)
-        actors.arrange_row(cast, (-np.sin(rad), np.cos(rad)))
+        actors.arrange_row(scene, cast, (-np.sin(rad), np.cos(rad)))
     ident, cam, lo, hi, pts = stage.set_stage(scene, cast, job, fast=True)
     aspect = job["resolution"][0] / job["resolution"][1]
     el = float(job.get("elevation", 14.0))
