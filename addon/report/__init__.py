@@ -5,6 +5,6 @@ fetched) and ``distances.csv``. ``html`` orders the sections (``sections/``, one
 the skeleton, CSS and sort script; ``compare_page`` and ``index_page`` are the other pages.
 """
 from .groups import bone_group, group_bones
-from .html import render_report, write_report
+from .html import write_report
 
-__all__ = ["write_report", "render_report", "group_bones", "bone_group"]
+__all__ = ["write_report", "group_bones", "bone_group"]

@@ -1,10 +1,6 @@
-"""Body parts of bones, for grouping the report's per-bone plots and tables.
-
-A bone's name says where a limb starts (``LeftUpLeg``, ``RightShoulder``); the hierarchy, when
-known, says the rest: every bone below a leg's or an arm's first bone belongs to that limb
-(``LeftToePinky`` under ``LeftFoot`` is in the left leg), and bones below the spine and head
-that start no limb (eyes, jaw) stay with the spine and head.
-"""
+"""Body parts of bones for the report: a bone's name says where a limb starts (``LeftUpLeg``),
+the hierarchy the rest (a bone below a limb's first bone is in that limb, ``LeftToePinky`` under
+``LeftFoot`` in the left leg; one below the spine and head that starts no limb stays there)."""
 from __future__ import annotations
 
 import re
@@ -33,8 +29,7 @@ def _side(name: str):
 
 
 def bone_group(name: str) -> str:
-    """The body part of a bone by its name alone (one of ``GROUPS``), "Other" when nothing
-    matches."""
+    """The body part of a bone by its name alone (one of ``GROUPS``)."""
     low = name.lower()
     side = _side(name)
     has = lambda words: any(w in low for w in words)  # noqa: E731
@@ -46,12 +41,8 @@ def bone_group(name: str) -> str:
 
 
 def group_bones(names, parents=None) -> list:
-    """``[(group, [bone indices])]`` in ``GROUPS`` order, empty groups left out.
-
-    ``parents`` (optional, ``(B,)``): every bone's parent index, -1 for a root. A bone below an
-    arm or a leg is in that limb; below the spine and head, a bone whose name starts no limb is
-    in the spine and head; without ``parents`` every bone goes by its name (:func:`bone_group`).
-    """
+    """``[(group, [bone indices])]`` in ``GROUPS`` order, empty groups left out; ``parents``
+    (B,) every bone's parent index (-1: a root), or None to group by the names alone."""
     names = [str(n) for n in names]
     n = len(names)
     groups: list = [None] * n

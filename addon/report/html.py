@@ -1,5 +1,4 @@
-"""``render_report`` / ``write_report``: the report page, its sections in page order, and
-``distances.csv``.
+"""``write_report``: the report page, its sections in page order, and ``distances.csv``.
 
 Every distance, cost and time shown is read from ``result.to_metrics()`` (``data``) and written by
 the rules of ``format``; every exact value is also in its element's ``data-v`` attribute. Plots
@@ -28,15 +27,10 @@ from .sections.takes import settings_list, takes_table
 from .sections.whole_body import whole_body
 
 
-def _plural(n: int, word: str) -> str:
-    return f"{n} {word}{'s' if n != 1 else ''}"
-
-
 def _page(d: ReportData, images, title, out_dir: Path) -> str:
-    title = title or "Average Actions report"
-    stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
-    sub = (f"{_plural(d.K, 'take')} \u00b7 {_plural(d.B, 'bone')} \u00b7 mode {d.mode} "
-           f"\u00b7 written {stamp}")
+    plural = lambda n, word: f"{n} {word}{'s' if n != 1 else ''}"  # noqa: E731
+    sub = (f"{plural(d.K, 'take')} \u00b7 {plural(d.B, 'bone')} \u00b7 mode {d.mode} "
+           f"\u00b7 written {_dt.datetime.now().strftime('%Y-%m-%d %H:%M')}")
     parts = [
         guarded(notices, d),
         guarded(summary, d),
@@ -55,13 +49,7 @@ def _page(d: ReportData, images, title, out_dir: Path) -> str:
         guarded(image_gallery, out_dir, images),
         guarded(euler_section, d),
     ]
-    return document(title, sub, parts)
-
-
-def render_report(result: AverageResult, images=None, title=None, out_dir=".",
-                  orders=None) -> str:
-    """The report page of ``result`` as a string (see :func:`write_report`)."""
-    return _page(ReportData.from_result(result, orders=orders), images, title, Path(out_dir))
+    return document(title or "Average Actions report", sub, parts)
 
 
 def write_report(out_dir, result: AverageResult, images=None, title=None, orders=None) -> Path:
@@ -75,13 +63,12 @@ def write_report(out_dir, result: AverageResult, images=None, title=None, orders
     result : AverageResult
         The run (docs/CONTRACTS.md).
     images : list of paths, optional
-        Renders (relative to ``out_dir`` or absolute) shown under "Key frames": embedded up to
-        ``sections.images.IMAGE_INLINE_MAX`` bytes, else linked.
+        Renders (relative to ``out_dir`` or absolute) shown under "Key frames".
     title : str, optional
         The page title (default "Average Actions report").
     orders : str, list of str or dict, optional
         The Euler order of every bone for the plots (one string, a list per bone or a dict
-        bone -> order, e.g. ``take.orders``); default ``result.settings["orders"]``, else "XYZ".
+        bone -> order); default ``result.settings["orders"]``, else "XYZ".
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

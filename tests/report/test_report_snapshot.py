@@ -28,7 +28,7 @@ import pytest
 
 from addon.core import AverageResult, average_takes
 from addon.core.rotations import euler_to_quat
-from addon.report import render_report
+from addon.report import write_report
 
 SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
 STAMP = re.compile(r"written \d{4}-\d{2}-\d{2} \d{2}:\d{2}")
@@ -116,15 +116,15 @@ def store_run(path: Path, result: AverageResult, orders) -> None:
 def normalized_page(result: AverageResult, out_dir: Path, orders=None) -> str:
     """The page with its time stamp replaced and one tag a line (for readable differences)."""
     (out_dir / "frame_01.png").write_bytes(PNG)
-    page = render_report(result, images=["frame_01.png", "missing.png"], title="Snapshot",
-                         out_dir=out_dir, orders=orders)
+    page = write_report(out_dir, result, images=["frame_01.png", "missing.png"], title="Snapshot",
+                        orders=orders).read_text(encoding="utf-8")
     page = STAMP.sub("written <stamp>", page)
     return page.replace("><", ">\n<")
 
 
 def test_stamp_is_the_only_varying_part(tmp_path):
     result, orders = snapshot_result("per-bone")
-    page = render_report(result, title="Snapshot", out_dir=tmp_path, orders=orders)
+    page = write_report(tmp_path, result, title="Snapshot", orders=orders).read_text(encoding="utf-8")
     assert len(STAMP.findall(page)) == 1
     assert normalized_page(result, tmp_path, orders) == normalized_page(result, tmp_path, orders)
 

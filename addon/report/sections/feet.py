@@ -1,6 +1,8 @@
 """Feet: a contact timeline (takes, the average, where it was locked) and the skating figures."""
 from __future__ import annotations
 
+import statistics
+
 from ..data import ReportData
 from ..format import esc
 
@@ -8,23 +10,16 @@ MAX_FEET = 6  # foot joints drawn (the first ones: ankles and toes of most skele
 ROW, LABEL, WIDTH = 9, 190, 900
 
 
-def _rows(d: ReportData, feet):
-    c = d.feet["contacts"]
-    rows = [(f"{take} · {foot}", c["takes"][take][foot], "#98a2b3") for foot in feet for take in d.takes]
-    rows += [(f"average · {foot}", c["average"][foot], "#2f6fdb") for foot in feet]
-    rows += [(f"locked · {foot}", c["locked"][foot], "#d92d20") for foot in feet if c["locked"][foot]]
-    return rows
-
-
 def feet(d: ReportData) -> str:
     """The section, empty when the run measured no feet."""
     if not d.feet:
         return ""
     names = list(d.feet["joints"])
-    shown = names[:MAX_FEET]
-    rows = _rows(d, shown)
-    spans = [e for _n, iv, _c in rows for _s, e in iv]
-    end = max(spans + [1e-9])
+    shown, c = names[:MAX_FEET], d.feet["contacts"]
+    rows = [(f"{take} · {foot}", c["takes"][take][foot], "#98a2b3") for foot in shown for take in d.takes]
+    rows += [(f"average · {foot}", c["average"][foot], "#2f6fdb") for foot in shown]
+    rows += [(f"locked · {foot}", c["locked"][foot], "#d92d20") for foot in shown if c["locked"][foot]]
+    end = max([e for _n, iv, _c in rows for _s, e in iv] + [1e-9])
     scale = (WIDTH - LABEL - 10) / end
     parts = []
     for r, (label, intervals, colour) in enumerate(rows):
@@ -38,12 +33,11 @@ def feet(d: ReportData) -> str:
                  f'<text x="{WIDTH - 10}" y="{height - 2}" class="axlabel" text-anchor="end">{end:.2f} s</text>')
     ratio = d.feet["skating_ratio"]
     slide = d.feet["slide_m_per_contact_frame"]
-    takes = sorted(ratio["takes"].values())
-    median = takes[len(takes) // 2] if len(takes) % 2 else 0.5 * (takes[len(takes) // 2 - 1] + takes[len(takes) // 2])
     more = f" (the first {MAX_FEET} of {len(names)} foot joints)" if len(names) > MAX_FEET else ""
     return (f'<section id="feet"><h2>Feet</h2><p>Skating ratio (frame pairs where a foot near its '
             f'floor moves faster than 0.5 m/s): average {ratio["average"]:.3f}, takes\' median '
-            f'{median:.3f}; slide per contact frame: average {100 * slide["average"]:.2f} cm. '
+            f'{statistics.median(ratio["takes"].values()):.3f}; slide per contact frame: average '
+            f'{100 * slide["average"]:.2f} cm. '
             f'Contacts in grey (takes), blue (the average) and red (where its feet were locked)'
             f'{esc(more)}.</p><div class="scroll"><svg viewBox="0 0 {WIDTH} {height}" width="{WIDTH}" '
             f'height="{height}" role="img" aria-label="contact timeline">{"".join(parts)}</svg></div>'

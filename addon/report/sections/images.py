@@ -7,42 +7,32 @@ from pathlib import Path
 from ..format import esc
 
 IMAGE_INLINE_MAX = 1_500_000  # bytes; larger images are linked, relative to the page
-
 MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
         ".gif": "image/gif", ".webp": "image/webp", ".svg": "image/svg+xml"}
 
 
-def image_src(out_dir: Path, p) -> tuple:
-    """``(src, name)`` of image ``p`` (relative to ``out_dir`` or absolute): a ``data:`` URI, a
-    path relative to the page (or a file URI outside its folder), or None when it is missing."""
-    path = Path(p)
-    full = path if path.is_absolute() else out_dir / path
-    if not full.is_file():
-        return None, path.name
-    mime = MIME.get(full.suffix.lower(), "application/octet-stream")
-    if full.stat().st_size <= IMAGE_INLINE_MAX:
-        data = base64.b64encode(full.read_bytes()).decode("ascii")
-        return f"data:{mime};base64,{data}", path.name
-    try:
-        rel = full.resolve().relative_to(out_dir.resolve()).as_posix()
-    except ValueError:
-        rel = full.resolve().as_uri()
-    return rel, path.name
-
-
 def images(out_dir: Path, paths) -> str:
-    """The "Key frames" gallery; empty when there are no images."""
-    if not paths:
-        return ""
+    """The "Key frames" gallery of ``paths`` (relative to ``out_dir`` or absolute): an image of
+    at most ``IMAGE_INLINE_MAX`` bytes embedded, a larger one linked; empty without images."""
     figs = []
-    for p in paths:
-        src, name = image_src(out_dir, p)
-        caption = esc(Path(name).stem.replace("_", " "))
-        if src is None:
+    for p in map(Path, paths or []):
+        full = p if p.is_absolute() else out_dir / p
+        caption = esc(Path(p.name).stem.replace("_", " "))
+        if not full.is_file():
             figs.append(f'<figure class="missing"><div class="muted">image not found: '
-                        f'{esc(name)}</div><figcaption>{caption}</figcaption></figure>')
+                        f'{esc(p.name)}</div><figcaption>{caption}</figcaption></figure>')
+            continue
+        if full.stat().st_size <= IMAGE_INLINE_MAX:
+            mime = MIME.get(full.suffix.lower(), "application/octet-stream")
+            src = f"data:{mime};base64,{base64.b64encode(full.read_bytes()).decode('ascii')}"
         else:
-            figs.append(f'<figure><img src="{esc(src)}" alt="{caption}" loading="lazy" />'
-                        f'<figcaption>{caption}</figcaption></figure>')
+            try:
+                src = full.resolve().relative_to(out_dir.resolve()).as_posix()
+            except ValueError:
+                src = full.resolve().as_uri()
+        figs.append(f'<figure><img src="{esc(src)}" alt="{caption}" loading="lazy" />'
+                    f'<figcaption>{caption}</figcaption></figure>')
+    if not figs:
+        return ""
     return ('<section id="images"><h2>Key frames</h2><p class="help">Renders of the average '
             f'(and the takes).</p><div class="gallery">{"".join(figs)}</div></section>')

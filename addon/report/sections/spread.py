@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data import ReportData
+from ..data import ReportData, deviations
 from ..format import esc, fmt_deg
 from ..svg import Frame, colour, legend_bar, nice_ticks, scale_max, svg_open
 
@@ -14,27 +14,17 @@ MIN_SPREAD_COLUMNS = 24
 
 
 def columns(n_frames: int, n_bones: int) -> int:
-    """How many columns of frames the map has: one a frame, at most ``MAX_SPREAD_COLUMNS`` and
-    ``CELL_BUDGET / n_bones`` (but at least ``MIN_SPREAD_COLUMNS``). 100 bones: 40."""
-    cap = max(MIN_SPREAD_COLUMNS, min(MAX_SPREAD_COLUMNS, CELL_BUDGET // max(n_bones, 1)))
-    return min(n_frames, cap)
+    """Columns of frames of the map: one a frame, at most ``MAX_SPREAD_COLUMNS`` and
+    ``CELL_BUDGET / n_bones`` (at least ``MIN_SPREAD_COLUMNS``)."""
+    return min(n_frames, max(MIN_SPREAD_COLUMNS, min(MAX_SPREAD_COLUMNS, CELL_BUDGET // max(n_bones, 1))))
 
 
 def column_means(sp: np.ndarray, ncol: int) -> list:
-    """``[(first frame, last frame, (B,) mean of the finite values)]`` of ``ncol`` blocks of
-    frames of ``sp`` (L, B); NaN where a block holds no finite value."""
-    L = sp.shape[0]
-    edges = np.linspace(0, L, ncol + 1).round().astype(int)
-    cols = []
-    for c in range(ncol):
-        a, b = edges[c], max(edges[c + 1], edges[c] + 1)
-        block = sp[a:b]
-        with np.errstate(all="ignore"):
-            ok = np.isfinite(block)
-            cnt = ok.sum(axis=0)
-            s = np.where(ok, block, 0.0).sum(axis=0)
-            cols.append((a, b - 1, np.where(cnt > 0, s / np.maximum(cnt, 1), np.nan)))
-    return cols
+    """``[(first frame, last frame, (B,) mean of the finite values, NaN: none)]`` of ``ncol``
+    blocks of frames of ``sp`` (L, B)."""
+    edges = np.linspace(0, sp.shape[0], ncol + 1).round().astype(int)
+    ends = np.maximum(edges[1:], edges[:-1] + 1)
+    return [(a, b - 1, deviations(sp[a:b])[0]) for a, b in zip(edges[:-1], ends)]
 
 
 def spread(d: ReportData) -> str:
@@ -73,13 +63,10 @@ def spread(d: ReportData) -> str:
                        f'y="{18 + ch * B + 15:.1f}" text-anchor="middle">{t:.0f}</text>')
     out.append(f'<text class="axlabel" x="{label_w + plot_w:.1f}" y="{height - 2}" '
                'text-anchor="end">frame of the average</text></svg>')
-    flat = np.where(np.isfinite(sp), sp, -np.inf)
-    if np.isfinite(flat).any() and flat.max() > -np.inf:
-        f_, b_ = np.unravel_index(int(np.argmax(flat)), flat.shape)
-        peak = (f'Largest spread: <strong>{esc(bones[b_])}</strong> at frame {f_} '
-                f'({fmt_deg(sp[f_, b_])}\u00b0).')
-    else:
-        peak = ""
+    peak = ""
+    if np.isfinite(sp).any():
+        f_, b_ = np.unravel_index(int(np.argmax(np.where(np.isfinite(sp), sp, -np.inf))), sp.shape)
+        peak = f'Largest spread: <strong>{esc(bones[b_])}</strong> at frame {f_} ({fmt_deg(sp[f_, b_])}\u00b0).'
     legend = legend_bar(vmax, width=300, label="degrees", fmt=lambda v: f"{v:.1f}\u00b0",
                         gid="sp-grad")
     return ('<section id="spread"><h2>Spread around the average</h2><p class="help">For every '
