@@ -50,15 +50,8 @@ def quat_multiply(a, b) -> np.ndarray:
     b = _as_quat(b)
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=-1,
-    )
+    return np.stack((aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw), axis=-1)
 
 
 def quat_conjugate(q) -> np.ndarray:
@@ -71,17 +64,10 @@ def quat_conjugate(q) -> np.ndarray:
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` of (not necessarily unit) quaternions ``(..., 4)``."""
     w, x, y, z = np.moveaxis(normalize(q), -1, 0)
-    m = np.empty(w.shape + (3, 3))
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y - z * w)
-    m[..., 0, 2] = 2 * (x * z + y * w)
-    m[..., 1, 0] = 2 * (x * y + z * w)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z - x * w)
-    m[..., 2, 0] = 2 * (x * z - y * w)
-    m[..., 2, 1] = 2 * (y * z + x * w)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return m
+    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
 def matrix_to_quat(m) -> np.ndarray:
@@ -94,17 +80,11 @@ def matrix_to_quat(m) -> np.ndarray:
     m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    k = np.empty(m.shape[:-2] + (4, 4))
-    k[..., 0, 0] = m00 + m11 + m22
-    k[..., 0, 1] = k[..., 1, 0] = m21 - m12
-    k[..., 0, 2] = k[..., 2, 0] = m02 - m20
-    k[..., 0, 3] = k[..., 3, 0] = m10 - m01
-    k[..., 1, 1] = m00 - m11 - m22
-    k[..., 1, 2] = k[..., 2, 1] = m01 + m10
-    k[..., 1, 3] = k[..., 3, 1] = m02 + m20
-    k[..., 2, 2] = m11 - m00 - m22
-    k[..., 2, 3] = k[..., 3, 2] = m12 + m21
-    k[..., 3, 3] = m22 - m00 - m11
+    rows = [[m00 + m11 + m22, m21 - m12, m02 - m20, m10 - m01],
+            [m21 - m12, m00 - m11 - m22, m01 + m10, m02 + m20],
+            [m02 - m20, m01 + m10, m11 - m00 - m22, m12 + m21],
+            [m10 - m01, m02 + m20, m12 + m21, m22 - m00 - m11]]
+    k = np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
     _, vecs = np.linalg.eigh(k / 3.0)
     return canonical_sign(vecs[..., :, -1])
 
@@ -154,9 +134,7 @@ def _euler_from_matrix(m: np.ndarray, o: str) -> np.ndarray:
         a = np.where(lock, np.arctan2(-s * m[..., j, k], m[..., j, j]), a)
         c = np.where(lock, 0.0, c)
     out = np.empty(m.shape[:-2] + (3,))
-    out[..., i] = a
-    out[..., j] = b
-    out[..., k] = c
+    out[..., i], out[..., j], out[..., k] = a, b, c
     return out
 
 
@@ -196,21 +174,14 @@ def euler_alternative(e, order: str) -> np.ndarray:
 
 
 def axis_angle_to_quat(aa) -> np.ndarray:
-    """Unit quaternions of Blender axis-angle values ``(..., 4)`` = (angle, x, y, z).
-
-    A zero axis gives the identity rotation (as Blender does).
-    """
+    """Unit quaternions of Blender axis-angle values ``(..., 4)`` = (angle, x, y, z); a zero
+    axis gives the identity rotation (as Blender does)."""
     aa = np.asarray(aa, dtype=np.float64)
     if aa.shape[-1:] != (4,):
         raise ValueError(f"axis-angle values must be (angle, x, y, z), got shape {aa.shape}")
-    angle = aa[..., 0]
-    axis = aa[..., 1:]
-    n = np.linalg.norm(axis, axis=-1)
-    safe = np.where(n > 1e-12, n, 1.0)
-    unit = axis / safe[..., None]
-    q = np.empty(aa.shape)
-    q[..., 0] = np.cos(angle / 2)
-    q[..., 1:] = unit * np.sin(angle / 2)[..., None]
+    n = np.linalg.norm(aa[..., 1:], axis=-1)
+    half = aa[..., :1] / 2
+    q = np.concatenate([np.cos(half), aa[..., 1:] / np.where(n > 1e-12, n, 1.0)[..., None] * np.sin(half)], axis=-1)
     q[n <= 1e-12] = (1.0, 0.0, 0.0, 0.0)
     return q
 
@@ -218,15 +189,11 @@ def axis_angle_to_quat(aa) -> np.ndarray:
 def quat_to_axis_angle(q) -> np.ndarray:
     """Blender axis-angle values ``(..., 4)`` = (angle, x, y, z) of quaternions, angle in [0, pi]."""
     q = canonical_sign(normalize(q))
-    w = np.clip(q[..., 0], -1.0, 1.0)
     s = np.linalg.norm(q[..., 1:], axis=-1)
-    angle = 2.0 * np.arctan2(s, w)
     axis = np.where((s > 1e-12)[..., None], q[..., 1:] / np.where(s > 1e-12, s, 1.0)[..., None], 0.0)
     axis[s <= 1e-12] = (0.0, 1.0, 0.0)  # Blender's default axis for a zero rotation
-    out = np.empty(q.shape)
-    out[..., 0] = angle
-    out[..., 1:] = axis
-    return out
+    angle = 2.0 * np.arctan2(s, np.clip(q[..., 0], -1.0, 1.0))
+    return np.concatenate([angle[..., None], axis], axis=-1)
 
 
 def make_continuous(q, axis: int = 0) -> np.ndarray:
