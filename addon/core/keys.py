@@ -1,22 +1,15 @@
 """Few keys within a stated error: per bone the frames to key and the Bezier handles.
 
-The average is keyed per bone on a subset of its frames: every channel of one bone (rotation
-and location) on the same frames, first and last frame and the given fixed frames (the starts
-and ends of the feet's contacts) always among them; a channel that never changes gets one key.
-Every segment between two keys is a cubic Bezier with its handles a third of the way to the
-other key in time (so ``x(t)`` is linear and a frame's parameter is exact), the handles' values
-fitted by least squares to the frames between (held lightly towards the data's own slope,
-:func:`numpy.gradient`); the handles are ``FREE`` (the two sides of a key fit their own
-segments).
-
-Frames are chosen greedily (from a key, the farthest next key whose segment stays within the
-bounds). The bounds are checked on every original frame with Blender's own evaluation of a
-Bezier F-curve (:func:`evaluate`: the values rounded to float32 as Blender stores them, ``x(t) =
-frame`` solved on the cubic as Blender's ``findzero`` does, then ``y(t)``); a segment that fails
-is split at its worst frame until none fails.
-
-Errors: rotation, the angle between the evaluated (then normalized) rotation and the original;
-location, the distance between the evaluated and the original location, in the channel's units.
+Every channel of one bone (rotation and location) is keyed on the same frames: the first, the
+last, the fixed ones (the feet's contacts' starts and ends) and those chosen greedily (from a
+key, the farthest next key whose segment stays within the bounds); a channel that never changes
+gets one key. Every segment is a cubic Bezier with its handles a third of the way to the other
+key in time (so ``x(t)`` is linear), their values fitted by least squares to the frames between
+(held lightly towards the data's slope); the handles are ``FREE``. The bounds are checked on
+every frame with Blender's own evaluation (:func:`evaluate`, in float32, ``x(t) = frame``
+solved as Blender's ``findzero`` does); a failing segment is split at its worst frame.
+Errors: rotation, the angle between the evaluated (normalized) and the original rotation;
+location, the distance, in the channel's units.
 """
 
 from __future__ import annotations
@@ -25,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kinematics import rest_positions
 from .rotations import axis_angle_to_quat, euler_to_quat, normalize
 
 _SMALL = -1.0e-10  # Blender's SMALL: the tolerance of a root of t in [0, 1]
@@ -44,18 +38,6 @@ class BoneKeys:
     left: np.ndarray
     right: np.ndarray
     constant: np.ndarray | None = None  # (C,) bool: channels with one value on every frame
-
-    def handles(self, x):
-        """``(left, right)``: the ``(n, C, 2)`` (frame, value) handle positions of the keys at
-        original frames ``x (L,)`` (the first key's left and the last key's right handle
-        mirror their other one)."""
-        kx = np.asarray(x, dtype=np.float64)[self.index]
-        gap = np.diff(kx) / 3.0
-        before = np.r_[gap[:1], gap] if len(gap) else np.ones(1)
-        after = np.r_[gap, gap[-1:]] if len(gap) else np.ones(1)
-        shape = self.values.shape
-        return (np.stack([np.broadcast_to((kx - before)[:, None], shape), self.left], axis=-1),
-                np.stack([np.broadcast_to((kx + after)[:, None], shape), self.right], axis=-1))
 
 
 def rotation_quats(values, mode) -> np.ndarray:
@@ -239,11 +221,17 @@ def evaluate(co, left, right, x) -> np.ndarray:
 
 
 def curves(keys: BoneKeys, x):
-    """``(co, left, right)``: ``(n, C, 2)`` keys and handles of ``keys`` at frames ``x (L,)``."""
+    """``(co, left, right)``: ``(n, C, 2)`` (frame, value) keys and handles of ``keys`` at
+    original frames ``x (L,)`` (the first key's left and the last key's right handle mirror
+    their other one)."""
     kx = np.asarray(x, dtype=np.float64)[keys.index]
-    co = np.stack([np.broadcast_to(kx[:, None], keys.values.shape), keys.values], axis=-1)
-    left, right = keys.handles(x)
-    return co, left, right
+    gap = np.diff(kx) / 3.0
+    before = np.r_[gap[:1], gap] if len(gap) else np.ones(1)
+    after = np.r_[gap, gap[-1:]] if len(gap) else np.ones(1)
+    shape = keys.values.shape
+    return (np.stack([np.broadcast_to(kx[:, None], shape), keys.values], axis=-1),
+            np.stack([np.broadcast_to((kx - before)[:, None], shape), keys.left], axis=-1),
+            np.stack([np.broadcast_to((kx + after)[:, None], shape), keys.right], axis=-1))
 
 
 def channel_curves(keys: BoneKeys, x) -> list:
@@ -314,10 +302,9 @@ def centimetres(take) -> bool:
     """Whether ``take`` (a :class:`takes.Take`) is a centimetre skeleton (Import Takes' rule):
     in the rest pose its feet (else its farthest joint) are more than 10 units from its hips,
     measured along no axis, since a file's rest pose need not stand on its motion's up axis."""
-    from . import heading
     from .feet import foot_joints
 
-    rest = heading.rest_positions(take.parents, take.offsets)
+    rest = rest_positions(take.parents, take.offsets)
     hips = next((j for j, n in enumerate(take.bones) if n.lower() in ("hips", "pelvis")), 0)
     feet = foot_joints(take.bones) or list(range(len(take.bones)))
     return bool(np.linalg.norm(rest[feet] - rest[hips], axis=-1).max() > 10.0)

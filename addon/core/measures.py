@@ -28,12 +28,11 @@ class Measures:
     spread_deg: np.ndarray  # (L, B) mean angle between the average and the frames aligned to it
 
 
-def bone_statistics(distances):
-    """Mean and sample standard deviation over takes (0 with a single take)."""
-    d = np.asarray(distances, dtype=np.float64)
+def bone_statistics(values):
+    """Mean and sample standard deviation over axis 0, the takes (0 with a single take)."""
+    d = np.asarray(values, dtype=np.float64)
     mean = d.mean(axis=0)
-    std = d.std(axis=0, ddof=1) if d.shape[0] > 1 else np.zeros(d.shape[1])
-    return mean, std
+    return mean, (d.std(axis=0, ddof=1) if d.shape[0] > 1 else np.zeros_like(mean))
 
 
 def bone_distances(average, takes, *, cost="abs", band=None, engine: Engine | None = None, paths=False):

@@ -19,6 +19,7 @@ import numpy as np
 from . import kinematics
 from .atomic import replacing
 from .dba import align
+from .measures import bone_statistics
 from .resample import nearest_indices
 from .rotations import EULER_ORDERS, euler_alternative, make_continuous, quat_angle, quat_to_euler
 
@@ -188,13 +189,6 @@ def _path_statistics(average, takes, al, n_k, n_l, n_b):
     return np.degrees(sums / np.maximum(counts, 1)).reshape(n_k, n_l, n_b)
 
 
-def _mean_std(values):
-    """Mean and standard deviation (ddof=1; 0 for a single take) over axis 0."""
-    mean = values.mean(axis=0)
-    std = values.std(axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
-    return mean, std
-
-
 def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
                     per_bone: bool = False) -> Reference:
     """The reference of an averaging run: the average and the spread of its takes around it.
@@ -233,11 +227,11 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
 
     whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
     per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
-    mean, std = _mean_std(per_take)
+    mean, std = bone_statistics(per_take)
     mean_b = std_b = None
     if per_bone:
         al = align(avg, takes, mode="per-bone", cost=cost, band=band)
-        mean_b, std_b = _mean_std(_path_statistics(avg, takes, al, n_k, n_l, n_b))
+        mean_b, std_b = bone_statistics(_path_statistics(avg, takes, al, n_k, n_l, n_b))
 
     # every reference take's own clock at every average frame (mean of its aligned frames)
     take_time = np.empty((n_k, n_l))
@@ -258,7 +252,7 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
         ref = np.broadcast_to(e_avg[:, None, idx], (n_l, n_k, len(idx), 3)).reshape(n_l, -1, 3)
         e = euler_near(q, ref, order).reshape(n_l, n_k, len(idx), 3)
         e_takes[:, :, idx] = np.moveaxis(e, 1, 0)
-    e_mean, e_std = _mean_std(np.degrees(e_takes))
+    e_mean, e_std = bone_statistics(np.degrees(e_takes))
 
     settings["per_bone"] = bool(per_bone)
     return Reference(

@@ -129,7 +129,7 @@ def test_a_still_bone_needs_two_keys_and_handles_follow_the_slope():
     assert [len(c[0]) for c in keys.channel_curves(still, x)] == [1, 1, 1, 1]  # held by Blender
     line = np.stack([x * 0.01, np.zeros(50), np.zeros(50)], -1)
     fit = keys.fit_bone(x, np.tile([1.0, 0, 0, 0], (50, 1)), location=line, error_len=1e-4)
-    left, right = fit.handles(x)
+    _, left, right = keys.curves(fit, x)
     assert fit.index.tolist() == [0, 49]
     assert [len(c[0]) for c in keys.channel_curves(fit, x)] == [1, 1, 1, 1, 2, 1, 1]
     assert right[0, 4] == pytest.approx([49 / 3, 0.49 / 3])  # a third of the way, along the slope
