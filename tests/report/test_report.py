@@ -457,8 +457,8 @@ def test_euler_wrap_draws_no_jump_and_takes_stay_by_the_average(tmp_path):
 
 
 def test_alternative_euler_solution_is_the_same_rotation():
+    from addon.core.rotations import EULER_ORDERS as ORDERS, euler_alternative as _alternative
     from addon.core.rotations import euler_to_quat, quat_angle
-    from addon.report.euler import ORDERS, _alternative
     rng = np.random.default_rng(3)
     e = rng.uniform(-3, 3, (50, 3))
     for order in ORDERS:
@@ -468,8 +468,8 @@ def test_alternative_euler_solution_is_the_same_rotation():
 
 
 def test_take_on_the_other_euler_solution_is_drawn_with_the_others(tmp_path):
-    from addon.core.rotations import euler_to_quat
-    from addon.report.euler import _alternative, curves as euler_curves
+    from addon.core.rotations import euler_alternative as _alternative, euler_to_quat
+    from addon.report.euler import curves as euler_curves
     r = make_result(K=3, B=1, L=50, bones=["Hips"])
     e = np.stack([np.linspace(-0.5, 0.5, 50), np.full(50, 1.2), np.linspace(0, 1, 50)], -1)
     alt = _alternative(e, "XYZ")  # same rotations, angles ~180 degrees away

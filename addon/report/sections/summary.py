@@ -11,31 +11,25 @@ MODE_TEXT = {"per-bone": "per-bone: every bone aligned in time on its own",
 
 
 def notices(d: ReportData) -> str:
-    out = []
-    if not d.converged:
-        out.append(
-            '<div class="notice bad" id="not-converged"><strong>DBA did not converge.</strong> '
-            f'It stopped after {esc(d.iterations)} iteration{"s" if d.iterations != 1 else ""} '
-            'while the DTW cost was still '
-            'falling by more than the tolerance. The average is usable, but may still change: '
-            'run again with more iterations (or a larger tolerance) to be sure.</div>')
-    if d.K == 1:
-        out.append('<div class="notice warn" id="one-take"><strong>Only one take.</strong> '
-                   'The average is that take (smoothed); distances only show the smoothing. '
-                   'Record more takes to see how consistent the performer is.</div>')
-    if d.B == 1:
-        out.append('<div class="notice warn" id="one-bone"><strong>Only one bone</strong> '
-                   'was averaged.</div>')
-    if d.outliers:
-        names = ", ".join(esc(d.takes[k]) for k in d.outliers)
-        out.append('<div class="notice warn" id="outliers"><strong>Far from the others:</strong> '
-                   f'{names} (more than twice the median take\'s distance; a dark row in Fig. 9). '
-                   'Leave a failed take out with <code>--exclude</code>.</div>')
-    if d.warnings:
-        items = "".join(f"<li>{esc(w)}</li>" for w in d.warnings)
-        out.append(f'<div class="notice warn" id="run-warnings"><strong>Notes on the takes</strong>'
-                   f'<ul>{items}</ul></div>')
-    return "".join(out)
+    plural = "s" if d.iterations != 1 else ""
+    outliers = ", ".join(esc(d.takes[k]) for k in d.outliers)
+    shown = [
+        (not d.converged, "bad", "not-converged", '<strong>DBA did not converge.</strong> It stopped '
+         f'after {esc(d.iterations)} iteration{plural} while the DTW cost was still falling by more '
+         'than the tolerance. The average is usable, but may still change: run again with more '
+         'iterations (or a larger tolerance) to be sure.'),
+        (d.K == 1, "warn", "one-take", '<strong>Only one take.</strong> The average is that take '
+         '(smoothed); distances only show the smoothing. Record more takes to see how consistent '
+         'the performer is.'),
+        (d.B == 1, "warn", "one-bone", '<strong>Only one bone</strong> was averaged.'),
+        (d.outliers, "warn", "outliers", f'<strong>Far from the others:</strong> {outliers} (more '
+         'than twice the median take\'s distance; a dark row in Fig. 9). Leave a failed take out '
+         'with <code>--exclude</code>.'),
+        (d.warnings, "warn", "run-warnings", '<strong>Notes on the takes</strong><ul>'
+         + "".join(f"<li>{esc(w)}</li>" for w in d.warnings) + '</ul>'),
+    ]
+    return "".join(f'<div class="notice {cls}" id="{ident}">{text}</div>'
+                   for on, cls, ident, text in shown if on)
 
 
 def _degrees(ident: str, v) -> str:
