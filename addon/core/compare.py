@@ -257,44 +257,28 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
                  threshold_deg: float = 10.0, min_seconds: float = 0.05,
                  spread_floor_deg: float = 2.0, cost: str = "abs", band=None,
                  bone_names=None, new_take_factor: bool = True) -> Comparison:
-    """Compare one take against a reference (see the module docstring for the method).
+    """Compare one take against a reference (the method: the module docstring).
 
     Parameters
     ----------
     reference : Reference
     take_quats : (T, B, 4)
-        The take's rotations (w, x, y, z), bones in the reference's order (or name them with
-        ``bone_names``: then they are picked by name, extra bones ignored).
-    take_name : str
-        The take's name, for the result and for error messages.
-    fps : float
-        The take's frame rate. A take at another rate than the reference is resampled to the
-        reference's rate first (spherical interpolation); all times stay in seconds.
-    mode : "whole-body" (one warp for all bones, default) or "per-bone" (needs a reference
-        built with ``per_bone=True``).
-    threshold_spreads, threshold_deg : a bone is beyond the normal range at a frame when it is
-        at least ``threshold_spreads`` spreads out AND more than ``threshold_deg`` degrees from
-        the average.
-    min_seconds : a bone is flagged where it stays beyond for at least this long (take time).
-    spread_floor_deg : the smallest spread used (degrees).
-    cost : the DTW cost ("abs" or "dot").
-    band : Sakoe-Chiba band (fraction of the length) for the alignment, or None.
-    new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))`` (see step 4).
-
-    Returns
-    -------
-    Comparison
+        The take's rotations (w, x, y, z), bones in the reference's order, or named by
+        ``bone_names`` (then picked by name, extra bones ignored).
+    take_name : str, for the result and for error messages.
+    fps : float, the take's frame rate; another rate than the reference's is resampled to it
+        first (spherical interpolation); all times stay in seconds.
+    mode : "whole-body" (one warp for all bones) or "per-bone" (needs a reference built with
+        ``per_bone=True``).
+    threshold_spreads, threshold_deg, min_seconds, spread_floor_deg : the settings of
+        :class:`options.CompareOptions` (checked there); a bone is beyond the normal range at
+        least ``threshold_spreads`` spreads out and more than ``threshold_deg`` degrees from the
+        average, flagged where it stays beyond ``min_seconds``; the smallest spread used.
+    cost, band : the DTW cost and Sakoe-Chiba band of the alignment.
+    new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))``.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if cost not in _dtw.COSTS:
-        raise ValueError(f"unknown DTW cost {cost!r}; expected one of {', '.join(_dtw.COSTS)}")
-    for label, v in (("threshold_spreads", threshold_spreads), ("threshold_deg", threshold_deg),
-                     ("min_seconds", min_seconds), ("spread_floor_deg", spread_floor_deg)):
-        if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))):
-            raise ValueError(f"{label} must be a finite number, got {v!r}")
-        if float(v) < 0:
-            raise ValueError(f"{label} must be >= 0.0, got {v}")
     if float(spread_floor_deg) <= 0:
         raise ValueError(f"spread_floor_deg must be > 0, got {spread_floor_deg}")
     fps = float(fps)

@@ -391,8 +391,6 @@ def test_bad_input_names_the_take(sample):
         compare_take(ref, q, take_name="kick.bvh", fps=100, mode="per-joint")
     with pytest.raises(ValueError, match="spread_floor_deg must be > 0"):
         compare_take(ref, q, take_name="kick.bvh", fps=100, spread_floor_deg=0)
-    with pytest.raises(ValueError, match="threshold_deg must be a finite number"):
-        compare_take(ref, q, take_name="kick.bvh", fps=100, threshold_deg=float("nan"))
     with pytest.raises(ValueError, match="kick.bvh: needs at least 2 frames"):
         compare_take(ref, q[:1], take_name="kick.bvh", fps=100)
 
