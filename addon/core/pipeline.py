@@ -210,36 +210,24 @@ def average_takes(
     Parameters
     ----------
     takes : list of arrays ``(T_k, B, 4)``
-        Every take's rotations as unit quaternions (w, x, y, z), one per frame and bone; the
-        bones in the same order in every take. Lengths may differ; all at one frame rate.
+        Every take's rotations (w, x, y, z), bones in one order; lengths may differ, one rate.
     options : AverageOptions, optional
-        The settings (the paper's method by default); see :class:`options.AverageOptions` for
-        each one, its default and range. Keyword arguments named like its fields (``mode=``,
-        ``window=``, ...) override it, so ``average_takes(takes, mode="whole-body")`` works.
+        The settings (the paper's method by default); keyword arguments named like its fields
+        override it (``average_takes(takes, mode="whole-body")``).
     positions : list of arrays ``(T_k, P, 3)``, optional
-        Translations of ``P`` joints (their bone indices in ``position_joints``) per frame,
-        averaged along each joint's bone paths (per-bone) or the shared paths (whole-body).
+        Translations of the joints ``position_joints`` (P bone indices), averaged along each
+        joint's bone paths (per-bone) or the shared paths (whole-body).
     root_positions : list of arrays ``(T_k, 3)``, optional
-        The root bone's position per frame (the same as ``positions`` with ``position_joints``
-        ``[root_index]``). Both are ignored when ``options.root_translation`` is False.
-    fps : float, optional
-        The takes' frame rate, to turn ``options.window_seconds`` into frames (default 100).
+        The same for the root bone alone (``position_joints=[root_index]``). Both are ignored
+        when ``options.root_translation`` is False.
+    fps : float, optional, the takes' rate (for the settings in seconds; default 100).
     bone_names, take_names : labels for the result and for error messages.
-    root_index : index of the root bone.
-    parents, offsets : the skeleton, ``(B,)`` parent indices and ``(B, 3)`` rest offsets, optional:
-        with them the feet's contacts and skating are measured (``result.feet``) and, with
-        ``options.feet="lock"``, the average's feet planted (:mod:`feet`).
-    progress : callable, optional
-        Receives :class:`progress.ProgressEvent` objects (stages ``start``, ``average``,
-        ``measure``).
-    should_stop : callable, optional
-        Returns True to cancel; the run then raises :class:`Cancelled`.
-    chunk_bytes : int
-        Working memory of one chunk of alignment problems (see :func:`dtw.dtw`).
-
-    Returns
-    -------
-    AverageResult
+    parents, offsets : ``(B,)`` parent indices and ``(B, 3)`` rest offsets, optional: the feet's
+        contacts and skating are then measured (``result.feet``) and with ``feet="lock"`` the
+        average's feet planted (:mod:`feet`).
+    progress : callable receiving :class:`progress.ProgressEvent` objects, optional.
+    should_stop : callable, optional; True cancels the run (it raises :class:`Cancelled`).
+    chunk_bytes : working memory of one chunk of alignment problems (:func:`dtw.dtw`).
 
     Raises
     ------
