@@ -1,19 +1,13 @@
-"""One progress event that every stage emits and every front end shows.
-
-A stage of a run (reading the takes, choosing the start, each averaging round, measuring,
-importing, baking, writing the report, rendering) reports :class:`ProgressEvent` objects to one
-callback. The command line prints them (a bar on a terminal, plain lines otherwise), the panel
-and the status bar draw them. :class:`Tracker` turns the events into an overall fraction and an
-estimate of the time left.
-"""
+"""One progress event that every stage emits and every front end shows (the command line as a
+bar or plain lines, the panel and the status bar); :class:`Tracker` turns the events into an
+overall fraction and an estimate of the time left."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 
-# Stage names and how people read them; the weights share the overall bar among the stages of a
-# typical run (they only shape the bar; every stage still reaches its own 100 %).
+# stage -> (label, weight): the weights share the overall bar among a typical run's stages
 STAGES = {
     "read": ("Reading takes", 0.05),
     "compile": ("Compiling the alignment kernel (once)", 0.05),
@@ -57,12 +51,8 @@ def emit(callback, stage: str, fraction: float, message: str = "", step=None, st
 
 
 class Tracker:
-    """Overall fraction and time left of a run from its events.
-
-    ``stages``: the stages this run goes through, in order (their weights come from
-    :data:`STAGES`). Time left is estimated from the elapsed time of the current stage and its
-    fraction (no estimate before 2 % of a stage or half a second).
-    """
+    """Overall fraction and time left of a run through ``stages`` (in order, weighted by
+    :data:`STAGES`) from its events."""
 
     def __init__(self, stages=("read", "start", "average", "measure", "write"), clock=time.monotonic):
         weights = [max(STAGES.get(s, ("", 0.05))[1], 0.01) for s in stages]
@@ -94,7 +84,8 @@ class Tracker:
         return min(1.0, before + self._weight[st] * self.last.fraction)
 
     def seconds_left(self) -> float | None:
-        """Estimated seconds left in the current stage, or None when too early to tell."""
+        """Seconds left in the current stage from its elapsed time and fraction; None before
+        2 % of it or half a second."""
         if self.last is None:
             return None
         f = self.last.fraction

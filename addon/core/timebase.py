@@ -49,22 +49,9 @@ def same_rate(a, b, tolerance: float = RATE_TOLERANCE) -> bool:
 
 
 def common_rate(rates, resample_fps=None) -> float:
-    """The rate every take is brought to before averaging.
-
-    Parameters
-    ----------
-    rates : sequence of float
-        Every take's frames per second (at least one).
-    resample_fps : float, optional
-        The rate asked for (the "resample fps" setting); returned as given.
-
-    Returns
-    -------
-    float
-        ``resample_fps`` when given, else the highest of ``rates`` (as :func:`nominal_rate`, so
-        30.00003 fps from a rounded frame time becomes 30.0). Resampling up to the highest rate
-        keeps every take's detail.
-    """
+    """The rate every take of ``rates`` (frames per second, at least one) is brought to before
+    averaging: ``resample_fps`` (the setting) when given, else the highest rate as
+    :func:`nominal_rate` (resampling up keeps every take's detail)."""
     values = [frame_rate(r, f"the frame rate of take {k}") for k, r in enumerate(list(rates))]
     if resample_fps is not None:
         return frame_rate(resample_fps, "resample fps")
@@ -82,19 +69,9 @@ def resampled_length(n_frames: int, fps_in, fps_out) -> int:
 
 
 def slerp(q0, q1, u) -> np.ndarray:
-    """Spherical linear interpolation of unit quaternions, elementwise.
-
-    Parameters
-    ----------
-    q0, q1 : arrays ``(..., 4)`` (w, x, y, z), broadcastable
-    u : array ``(...)`` in [0, 1], broadcastable against the leading axes
-
-    Returns
-    -------
-    ndarray ``(..., 4)``
-        Unit quaternions on the shorter arc (``q1`` is sign-flipped where ``q0 . q1 < 0``), so
-        the result is sign-continuous with ``q0``.
-    """
+    """Spherical linear interpolation ``(..., 4)`` of unit quaternions ``q0, q1 (..., 4)`` at
+    ``u (...)`` in [0, 1], elementwise (broadcast), on the shorter arc (``q1`` sign-flipped
+    where ``q0 . q1 < 0``), so sign-continuous with ``q0``."""
     q0 = np.asarray(q0, dtype=np.float64)
     q1 = np.asarray(q1, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)[..., None]
@@ -112,29 +89,11 @@ def slerp(q0, q1, u) -> np.ndarray:
 
 
 def resample_to_rate(quats, positions, fps_in, fps_out):
-    """A take recorded at ``fps_in`` brought to ``fps_out`` (same duration).
-
-    Parameters
-    ----------
-    quats : array ``(T, B, 4)``
-        Unit quaternions (w, x, y, z) per frame and bone.
-    positions : array ``(T, J, 3)`` or None
-        Joint positions per frame (any trailing shape after the time axis is accepted).
-    fps_in, fps_out : float
-        Frames per second of the take and of the result.
-
-    Returns
-    -------
-    quats : ndarray ``(N, B, 4)``
-        SLERP between the two nearest source frames, sign-continuous in time.
-    positions : ndarray ``(N, J, 3)`` or None
-        Linear interpolation.
-
-    Notes
-    -----
-    ``N`` is :func:`resampled_length`; output frame ``i`` is source frame ``i * fps_in / fps_out``
-    (clamped to the last one: no extrapolation). Equal rates return copies of the inputs.
-    """
+    """A take at ``fps_in`` brought to ``fps_out`` (same duration): ``quats (T, B, 4)`` by SLERP
+    between the two nearest source frames, sign-continuous in time, and ``positions (T, ...)``
+    or None linearly, to ``N`` frames (:func:`resampled_length`). Output frame ``i`` is source
+    frame ``i * fps_in / fps_out`` (clamped to the last: no extrapolation); equal rates return
+    copies of the inputs."""
     q = np.asarray(quats, dtype=np.float64)
     p = None if positions is None else np.asarray(positions, dtype=np.float64)
     n = q.shape[0]
