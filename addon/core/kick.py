@@ -19,12 +19,10 @@ def kick_indices(traj, height):
 
     Returns
     -------
-    e : int, the effector with the highest frame-to-frame speed (after a moving average of
-        ``L // 40`` frames, so one noisy frame cannot win).
-    frames : dict ``{"rise", "top speed", "highest point", "return": index}``: top speed its
-        fastest frame, highest point its highest, rise the first frame up to then at least half
-        way up from its start height, return the first frame after the highest point below
-        half way down to its end height.
+    e : int, the effector with the highest speed (moving average of ``L // 40`` frames).
+    frames : dict ``{"rise", "top speed", "highest point", "return": index}``: its fastest and
+        highest frames, the first frame up to then half way up from its start height, and the
+        first frame after the highest below half way down to its end height.
     """
     traj = np.asarray(traj, dtype=np.float64)
     n_l = traj.shape[0]

@@ -1,12 +1,8 @@
 """Markley's weighted quaternion average, batched.
 
 The average of unit quaternions ``q_i`` with weights ``w_i`` is the eigenvector of the largest
-eigenvalue of ``M = sum_i w_i q_i q_i^T`` (Markley, Cheng, Crassidis and Oshman, 2007). It is
-the rotation that minimises the weighted sum of squared chordal distances, and it does not
-depend on the signs of the inputs (``q`` and ``-q`` give the same ``q q^T``).
-
-Everything here is one ``numpy.linalg.eigh`` over a stack of 4x4 matrices: no Python loop over
-frames or bones.
+eigenvalue of ``M = sum_i w_i q_i q_i^T`` (Markley, Cheng, Crassidis and Oshman, 2007): the
+rotation minimising the weighted squared chordal distances, whatever the inputs' signs.
 """
 
 from __future__ import annotations
@@ -53,12 +49,8 @@ def markley_mean(q, weights=None, axis: int = -2, reference=None) -> np.ndarray:
 
     Returns
     -------
-    array ``q.shape`` without ``axis``: the unit average quaternions.
-
-    Raises
-    ------
-    ValueError
-        If the weights are negative or sum to zero for any average.
+    array ``q.shape`` without ``axis``: the unit average quaternions (ValueError for negative
+    weights or weights summing to zero).
     """
     q = np.asarray(q, dtype=np.float64)
     if q.shape[-1:] != (4,):

@@ -1,12 +1,9 @@
 """Retiming the average to the takes' mean duration (``tempo="mean"``).
 
-DBA keeps the length of the longest take (the paper resamples every take to it), so the
-average moves at the slowest take's pace. :func:`retime_to_mean` plays the average at the mean
-tempo of the takes instead: every average frame ``i`` is reached, in each take's own clock, at
-the mean of the take frames aligned to it (along the whole-body warping paths); the mean of
-those times over the takes is the average's time of frame ``i``, and the average is resampled
-(SLERP for rotations, linear for positions) at whole frames of that clock. The result lasts as
-long as the takes do on average. The measures stay those of the DBA average.
+DBA keeps the longest take's length, so the average moves at the slowest take's pace.
+:func:`retime_to_mean` plays it at the takes' mean tempo: average frame ``i`` is at the mean
+over the takes of the take time aligned to it (whole-body paths), and the average is resampled
+(SLERP, positions linearly) at whole frames of that clock. The measures stay the DBA average's.
 """
 
 from __future__ import annotations
