@@ -1,12 +1,9 @@
 """Takes as arrays: BVH motion <-> quaternions per frame and bone, and every joint's position.
 
-A :class:`Take` is what the pipeline consumes: one unit quaternion per frame and bone (in the
-bone's parent space, as BVH and Blender store them) and every joint's translation per frame
-(its position channels where the file has them, its OFFSET otherwise).
-
-Conventions: quaternions ``(w, x, y, z)``; positions in file units, in the parent joint's frame
-(for a root joint, the world); Euler orders are Blender's ``rotation_mode`` strings (BVH channels
-``Zrotation Yrotation Xrotation`` are order ``"XYZ"``).
+Conventions: quaternions ``(w, x, y, z)``, each bone's rotation in its parent's space (as BVH
+and Blender store them); positions in file units, in the parent joint's frame (a root's: the
+world); Euler orders are Blender's ``rotation_mode`` strings (BVH channels ``Zrotation
+Yrotation Xrotation`` are order ``"XYZ"``).
 """
 
 from __future__ import annotations
@@ -19,33 +16,26 @@ from .bvh import BvhData
 from .rotations import bvh_channels_to_order, euler_to_quat, make_continuous, quat_to_euler
 from .timebase import frame_rate
 
+
 @dataclass
 class Take:
     """One recording. Shapes: T frames, B bones (= J joints of the BVH file).
 
     Attributes
     ----------
-    name : str
-    bones : list of str, ``(B,)`` joint names.
-    parents : list of int, ``(B,)`` parent indices (-1 for a root).
+    name : str; bones : ``(B,)`` joint names; parents : ``(B,)`` parent indices (-1: a root).
     quats : ndarray ``(T, B, 4)``
         Unit quaternions (w, x, y, z), each joint's rotation in its parent's frame, continuous
         in time (neighbouring frames have a non-negative dot product).
     root_positions : ndarray ``(T, 3)`` or None
-        Joint 0's positions (``positions[:, 0]``) when joint 0 has position channels, else None.
-        Kept for the callers that average the root path only.
-    fps : float
-        Frames per second (``1 / frame time``).
-    orders : list of str, ``(B,)`` the Euler orders the rotations came in ("XYZ", ...).
+        ``positions[:, 0]`` when joint 0 has position channels, else None.
+    fps : float, ``1 / frame time``; orders : ``(B,)`` the Euler orders the rotations came in.
     positions : ndarray ``(T, B, 3)`` or None
-        Every joint's translation in its parent's frame, float64 without NaN: the values of its
-        position channels (axes without a channel keep the OFFSET's value), or its OFFSET,
-        constant in time, for joints without position channels. None only for takes built by
-        hand without positions.
-    position_joints : list of int
-        Indices of the joints that have position channels in the file (ascending).
-    offsets : ndarray ``(B, 3)`` or None
-        Every joint's OFFSET (rest translation in the parent's frame).
+        Every joint's translation in its parent's frame: its OFFSET with the values of its
+        position channels on their axes (constant for joints without); None only for takes
+        built by hand without positions.
+    position_joints : the joints with position channels in the file (ascending).
+    offsets : ndarray ``(B, 3)`` or None, every joint's OFFSET (rest translation).
     """
 
     name: str
@@ -62,10 +52,6 @@ class Take:
     @property
     def n_frames(self) -> int:
         return int(self.quats.shape[0])
-
-    @property
-    def n_bones(self) -> int:
-        return int(self.quats.shape[1])
 
 
 def take_from_bvh(data: BvhData, name: str | None = None) -> Take:
