@@ -15,39 +15,30 @@ from ..core.pipeline import AverageResult
 from .data import ReportData
 from .format import data_value
 from .page import document, guarded
-from .sections.convergence import convergence, times_table
-from .sections.euler import euler_section
-from .sections.feet import feet
-from .sections.heatmap import heatmap
-from .sections.images import images as image_gallery
-from .sections.spread import spread
-from .sections.summary import notices, summary
-from .sections.table1 import table1
-from .sections.takes import settings_list, takes_table
-from .sections.whole_body import whole_body
+from .sections import (convergence, euler, feet, heatmap, images, spread, summary, table1, takes,
+                       whole_body)
 
 
-def _page(d: ReportData, images, title, out_dir: Path) -> str:
-    plural = lambda n, word: f"{n} {word}{'s' if n != 1 else ''}"  # noqa: E731
-    sub = (f"{plural(d.K, 'take')} \u00b7 {plural(d.B, 'bone')} \u00b7 mode {d.mode} "
+def _page(d: ReportData, renders, title, out_dir: Path) -> str:
+    sub = (f"{d.K} take{'s' * (d.K != 1)} \u00b7 {d.B} bone{'s' * (d.B != 1)} \u00b7 mode {d.mode} "
            f"\u00b7 written {_dt.datetime.now().strftime('%Y-%m-%d %H:%M')}")
     parts = [
-        guarded(notices, d),
-        guarded(summary, d),
+        guarded(summary.notices, d),
+        guarded(summary.summary, d),
         '<div class="two">',
-        guarded(table1, d),
+        guarded(table1.table1, d),
         '<div class="stack">',
-        f'<section id="takes"><h2>Takes</h2>{guarded(takes_table, d)}'
-        f'{guarded(settings_list, d)}</section>',
-        f'<section id="run">{guarded(convergence, d)}<h3>Time per stage</h3>'
-        f'{guarded(times_table, d)}</section>',
+        f'<section id="takes"><h2>Takes</h2>{guarded(takes.takes_table, d)}'
+        f'{guarded(takes.settings_list, d)}</section>',
+        f'<section id="run">{guarded(convergence.convergence, d)}<h3>Time per stage</h3>'
+        f'{guarded(convergence.times_table, d)}</section>',
         '</div></div>',
-        guarded(heatmap, d),
-        guarded(whole_body, d) if d.mode == "whole-body" else "",
-        guarded(spread, d),
-        guarded(feet, d),
-        guarded(image_gallery, out_dir, images),
-        guarded(euler_section, d),
+        guarded(heatmap.heatmap, d),
+        guarded(whole_body.whole_body, d) if d.mode == "whole-body" else "",
+        guarded(spread.spread, d),
+        guarded(feet.feet, d),
+        guarded(images.images, out_dir, renders),
+        guarded(euler.euler_section, d),
     ]
     return document(title or "Average Actions report", sub, parts)
 

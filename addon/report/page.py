@@ -1,9 +1,6 @@
-"""The page around the sections: the HTML skeleton, the inline CSS and the small sort script.
-
-Nothing is fetched from anywhere: no font, stylesheet, script or image URL. The script only
-makes tables sortable (click a column header, or open the page as ``report.html#sort=mean-desc``
-to sort Table 1 on load); without JavaScript every table reads in skeleton order.
-"""
+"""The page around the sections: the HTML skeleton, the inline CSS and the sort script (nothing
+fetched). The script only sorts tables (click a header, or ``report.html#sort=mean-desc`` sorts
+Table 1 on load); without it every table reads in skeleton order."""
 from __future__ import annotations
 
 from .format import esc
@@ -98,7 +95,6 @@ footer{color:var(--muted);font-size:12px;max-width:1220px;margin:0 auto;padding:
 @media print{details.group{display:block}body{background:#fff}}
 """
 
-# Sorting only: click a header; "#sort=<key>-<asc|desc>" sorts on load. Readable without it.
 JS = """
 (function(){
 function val(c){var v=c.getAttribute('data-v');if(v===null)v=c.textContent;var n=parseFloat(v);

@@ -32,13 +32,9 @@ def colour(t: float) -> str:
     if not finite(t):
         return "#e0e0e0"
     t = min(1.0, max(0.0, float(t)))
-    for (t0, c0), (t1, c1) in zip(_STOPS, _STOPS[1:]):
-        if t <= t1:
-            f = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
-            r, g, b = (round(a + (b_ - a) * f) for a, b_ in zip(c0, c1))
-            return f"#{r:02x}{g:02x}{b:02x}"
-    r, g, b = _STOPS[-1][1]
-    return f"#{r:02x}{g:02x}{b:02x}"
+    (t0, c0), (t1, c1) = next((a, b) for a, b in zip(_STOPS, _STOPS[1:]) if t <= b[0])
+    f = (t - t0) / (t1 - t0)
+    return "#" + "".join(f"{round(a + (b - a) * f):02x}" for a, b in zip(c0, c1))
 
 
 def scale_max(values) -> float:

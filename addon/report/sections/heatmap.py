@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from ..data import ReportData
-from ..format import data_value, esc, finite, fmt_e3
+from ..format import data_value, esc, fmt_e3
 from ..svg import colour, legend_bar, scale_max, svg_open
 
 
@@ -33,7 +33,7 @@ def heatmap(d: ReportData) -> str:
                    f'<title>{esc(d.takes[k])}</title></text>')
         for b in range(B):
             v = d.nd[k, b]
-            t = d.nd[k, b] / vmax if finite(v) else math.nan
+            t = v / vmax
             x = label_w + b * cell_w
             out.append(
                 f'<rect class="cell" data-take="{k}" data-bone="{b}" data-v="{data_value(v)}" '

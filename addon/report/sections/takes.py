@@ -11,17 +11,13 @@ from ..svg import TAKE_COLOURS, scale_max
 def takes_table(d: ReportData) -> str:
     rows = []
     wmax = scale_max(d.whole)
-    for k in range(d.K):
-        n = d.lengths[k]
-        w = d.whole[k]
-        bar = inline_bar(d.whole[k], wmax)
-        sw = TAKE_COLOURS[k % len(TAKE_COLOURS)]
-        rows.append(f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(d.takes[k])}">'
-                    f'<span class="swatch" style="background:{sw}"></span>'
-                    f'<span class="name">{esc(d.takes[k])}</span></td>'
+    for k, (name, n, w) in enumerate(zip(d.takes, d.lengths, d.whole)):
+        rows.append(f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(name)}">'
+                    f'<span class="swatch" style="background:{TAKE_COLOURS[k % len(TAKE_COLOURS)]}">'
+                    f'</span><span class="name">{esc(name)}</span></td>'
                     f'<td class="num" data-v="{n}">{n}</td>'
                     f'<td class="num barcell" data-v="{data_value(w)}">'
-                    f'{bar}<span class="v">{fmt_e3(w)}</span></td></tr>')
+                    f'{inline_bar(w, wmax)}<span class="v">{fmt_e3(w)}</span></td></tr>')
     return ('<table class="sortable" id="takes-table"><thead><tr>'
             '<th data-key="index">#</th><th data-key="take">Take</th>'
             '<th data-key="frames">Frames</th>'
@@ -31,14 +27,7 @@ def takes_table(d: ReportData) -> str:
 
 def settings_list(d: ReportData) -> str:
     """The run's scalar settings (lists and dicts left out); empty when there are none."""
-    items = []
-    for k, v in d.settings.items():
-        if isinstance(v, (list, tuple, dict)):
-            continue
-        if isinstance(v, float) and not math.isfinite(v):
-            v = NA
-        items.append(f'<span class="setting"><span class="k">{esc(k)}</span> '
-                     f'<span class="v">{esc(v)}</span></span>')
-    if not items:
-        return ""
-    return f'<p class="settings">Settings: {" ".join(items)}</p>'
+    items = [f'<span class="setting"><span class="k">{esc(k)}</span> '
+             f'<span class="v">{esc(NA if isinstance(v, float) and not math.isfinite(v) else v)}</span></span>'
+             for k, v in d.settings.items() if not isinstance(v, (list, tuple, dict))]
+    return f'<p class="settings">Settings: {" ".join(items)}</p>' if items else ""
