@@ -47,15 +47,7 @@ def component_sizes(mask):
 
 @functools.lru_cache(maxsize=256)
 def pixels(path):
-    """``(H, W, 3)`` uint8 pixels of a rendered PNG (top row first), read once: through
-    Blender's loader (``test_png_reader_matches_blender`` checks it against ``png.read_png``)."""
-    import bpy
-    img = bpy.data.images.load(str(path), check_existing=False)
-    try:
-        w, h = img.size
-        buf = np.empty(w * h * img.channels, np.float32)
-        img.pixels.foreach_get(buf)
-        px = buf.reshape(h, w, img.channels)[::-1, :, :3]
-        return np.clip(np.round(px * 255), 0, 255).astype(np.uint8)
-    finally:
-        bpy.data.images.remove(img)
+    """``(H, W, 3)`` uint8 pixels of a rendered PNG (top row first), read once through
+    Blender's loader, as the contact sheet reads them."""
+    from addon.blender.render.kick_frames import image_pixels
+    return image_pixels(path)

@@ -160,17 +160,11 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
     assert min(np.abs(want - got).max(), np.abs(want + got).max()) < 1e-3
 
 def test_png_reader_matches_blender(kick_render):
-    import bpy
+    from addon.blender.render.kick_frames import image_pixels
     _, result = kick_render
     f = result["kick-frames"]["files"][0]
-    mine = png.read_png(f)
-    img = bpy.data.images.load(str(f), check_existing=False)
-    w, h = img.size
-    buf = np.empty(w * h * img.channels, np.float32)
-    img.pixels.foreach_get(buf)
-    theirs = np.round(buf.reshape(h, w, img.channels)[::-1, :, :3] * 255).astype(int)
-    bpy.data.images.remove(img)
-    assert np.abs(mine[..., :3].astype(int) - theirs).max() <= 1
+    mine, theirs = png.read_png(f).astype(int), image_pixels(f).astype(int)
+    assert np.abs(mine[..., :3] - theirs).max() <= 1
 
 
 def test_png_roundtrip_and_font(tmp_path):

@@ -83,20 +83,13 @@ def extremes(rel, names, fps: float, forward_xy=None):
     j = int(np.argmax(rel.var(axis=0).sum(-1)))
     p = rel[:, j] - rel[:, j].mean(0)
     axis = np.linalg.svd(p, full_matrices=False)[2][0]
-    vertical = abs(axis[2]) > 0.7
-    if vertical:
-        words = ("highest", "lowest")
-        if axis[2] < 0:
-            axis = -axis
+    if abs(axis[2]) > 0.7:
+        toward, words = np.array([0.0, 0.0, 1.0]), ("highest", "lowest")
+    elif forward_xy is not None and np.linalg.norm(forward_xy) > 0:
+        toward, words = np.array([*forward_xy, 0.0], float), ("ahead", "behind")
     else:
-        fwd = None if forward_xy is None else np.array([*forward_xy, 0.0], float)
-        if fwd is not None and np.linalg.norm(fwd) > 0:
-            words = ("ahead", "behind")
-            if axis @ fwd < 0:
-                axis = -axis
-        else:
-            words = ("out", "back")
-    s = p @ axis
+        toward, words = np.zeros(3), ("out", "back")
+    s = p @ (axis if axis @ toward >= 0 else -axis)
     k = max(1, int(round(0.05 * fps)))  # 0.05 s of smoothing: one noisy frame turns nothing
     s = np.convolve(np.pad(s, k, mode="edge"), np.ones(2 * k + 1) / (2 * k + 1), mode="valid")
     d = np.sign(np.diff(s))

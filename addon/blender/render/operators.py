@@ -27,10 +27,9 @@ def find_average(context):
     """The average the render buttons would render (the last run's, else the active armature
     when it carries the render data of an average), or None before any average exists."""
     aa = getattr(context.scene, "average_actions", None)
-    candidates = []
-    if aa is not None and getattr(aa, "has_result", False) and aa.last_object:
-        candidates.append(bpy.data.objects.get(aa.last_object))
-    candidates.append(getattr(context, "active_object", None))
+    last = aa is not None and getattr(aa, "has_result", False) and aa.last_object
+    candidates = (bpy.data.objects.get(last) if last else None,
+                  getattr(context, "active_object", None))
     return next((o for o in candidates if o is not None and o.type == "ARMATURE" and PROP in o),
                 None)
 

@@ -93,20 +93,12 @@ def text_mask(text: str, scale: int = 2) -> np.ndarray:
 
 def draw_label(img: np.ndarray, text: str, x: int, y: int, scale: int = 2,
                fg=(255, 255, 255), bg=(30, 30, 30), pad: int = 3) -> None:
-    """Draw ``text`` with a filled background box, top-left corner at (x, y), in place."""
-    mask = text_mask(text, scale)
-    h, w = mask.shape
-    H, W = img.shape[:2]
-    x0, y0 = max(0, x), max(0, y)
-    x1, y1 = min(W, x + w + 2 * pad), min(H, y + h + 2 * pad)
-    if x1 <= x0 or y1 <= y0:
-        return
-    img[y0:y1, x0:x1, :3] = bg
-    if img.shape[2] == 4:
-        img[y0:y1, x0:x1, 3] = 255
-    sub = mask[: max(0, y1 - (y + pad)), : max(0, x1 - (x + pad))]
-    region = img[y + pad:y + pad + sub.shape[0], x + pad:x + pad + sub.shape[1], :3]
-    region[sub[: region.shape[0], : region.shape[1]]] = fg
+    """Draw ``text`` on a filled box, top-left corner at (x, y) >= 0, into the RGB ``img``
+    (clipped at its right and bottom edges)."""
+    mask = np.pad(text_mask(text, scale), pad)
+    box = img[y:y + mask.shape[0], x:x + mask.shape[1]]
+    box[:] = bg
+    box[mask[:box.shape[0], :box.shape[1]]] = fg
 
 
 def contact_sheet(images, labels, columns: int | None = None, gap: int = 6,

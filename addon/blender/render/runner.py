@@ -119,31 +119,27 @@ class ChildRender:
             (dest / init).write_text("")
         return dest / "blender" / "render" / "job.py"
 
-    def command(self) -> list[str]:
-        script = JOB_SCRIPT
-        if self.chroot is not None:  # the child cannot see the host's files: give it a copy
-            script = self._copy_package(self.work / "render_pkg")
-        job_json = self.work / f"{self.name}.job.json"
-        if self.blender:
-            prefix = (["chroot", str(self.chroot)] if self.chroot else []) + list(self.blender)
-            return prefix + ["-b", self._child(self.blend_path), "--factory-startup",
-                             "--python-exit-code", "1", "--python", self._child(script),
-                             "--", self._child(job_json)]
-        if self.chroot is not None:
-            raise RenderError("a chroot render needs the Blender binary inside it")
-        return [sys.executable, str(script), "--blend", str(self.blend_path), "--",
-                str(job_json)]
-
     def start(self) -> "ChildRender":
         if not self.blend_path.is_file():
             raise RenderError(f"no such .blend file: {self.blend_path}")
         self.stdout_path.parent.mkdir(parents=True, exist_ok=True)
         self.work.mkdir(parents=True, exist_ok=True)
         self.manifest_path.unlink(missing_ok=True)
-        cmd = self.command()
+        script, job_json = JOB_SCRIPT, self.work / f"{self.name}.job.json"
+        if self.chroot is not None:  # the child cannot see the host's files: give it a copy
+            script = self._copy_package(self.work / "render_pkg")
+        if self.blender:
+            cmd = (["chroot", str(self.chroot)] if self.chroot else []) + list(self.blender) + [
+                "-b", self._child(self.blend_path), "--factory-startup", "--python-exit-code",
+                "1", "--python", self._child(script), "--", self._child(job_json)]
+        elif self.chroot is not None:
+            raise RenderError("a chroot render needs the Blender binary inside it")
+        else:
+            cmd = [sys.executable, str(script), "--blend", str(self.blend_path), "--",
+                   str(job_json)]
         job = dict(self.job, blend=self._child(self.blend_path),
                    out_dir=self._child(self.out_dir), manifest=self._child(self.manifest_path))
-        (self.work / f"{self.name}.job.json").write_text(json.dumps(job, indent=1))
+        job_json.write_text(json.dumps(job, indent=1, default=lambda a: a.tolist()))  # numpy
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
@@ -247,14 +243,10 @@ def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engi
     if e not in ENGINES and not e.startswith("BLENDER_"):
         raise RenderError(f"unknown render engine {engine!r}; choose from {', '.join(ENGINES)}")
     name = (lambda o: o if isinstance(o, str) else o.name)
-    floats = (lambda v: None if v is None else [float(x) for x in v])
     return dict({
-        "kinds": kinds, "engine": e,
-        "resolution": [w, h], "samples": None if samples is None else int(samples),
-        "layout": layout, "average": name(average_obj),
-        "takes": [name(o) for o in take_objs or ()],
-        "paths": None if paths is None else [[[int(a), int(b)] for a, b in p] for p in paths],
-        "take_lengths": floats(take_lengths), "take_starts": floats(take_starts),
+        "kinds": kinds, "engine": e, "resolution": [w, h], "samples": samples, "layout": layout,
+        "average": name(average_obj), "takes": [name(o) for o in take_objs or ()],
+        "paths": paths, "take_lengths": take_lengths, "take_starts": take_starts,
         "frames": None if frames is None else sorted({int(f) for f in frames}),
         "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
     }, **extra)
@@ -277,13 +269,11 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
 
 def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -> dict:
     """Render kick frames and/or the turntable of ``average_obj`` (and ``take_objs`` aligned by
-    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/``; the options are
-    ``build_job``'s and ``start_render``'s. ``framing``: ``auto``, ``follow``, ``path`` or
-    ``fixed`` (``RenderOptions.framing``).
+    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/`` (options: ``build_job``'s and
+    ``start_render``'s); ``progress(fraction, label)`` while the child runs.
 
-    Returns ``{"kick-frames": {"frames", "files", "contact_sheet", ...},
-    "turntable": {"files", "mp4", ...}, "blender": version}`` with ``Path`` values.
-    ``progress(fraction, label)`` is called while the child runs. Raises ``RenderError``.
+    Returns ``{"kick-frames": {"frames", "files", "contact_sheet", ...}, "turntable": {"files",
+    "mp4", ...}, "blender": version}`` with ``Path`` values; raises ``RenderError``.
     """
     child = start_render(out_dir, kinds, blend_path=blend_path, **options)
     manifest = child.wait(progress)
