@@ -4,6 +4,7 @@ or non-finite value, no minus sign on a value that rounds to zero; ``data-v`` ex
 from __future__ import annotations
 
 import math
+from functools import partial
 from html import escape
 
 NA = "n/a"
@@ -29,21 +30,13 @@ def _fixed(v, decimals: int, scale: float = 1.0) -> str:
     return s[1:] if s.startswith("-") and not s.strip("-0.") else s
 
 
-def fmt_e3(v) -> str:
-    """A normalized distance: x 10^3, three decimals."""
-    return _fixed(v, 3, 1e3)
+fmt_e3 = partial(_fixed, decimals=3, scale=1e3)  # a normalized distance, x 10^3
+fmt_seconds = partial(_fixed, decimals=3)
+fmt_deg = partial(_fixed, decimals=1)
 
 
 def fmt_cost(v) -> str:
     return f"{float(v):.6g}" if finite(v) else NA
-
-
-def fmt_seconds(v) -> str:
-    return _fixed(v, 3)
-
-
-def fmt_deg(v) -> str:
-    return _fixed(v, 1)
 
 
 def data_value(v) -> str:

@@ -15,8 +15,7 @@ from ..core.pipeline import AverageResult
 from .data import ReportData
 from .format import data_value
 from .page import document, guarded
-from .sections import (convergence, euler, feet, heatmap, images, spread, summary, table1, takes,
-                       whole_body)
+from .sections import convergence, euler, feet, heatmap, images, spread, summary, tables
 
 
 def _page(d: ReportData, renders, title, out_dir: Path) -> str:
@@ -26,15 +25,15 @@ def _page(d: ReportData, renders, title, out_dir: Path) -> str:
         guarded(summary.notices, d),
         guarded(summary.summary, d),
         '<div class="two">',
-        guarded(table1.table1, d),
+        guarded(tables.table1, d),
         '<div class="stack">',
-        f'<section id="takes"><h2>Takes</h2>{guarded(takes.takes_table, d)}'
-        f'{guarded(takes.settings_list, d)}</section>',
+        f'<section id="takes"><h2>Takes</h2>{guarded(tables.takes_table, d)}'
+        f'{guarded(tables.settings_list, d)}</section>',
         f'<section id="run">{guarded(convergence.convergence, d)}<h3>Time per stage</h3>'
         f'{guarded(convergence.times_table, d)}</section>',
         '</div></div>',
         guarded(heatmap.heatmap, d),
-        guarded(whole_body.whole_body, d) if d.mode == "whole-body" else "",
+        guarded(heatmap.whole_body, d) if d.mode == "whole-body" else "",
         guarded(spread.spread, d),
         guarded(feet.feet, d),
         guarded(images.images, out_dir, renders),
