@@ -111,7 +111,7 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
     Parameters
     ----------
     template_or_offsets : Take or array ``(J, 3)``
-        The skeleton; with offsets, ``parents`` (and, to find the hips and head, ``names``).
+        The skeleton; with offsets, ``parents`` ``(J,)`` and ``names`` (to find hips and head).
     positions : array ``(T, J, 3)`` or ``(J, 3)``, optional
         World joint positions. Default: a Take's first 0.1 s as recorded, else the rest pose
         (a skeleton whose offsets are Z up can be stood up in a Y-up world by its root rotation).
@@ -132,19 +132,10 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
         if positions is None:
             positions = world_positions(obj, slice(0, max(1, int(round(DEFAULT_SECONDS * float(obj.fps))))))
     else:
-        offs = np.asarray(obj, dtype=np.float64)
-        if offs.ndim != 2 or offs.shape[1] != 3:
-            raise ValueError(f"up_axis needs a Take or offsets (joints, 3), got shape {offs.shape}")
-        if parents is None:
-            raise ValueError("up_axis with offsets needs the joints' parents (parents=...)")
-        par, nms = list(parents), (list(names) if names is not None else [""] * len(offs))
+        par, nms = list(parents), (list(names) if names is not None else [""] * len(obj))
         if positions is None:
-            positions = rest_positions(par, offs)
-    p = np.asarray(positions, dtype=np.float64)
-    if p.ndim == 2:
-        p = p[None]
-    if p.ndim != 3 or p.shape[1:] != (len(par), 3):
-        raise ValueError(f"positions must be (frames, {len(par)}, 3), got shape {p.shape}")
+            positions = rest_positions(par, obj)
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, len(par), 3)
     head, hips = _find(nms, ("head",)), _hips(nms)
     if head is not None and head != hips:
         v = (p[:, head] - p[:, hips]).mean(axis=0)
@@ -189,19 +180,15 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
     place is moving at most ``min_distance`` (file units; default half the skeleton's rest-pose
     extent, about 85 cm for a person).
     """
-    up = _check_up(up)
     if min_distance is None:
         offsets = take.offsets if take.offsets is not None else _take_positions(take)[0]
         rest = rest_positions(take.parents, offsets)
         min_distance = TRAVEL_SHARE * float((rest.max(axis=0) - rest.min(axis=0)).max())
-    min_distance = float(min_distance)
-    if not (math.isfinite(min_distance) and min_distance >= 0):
-        raise ValueError(f"minimum travel distance must be >= 0, got {min_distance!r}")
     p = world_positions(take)[:, _hips(list(take.bones))]
     n = _n_frames(take, seconds)
     d = ground(p[-n:].mean(axis=0) - p[:n].mean(axis=0), up)
     dist = float(np.linalg.norm(d))
-    return None if dist <= min_distance or dist == 0.0 else d / dist
+    return None if dist <= float(min_distance) or dist == 0.0 else d / dist
 
 
 def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[str]:
@@ -209,13 +196,6 @@ def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[st
     the first take, e.g. ``"take walk_2 faces 178 deg away from the first take (walk_0)"``,
     ``"take walk_2 travels the other way (178 deg from the first take, walk_0)"`` (beyond
     135 deg; ``"travels 60 deg away from the first take (walk_0)"`` below)."""
-    takes = list(takes)
-    if not takes:
-        raise ValueError("no takes to compare headings")
-    threshold_deg = float(threshold_deg)
-    if not (math.isfinite(threshold_deg) and 0 <= threshold_deg <= 180):
-        raise ValueError(f"heading threshold must be in [0, 180] degrees, got {threshold_deg!r}")
-    up = _check_up(up)
     first = takes[0]
     h0 = initial_heading(first, up)
     d0 = travel_direction(first, up)
@@ -263,7 +243,6 @@ def align_heading(takes, up, seconds: float = DEFAULT_SECONDS) -> list:
     takes = list(takes)
     if not takes:
         return []
-    up = _check_up(up)
     first = takes[0]
     h0 = initial_heading(first, up, seconds)
     e1, e2 = _basis(up)
