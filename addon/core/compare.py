@@ -33,10 +33,9 @@ class Comparison:
 
     Attributes
     ----------
-    take : the take's name; bones : B bone names (the reference's order).
-    fps : the frame rate the take was compared at (the reference's); take_fps : the take's own.
-    take_frames : frames of the take at ``fps``; duration_s : its duration (first to last frame).
-    mode : "whole-body" or "per-bone" (the warp the deviations were measured along).
+    take : the take's name; bones : B bone names (the reference's order); mode : the warp.
+    fps : the rate the take was compared at (the reference's); take_fps : the take's own.
+    take_frames : frames of the take at ``fps``; duration_s : first to last frame.
     deviation_deg : (L, B) angle between the average and the take frames aligned to each frame.
     spreads : (L, B) that angle in spreads of the reference, ``z`` of the module docstring.
     band_mean_deg, band_std_deg : (L, B) the reference's mean angle and its spread as used
@@ -181,13 +180,11 @@ def _segment(take_s, ref_s, avg_s, fps):
 def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
     """How long the take spends on every tenth of the motion and every kick phase.
 
-    ``take_time_s`` (L,): the take's own time at every average frame. For a stretch of average
-    frames ``[i0, i1]``: ``take_s`` is the take's time from ``i0`` to ``i1``, ``reference_mean_s``
-    and ``reference_std_s`` those of the reference takes (their ``take_time_s``), ``ratio``
-    ``take_s / reference_mean_s`` (above 1: slower), ``slope`` the warp's slope (take seconds per
-    second of the average, whose length is the longest reference take's), ``verdict`` "slower"
-    or "faster" when the take's time differs from the reference mean by more than 2 standard
-    deviations, 10 % and 2 frames, else "as usual".
+    ``take_time_s`` (L,): the take's own time at every average frame. Per stretch of average
+    frames: ``take_s``, the reference takes' ``reference_mean_s`` and ``reference_std_s``,
+    ``ratio`` (above 1: slower), ``slope`` (take seconds per second of the average) and
+    ``verdict`` ("slower" or "faster" beyond 2 standard deviations, 10 % and 2 frames, else
+    "as usual").
     """
     tt = np.asarray(take_time_s, dtype=np.float64)
     ref = reference.take_time_s
