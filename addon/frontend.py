@@ -19,22 +19,32 @@ class UsageError(Exception):
     """Bad input or settings: reported as one line, exit status 2."""
 
 
+def option_type(fn):
+    """``fn`` as an argparse type: an :class:`OptionError` becomes the usage error's text."""
+    def parse(text):
+        try:
+            return fn(text)
+        except OptionError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
+
+    parse.__name__ = fn.__name__
+    return parse
+
+
 def _arg_type(name, s, kind):
     flag = "--" + name.replace("_", "-")
 
     def parse(text):
         try:
-            value = text if kind == "str" else int(text) if kind == "int" else float(text)
+            value = text if kind == "str" or (s.optional and text == s.none_label) else \
+                int(text) if kind == "int" else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"expected {'a whole number' if kind == 'int' else 'a number'}, got {text[:40]!r}")
-        try:
-            return check_value(flag, s, kind, value)
-        except OptionError as exc:
-            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
+        return check_value(flag, s, kind, value)
 
     parse.__name__ = kind
-    return parse
+    return option_type(parse)
 
 
 def _help(s, default) -> str:
@@ -57,6 +67,13 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def command_parser(prog: str, description: str) -> Parser:
+    """A command's :class:`Parser`, its help ending with the exit codes."""
+    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
+    return Parser(prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+                  epilog=f"exit status:\n{codes}")
 
 
 def add_options(parser, options_cls) -> None:
@@ -82,8 +99,6 @@ def add_options(parser, options_cls) -> None:
                                 metavar=metavar, help=_help(s, default))
 
 
-# ---------------------------------------------------------------------------------- outputs
-
 def estimate_bytes(inputs) -> int:
     """About how much a run writes: the report and metrics grow with the takes' size."""
     total = sum(os.path.getsize(p) for p in inputs)
@@ -102,24 +117,19 @@ def log(msg: str) -> None:
     print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
 
 
-def threading_main() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
-
-
 def guarded(body, errors=()) -> int:
     """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
     unwinds like Ctrl-C; bad input or settings (``errors`` and the usual ones) print one line
-    and give 2; an interruption prints one line and gives 130 (the outputs are left as they
-    were by the output set)."""
+    and give 2; an interruption prints one line and gives 130."""
     import signal
+    import threading
 
     from .core.bvh import BvhError
     from .inputs import InputFilesError
     from .outputs import OutputError
 
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading_main() else None
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
     try:
         return int(body())
     except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError,

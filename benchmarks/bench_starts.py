@@ -1,7 +1,7 @@
 """Plain, coarse-to-fine, best-of-both, best-of-both from several starts (``--starts``, 3 by
 default: the first take, then the takes closest to the others along the diagonal) and the
-automatic starts (``--budget``, 3 by default: further starts and both schedules within three
-times the first run's aligned cells) against
+automatic starts (``starts="auto"`` with ``--budget``, 3 by default: further starts and both
+schedules within three times the first run's aligned cells) against
 tslearn's DBA, bone by bone, on every karate group (or the first N): tslearn and the first run
 of every variant start from the first take; the same sign-aligned and
 resampled quaternions, 100 rounds without early stopping, no smoothing; every average is
@@ -68,7 +68,7 @@ def main():
     seconds = {s: 0.0 for s in SCHEDULES}
     variants = {s: dict(schedule=s) for s in SCHEDULES[:3]}
     variants["starts"] = dict(schedule="best", starts=args.starts)
-    variants["auto"] = dict(schedule="plain", budget=args.budget)
+    variants["auto"] = dict(schedule="plain", starts="auto", budget=args.budget)
     for name, files in groups:
         takes = [take_from_bvh(read_bvh(f), name=f.name) for f in files]
         q = [t.quats for t in takes]

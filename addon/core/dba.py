@@ -14,8 +14,8 @@ the new average is one batched ``eigh``.
 
 Long takes: the first rounds can run on the takes at every 4th and 2nd frame (``levels``, see
 :func:`_by_levels`), and a bone whose own cost stops improving can keep its average and
-alignment while the others go on (``settle``); further starts can be spent within a budget of
-aligned cells (``budget``, see :func:`_best_of_runs`).
+alignment while the others go on (``settle``); ``starts=None`` ("auto") spends further starts
+within a budget of aligned cells (``budget``, see :func:`_best_of_runs`).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from .progress import ProgressEvent, emit
 from .schedules import carry_up, coarse_to_fine_stages, level_factors  # noqa: F401  (public here too)
 from .smoothing import smooth_quaternions
 
-AUTO_STARTS = 10  # the most starts --budget (automatic starts) tries
+AUTO_STARTS = 10  # the most starts --starts auto tries
 _EMPTY = np.zeros(0, dtype=np.intp)
 
 
@@ -294,7 +294,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     run of equals), whole-body mode the best whole run. The history is the first run's, then
     the combination's cost; the first start is the one of ``opts.init`` (or ``initial_average``)."""
     takes = np.asarray(takes, dtype=np.float64)
-    auto = opts.budget > 0
+    auto = opts.starts is None
     schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
     n_starts = min(AUTO_STARTS, len(takes)) if auto else max(1, int(opts.starts))
     n_runs = len(schedules) * n_starts if not auto else int(np.ceil(1 + opts.budget))
@@ -309,7 +309,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                                        f"{event.message}", event.step, event.steps, event.cost))
             elif progress is not None:
                 progress(event)
-        return dba(takes, opts.replace(schedule=schedule, starts=1, budget=0.0, iterations=iterations),
+        return dba(takes, opts.replace(schedule=schedule, starts=1, iterations=iterations),
                    lengths=lengths, positions=positions, position_joints=position_joints,
                    initial_average=init, progress=relay, engine=engine)
 
@@ -470,7 +470,7 @@ def dba(
         opts = opts.replace(**settings)
     opts = opts.validated()
     engine = engine or Engine()
-    if opts.schedule == "best" or opts.starts > 1 or opts.budget > 0:
+    if opts.schedule == "best" or opts.starts is None or opts.starts > 1:
         return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
                              position_joints=position_joints, initial_average=initial_average,
                              progress=progress, engine=engine)

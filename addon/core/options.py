@@ -103,6 +103,8 @@ def _type_name(annotation) -> str:
 def check_value(name: str, s: Setting, kind: str, value):
     """``value`` converted to the setting's type, or :class:`OptionError` naming ``name``."""
     label = name.replace("_", "-")
+    if s.optional and value == s.none_label:  # the word of None ("auto") stands for it
+        value = None
     if value is None:
         if s.optional:
             return None
@@ -179,7 +181,7 @@ class AverageOptions(_Options):
     def paper(cls, **changes) -> "AverageOptions":
         return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
                    align_heading=False, translation_timing="aligned-frames",
-                   feet="off", levels=1, settle=False, budget=0.0).replace(**changes)
+                   feet="off", levels=1, settle=False).replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -236,15 +238,16 @@ class AverageOptions(_Options):
             ("best", "Best of Both",
              "Both, from every start; every bone keeps the closer fit (twice the time)"),
         ), help="how the averaging rounds are spent", advanced=True)
-    starts: int = setting(
-        1, label="Starts", minimum=1, maximum=10, advanced=True,
-        help="takes the averaging starts from: the first by the start rule, then the takes closest "
-             "to the others frame by frame; every bone keeps the closest fit (each start adds a run)")
+    starts: int | None = setting(
+        1, label="Starts", minimum=0, exclusive_minimum=True, maximum=10, optional=True,
+        none_label="auto", advanced=True,
+        help="how many takes the averaging starts from, or auto (further starts and both schedules "
+             "within Start Budget): the first by the start rule, then the takes closest to the "
+             "others frame by frame; every bone keeps the closest fit (each start adds a run)")
     budget: float = setting(
-        0.0, label="Start Budget", minimum=0.0, maximum=100.0, advanced=True,
-        help="automatic starts: further starts and both schedules within this many times the "
-             "first run's work (aligned frame pairs, so the result never depends on the machine); "
-             "every bone keeps the closest fit (0: off)")
+        3.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
+        help="starts auto: the further runs share this many times the first run's work (aligned "
+             "frame pairs, so the result never depends on the machine)")
     levels: int = setting(
         3, label="Levels", minimum=1, maximum=4, advanced=True,
         help="first rounds on the takes shortened to 1/4 and 1/2 of their frames (each level at "

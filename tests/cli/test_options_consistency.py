@@ -37,13 +37,21 @@ def test_parsed_defaults_are_the_core_defaults(tmp_path):
 
 @pytest.mark.parametrize("flag,value", [("--iterations", "-1"), ("--band", "0"), ("--band", "1.5"),
                                         ("--seed", "-1"), ("--window-seconds", "-0.1"),
-                                        ("--threads", "x"), ("--samples", "5000")])
+                                        ("--threads", "x"), ("--samples", "5000"), ("--starts", "0"),
+                                        ("--starts", "many")])
 def test_ranges_come_from_the_options(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.build_parser().parse_args(["a.bvh", "-o", "out", flag, value])
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert flag in err
+
+
+def test_starts_auto_is_the_word_of_none(tmp_path):
+    args = cli.build_parser().parse_args(["a.bvh", "-o", str(tmp_path), "--starts", "auto", "--budget", "2"])
+    avg = cli.options_from_args(args)[0]
+    assert avg.starts is None and avg.budget == 2.0
+    assert AverageOptions(starts="auto").validated().starts is None
 
 
 def test_validation_names_the_setting():
@@ -93,7 +101,7 @@ def test_usage_errors_are_one_line_and_help_shows_ranges(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.strip().splitlines() == [
-        "average-actions: error: argument --starts: 0 is out of range (expected >= 1 and <= 10) (see --help)"]
+        "average-actions: error: argument --starts: 0 is out of range (expected > 0 and <= 10) (see --help)"]
     text = cli.build_parser().format_help()
-    assert ">= 1 and <= 10" in " ".join(text.split())  # --starts
+    assert "> 0 and <= 10" in " ".join(text.split())  # --starts (or auto)
     assert ">= 0 and <= 1024" in " ".join(text.split())  # --threads

@@ -1,5 +1,5 @@
 """Coarse levels (``levels``), settled bones (``settle``) and automatic starts within a work
-budget (``budget``) of addon/core/dba.py."""
+budget (``starts=None``, ``budget``) of addon/core/dba.py."""
 
 import numpy as np
 import pytest
@@ -101,7 +101,7 @@ def test_carry_up_interpolates_between_the_coarse_frames():
 def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
     takes = warped_takes(2, n_takes=6, lengths=(60, 70), noise_deg=2.0)
     first = DBA.dba(takes, **PLAIN)
-    auto = DBA.dba(takes, **dict(PLAIN, budget=3.0))
+    auto = DBA.dba(takes, **dict(PLAIN, starts=None))
     assert first.cells < auto.cells <= 4.0 * first.cells
     assert auto.iterations > first.iterations  # further runs were made
     cost = lambda r: DBA.align(r.average, takes).cost.sum(axis=0)  # noqa: E731
@@ -110,7 +110,7 @@ def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
 
 def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count():
     takes = warped_takes(4, n_takes=6, lengths=(50, 60), noise_deg=2.0)
-    results = [DBA.dba(takes, **dict(PLAIN, budget=2.0), engine=e) for e in engines()]
+    results = [DBA.dba(takes, **dict(PLAIN, starts="auto", budget=2.0), engine=e) for e in engines()]
     if len(results) == 1:
         require("NUMBA", False, f"numba does not import here: {STATUS['reason']}")
     for r in results[1:]:
