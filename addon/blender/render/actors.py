@@ -1,8 +1,6 @@
-"""The armatures a render shows: the average and its takes, the takes time-aligned to the average.
-
-Each shown armature is a COPY of the input object (sharing its armature data) under an offset
-empty; a take's copy plays a retimed COPY of the take's action, keyed on the average's frames
-through the warping path, so the input objects and actions are never modified.
+"""The armatures a render shows: copies of the average and its takes (sharing their armature
+data) under offset empties, a take's copy playing a copy of its action retimed onto the
+average's frames through the warping path; the inputs are never modified.
 """
 from __future__ import annotations
 

@@ -1,16 +1,7 @@
-"""Which bones are the body: the rule the renders and the baked armature's display share.
-
-A bone is not part of the figure when
-
-- it has no length of its own: its rest length is (near) zero, or every child starts where it
-  starts (an importer gives such a joint an invented tail, e.g. a static ``Root`` at the hips'
-  rest place);
-- it never moves in the armature's space (the space of the root's parent) while the figure
-  does: a static root whose child carries the travel, a helper at the origin.
-
-``helper_mask`` is the rule on arrays; ``helper_bones`` samples an armature's pose with bpy;
-``hide_helpers`` hides those bones in the viewport (display only: the bones, their keys and
-the exported data stay as they are).
+"""Which bones are the body (the renders' figures and the baked armature's display): not a
+bone without a length of its own (near zero, or every child starts where it starts, like an
+importer's static ``Root`` at the hips), nor one that never moves in the armature's space while
+the figure does (a static root whose child carries the travel, a helper at the origin).
 """
 from __future__ import annotations
 

@@ -74,9 +74,7 @@ def choose_frames(cast, frames_all, trajectories, fps, height):
 def run(job: dict, progress) -> dict:
     scene = bpy.context.scene
     out = stage.output_folder(job, "kick_frames", ["frame_*.png", "contact_sheet.png"])
-    cast = actors.cast(scene, job["average"], job.get("takes", []) if job.get("kick_ghosts") else [],
-                       job.get("paths"), job.get("take_lengths"), layout="overlay",
-                       take_starts=job.get("take_starts"))
+    cast = actors.cast(scene, job["average"])
     f0, f1 = cast.frames
     frames_all = list(range(f0, f1 + 1))
     fps = scene.render.fps / scene.render.fps_base
@@ -98,12 +96,11 @@ def run(job: dict, progress) -> dict:
     # root's travel (path); follow places it per frame
     traj_xy = actors.fastest_path_xy(cast.average.armature, traj[2])
     aspect = job["resolution"][0] / job["resolution"][1]
-    el = float(job.get("elevation", 18.0 if framing_name == "path" else 12.0))
+    el = 18.0 if framing_name == "path" else 12.0
     if framing_name == "path":
         az = framing.across_azimuth(root[:, :2], framing.motion_azimuth(traj_xy))
     else:
         az = framing.motion_azimuth(root[:, :2] if framing_name == "follow" else traj_xy)
-    az = float(job.get("azimuth", az))
     view = stage.view_direction(az, el)
     if framing_name == "follow":
         track, dist = stage.follow_camera(cam.data, aspect, motion, fps, [view])
@@ -120,8 +117,7 @@ def run(job: dict, progress) -> dict:
         files.append(stage.render_still(scene, out / f"frame_{f:04d}.png", f, ident))
     progress(len(frames), len(frames) + 1, "contact sheet")
     sheet = png.contact_sheet([image_pixels(p) for p in files],
-                              [f"F {f} - {t}" if t else f"F {f}" for f, t in zip(frames, labels)],
-                              columns=job.get("columns"))
+                              [f"F {f} - {t}" if t else f"F {f}" for f, t in zip(frames, labels)])
     sheet_path = png.write_png(out / "contact_sheet.png", sheet)
     progress(len(frames) + 1, len(frames) + 1, "done")
     return {"kind": "kick-frames", "engine": ident, "frames": frames, "files": files,

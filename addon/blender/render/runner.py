@@ -36,11 +36,8 @@ class RenderCancelled(RenderError):
 
 
 def default_blender():
-    """The Blender to launch: $AVERAGE_ACTIONS_BLENDER, else bpy.app.binary_path when it is a
-    real Blender executable, else None (the PyPI bpy module: run ``sys.executable``)."""
-    env = os.environ.get("AVERAGE_ACTIONS_BLENDER")
-    if env:
-        return env.split()
+    """The Blender to launch: ``[bpy.app.binary_path]`` when it is a real Blender executable,
+    else None (the PyPI bpy module: run ``sys.executable``)."""
     try:
         import bpy
     except ImportError:
@@ -228,8 +225,8 @@ def normalize_kinds(kinds) -> list[str]:
 
 def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engine="WORKBENCH",
               samples=None, layout="overlay", average_obj=None, take_objs=(), paths=None,
-              take_lengths=None, take_starts=None, frame_step=1, kick_ghosts=False,
-              framing="auto", **extra) -> dict:
+              take_lengths=None, take_starts=None, frame_step=1, framing="auto",
+              **extra) -> dict:
     """The child's job (JSON-ready) from the render options; raises ``RenderError``."""
     if average_obj is None:
         raise RenderError("render needs the average's armature object (average_obj)")
@@ -248,7 +245,7 @@ def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engi
         "average": name(average_obj), "takes": [name(o) for o in take_objs or ()],
         "paths": paths, "take_lengths": take_lengths, "take_starts": take_starts,
         "frames": None if frames is None else sorted({int(f) for f in frames}),
-        "frame_step": int(frame_step), "kick_ghosts": bool(kick_ghosts), "framing": framing,
+        "frame_step": int(frame_step), "framing": framing,
     }, **extra)
 
 

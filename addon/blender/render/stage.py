@@ -110,10 +110,9 @@ def corners(scene, objs, frames) -> np.ndarray:
 
 
 def follow_camera(cam_data, aspect, motion, fps: float, to_camera_list):
-    """``(targets (F, 3), distance)`` of the follow camera: the hips' smoothed path
-    (``framing.follow_track``) and one distance that shows the figure at about two thirds of
-    the picture's height, and whole from every direction in ``to_camera_list``. ``motion`` is
-    ``actors.figure_motion``'s ``(root, lo, hi, picked)``."""
+    """``(targets (F, 3), distance)`` of the follow camera: the hips' smoothed path and one
+    distance that shows the figure two thirds of the picture's height, and whole from every
+    direction in ``to_camera_list``; ``motion`` from ``actors.figure_motion``."""
     root, lo, hi, picked = motion
     track = framing.follow_track(root, *framing.per_frame(lo, hi, picked), fps)
     rel = np.concatenate([np.array(list(itertools.product(*zip(a, b)))) - t  # box corners
@@ -175,17 +174,6 @@ def add_camera(scene, coll):
     return cam
 
 
-def add_world(scene):
-    world = bpy.data.worlds.new("Average Actions World")
-    world.color = top = (0.80, 0.83, 0.88)
-    if bpy.app.version < (5, 0, 0):  # always on from 5.0
-        world.use_nodes = True
-    bg = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
-    bg.inputs["Color"].default_value = (*top, 1.0)
-    bg.inputs["Strength"].default_value = 0.35
-    scene.world = world
-
-
 def add_ground(coll, lo, hi):
     """A checker floor under the motion: two materials on a grid of 100 x 100 quads."""
     size = float(max(hi - lo))
@@ -235,9 +223,8 @@ def output_folder(job, subdir: str, patterns) -> Path:
 
 
 def set_stage(scene, cast, job, fast: bool = False):
-    """Hide from the render the scene's objects outside the render's collection (but the
-    armatures), set the engine (``setup_engine``) and build the world, ground, lights and
-    camera around the motion of the cast's figures (their boxes over about 60 frames):
+    """Hide the scene's other objects (but the armatures) from the render, set the engine and
+    build the world, ground, lights and camera around the cast's figures over about 60 frames:
     ``(engine identifier, camera, lo, hi, points)``, ``lo``/``hi`` ``(3,)`` the motion's box,
     ``points`` ``(N, 3)`` the corners of its boxes (a tighter camera fit)."""
     coll = render_collection(scene)
@@ -251,7 +238,13 @@ def set_stage(scene, cast, job, fast: bool = False):
     pts = corners(scene, [a.figure for a in cast.all],
                   frames[::max(1, len(frames) // 60)] + [f1]).reshape(-1, 3)
     lo, hi = pts.min(0), pts.max(0)
-    add_world(scene)
+    scene.world = world = bpy.data.worlds.new("Average Actions World")
+    world.color = (0.80, 0.83, 0.88)
+    if bpy.app.version < (5, 0, 0):  # always on from 5.0
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    bg.inputs["Color"].default_value = (*world.color, 1.0)
+    bg.inputs["Strength"].default_value = 0.35
     add_ground(coll, lo, hi)
     add_lights(coll, lo, hi)
     return ident, add_camera(scene, coll), lo, hi, pts

@@ -55,20 +55,18 @@ def run(job: dict, progress) -> dict:
                        job.get("take_lengths"), layout=layout, take_starts=job.get("take_starts"))
     f0, f1 = cast.frames
     step = max(1, int(job.get("frame_step", 1)))
-    frames = list(range(f0, f1 + 1, step))[:job.get("max_frames") or None]
+    frames = list(range(f0, f1 + 1, step))
     all_frames = list(range(f0, f1 + 1))
-    if "azimuth" in job:
-        az0 = float(job["azimuth"])
-    else:  # start where the kick frames look from: across the fastest effector's motion
-        arm = cast.average.armature
-        xy = actors.fastest_path_xy(arm, actors.bone_trajectories(scene, arm, all_frames)[2])
-        az0 = framing.motion_azimuth(xy) if xy is not None else -90.0
+    # start where the kick frames look from: across the fastest effector's motion
+    arm = cast.average.armature
+    xy = actors.fastest_path_xy(arm, actors.bone_trajectories(scene, arm, all_frames)[2])
+    az0 = framing.motion_azimuth(xy) if xy is not None else -90.0
     if layout == "row":  # side by side as seen from the first view
         rad = np.radians(az0)
         actors.arrange_row(scene, cast, (-np.sin(rad), np.cos(rad)))
     ident, cam, lo, hi, pts = stage.set_stage(scene, cast, job, fast=True)
     aspect = job["resolution"][0] / job["resolution"][1]
-    el = float(job.get("elevation", 14.0))
+    el = 14.0  # degrees above the horizon
     views = [stage.view_direction(a, el) for a in np.linspace(0.0, 360.0, 24, endpoint=False)]
     motion = root, box_lo, box_hi, _ = actors.figure_motion(scene, cast, all_frames)
     framing_name = framing.choose(job.get("framing", "auto"), root[:, :2],
@@ -93,8 +91,8 @@ def run(job: dict, progress) -> dict:
     ffmpeg = bool(getattr(bpy.app.build_options, "codec_ffmpeg", False))
     if job.get("mp4", True) and ffmpeg and n > 1:
         try:
-            rate = job.get("fps") or max(1, round(fps / step))
-            mp4 = str(encode_mp4(files, out / "turntable.mp4", rate, job["resolution"]))
+            mp4 = str(encode_mp4(files, out / "turntable.mp4", max(1, round(fps / step)),
+                                 job["resolution"]))
         except Exception as exc:  # the PNG sequence stands; say why there is no movie
             mp4_error = f"{type(exc).__name__}: {exc}"
     elif not ffmpeg:
