@@ -1,18 +1,20 @@
 """End to end on long takes: 30 takes x 20 bones x about 1200 frames with the product's defaults.
 
 The takes are the real karate takes of ``ShoriunRiu_1/mae_geri_right`` interpolated (slerp, so
-no repeated frames) to 9, 10 and 11 times their rate (about 1000-1500 frames, like a 10 s kick
-recorded at 120 Hz), averaged with
+no repeated frames) to ``--variants`` rates from 9 to 11 times theirs (3: 9, 10 and 11; about
+1000-1500 frames, like a 10 s kick recorded at 120 Hz; 100 takes: ``--takes 100 --variants 10``),
+averaged with
 ``average_takes`` and the default options (medoid start, plain schedule, tolerance, smoothing,
 measures), on the compiled backend and, with ``--numpy``, the numpy one; then the same with
 the paper's plain rounds (``levels=1``, no settled bones: the peer in the same run). Prints the
 seconds of every stage (compile or cache load, start, averaging rounds, measures), the rounds
-and why they stopped, the per-round time and the cost reached.
+(coarse levels' too) and why they stopped, the aligned cells (frame pairs x bones: the work,
+whatever the machine), the per-round time and the cost reached.
 
 ``--smoothing``: instead, the peak memory (max RSS of a child process) of smoothing 20 bones x
 4000 frames with a 240-frame window (2 s at 120 fps) against a child that only holds the data.
 
-Usage:  python benchmarks/bench_end_to_end.py [--takes 30] [--factors 9,10,11] [--threads 0]
+Usage:  python benchmarks/bench_end_to_end.py [--takes 30] [--variants 3] [--threads 0]
             [--numpy] [--iterations N] [--variant NAME=key=value,...] [--json OUT.json]
         python benchmarks/bench_end_to_end.py --smoothing
 """
@@ -33,11 +35,14 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 from bench_dba import karate_quats  # noqa: E402  (one reader of the karate takes for the benchmarks)
 
 
-def long_takes(n_takes: int, factors):
+def long_takes(n_takes: int, variants: int = 3):
+    """The karate takes at ``variants`` rates spread over 9 to 11 times theirs, the first ``n_takes``."""
+    import numpy as np
+
     from addon.core.timebase import resample_to_rate
 
     base = karate_quats()
-    takes = [resample_to_rate(t, None, 100.0, 100.0 * float(f))[0] for f in factors for t in base]
+    takes = [resample_to_rate(t, None, 100.0, 100.0 * f)[0] for f in np.linspace(9, 11, variants) for t in base]
     return takes[:n_takes]
 
 
@@ -66,7 +71,9 @@ def run(takes, backend: str, threads: int, iterations, name="defaults", **varian
     out = {"variant": name, "backend": backend, "threads": threads, "compile_s": compile_s,
            "total_s": end - t0, "rounds": result.iterations, "stop_reason": result.stop_reason,
            "final_cost": float(min(result.cost_history)) if result.cost_history else None,
-           "distance": float(result.bone_mean_raw.mean())}
+           "distance": float(result.bone_mean_raw.mean()), "cells": result.settings["cells"],
+           "levels": " ".join(f"1/{f}: {n}" for f, n in result.settings["level_rounds"]) or "-",
+           "load": os.getloadavg()[0]}
     starts = [stages[n][0] for n in names] + [end]
     starts[0] = t1
     for k, n in enumerate(names):
@@ -110,7 +117,7 @@ def smoothing_memory(frames=4000, bones=20, window=240):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--takes", type=int, default=30)
-    ap.add_argument("--factors", default="9,10,11")
+    ap.add_argument("--variants", type=int, default=3, help="rates per karate take (10 for 100 takes)")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--numpy", action="store_true", help="also run the numpy backend (slow: about 25 minutes)")
     ap.add_argument("--iterations", type=int)
@@ -126,7 +133,7 @@ def main():
         smoothing_memory()
         return
 
-    takes = long_takes(args.takes, [int(f) for f in args.factors.split(",")])
+    takes = long_takes(args.takes, args.variants)
     lengths = [len(t) for t in takes]
     print(f"Machine: {os.cpu_count()} cores ({platform.processor() or platform.machine()}), Python "
           f"{platform.python_version()}, numpy {np.__version__}")
@@ -149,7 +156,7 @@ def main():
                     pass
         rows.append(run(takes, "auto", args.threads, args.iterations, name=name, **values))
     keys = ["variant", "backend", "total_s", "compile_s", "start_s", "average_s", "measure_s", "rounds",
-            "round_median_s", "stop_reason", "final_cost", "distance"]
+            "levels", "cells", "round_median_s", "stop_reason", "final_cost", "distance", "load"]
     print("| " + " | ".join(keys) + " |")
     print("|" + " --- |" * len(keys))
     for r in rows:
