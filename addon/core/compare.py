@@ -128,14 +128,8 @@ class Comparison:
             "timing": self.timing,
         }
         if per_frame:
-            doc["per_frame"] = {
-                "pct": arr(self.pct, 3),
-                "take_time_s": arr(self.take_time_s, 4),
-                "deviation_deg": arr(self.deviation_deg, 3),
-                "spreads": arr(self.spreads, 3),
-                "band_mean_deg": arr(self.band_mean_deg, 3),
-                "band_std_deg": arr(self.band_std_deg, 3),
-            }
+            doc["per_frame"] = {k: arr(getattr(self, k), 4 if k == "take_time_s" else 3) for k in (
+                "pct", "take_time_s", "deviation_deg", "spreads", "band_mean_deg", "band_std_deg")}
         return doc
 
     def to_json_text(self, per_frame: bool = True) -> str:
@@ -163,20 +157,6 @@ def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:
 # --------------------------------------------------------------------------- timing
 
 
-def _segment(take_s, ref_s, avg_s, fps):
-    mean = float(np.mean(ref_s))
-    std = float(np.std(ref_s, ddof=1)) if len(ref_s) > 1 else 0.0
-    tol = max(2.0 * std, 0.1 * abs(mean), 2.0 / fps)
-    verdict = "slower" if take_s > mean + tol else ("faster" if take_s < mean - tol else "as usual")
-    return {
-        "take_s": round(float(take_s), 4), "reference_mean_s": round(mean, 4),
-        "reference_std_s": round(std, 4),
-        "ratio": round(float(take_s / mean), 4) if mean > 0 else None,
-        "slope": round(float(take_s / avg_s), 4) if avg_s > 0 else None,
-        "verdict": verdict,
-    }
-
-
 def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
     """How long the take spends on every tenth of the motion and every kick phase.
 
@@ -192,7 +172,17 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
     fps = reference.fps
 
     def seg(i0, i1):
-        return _segment(tt[i1] - tt[i0], ref[:, i1] - ref[:, i0], (i1 - i0) / fps, fps)
+        take_s, ref_s, avg_s = tt[i1] - tt[i0], ref[:, i1] - ref[:, i0], (i1 - i0) / fps
+        mean = float(np.mean(ref_s))
+        std = float(np.std(ref_s, ddof=1)) if len(ref_s) > 1 else 0.0
+        tol = max(2.0 * std, 0.1 * abs(mean), 2.0 / fps)
+        return {
+            "take_s": round(float(take_s), 4), "reference_mean_s": round(mean, 4),
+            "reference_std_s": round(std, 4),
+            "ratio": round(float(take_s / mean), 4) if mean > 0 else None,
+            "slope": round(float(take_s / avg_s), 4) if avg_s > 0 else None,
+            "verdict": "slower" if take_s > mean + tol else ("faster" if take_s < mean - tol else "as usual"),
+        }
 
     tenths = []
     bounds = np.round(np.linspace(0, n_l - 1, 11)).astype(int)
@@ -234,21 +224,6 @@ def _per_frame(values, i, n_l, reduce):
     return out
 
 
-def _check_take(take_quats, take_name, n_b, bone_names, ref_names):
-    q = unit_quaternions(take_quats, take_name, ref_names if bone_names is None else bone_names, 2)
-    if bone_names is not None:
-        names = [str(n) for n in bone_names]
-        if len(names) != q.shape[1]:
-            raise ValueError(f"{take_name}: {len(names)} bone names for {q.shape[1]} bones")
-        missing = [n for n in ref_names if n not in names]
-        if missing:
-            raise ValueError(f"{take_name}: bone {missing[0]} of the reference is missing from the take")
-        q = q[:, [names.index(n) for n in ref_names]]
-    if q.shape[1] != n_b:
-        raise ValueError(f"{take_name}: has {q.shape[1]} bones, the reference has {n_b}")
-    return q
-
-
 def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float,
                  mode: str = "whole-body", threshold_spreads: float = 2.0,
                  threshold_deg: float = 10.0, min_seconds: float = 0.05,
@@ -284,7 +259,17 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     avg = reference.average
     n_l, n_b = avg.shape[:2]
     names = list(reference.bone_names)
-    q = _check_take(take_quats, take_name, n_b, bone_names, names)
+    q = unit_quaternions(take_quats, take_name, names if bone_names is None else bone_names, 2)
+    if bone_names is not None:
+        given = [str(n) for n in bone_names]
+        if len(given) != q.shape[1]:
+            raise ValueError(f"{take_name}: {len(given)} bone names for {q.shape[1]} bones")
+        missing = [n for n in names if n not in given]
+        if missing:
+            raise ValueError(f"{take_name}: bone {missing[0]} of the reference is missing from the take")
+        q = q[:, [given.index(n) for n in names]]
+    if q.shape[1] != n_b:
+        raise ValueError(f"{take_name}: has {q.shape[1]} bones, the reference has {n_b}")
     if mode == "per-bone" and reference.spread_mean_bone_deg is None:
         raise ValueError("per-bone comparison needs a reference built with per_bone=True")
 
