@@ -69,20 +69,17 @@ class Reference:
     take_names : the K reference takes; take_lengths : (K,) their original frame counts.
     distances : (K, B) every reference take's normalized per-bone DTW distance to the average
         (the paper's Table 1 and Fig. 9 data).
-    spread_mean_deg, spread_std_deg : (L, B) over the reference takes, the mean and the standard
-        deviation (ddof=1) of the angle in degrees between average frame ``i`` and the take
-        frames aligned to it by the whole-body warp (one value per take: the mean over the
-        take frames aligned to ``i``).
+    spread_mean_deg, spread_std_deg : (L, B) mean and standard deviation (ddof=1) over the
+        takes of each take's mean angle (degrees) between average frame ``i`` and the take
+        frames the whole-body warp aligns to it.
     spread_mean_bone_deg, spread_std_bone_deg : (L, B) the same along per-bone warps, or None.
     take_time_s : (K, L) the time in seconds, in every reference take's own clock, at which the
         take passes average frame ``i`` (the mean of the original take frames aligned to it).
-    euler_average_deg : (L, B, 3) the average's Euler angles (X, Y, Z components, every bone in
-        its own order, continuous in time).
-    euler_mean_deg, euler_std_deg : (L, B, 3) mean and standard deviation over the reference
-        takes of their Euler angles at each average frame (the take retimed onto the average by
-        its whole-body warp, each curve on the Euler branch and turn nearest the average's).
+    euler_average_deg : (L, B, 3) the average's Euler angles (X, Y, Z; every bone in its order).
+    euler_mean_deg, euler_std_deg : (L, B, 3) over the takes, retimed by their whole-body warps,
+        their Euler angles on the branch and turn nearest the average's.
     root_positions : (L, 3) the averaged root path, or None.
-    joint_positions : (L, B, 3) every joint's position (forward kinematics or given), or None.
+    joint_positions : (L, B, 3) every joint's position (forward kinematics), or None.
     parents : (B,) parent indices (-1: root) or None; offsets : (B, 3) rest offsets or None.
     settings : the averaging settings (dict, JSON-ready) plus ``per_bone`` (bool).
     """
@@ -118,11 +115,6 @@ class Reference:
     def n_takes(self) -> int:
         """K, the number of reference takes."""
         return int(self.distances.shape[0])
-
-    @property
-    def duration_s(self) -> float:
-        """The mean duration of the reference takes in seconds (first to last frame)."""
-        return float(np.mean((np.asarray(self.take_lengths) - 1) / self.fps))
 
 
 # --------------------------------------------------------------------------- Euler display
