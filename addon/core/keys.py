@@ -37,7 +37,7 @@ class BoneKeys:
     values: np.ndarray
     left: np.ndarray
     right: np.ndarray
-    constant: np.ndarray | None = None  # (C,) bool: channels with one value on every frame
+    constant: np.ndarray  # (C,) bool: channels with one value on every frame
 
 
 def rotation_quats(values, mode) -> np.ndarray:
@@ -65,7 +65,7 @@ def _errors(fitted, rot, mode, loc):
     """``(deg (..., ), dist (..., ))`` of fitted channels ``(..., C)`` against the original
     rotations ``rot`` (quaternions ``(..., 4)``) and locations ``loc`` (``(..., 3)`` or None)."""
     r = 3 if mode not in ("QUATERNION", "AXIS_ANGLE") else 4
-    deg = angle_deg(rotation_quats(fitted[..., :r], mode), rot) if rot is not None else 0.0
+    deg = angle_deg(rotation_quats(fitted[..., :r], mode), rot)
     dist = np.linalg.norm(fitted[..., r:] - loc, axis=-1) if loc is not None else 0.0
     return deg, dist
 
@@ -140,7 +140,6 @@ def _solve_x(q0, q1, q2, q3, x):
     c1 = (f32(3) * (q1 - q0)).astype(np.float64)
     c2 = (f32(3) * (q0 - f32(2) * q1 + q2)).astype(np.float64)
     c3 = (q3 - q0 + f32(3) * (q1 - q2)).astype(np.float64)
-    roots = np.full(c0.shape + (3,), np.nan)
     with np.errstate(all="ignore"):
         cub = c3 != 0.0
         a = np.where(cub, c2 / np.where(cub, c3, 1.0), 0.0) / 3.0
@@ -238,8 +237,7 @@ def channel_curves(keys: BoneKeys, x) -> list:
     """Per channel ``(co, left, right)``, ``(n_c, 2)`` each: the keys of :func:`curves`, or one
     key for a constant channel (Blender holds it on every frame)."""
     co, left, right = curves(keys, x)
-    constant = keys.constant if keys.constant is not None else np.zeros(co.shape[1], dtype=bool)
-    return [(co[:1, c], left[:1, c], right[:1, c]) if constant[c] else (co[:, c], left[:, c], right[:, c])
+    return [(co[:1, c], left[:1, c], right[:1, c]) if keys.constant[c] else (co[:, c], left[:, c], right[:, c])
             for c in range(co.shape[1])]
 
 
