@@ -76,9 +76,7 @@ class ChildRender:
         self.out_dir = Path(out_dir).resolve()
         self.job = dict(job, kinds=normalize_kinds(job.get("kinds") or ["kick-frames"]))
         self.engine = self.job.get("engine", "WORKBENCH")
-        self.blender = blender if blender is not None else default_blender()
-        if isinstance(self.blender, (str, Path)):
-            self.blender = [str(self.blender)]
+        self.blender = blender if blender is not None else default_blender()  # argv prefix
         self.chroot = Path(chroot).resolve() if chroot else None
         self.name = name
         self.work = self.out_dir / "renders" / ".work"
