@@ -64,14 +64,12 @@ def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone",
         paths.append(pair[np.lexsort((pair[:, 1], pair[:, 0]))].astype(np.int64))
     src = per_bone if spread_mode == "per-bone" else whole
     if src.bone is not None:
-        bone = src.bone
-        ang = quat_angle(average[src.i, bone], takes[src.take, src.j, bone])
-        idx = src.i * n_b + bone
-        sums = np.bincount(idx, weights=ang, minlength=n_l * n_b)
-        counts = np.bincount(idx, minlength=n_l * n_b)
-    else:
-        ang = quat_angle(average[src.i], takes[src.take, src.j])  # (n, B)
-        sums = np.stack([np.bincount(src.i, weights=ang[:, b], minlength=n_l) for b in range(n_b)], axis=1).ravel()
-        counts = np.repeat(np.bincount(src.i, minlength=n_l), n_b)
+        ang = quat_angle(average[src.i, src.bone], takes[src.take, src.j, src.bone])
+        idx = src.i * n_b + src.bone
+    else:  # every step aligns every bone
+        ang = quat_angle(average[src.i], takes[src.take, src.j]).ravel()
+        idx = (src.i[:, None] * n_b + np.arange(n_b)).ravel()
+    sums = np.bincount(idx, weights=ang, minlength=n_l * n_b)
+    counts = np.bincount(idx, minlength=n_l * n_b)
     spread = np.degrees(sums / np.maximum(counts, 1)).reshape(n_l, n_b)
     return Measures(nd, mean, std, wb, paths, spread)

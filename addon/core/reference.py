@@ -167,15 +167,12 @@ def middle_frames(i, j, n_l: int) -> np.ndarray:
 
 def _path_statistics(average, takes, al, n_k, n_l, n_b):
     """Per take, average frame and bone: the mean angle (degrees) to the aligned take frames."""
-    if al.bone is None:
-        ang = quat_angle(average[al.i], takes[al.take, al.j])  # (n, B)
-        idx = al.take * n_l + al.i
-        counts = np.bincount(idx, minlength=n_k * n_l).reshape(n_k, n_l)
-        sums = np.stack([np.bincount(idx, weights=ang[:, b], minlength=n_k * n_l) for b in range(n_b)],
-                        axis=-1).reshape(n_k, n_l, n_b)
-        return np.degrees(sums / np.maximum(counts, 1)[..., None])
-    ang = quat_angle(average[al.i, al.bone], takes[al.take, al.j, al.bone])
-    idx = (al.take * n_l + al.i) * n_b + al.bone
+    if al.bone is None:  # every step aligns every bone
+        ang = quat_angle(average[al.i], takes[al.take, al.j]).ravel()
+        idx = ((al.take * n_l + al.i)[:, None] * n_b + np.arange(n_b)).ravel()
+    else:
+        ang = quat_angle(average[al.i, al.bone], takes[al.take, al.j, al.bone])
+        idx = (al.take * n_l + al.i) * n_b + al.bone
     counts = np.bincount(idx, minlength=n_k * n_l * n_b)
     sums = np.bincount(idx, weights=ang, minlength=n_k * n_l * n_b)
     return np.degrees(sums / np.maximum(counts, 1)).reshape(n_k, n_l, n_b)
