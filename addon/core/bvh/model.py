@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from dataclasses import dataclass, field
 
@@ -12,17 +13,11 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _CANONICAL_CHANNELS = {name.lower(): name for name in POSITION_CHANNELS + ROTATION_CHANNELS}
 
-#: Largest magnitude accepted for any number of a file (offsets, positions, angles): 10 km in
-#: centimetres, 1 km in millimetres, 2,777 turns in degrees. Sums and products of such values
-#: over many frames and takes stay far from float64 overflow.
+#: Largest magnitude of any number of a file (10 km in centimetres, 2,777 turns in degrees).
 MAX_ABS_VALUE = 1e6
-#: Frame rates a ``Frame Time`` may stand for (frames per second).
-MIN_FPS = 0.1
-MAX_FPS = 100000.0
-#: Longest joint name accepted, in bytes of the file.
-MAX_NAME_BYTES = 1000
-#: At most this many characters of an offending token are quoted in a message.
-QUOTE_CHARS = 60
+MIN_FPS, MAX_FPS = 0.1, 100000.0  #: frame rates a ``Frame Time`` may stand for
+MAX_NAME_BYTES = 1000  #: longest joint name, in bytes of the file
+QUOTE_CHARS = 60  #: most characters of an offending token quoted in a message
 
 
 def decode_text(data: bytes) -> str:
@@ -34,12 +29,9 @@ def decode_text(data: bytes) -> str:
 
 
 def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
-    """A short, one-line quotation of ``token`` (bytes or str) for a message.
-
-    At most ``limit`` characters of the token are shown (control characters escaped, as
-    ``repr`` does); a longer token ends in ``...`` and says its full length in bytes.
-    ``length`` is the token's full length in bytes when ``token`` is already a cut-off prefix.
-    """
+    """``token`` (bytes or str) quoted on one line: at most ``limit`` characters (escaped as
+    ``repr`` does), a longer one ending in ``...`` with its full length (``length`` when
+    ``token`` is already a cut-off prefix)."""
     if isinstance(token, (bytes, bytearray, memoryview)):
         token = bytes(token)
         full = len(token) if length is None else int(length)
@@ -61,9 +53,8 @@ def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
         full = len(text) if length is None else int(length)
         cut = full > len(text)
         unit = "characters"
-    pieces = []
-    used = 0
-    for index, char in enumerate(text):
+    pieces, used = [], 0
+    for char in text:
         if char in "'\\":
             piece = "\\" + char
         elif char.isprintable():
@@ -75,21 +66,13 @@ def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
             break
         pieces.append(piece)
         used += len(piece)
-    shown = "'" + "".join(pieces) + "'"
-    if cut:
-        shown = f"{shown[:-1]}...' ({full} {unit})"
-    return shown
+    return f"'{''.join(pieces)}...' ({full} {unit})" if cut else f"'{''.join(pieces)}'"
 
 
 class BvhError(ValueError):
-    """A BVH file that cannot be read (or data that cannot be written).
-
-    ``str(error)`` is ``"<path>, line <n>: <reason>"``, with the path exactly as it was given
-    (relative stays relative), or ``"<path>: <reason>"`` when no line applies (a missing file,
-    data to write). The parts are also available as ``error.path`` (the path as given, or
-    ``"<data>"``), ``error.line`` (1-based, 0 when no line applies) and ``error.reason``.
-    The message is always a single line.
-    """
+    """A BVH file that cannot be read (or data that cannot be written): one line,
+    ``"<path>, line <n>: <reason>"``, or ``"<path>: <reason>"`` when no line applies (``line``
+    0); ``path`` is as given (``"<data>"`` for None)."""
 
     def __init__(self, path, line: int, reason: str):
         self.path = os.fspath(path) if path is not None else "<data>"
@@ -103,20 +86,11 @@ class BvhWarning(UserWarning):
     """A recoverable problem in a BVH file (for example ``Frame Time: 0.0``)."""
 
 
-def _vector3(values) -> np.ndarray:
-    array = np.asarray(values, dtype=np.float64)
-    return array if array.shape == (3,) else array.reshape(3)
-
-
 @dataclass
 class BvhJoint:
-    """One joint of the hierarchy.
-
-    ``offset`` ``(3,)`` is the position relative to the parent joint (in the parent's frame),
-    ``channels`` the channel names as in the file (e.g. ``["Zrotation", "Yrotation",
-    "Xrotation"]``), ``end_site`` ``(3,)`` the End Site offset or None, ``children`` joint
-    indices.
-    """
+    """One joint: ``offset`` ``(3,)`` from the parent (in its frame), ``channels`` as in the
+    file (``["Zrotation", "Yrotation", "Xrotation"]``), ``end_site`` ``(3,)`` or None,
+    ``children`` joint indices."""
 
     name: str
     parent: int
@@ -126,22 +100,18 @@ class BvhJoint:
     children: list[int] = field(default_factory=list)
 
     def __post_init__(self):
-        self.offset = _vector3(self.offset)
+        self.offset = np.asarray(self.offset, dtype=np.float64).reshape(3)
         if self.end_site is not None:
-            self.end_site = _vector3(self.end_site)
+            self.end_site = np.asarray(self.end_site, dtype=np.float64).reshape(3)
         self.channels = list(self.channels)
         self.children = [int(c) for c in self.children]
 
 
 @dataclass
 class BvhData:
-    """A parsed BVH file.
-
-    ``motion`` is ``(n_frames, n_channels)`` float64 in file column order (joint after joint,
-    each joint's channels in its file order); positions in file units, rotations in degrees.
-    ``frame_time`` is the frame time in seconds actually used (the fallback when the file's
-    value was invalid; the file's own value is kept in ``file_frame_time``).
-    """
+    """A parsed BVH file: ``motion`` ``(n_frames, n_channels)`` float64 in file column order
+    (positions in file units, rotations in degrees); ``frame_time`` in seconds as used (the
+    fallback when the file's was invalid; the file's is ``file_frame_time``)."""
 
     path: str | None
     joints: list[BvhJoint]
@@ -155,7 +125,6 @@ class BvhData:
         if self.motion.ndim == 1 and self.motion.size == 0:
             self.motion = self.motion.reshape(0, self.n_channels)
 
-    # --- sizes -------------------------------------------------------------------------------
     @property
     def fps(self) -> float:
         return 1.0 / self.frame_time
@@ -176,78 +145,50 @@ class BvhData:
     def parents(self) -> list[int]:
         return [j.parent for j in self.joints]
 
-    # --- look-ups ----------------------------------------------------------------------------
     def joint_index(self, name: str) -> int:
         for i, joint in enumerate(self.joints):
             if joint.name == name:
                 return i
         raise KeyError(f"no joint named {name!r} (joints: {', '.join(self.joint_names)})")
 
-    def _index(self, joint) -> int:
-        return self.joint_index(joint) if isinstance(joint, str) else int(joint)
+    def _start(self, joint) -> tuple[int, int]:
+        """``(index, first column in motion)`` of ``joint`` (an index or a name)."""
+        i = self.joint_index(joint) if isinstance(joint, str) else int(joint)
+        return i, sum(len(j.channels) for j in self.joints[:i])
 
-    def channel_start(self, joint_index) -> int:
-        i = self._index(joint_index)
-        return sum(len(j.channels) for j in self.joints[:i])
-
-    def channel_columns(self, joint_index) -> slice:
-        """Columns of ``motion`` holding this joint's channels (a slice, file order)."""
-        i = self._index(joint_index)
-        start = self.channel_start(i)
+    def channel_columns(self, joint) -> slice:
+        """Columns of ``motion`` holding the joint's channels (file order)."""
+        i, start = self._start(joint)
         return slice(start, start + len(self.joints[i].channels))
 
-    def rotation_channels(self, joint_index) -> list[str]:
-        """Rotation channel names of the joint in file order, e.g. ["Zrotation", ...]."""
-        return [c for c in self.joints[self._index(joint_index)].channels if c in ROTATION_CHANNELS]
+    def rotation_channels(self, joint) -> list[str]:
+        """The joint's rotation channel names in file order, e.g. ``["Zrotation", ...]``."""
+        return [c for c in self.joints[self._start(joint)[0]].channels if c in ROTATION_CHANNELS]
 
-    def position_channels(self, joint_index) -> list[str]:
-        """Position channel names of the joint in file order, e.g. ["Xposition", ...]."""
-        return [c for c in self.joints[self._index(joint_index)].channels if c in POSITION_CHANNELS]
+    def position_channels(self, joint) -> list[str]:
+        """The joint's position channel names in file order."""
+        return [c for c in self.joints[self._start(joint)[0]].channels if c in POSITION_CHANNELS]
 
-    def _columns(self, joint_index, kinds) -> np.ndarray:
-        i = self._index(joint_index)
-        start = self.channel_start(i)
+    def _columns(self, joint, kinds) -> np.ndarray:
+        i, start = self._start(joint)
         return np.array([start + k for k, c in enumerate(self.joints[i].channels) if c in kinds],
                         dtype=np.intp)
 
-    def rotation_columns(self, joint_index) -> np.ndarray:
-        """Columns of ``motion`` of the joint's rotation channels, in file order (int array)."""
-        return self._columns(joint_index, ROTATION_CHANNELS)
+    def rotation_columns(self, joint) -> np.ndarray:
+        """Columns of ``motion`` of the joint's rotation channels, in file order."""
+        return self._columns(joint, ROTATION_CHANNELS)
 
-    def position_columns(self, joint_index) -> np.ndarray:
-        """Columns of ``motion`` of the joint's position channels, in file order (int array)."""
-        return self._columns(joint_index, POSITION_CHANNELS)
+    def position_columns(self, joint) -> np.ndarray:
+        """Columns of ``motion`` of the joint's position channels, in file order."""
+        return self._columns(joint, POSITION_CHANNELS)
 
-    def rotations_deg(self, joint_index) -> np.ndarray:
-        """``(n_frames, 3)`` rotation values in degrees ordered X, Y, Z (NOT file order).
-
-        The order in which they apply is ``rotation_channels(joint_index)``: channels
-        "Zrotation Yrotation Xrotation" mean matrix = Rz @ Ry @ Rx.
-        """
-        i = self._index(joint_index)
-        names = self.rotation_channels(i)
-        cols = self.rotation_columns(i)
+    def rotations_deg(self, joint) -> np.ndarray:
+        """``(n_frames, 3)`` rotations in degrees ordered X, Y, Z (not file order; the order they
+        apply in is ``rotation_channels``: "Zrotation Yrotation Xrotation" is Rz @ Ry @ Rx)."""
         out = np.zeros((self.n_frames, 3))
-        for name, col in zip(names, cols):
+        for name, col in zip(self.rotation_channels(joint), self.rotation_columns(joint)):
             out[:, "XYZ".index(name[0])] = self.motion[:, col]
         return out
 
     def copy(self) -> "BvhData":
-        return BvhData(
-            path=self.path,
-            joints=[
-                BvhJoint(
-                    j.name,
-                    j.parent,
-                    j.offset.copy(),
-                    list(j.channels),
-                    None if j.end_site is None else j.end_site.copy(),
-                    list(j.children),
-                )
-                for j in self.joints
-            ],
-            motion=self.motion.copy(),
-            frame_time=self.frame_time,
-            warnings=list(self.warnings),
-            file_frame_time=self.file_frame_time,
-        )
+        return copy.deepcopy(self)

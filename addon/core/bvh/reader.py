@@ -17,36 +17,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import (
-    _CANONICAL_CHANNELS,
-    DEFAULT_FPS,
-    MAX_ABS_VALUE,
-    MAX_FPS,
-    MAX_NAME_BYTES,
-    MIN_FPS,
-    ROTATION_CHANNELS,
-    BvhData,
-    BvhError,
-    BvhJoint,
-    BvhWarning,
-    decode_text,
-    quote,
-)
+from .model import (_CANONICAL_CHANNELS, DEFAULT_FPS, MAX_ABS_VALUE, MAX_FPS, MAX_NAME_BYTES, MIN_FPS,
+                    ROTATION_CHANNELS, BvhData, BvhError, BvhJoint, BvhWarning, decode_text, quote)
 
 _BOM = b"\xef\xbb\xbf"
 # Line ends are \n, \r\n and \r (as an editor counts lines); other whitespace separates tokens.
 _TOKEN_RE = re.compile(rb"\r\n?|\n|[{}]|[^\s{}]+")
-_SPLIT_RE = re.compile(rb"[{}]|[^\s{}]+")
 _EOL_RE = re.compile(rb"\r\n?|\n")
 _NON_SPACE_RE = re.compile(rb"\S")
 # ASCII digits only (a bytes pattern: \d would be [0-9] too, spelled out for the reader).
 _NUMBER_RE = re.compile(rb"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NON_FINITE = {s + w for s in (b"", b"+", b"-") for w in (b"nan", b"inf", b"infinity")}
-_FRAMES_RE = re.compile(rb"[ \t\x0b\x0c]*frames[ \t\x0b\x0c]*:[ \t\x0b\x0c]*(.*?)[ \t\x0b\x0c]*",
-                        re.IGNORECASE | re.DOTALL)
-_FRAME_TIME_RE = re.compile(
-    rb"[ \t\x0b\x0c]*frame[ \t\x0b\x0c]+time[ \t\x0b\x0c]*:[ \t\x0b\x0c]*(.*?)[ \t\x0b\x0c]*",
-    re.IGNORECASE | re.DOTALL)
+_SP = rb"[ \t\x0b\x0c]*"  # spaces within a line
+_FRAMES_RE = re.compile(_SP + rb"frames" + _SP + b":" + _SP + rb"(.*?)" + _SP, re.I | re.S)
+_FRAME_TIME_RE = re.compile(_SP + rb"frame[ \t\x0b\x0c]+time" + _SP + b":" + _SP + rb"(.*?)" + _SP, re.I | re.S)
 # Bytes a chunk of frame lines may hold for the fast path.
 _MOTION_BYTES = b"0123456789eE.+- \t\r\n\x0b\x0c"
 _CHANNEL_BYTES = {name.encode(): canonical for name, canonical in _CANONICAL_CHANNELS.items()}
@@ -54,14 +38,11 @@ _TOKEN_CAP = 4096  # bytes of a token kept; longer tokens are only quoted
 _LINE_CAP = 4096  # bytes of a header line (MOTION, Frames, Frame Time) looked at
 _NUMBER_CAP = 400  # longest number token (the longest float64 written out is 326 characters)
 _CHUNK = 1 << 20
-_LONG_LINE = 1 << 16  # hierarchy lines longer than this are tokenized without copies
 _LIMIT = "1e6"  # MAX_ABS_VALUE as written in messages
 
 
 def _name(name: str) -> str:
     """A joint name quoted for a message (at most 40 characters)."""
-    if len(name) <= 40 and name.isascii() and name.isprintable() and "'" not in name and "\\" not in name:
-        return f"'{name}'"
     return quote(name, limit=40)
 
 
@@ -83,7 +64,6 @@ class _Tokens:
     def __init__(self, path: str, raw: bytes, pos: int):
         self.path = path
         self.raw = raw
-        self.line = 1  # the line being read
         self._eof_line = 1
         self._gen = self._tokens(pos)
         self._peeked: _Tok | None = None
@@ -95,55 +75,24 @@ class _Tokens:
         return BvhError(self.path, line, reason)
 
     def _tokens(self, pos: int):
-        """Tokens line by line: short lines are split with bytes.split; long lines (and lone
-        carriage returns) go through the token pattern without copying the line."""
+        """The tokens from ``pos``, counting lines (ends ``\\n``, ``\\r\\n``, ``\\r``), until a
+        line starting with MOTION."""
         raw = self.raw
-        size = len(raw)
-        line = 1
-        while pos < size:
-            newline = raw.find(b"\n", pos)
-            after = size if newline < 0 else newline + 1
-            end = size if newline < 0 else newline
-            if end > pos and raw[end - 1] == 13:  # \r\n
-                end -= 1
-            if after - pos > _LONG_LINE or raw.find(b"\r", pos, end) >= 0:
+        line, at_start = 1, True
+        for match in _TOKEN_RE.finditer(raw, pos):
+            start, stop = match.span()
+            if raw[start] in (10, 13):
+                line += 1
                 at_start = True
-                for match in _TOKEN_RE.finditer(raw, pos, after):
-                    start, stop = match.span()
-                    if raw[start] in (10, 13):
-                        line += 1
-                        at_start = True
-                        continue
-                    length = stop - start
-                    text = raw[start:start + min(length, _TOKEN_CAP)]
-                    if at_start and length == 6 and text.upper() == b"MOTION":
-                        self.line = self.motion_line = line
-                        self.motion_end = stop
-                        return
-                    at_start = False
-                    self.line = line
-                    yield _Tok(text, line, length)
-            else:
-                segment = raw[pos:end]
-                if b"{" in segment or b"}" in segment:
-                    parts = _SPLIT_RE.findall(segment)
-                else:
-                    parts = segment.split()
-                if parts:
-                    first = parts[0]
-                    if len(first) == 6 and first.upper() == b"MOTION":
-                        self.line = self.motion_line = line
-                        self.motion_end = pos + segment.index(first) + 6
-                        return
-                    self.line = line
-                    for part in parts:
-                        length = len(part)
-                        yield _Tok(part if length <= _TOKEN_CAP else part[:_TOKEN_CAP], line, length)
-                if newline >= 0:
-                    line += 1
-            pos = after
-        self.line = line
-        self._eof_line = line - 1 if line > 1 and raw[size - 1] in (10, 13) else line
+                continue
+            length = stop - start
+            text = raw[start:start + min(length, _TOKEN_CAP)]
+            if at_start and length == 6 and text.upper() == b"MOTION":
+                self.motion_line, self.motion_end = line, stop
+                return
+            at_start = False
+            yield _Tok(text, line, length)
+        self._eof_line = line - 1 if line > 1 and raw[-1] in (10, 13) else line
 
     def peek(self) -> _Tok | None:
         token = self._peeked
@@ -169,10 +118,18 @@ class _Tokens:
     def end_name(self) -> str:
         return "MOTION" if self.motion_line is not None else "the end of the file"
 
-    def expect(self, what: str) -> _Tok:
+    def found(self, token: _Tok | None) -> tuple[int, str]:
+        """The line and the quotation of ``token``, or where and what the tokens ran out at."""
+        return (self.end_line, self.end_name) if token is None else (token.line, token.quoted())
+
+    def expect(self, what: str, word: bytes | None = None, wrong: str = "") -> _Tok:
+        """The next token; with ``word``, it must be that keyword (any case) or the error is
+        ``"<wrong>, found <token>"`` (default ``wrong``: ``"expected <what>"``)."""
         token = self.take()
         if token is None:
             raise self.error(self.end_line, f"expected {what}, reached {self.end_name}")
+        if word is not None and token.text.upper() != word:
+            raise self.error(token.line, f"{wrong or 'expected ' + what}, found {token.quoted()}")
         return token
 
     def rest_of_line(self, line: int) -> list[_Tok]:
@@ -185,51 +142,36 @@ class _Tokens:
             out.append(self.take())
 
 
-def _number_problem(token: bytes, length: int) -> str | None:
-    """Why ``token`` is not a number this reader accepts, or None."""
+def _number(token: bytes, length: int, limit: float = MAX_ABS_VALUE) -> tuple[float, str | None]:
+    """``(value, None)``, or ``(nan, why)`` when ``token`` (``length`` bytes in the file) is not
+    a finite number this reader accepts, at most ``limit`` in magnitude."""
     if length <= _NUMBER_CAP and _NUMBER_RE.fullmatch(token):
-        return None
-    shown = quote(token, length)
-    if token.lower() in _NON_FINITE:
-        return f"{shown} is not a finite number"
-    text = decode_text(token[:_NUMBER_CAP])
-    if any(c.isdigit() for c in text if not c.isascii()):
-        return f"{shown} is not a number (only the ASCII digits 0-9 count)"
-    if b"," in token and _NUMBER_RE.fullmatch(token.replace(b",", b".")):
-        return f"{shown} is not a number (the decimal point must be '.')"
-    return f"{shown} is not a number"
-
-
-def _value_problem(value: float, token: bytes, length: int) -> str | None:
-    if not math.isfinite(value):
-        return f"{quote(token, length)} is not a finite number"
-    if abs(value) > MAX_ABS_VALUE:
-        return f"{quote(token, length)} is larger than {_LIMIT} in magnitude"
-    return None
-
-
-def _number(tok: _Tokens, token: _Tok, what: str) -> float:
-    problem = _number_problem(token.text, token.length)
-    if problem is None:
-        value = float(token.text)
-        problem = _value_problem(value, token.text, token.length)
-        if problem is None:
-            return value
-    raise tok.error(token.line, f"{what}: {problem}")
+        value = float(token)
+        if math.isfinite(value) and abs(value) <= limit:
+            return value, None
+        why = f"is larger than {_LIMIT} in magnitude" if math.isfinite(value) else "is not a finite number"
+    elif token.lower() in _NON_FINITE:
+        why = "is not a finite number"
+    elif any(c.isdigit() for c in decode_text(token[:_NUMBER_CAP]) if not c.isascii()):
+        why = "is not a number (only the ASCII digits 0-9 count)"
+    elif b"," in token and _NUMBER_RE.fullmatch(token.replace(b",", b".")):
+        why = "is not a number (the decimal point must be '.')"
+    else:
+        why = "is not a number"
+    return math.nan, f"{quote(token, length)} {why}"
 
 
 def _offset_values(tok: _Tokens, line: int, what: str) -> list[float]:
     """The three numbers after OFFSET; they must be on the OFFSET line."""
-    values: list[float] = []
-    for _ in range(3):
-        token = tok.peek()
-        if token is None or token.line != line or token.text in (b"{", b"}"):
-            raise tok.error(line, f"{what} has {len(values)} values, expected 3")
-        values.append(_number(tok, tok.take(), what))
-    extra = tok.peek()
-    if extra is not None and extra.line == line and extra.text not in (b"{", b"}"):
-        listed = 3 + len(tok.rest_of_line(line))
-        raise tok.error(line, f"{what} has {listed} values, expected 3")
+    tokens = tok.rest_of_line(line)
+    values = []
+    for token in tokens[:3]:
+        value, problem = _number(token.text, token.length)
+        if problem is not None:
+            raise tok.error(token.line, f"{what}: {problem}")
+        values.append(value)
+    if len(tokens) != 3:
+        raise tok.error(line, f"{what} has {len(tokens)} values, expected 3")
     return values
 
 
@@ -246,26 +188,16 @@ def _joint_header(tok: _Tokens, keyword: _Tok, parent: int, first_line: dict) ->
         raise tok.error(kline, f"joint name {shown} is too long; at most {MAX_NAME_BYTES} "
                                f"bytes are accepted")
     name = decode_text(b" ".join(t.text for t in name_tokens))
-    if not name.isprintable() and any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name):
-        raise tok.error(kline, f"joint name {_name(name)} contains a control character")
-    if name in first_line:
-        raise tok.error(kline, f"duplicate joint name {_name(name)} (first defined on line "
-                               f"{first_line[name]})")
-    first_line[name] = kline
     shown = _name(name)
-    brace = tok.expect(f"'{{' after joint {shown}")
-    if brace.text != b"{":
-        raise tok.error(brace.line, f"expected '{{' after joint {shown}, found {brace.quoted()}")
-
-    token = tok.expect(f"OFFSET of joint {shown}")
-    if token.text.upper() != b"OFFSET":
-        raise tok.error(token.line, f"missing OFFSET in joint {shown}, found {token.quoted()}")
+    if not name.isprintable() and any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name):
+        raise tok.error(kline, f"joint name {shown} contains a control character")
+    if name in first_line:
+        raise tok.error(kline, f"duplicate joint name {shown} (first defined on line {first_line[name]})")
+    first_line[name] = kline
+    brace = tok.expect(f"'{{' after joint {shown}", b"{")
+    token = tok.expect(f"OFFSET of joint {shown}", b"OFFSET", f"missing OFFSET in joint {shown}")
     offset = _offset_values(tok, token.line, f"OFFSET of joint {shown}")
-
-    token = tok.expect(f"CHANNELS of joint {shown}")
-    if token.text.upper() != b"CHANNELS":
-        raise tok.error(token.line, f"missing CHANNELS in joint {shown}, found {token.quoted()}")
-    cline = token.line
+    cline = tok.expect(f"CHANNELS of joint {shown}", b"CHANNELS", f"missing CHANNELS in joint {shown}").line
     count_token = tok.peek()
     if count_token is None or count_token.line != cline:
         raise tok.error(cline, f"CHANNELS of joint {shown} has no channel count")
@@ -285,11 +217,8 @@ def _joint_header(tok: _Tokens, keyword: _Tok, parent: int, first_line: dict) ->
         tok.take()
         canonical = _CHANNEL_BYTES.get(ctoken.text.lower())
         if canonical is None:
-            raise tok.error(
-                ctoken.line,
-                f"unknown channel name {ctoken.quoted()} in joint {shown} (expected "
-                f"Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation)",
-            )
+            raise tok.error(ctoken.line, f"unknown channel name {ctoken.quoted()} in joint {shown} (expected "
+                                         f"Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation)")
         if canonical in channels:
             raise tok.error(ctoken.line, f"channel {canonical} appears twice in joint {shown}")
         channels.append(canonical)
@@ -300,12 +229,9 @@ def _joint_header(tok: _Tokens, keyword: _Tok, parent: int, first_line: dict) ->
                                f"lists {listed}")
     rotations = [c for c in channels if c in ROTATION_CHANNELS]
     if 0 < len(rotations) < 3:
-        raise tok.error(
-            cline,
-            f"joint {shown} has {len(rotations)} rotation channel"
-            f"{'s' if len(rotations) > 1 else ''} ({' '.join(rotations)}); a joint needs "
-            f"Xrotation, Yrotation and Zrotation, or no rotation channel",
-        )
+        raise tok.error(cline, f"joint {shown} has {len(rotations)} rotation channel"
+                               f"{'s' if len(rotations) > 1 else ''} ({' '.join(rotations)}); a joint needs "
+                               f"Xrotation, Yrotation and Zrotation, or no rotation channel")
     return BvhJoint(name, parent, np.array(offset), channels), brace.line
 
 
@@ -313,36 +239,26 @@ def _end_site(tok: _Tokens, keyword: _Tok, joint: BvhJoint) -> None:
     name = _name(joint.name)
     site = tok.expect("Site after End")
     if site.text.upper() != b"SITE":
-        raise tok.error(site.line, f"expected 'End Site' in joint {name}, found 'End' and "
-                                   f"{site.quoted()}")
+        raise tok.error(site.line, f"expected 'End Site' in joint {name}, found 'End' and {site.quoted()}")
     if joint.end_site is not None:
         raise tok.error(keyword.line, f"joint {name} has two End Sites")
-    brace = tok.expect(f"'{{' after the End Site of joint {name}")
-    if brace.text != b"{":
-        raise tok.error(brace.line, f"expected '{{' after the End Site of joint {name}, found "
-                                    f"{brace.quoted()}")
-    token = tok.expect(f"OFFSET of the End Site of joint {name}")
-    if token.text.upper() != b"OFFSET":
-        raise tok.error(token.line, f"missing OFFSET in the End Site of joint {name}, found "
-                                    f"{token.quoted()}")
+    tok.expect(f"'{{' after the End Site of joint {name}", b"{")
+    token = tok.expect(f"OFFSET of the End Site of joint {name}", b"OFFSET",
+                       f"missing OFFSET in the End Site of joint {name}")
     end = _offset_values(tok, token.line, f"End Site OFFSET of joint {name}")
-    close = tok.expect(f"'}}' closing the End Site of joint {name}")
-    if close.text != b"}":
-        raise tok.error(close.line, f"unbalanced braces: expected '}}' closing the End Site of "
-                                    f"joint {name}, found {close.quoted()}")
+    tok.expect(f"'}}' closing the End Site of joint {name}", b"}", f"unbalanced braces: expected "
+               f"'}}' closing the End Site of joint {name}")
     joint.end_site = np.array(end)
 
 
 def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
     token = tok.take()
     if token is None or token.text.upper() != b"HIERARCHY":
-        found = tok.end_name if token is None else token.quoted()
-        line = tok.end_line if token is None else token.line
+        line, found = tok.found(token)
         raise tok.error(line, f"missing HIERARCHY: the file must start with HIERARCHY, found {found}")
     token = tok.peek()
     if token is None or token.text.upper() != b"ROOT":
-        found = tok.end_name if token is None else token.quoted()
-        line = tok.end_line if token is None else token.line
+        line, found = tok.found(token)
         raise tok.error(line, f"missing ROOT after HIERARCHY, found {found}")
 
     joints: list[BvhJoint] = []
@@ -353,11 +269,8 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
         if token is None:
             if stack:
                 index, open_line = stack[-1]
-                raise tok.error(
-                    tok.end_line,
-                    f"unbalanced braces: reached {tok.end_name} but '{{' of joint "
-                    f"{_name(joints[index].name)} (line {open_line}) is not closed",
-                )
+                raise tok.error(tok.end_line, f"unbalanced braces: reached {tok.end_name} but '{{' of joint "
+                                              f"{_name(joints[index].name)} (line {open_line}) is not closed")
             break
         upper = token.text.upper()
         if not stack:  # before the root, or after it closed
@@ -368,36 +281,26 @@ def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
             if joints:
                 raise tok.error(token.line, f"a second ROOT: a file holds one skeleton (ROOT "
                                             f"{_name(joints[0].name)} on line {first_line[joints[0].name]})")
-            tok.take()
-            joint, open_line = _joint_header(tok, token, -1, first_line)
-            stack.append((len(joints), open_line))
-            joints.append(joint)
-            continue
-        index, open_line = stack[-1]
-        if token.text == b"}":
-            tok.take()
-            stack.pop()
-        elif upper == b"JOINT":
-            tok.take()
-            joint, child_open = _joint_header(tok, token, index, first_line)
-            joints[index].children.append(len(joints))
-            stack.append((len(joints), child_open))
-            joints.append(joint)
-        elif upper == b"END":
-            tok.take()
-            _end_site(tok, token, joints[index])
-        elif upper == b"ROOT":
-            raise tok.error(
-                token.line,
-                f"unbalanced braces: ROOT inside joint {_name(joints[index].name)} (its '{{' on "
-                f"line {open_line} is not closed)",
-            )
         else:
-            raise tok.error(
-                token.line,
-                f"expected JOINT, End Site or '}}' in joint {_name(joints[index].name)}, found "
-                f"{token.quoted()}",
-            )
+            index, open_line = stack[-1]
+            if token.text == b"}" or upper == b"END":
+                tok.take()
+                if upper == b"END":
+                    _end_site(tok, token, joints[index])
+                else:
+                    stack.pop()
+                continue
+            if upper == b"ROOT":
+                raise tok.error(token.line, f"unbalanced braces: ROOT inside joint {_name(joints[index].name)} "
+                                            f"(its '{{' on line {open_line} is not closed)")
+            if upper != b"JOINT":
+                raise tok.error(token.line, f"expected JOINT, End Site or '}}' in joint "
+                                            f"{_name(joints[index].name)}, found {token.quoted()}")
+            joints[index].children.append(len(joints))
+        tok.take()  # a ROOT or a JOINT
+        joint, open_line = _joint_header(tok, token, stack[-1][0] if stack else -1, first_line)
+        stack.append((len(joints), open_line))
+        joints.append(joint)
     if tok.motion_line is None:
         raise tok.error(tok.end_line, "missing MOTION section after the hierarchy")
     return joints
@@ -413,31 +316,14 @@ def _shown(text: bytes, length: int) -> str:
     return quote(text.strip(), length if length > _LINE_CAP else None)
 
 
-class _Lines:
-    """Header lines after MOTION: (text at most _LINE_CAP bytes, full length, line number)."""
-
-    def __init__(self, raw: bytes, pos: int, line: int):
-        self.raw = raw
-        self.pos = pos
-        self.line = line  # number of the line that starts at pos
-
-    def next(self):
-        raw = self.raw
-        if self.pos >= len(raw):
-            return None
-        match = _EOL_RE.search(raw, self.pos)
+def _header_lines(raw: bytes, pos: int, line: int):
+    """The lines from ``pos`` (line number ``line``): ``(text, at most _LINE_CAP bytes; full
+    length; line number; position after its line end)``."""
+    while pos < len(raw):
+        match = _EOL_RE.search(raw, pos)
         end, after = (match.span() if match else (len(raw), len(raw)))
-        text = raw[self.pos:min(end, self.pos + _LINE_CAP)]
-        item = (text, end - self.pos, self.line)
-        self.pos = after
-        self.line += 1
-        return item
-
-    def next_nonblank(self):
-        while True:
-            item = self.next()
-            if item is None or item[0].strip():
-                return item
+        yield raw[pos:min(end, pos + _LINE_CAP)], end - pos, line, after
+        pos, line = after, line + 1
 
 
 def _column_name(joints: list[BvhJoint], col: int) -> str:
@@ -513,10 +399,7 @@ class _Motion:
         k = self.rows + 1
         values = []
         for j, token in enumerate(parts):
-            problem = _number_problem(token, len(token))
-            if problem is None:
-                value = float(token)
-                problem = _value_problem(value, token, len(token))
+            value, problem = _number(token, len(token))
             if problem is not None:
                 col = base + j
                 where = (f"value {col + 1} ({_column_name(self.joints, col)})" if col < n
@@ -526,11 +409,9 @@ class _Motion:
         total = base + len(values)
         if total > n:
             if base:
-                raise self.error(
-                    self.pending_line,
-                    f"{self.label(k)} has {base} values, expected {n}; line {lineno} holds "
-                    f"{len(values)} more, {total} in all (a frame must end at a line end)",
-                )
+                raise self.error(self.pending_line, f"{self.label(k)} has {base} values, expected {n}; line "
+                                                    f"{lineno} holds {len(values)} more, {total} in all (a "
+                                                    f"frame must end at a line end)")
             raise self.error(lineno, f"{self.label(k)} has {total} values, expected {n}")
         if not base:
             self.pending_line = lineno
@@ -549,13 +430,10 @@ class _Motion:
         n = self.n
         if self.pending:
             k = self.rows + 1
-            lines = (f"on lines {self.pending_line} to {self.pending_line + self.pending_lines - 1}"
+            lines = (f" on lines {self.pending_line} to {self.pending_line + self.pending_lines - 1}"
                      if self.pending_lines > 1 else "")
-            raise self.error(
-                self.pending_line,
-                f"{self.label(k)} has {len(self.pending)} values{' ' + lines if lines else ''}, "
-                f"expected {n}; the file ends there (is it truncated?)",
-            )
+            raise self.error(self.pending_line, f"{self.label(k)} has {len(self.pending)} values{lines}, "
+                                                f"expected {n}; the file ends there (is it truncated?)")
         if self.rows == 0:
             raise self.error(frames_line, f"the file has no frames (Frames: {self.declared}, "
                                           f"no frame lines)")
@@ -569,12 +447,9 @@ class _Motion:
 
 
 def _frame_time(path: str, text: bytes, length: int, line: int, fps, warn_list) -> tuple[float, float]:
-    problem = _number_problem(text, length) if text else "is missing"
+    file_frame_time, problem = _number(text, length, math.inf) if text else (0.0, "is missing")
     if problem is not None:
         raise BvhError(path, line, f"Frame Time: {problem}")
-    file_frame_time = float(text)
-    if not math.isfinite(file_frame_time):
-        raise BvhError(path, line, f"Frame Time: {quote(text, length)} is not a finite number")
     if file_frame_time <= 0.0:
         fallback = float(fps) if fps is not None else DEFAULT_FPS
         source = "the given fps" if fps is not None else "the default"
@@ -591,22 +466,25 @@ def _frame_time(path: str, text: bytes, length: int, line: int, fps, warn_list) 
 
 
 def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], fps, warn_list):
-    lines = _Lines(raw, tok.motion_end, tok.motion_line)
-    item = lines.next()
+    lines = _header_lines(raw, tok.motion_end, tok.motion_line)
+    item = next(lines, None)
     if item is not None and item[0].strip():
-        raise BvhError(path, item[2], f"unexpected text after MOTION: "
-                                      f"{_shown(item[0], item[1])}")
+        raise BvhError(path, item[2], f"unexpected text after MOTION: {_shown(item[0], item[1])}")
     if not sum(len(j.channels) for j in joints):
         raise BvhError(path, tok.motion_line, "the hierarchy has no channels, so no motion")
+    nonblank = (item for item in lines if item[0].strip())
 
-    item = lines.next_nonblank()
-    if item is None:
-        raise BvhError(path, tok.motion_line, "missing 'Frames:' line after MOTION (the file ends)")
-    text, length, frames_line = item
-    match = _FRAMES_RE.fullmatch(text)
-    if not match:
-        raise BvhError(path, frames_line, f"expected 'Frames: <count>', found "
-                                          f"{_shown(text, length)}")
+    def header(pattern, previous_line: int, missing: str, expected: str):
+        item = next(nonblank, None)
+        if item is None:
+            raise BvhError(path, previous_line, f"missing {missing} (the file ends)")
+        match = pattern.fullmatch(item[0])
+        if not match:
+            raise BvhError(path, item[2], f"expected {expected}, found {_shown(item[0], item[1])}")
+        return match, *item[1:]
+
+    match, length, frames_line, _ = header(_FRAMES_RE, tok.motion_line, "'Frames:' line after MOTION",
+                                           "'Frames: <count>'")
     count = match.group(1)
     if not count:
         raise BvhError(path, frames_line, "'Frames:' has no count")
@@ -617,20 +495,14 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
         raise BvhError(path, frames_line, f"Frames: {quote(count)} is too large")
     declared = int(count)
 
-    item = lines.next_nonblank()
-    if item is None:
-        raise BvhError(path, frames_line, "missing 'Frame Time:' line after 'Frames:' (the file ends)")
-    text, length, time_line = item
-    match = _FRAME_TIME_RE.fullmatch(text)
-    if not match:
-        raise BvhError(path, time_line, f"expected 'Frame Time: <seconds>', found "
-                                        f"{_shown(text, length)}")
+    match, length, time_line, pos = header(_FRAME_TIME_RE, frames_line, "'Frame Time:' line after "
+                                           "'Frames:'", "'Frame Time: <seconds>'")
     value = match.group(1)
     frame_time, file_frame_time = _frame_time(
         path, value, len(value) if length <= _LINE_CAP else length - match.start(1), time_line,
         fps, warn_list)
 
-    pos, lineno = lines.pos, lines.line
+    lineno = time_line + 1
     motion = _Motion(path, joints, declared, len(raw) - pos)
     end = len(raw)
     while pos < end:
@@ -649,28 +521,12 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
 
 
 def read_bvh(path, fps: float | None = None) -> BvhData:
-    """Read a BVH file.
+    """Read a BVH file: a :class:`BvhData`, ``motion`` ``(n_frames, n_channels)`` float64.
 
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The file. Messages quote it exactly as given.
-    fps : float, optional
-        Frame rate used only when the file's ``Frame Time`` is zero or negative (then a
-        :class:`BvhWarning` is issued and recorded in ``BvhData.warnings``); without it the
-        fallback is 100 Hz. Must be between 0.1 and 100000.
-
-    Returns
-    -------
-    BvhData
-        ``motion`` is ``(n_frames, n_channels)`` float64.
-
-    Raises
-    ------
-    BvhError
-        On any problem of the file, with a one-line message naming the file and the line.
-    ValueError
-        When ``fps`` is out of range.
+    ``fps`` (0.1 to 100000) is used only when the file's ``Frame Time`` is zero or negative
+    (then a :class:`BvhWarning` is issued and kept in ``BvhData.warnings``); the fallback
+    without it is 100 Hz. Raises :class:`BvhError` (one line naming the file as given and the
+    line) on any problem of the file, ``ValueError`` for ``fps`` out of range.
     """
     path_str = os.fsdecode(path)
     if fps is not None:
@@ -683,16 +539,13 @@ def read_bvh(path, fps: float | None = None) -> BvhData:
         fps = rate
     p = Path(path_str)
     try:
-        if not p.exists():
-            raise BvhError(path_str, 0, "file does not exist")
-        if not p.is_file():
-            raise BvhError(path_str, 0, "not a file")
-        raw = p.read_bytes()
+        missing = None if p.is_file() else "not a file" if p.exists() else "file does not exist"
+        raw = b"" if missing else p.read_bytes()
     except (OSError, ValueError) as exc:
-        if isinstance(exc, BvhError):
-            raise
         reason = getattr(exc, "strerror", None) or str(exc)
         raise BvhError(path_str, 0, f"cannot read the file: {reason}") from exc
+    if missing:
+        raise BvhError(path_str, 0, missing)
     start = len(_BOM) if raw.startswith(_BOM) else 0
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
         raise BvhError(path_str, 1, "the file is UTF-16 text; save it as UTF-8 or ASCII")
@@ -703,11 +556,4 @@ def read_bvh(path, fps: float | None = None) -> BvhData:
     joints = _parse_hierarchy(tok)
     warn_list: list[str] = []
     motion, frame_time, file_frame_time = _parse_motion(path_str, raw, tok, joints, fps, warn_list)
-    return BvhData(
-        path=path_str,
-        joints=joints,
-        motion=motion,
-        frame_time=frame_time,
-        warnings=warn_list,
-        file_frame_time=file_frame_time,
-    )
+    return BvhData(path_str, joints, motion, frame_time, warn_list, file_frame_time)

@@ -26,18 +26,14 @@ def _fmt(value: float) -> str:
     return text
 
 
-def _children(joints: list[BvhJoint]) -> dict[int, list[int]]:
+def _depth_first(path: str, joints: list[BvhJoint]) -> tuple[list[int], dict[int, list[int]]]:
+    """Joint indices in depth-first order (children in index order) and every joint's children
+    (-1: the roots); no recursion."""
     children: dict[int, list[int]] = {i: [] for i in range(-1, len(joints))}
     for i, joint in enumerate(joints):
         if joint.parent not in children or joint.parent == i:
-            raise BvhError(None, 0, f"joint {joint.name!r} has an invalid parent {joint.parent}")
+            raise BvhError(path, 0, f"joint {joint.name!r} has an invalid parent {joint.parent}")
         children[joint.parent].append(i)
-    return children
-
-
-def _depth_first(joints: list[BvhJoint]) -> list[int]:
-    """Joint indices in depth-first order (children in index order); no recursion."""
-    children = _children(joints)
     order: list[int] = []
     stack = list(reversed(children[-1]))
     while stack:
@@ -45,16 +41,12 @@ def _depth_first(joints: list[BvhJoint]) -> list[int]:
         order.append(i)
         stack.extend(reversed(children[i]))
     if len(order) != len(joints):
-        raise BvhError(None, 0, "the joint parents contain a cycle")
-    return order
+        raise BvhError(path, 0, "the joint parents contain a cycle")
+    return order, children
 
 
-def _hierarchy_lines(joints: list[BvhJoint], order: list[int]) -> Iterator[str]:
-    """The HIERARCHY section, line by line, joints in ``order``; no recursion."""
-    children: dict[int, list[int]] = {i: [] for i in range(-1, len(joints))}
-    for i in order:
-        children[joints[i].parent].append(i)
-
+def _hierarchy_lines(joints: list[BvhJoint], children: dict[int, list[int]]) -> Iterator[str]:
+    """The HIERARCHY section, line by line, depth first; no recursion."""
     yield "HIERARCHY"
     # Stack items: (joint, depth, closing). A joint is opened, its children follow, and its
     # End Site and closing brace come when it is popped a second time.
@@ -80,13 +72,9 @@ def _hierarchy_lines(joints: list[BvhJoint], order: list[int]) -> Iterator[str]:
 
 
 def write_bvh(path, data: BvhData) -> None:
-    """Write ``data`` as a standard BVH file (tab indentation, ``\\n`` line ends).
-
-    Values are written with round-trip precision. Joints are written depth first (the order
-    ``read_bvh`` returns); motion columns follow. A frame time that is not positive is
-    replaced by 1/100 s (with a warning) so the file is valid. Raises :class:`BvhError`
-    naming ``path`` when the data cannot make a valid file.
-    """
+    """Write ``data`` as a BVH file (tabs, ``\\n`` line ends, values that read back exactly),
+    joints depth first; a frame time that is not positive becomes 1/100 s (with a warning).
+    Raises :class:`BvhError` naming ``path`` when the data cannot make a valid file."""
     path_str = os.fspath(path)
     joints = data.joints
     if not joints:
@@ -108,40 +96,24 @@ def write_bvh(path, data: BvhData) -> None:
     n_channels = sum(len(j.channels) for j in joints)
     motion = np.asarray(data.motion, dtype=np.float64)
     if motion.ndim != 2 or motion.shape[1] != n_channels:
-        raise BvhError(
-            path_str, 0, f"motion has shape {motion.shape}, expected (frames, {n_channels})"
-        )
+        raise BvhError(path_str, 0, f"motion has shape {motion.shape}, expected (frames, {n_channels})")
     if motion.shape[0] == 0:
         raise BvhError(path_str, 0, "cannot write a BVH without frames")
     if not np.all(np.isfinite(motion)):
         raise BvhError(path_str, 0, "motion contains NaN or infinite values")
-    try:
-        order = _depth_first(joints)
-    except BvhError as exc:
-        raise BvhError(path_str, 0, exc.reason) from None
+    order, children = _depth_first(path_str, joints)
 
     starts = np.cumsum([0] + [len(j.channels) for j in joints])
-    columns = np.concatenate(
-        [np.arange(starts[i], starts[i + 1]) for i in order] or [np.zeros(0, dtype=int)]
-    ).astype(np.intp)
-    motion = motion[:, columns]
+    motion = motion[:, np.concatenate([np.arange(starts[i], starts[i + 1]) for i in order]).astype(np.intp)]
 
     frame_time = float(data.frame_time) if data.frame_time is not None else 0.0
     if not (frame_time > 0.0) or not math.isfinite(frame_time):
-        _warnings.warn(
-            f"{path_str}: frame time {data.frame_time} is not valid; writing "
-            f"{1.0 / DEFAULT_FPS:g} s ({DEFAULT_FPS:g} fps)",
-            BvhWarning,
-            stacklevel=2,
-        )
+        _warnings.warn(f"{path_str}: frame time {data.frame_time} is not valid; writing "
+                       f"{1.0 / DEFAULT_FPS:g} s ({DEFAULT_FPS:g} fps)", BvhWarning, stacklevel=2)
         frame_time = 1.0 / DEFAULT_FPS
 
     with open(path_str, "w", encoding="utf-8", newline="\n") as handle:
-        for line in _hierarchy_lines(joints, order):
-            handle.write(line)
-            handle.write("\n")
+        handle.writelines(line + "\n" for line in _hierarchy_lines(joints, children))
         handle.write(f"MOTION\nFrames: {motion.shape[0]}\nFrame Time: {_fmt(frame_time)}\n")
-        for row in motion.tolist():
-            handle.write(" ".join(_fmt(v) for v in row))
-            handle.write("\n")
+        handle.writelines(" ".join(map(_fmt, row)) + "\n" for row in motion.tolist())
 
