@@ -120,9 +120,8 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
 
     Returns
     -------
-    str
-        The axis the hips (Hips/Pelvis, else joint 0) -> head (Head) vector is most along;
-        without a head, the axis along which the joints spread most.
+    str, the axis the hips (Hips/Pelvis, else joint 0) -> head (Head) vector is most along;
+    without a head, the axis along which the joints spread most.
     """
     if str(up).lower() != "auto":
         return _check_up(up)

@@ -43,15 +43,9 @@ def _position_joints(takes, warnings) -> list:
 
 
 def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
-    """The takes made ready for averaging (see the module docstring for the steps).
-
-    Parameters
-    ----------
-    takes : list of :class:`takes.Take`
-        The lead take first; all on one skeleton.
-    options : AverageOptions
-        ``keep_pose_frames``, ``resample_fps``, ``align_heading`` and ``up`` are used.
-    """
+    """The takes (:class:`takes.Take`, the lead take first, one skeleton) made ready for
+    averaging by the module docstring's steps (``options``: ``keep_pose_frames``,
+    ``resample_fps``, ``align_heading``, ``up``)."""
     opts = options or AverageOptions()
     warnings = []
     out = list(takes)

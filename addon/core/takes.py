@@ -55,22 +55,10 @@ class Take:
 
 
 def take_from_bvh(data: BvhData, name: str | None = None) -> Take:
-    """The rotations of every joint of a BVH file as quaternions, and every joint's positions.
-
-    Parameters
-    ----------
-    data : BvhData
-    name : str, optional
-        The take's name (default: the file's path, else ``"take"``).
-
-    Returns
-    -------
-    Take
-        ``quats (T, J, 4)`` continuous in time (the identity for joints without rotation
-        channels); ``positions (T, J, 3)`` every joint's OFFSET with its position channels'
-        values on their axes (as BVH players do); ``root_positions`` joint 0's positions when
-        it has position channels.
-    """
+    """The :class:`Take` of a BVH file named ``name`` (default: the file's path, else "take"):
+    ``quats`` continuous in time (the identity for joints without rotation channels),
+    ``positions`` every joint's OFFSET with its position channels' values on their axes (as BVH
+    players do), ``root_positions`` joint 0's when it has position channels."""
     n = data.n_frames
     quats = np.empty((n, len(data.joints), 4))
     orders = []
