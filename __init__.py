@@ -1,10 +1,5 @@
-"""Average Actions: Blender extension entry point.
-
-Blender loads this package from the installed extension and calls ``register``; all the work is
-in ``addon`` (``addon.core`` is pure numpy, ``addon.blender`` holds the operators and the panel).
-``bpy`` is imported only when Blender registers the extension, so the package can be imported
-(by test collection, for instance) without Blender.
-"""
+"""Average Actions: the Blender extension's entry point (the work is in ``addon``; ``bpy`` is
+imported only when Blender registers the extension, so the package imports without Blender)."""
 
 
 def register():

@@ -1,19 +1,15 @@
 """The one place that knows how the Action API differs between Blender versions.
 
 - 4.2/4.3: legacy actions: ``action.fcurves`` and ``action.groups``.
-- 4.4+:    slotted (layered) actions: ``action.slots``, ``action.layers[i].strips[j]``, one
-           channelbag per slot holding the F-curves and groups; the object says which slot it
-           uses through ``obj.animation_data.action_slot``. ``action.fcurves`` still exists in
-           4.4/4.5 as a proxy for the first slot.
+- 4.4+:    slotted actions: ``action.slots``, ``action.layers[i].strips[j]``, one channelbag per
+           slot holding the F-curves and groups; ``obj.animation_data.action_slot`` says which
+           slot the object uses.
 - 5.0:     ``Action.fcurves`` and ``Action.groups`` are gone.
-
-Everything else in ``addon.blender`` reads and writes F-curves through these functions.
 """
 import bpy
+import numpy as np
 
-_ACTION_PROPS = bpy.types.Action.bl_rna.properties
-HAS_SLOTS = "slots" in _ACTION_PROPS
-HAS_LEGACY_FCURVES = "fcurves" in _ACTION_PROPS
+HAS_SLOTS = "slots" in bpy.types.Action.bl_rna.properties
 
 
 def active_action(obj):
@@ -22,50 +18,33 @@ def active_action(obj):
     return ad.action if ad is not None else None
 
 
-def _slot_of(obj, action):
-    """The slot of ``action`` that ``obj`` is animated by (slotted actions only)."""
-    ad = getattr(obj, "animation_data", None)
-    if ad is not None and ad.action == action:
-        slot = getattr(ad, "action_slot", None)
-        if slot is not None:
-            return slot
-    return None
+def slot_identifier(obj):
+    """The identifier of the slot ``obj`` is animated by (None before 4.4, or without one)."""
+    slot = getattr(getattr(obj, "animation_data", None), "action_slot", None)
+    return slot.identifier if slot is not None else None
 
 
-def _channelbags(action, slot=None):
-    for layer in action.layers:
-        for strip in layer.strips:
-            if getattr(strip, "type", "KEYFRAME") != "KEYFRAME":
-                continue
-            if slot is not None:
-                bag = strip.channelbag(slot)
-                if bag is not None:
-                    yield bag
-            else:
-                yield from strip.channelbags
+def fcurves_for_slot(action, identifier=None):
+    """The F-curves of ``action`` for the slot called ``identifier`` (every slot when there is
+    none of that name; the legacy list before 4.4)."""
+    if not HAS_SLOTS:
+        return list(action.fcurves)
+    slot = next((s for s in action.slots if s.identifier == identifier), None)
+    return [fc for layer in action.layers for strip in layer.strips if strip.type == "KEYFRAME"
+            for bag in ([strip.channelbag(slot)] if slot is not None else strip.channelbags)
+            if bag is not None for fc in bag.fcurves]
 
 
-def iter_fcurves(obj_or_action, action=None):
-    """Yield the F-curves that animate an object (through its assigned action and slot), or, when
-    given an Action, every F-curve of that action (all slots)."""
-    if isinstance(obj_or_action, bpy.types.Action):
-        act, slot = obj_or_action, None
-    else:
-        act = action if action is not None else active_action(obj_or_action)
-        if act is None:
-            return
-        slot = _slot_of(obj_or_action, act) if HAS_SLOTS else None
-    if HAS_SLOTS:
-        if slot is None and not isinstance(obj_or_action, bpy.types.Action):
-            # An object with an action but no slot assigned is not animated by it; fall back
-            # to the first slot so an unassigned but keyed action can still be read.
-            slots = list(act.slots)
-            slot = slots[0] if slots else None
-            if slot is None:
-                return
-        yield from (fc for bag in _channelbags(act, slot) for fc in bag.fcurves)
-    else:
-        yield from act.fcurves
+def iter_fcurves(obj):
+    """The F-curves animating ``obj``: its action's, through its slot (else the first slot, so
+    that a keyed action without an assigned slot can still be read)."""
+    action = active_action(obj)
+    if action is None:
+        return []
+    if not HAS_SLOTS:
+        return list(action.fcurves)
+    slot = obj.animation_data.action_slot or next(iter(action.slots), None)
+    return fcurves_for_slot(action, slot.identifier) if slot is not None else []
 
 
 def fcurve_map(obj):
@@ -73,94 +52,56 @@ def fcurve_map(obj):
     return {(fc.data_path, fc.array_index): fc for fc in iter_fcurves(obj)}
 
 
+def keyframe_count(obj):
+    """Number of keyframe points over every F-curve animating ``obj``."""
+    return sum(len(fc.keyframe_points) for fc in iter_fcurves(obj))
+
+
 def ensure_action(obj, name):
-    """Create a new action called ``name``, assign it to ``obj`` (with a slot on 4.4+) and
-    return it."""
+    """A new action called ``name`` assigned to ``obj`` (with a slot, a layer and a strip on 4.4+)."""
     action = bpy.data.actions.new(name)
-    if obj.animation_data is None:
-        obj.animation_data_create()
-    obj.animation_data.action = action
+    ad = obj.animation_data or obj.animation_data_create()
+    ad.action = action
     if HAS_SLOTS:
-        slot = obj.animation_data.action_slot
-        if slot is None:
-            slot = action.slots.new(id_type="OBJECT", name=obj.name)
-            obj.animation_data.action_slot = slot
+        if ad.action_slot is None:
+            ad.action_slot = action.slots.new(id_type="OBJECT", name=obj.name)
         layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
         if not len(layer.strips):
             layer.strips.new(type="KEYFRAME")
     return action
 
 
-def _channelbag_for_writing(action, obj):
-    slot = _slot_of(obj, action)
+def new_fcurve(action, obj, data_path, index, group=None):
+    """A new F-curve of ``action`` (assigned to ``obj``, see ``ensure_action``), in the channel
+    group ``group`` when given."""
+    if not HAS_SLOTS:
+        return action.fcurves.new(data_path, index=index, action_group=group or "")
+    slot = obj.animation_data.action_slot if obj.animation_data.action == action else None
     if slot is None:
         raise RuntimeError(f"action '{action.name}' is not assigned to '{obj.name}' with a slot")
-    strip = action.layers[0].strips[0]
-    return strip.channelbag(slot, ensure=True)
-
-
-def new_fcurve(action, obj, data_path, index, group=None):
-    """Create an F-curve in ``action`` for ``obj`` (the action must be assigned to ``obj``, see
-    ``ensure_action``), optionally in the channel group ``group``."""
-    if HAS_SLOTS:
-        bag = _channelbag_for_writing(action, obj)
-        fc = bag.fcurves.new(data_path, index=index)
-        if group:
-            grp = bag.groups.get(group)
-            if grp is None:
-                grp = bag.groups.new(group)
-            fc.group = grp
-        return fc
+    bag = action.layers[0].strips[0].channelbag(slot, ensure=True)
+    fc = bag.fcurves.new(data_path, index=index)
     if group:
-        return action.fcurves.new(data_path, index=index, action_group=group)
-    return action.fcurves.new(data_path, index=index)
-
-
-def keyframe_count(obj):
-    """Number of keyframe points over every F-curve animating ``obj``."""
-    return sum(len(fc.keyframe_points) for fc in iter_fcurves(obj))
-
-
-def slot_identifier(obj):
-    """The identifier of the slot ``obj`` is animated by (None before 4.4, or without one)."""
-    ad = getattr(obj, "animation_data", None)
-    slot = getattr(ad, "action_slot", None) if ad is not None else None
-    return slot.identifier if slot is not None else None
-
-
-def fcurves_for_slot(action, identifier=None):
-    """The F-curves of ``action`` for the slot called ``identifier`` (every slot when None, or
-    the legacy list before 4.4)."""
-    if HAS_SLOTS:
-        slot = None
-        if identifier is not None:
-            slot = next((s for s in action.slots if s.identifier == identifier), None)
-        if slot is not None:
-            return [fc for bag in _channelbags(action, slot) for fc in bag.fcurves]
-        return [fc for bag in _channelbags(action) for fc in bag.fcurves]
-    return list(action.fcurves)
+        fc.group = bag.groups.get(group) or bag.groups.new(group)
+    return fc
 
 
 def assign(obj, action, identifier=None):
     """Make ``obj`` play ``action`` (through the slot called ``identifier`` on 4.4+)."""
     ad = obj.animation_data or obj.animation_data_create()
     ad.action = action
-    if HAS_SLOTS and identifier:
-        for s in action.slots:
-            if s.identifier == identifier:
-                ad.action_slot = s
-                break
+    slot = next((s for s in action.slots if s.identifier == identifier), None) if HAS_SLOTS else None
+    if slot is not None:
+        ad.action_slot = slot
 
 
 def replace_keys(fcurve, frames, values):
     """Replace every key of ``fcurve`` by LINEAR keys at ``frames`` with ``values``."""
+    co = np.empty((len(frames), 2), dtype=np.float32)
+    co[:, 0], co[:, 1] = frames, values
     kp = fcurve.keyframe_points
-    while len(kp):
-        kp.remove(kp[-1], fast=True)
-    n = len(frames)
-    kp.add(n)
-    co = [0.0] * (2 * n)
-    co[0::2], co[1::2] = list(map(float, frames)), list(map(float, values))
-    kp.foreach_set("co", co)
-    kp.foreach_set("interpolation", [1] * n)  # LINEAR
+    kp.clear()
+    kp.add(len(co))
+    kp.foreach_set("co", co.ravel())
+    kp.foreach_set("interpolation", [1] * len(co))  # LINEAR
     fcurve.update()

@@ -1,53 +1,26 @@
-"""Bake an ``AverageResult`` into a new armature object with a new action.
-
-The new armature copies the first take's armature data (its rest pose) and object transform;
-each bone gets the first take's rotation mode and is keyed on every frame, written in bulk.
-The average's rotations and translations are in the joint convention of
-:mod:`read_actions` and keyed back as pose-bone values on the lead's rest pose. The average is named ``<lead>_average``, its bones
-get their own colour and it is drawn in front (``mark_average``).
+"""Bake an ``AverageResult`` into a new armature: the lead take's armature data (rest pose),
+object transform and rotation modes, keyed on every frame as pose-bone values
+(:func:`read_actions.bvh_pose`), named ``<lead>_average`` and marked (``mark_average``).
 """
+import bpy
 import numpy as np
 
 from ..core import rotations
 from . import action_compat, reduce_keys
+from .read_actions import bvh_pose, rotation_path
 
-
-def rotation_channels(quats, mode):
-    """``(L, n)`` channel values of the ``(L, 4)`` quaternions in rotation ``mode``:
-    quaternions with sign continuity, Euler angles continuous frame to frame, or axis-angle."""
-    quats = np.asarray(quats, dtype=np.float64)
-    if mode == "QUATERNION":
-        return "rotation_quaternion", rotations.make_continuous(quats, axis=0)
-    if mode == "AXIS_ANGLE":
-        q = rotations.make_continuous(quats, axis=0)
-        return "rotation_axis_angle", rotations.quat_to_axis_angle(q)
-    return "rotation_euler", rotations.quat_to_euler(quats, mode, continuous=True)
+AVERAGE_PALETTE = "THEME09"  # the bone colour that tells the average from its takes
 
 
 def write_fcurve(action, obj, data_path, index, frames, values, group):
-    """One F-curve with a LINEAR key on every frame, written with ``foreach_set``."""
+    """A new F-curve of ``action`` with a LINEAR key on every frame."""
     fc = action_compat.new_fcurve(action, obj, data_path, index, group)
-    n = len(frames)
-    fc.keyframe_points.add(n)
-    co = np.empty(2 * n, dtype=np.float32)
-    co[0::2] = frames
-    co[1::2] = values
-    fc.keyframe_points.foreach_set("co", co)
-    fc.keyframe_points.foreach_set("interpolation", [_LINEAR] * n)
-    fc.update()
+    action_compat.replace_keys(fc, frames, values)
     return fc
 
 
-def _linear_enum():
-    import bpy
-    items = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
-    return items["LINEAR"].value
-
-
-_LINEAR = _linear_enum()
-
-
-def _link(obj, source, scene):
+def link_beside(obj, source, scene):
+    """Link ``obj`` into the first of ``source``'s collections in ``scene`` (else the scene's)."""
     for coll in source.users_collection:
         if coll == scene.collection or coll in scene.collection.children_recursive:
             coll.objects.link(obj)
@@ -55,93 +28,81 @@ def _link(obj, source, scene):
     scene.collection.objects.link(obj)
 
 
-AVERAGE_PALETTE = "THEME09"  # the bone colour that tells the average from its takes
+def remove_created(items):
+    """Remove the objects, armatures and actions ``items`` made by a run that failed half way."""
+    for item in items:
+        try:
+            getattr(bpy.data, item.id_type.lower() + "s").remove(item)
+        except (ReferenceError, RuntimeError, AttributeError):
+            pass
 
 
-def average_name(lead_name: str) -> str:
-    """The name of the average of takes led by ``lead_name``: ``"<lead>_average"``."""
-    return f"{lead_name}_average"
+def select_only(context, objects, active) -> None:
+    """Select exactly ``objects`` and make ``active`` the active object."""
+    for o in list(context.selected_objects):
+        o.select_set(False)
+    for o in objects:
+        o.select_set(True)
+    context.view_layer.objects.active = active
 
 
 def mark_average(obj) -> None:
-    """Give the average's bones their own colour (Blender 4.0+ bone colour palettes) and draw
-    it in front of the takes, so it stands out among them."""
+    """Give the average's bones their own colour and draw it in front of the takes."""
     for bone in obj.data.bones:
-        color = getattr(bone, "color", None)
-        if color is not None:
-            color.palette = AVERAGE_PALETTE
-    if hasattr(obj.data, "show_bone_colors"):
-        obj.data.show_bone_colors = True
+        bone.color.palette = AVERAGE_PALETTE
+    obj.data.show_bone_colors = True
     obj.show_in_front = True
 
 
-def remove_created(obj=None, armature=None, action=None):
-    """Remove data made by ``bake_result`` (used when a run fails half way)."""
-    import bpy
-    for coll, item in ((bpy.data.objects, obj), (bpy.data.actions, action),
-                       (bpy.data.armatures, armature)):
-        if item is not None:
-            try:
-                coll.remove(item)
-            except ReferenceError:
-                pass
+def bake_result(context, first, inputs, result, skip=0, keys=None):
+    """The averaged armature of ``result`` next to ``first`` (the lead take's object), selected
+    and active, the scene's frame range set to its action.
 
-
-def bake_result(context, first, inputs, result, name=None, skip=0, keys=None):
-    """Create the averaged armature for ``result`` next to ``first`` (the lead take's object).
-
-    ``inputs`` is the ``read_actions.Inputs`` the result was computed from: the rotations and
-    translations (joint convention, :mod:`read_actions`) are keyed as pose-bone values, from
-    the lead take's first frame (after the ``skip`` frames trimmed from it), one key every
-    ``scene fps / average fps`` frames so that the average plays at the takes' speed. Returns the new object; selects it, makes it active and
-    sets the scene's frame range to its action.
-    """
-    import bpy
-
-    from .read_actions import bvh_pose
+    ``inputs``: the ``read_actions.Inputs`` of ``result``; keys from the lead's first frame
+    (after its ``skip`` trimmed frames), ``scene fps / average fps`` frames apart; ``keys``:
+    the options whose Keys setting applies (``reduce_keys.apply``)."""
     from .render.body import hide_helpers
-    scene = context.scene
-    view_layer = context.view_layer
-    base = name or average_name(first.name)
+    scene, view_layer = context.scene, context.view_layer
+    base = f"{first.name}_average"
     lead = inputs.takes[0]
     arm = first.data.copy()
     arm.name = base
-    obj = action = None
+    made = [arm]
     try:
         obj = bpy.data.objects.new(base, arm)
+        made.insert(0, obj)
         obj.matrix_world = first.matrix_world.copy()
-        _link(obj, first, scene)
+        link_beside(obj, first, scene)
         view_layer.update()  # builds obj.pose
         mark_average(obj)
         for pb in obj.pose.bones:
             pb.rotation_mode = first.pose.bones[pb.name].rotation_mode
-
         action = action_compat.ensure_action(obj, base)
+        made.insert(1, action)
         quats = np.asarray(result.output, dtype=np.float64)
-        moved = np.asarray(result.output_positions) if result.output_positions is not None else None
         positions = None
-        if moved is not None:
+        if result.output_positions is not None:
             positions = np.repeat(lead.offsets[None], len(quats), axis=0)
-            positions[:, result.position_joints] = moved
+            positions[:, result.position_joints] = result.output_positions
         pose, loc = bvh_pose(obj, lead.bones, lead.parents, quats, positions)
         src = inputs.sources[0]
         step = float(scene.render.fps / scene.render.fps_base) / float(result.fps or lead.fps)
         frames = src.start + src.step * skip + step * np.arange(len(quats))
         for b, bone in enumerate(lead.bones):
             pb = obj.pose.bones[bone]
-            prop, values = rotation_channels(pose[:, b], pb.rotation_mode)
+            mode = pb.rotation_mode
+            q = rotations.make_continuous(pose[:, b], axis=0)
+            values = (q if mode == "QUATERNION" else rotations.quat_to_axis_angle(q) if mode == "AXIS_ANGLE"
+                      else rotations.quat_to_euler(pose[:, b], mode, continuous=True))
             for i in range(values.shape[1]):
-                write_fcurve(action, obj, pb.path_from_id(prop), i, frames, values[:, i], bone)
+                write_fcurve(action, obj, pb.path_from_id(rotation_path(mode)[0]), i, frames, values[:, i], bone)
         for j in result.position_joints if loc is not None else ():
             pb = obj.pose.bones[lead.bones[j]]
             for i in range(3):
                 write_fcurve(action, obj, pb.path_from_id("location"), i, frames, loc[:, j, i], pb.name)
-        reduce_keys.apply(obj, result, lead, keys)  # Keys: Reduced of the options ``keys``
+        reduce_keys.apply(obj, result, lead, keys)
 
-        for o in list(context.selected_objects):
-            o.select_set(False)
-        obj.select_set(True)
-        view_layer.objects.active = obj
+        select_only(context, [obj], obj)
         scene.frame_start = int(np.floor(src.start))  # the lead's first frame, trimmed or not
         scene.frame_end = int(np.ceil(frames[-1] - 1e-6))
         if not (scene.frame_start <= scene.frame_current <= scene.frame_end):
@@ -150,5 +111,5 @@ def bake_result(context, first, inputs, result, name=None, skip=0, keys=None):
         hide_helpers(obj)  # the bones that are not the body, as the renders leave them out
         return obj
     except BaseException:
-        remove_created(obj, arm, action)
+        remove_created(made)
         raise

@@ -1,17 +1,8 @@
-"""Headless batch runs inside Blender: read BVH takes, average them with the same code path as
-the button, and write ``average.blend``, ``average.bvh`` and ``metrics.json``.
-
-Called by ``addon/cli.py`` when ``bpy`` is importable (the only way in; this module never
-imports the command line)::
-
-    run_batch(inputs, out_dir, options, render=None, ...) -> int   # an exit status
-
-Every file is read by the core reader (:func:`addon.core.bvh.read_bvh`), exactly as the numpy
-path reads it, and its armature and action are built from that parse
-(:func:`addon.blender.build_armature.armature_from_bvh`); Blender's BVH importer is not used,
-so every file the core reader accepts is averaged. The verdicts are the numpy path's: a file
-the reader rejects, or a skeleton that differs from the first take's, is one line naming the
-file and exit status 2.
+"""Headless batch runs inside Blender (``addon/cli.py`` calls ``run_batch`` when ``bpy`` is
+importable): BVH takes read by the core reader, built as armatures
+(:func:`build_armature.take_armature`), averaged as the numpy path averages them, written as
+``average.blend``, ``average.bvh``, ``metrics.json`` and the report. Bad input is one line naming
+the file and exit status 2, as in the numpy path.
 """
 import sys
 
@@ -26,28 +17,23 @@ from ..file_run import average_read, read_checked
 from . import bake, reduce_keys, reference_store, run
 from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armature
 
-def render_outputs(outcome, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
+
+def render_outputs(average, result, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
     """Render the kinds asked for with ``--render``; ``(exit status, image paths)``."""
     from . import render
     try:
         manifest = render.render(
             out_dir, kinds=tuple(kinds), frames=frames, resolution=ro.resolution,
             engine=ro.engine, samples=ro.samples or None, layout=ro.layout,
-            frame_step=ro.frame_step, framing=ro.framing, average_obj=outcome.object,
-            take_objs=objects,
-            paths=outcome.result.paths, take_lengths=outcome.result.take_lengths,
-            blend_path=str(blend))
+            frame_step=ro.frame_step, framing=ro.framing, average_obj=average, take_objs=objects,
+            paths=result.paths, take_lengths=result.take_lengths, blend_path=str(blend))
     except render.RenderError as exc:
         log(f"error: rendering failed: {exc}")
         return 3, None
     images = []
-    for kind in ("kick-frames", "turntable"):
-        part = manifest.get(kind) or {}
-        sheet = part.get("contact_sheet")
-        if sheet:
-            images.append(str(sheet))
-        elif part.get("files"):
-            images.append(str(part["files"][0]))
+    for part in (manifest.get(kind) or {} for kind in ("kick-frames", "turntable")):
+        if part.get("contact_sheet") or part.get("files"):
+            images.append(str(part.get("contact_sheet") or part["files"][0]))
     return 0, images or None
 
 
@@ -55,33 +41,11 @@ def log(msg):
     print(f"[average-actions] {msg}", file=sys.stderr, flush=True)
 
 
-def object_name(label):
-    """A Blender object name for a take label: without ``.bvh``, ``/`` replaced by ``_``."""
-    name = label[:-4] if label.lower().endswith(".bvh") else label
-    return name.replace("/", "_") or "take"
-
-
-def _fresh_scene():
-    """Start from an empty scene in background runs (never in an interactive session)."""
-    if bpy.app.background:
-        bpy.ops.wm.read_homefile(use_empty=True)
-
-
-def _detail(exc):
-    text = str(exc)
-    last = text.splitlines()[-1][:160] if text.strip() else "no detail"
-    return f"{type(exc).__name__}: {last}"
-
-
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
               render_options: RenderOptions | None = None, progress=None, quiet=False):
-    """Average the BVH files ``inputs`` into ``out_dir`` (a folder, or an already checked
-    :class:`addon.outputs.OutputSet`); return a process exit code.
-
-    Bad input (a file the core reader rejects, a skeleton that differs from the first take's,
-    a take that cannot be built) is one line naming the file and exit status 2, as in the
-    numpy path. Everything is written into the set's staging folder and moved into place at
-    the end, so an error or an interruption leaves the output folder as it was."""
+    """Average the BVH files ``inputs`` into ``out_dir`` (a folder or a checked
+    :class:`addon.outputs.OutputSet`); the exit status. Everything is written into the set's
+    staging folder and moved into place at the end (an error leaves the folder as it was)."""
     from ..inputs import InputFilesError, collect_inputs, take_labels
     from ..outputs import OutputError, OutputSet
 
@@ -122,19 +86,22 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     with out:
         for line in out.recovered:  # what a killed run left, repaired
             log(line)
-        _fresh_scene()
+        if bpy.app.background:  # an empty scene (never in an interactive session)
+            bpy.ops.wm.read_homefile(use_empty=True)
         scene = bpy.context.scene
         scene.render.fps, scene.render.fps_base = scene_rate(fps)
 
         objects = []
         used = {o.name for o in bpy.data.objects}
         for src, data, label in zip(inputs, shown, labels):
-            name = blender_name(object_name(label), used)
+            stem = label[:-4] if label.lower().endswith(".bvh") else label
+            name = blender_name(stem.replace("/", "_") or "take", used)
             used.add(name)
             try:
                 objects.append(take_armature(data, name))
             except Exception as exc:  # one line naming the file, never a traceback
-                log(f"error: {src}: Blender could not build its armature ({_detail(exc)})")
+                last = str(exc).splitlines()[-1][:160] if str(exc).strip() else "no detail"
+                log(f"error: {src}: Blender could not build its armature ({type(exc).__name__}: {last})")
                 return 2
         name = blender_name(f"{objects[0].name}_average", used)
         average = take_armature(average_data, name)
@@ -150,12 +117,8 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         except ValueError as exc:
             averaged.warnings.append(f"no reference for Compare Take in average.blend: {exc}")
             log(f"warning: {averaged.warnings[-1]}")
-        for o in objects:
-            o.select_set(True)
-        average.select_set(True)
-        bpy.context.view_layer.objects.active = average
+        bake.select_only(bpy.context, objects + [average], average)
         scene.frame_start, scene.frame_end = 1, int(result.output.shape[0])
-        outcome = run.Outcome(average, result, None, list(result.warnings))
         if not quiet:
             s = run.figures(result)
             log(f"averaged {len(objects)} takes into '{name}' ({result.iterations} rounds, "
@@ -171,7 +134,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
             bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
         if render:
-            status, images = render_outputs(outcome, objects, staging, blend, render, frames,
+            status, images = render_outputs(average, result, objects, staging, blend, render, frames,
                                             render_options)
         inputs_info = {"backend": "blender", "blender": bpy.app.version_string,
                        "inputs": [str(p) for p in inputs], "fps": round(fps, 6),

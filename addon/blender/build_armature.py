@@ -1,38 +1,12 @@
 """Build a Blender armature and its action from the core reader's parse of a BVH file.
 
-    obj = armature_from_bvh(data, "take_00", frame_start=1)    # data: addon.core.bvh.BvhData
-
-The batch command reads every file with :func:`addon.core.bvh.read_bvh` and builds the scene
-from that parse, so every file the core reader accepts (a byte-order mark, Latin-1 joint names,
-glued braces, frames over several lines, ``Frame Time: 0``, ...) is imported, and read exactly
-as the numpy path reads it. The result is interchangeable with what Blender's BVH importer
-(``io_anim_bvh``, ``bvh_node_dict2armature``) makes from the same file with
-``rotate_mode="NATIVE"``, ``axis_forward="Y"``, ``axis_up="Z"`` (no axis conversion),
-``use_fps_scale=False``:
-
-- Edit bones: the head at the joint's rest position in the file's world (the sum of the OFFSETs
-  from the root), the tail at the End Site, at the only child's head, or at the mean of the
-  children's heads; roll 0. A bone shorter than 0.001 is lengthened as the importer does (0.1
-  along +Y when its local tail is at its head; otherwise away from its parent, or by the mean
-  bone length along +Y). A child is connected to its parent under the importer's rule
-  (no position channels, and the parent's local tail at the child's OFFSET); the parent's
-  local tail with several children is the head plus the mean OFFSET of the children, as in
-  Blender 4.5 and later.
-- Rotation mode: the Euler order named by the joint's rotation channels in file order
-  (``Zrotation Yrotation Xrotation`` gives ``"ZYX"``, as the importer's ``NATIVE`` mode and
-  Blender's BVH exporter use; it is the reverse of
-  :func:`addon.core.rotations.bvh_channels_to_order`, which names the same rotation by its
-  application order). A joint without rotation channels gets ``"XYZ"`` and no rotation keys.
-- Keys on frames ``frame_start .. frame_start + T - 1``, LINEAR, grouped by bone:
-  ``rotation_euler`` of every joint with rotation channels, the bone-space form
-  ``R_rest^-1 @ R_bvh @ R_rest`` of the joint's local rotation; ``location`` of every joint
-  with position channels, ``R_rest^-1 @ (position - OFFSET)``. The rotations and positions are
-  those of :func:`addon.core.takes.take_from_bvh` (an axis without a position channel keeps
-  the OFFSET's value, as the numpy path reads it; the importer would put 0 there).
-
-Blender names are at most 63 bytes: a longer joint (or object) name is shortened here, at a
-character boundary (Blender 4.2 to 4.5 would cut a UTF-8 character in two and then fail to read
-the name back), and made unique with ``.001``, ``.002`` ... as Blender does.
+Every file the core reader accepts is built, read exactly as the numpy path reads it. The
+result matches Blender's BVH importer (``io_anim_bvh``) with ``rotate_mode="NATIVE"``, no axis
+conversion and ``use_fps_scale=False``: its edit bones (heads, tails, the lengthening of bones
+shorter than 0.001, connected children; several children's mean OFFSET as in Blender 4.5+),
+the rotation mode named by the channels in file order, LINEAR keys grouped by bone
+(``R_rest^-1 R R_rest`` rotations, ``R_rest^-1 (position - OFFSET)`` locations). Names longer
+than 63 bytes are cut at a character boundary and made unique with ``.001``... as Blender does.
 """
 from __future__ import annotations
 
@@ -47,8 +21,7 @@ from ..core import rotations
 from ..core.bvh import BvhData
 from ..core.takes import take_from_bvh
 from . import action_compat
-
-__all__ = ["armature_from_bvh", "take_armature", "blender_name", "native_rotation_mode", "rest_tails"]
+from .bake import select_only, write_fcurve
 
 ZERO_LENGTH = 0.001
 MAX_NAME_BYTES = 63  # Blender's longest name (bones, objects, actions), in bytes of UTF-8
@@ -57,9 +30,8 @@ _FPS_BASE_RANGE = (1e-5, 1e6)
 
 
 def scene_rate(fps):
-    """``(fps, fps_base)`` for Blender's scene so that ``fps / fps_base`` is ``fps``, for every
-    rate the core reader accepts (0.1 to 100,000 frames per second): a whole ``fps`` within
-    Blender's range and a ``fps_base`` within its range."""
+    """``(fps, fps_base)`` within Blender's ranges with ``fps / fps_base == fps``, for every
+    rate the core reader accepts."""
     fps = float(fps)
     if not math.isfinite(fps) or fps <= 0:
         raise ValueError(f"frame rate {fps!r} is not a positive number")
@@ -72,15 +44,11 @@ def scene_rate(fps):
 
 
 def _cut(name: str, limit: int) -> str:
-    data = name.encode("utf-8")
-    if len(data) <= limit:
-        return name
-    return data[:limit].decode("utf-8", errors="ignore")  # drops a cut character's bytes
+    return name.encode("utf-8")[:limit].decode("utf-8", errors="ignore")  # drops a cut character
 
 
 def blender_name(name: str, used=()) -> str:
-    """``name`` as Blender can hold it: at most 63 bytes, cut at a character boundary, and not
-    in ``used`` (then ``name.001``, ``name.002`` ..., still within 63 bytes)."""
+    """``name`` in at most 63 bytes and not in ``used`` (else ``name.001``, ``name.002``...)."""
     base = _cut(name, MAX_NAME_BYTES)
     k = 0
     while base in used:
@@ -90,25 +58,9 @@ def blender_name(name: str, used=()) -> str:
     return base
 
 
-def native_rotation_mode(channels) -> str:
-    """The pose bone's ``rotation_mode`` for a joint's channels, as Blender's BVH importer sets
-    it with ``rotate_mode="NATIVE"``: the rotation axes in file order (``"XYZ"`` without
-    rotation channels)."""
-    rot = [c for c in channels if c.lower().endswith("rotation")]
-    if not rot:
-        return "XYZ"
-    return rotations.bvh_channels_to_order(rot)[::-1]
-
-
 def rest_tails(data: BvhData):
-    """Rest heads and tails of every joint as Blender's BVH importer computes them.
-
-    Returns
-    -------
-    head_world, tail_world, tail_local : ndarray ``(J, 3)`` float64
-        The joint's rest position in the file's world, its bone's tail there, and the tail in
-        the importer's "local" form (the OFFSET plus the tail's offset from the head).
-    """
+    """``(head, tail, tail_local)``, each ``(J, 3)``: rest heads and tails in the file's world
+    and the importer's "local" tail (the OFFSET plus the tail's offset from the head)."""
     joints = data.joints
     n = len(joints)
     offsets = np.array([j.offset for j in joints], dtype=np.float64).reshape(n, 3)
@@ -174,62 +126,18 @@ def _edit_bones(obj, data: BvhData):
     return [b.name for b in bones]
 
 
-def _key(action, obj, data_path, index, group, frames, values):
-    fc = action_compat.new_fcurve(action, obj, data_path, index, group=group)
-    action_compat.replace_keys(fc, frames, values)
-    return fc
-
-
 def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, step: float = 1.0, context=None):
-    """A new armature object (linked to the active collection, selected and active) with an
-    action keyed on every frame of ``data``.
-
-    Parameters
-    ----------
-    data : BvhData
-        The core reader's parse (``addon.core.bvh.read_bvh``): J joints, T frames.
-    name : str
-        Name of the object, its armature data and its action (Blender may shorten it).
-    frame_start : int
-        The scene frame of the file's first frame.
-    step : float
-        Scene frames per file frame (1: one frame per BVH frame; ``scene fps / file fps`` to
-        play at the recorded speed).
-    context : bpy.types.Context, optional
-        Default ``bpy.context``.
-
-    Returns
-    -------
-    bpy.types.Object
-        The armature in OBJECT mode, its transform the identity (the file's own axes).
-
-    Raises
-    ------
-    TypeError, ValueError
-        ``data`` is not a BvhData with joints and frames, or ``frame_start`` is not a whole
-        number.
-    """
-    if not isinstance(data, BvhData):
-        raise TypeError(f"armature_from_bvh needs a BvhData, got {type(data).__name__}")
-    if not data.joints or data.n_frames < 1:
-        raise ValueError(f"{data.path or '<data>'}: no joints or no frames to build an armature from")
-    if isinstance(frame_start, bool) or int(frame_start) != frame_start:
-        raise ValueError(f"frame_start must be a whole number, got {frame_start!r}")
-    frame_start = int(frame_start)
+    """A new armature object named ``name`` (selected, active, identity transform) keyed on
+    every frame of ``data``, file frame ``k`` on scene frame ``frame_start + k * step``."""
     context = context or bpy.context
     take = take_from_bvh(data, name=name)
     name = blender_name(str(name))
-    n_frames = data.n_frames
 
     if context.object is not None and context.object.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
-    for o in list(context.selected_objects):
-        o.select_set(False)
-    arm = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, arm)
+    obj = bpy.data.objects.new(name, bpy.data.armatures.new(name))
     context.collection.objects.link(obj)
-    obj.select_set(True)
-    context.view_layer.objects.active = obj
+    select_only(context, [obj], obj)
     bpy.ops.object.mode_set(mode="EDIT", toggle=False)
     try:
         bone_names = _edit_bones(obj, data)
@@ -238,27 +146,26 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, step: f
 
     pose_bones = obj.pose.bones
     for i, j in enumerate(data.joints):
-        pose_bones[bone_names[i]].rotation_mode = native_rotation_mode(j.channels)
+        rot = [c for c in j.channels if c.lower().endswith("rotation")]  # the importer's NATIVE mode:
+        pose_bones[bone_names[i]].rotation_mode = rotations.bvh_channels_to_order(rot)[::-1] if rot else "XYZ"
 
     action = action_compat.ensure_action(obj, name)
-    frames = frame_start + float(step) * np.arange(n_frames, dtype=np.float64)
+    frames = frame_start + float(step) * np.arange(data.n_frames, dtype=np.float64)
     for i, j in enumerate(data.joints):
         bname = bone_names[i]
         pb = pose_bones[bname]
-        rest = np.array(arm.bones[bname].matrix_local, dtype=np.float64)[:3, :3]
+        rest = np.array(obj.data.bones[bname].matrix_local, dtype=np.float64)[:3, :3]
         if data.position_channels(i):
             loc = (take.positions[:, i] - take.offsets[i]) @ rest  # R_rest^T @ v per frame
-            path = pb.path_from_id("location")
             for axis in range(3):
-                _key(action, obj, path, axis, bname, frames, loc[:, axis])
+                write_fcurve(action, obj, pb.path_from_id("location"), axis, frames, loc[:, axis], bname)
         if data.rotation_channels(i):
             q_rest = rotations.matrix_to_quat(rest)
             q = rotations.quat_multiply(rotations.quat_multiply(rotations.quat_conjugate(q_rest),
                                                                 take.quats[:, i]), q_rest)
             euler = rotations.quat_to_euler(q, pb.rotation_mode, continuous=True)
-            path = pb.path_from_id("rotation_euler")
             for axis in range(3):
-                _key(action, obj, path, axis, bname, frames, euler[:, axis])
+                write_fcurve(action, obj, pb.path_from_id("rotation_euler"), axis, frames, euler[:, axis], bname)
     context.view_layer.update()
     return obj
 
@@ -269,8 +176,7 @@ VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
 
 
 def take_armature(data, name, *, upright=True, frame_start=1, step=1.0):
-    """The armature object of one parsed BVH take (:func:`armature_from_bvh`), turned from the
-    BVH's Y-up world to Blender's Z up (object transform only) when ``upright``."""
+    """:func:`armature_from_bvh`, its object turned from the BVH's Y up to Z up when ``upright``."""
     obj = armature_from_bvh(data, name, frame_start=frame_start, step=step)
     if upright:
         from bpy_extras.io_utils import axis_conversion

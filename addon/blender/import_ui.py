@@ -1,12 +1,9 @@
 """"Import Takes...": many BVH files at once, each as its own armature, ready to average.
 
-One file browser (multi-select, or "Whole Folder" for every ``.bvh`` in the folder). Every file
-is read with the core's BVH reader first (``addon.core.bvh.read_bvh``): a bad file gets one
-line naming it (path, line, reason) and nothing is imported. Then each file's armature and
-action are built from that parse exactly as the batch command builds them
-(``build_armature.take_armature``: bones and poses as Blender's BVH importer makes them, one
-frame per BVH frame, stood up Z up), so a file averages the same way from the panel and from the
-command line; the new armatures are selected, the first one active (the lead take).
+Every file is read with the core's reader first: a bad file gets one line naming it and nothing
+is imported. Each armature is then built from that parse as the batch builds it
+(``build_armature.take_armature``), so a file averages the same from the panel and the command
+line; the new armatures are selected, the first one active (the lead take).
 """
 import warnings
 from pathlib import Path
@@ -17,8 +14,8 @@ from bpy.props import BoolProperty, CollectionProperty, FloatProperty, StringPro
 from bpy_extras.io_utils import ImportHelper
 
 from ..core import bvh as core_bvh
-from .read_actions import FPS_PROP, KEYS_PROP, SOURCE_PROP, keys_digest
-
+from .bake import remove_created, select_only
+from .read_actions import FPS_PROP, KEYS_PROP, SOURCE_PROP, keys_digest, scene_fps
 
 
 def chosen_paths(directory: str, names, whole_folder: bool, filepath: str = "") -> list:
@@ -33,12 +30,7 @@ def chosen_paths(directory: str, names, whole_folder: bool, filepath: str = "") 
     paths = [folder / n for n in names if n] if folder is not None else []
     if not paths and filepath and not Path(filepath).is_dir():
         paths = [Path(filepath)]
-    seen, out = set(), []
-    for p in paths:
-        if p not in seen:
-            seen.add(p)
-            out.append(p)
-    return out
+    return list(dict.fromkeys(paths))
 
 
 def check_files(paths):
@@ -52,45 +44,21 @@ def check_files(paths):
                 data = core_bvh.read_bvh(str(p))
         except core_bvh.BvhError as exc:
             problems.append(str(exc))
-            continue
         except OSError as exc:
             problems.append(f"{p}: {exc.strerror or exc}")
-            continue
-        ready.append((p, data))
+        else:
+            ready.append((p, data))
     return ready, problems
 
 
-def auto_scale(data) -> float:
-    """0.01 for a skeleton whose feet are more than 10 units from its hips in the rest pose
-    (centimetres: people then stand about 1.8 m tall in Blender's metres), else 1."""
+def import_takes(context, paths, scale=0.0):
+    """``(objects, problems, note)``: ``paths`` checked, then imported (nothing with a problem).
+
+    ``scale``: the takes' object scale (0: 0.01 for centimetre skeletons, else 1). A scene without other animation
+    takes the takes' (highest) rate and the longest one's range; otherwise they are keyed in
+    scene time, so they play at their recorded speed either way; ``note`` says which."""
     from ..core.keys import centimetres
     from ..core.takes import take_from_bvh
-
-    return 0.01 if centimetres(take_from_bvh(data)) else 1.0
-
-
-def no_other_animation(scene) -> bool:
-    """True when no object of ``scene`` is animated (Import Takes may then set its rate)."""
-    return not any(getattr(o.animation_data, "action", None) for o in scene.objects)
-
-
-def _remove(objs):
-    for obj in objs:
-        data = obj.data
-        action = obj.animation_data.action if obj.animation_data else None
-        bpy.data.objects.remove(obj)
-        if data is not None and data.users == 0:
-            bpy.data.armatures.remove(data)
-        if action is not None and action.users == 0:
-            bpy.data.actions.remove(action)
-
-
-def import_takes(context, paths, scale=0.0):
-    """Check then import ``paths``; returns ``(objects, problems, note)``. With any problem
-    nothing is imported and ``objects`` is empty. ``scale``: the takes' object scale (0: by
-    :func:`auto_scale`). A scene without other animation is set to the takes' rate (the highest
-    of mixed rates) and the longest take's range; otherwise the takes are keyed in scene time,
-    so they play at their recorded speed either way. ``note`` says which."""
     from ..core.timebase import nominal_rate
     from .build_armature import blender_name, scene_rate, take_armature
 
@@ -102,29 +70,25 @@ def import_takes(context, paths, scale=0.0):
         return [], [f"{line} ({tail})" for line in problems], ""
     scene = context.scene
     rates = [nominal_rate(d.fps) for _p, d in ready]
-    own = no_other_animation(scene)
+    own = not any(getattr(o.animation_data, "action", None) for o in scene.objects)
     if own:
         scene.render.fps, scene.render.fps_base = scene_rate(max(rates))
-    fps = scene.render.fps / scene.render.fps_base
+    fps = scene_fps(scene)
     made, used = [], {o.name for o in bpy.data.objects}
     for (path, data), rate in zip(ready, rates):
         try:
             obj = take_armature(data, blender_name(Path(path).stem, used), step=fps / rate)
         except Exception as exc:  # never a traceback: one line naming the file
-            _remove(made)
+            remove_created([item for o in made for item in (o, o.data, o.animation_data.action)])
             detail = " ".join(str(exc).split())[:200]
             return [], [f"{path}: Blender could not build its armature: {detail} (nothing was imported)"], ""
         used.add(obj.name)
-        obj.scale = (scale or auto_scale(data),) * 3
+        obj.scale = (scale or (0.01 if centimetres(take_from_bvh(data)) else 1.0),) * 3
         obj[FPS_PROP] = float(data.fps)
         obj[SOURCE_PROP] = str(path)
         obj[KEYS_PROP] = keys_digest(obj)
         made.append(obj)
-    for o in list(context.selected_objects):
-        o.select_set(False)
-    for obj in made:
-        obj.select_set(True)
-    context.view_layer.objects.active = made[0]
+    select_only(context, made, made[0])
     last = max(1 + (d.n_frames - 1) * fps / r for (_p, d), r in zip(ready, rates))
     if own:
         scene.frame_start, scene.frame_end = 1, int(np.ceil(last - 1e-6))
@@ -163,10 +127,6 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
             cls.poll_message_set("Switch to Object Mode")
             return False
         return context.scene is not None
-
-    def draw(self, context):
-        self.layout.prop(self, "whole_folder")
-        self.layout.prop(self, "scale")
 
     def execute(self, context):
         paths = chosen_paths(self.directory, [f.name for f in self.files], self.whole_folder,

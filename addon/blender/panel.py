@@ -1,19 +1,18 @@
-"""The sidebar: 3D Viewport > Sidebar > Average.
+"""The sidebar (3D Viewport > Sidebar > Average) and the menu entries (Object > Animation,
+File > Import, so that Blender's search finds the operators).
 
-A main panel (the takes, the button or the progress bar, the result) with collapsible
-sub-panels: Settings, Advanced (closed by default), Report, Compare and Render (closed by
-default).
-The panels only draw; the operators and the run live in ``operators``, ``report_ui``,
-``import_ui``, ``compare_ui``, ``render/operators`` and ``run``. Every text the panels draw
-comes from a pure function here (``take_rows``, ``summary_lines``, ...) or in ``compare_ui``
-(``result_lines``) so the tests can measure it against the sidebar's default width. Nothing imports this module but ``registration`` and the tests.
+A main panel (the takes, the button or the progress bar, the result) and sub-panels Settings,
+Advanced, Report, Compare and Render. The panels only draw; every text they draw comes from a
+function here (``take_rows``, ``summary_lines``, ``result_lines``) so the tests can measure it
+against the sidebar's default width.
 """
-from dataclasses import dataclass
+import textwrap
+from collections import namedtuple
 from pathlib import Path
 
 import bpy
 
-from ..core.options import AverageOptions, settings_of
+from ..core.options import AverageOptions, CompareOptions, settings_of
 from ..core.timebase import nominal_rate
 from . import action_compat, compare_ui, import_ui, operators, read_actions, report_ui, run
 from .render import operators as render_operators
@@ -29,53 +28,31 @@ HINT_LEAD = "Lead take: rest pose and name"
 HINT_IMPORT = "Import Takes..."
 
 
-@dataclass(frozen=True)
-class TakeRow:
-    """One row of the takes list: the armature's name, the text shown, its icon and state."""
-    name: str
-    text: str
-    icon: str
-    lead: bool
-    ok: bool
-    use: bool = True
-
-
-def _fps_text(fps: float) -> str:
-    return f"{fps:.3g} fps" if abs(fps - round(fps)) > 1e-6 else f"{int(round(fps))} fps"
-
-
-def take_text(name: str, frames: int | None, fps: float | None, problem: str = "") -> str:
-    """``"kick_01  240 fr, 100 fps"``; ``"kick_01: no action"`` when it cannot be used."""
-    if problem:
-        return f"{name}: {problem}"
-    return f"{name}  {frames} fr, {_fps_text(fps)}"
-
-
-def scene_fps(scene) -> float:
-    return scene.render.fps / scene.render.fps_base
+TakeRow = namedtuple("TakeRow", "name text icon lead ok use")  # a row of the takes list
 
 
 def take_rows(context) -> list:
-    """The rows of the takes list: the selected armatures in take order (the lead first), the
-    takes left out among them, averages made earlier left out; a take the last run found far
-    from the others says so."""
-    fps = scene_fps(context.scene)
+    """The rows of the takes list: ``"kick_01  240 fr, 100 fps"`` per selected armature in take
+    order (the lead first), ``"kick_01: no action"`` when it cannot be used, and why a take the
+    last run found far from the others is marked."""
+    fps = read_actions.scene_fps(context.scene)
     lead = next(iter(run.selected_armatures(context)), None)
     rows = []
     for obj in run.candidate_armatures(context):
         use = bool(getattr(obj, run.USE_PROP, True))
         action = action_compat.active_action(obj)
-        problem = ("no action" if action is None else "no keys" if action_compat.keyframe_count(obj) == 0
-                   else "")
-        if problem:
-            rows.append(TakeRow(obj.name, take_text(obj.name, None, None, problem), "ERROR", obj == lead, False, use))
+        if action is None or action_compat.keyframe_count(obj) == 0:
+            text = f"{obj.name}: {'no action' if action is None else 'no keys'}"
+            rows.append(TakeRow(obj.name, text, "ERROR", obj == lead, False, use))
             continue
         take_fps = read_actions.take_rate(obj, fps)
         start, end = action.frame_range
         frames = int(round((end - start) * take_fps / fps)) + 1
+        rate = f"{take_fps:.3g}" if abs(take_fps - round(take_fps)) > 1e-6 else f"{int(round(take_fps))}"
         outlier = obj.get(run.OUTLIER_PROP, "")
+        text = f"{obj.name}: {outlier}" if outlier else f"{obj.name}  {frames} fr, {rate} fps"
         icon = "SOLO_ON" if obj == lead else "ERROR" if outlier else "ARMATURE_DATA"
-        rows.append(TakeRow(obj.name, take_text(obj.name, frames, take_fps, outlier), icon, obj == lead, True, use))
+        rows.append(TakeRow(obj.name, text, icon, obj == lead, True, use))
     return rows
 
 
@@ -109,28 +86,7 @@ class AVERAGE_UL_takes(bpy.types.UIList):
 
 def left_out_text(n: int) -> str:
     """``"1 average left out"`` / ``"3 averages left out"``; empty for 0."""
-    if n <= 0:
-        return ""
-    return f"{n} average{'' if n == 1 else 's'} left out"
-
-
-def short_problem(context, rows) -> str:
-    """The reason the button is disabled, short enough for the sidebar (the tooltip of the
-    button has the full sentence); empty when it can run."""
-    if operators.current_run() is not None:
-        return ""
-    if context.mode != "OBJECT":
-        return "Switch to Object Mode"
-    if not rows:
-        return HINT_SELECT
-    if len(rows) == 1:
-        return HINT_ONE_MORE
-    return ""
-
-
-def rounds_text(iterations: int, converged: bool) -> str:
-    state = "settled" if converged else "not settled"
-    return f"{iterations} round{'' if iterations == 1 else 's'}, {state}"
+    return f"{n} average{'' if n == 1 else 's'} left out" if n > 0 else ""
 
 
 def degrees_text(degrees: float, distance: float) -> str:
@@ -138,18 +94,28 @@ def degrees_text(degrees: float, distance: float) -> str:
     return f"{degrees:.1f}\u00b0 ({distance * 1e3:.3f}e-3)"
 
 
+def wrap(text: str, most: int = 6) -> list:
+    """``text`` in lines of at most :data:`WRAP_CHARS` characters, at most ``most`` lines (the
+    last ending in "..." when cut); the full text is in the report and the Info log."""
+    lines = textwrap.wrap(text, WRAP_CHARS, break_long_words=True) if text else []
+    if len(lines) > most:
+        lines = lines[:most]
+        lines[-1] = lines[-1][:WRAP_CHARS - 3].rstrip() + "..."
+    return lines
+
+
 def summary_lines(settings) -> list:
     """``[(text, icon), ...]`` of the last run's result as the panel shows it."""
     if not settings.has_result:
         return []
+    n = settings.last_iterations
     lines = [
         (settings.last_object, "CHECKMARK"),
         (f"{settings.last_takes} takes, {settings.last_frames} frames", "NONE"),
         *[(f"{action_compat.keyframe_count(o):,} keys kept", "NONE")
           for o in [bpy.data.objects.get(settings.last_object)] if o is not None],
-        (rounds_text(settings.last_iterations, settings.last_converged), "NONE"),
-        ("Mean deviation "
-         + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
+        (f"{n} round{'' if n == 1 else 's'}, {'' if settings.last_converged else 'not '}settled", "NONE"),
+        ("Mean deviation " + degrees_text(settings.last_mean_degrees, settings.last_mean_distance), "NONE"),
     ]
     worst = f"Worst: {settings.last_worst_bone}"
     numbers = degrees_text(settings.last_worst_degrees, settings.last_worst_distance)
@@ -159,20 +125,20 @@ def summary_lines(settings) -> list:
         lines += [(worst, "NONE"), (numbers, "BLANK1")]
     kinds = settings.last_warning.splitlines()[:6]  # one line per kind of warning
     for kind in kinds:
-        for k, part in enumerate(wrap(kind, most=max(2, 6 // len(kinds)))):
-            lines.append((part, "ERROR" if k == 0 else "BLANK1"))
+        lines += [(part, "ERROR" if k == 0 else "BLANK1")
+                  for k, part in enumerate(wrap(kind, most=max(2, 6 // len(kinds))))]
     return lines
 
 
-def wrap(text: str, width: int = WRAP_CHARS, most: int = 6) -> list:
-    """``text`` in lines of at most ``width`` characters (at most ``most`` lines, the last one
-    ending in "..." when cut); the full text is in the report and the Info log."""
-    import textwrap
-    lines = textwrap.wrap(text, width, break_long_words=True) if text else []
-    if len(lines) > most:
-        lines = lines[:most]
-        lines[-1] = lines[-1][:width - 3].rstrip() + "..."
-    return lines
+def result_lines(settings) -> list:
+    """``[(text, icon)]`` of the last comparison as the Compare panel shows it."""
+    if not settings.last_comparison:
+        return []
+    lines = [(settings.last_take or Path(settings.last_comparison).parent.name, "CHECKMARK")]
+    if not settings.last_flagged:
+        return lines + [("No bone out of range", "NONE")]
+    parts = wrap(f"Flagged: {settings.last_flagged}", most=4)
+    return lines + [(p, "ERROR" if k == 0 else "BLANK1") for k, p in enumerate(parts)]
 
 
 def _split(layout):
@@ -182,56 +148,54 @@ def _split(layout):
     return col
 
 
-def draw_inputs(layout, context, settings):
+def _lines(layout, lines):
+    box = layout.box()
+    col = box.column(align=True)
+    for text, icon in lines:
+        col.label(text=text, icon=icon)
+    return box
+
+
+def draw_main(layout, context):
+    settings = context.scene.average_actions
     rows = take_rows(context)
-    left_out = sum(1 for o in context.selected_objects if run.is_made_by_us(o))
     if rows:
         layout.template_list("AVERAGE_UL_takes", "", bpy.data, "objects", settings, "take_index",
                              rows=min(max(len(rows), 2), 8))
     col = layout.column(align=True)
     if len(rows) >= 2:
         col.label(text=HINT_LEAD, icon="INFO")
+    left_out = sum(1 for o in context.selected_objects if run.is_made_by_us(o))
     if left_out:
         col.label(text=left_out_text(left_out), icon="HIDE_ON")
     rows = [r for r in rows if r.use]
-    problem = short_problem(context, rows)
+    state = operators.current_run()
+    problem = ("" if state is not None else "Switch to Object Mode" if context.mode != "OBJECT"
+               else HINT_SELECT if not rows else HINT_ONE_MORE if len(rows) == 1 else "")
     if problem:
         layout.label(text=problem, icon="INFO")
     if len(rows) < 2:
         layout.operator(import_ui.ANIM_OT_average_actions_import_takes.bl_idname, text=HINT_IMPORT,
                         icon="IMPORT")
-
-
-def draw_run(layout, context, settings):
-    state = operators.current_run()
     if state is not None:
         row = layout.row(align=True)
         row.progress(factor=state.factor, type="BAR", text=state.text())
         if not state.stop:
             row.operator(operators.ANIM_OT_average_actions_cancel.bl_idname, text="", icon="X")
-        return
-    row = layout.row()
-    row.scale_y = 1.4
-    row.operator(operators.ANIM_OT_average_actions.bl_idname, icon="ARMATURE_DATA")
-
-
-def draw_summary(layout, context, settings):
+    else:
+        row = layout.row()
+        row.scale_y = 1.4
+        row.operator(operators.ANIM_OT_average_actions.bl_idname, icon="ARMATURE_DATA")
     lines = summary_lines(settings)
     if not lines:
         return
-    box = layout.box()
-    col = box.column(align=True)
-    for text, icon in lines:
-        col.label(text=text, icon=icon)
-    row = box.row(align=True)
+    row = _lines(layout, lines).row(align=True)
     row.operator(report_ui.ANIM_OT_average_actions_open_report.bl_idname, icon="URL")
-    avg = operators.last_average(context)
-    takes = operators.takes_of(avg)
+    takes = operators.takes_of(operators.last_average(context))
     hidden = bool(takes) and all(o.hide_get() for o in takes if o.name in context.view_layer.objects)
-    op = row.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
-                      text="Show Takes" if hidden else "Hide Takes",
-                      icon="HIDE_OFF" if hidden else "HIDE_ON")
-    op.hide = not hidden
+    row.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
+                 text="Show Takes" if hidden else "Hide Takes",
+                 icon="HIDE_OFF" if hidden else "HIDE_ON").hide = not hidden
     row.operator(operators.ANIM_OT_average_actions_line_up_takes.bl_idname, text="",
                  icon="ALIGN_JUSTIFY")
 
@@ -239,60 +203,23 @@ def draw_summary(layout, context, settings):
 def smoothing_frames_text(settings, context) -> str:
     """The smoothing window in frames at the lead take's rate (the scene's when unknown)."""
     arms = run.selected_armatures(context)
-    fps = arms[0].get(import_ui.FPS_PROP) if arms else None
-    if not fps:
-        r = context.scene.render
-        fps = r.fps / r.fps_base
-    fps = nominal_rate(float(fps))  # a file's 0.033333 s is 30 fps
+    fps = read_actions.scene_fps(context.scene)
+    fps = nominal_rate(read_actions.take_rate(arms[0], fps) if arms else fps)  # 0.033333 s is 30 fps
     frames = AverageOptions(window_seconds=float(f"{settings.window_seconds:.7g}")).window_frames(fps)
     return f"= {frames} frames at {float(fps):g} fps" if frames > 1 else "= no smoothing"
 
 
-def _props(layout, settings, advanced):
+def _settings(layout, context, advanced):
+    settings = context.scene.average_actions
     col = _split(layout)
     for name, (s, _default, _kind) in settings_of(AverageOptions).items():
-        if not s.panel or s.advanced != advanced:
-            continue
-        if name == "seed" and settings.init != "random":
+        if not s.panel or s.advanced != advanced or (name == "seed" and settings.init != "random"):
             continue
         col.prop(settings, name)
         if name == "window_seconds":
-            col.label(text=smoothing_frames_text(settings, bpy.context))
+            col.label(text=smoothing_frames_text(settings, context))
     if not advanced:
         col.prop(settings, "takes_after_run", text="Takes After")
-
-
-def draw_main(layout, context):
-    settings = context.scene.average_actions
-    draw_inputs(layout, context, settings)
-    draw_run(layout, context, settings)
-    draw_summary(layout, context, settings)
-
-
-class VIEW3D_PT_average_actions(bpy.types.Panel):
-    bl_idname = PANEL_ID
-    bl_label = "Average Actions"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = CATEGORY
-
-    def draw(self, context):
-        draw_main(self.layout, context)
-
-
-class _SubPanel:
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = CATEGORY
-    bl_parent_id = PANEL_ID
-
-
-def draw_settings(layout, context):
-    _props(layout, context.scene.average_actions, advanced=False)
-
-
-def draw_advanced(layout, context):
-    _props(layout, context.scene.average_actions, advanced=True)
 
 
 def draw_report(layout, context):
@@ -305,6 +232,25 @@ def draw_report(layout, context):
     row.operator(report_ui.ANIM_OT_average_actions_open_folder.bl_idname, icon="FILE_FOLDER")
 
 
+def draw_compare(layout, context):
+    s = context.scene.average_actions_compare
+    col = _split(layout)
+    for name, (st, _default, _kind) in settings_of(CompareOptions).items():
+        if st.panel:
+            col.prop(s, name)
+    reason = compare_ui.problem(context)
+    if reason:
+        layout.label(text=reason[0], icon="INFO")
+    row = layout.row()
+    row.scale_y = 1.2
+    row.operator(compare_ui.ANIM_OT_average_actions_compare.bl_idname, icon="GRAPH")
+    lines = result_lines(s)
+    if lines:
+        box = _lines(layout, lines)
+        box.prop(s, "comparison_path", text="", icon="FILE_BLEND")
+        box.operator(compare_ui.ANIM_OT_average_actions_open_comparison.bl_idname, icon="URL")
+
+
 def draw_render(layout, context):
     s = context.scene.average_actions_render
     col = _split(layout)
@@ -314,11 +260,8 @@ def draw_render(layout, context):
     row.prop(s, "height", text="")
     if s.engine != "WORKBENCH":
         col.prop(s, "samples")
-    col.prop(s, "layout")
-    col.prop(s, "framing")
-    col.prop(s, "frames")
-    col.prop(s, "frame_step")
-    col.prop(s, "output_dir")
+    for name in ("layout", "framing", "frames", "frame_step", "output_dir"):
+        col.prop(s, name)
     if s.running:
         row = layout.row(align=True)
         row.progress(factor=s.progress / 100.0, type="BAR",
@@ -338,22 +281,69 @@ def draw_render(layout, context):
             layout.template_icon(icon_value=preview.icon_id, scale=8.0)
 
 
-def _sub_panel(name, label, draw, closed=False):
-    """A sub-panel of the main panel that draws with ``draw(layout, context)``."""
-    return type(f"VIEW3D_PT_average_actions_{name}", (_SubPanel, bpy.types.Panel), {
-        "bl_idname": f"VIEW3D_PT_average_actions_{name}", "bl_label": label,
-        "bl_options": {"DEFAULT_CLOSED"} if closed else set(), "draw_layout": staticmethod(draw),
-        "draw": lambda self, context: draw(self.layout, context)})
+def _panel(name, label, draw, closed=False):
+    """A panel of the sidebar (a sub-panel of the main one when ``name``) drawn by
+    ``draw(layout, context)``."""
+    idname = f"{PANEL_ID}_{name}" if name else PANEL_ID
+    return type(idname, (bpy.types.Panel,), {
+        "bl_idname": idname, "bl_label": label, "bl_space_type": "VIEW_3D", "bl_region_type": "UI",
+        "bl_category": CATEGORY, "bl_options": {"DEFAULT_CLOSED"} if closed else set(),
+        **({"bl_parent_id": PANEL_ID} if name else {}),
+        "draw_layout": staticmethod(draw), "draw": lambda self, context: draw(self.layout, context)})
 
 
-VIEW3D_PT_average_actions_settings = _sub_panel("settings", "Settings", draw_settings)
-VIEW3D_PT_average_actions_advanced = _sub_panel("advanced", "Advanced", draw_advanced, closed=True)
-VIEW3D_PT_average_actions_report = _sub_panel("report", "Report", draw_report)
-VIEW3D_PT_average_actions_compare = _sub_panel("compare", "Compare", compare_ui.draw_compare)
-VIEW3D_PT_average_actions_render = _sub_panel("render", "Render", draw_render, closed=True)
+VIEW3D_PT_average_actions = _panel("", "Average Actions", draw_main)
+VIEW3D_PT_average_actions_settings = _panel("settings", "Settings",
+                                            lambda layout, context: _settings(layout, context, False))
+VIEW3D_PT_average_actions_advanced = _panel("advanced", "Advanced",
+                                            lambda layout, context: _settings(layout, context, True), closed=True)
+VIEW3D_PT_average_actions_report = _panel("report", "Report", draw_report)
+VIEW3D_PT_average_actions_compare = _panel("compare", "Compare", draw_compare)
+VIEW3D_PT_average_actions_render = _panel("render", "Render", draw_render, closed=True)
 PANELS = (VIEW3D_PT_average_actions, VIEW3D_PT_average_actions_settings,
           VIEW3D_PT_average_actions_advanced, VIEW3D_PT_average_actions_report,
           VIEW3D_PT_average_actions_compare, VIEW3D_PT_average_actions_render)
-# every draw function, for the tests: (panel class, draw(layout, context))
-DRAWS = ((VIEW3D_PT_average_actions, draw_main),) + tuple((c, c.draw_layout) for c in PANELS[1:])
+DRAWS = tuple((c, c.draw_layout) for c in PANELS)  # (panel class, draw(layout, context)), for the tests
 CLASSES = (AVERAGE_UL_takes, *PANELS)
+
+
+# ---------------------------------------------------------------------------------------------
+# Menu entries
+
+def draw_object_animation(self, context):
+    layout = self.layout
+    layout.separator()
+    layout.operator(operators.ANIM_OT_average_actions.bl_idname, icon="ARMATURE_DATA")
+    layout.operator(import_ui.ANIM_OT_average_actions_import_takes.bl_idname, icon="IMPORT")
+    layout.operator(compare_ui.ANIM_OT_average_actions_compare.bl_idname,
+                    text="Compare Take with the Average", icon="GRAPH")
+    layout.operator(render_operators.RENDER_OT_average_actions_kick_frames.bl_idname,
+                    text="Render Average Kick Frames", icon="RENDER_STILL")
+    layout.operator(render_operators.RENDER_OT_average_actions_turntable.bl_idname,
+                    text="Render Average Turntable", icon="RENDER_ANIMATION")
+    layout.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
+                    text="Hide Takes of the Average", icon="HIDE_ON").hide = True
+    layout.operator(operators.ANIM_OT_average_actions_hide_takes.bl_idname,
+                    text="Show Takes of the Average", icon="HIDE_OFF").hide = False
+    layout.operator(operators.ANIM_OT_average_actions_line_up_takes.bl_idname,
+                    text="Line Up Takes Beside the Average", icon="ALIGN_JUSTIFY")
+
+
+def draw_file_import(self, context):
+    self.layout.operator(import_ui.ANIM_OT_average_actions_import_takes.bl_idname,
+                         text="Motion Takes for Averaging (.bvh)")
+
+
+# (menu class name, draw function)
+ENTRIES = (("VIEW3D_MT_object_animation", draw_object_animation),
+           ("TOPBAR_MT_file_import", draw_file_import))
+
+
+def register():
+    for menu, draw in ENTRIES:
+        getattr(bpy.types, menu).append(draw)
+
+
+def unregister():
+    for menu, draw in ENTRIES:
+        getattr(bpy.types, menu).remove(draw)

@@ -1,9 +1,7 @@
-"""Scene settings of Average Actions (``scene.average_actions``), built from the core's options.
-
-Every averaging setting is declared once, in :class:`addon.core.options.AverageOptions`; this
-module turns each :class:`~addon.core.options.Setting` into a Blender property (enum items from
-its choices, bounds from its range, the tooltip from its help text and unit), so the panel, the
-command line and the core cannot disagree on a default, a range or a choice.
+"""Scene settings of Average Actions (``scene.average_actions`` and its render and compare
+siblings), built from the core's options: each :class:`~addon.core.options.Setting` shown in
+the panel becomes a Blender property (enum items from its choices, bounds from its range, the
+tooltip from its help and unit), so the panel, the command line and the core agree.
 """
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
@@ -11,31 +9,22 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ..core.options import AverageOptions, CompareOptions, RenderOptions, settings_of
 
 
-def tooltip(s, default) -> str:
-    """The property's description: the help text, its unit and what 0 or an empty value means."""
-    text = s.help[:1].upper() + s.help[1:]
-    if s.unit and s.unit not in text:
-        text += f" ({s.unit})"
+def make_property(s, default, kind):
+    """A ``bpy.props`` property for one :class:`Setting`, its tooltip the help text, its unit
+    and what 0 means."""
+    kind = (kind if isinstance(kind, str) else getattr(kind, "__name__", str(kind))).replace("| None", "").strip()
+    desc = s.help[:1].upper() + s.help[1:]
+    if s.unit and s.unit not in desc:
+        desc += f" ({s.unit})"
     if s.optional and s.none_label:
-        text += f". 0: {s.none_label}"
-    return text
-
-
-def make_property(name, s, default, kind):
-    """A ``bpy.props`` property for one :class:`Setting`."""
-    kind = kind if isinstance(kind, str) else getattr(kind, "__name__", str(kind))
-    kind = kind.replace("| None", "").strip()
-    desc = tooltip(s, default)
+        desc += f". 0: {s.none_label}"
     if s.choices:
         items = tuple((v, label, d, i) for i, (v, label, d) in enumerate(s.choices))
         return EnumProperty(name=s.label, items=items, default=default, description=desc)
     if kind == "bool":
         return BoolProperty(name=s.label, default=bool(default), description=desc)
-    kw = {}
-    if s.minimum is not None:
-        kw["min"] = s.minimum if kind == "float" else int(s.minimum)
-    if s.maximum is not None:
-        kw["max"] = s.maximum if kind == "float" else int(s.maximum)
+    number = float if kind == "float" else int
+    kw = {k: number(v) for k, v in (("min", s.minimum), ("max", s.maximum)) if v is not None}
     if kind == "int":
         return IntProperty(name=s.label, default=int(default or 0), description=desc, **kw)
     return FloatProperty(name=s.label, default=float(default or 0.0), description=desc,
@@ -44,17 +33,14 @@ def make_property(name, s, default, kind):
 
 
 def _annotations(options_cls):
-    out = {}
-    for name, (s, default, kind) in settings_of(options_cls).items():
-        if s.panel:
-            out[name] = make_property(name, s, default, kind)
-    return out
+    return {name: make_property(s, default, kind)
+            for name, (s, default, kind) in settings_of(options_cls).items() if s.panel}
 
 
 def options_from(group, options_cls, **fixed):
     """The options object of a property group (0 stands for None where a setting allows None)."""
     values = {}
-    for name, (s, _default, kind) in settings_of(options_cls).items():
+    for name, (s, _default, _kind) in settings_of(options_cls).items():
         if not s.panel:
             continue
         v = getattr(group, name)
@@ -102,13 +88,10 @@ class AverageActionsSettings(bpy.types.PropertyGroup):
         "last_worst_degrees": FloatProperty(name="Worst Bone Deviation", default=0.0, precision=2),
         "last_takes": IntProperty(name="Takes", default=0),
         "last_frames": IntProperty(name="Frames", default=0),
-        "last_seconds": FloatProperty(name="Seconds", default=0.0, precision=2),
-        "last_backend": StringProperty(name="Backend", default=""),
         "last_warning": StringProperty(name="Warning", default=""),
     }
 
     def to_options(self, fps=None) -> AverageOptions:
-        """The settings as :class:`AverageOptions` (``fps``: the scene's frame rate)."""
         return options_from(self, AverageOptions, fps=fps)
 
 
@@ -158,8 +141,7 @@ def register():
 
 
 def unregister():
-    if hasattr(bpy.types.Object, "average_actions_use"):
-        del bpy.types.Object.average_actions_use
-    for name in ("average_actions_compare", "average_actions_render", "average_actions"):
-        if hasattr(bpy.types.Scene, name):
-            delattr(bpy.types.Scene, name)
+    for owner, name in ((bpy.types.Object, "average_actions_use"), (bpy.types.Scene, "average_actions_compare"),
+                        (bpy.types.Scene, "average_actions_render"), (bpy.types.Scene, "average_actions")):
+        if hasattr(owner, name):
+            delattr(owner, name)

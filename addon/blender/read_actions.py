@@ -1,26 +1,17 @@
 """Armatures as takes: the same :class:`addon.core.takes.Take` the BVH reader makes.
 
-Every take is read at its own frames, at its own rate: the file's that Import Takes recorded
-on the object (``FPS_PROP``; the take is read at its keys' times, one key per file frame), else
-the scene's (every scene frame of the action's range). On those times:
-
-- every pose bone's rotation, read in its ``rotation_mode`` (quaternion, the six Euler orders,
-  axis-angle), as the joint's rotation in armature axes: ``R_rest q R_rest^-1``;
-- every bone's translation in its parent's frame: the rest offset (its head from the parent's
-  head, armature axes) plus ``R_rest @ location``; bones with location F-curves are the take's
-  position joints (not only the root);
-- motion keyed on the armature object itself is the root's, relative to the object's place at
-  the take's first frame (so the take stays in the armature's own frame and units: an object
-  scale never changes what is averaged).
-
-Channels without an F-curve keep the pose bone's current (static) value, as Blender evaluates
-them. A take Import Takes made whose keys and file are unchanged is read from its file (the same
-values in 64 bits; the keys hold 32-bit floats). :func:`bvh_pose` turns rotations and translations back into pose-bone values.
+A take is read at its own rate (``FPS_PROP``, recorded by Import Takes: at its keys' times),
+else on every scene frame of its action. Joint rotations are the pose bones' (any rotation
+mode) in armature axes, ``R_rest q R_rest^-1``; translations are the rest offsets plus
+``R_rest @ location`` (bones with location F-curves are position joints); motion keyed on the
+object moves the root, relative to its place at the first frame. Unkeyed channels keep the
+pose bone's value. A take Import Takes made whose keys and file are unchanged is read from its
+file (64-bit values; keys hold 32-bit floats).
 """
 import hashlib
 import os
 import warnings
-from dataclasses import dataclass, field
+from collections import namedtuple
 
 import numpy as np
 
@@ -37,38 +28,24 @@ class InputError(Exception):
     """Input that cannot be averaged; the message names the object, action or bone."""
 
 
-@dataclass
-class Source:
-    """Where a take's frames are in the scene: frame ``k`` is at ``start + k * step``."""
-    object_name: str
-    action_name: str
-    start: float
-    step: float
+# where a take's frames are in the scene: frame ``k`` is at ``start + k * step``
+Source = namedtuple("Source", "start step")
+# the armatures read: ``takes`` (bones in hierarchy order, the lead's), their Sources, warnings
+Inputs = namedtuple("Inputs", "takes sources warnings")
 
 
-@dataclass
-class Inputs:
-    """The armatures read: ``takes`` (bones in hierarchy order, the lead's), their scene frames."""
-    takes: list
-    sources: list
-    bone_names: list
-    rotation_modes: dict  # bone name -> rotation_mode of the lead armature
-    warnings: list = field(default_factory=list)
+def rotation_path(mode):
+    """``(property, channels)`` of a pose bone's or object's rotation in ``mode``."""
+    return {"QUATERNION": ("rotation_quaternion", 4),
+            "AXIS_ANGLE": ("rotation_axis_angle", 4)}.get(mode, ("rotation_euler", 3))
 
 
-def _rotation_path(mode):
-    if mode == "QUATERNION":
-        return "rotation_quaternion", 4
-    if mode == "AXIS_ANGLE":
-        return "rotation_axis_angle", 4
-    return "rotation_euler", 3
+def scene_fps(scene) -> float:
+    return scene.render.fps / scene.render.fps_base
 
 
-def frame_range(action):
-    """The integer frame range ``(start, end)`` (inclusive) of an action."""
-    start, end = action.frame_range
-    start, end = int(round(start)), int(round(end))
-    return start, max(start, end)
+def quoted(items):
+    return ", ".join(f"'{n}'" for n in items)
 
 
 def take_rate(obj, scene_fps: float) -> float:
@@ -77,20 +54,23 @@ def take_rate(obj, scene_fps: float) -> float:
 
 
 def sample_times(obj, scene_fps: float):
-    """``(times (T,), step)``: the scene frames of the take's own frames, ``step`` scene frames
-    apart. A take imported at a recorded rate is read at its keys' own times (one key per file
-    frame, wherever the scene's rate put them); any other take on every scene frame of its
-    action's range."""
+    """``(times (T,), step)``: the scene frames of the take's own frames, ``step`` apart: its
+    keys' times when imported at a recorded rate, else every scene frame of its action."""
     start, end = (float(v) for v in action_compat.active_action(obj).frame_range)
     step = float(scene_fps) / take_rate(obj, scene_fps)
     if obj.get(FPS_PROP):
-        keys = [np.empty(2 * len(fc.keyframe_points)) for fc in action_compat.iter_fcurves(obj)]
-        for fc, buf in zip(action_compat.iter_fcurves(obj), keys):
-            fc.keyframe_points.foreach_get("co", buf)
-        times = np.unique(np.round(np.concatenate([k[0::2] for k in keys] + [[start]]), 4))
+        keys = [key_points(fc)[:, 0] for fc in action_compat.iter_fcurves(obj)]
+        times = np.unique(np.round(np.concatenate(keys + [[start]]), 4))
         return times, float(np.median(np.diff(times))) if len(times) > 1 else step
     n = int(np.floor(max(end - start, 0.0) + 1e-6)) + 1
     return start + np.arange(n), 1.0
+
+
+def key_points(fc, dtype=np.float64):
+    """``(K, 2)`` frames and values of the keys of ``fc``."""
+    co = np.empty(2 * len(fc.keyframe_points), dtype=dtype)
+    fc.keyframe_points.foreach_get("co", co)
+    return co.reshape(-1, 2)
 
 
 def _channels(fcurves, path, static, count, times):
@@ -119,7 +99,7 @@ def _as_quats(values, mode):
 
 def bone_quaternions(fcurves, pbone, times):
     """``(T, 4)`` quaternions of a pose bone over ``times``, read in its own rotation mode."""
-    prop, count = _rotation_path(pbone.rotation_mode)
+    prop, count = rotation_path(pbone.rotation_mode)
     vals, _ = _channels(fcurves, pbone.path_from_id(prop), getattr(pbone, prop), count, times)
     return _as_quats(vals, pbone.rotation_mode)
 
@@ -182,7 +162,7 @@ def bvh_pose(obj, names, parents, quats, positions=None):
 def _object_motion(fcurves, obj, times):
     """``(rotation (T, 4), translation (T, 3))`` of the object's keyed motion relative to its
     place at the first time, in its own axes and units; None when the object is not keyed."""
-    prop, count = _rotation_path(obj.rotation_mode)
+    prop, count = rotation_path(obj.rotation_mode)
     vals, rot_keyed = _channels(fcurves, prop, getattr(obj, prop), count, times)
     loc, loc_keyed = _channels(fcurves, "location", obj.location, 3, times)
     if not (rot_keyed or loc_keyed):
@@ -198,9 +178,7 @@ def keys_digest(obj) -> str:
     """A digest of ``obj``'s keys and of the file it was imported from (size, time)."""
     h = hashlib.sha1()
     for fc in sorted(action_compat.iter_fcurves(obj), key=lambda c: (c.data_path, c.array_index)):
-        buf = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
-        fc.keyframe_points.foreach_get("co", buf)
-        h.update(f"{fc.data_path}[{fc.array_index}]{fc.mute}".encode() + buf.tobytes())
+        h.update(f"{fc.data_path}[{fc.array_index}]{fc.mute}".encode() + key_points(fc, np.float32).tobytes())
     try:
         st = os.stat(obj.get(SOURCE_PROP, ""))
         h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
@@ -231,11 +209,10 @@ def read_take(obj, names, scene_fps: float, label=None):
     """``(Take, Source)`` of ``obj``'s active action for the bones ``names`` (hierarchy
     order, see :func:`hierarchy_order`)."""
     names, parents = hierarchy_order(obj, names)
-    action = action_compat.active_action(obj)
     times, step = sample_times(obj, scene_fps)
     imported = _as_imported(obj, names, label)
     if imported is not None:
-        return imported, Source(obj.name, action.name, float(times[0]), step)
+        return imported, Source(float(times[0]), step)
     fcurves = action_compat.fcurve_map(obj)
     n_t, n_b = len(times), len(names)
     quats, loc, joints = np.empty((n_t, n_b, 4)), np.empty((n_t, n_b, 3)), []
@@ -261,38 +238,33 @@ def read_take(obj, names, scene_fps: float, label=None):
     take = Take(label or obj.name, list(names), parents, rotations.make_continuous(quats, axis=0),
                 positions[:, 0].copy() if 0 in joints else None, take_rate(obj, scene_fps), orders,
                 positions=positions, position_joints=joints, offsets=offsets)
-    return take, Source(obj.name, action.name, float(times[0]), step)
+    return take, Source(float(times[0]), step)
 
 
-def _names(items):
-    return ", ".join(f"'{n}'" for n in items)
+def keyed_action(obj):
+    """The active action of ``obj``; InputError naming them when there is none or no keys."""
+    action = action_compat.active_action(obj)
+    if action is None:
+        raise InputError(f"Armature '{obj.name}' has no active action")
+    if action_compat.keyframe_count(obj) == 0:
+        raise InputError(f"Action '{action.name}' of armature '{obj.name}' has no keyframes")
+    return action
 
 
 def validate_objects(objects):
-    """Raise InputError unless there are at least two armatures, each with a keyed action.
-    Return the list of armatures (non-armatures are ignored)."""
+    """The armatures of ``objects``; InputError unless there are two or more, each keyed."""
     arms = [o for o in objects if o.type == "ARMATURE"]
     if len(arms) < 2:
-        found = _names(o.name for o in arms) or "none"
+        found = quoted(o.name for o in arms) or "none"
         raise InputError(f"Select at least two armatures with actions (selected armatures: {found})")
     for o in arms:
-        action = action_compat.active_action(o)
-        if action is None:
-            raise InputError(f"Armature '{o.name}' has no active action")
-        if action_compat.keyframe_count(o) == 0:
-            raise InputError(f"Action '{action.name}' of armature '{o.name}' has no keyframes")
+        keyed_action(o)
     return arms
 
 
-def root_bone_name(obj):
-    """The first parentless bone of an armature (the root of the first hierarchy)."""
-    return next((pb.name for pb in obj.pose.bones if pb.parent is None), None)
-
-
 def common_bones(arms):
-    """The bone names all armatures share, in the first armature's order, plus warnings.
-    Raise InputError (naming what is missing where) when the first armature's root bone is not
-    shared by all of them."""
+    """``(names, warnings)``: the bones all armatures share, in the first's order; InputError
+    naming what is missing where when they do not share the first's root."""
     first = arms[0]
     first_names = [pb.name for pb in first.pose.bones]
     sets = [set(pb.name for pb in o.pose.bones) for o in arms]
@@ -302,10 +274,10 @@ def common_bones(arms):
         missing = [n for n in first_names if n not in s]
         extra = [pb.name for pb in o.pose.bones if pb.name not in sets[0]]
         if missing:
-            problems.append(f"'{o.name}' lacks {_names(missing)} (present in '{first.name}')")
+            problems.append(f"'{o.name}' lacks {quoted(missing)} (present in '{first.name}')")
         if extra:
-            problems.append(f"'{o.name}' has {_names(extra)} (missing in '{first.name}')")
-    root = root_bone_name(first)
+            problems.append(f"'{o.name}' has {quoted(extra)} (missing in '{first.name}')")
+    root = next((pb.name for pb in first.pose.bones if pb.parent is None), None)
     warnings = []
     if problems:
         detail = "; ".join(problems)
@@ -325,16 +297,4 @@ def read_inputs(objects, scene_fps: float, labels=None):
     common, warnings = common_bones(arms)
     read = [read_take(o, common, scene_fps, None if labels is None else labels[k])
             for k, o in enumerate(arms)]
-    takes = [t for t, _ in read]
-    modes = {n: arms[0].pose.bones[n].rotation_mode for n in takes[0].bones}
-    return Inputs(takes, [s for _, s in read], list(takes[0].bones), modes, warnings)
-
-
-def ordered_armatures(context_objects, active=None):
-    """The selected armatures, the active one first, the others by name."""
-    arms = [o for o in context_objects if o.type == "ARMATURE"]
-    arms.sort(key=lambda o: o.name)
-    if active is not None and active in arms:
-        arms.remove(active)
-        arms.insert(0, active)
-    return arms
+    return Inputs([t for t, _ in read], [s for _, s in read], warnings)

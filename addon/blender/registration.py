@@ -1,17 +1,12 @@
-"""Register and unregister every class of the extension.
-
-Each module in ``MODULES`` has ``CLASSES`` (registered in order) and may have ``register()`` /
-``unregister()`` for anything else. The panel and the menu entries come last: they draw the
-others' operators.
-"""
+"""Register every module's ``CLASSES`` (in order) and its ``register()``, if any; the panel and
+the menus come last (they draw the others' operators)."""
 import bpy
 from bpy.app.handlers import persistent
 
-from . import compare_ui, import_ui, menus, operators, panel, properties, reference_store, report_ui
+from . import compare_ui, import_ui, operators, panel, properties, reference_store, report_ui
 from .render import operators as render_operators
 
-MODULES = [properties, reference_store, operators, report_ui, compare_ui, import_ui, render_operators, panel,
-           menus]
+MODULES = [properties, reference_store, operators, report_ui, compare_ui, import_ui, render_operators, panel]
 
 _registered = []
 

@@ -1,16 +1,12 @@
-"""One averaging run inside Blender: the sidebar button's (the batch builds its own scene).
-
-The armatures are read as the takes the BVH reader makes (:mod:`read_actions`), and the one
-computation of every path runs on them (:func:`addon.core.prepare.average_recordings`:
-pose frames, frame rates, headings, average, measures). ``run_average`` is synchronous;
-the operator runs ``compute`` in a worker thread (it touches no ``bpy`` data) and ``finish``
-on the main thread: bake the result into a new armature, keep its metadata on it, store the
-figures on the scene and write the run's report. Nothing here draws UI.
+"""One averaging run of the sidebar's button: read the armatures as takes (:mod:`read_actions`),
+run the one computation of every path (:func:`addon.core.prepare.average_recordings`) and
+``finish``: bake the result, keep its metadata on it, store the figures on the scene and write
+the report. ``compute`` touches no ``bpy`` data (the operator runs it in a worker thread).
 """
 import re
 import tempfile
-import time
-from dataclasses import dataclass, field
+from collections import namedtuple
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import bpy
@@ -25,29 +21,17 @@ from .reference_store import RESULT_TAG, remember_result
 COMPARE_TAG = "average_actions_comparison"  # on the copies Compare Take makes
 
 
-@dataclass
-class Outcome:
-    """What a run made: the new armature object, the core's result, the inputs, warnings."""
-    object: object
-    result: object
-    inputs: object
-    warnings: list = field(default_factory=list)
-    seconds: float = 0.0
-    report: Path | None = None
+Outcome = namedtuple("Outcome", "object result inputs warnings")  # what a run made
 
 
 def take_names(objects):
     """Labels of the takes for the result: the object name, and the action when it differs."""
-    out = []
-    for o in objects:
-        action = getattr(o.animation_data, "action", None)
-        out.append(o.name if action is None or action.name == o.name else f"{o.name}:{action.name}")
-    return out
+    actions = [getattr(o.animation_data, "action", None) for o in objects]
+    return [o.name if a is None or a.name == o.name else f"{o.name}:{a.name}" for o, a in zip(objects, actions)]
 
 
 def compute(inputs, options: AverageOptions, progress=None, should_stop=None):
-    """``(Prepared, AverageResult)`` of read inputs (no ``bpy`` access: safe in a worker
-    thread). Raises ``core.Cancelled`` when ``should_stop`` fires."""
+    """``(Prepared, AverageResult)`` of read inputs; ``core.Cancelled`` when ``should_stop`` fires."""
     return average_recordings(inputs.takes, options, progress=progress, should_stop=should_stop)
 
 
@@ -62,8 +46,7 @@ class Figures:
 
 
 def figures(result) -> Figures:
-    """Mean and worst bone of the result, as normalized distance and as mean angle in degrees
-    between the average and the take frames aligned to it."""
+    """Mean and worst bone of ``result``: normalized distance and mean degrees to the takes."""
     worst = result.worst_bone
     idx = list(result.bone_names).index(worst)
     deg = np.asarray(result.spread_deg, dtype=np.float64)
@@ -98,27 +81,6 @@ def warning_kinds(messages, names) -> list:
     return lines
 
 
-def store_figures(scene, outcome) -> None:
-    settings = getattr(scene, "average_actions", None)
-    if settings is None:
-        return
-    result, f = outcome.result, figures(outcome.result)
-    settings.has_result = True
-    settings.last_object = outcome.object.name
-    settings.last_iterations = int(result.iterations)
-    settings.last_converged = bool(result.converged)
-    settings.last_mean_distance = f.mean_distance
-    settings.last_worst_bone = f.worst_bone
-    settings.last_worst_distance = f.worst_distance
-    settings.last_mean_degrees = f.mean_degrees
-    settings.last_worst_degrees = f.worst_degrees
-    settings.last_takes = len(result.take_names)
-    settings.last_frames = int(np.asarray(result.output).shape[0])
-    settings.last_seconds = float(outcome.seconds)
-    settings.last_backend = str(result.settings.get("alignment_backend", ""))
-    settings.last_warning = "\n".join(outcome.warnings)
-
-
 def is_result(obj) -> bool:
     """True for an armature made by Average Actions (never taken as an input)."""
     return obj is not None and RESULT_TAG in obj.keys()
@@ -136,9 +98,9 @@ OUTLIER_PROP = "average_actions_outlier"  # why the last run found the take far 
 def candidate_armatures(context):
     """The selected armatures in take order (active first), without averages made earlier,
     with the takes left out (:data:`USE_PROP` off)."""
-    objs = [o for o in context.selected_objects if not is_made_by_us(o)]
     active = context.view_layer.objects.active
-    return read_actions.ordered_armatures(objs, None if is_made_by_us(active) else active)
+    arms = [o for o in context.selected_objects if o.type == "ARMATURE" and not is_made_by_us(o)]
+    return sorted(arms, key=lambda o: (o != active, o.name))
 
 
 def selected_armatures(context):
@@ -146,23 +108,9 @@ def selected_armatures(context):
     return [o for o in candidate_armatures(context) if getattr(o, USE_PROP, True)]
 
 
-def mark_outliers(objects, result) -> None:
-    """Note on every take whether the run found it far from the others (shown in its row)."""
-    per_take = np.mean(np.asarray(result.normalized_distance), axis=1)
-    median = float(np.median(per_take)) or 1.0
-    for k, obj in enumerate(objects):
-        if k in result.outlier_takes:
-            obj[OUTLIER_PROP] = f"far: {per_take[k] / median:.1f}x median"
-        elif OUTLIER_PROP in obj:
-            del obj[OUTLIER_PROP]
-
-
 def report_folder(report_dir: str, result_name: str) -> Path:
-    """The folder of one run's report: ``report_dir/result_name``.
-
-    ``//`` is the blend file's folder; while the file is unsaved it stands for the system's
-    temporary folder (there is no blend file folder to write beside).
-    """
+    """``report_dir/result_name``; ``//`` is the blend file's folder, the system's temporary
+    folder while the file is unsaved."""
     base = report_dir or "//average_actions"
     if base.startswith("//") and not bpy.data.filepath:
         folder = Path(tempfile.gettempdir()) / base[2:]
@@ -171,28 +119,9 @@ def report_folder(report_dir: str, result_name: str) -> Path:
     return folder / (bpy.path.clean_name(result_name) or "average")
 
 
-def write_run_report(context, outcome, report_dir: str) -> Path:
-    """Write the report files of ``outcome`` into its own folder and remember the page."""
-    folder = report_folder(report_dir, outcome.object.name)
-    extra = {
-        "backend": "blender-panel",
-        "blender": bpy.app.version_string,
-        "inputs": list(outcome.result.take_names),
-        "result_object": outcome.object.name,
-        "warnings": list(outcome.warnings),
-    }
-    written = artifacts.write_report_files(folder, outcome.result, extra,
-                                           orders=outcome.inputs.takes[0].orders)
-    page = written["report"]
-    settings = getattr(context.scene, "average_actions", None)
-    if settings is not None:
-        settings.last_report = str(page)
-    return Path(page)
-
-
-def finish(context, objects, inputs, computed, started=None, report_dir=None, options=None):
-    """Bake the result next to the lead armature (keyed as ``options.keys`` says), keep its
-    metadata on it (the takes and the paths, the reference), store the figures, write the report."""
+def finish(context, objects, inputs, computed, report_dir=None, options=None):
+    """Bake the result next to the lead armature, keep its metadata on it (the takes, the paths,
+    the reference), store the figures and write the report; the :class:`Outcome`."""
     prep, result = computed
     skip = prep.trimmed.get(inputs.takes[0].name, (0, 0))[0]  # the average starts where the lead's kept frames do
     shown = list(context.selected_objects)  # the takes left out stay selected (their rows stay)
@@ -201,19 +130,20 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None, op
     names = [t.name for t in inputs.takes]
     said = [m.replace("leave it out with --exclude", "untick its row to leave it out")  # the panel's way
             for m in inputs.warnings + result.warnings]
-    outcome = Outcome(obj, result, inputs, warning_kinds(said, names),
-                      time.perf_counter() - started if started else 0.0)
+    outcome = Outcome(obj, result, inputs, warning_kinds(said, names))
     try:  # the reference Compare Take holds new takes against, saved with the file
         reference_store.store(obj, result, fps=result.fps)
     except ValueError as exc:
         outcome.warnings.append(f"no reference for Compare Take: {exc}")
     # the inputs stay selected beside the new armature (which is active), so that the Graph
     # Editor shows the averaged curves together with the takes' curves
-    for o in set(objects) | set(shown):
-        o.select_set(True)
-    obj.select_set(True)
-    context.view_layer.objects.active = obj
-    mark_outliers(objects, result)
+    bake.select_only(context, set(objects) | set(shown) | {obj}, obj)
+    per_take = np.mean(np.asarray(result.normalized_distance), axis=1)
+    for k, take in enumerate(objects):  # shown in the take's row
+        if k in result.outlier_takes:
+            take[OUTLIER_PROP] = f"far: {per_take[k] / (float(np.median(per_take)) or 1.0):.1f}x median"
+        elif OUTLIER_PROP in take:
+            del take[OUTLIER_PROP]
     # the renders map the paths' resampled frames onto the scene frames of each take's kept part
     # (trimmed pose frames left out; a take keyed in scene time spans step frames a frame)
     kept = [prep.trimmed.get(t.name, (0, 0)) for t in inputs.takes]
@@ -221,11 +151,25 @@ def finish(context, objects, inputs, computed, started=None, report_dir=None, op
     spans = [s.step * (t.n_frames - lead - trail - 1) + 1
              for s, t, (lead, trail) in zip(inputs.sources, inputs.takes, kept)]
     remember_result(obj, objects, result.paths, spans, starts)
-    store_figures(context.scene, outcome)
+    settings = context.scene.average_actions
+    for name, value in asdict(figures(result)).items():
+        setattr(settings, f"last_{name}", value)
+    settings.has_result = True
+    settings.last_object = obj.name
+    settings.last_iterations = int(result.iterations)
+    settings.last_converged = bool(result.converged)
+    settings.last_takes = len(result.take_names)
+    settings.last_frames = int(np.asarray(result.output).shape[0])
+    settings.last_warning = "\n".join(outcome.warnings)
     frame_in_view(context, list(objects) + [obj])
     if report_dir:
+        extra = {"backend": "blender-panel", "blender": bpy.app.version_string,
+                 "inputs": list(result.take_names), "result_object": obj.name,
+                 "warnings": list(outcome.warnings)}
         try:
-            outcome.report = write_run_report(context, outcome, report_dir)
+            written = artifacts.write_report_files(report_folder(report_dir, obj.name), result, extra,
+                                                   orders=inputs.takes[0].orders)
+            settings.last_report = str(written["report"])
         except OSError as exc:
             outcome.warnings.append(f"the report could not be written: {exc}")
     return outcome
@@ -244,23 +188,17 @@ def frame_in_view(context, objects) -> bool:
 
 
 def read(context, objects):
-    """The armatures (in take order) read as takes at the scene's frame rate."""
-    scene = context.scene
+    """``(armatures, Inputs)``: the armatures of ``objects`` (in take order) read as takes."""
     arms = [o for o in objects if o.type == "ARMATURE"]
-    return arms, read_actions.read_inputs(arms, scene.render.fps / scene.render.fps_base,
-                                          labels=take_names(arms))
+    return arms, read_actions.read_inputs(arms, read_actions.scene_fps(context.scene), labels=take_names(arms))
 
 
 def run_average(context, objects=None, options: AverageOptions | None = None, progress=None,
                 should_stop=None, report_dir=None):
-    """The synchronous run (the button in background mode, scripts, the tests).
+    """The synchronous run of ``objects`` (the takes in order; default: the selected ones).
 
-    ``objects``: the armatures in take order (default: the selected armatures, active first).
-    Raises ``InputError`` on bad input, ``OptionError`` on bad settings and ``core.Cancelled``
-    when ``should_stop`` fires; in every case nothing in the file is changed.
-    """
-    started = time.perf_counter()
+    Raises ``InputError``, ``OptionError`` or ``core.Cancelled``, changing nothing in the file."""
     options = options or AverageOptions()
     arms, inputs = read(context, selected_armatures(context) if objects is None else objects)
     computed = compute(inputs, options, progress, should_stop)
-    return finish(context, arms, inputs, computed, started, report_dir, options)
+    return finish(context, arms, inputs, computed, report_dir, options)

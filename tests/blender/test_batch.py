@@ -310,10 +310,6 @@ def test_built_armature_reads_odd_skeletons_as_the_core_does(clean, tmp_path):
         for j, joint in enumerate(data.joints):
             head = np.array(obj.pose.bones[joint.name].head)
             np.testing.assert_allclose(head, want[t, j], atol=1e-4, err_msg=f"{joint.name} frame {t}")
-    with pytest.raises(TypeError):
-        armature_from_bvh("odd.bvh", "x")
-    with pytest.raises(ValueError):
-        armature_from_bvh(data, "x", frame_start=1.5)
 
 
 def test_batch_long_joint_names_are_averaged_with_a_warning(clean, tmp_path, capfd):

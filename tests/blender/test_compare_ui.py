@@ -20,7 +20,7 @@ from tests.data_paths import import_or_require  # noqa: E402
 bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
-from addon.blender import (action_compat, compare_ui, menus, panel, reference_store,  # noqa: E402
+from addon.blender import (action_compat, compare_ui, panel, reference_store,  # noqa: E402
                            report_ui, run)
 from addon.core.bvh import read_bvh  # noqa: E402
 from addon.core.options import CompareOptions, settings_of  # noqa: E402
@@ -85,7 +85,7 @@ def averaged(registered, tmp_path_factory):
         "joint_positions", "parents", "offsets")}
     return dict(blend=blend, average=avg.name, hash=H.fcurves_hash(objs + [avg]),
                 takes=[o.name for o in objs], reports=folder / "reports", snapshot=snapshot,
-                size=reference_store.size(avg), bones=list(ref.bone_names))
+                size=len(avg[reference_store.PROP]), bones=list(ref.bone_names))
 
 
 def _reopen(averaged):
@@ -189,7 +189,7 @@ def test_the_unmodified_take_gives_no_flags(averaged):
     copy = bpy.data.objects["take_09_compare"]
     assert json.loads(copy[compare_ui.COMPARE_TAG])["flagged"] == []
     assert all(pb.color.palette == "DEFAULT" for pb in copy.pose.bones)
-    lines = [t for t, _i in compare_ui.result_lines(s)]
+    lines = [t for t, _i in panel.result_lines(s)]
     assert lines == ["take_09", "No bone out of range"]
     assert _inputs_hash(averaged) == averaged["hash"]
 
@@ -319,7 +319,7 @@ def test_the_compare_panel_menu_and_settings(averaged):
 
     class Fake:
         layout = FakeLayout()
-    menus.draw_object_animation(Fake, bpy.context)
+    panel.draw_object_animation(Fake, bpy.context)
     ids = {w.idname for w in lay_out(Fake.layout, 300)}
     assert compare_ui.ANIM_OT_average_actions_compare.bl_idname in ids
 

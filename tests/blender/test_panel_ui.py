@@ -20,7 +20,7 @@ from tests.data_paths import import_or_require  # noqa: E402
 bpy = import_or_require("bpy", "BPY")
 
 import blender_helpers as H  # noqa: E402
-from addon.blender import import_ui, menus, operators, panel, report_ui, run  # noqa: E402
+from addon.blender import import_ui, operators, panel, report_ui, run  # noqa: E402
 from addon.blender.render import operators as render_operators  # noqa: E402
 from addon.core import progress as core_progress  # noqa: E402
 from addon.core.options import AverageOptions, RenderOptions, settings_of  # noqa: E402
@@ -555,12 +555,12 @@ def test_sub_panels_are_collapsible_children_of_the_main_panel(registered):
 
 def test_menu_entries_reach_the_operators(registered):
     menu = bpy.types.VIEW3D_MT_object_animation
-    assert menus.draw_object_animation in menu._dyn_ui_initialize()
-    assert menus.draw_file_import in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()
+    assert panel.draw_object_animation in menu._dyn_ui_initialize()
+    assert panel.draw_file_import in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()
 
     class Fake:
         layout = FakeLayout()
-    menus.draw_object_animation(Fake, bpy.context)
+    panel.draw_object_animation(Fake, bpy.context)
     ids = {w.idname for w in lay_out(Fake.layout, 300)}
     assert {"anim.average_actions", "anim.average_actions_import_takes",
             "render.average_actions_kick_frames", "render.average_actions_turntable",

@@ -150,5 +150,5 @@ def test_modal_worker_cancels_and_finishes(clean):
         time.sleep(0.05)
     thread.join(1)
     assert state.done and state.error is None and state.tracker.last is not None
-    outcome = run.finish(bpy.context, [a, b], inputs, state.result, state.started)
+    outcome = run.finish(bpy.context, [a, b], inputs, state.result)
     assert outcome.object.name == "TakeA_average"
