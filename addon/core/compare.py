@@ -18,6 +18,7 @@ import numpy as np
 from . import dtw as _dtw
 from .dba import MODES, align
 from .kick import PHASES, kick_phases
+from .pipeline import agree_signs
 from .reference import Reference, euler_near, middle_frames
 from .resample import nearest_indices
 from .timebase import runs, slerp
@@ -276,11 +277,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     work_fps = float(reference.fps)
     if abs(fps - work_fps) > 1e-9 * work_fps:
         q = resample_rate(q, fps, work_fps)
-    else:
-        q = make_continuous(q, axis=0)
-    # sign agreement with the average (the "dot" cost needs it; "abs" does not care)
-    agree = np.sum(q[:min(len(q), n_l)] * avg[:min(len(q), n_l)], axis=(0, 2))
-    q = q * np.where(agree < 0, -1.0, 1.0)[None, :, None]
+    q = agree_signs([avg, q])[1]  # continuous, and with the average's signs (the "dot" cost needs them)
     n_t = q.shape[0]
     to_take = nearest_indices(n_t, n_l)  # resampled frame -> take frame at work_fps
     y = q[to_take]  # (L, B, 4), as the reference takes were resampled
