@@ -11,6 +11,7 @@ import re
 import numpy as np
 
 from ...core import feet
+from ...core.timebase import runs
 
 KICK_RISE = 0.25    # of the figure's height: an effector rising this much is a kick
 GAP_SECONDS = 0.25  # chosen frames (rules 2 and 3) are at least this far apart
@@ -113,10 +114,12 @@ def contact_events(names, parents, positions, fps: float):
     mask = feet.contacts(pos, ground, fps)
     events = []
     for k, j in enumerate(ground.feet):
-        m = np.r_[False, mask[:, k], False].astype(np.int8)
         who = joint_label(names[j])
-        events += [(int(i), f"{who} down") for i in np.flatnonzero(np.diff(m) == 1) if i > 0]
-        events += [(int(i), f"{who} up") for i in np.flatnonzero(np.diff(m) == -1) if i < len(pos)]
+        for start, end in runs(mask[:, k]):
+            if start > 0:
+                events.append((start, f"{who} down"))
+            if end + 1 < len(pos):
+                events.append((end + 1, f"{who} up"))
     return [list(e) for e in zip(*sorted(events))] if events else None
 
 

@@ -104,17 +104,13 @@ def run(job: dict, progress) -> dict:
     view = stage.view_direction(az, el)
     if framing_name == "follow":
         track, dist = stage.follow_camera(cam.data, aspect, motion, fps, [view])
+        targets = [track[f - f0] for f in frames]
     else:
         center, dist = stage.frame_points(cam.data, aspect, pts, view)
-        stage.place_camera(cam, center, view, dist)
-
-    files, cams = [], []
-    for i, f in enumerate(frames):
-        progress(i, len(frames) + 1, f"frame {f}")
-        if framing_name == "follow":
-            stage.place_camera(cam, track[f - f0], view, dist)
-        cams.append(list(cam.location))
-        files.append(stage.render_still(scene, out / f"frame_{f:04d}.png", f, ident))
+        targets = [center] * len(frames)
+    files, cams = stage.shoot(scene, cam, ident, [(out / f"frame_{f:04d}.png", f, t, view, dist)
+                                                  for f, t in zip(frames, targets)],
+                              progress, len(frames) + 1)
     progress(len(frames), len(frames) + 1, "contact sheet")
     sheet = png.contact_sheet([image_pixels(p) for p in files],
                               [f"F {f} - {t}" if t else f"F {f}" for f, t in zip(frames, labels)])

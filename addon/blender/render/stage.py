@@ -250,11 +250,18 @@ def set_stage(scene, cast, job, fast: bool = False):
     return ident, add_camera(scene, coll), lo, hi, pts
 
 
-def render_still(scene, path: Path, frame: int, ident: str) -> str:
-    """Render ``frame`` to the PNG ``path``; returns the path as text."""
-    scene.frame_set(frame)
-    scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
-    if not path.exists():
-        raise RuntimeError(f"{ident} wrote no image for frame {frame}")
-    return str(path)
+def shoot(scene, cam, ident: str, shots, progress, total: int):
+    """Render each ``(PNG path, frame, camera target, to_camera, distance)`` of ``shots``,
+    reporting ``progress(k, total, label)``: ``(paths as text, camera locations)``."""
+    files, cams = [], []
+    for k, (path, frame, target, to_camera, distance) in enumerate(shots):
+        progress(k, total, f"frame {frame}")
+        place_camera(cam, target, to_camera, distance)
+        cams.append(list(cam.location))
+        scene.frame_set(frame)
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        if not path.exists():
+            raise RuntimeError(f"{ident} wrote no image for frame {frame}")
+        files.append(str(path))
+    return files, cams

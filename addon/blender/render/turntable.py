@@ -80,12 +80,10 @@ def run(job: dict, progress) -> dict:
         dist = max(stage.fit_distance(cam.data, aspect, pts, center, v) for v in views)
         centers = [center for _ in frames]
     n = len(frames)
-    files, cams = [], []
-    for k, f in enumerate(frames):
-        progress(k, n + 1, f"frame {f}")
-        stage.place_camera(cam, centers[k], stage.view_direction(az0 + 360.0 * k / n, el), dist)
-        files.append(stage.render_still(scene, out / f"turntable_{k + 1:04d}.png", f, ident))
-        cams.append([*cam.location])
+    files, cams = stage.shoot(scene, cam, ident, [
+        (out / f"turntable_{k + 1:04d}.png", f, centers[k],
+         stage.view_direction(az0 + 360.0 * k / n, el), dist) for k, f in enumerate(frames)],
+        progress, n + 1)
     progress(n, n + 1, "movie")
     mp4, mp4_error = None, None
     ffmpeg = bool(getattr(bpy.app.build_options, "codec_ffmpeg", False))
