@@ -31,17 +31,6 @@ class Prepared:
     trimmed: dict = field(default_factory=dict)  # take name -> (leading, trailing) frames
 
 
-def _position_joints(takes, warnings) -> list:
-    sets = [set(t.position_joints) for t in takes]
-    common = sorted(set.intersection(*sets)) if sets else []
-    some = sorted(set.union(*sets) - set(common)) if sets else []
-    if some:
-        names = [takes[0].bones[j] for j in some]
-        warnings.append(f"translation of {', '.join(names[:6])}{' ...' if len(names) > 6 else ''} is "
-                        f"recorded in some takes only; it is not averaged")
-    return common
-
-
 def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
     """The takes (:class:`takes.Take`, the lead take first, one skeleton) made ready for
     averaging by the module docstring's steps (``options``: ``keep_pose_frames``,
@@ -83,7 +72,12 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
         if opts.align_heading:
             raise
         warnings.append(f"headings not checked: {exc}")
-    joints = _position_joints(out, warnings)
+    sets = [set(t.position_joints) for t in out]
+    joints = sorted(set.intersection(*sets))
+    some = [out[0].bones[j] for j in sorted(set.union(*sets) - set(joints))]
+    if some:
+        warnings.append(f"translation of {', '.join(some[:6])}{' ...' if len(some) > 6 else ''} is "
+                        f"recorded in some takes only; it is not averaged")
     return Prepared(out, float(fps), joints, warnings, trimmed)
 
 

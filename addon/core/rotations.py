@@ -99,13 +99,6 @@ def canonical_sign(q) -> np.ndarray:
     return np.where(lead < 0, -q, q)
 
 
-def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
-    q = np.zeros(angle.shape + (4,))
-    q[..., 0] = np.cos(angle / 2)
-    q[..., 1 + axis] = np.sin(angle / 2)
-    return q
-
-
 def euler_to_quat(angles, order: str = "XYZ") -> np.ndarray:
     """Unit quaternions ``(..., 4)`` of Euler angles ``(..., 3)`` (radians, X/Y/Z components)."""
     o = _check_order(order)
@@ -115,7 +108,8 @@ def euler_to_quat(angles, order: str = "XYZ") -> np.ndarray:
     q = None
     for letter in o:  # first applied axis first; later ones multiply on the left
         ax = _AXIS[letter]
-        qa = _axis_quat(ax, angles[..., ax])
+        qa = np.zeros(angles.shape[:-1] + (4,))
+        qa[..., 0], qa[..., 1 + ax] = np.cos(angles[..., ax] / 2), np.sin(angles[..., ax] / 2)
         q = qa if q is None else quat_multiply(qa, q)
     return q
 
