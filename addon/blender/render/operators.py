@@ -8,13 +8,13 @@ it; in background mode (scripts, batch) they render synchronously. They render t
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 from pathlib import Path
 
 import bpy
 
 from ...core.options import RENDER_KIND_LABELS, parse_frames
+from .. import report_ui
 from ..reference_store import RENDER_PROP as PROP
 from . import runner
 from .runner import RenderCancelled, RenderError
@@ -80,19 +80,11 @@ class _RenderOperator:
     @classmethod
     def poll(cls, context):
         s = getattr(context.scene, "average_actions_render", None)
-        if s is None:
-            return False
-        if s.running:
-            cls.poll_message_set(f"Rendering {RENDER_KIND_LABELS.get(s.running, s.running)}: "
-                                 "wait or press Esc")
-            return False
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode")
-            return False
-        if find_average(context) is None:
-            cls.poll_message_set("No average yet: run Average Actions first")
-            return False
-        return True
+        return s is not None and report_ui.poll_reason(cls, (
+            f"Rendering {RENDER_KIND_LABELS.get(s.running, s.running)}: wait or press Esc"
+            if s.running else "Switch to Object Mode" if context.mode != "OBJECT"
+            else "No average yet: run Average Actions first" if find_average(context) is None
+            else ""))
 
     def _error(self, exc):
         self.report({"ERROR"}, str(exc))
@@ -223,14 +215,6 @@ def contact_sheet_image():
     return bpy.data.images.get(CONTACT_IMAGE)
 
 
-def _setting_poll(cls, context, name, message) -> bool:
-    """True when the render setting ``name`` is set, else the poll message says why not."""
-    if not getattr(getattr(context.scene, "average_actions_render", None), name, None):
-        cls.poll_message_set(message)
-        return False
-    return True
-
-
 class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
     """Stop the render in progress (the images rendered so far stay)"""
     bl_idname = "render.average_actions_cancel_render"
@@ -239,7 +223,8 @@ class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _setting_poll(cls, context, "running", "No render is running")
+        s = getattr(context.scene, "average_actions_render", None)
+        return report_ui.poll_reason(cls, not (s and s.running) and "No render is running")
 
     def execute(self, context):
         global _cancel_requested
@@ -247,29 +232,20 @@ class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class RENDER_OT_average_actions_open_renders(bpy.types.Operator):
+class RENDER_OT_average_actions_open_renders(report_ui.OpenOperator, bpy.types.Operator):
     """Open the folder of the last renders (stills, contact sheet, turntable) in the file manager"""
     bl_idname = "render.average_actions_open_renders"
     bl_label = "Open Renders Folder"
-    bl_options = {"REGISTER"}
+    what = "folder"
+    none_yet = "Nothing rendered yet: render Kick Frames or a Turntable first"
+    again = "render again"
+    panel = None
+    folder = True
 
     @classmethod
-    def poll(cls, context):
-        return _setting_poll(cls, context, "last_output",
-                             "Nothing rendered yet: render Kick Frames or a Turntable first")
-
-    def execute(self, context):
-        from .. import report_ui
-        folder = Path(context.scene.average_actions_render.last_output)
-        if not folder.is_dir():
-            self.report({"ERROR"}, f"The folder {folder} no longer exists; render again")
-            return {"CANCELLED"}
-        if not report_ui.open_path(os.fspath(folder)):
-            self.report({"ERROR"}, f"No file manager could be asked to open the folder; it is "
-                                   f"{folder}")
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Asked the system to open the folder {folder}")
-        return {"FINISHED"}
+    def path(cls, context):
+        last = context.scene.average_actions_render.last_output
+        return Path(last) if last else None
 
 
 CLASSES = (RENDER_OT_average_actions_kick_frames, RENDER_OT_average_actions_turntable,
