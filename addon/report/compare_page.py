@@ -24,9 +24,7 @@ PCT_TICKS = (0, 20, 40, 60, 80, 100)
 CSS = REPORT_CSS + """
 main{max-width:1000px}h3{margin:12px 0 4px}table{margin:4px 0 8px}th,td{padding:3px 8px}
 ul.parts{margin:6px 0;padding-left:20px}ul.parts li{margin:3px 0}
-.verdict{border-radius:8px;padding:10px 14px;margin:0 0 10px;border:1px solid}
-.verdict.bad{background:var(--badbg);border-color:#fecdca;color:var(--bad)}
-.verdict.ok{background:var(--okbg);border-color:#abefc6;color:var(--ok)}
+.notice.ok{background:var(--okbg);border-color:#abefc6;color:var(--ok)}
 tr.flagged td,tr.slower td,tr.faster td{background:#fff4ed}
 svg .tick.sub{fill:#98a2b3}svg .flagname{font-weight:700;fill:#b42318}svg .tickline{stroke:#98a2b3}
 svg .flagbox{fill:none;stroke:#1d2430;stroke-width:1.6}
@@ -52,25 +50,10 @@ def body_part(name: str) -> str:
     """The body part of a bone by its name, one of :data:`PARTS`: an arm or a leg as the report
     reads it (:func:`groups.bone_group`), else the head by neck and head words, the spine by hip,
     spine and chest words, else "Other"."""
-    part = bone_group(str(name))
+    part, low = bone_group(str(name)), str(name).lower()
     if part.endswith((" arm", " leg")):
         return part
-    low = str(name).lower()
-    if any(w in low for w in _HEAD):
-        return "Head"
-    return "Spine" if any(w in low for w in _SPINE) else "Other"
-
-
-def _merge(spans):
-    """Union of ``[(start, end, max_deg, start_pct, end_pct)]`` spans (overlapping or touching)."""
-    out = []
-    for s in sorted(spans):
-        if out and s[0] <= out[-1][1] + 1e-9:
-            a = out[-1]
-            out[-1] = (a[0], max(a[1], s[1]), max(a[2], s[2]), min(a[3], s[3]), max(a[4], s[4]))
-        else:
-            out.append(tuple(s))
-    return out
+    return "Head" if any(w in low for w in _HEAD) else "Spine" if any(w in low for w in _SPINE) else "Other"
 
 
 def part_summaries(comparison) -> list:
@@ -82,8 +65,14 @@ def part_summaries(comparison) -> list:
     rows = []
     for part, bones in groups.items():
         ivs = [iv for b in bones for iv in comparison.intervals[b]]
-        spans = _merge([(iv["start_s"], iv["end_s"], iv["max_deg"], iv["start_pct"], iv["end_pct"])
-                        for iv in ivs])
+        spans = []  # the union of the intervals (overlapping or touching)
+        for sp in sorted((iv["start_s"], iv["end_s"], iv["max_deg"], iv["start_pct"], iv["end_pct"])
+                         for iv in ivs):
+            if spans and sp[0] <= spans[-1][1] + 1e-9:
+                a = spans[-1]
+                spans[-1] = (a[0], max(a[1], sp[1]), max(a[2], sp[2]), min(a[3], sp[3]), max(a[4], sp[4]))
+            else:
+                spans.append(sp)
         worst = max(s[2] for s in spans)
         when = " and ".join(f"from {a:.2f} s to {b:.2f} s" for a, b, *_ in spans)
         pcts = ", ".join(f"{p0:.0f}-{p1:.0f} %" for *_, p0, p1 in spans)
@@ -107,7 +96,8 @@ def timing_sentences(timing) -> list:
     if not phases:
         out += [f"{r['verdict'].capitalize()} than the reference takes from {r['from_pct']} % to "
                 f"{r['to_pct']} % of the motion: {r['take_s']:.2f} s against "
-                f"{r['reference_mean_s']:.2f} s." for r in timing.get("tenths", []) if r["verdict"] != "as usual"]
+                f"{r['reference_mean_s']:.2f} s."
+                for r in timing.get("tenths", []) if r["verdict"] != "as usual"]
     tot = timing.get("total")
     if tot:
         verdict = {"as usual": "as long as", "slower": "longer than",
@@ -247,7 +237,8 @@ def _bone_table(comparison) -> str:
                     f"<td class=num>{np.nanmax(comparison.spreads[:, b]):.1f}</td>"
                     f"<td>{esc(spans) if spans else '<span class=muted>none</span>'}</td></tr>")
     return ("<table><tr><th>Bone</th><th>Body part</th><th>distance score</th><th>reference takes "
-            f"closer</th><th>max degrees</th><th>max spreads</th><th>flagged</th></tr>{''.join(rows)}</table>")
+            "closer</th><th>max degrees</th><th>max spreads</th><th>flagged</th></tr>"
+            f"{''.join(rows)}</table>")
 
 
 def _summary(comparison) -> str:
@@ -255,11 +246,12 @@ def _summary(comparison) -> str:
     rule = (f"at least {s['threshold_spreads']:g} spreads and more than {s['threshold_deg']:g} degrees "
             f"from the average for at least {s['min_seconds']:g} s")
     if parts:
-        head = (f'<div class="verdict bad">{len(comparison.flagged_bones)} bone(s) in {len(parts)} body '
+        head = (f'<div class="notice bad">{len(comparison.flagged_bones)} bone(s) in {len(parts)} body '
                 f'part(s) leave the normal range of the {n} reference takes.</div><ul class="parts">'
                 + "".join(f"<li>{esc(p['text'])}</li>" for p in parts) + "</ul>")
     else:
-        head = f'<div class="verdict ok">Every bone stays within the normal range of the {n} reference takes.</div>'
+        head = (f'<div class="notice ok">Every bone stays within the normal range of the {n} '
+                'reference takes.</div>')
     timing = "".join(f"<li>{esc(t)}</li>" for t in timing_sentences(comparison.timing))
     return (f'<section id="summary"><h2>Summary</h2>{head}'
             f'<p class="help">Outside the normal range means: {esc(rule)}. A spread is the standard '
@@ -321,7 +313,9 @@ def _images(images, out_dir: Path) -> str:
             src = p.resolve().as_uri()
         figs.append(f'<figure><img src="{esc(Path(src).as_posix())}" alt="{esc(p.name)}" loading="lazy">'
                     f'<figcaption>{esc(p.name)}</figcaption></figure>')
-    return f'<section id="images"><h2>Renders</h2><div class="gallery">{"".join(figs)}</div></section>' if figs else ""
+    if not figs:
+        return ""
+    return f'<section id="images"><h2>Renders</h2><div class="gallery">{"".join(figs)}</div></section>'
 
 
 def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:

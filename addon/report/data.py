@@ -7,16 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.pipeline import AverageResult
-from .euler import bone_orders
+from ..core.rotations import EULER_ORDERS
 from .format import finite
 from .groups import group_bones
 
 WORST_COUNT = 3
-
-
-def _floats(values) -> np.ndarray:
-    """metrics.json numbers as a float array, NaN where missing (null)."""
-    return np.array(values, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -25,6 +20,8 @@ class ReportData:
 
     bones: list  # B bone names
     takes: list  # K take names
+    K: int
+    B: int
     lengths: list  # K original frame counts
     mode: str
     iterations: int
@@ -52,18 +49,10 @@ class ReportData:
     groups: tuple = ()  # (body part, [bone indices]) in groups.GROUPS order, every bone once
     feet: dict | None = None  # metrics.json "feet": contacts and skating (None: not measured)
 
-    @property
-    def K(self) -> int:
-        return len(self.takes)
-
-    @property
-    def B(self) -> int:
-        return len(self.bones)
-
     @classmethod
     def from_result(cls, result: AverageResult, orders=None) -> "ReportData":
-        """The view of ``result``; ``orders``: the Euler order of every bone for the plots (see
-        :func:`euler.bone_orders`), default ``result.settings["orders"]``.
+        """The view of ``result``; ``orders``: the Euler order of every bone for the plots (one a
+        bone; "XYZ" for anything but the six Euler orders, and for all without ``orders``).
 
         Raises TypeError when ``result`` is not an ``AverageResult``, ValueError (naming the
         field) when its arrays do not agree with its take and bone names.
@@ -75,31 +64,32 @@ class ReportData:
         k, b, n = len(takes), len(bones), int(result.frames)
         for name, want in (("normalized_distance", (k, b)), ("bone_mean", (b,)), ("bone_std", (b,)),
                            ("whole_body_distance", (k,)), ("smoothed", (n, b, 4)),
-                           ("raw", (n, b, 4)), ("resampled", (k, n, b, 4)), ("spread_deg", (n, b))):
+                           ("raw", (n, b, 4)), ("resampled", (k, n, b, 4)), ("spread_deg", (n, b)),
+                           ("take_lengths", (k,))):
             if np.shape(getattr(result, name)) != want:
                 raise ValueError(f"report: result.{name} has shape "
                                  f"{tuple(np.shape(getattr(result, name)))}, expected {want}")
-        if len(result.take_lengths) != k:
-            raise ValueError(f"report: result.take_lengths has {len(result.take_lengths)} "
-                             f"entries for {k} takes")
-        m = result.to_metrics()
-        cost = _floats(m["cost_history"]).tolist()
+        m = result.to_metrics()  # its numbers as float arrays: a null is NaN
+        cost = np.array(m["cost_history"], float).tolist()
         windows = list(m["cost_history_window"])
-        settings = dict(result.settings)
+        upper = ["XYZ"] * b if orders is None or len(orders) != b else [str(o).upper() for o in orders]
         spread = np.asarray(result.spread_deg, dtype=float)
-        bone_mean = _floats(m["bone_mean"])
+        bone_mean = np.array(m["bone_mean"], float)
         bone_dev, mean_dev = deviations(spread)
+        # marked worst: the highest finite means, at most WORST_COUNT and never every bone
+        ranked = sorted((j for j in range(b) if finite(bone_mean[j])), key=lambda j: -bone_mean[j])
         return cls(
-            bones=bones, takes=takes, lengths=[int(v) for v in result.take_lengths],
+            bones=bones, takes=takes, K=k, B=b, lengths=[int(v) for v in result.take_lengths],
             mode=str(m["mode"]), iterations=int(m["iterations"]), converged=bool(m["converged"]),
-            frames=int(m["frames"]), nd=_floats(m["normalized_distance"]).reshape(k, b),
-            bone_mean=bone_mean, bone_std=_floats(m["bone_std"]),
-            whole=_floats(m["whole_body_distance"]), mean_distance=float(_floats(m["mean_distance"])),
+            frames=int(m["frames"]), nd=np.array(m["normalized_distance"], float).reshape(k, b),
+            bone_mean=bone_mean, bone_std=np.array(m["bone_std"], float),
+            whole=np.array(m["whole_body_distance"], float),
+            mean_distance=float(np.array(m["mean_distance"], float)),
             cost=cost, history_window=windows if len(windows) == len(cost) else [0] * len(cost),
-            seconds=dict(m["seconds"]), settings=settings,
-            orders=bone_orders(settings.get("orders") if orders is None else orders, bones),
-            worst=worst_bones(bone_mean), smoothed=np.asarray(result.smoothed, dtype=float),
-            raw=np.asarray(result.raw, dtype=float),
+            seconds=dict(m["seconds"]), settings=dict(result.settings),
+            orders=[o if o in EULER_ORDERS else "XYZ" for o in upper],
+            worst=ranked[: max(min(WORST_COUNT, b - 1), 0)],
+            smoothed=np.asarray(result.smoothed, dtype=float), raw=np.asarray(result.raw, dtype=float),
             resampled=np.asarray(result.resampled, dtype=float),
             spread_deg=spread, bone_deviation=bone_dev, mean_deviation=mean_dev,
             warnings=tuple(str(w) for w in result.warnings),
@@ -119,10 +109,3 @@ def deviations(spread_deg: np.ndarray) -> tuple:
         per_bone = np.where(count > 0, vals.sum(axis=0) / np.maximum(count, 1), np.nan)
     overall = float(vals.sum() / ok.sum()) if ok.any() else None
     return per_bone, overall
-
-
-def worst_bones(means) -> list:
-    """Indices of the bones marked worst: the highest finite means, at most ``WORST_COUNT`` and
-    never every bone (with one bone, none)."""
-    ok = sorted((b for b in range(len(means)) if finite(means[b])), key=lambda b: -means[b])
-    return ok[: max(min(WORST_COUNT, len(means) - 1), 0)]

@@ -1,10 +1,6 @@
-"""``write_report``: the report page, its sections in page order, and ``distances.csv``.
-
-Every distance, cost and time shown is read from ``result.to_metrics()`` (``data``) and written by
-the rules of ``format``; every exact value is also in its element's ``data-v`` attribute. Plots
-expose their mapping as ``data-x0``, ``data-xscale``, ``data-y0``, ``data-yscale``:
-``px = x0 + frame * xscale``, ``py = y0 - degrees * yscale``.
-"""
+"""``write_report``: the report page, its sections in page order, and ``distances.csv``. Every
+number has its exact value in ``data-v``; plots map ``px = x0 + frame * xscale``,
+``py = y0 - degrees * yscale`` (their ``data-x0``, ``data-xscale``, ``data-y0``, ``data-yscale``)."""
 from __future__ import annotations
 
 import csv
@@ -56,9 +52,8 @@ def write_report(out_dir, result: AverageResult, images=None, title=None, orders
         Renders (relative to ``out_dir`` or absolute) shown under "Key frames".
     title : str, optional
         The page title (default "Average Actions report").
-    orders : str, list of str or dict, optional
-        The Euler order of every bone for the plots (one string, a list per bone or a dict
-        bone -> order); default ``result.settings["orders"]``, else "XYZ".
+    orders : list of str, optional
+        The Euler order of every bone for the plots ("XYZ" for anything but the six orders).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -39,9 +39,8 @@ def colour(t: float) -> str:
 
 def scale_max(values) -> float:
     """A positive upper bound for a colour scale starting at 0 (1.0 when nothing is positive)."""
-    a = np.asarray(values, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    m = float(a.max()) if a.size else 0.0
+    a = np.asarray(values, dtype=float)
+    m = float(a[np.isfinite(a)].max(initial=0.0))
     return m if m > 0.0 else 1.0
 
 
@@ -178,5 +177,5 @@ def legend_bar(vmax: float, width=260, label="", fmt=lambda v: f"{v:.3f}", gid="
                     for f, anchor in ((0.0, "start"), (0.5, "middle"), (1.0, "end")))
     return (svg_open("legend", width, h, f"colour scale {label}")
             + f'<defs><linearGradient id="{gid}" x1="0" x2="1" y1="0" y2="0">{stops}'
-            f'</linearGradient></defs><rect x="10" y="4" width="{width - 20}" height="14" fill="url(#{gid})" '
-            f'stroke="#999" stroke-width="0.5" />{ticks}</svg>')
+            f'</linearGradient></defs><rect x="10" y="4" width="{width - 20}" height="14" '
+            f'fill="url(#{gid})" stroke="#999" stroke-width="0.5" />{ticks}</svg>')

@@ -1,11 +1,7 @@
-"""Fewer points for long plot lines, keeping their shape: Largest-Triangle-Three-Buckets.
-
-LTTB (Steinarsson 2013) keeps the first and last point and, of each of ``m - 2`` buckets between,
-the point making the largest triangle with the point kept before and the next bucket's mean.
-Breaks (a non-finite value, a step over ``max_jump``) stay where they were: each unbroken run is
-thinned alone, both sides of a break kept; where two kept neighbours differ by more than
-``max_jump``, points between are put back, so thinning adds no jump.
-"""
+"""Fewer points for long plot lines, keeping their shape: Largest-Triangle-Three-Buckets
+(Steinarsson 2013). Breaks (a non-finite value, a step over ``max_jump``) stay where they were:
+each unbroken run is thinned alone; points are put back where two kept neighbours differ by more
+than ``max_jump``, so thinning adds no jump."""
 from __future__ import annotations
 
 import numpy as np
@@ -14,11 +10,9 @@ import numpy as np
 def lttb(x: np.ndarray, ys: np.ndarray, m: int) -> np.ndarray:
     """LTTB indices of several lines sampled at the same ``x``.
 
-    ``x`` (n,) increasing, ``ys`` (N, n) finite, ``m`` points a line with ``3 <= m < n``; returns
+    ``x`` (n,) increasing, ``ys`` (N, n) finite floats, ``m`` points a line, ``3 <= m < n``; returns
     (N, m) int64 increasing indices into ``x``, first ``0`` and last ``n - 1``.
     """
-    x = np.asarray(x, dtype=float)
-    ys = np.asarray(ys, dtype=float)
     n_lines, n = ys.shape
     if not 3 <= m < n:
         raise ValueError(f"lttb needs 3 <= m < n, got m={m}, n={n}")
@@ -42,14 +36,13 @@ def lttb(x: np.ndarray, ys: np.ndarray, m: int) -> np.ndarray:
 def _no_new_jumps(y: np.ndarray, keep, max_jump) -> np.ndarray:
     """``keep`` with points put back wherever two kept neighbours differ by more than
     ``max_jump``."""
-    keep = [int(k) for k in keep]
-    i = 0
+    keep, i = [int(k) for k in keep], 0
     while i < len(keep) - 1:
         a, b = keep[i], keep[i + 1]
         if b - a > 1 and abs(y[b] - y[a]) > max_jump:
             keep.insert(i + 1, (a + b) // 2)
-            continue
-        i += 1
+        else:
+            i += 1
     return np.asarray(keep, dtype=np.int64)
 
 

@@ -408,10 +408,9 @@ def test_images_embedded_or_linked(tmp_path):
     assert "image not found: missing.png" in tree.find("section", id="images").text
 
 
-def test_settings_orders_are_used(tmp_path):
+def test_orders_are_used(tmp_path):
     r = make_result(K=2, B=3, L=10, bones=["Hips", "LeftArm", "RightArm"])
-    r.settings["orders"] = {"Hips": "ZYX", "LeftArm": "QUATERNION"}
-    page, text, tree = _write(tmp_path, r)
+    page, text, tree = _write(tmp_path, r, orders=["zyx", "QUATERNION", None])
     heads = [b.find("h4").text for b in tree.find_all("div", cls="bone")]
     assert "order ZYX" in heads[0] and "order XYZ" in heads[1] and "order XYZ" in heads[2]
 
@@ -469,7 +468,7 @@ def test_alternative_euler_solution_is_the_same_rotation():
 
 def test_take_on_the_other_euler_solution_is_drawn_with_the_others(tmp_path):
     from addon.core.rotations import euler_alternative as _alternative, euler_to_quat
-    from addon.report.euler import curves as euler_curves
+    from addon.report.sections.euler import curves as euler_curves
     r = make_result(K=3, B=1, L=50, bones=["Hips"])
     e = np.stack([np.linspace(-0.5, 0.5, 50), np.full(50, 1.2), np.linspace(0, 1, 50)], -1)
     alt = _alternative(e, "XYZ")  # same rotations, angles ~180 degrees away

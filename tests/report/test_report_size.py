@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from addon.report import write_report
-from addon.report.euler import curves as euler_curves
 from addon.report.sections import euler as euler_section
 from addon.report.sections import spread as spread_section
 
@@ -39,7 +38,7 @@ def test_large_report_lines_are_thinned_points_of_the_curves(large):
     result, page, text, tree = large
     take_cap, avg_cap = euler_section.points_per_line(300, 10)
     assert take_cap < 100 and avg_cap == 2 * take_cap
-    curves = euler_curves(result.smoothed, result.raw, result.resampled, ["XYZ"] * 100)
+    curves = euler_section.curves(result.smoothed, result.raw, result.resampled, ["XYZ"] * 100)
     rng = np.random.default_rng(0)
     plots = tree.find_all("svg", cls="euler")
     for svg in [plots[i] for i in rng.choice(len(plots), 12, replace=False)]:

@@ -36,7 +36,8 @@ def convergence(d: ReportData) -> str:
         i = j + 1
     for i, c in enumerate(cost):
         if finite(c):
-            where = f"against takes smoothed over {windows[i]} frames" if windows[i] else "against the takes"
+            where = (f"against takes smoothed over {windows[i]} frames" if windows[i]
+                     else "against the takes")
             out.append(f'<circle class="costpt{" coarse" if windows[i] else ""}" '
                        f'data-v="{data_value(c)}" cx="{fr.px(i + 1):.1f}" '
                        f'cy="{fr.py(c):.1f}" r="{2.5 if n <= 60 else 1.2}"><title>iteration '

@@ -1,10 +1,13 @@
 """The paper's Figs. 2-7: every bone's X, Y and Z Euler angles of the takes, the raw DBA average
-and the smoothed average against the frames of the average, grouped by body part."""
+and the smoothed average against the frames of the average, grouped by body part. Every curve is
+continuous in time; each take's and the raw average's on the Euler solution and whole turn
+nearest the smoothed average's, so two takes that differ only in that choice (the paper's
+signals 9 and 10) are drawn together."""
 from __future__ import annotations
 
 import numpy as np
 
-from .. import euler as _curves
+from ...core.reference import euler_curves, euler_near
 from ..data import ReportData
 from ..format import data_value, esc, fmt_e3
 from ..svg import TAKE_COLOURS, Frame, nice_ticks
@@ -25,6 +28,21 @@ HELP = ('<p class="help">Rotation of each bone about X, Y and Z (degrees, in the
 LEGEND = ('<div class="plotlegend"><span class="sw take"></span>takes (thin)'
           '<span class="sw raw"></span>raw DBA average'
           '<span class="sw smooth"></span>smoothed average</div>')
+
+
+def curves(smoothed, raw, resampled, orders) -> dict:
+    """``{"smoothed", "raw": (L, B, 3), "takes": (K, L, B, 3)}`` degrees of the quaternions
+    ``smoothed`` and ``raw`` (L, B, 4) and ``resampled`` (K, L, B, 4); ``orders``: one a bone."""
+    raw, takes = np.asarray(raw, dtype=float), np.asarray(resampled, dtype=float)
+    s = euler_curves(smoothed, orders)
+    out_r, out_t = np.zeros_like(s), np.zeros(takes.shape[:3] + (3,))
+    for order in sorted(set(orders)):
+        idx = [b for b, o in enumerate(orders) if o == order]
+        out_r[:, idx] = euler_near(raw[:, idx], s[:, idx], order)
+        t = np.moveaxis(takes[:, :, idx], 1, 0)  # every take and bone of the order: (L, K, nb, 4)
+        ref = np.broadcast_to(s[:, idx][:, None], t.shape[:-1] + (3,))
+        out_t[:, :, idx] = np.moveaxis(euler_near(t, ref, order), 1, 0)
+    return {"smoothed": np.degrees(s), "raw": np.degrees(out_r), "takes": np.degrees(out_t)}
 
 
 def points_per_line(n_plots: int, n_takes: int) -> tuple:
@@ -57,8 +75,8 @@ def _plot(d: ReportData, b: int, axis: str, series, keep: list, xs: np.ndarray, 
 
 
 def euler_section(d: ReportData) -> str:
-    curves = _curves.curves(d.smoothed, d.raw, d.resampled, d.orders)
-    sm, raw, tk, orders = curves["smoothed"], curves["raw"], curves["takes"], curves["orders"]
+    c = curves(d.smoothed, d.raw, d.resampled, d.orders)
+    sm, raw, tk, orders = c["smoothed"], c["raw"], c["takes"], d.orders
     L, B = sm.shape[:2]
     idx = np.arange(L)
     if L > MAX_PLOT_POINTS:  # evenly spread frames, first and last kept

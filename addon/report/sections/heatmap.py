@@ -44,7 +44,8 @@ def heatmap(d: ReportData) -> str:
             if show_text:
                 out.append(f'<text class="celltext" x="{x + cell_w / 2:.1f}" '
                            f'y="{y + cell_h / 2:.1f}" text-anchor="middle" '
-                           f'dominant-baseline="middle" style="fill:{"#ffffff" if t > 0.62 else "#1a1a1a"}">'
+                           f'dominant-baseline="middle" '
+                           f'style="fill:{"#ffffff" if t > 0.62 else "#1a1a1a"}">'
                            f'{fmt_e3(v)}</text>')
     out.append('</svg>')
     legend = legend_bar(vmax * 1e3, width=300, label="distance x10^-3", gid="hm-grad")

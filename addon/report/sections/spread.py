@@ -66,7 +66,8 @@ def spread(d: ReportData) -> str:
     peak = ""
     if np.isfinite(sp).any():
         f_, b_ = np.unravel_index(int(np.argmax(np.where(np.isfinite(sp), sp, -np.inf))), sp.shape)
-        peak = f'Largest spread: <strong>{esc(bones[b_])}</strong> at frame {f_} ({fmt_deg(sp[f_, b_])}\u00b0).'
+        peak = (f'Largest spread: <strong>{esc(bones[b_])}</strong> at frame {f_} '
+                f'({fmt_deg(sp[f_, b_])}\u00b0).')
     legend = legend_bar(vmax, width=300, label="degrees", fmt=lambda v: f"{v:.1f}\u00b0",
                         gid="sp-grad")
     return ('<section id="spread"><h2>Spread around the average</h2><p class="help">For every '

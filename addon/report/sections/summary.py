@@ -39,14 +39,10 @@ def _degrees(ident: str, v) -> str:
 
 
 def summary(d: ReportData) -> str:
-    """The summary cards: the mean normalized distance (x10^-3) and the mean deviation in degrees
-    (of ``spread_deg``) of all bones and of the least consistent bone (and of the bone that
-    deviates most in degrees, when visibly more)."""
-    if d.converged:
-        conv = '<span class="pill ok">converged</span>'
-    else:
-        conv = '<span class="pill bad">did not converge</span>'
-    mode_text = MODE_TEXT.get(d.mode, d.mode)
+    """The summary cards: mean distance and mean deviation (degrees) of all bones and of the least
+    consistent bone (and of the bone deviating most in degrees, when visibly more)."""
+    conv = ('<span class="pill ok">converged</span>' if d.converged
+            else '<span class="pill bad">did not converge</span>')
     dev = d.bone_deviation
     if d.worst:
         b = d.worst[0]
@@ -72,12 +68,8 @@ def summary(d: ReportData) -> str:
                           '</span> <span class="unit">x10<sup>-3</sup></span>',
          f'all takes and bones; {_degrees("sum-deviation", d.mean_deviation)} mean deviation'),
     ]
-    html = ['<section id="summary"><div class="cards">']
-    for label, value, sub in cards:
-        html.append(f'<div class="card"><div class="label">{esc(label)}</div>'
-                    f'<div class="value">{value}</div><div class="sub">{sub}</div></div>')
-    html.append('</div>')
-    html.append(f'<p class="mode">Mode <strong id="sum-mode">{esc(d.mode)}</strong> '
-                f'({esc(mode_text)}).</p>')
-    html.append('</section>')
-    return "".join(html)
+    cards = "".join(f'<div class="card"><div class="label">{esc(label)}</div>'
+                    f'<div class="value">{value}</div><div class="sub">{sub}</div></div>'
+                    for label, value, sub in cards)
+    return (f'<section id="summary"><div class="cards">{cards}</div><p class="mode">Mode <strong '
+            f'id="sum-mode">{esc(d.mode)}</strong> ({esc(MODE_TEXT.get(d.mode, d.mode))}).</p></section>')

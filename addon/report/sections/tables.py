@@ -59,7 +59,7 @@ def takes_table(d: ReportData) -> str:
 
 def settings_list(d: ReportData) -> str:
     """The run's scalar settings (lists and dicts left out); empty when there are none."""
-    items = [f'<span class="setting"><span class="k">{esc(k)}</span> '
-             f'<span class="v">{esc(NA if isinstance(v, float) and not math.isfinite(v) else v)}</span></span>'
+    items = [f'<span class="setting"><span class="k">{esc(k)}</span> <span class="v">'
+             f'{esc(NA if isinstance(v, float) and not math.isfinite(v) else v)}</span></span>'
              for k, v in d.settings.items() if not isinstance(v, (list, tuple, dict))]
     return f'<p class="settings">Settings: {" ".join(items)}</p>' if items else ""
