@@ -3,17 +3,10 @@
     python -m addon.cli dataset ROOT [ROOT ...] -o OUT [--group-pattern REGEX] [--workers N]
                                 [--scheduler ADDRESS|local [--send-files]] [--force] [--list]
 
-Groups: every folder under a ``ROOT`` holding at least two BVH files, named by its path relative
-to the ``ROOT`` (``/``-separated; the ``ROOT`` itself by its own name), or with
-``--group-pattern`` the files of one folder that share the named group ``(?P<group>...)`` of
-their file names. ``OUT/<group>/`` gets the same output set as a single run of the group (its
-manifest also records the input files, with size and SHA-256, and the settings), and
-``OUT/index.json``, ``index.csv`` and ``index.html`` one row per group. A group whose complete
-set exists for the same files and settings is up to date and not run again.
-
 Groups are averaged in worker processes (or on a ``dask.distributed`` cluster) that return the
 set's bytes; this process alone writes ``OUT``, one group at a time, each through an
-:class:`~addon.outputs.OutputSet`, and rewrites the index (atomically) after every group.
+:class:`~addon.outputs.OutputSet` whose manifest also holds the inputs, the settings and the
+index row, and rewrites the index (atomically) after every group. See docs/DATASET.md.
 """
 
 from __future__ import annotations
@@ -28,15 +21,13 @@ import re
 import shutil
 import signal
 import tempfile
-import threading
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from .core.options import settings_of
 from .frontend import PROG, Interrupted, Parser, UsageError, estimate_bytes, log
-from .outputs import MANIFEST, OutputSet, is_complete, write_text
+from .outputs import OutputSet, _signals_held, is_complete, read_manifest, write_text
 
 INDEX_SCHEMA_VERSION = 1
 INDEX_JSON, INDEX_CSV, INDEX_HTML = "index.json", "index.csv", "index.html"
@@ -147,11 +138,9 @@ def file_record(files) -> list:
     """``[{"name", "size", "sha256"}]`` of a group's files (names as in the group's folder)."""
     out = []
     for f in files:
-        h = hashlib.sha256()
         with open(f, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-        out.append({"name": Path(f).name, "size": os.path.getsize(f), "sha256": h.hexdigest()})
+            digest = hashlib.file_digest(fh, "sha256").hexdigest()
+        out.append({"name": Path(f).name, "size": os.path.getsize(f), "sha256": digest})
     return out
 
 
@@ -161,30 +150,13 @@ def settings_record(options) -> dict:
     return json.loads(json.dumps(values, default=str))
 
 
-def _manifest(folder) -> dict:
-    try:
-        return json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-
-
 def stored_row(folder, inputs, settings) -> dict | None:
     """The stored row of a group whose complete set in ``folder`` was made from the same
     ``inputs`` (:func:`file_record`) and ``settings``; else None."""
-    if not is_complete(folder):
-        return None
-    m = _manifest(folder)
-    if m.get("inputs") != inputs or m.get("settings") != settings or not isinstance(m.get("row"), dict):
+    m = read_manifest(folder) if is_complete(folder) else None
+    if not m or m.get("inputs") != inputs or m.get("settings") != settings or not isinstance(m.get("row"), dict):
         return None
     return m["row"]
-
-
-def _record(folder, inputs, settings, row) -> None:
-    """Add the inputs, the settings and the index row to the committed set's manifest."""
-    m = _manifest(folder)
-    if m:
-        m.update(inputs=inputs, settings=settings, row=row)
-        write_text(Path(folder) / MANIFEST, json.dumps(m, indent=1) + "\n")
 
 
 # ---------------------------------------------------------------------------------- one group
@@ -265,6 +237,10 @@ def _number(v):
 
 # ---------------------------------------------------------------------------------- the run
 
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def run(args, options) -> int:
     """The dataset run of parsed arguments and their averaging ``options``; an exit status."""
     groups, ungrouped = find_groups(args.roots, args.output, args.group_pattern)
@@ -288,98 +264,79 @@ def run(args, options) -> int:
     index = Index(out, [g.name for g in groups])
     tasks = []
     for g in groups:
-        folder = out / g.name
         inputs = file_record(g.files)
-        row = None if args.force else stored_row(folder, inputs, settings)
+        row = None if args.force else stored_row(out / g.name, inputs, settings)
         if row is not None:
             index.add(g.name, dict(row, status="up to date"))
             continue
-        target = OutputSet(str(folder), g.files, estimate_bytes=estimate_bytes(g.files))
+        target = OutputSet(str(out / g.name), g.files, estimate_bytes=estimate_bytes(g.files))
         try:
             target.check()
         except Exception as exc:
-            index.add(g.name, _failed(exc))
+            index.add(g.name, {"status": "failed", "error": " ".join(str(exc).split())})
             continue
         data = [Path(f).read_bytes() for f in g.files] if args.send_files else None
         tasks.append(({"name": g.name, "files": [str(f) for f in g.files], "options": options,
                        "data": data}, target, inputs))
     client = _client(args.scheduler, workers) if args.scheduler and tasks else None  # before writing
     index.write()
-    if ungrouped and not args.quiet:
-        log(f"not grouped: {len(ungrouped)} files (see --list)")
     if not args.quiet:
-        log(f"{len(groups)} groups: {len(index.rows)} up to date or refused, {len(tasks)} "
-            f"to average on {'dask ' + args.scheduler if client else f'{workers} worker' + ('s' if workers > 1 else '')}")
+        if ungrouped:
+            log(f"not grouped: {_count(len(ungrouped), 'file')} (see --list)")
+        where = f"dask {args.scheduler}" if client else _count(workers, "worker")
+        log(f"{_count(len(groups), 'group')}: {len(index.rows)} up to date or refused, "
+            f"{len(tasks)} to average on {where}")
 
     def finished(task, target, inputs, result):
-        with _signals_deferred():  # a group is written and indexed whole, or not at all
-            _finished(task, target, inputs, result)
-
-    def _finished(task, target, inputs, result):
         row = result["row"]
-        if row.get("error") is None:
-            try:
-                with target:
-                    for name, data in result["files"].items():
-                        target.write_bytes(name, data)
-                    target.commit()
-                _record(out / task["name"], inputs, settings, row)
-            except Exception as exc:  # this group's folder (left as it was): the others go on
-                row = {"error": " ".join(str(exc).split()), "seconds": row["seconds"]}
-        row = dict(row, status="failed" if row.get("error") else "done")
-        index.add(task["name"], row)
-        index.write()
+        with _signals_held():  # a group is written and indexed whole, or not at all
+            if row.get("error") is None:
+                try:
+                    with target:
+                        for name, data in result["files"].items():
+                            target.write_bytes(name, data)
+                        target.commit({"inputs": inputs, "settings": settings, "row": row})
+                except Exception as exc:  # this group's folder (left as it was): the others go on
+                    row = {"error": " ".join(str(exc).split()), "seconds": row["seconds"]}
+            row = dict(row, status="failed" if row.get("error") else "done")
+            index.add(task["name"], row)
+            index.write()
         if not args.quiet:
-            what = row["error"] if row["error"] else f"mean distance {row['mean_distance'] * 1e3:.3f}e-3"
+            what = row["error"] or f"mean distance {row['mean_distance'] * 1e3:.3f}e-3"
             log(f"[{len(index.rows)}/{len(groups)}] {task['name']}: {row['status']} ({what})")
 
     try:
-        if not tasks:
-            pass
-        elif client is not None:
-            _run_dask(client, tasks, finished, args.scheduler)
-        elif workers == 1 or len(tasks) == 1:
+        if client is not None:
+            _run_dask(client, tasks, finished)
+        elif workers == 1 or len(tasks) <= 1:
             for task, target, inputs in tasks:
                 finished(task, target, inputs, average_group(task))
         else:
             _run_pool(tasks, finished, workers)
     except (KeyboardInterrupt, Interrupted):
         index.write()
-        log(f"interrupted: the {len(index.rows)} groups in {out / INDEX_JSON} are done, up to date "
-            "or failed, the others as they were; the same command goes on")
+        log(_interrupted(index, out))
         raise
-    index.write()
     failed = [n for n, r in index.rows.items() if r["status"] == "failed"]
     if not args.quiet:
-        log(f"wrote {out}: {len(index.rows) - len(failed)} groups averaged or up to date, "
-            f"{len(failed)} failed; {out / INDEX_HTML}")
+        log(f"wrote {out}: {_count(len(index.rows) - len(failed), 'group')} averaged or up to "
+            f"date, {len(failed)} failed; {out / INDEX_HTML}")
     return 4 if failed else 0
 
 
-@contextmanager
-def _signals_deferred():
-    """SIGINT and SIGTERM wait until the block is over (in the main thread), then act as usual."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got = []
-    old = {n: signal.signal(n, lambda signum, _frame: got.append(signum))
-           for n in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for n, handler in old.items():
-            signal.signal(n, handler)
-        if got:
-            handler = old[got[0]]
-            if callable(handler):
-                handler(got[0], None)
-            else:
-                os.kill(os.getpid(), got[0])
-
-
-def _failed(exc) -> dict:
-    return {"status": "failed", "error": " ".join(str(exc).split())}
+def _interrupted(index, out) -> str:
+    """The line of a stopped run: the groups finished, and those left as they were."""
+    by = {}
+    for r in index.ordered():
+        by.setdefault(r["status"], []).append(r["group"])
+    done = by.get("done", [])
+    names = ", ".join(done[:10]) + (f" and {len(done) - 10} more" if len(done) > 10 else "")
+    parts = [f"{_count(len(done), 'group')} averaged and written" + (f" ({names})" if done else "")]
+    parts += [f"{len(by[s])} {s}" for s in ("up to date", "failed") if s in by]
+    rest = len(index.order) - len(index.rows)
+    return (f"interrupted: {', '.join(parts)}; not averaged and left as they were: "
+            f"{_count(rest, 'group')}; {out / INDEX_JSON} lists the finished ones; "
+            "the same command goes on from there")
 
 
 def _run_pool(tasks, finished, workers) -> None:
@@ -412,24 +369,37 @@ def _result(future) -> dict:
         return {"row": {"error": f"the worker averaging it ended: {' '.join(str(exc).split())}"}}
 
 
+# A LocalCluster without the monitors a dashboard reads (the profiler every 10 ms, event-loop
+# ticks every 20 ms, system monitor, memory checks every 100 ms): on 2 cores they took 30-70 %
+# more CPU than the groups' own; the workers keep glibc's adaptive malloc (no trim threshold).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s", "distributed.admin.tick.cycle": "5s",
+    "distributed.admin.system-monitor.interval": "5s", "distributed.admin.system-monitor.disk": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
 def _client(address, workers):
     try:
+        import dask
         from dask.distributed import Client, LocalCluster
     except ImportError as exc:
         missing = "dask" if exc.name == "dask" else "distributed"
         raise UsageError(f"--scheduler needs the package {missing} "
                          "(pip install \"dask[distributed]\")")
     if address == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        return Client(cluster)
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):  # read as the cluster and its workers start
+            return Client(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None))
     try:
         return Client(address, timeout="20s")
     except (OSError, TimeoutError) as exc:
         raise UsageError(f"--scheduler {address}: cannot connect ({exc})")
 
 
-def _run_dask(client, tasks, finished, address) -> None:
+def _run_dask(client, tasks, finished) -> None:
     from dask.distributed import as_completed
 
     futures = {}
@@ -440,7 +410,7 @@ def _run_dask(client, tasks, finished, address) -> None:
             finished(*futures[f], _result(f))
     finally:
         client.cancel(list(futures))
-        cluster = client.cluster if address == "local" else None
+        cluster = client.cluster  # None for a running scheduler's
         client.close()
         if cluster is not None:
             cluster.close()

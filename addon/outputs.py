@@ -317,8 +317,9 @@ class OutputSet:
         with self.writing(name, needs=len(data)) as p:
             return write_bytes(p, data)
 
-    def commit(self) -> dict:
-        """Replace the previous set by the staged one; the manifest is moved in last.
+    def commit(self, extra=None) -> dict:
+        """Replace the previous set by the staged one; the manifest (with the keys of ``extra``
+        added) is moved in last.
 
         Returns ``{"replaced": [names written again], "removed": [previous members not written
         again], "written": [new members], "kept": [another run's members left in place]}``.
@@ -337,6 +338,7 @@ class OutputSet:
                 manifest, kept = new_manifest(new_dir, new, self.kind, out, self.members)
             except OSError as exc:
                 raise OutputError(self._shown(exc.filename or new_dir), problem(exc)) from exc
+            manifest.update(extra or {})
             stage = new_dir.parent
             try:  # before the first rename: a full disk stops the commit here, nothing moved
                 write_text(stage / _NAMES, json.dumps(new))

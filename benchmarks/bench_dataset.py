@@ -9,12 +9,15 @@ dataset of many small groups (sample takes cut to ``--frames`` frames at differe
 (c) the same with the default workers (the cores);
 (d) the same on a two-worker dask ``LocalCluster`` (``--scheduler local --workers 2``);
 
-every variant with the same settings and the same code, into a fresh OUT. Then, per group
+every variant with the same settings and the same code, into a fresh OUT; (b) to (d) run
+``--repeat`` times, interleaved (the fastest of each is shown, and the median of the paired
+(d) / (c) ratios: on a shared machine the load moves between runs). Then, per group
 (``dataset.average_group`` in this process, kernels loaded once), the seconds of the reading and
 averaging and of writing its output set, and their ratio.
 
 Usage:  python benchmarks/bench_dataset.py [--karate DIR] [--groups 200] [--takes 3]
-            [--frames 60] [--sequential-groups N] [--only karate|synthetic] [--json OUT.json]
+            [--frames 60] [--sequential-groups N] [--repeat 1] [--only karate|synthetic]
+            [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import importlib.util
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -61,7 +65,7 @@ def cli(*args) -> float:
     return time.perf_counter() - t
 
 
-def variants(root: Path, work: Path, sequential: int) -> dict:
+def variants(root: Path, work: Path, sequential: int, repeat: int) -> dict:
     """The wall times; (a) over the first ``sequential`` groups only (0: none), scaled to all."""
     from addon.dataset import find_groups
 
@@ -74,17 +78,22 @@ def variants(root: Path, work: Path, sequential: int) -> dict:
             cli(*g.files, "-o", work / "a" / g.name)
         wall["a"] = (time.perf_counter() - t) * len(groups) / measured
         print(f"  (a) {wall['a']:.1f} s ({measured} groups measured)", flush=True)
-    for v, extra in (("b", ["--workers", "1"]), ("c", []),
-                     ("d", ["--scheduler", "local", "--workers", "2"])):
-        if v == "d" and importlib.util.find_spec("distributed") is None:
-            print("  (d) skipped: dask[distributed] is not installed")
-            continue
-        wall[v] = cli("dataset", root, "-o", work / v, *extra)
-        print(f"  ({v}) {wall[v]:.1f} s", flush=True)
+    runs = {"b": ["--workers", "1"], "c": [], "d": ["--scheduler", "local", "--workers", "2"]}
+    if importlib.util.find_spec("distributed") is None:
+        print("  (d) skipped: dask[distributed] is not installed")
+        del runs["d"]
+    times = {v: [] for v in runs}
+    for k in range(repeat):
+        for v, extra in runs.items():
+            shutil.rmtree(work / v, ignore_errors=True)
+            times[v].append(cli("dataset", root, "-o", work / v, *extra))
+            print(f"  ({v}) {times[v][-1]:.1f} s (run {k + 1}, load average {os.getloadavg()[0]:.1f})", flush=True)
+    wall.update({v: min(t) for v, t in times.items()})
+    d_over_c = statistics.median(d / c for c, d in zip(times["c"], times["d"])) if "d" in times else None
     same = all(_metrics(work / v, g.name) == _metrics(work / "b", g.name)
                for v in wall for g in (groups[:measured] if v == "a" else groups))
     return {"groups": len(groups), "sequential_groups": measured, "wall": wall, "same_metrics": same,
-            **per_group(groups)}
+            "repeat": repeat, "d_over_c": d_over_c, **per_group(groups)}
 
 
 def _metrics(out: Path, name: str) -> dict:
@@ -122,7 +131,7 @@ def table(name: str, r: dict) -> str:
         if v == "a" and r["sequential_groups"] < r["groups"]:
             return f"{w[v]:.1f} s (the first {r['sequential_groups']} groups x {r['groups'] / r['sequential_groups']:g})"
         return f"{w[v]:.1f} s" + (f" ({w[v] / a:.2f} x a)" if a and v != "a" else "")
-    ratio_dc = f"{w['d'] / w['c']:.2f}" if "d" in w else "-"
+    ratio_dc = f"{r['d_over_c']:.2f}" if r["d_over_c"] else "-"
     return (f"| {name} | {r['groups']} | {cell('a')} | {cell('b')} | {cell('c')} | {cell('d')} | "
             f"{ratio_dc} | {r['average_s']:.3f} | {r['outputs_s']:.3f} | "
             f"{r['outputs_over_average_mean']:.2f} (max {r['outputs_over_average_max']:.2f}) | "
@@ -138,6 +147,7 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=int, default=60, help="frames of a synthetic take (default 60)")
     p.add_argument("--sequential-groups", type=int, default=None, metavar="N",
                    help="(a) over the first N groups only, scaled to all (0: leave (a) out; default all)")
+    p.add_argument("--repeat", type=int, default=1, help="runs of (b) to (d), interleaved (default 1)")
     p.add_argument("--only", choices=("karate", "synthetic"), help="one of the two datasets")
     p.add_argument("--json", help="write the results here too")
     args = p.parse_args(argv)
@@ -153,7 +163,7 @@ def main(argv=None) -> int:
             pass
         elif karate.is_dir():
             print(f"karate: {karate} ...", flush=True)
-            results["karate (24 x 10 takes)"] = variants(karate, tmp / "karate", seq)
+            results["karate (24 x 10 takes)"] = variants(karate, tmp / "karate", seq, args.repeat)
             print(table("karate (24 x 10 takes)", results["karate (24 x 10 takes)"]), flush=True)
         else:
             print(f"karate takes not found at {karate}: that row is left out")
@@ -161,9 +171,9 @@ def main(argv=None) -> int:
         if args.only != "karate":
             print(f"{name} ...", flush=True)
             root = synthetic(tmp / "synthetic-data", args.groups, args.takes, args.frames)
-            results[name] = variants(root, tmp / "synthetic", seq)
+            results[name] = variants(root, tmp / "synthetic", seq, args.repeat)
     print("\n| dataset | groups | (a) one process per group | (b) dataset, 1 worker | "
-          "(c) dataset, default workers | (d) LocalCluster, 2 workers | d / c | averaging s/group | "
+          "(c) dataset, default workers | (d) LocalCluster, 2 workers | d / c (median) | averaging s/group | "
           "outputs s/group | outputs / averaging | same metrics.json |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
     for name, r in results.items():

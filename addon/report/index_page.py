@@ -3,7 +3,7 @@ chart of the groups' consistency (mean normalized distance). Offline, like the r
 CSS and sort script, :mod:`.svg` for the chart)."""
 from __future__ import annotations
 
-from .format import NA, data_value, esc, finite, fmt_deg, fmt_e3
+from .format import NA, data_value, esc, finite, fmt_deg, fmt_e3, fmt_seconds
 from .page import document
 from .svg import Frame, coord, fmt_tick, nice_ticks
 
@@ -15,24 +15,24 @@ HEADERS = (("group", "group"), ("status", "status"), ("takes", "takes"), ("frame
 BAR, GAP, LEFT, RIGHT = 16, 4, 220, 20  # chart: bar height, gap, label and right margins
 
 
+def _plain(v) -> str:
+    return f"{v:g}" if finite(v) else NA
+
+
+NUMBERS = {"takes": _plain, "frames": _plain, "fps": _plain, "mean_distance": fmt_e3,
+           "mean_degrees": fmt_deg, "seconds": fmt_seconds}
+
+
 def _cell(row, key) -> str:
     v = row.get(key)
-    if key == "group":
-        link = f'<a href="{esc(row["folder"])}/report.html">{esc(v)}</a>' if row["status"] != "failed" else esc(v)
-        return f'<td data-v="{esc(v)}">{link}</td>'
-    if key == "outlier_takes":
-        return f'<td>{esc(", ".join(v or []))}</td>'
-    if key == "status":
-        cls = {"done": "ok", "failed": "bad"}.get(v, "")
-        return f'<td data-v="{esc(v)}"><span class="pill {cls}">{esc(v)}</span></td>'
-    if key in ("takes", "frames", "fps", "seconds"):
-        text = NA if not finite(v) else (f"{v:g}" if key != "seconds" else f"{v:.3f}")
-        return f'<td class="num" data-v="{data_value(v)}">{text}</td>'
-    if key == "mean_distance":
-        return f'<td class="num" data-v="{data_value(v)}">{fmt_e3(v)}</td>'
-    if key == "mean_degrees":
-        return f'<td class="num" data-v="{data_value(v)}">{fmt_deg(v)}</td>'
-    return f'<td>{esc("" if v is None else v)}</td>'
+    if key in NUMBERS:
+        return f'<td class="num" data-v="{data_value(v)}">{NUMBERS[key](v)}</td>'
+    text = esc(", ".join(v) if key == "outlier_takes" else "" if v is None else v)
+    if key == "group" and row["status"] != "failed":
+        text = f'<a href="{esc(row["folder"])}/report.html">{text}</a>'
+    elif key == "status":
+        text = f'<span class="pill {"ok" if v == "done" else "bad" if v == "failed" else ""}">{text}</span>'
+    return f"<td>{text}</td>"
 
 
 def chart(rows) -> str:
@@ -70,5 +70,5 @@ def index_html(rows) -> str:
              'opens its report.</p><div style="overflow-x:auto"><table class="sortable" '
              f'id="group-table"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
              '</div></section>']
-    sub = f"{len(rows)} groups \u00b7 {failed} failed"
+    sub = f"{len(rows)} group{'' if len(rows) == 1 else 's'} \u00b7 {failed} failed"
     return document("Average Actions dataset", sub, parts)

@@ -166,6 +166,18 @@ def test_the_group_manifest_lists_inputs_and_settings(failed_run):
     assert m["inputs"][0] == {"name": "take0.bvh", "size": f.stat().st_size,
                               "sha256": hashlib.sha256(f.read_bytes()).hexdigest()}
     assert m["settings"]["iterations"] == 3 and "threads" not in m["settings"]
+    assert m["row"]["mean_distance"] == index(out)["a"]["mean_distance"] and "status" not in m["row"]
+    assert is_complete(out / "a", verify=True)  # the one manifest of the commit, with the extras
+
+
+def test_counts_of_one_read_in_the_singular(tmp_path, capsys):
+    root = make_dataset(tmp_path / "root", {"a": 2, "b": 1})
+    assert run(root, "-o", tmp_path / "out", "--iterations", "3", "--workers", "1") == 0
+    err = capsys.readouterr().err
+    assert "not grouped: 1 file (see --list)" in err
+    assert "1 group: 0 up to date or refused, 1 to average on 1 worker\n" in err
+    assert "1 group averaged or up to date, 0 failed" in err
+    assert "1 group \u00b7 0 failed" in (tmp_path / "out" / "index.html").read_text()
 
 
 def test_resume_redoes_only_what_changed(tmp_path):
@@ -234,8 +246,11 @@ def test_ctrl_c_leaves_finished_groups_complete_and_the_others_as_they_were(tmp_
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     rows = index(out)
-    done = {n for n, r in rows.items() if r["status"] == "done"}
+    done = [n for n, r in rows.items() if r["status"] == "done"]
     assert done and len(done) < 12
+    line = next(x for x in err.splitlines() if "interrupted" in x)
+    assert (f"{len(done)} group{'s' if len(done) > 1 else ''} averaged and written ({', '.join(done[:10])}"
+            in line and f"left as they were: {12 - len(done)} groups;" in line), line
     for k in range(12):
         folder = out / f"g{k}"
         if f"g{k}" in done:
