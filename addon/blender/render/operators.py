@@ -17,7 +17,7 @@ from ...core.options import RENDER_KIND_LABELS, parse_frames
 from .. import report_ui
 from ..reference_store import RENDER_PROP as PROP
 from . import runner
-from .runner import RenderCancelled, RenderError
+from .runner import RenderError
 
 CONTACT_IMAGE = "Average Kick Frames"  # the image data-block of the last contact sheet
 _cancel_requested = False  # set by the Cancel button beside the render's bar
@@ -74,8 +74,6 @@ def _redraw(context):
 class _RenderOperator:
     bl_options = {"REGISTER"}
     kind = "kick-frames"
-    _child = None
-    _timer = None
 
     @classmethod
     def poll(cls, context):
@@ -128,9 +126,7 @@ class _RenderOperator:
 
     def _finish(self, context):
         wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
+        wm.event_timer_remove(self._timer)
         wm.progress_end()
         settings = context.scene.average_actions_render
         settings.running = ""
@@ -149,11 +145,7 @@ class _RenderOperator:
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        try:
-            done = self._child.poll()
-        except RenderError as exc:
-            self._finish(context)
-            return self._error(exc)
+        done = self._child.poll()
         pct = int(100 * self._child.fraction())
         settings.progress = pct
         context.window_manager.progress_update(pct)
@@ -167,8 +159,6 @@ class _RenderOperator:
         self._finish(context)
         try:
             manifest = self._child.result()
-        except RenderCancelled:
-            return {"CANCELLED"}
         except RenderError as exc:
             return self._error(exc)
         self._child.blend_path.unlink(missing_ok=True)
