@@ -1,9 +1,5 @@
-"""Refusing an output folder before any computation, and the one line of every output error.
-
-:func:`check_folder` refuses a folder a run cannot write, or whose writing would destroy
-something (an input, a file a symlink points at), with :class:`OutputError` naming the path and
-the problem. It creates nothing. :class:`addon.outputs.OutputSet` calls it.
-"""
+"""Refusing an output folder before any computation (:func:`check_folder`, which creates
+nothing), and the one line of every output error (:class:`OutputError`)."""
 
 from __future__ import annotations
 
@@ -49,24 +45,11 @@ def problem(exc: BaseException, needs: int | None = None, where=None) -> str:
 
 
 def check_folder(given: str, out: Path | None, inputs, names, folder_names=(), estimate_bytes=0) -> None:
-    """Refuse the output folder ``out`` (as the user gave it: ``given``; None for an empty name).
-
-    Parameters
-    ----------
-    inputs : list of str
-        The run's input files: none may be replaced, nor lie inside a folder the run replaces.
-    names : iterable of str
-        The names the run replaces in ``out``; ``folder_names``: those that are folders.
-    estimate_bytes : int
-        About how many bytes the run writes: twice that must be free.
-
-    Raises
-    ------
-    OutputError
-        The name is empty; the folder is a file, an input, a broken symlink, cannot be created or
-        written, has too little space; a name is an input (symlink or hardlink), a symlink out of
-        the folder or a symlink loop; an input lies inside a folder the run replaces.
-    """
+    """Refuse (:class:`OutputError`) the output folder ``out`` (as given: ``given``; None for an
+    empty name) when it is a file, an input, a broken symlink, cannot be created or written, or
+    has less than twice ``estimate_bytes`` free; or when one of the ``names`` the run replaces
+    there (``folder_names``: those that are folders) is an input (also through a link), a
+    symlink out of the folder or a loop, or a folder holding an input."""
     if out is None:
         raise OutputError(f"output folder {given!r}", "empty name; name a folder (use . for the current folder)")
     stats = []

@@ -26,15 +26,9 @@ def valid_name(rel) -> bool:
 
 
 def read_manifest(out_dir) -> dict | None:
-    """The manifest of the set in ``out_dir``, or None (absent, unreadable or malformed).
-
-    Returns
-    -------
-    dict or None
-        ``{"schema_version", "kind", "tool", "tool_version", "created", "members": [names],
-        "kinds": {name: kind}, "files": {relative path: {"size", "sha256"}}}``, the files inside
-        a folder member listed as ``"renders/<...>"``.
-    """
+    """The manifest of the set in ``out_dir``, or None (absent, unreadable or malformed):
+    ``{"schema_version", "kind", "tool", "tool_version", "created", "members": [names],
+    "kinds": {name: kind}, "files": {"renders/<...>" or name: {"size", "sha256"}}}``."""
     p = os.path.join(os.fspath(out_dir), MANIFEST)
     try:
         if os.path.islink(p):

@@ -1,24 +1,9 @@
-"""Writing a run's output files as one set: nothing lost, nothing mixed.
+"""Writing a run's output files as one set: nothing lost, nothing mixed (docs/OUTPUTS.md).
 
-1. :meth:`OutputSet.check` refuses, before any computation, a folder the run must not write
-   (:mod:`addon.output_checks`); the manifest is :mod:`addon.output_manifest`'s.
-2. ``with OutputSet(...) as out:`` locks the folder (the file :data:`LOCK`, held with ``flock`` or
-   ``msvcrt.locking``: the operating system lets go when the process dies); members are written
-   into the hidden staging folder (:attr:`OutputSet.staging`, ``<STAGING>/new``).
-3. :meth:`OutputSet.commit` writes the new member names and the manifest into the staging folder,
-   then only renames, with SIGINT/SIGTERM/SIGHUP/SIGQUIT held: the previous manifest and members
-   aside into ``<STAGING>/old``, the new members in, the manifest :data:`MANIFEST` last; then the
-   staging folder goes, with the previous set. A link at a member name is replaced, never written
-   through; files that are not members are never touched.
-4. Leaving the block without a commit (an exception, Ctrl-C) leaves the folder as it was; a
-   failed rename puts the previous set back.
-
-After a kill (SIGKILL, power loss) the next :class:`OutputSet` on the folder repairs it when it
-opens: the staging folder holds the prepared manifest only while renames may be under way; if
-every new member is in, the manifest is moved in (the new set is complete), else the new members
-go back and the previous ones come out of ``old`` (the very same files, manifest last). A previous
-file whose name has been taken meanwhile is never deleted: the run stops with one line telling
-where it is. :func:`is_complete` tells whether a folder holds a complete set.
+Members are staged in a hidden folder of the locked output folder, then only renamed into place,
+the previous set aside first and the manifest :data:`MANIFEST` last; the next :class:`OutputSet`
+on a folder repairs what a killed run left. :func:`is_complete` tells whether a folder holds a
+complete set.
 """
 
 from __future__ import annotations
@@ -135,13 +120,12 @@ def _signals_held():
 
 
 class OutputSet:
-    """The output files of one run, written as one set (see the module docstring).
+    """The output files of one run, written as one set.
 
     Parameters
     ----------
     out_dir : str or PathLike
-        The output folder as the user gave it (``""`` is refused, whereas ``Path("")`` would
-        silently mean the current folder).
+        The output folder as the user gave it (``""`` is refused).
     inputs : iterable of str or PathLike
         The run's input files: none of them may be replaced by an output.
     kind : str
@@ -149,19 +133,11 @@ class OutputSet:
     estimate_bytes : int
         About how many bytes the run writes; :meth:`check` wants twice that free.
     members : iterable of str
-        The names this run owns: each present from an earlier run is replaced or removed at the
-        commit. The default (all of :data:`SET_MEMBERS`) never leaves a stale ``average.blend``
-        beside a new set; a run adding to another run's set (a comparison beside an average)
-        passes its own names, and the other members and their manifest entries stay.
+        The names this run owns, replaced or removed at the commit (default: all of
+        :data:`SET_MEMBERS`); another run's members and their manifest entries stay.
 
-    Examples
-    --------
-    >>> out = OutputSet(args.output, inputs)            # doctest: +SKIP
-    >>> out.check()                                      # before computing   # doctest: +SKIP
-    >>> with out:                                        # doctest: +SKIP
-    ...     with out.writing("average.bvh") as path:
-    ...         write_bvh(path, data)
-    ...     done = out.commit()
+    ``out.check()`` before computing, then ``with out:``, ``with out.writing("average.bvh") as
+    path: write_bvh(path, data)`` and ``out.commit()``.
     """
 
     def __init__(self, out_dir, inputs=(), *, kind="average", estimate_bytes=0, members=SET_MEMBERS):
@@ -180,9 +156,8 @@ class OutputSet:
         return os.path.join(self.given, *parts)
 
     def check(self) -> None:
-        """Refuse, before any computation, an output folder this run cannot or must not write
-        (:func:`addon.output_checks.check_folder`), or that another run is writing into.
-        Raises :class:`OutputError`; creates nothing."""
+        """Refuse (:class:`OutputError`, creating nothing) a folder this run cannot or must not write
+        (:func:`addon.output_checks.check_folder`), or that another run is writing into."""
         check_folder(self.given, self.out_dir, self.inputs, (*self.members, MANIFEST), FOLDER_MEMBERS,
                      self.estimate_bytes)
         if self._lock_fd is None and _locked(self.out_dir / LOCK):
@@ -280,9 +255,8 @@ class OutputSet:
         return self.given if rel == os.curdir else self._name(rel)
 
     def path(self, name) -> Path:
-        """Where to write member ``name`` (or ``"renders/<file>"``) in the staging folder; a folder
-        member and the parents of a file inside it are created. ``ValueError`` for a name that is
-        not one of this set's members."""
+        """Where to stage member ``name`` (or ``"renders/<file>"``), its folders created;
+        ``ValueError`` for a name that is not one of this set's members."""
         rel = os.fspath(name).replace(os.sep, "/")
         if not valid_name(rel) or rel.split("/")[0] not in self.members:
             raise ValueError(f"{name!r} is not a member of this output set ({', '.join(self.members)})")
@@ -296,12 +270,9 @@ class OutputSet:
 
     @contextmanager
     def writing(self, name=None, needs: int | None = None):
-        """Yields the staged path of member ``name`` (without a name, the staging folder, for
-        writers that fill it with several members) and turns an ``OSError`` into
-        :class:`OutputError` naming the file at its place in the output folder; a partial member
-        ``name`` is removed. ``needs``: the bytes the writer needs, told when the disk is full.
-        ``with out.writing("average.bvh") as p: write_bvh(p, data)``; ``with out.writing() as folder:``
-        """
+        """Yields the staged path of member ``name`` (without a name, the staging folder) and turns
+        an ``OSError`` into :class:`OutputError` naming the file at its place in the output folder
+        (a partial member ``name`` is removed; ``needs``: bytes the writer needs, told on a full disk)."""
         p = self.path(name) if name is not None else self.staging
         try:
             yield p
@@ -318,14 +289,10 @@ class OutputSet:
             return write_bytes(p, data)
 
     def commit(self, extra=None) -> dict:
-        """Replace the previous set by the staged one; the manifest (with the keys of ``extra``
-        added) is moved in last.
-
-        Returns ``{"replaced": [names written again], "removed": [previous members not written
-        again], "written": [new members], "kept": [another run's members left in place]}``.
-        Raises :class:`OutputError` when the manifest or a rename failed (the previous set is
-        back in place), ``ValueError`` when nothing, or a name that is no member, was staged.
-        """
+        """Replace the previous set by the staged one, the manifest (with the keys of ``extra``
+        added) last: ``{"replaced", "removed", "written", "kept" (another run's members left in
+        place): [names]}``. Raises :class:`OutputError` when the manifest or a rename failed (the
+        previous set is back), ``ValueError`` when nothing, or a name that is no member, was staged."""
         out, new_dir, old_dir = self.out_dir, self.staging, self.out_dir / STAGING / _OLD
         with _signals_held():
             new = sorted(os.listdir(new_dir))
@@ -364,16 +331,16 @@ class OutputSet:
                 "written": new, "kept": kept}
 
     def abort(self) -> None:
-        """Remove the staging folder (and the output folder if this run created it): the folder
-        is as before. Does nothing after a commit."""
+        """Leave the folder as before (the staging folder and the folders this run created go);
+        nothing after a commit."""
         if self._state == "open":
             with _signals_held():
                 self._state = "aborted"
                 self._close()
 
     def _close(self) -> None:
-        """Delete the staging folder (unless previous files could not all be put back), let go of
-        the lock; after an abort, remove the folders this run created."""
+        """Delete the staging folder (unless it keeps previous files), let go of the lock; after an
+        abort, remove the folders this run created."""
         out = self.out_dir
         if self._staged:
             with suppress(OSError):  # else the next run removes what is left
