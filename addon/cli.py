@@ -1,19 +1,10 @@
-"""Batch entry point: average BVH takes from the command line.
-
-Three ways to run it, one code path each side of Blender:
+"""Batch entry point: average BVH takes from the command line (docs/CLI.md).
 
     python -m addon.cli TAKE.bvh ... -o OUT_DIR [options]            numpy only
     python addon/cli.py TAKE.bvh ... -o OUT_DIR [options]             bpy module if installed
     blender -b --factory-startup --python-exit-code 1 --python addon/cli.py -- TAKE.bvh ... -o OUT_DIR
 
-Inputs are BVH files or folders of them (``*.bvh``, sorted by name). With Blender (the ``bpy``
-module or a Blender binary) the takes are imported into a scene, averaged by the same code as
-the sidebar button, and ``average.blend`` is written too. Without it, the numpy core does it
-all. Either way ``OUT_DIR`` receives ``average.bvh``, ``metrics.json``, ``distances.csv`` and
-``report.html``; the inputs are only read.
-
-The options are built from :mod:`addon.core.options` (names, defaults, choices, ranges and help
-come from there). Exit status: see :data:`EXIT_CODES`.
+The options come from :mod:`addon.core.options`; exit status: :data:`frontend.EXIT_CODES`.
 """
 
 from __future__ import annotations
@@ -38,35 +29,28 @@ if __package__ in (None, ""):
     __package__ = "addon"
 
 from .frontend import (  # noqa: E402
-    EXIT_CODES, PROG, Parser, UsageError, add_options, estimate_bytes, guarded, log,
+    PROG, UsageError, add_options, command_parser, estimate_bytes, guarded, log, option_type,
 )
 from .core.options import (  # noqa: E402
-    AverageOptions, OptionError, RenderOptions, parse_frames, parse_render_kinds,
-    parse_resolution, settings_of,
+    AverageOptions, RenderOptions, parse_frames, parse_render_kinds, parse_resolution, settings_of,
 )
 from .core.progress import Tracker, format_seconds  # noqa: E402
 from .inputs import collect_inputs, exclude  # noqa: E402
 from .outputs import OutputSet  # noqa: E402
 
-# ---------------------------------------------------------------------------------- the parser
-
 def build_parser() -> argparse.ArgumentParser:
-    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
-    p = Parser(
-        prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Average several motion-capture takes (BVH) of one action into one averaged take. "
-                    f"'{PROG} compare --help' compares new takes against an average.",
-        epilog=f"exit status:\n{codes}")
+    p = command_parser(PROG, "Average several motion-capture takes (BVH) of one action into one averaged "
+                             f"take. '{PROG} compare --help' compares new takes against an average.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="BVH files, or folders of BVH files")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for the results")
     add_averaging(p)
     r = p.add_argument_group("rendering (Blender only)")
-    r.add_argument("--render", type=_wrap(parse_render_kinds), default=None, metavar="KINDS",
+    r.add_argument("--render", type=option_type(parse_render_kinds), default=None, metavar="KINDS",
                    help="render kick-frames and/or turntable, e.g. kick-frames,turntable")
-    r.add_argument("--frames", type=_wrap(parse_frames), default=None,
+    r.add_argument("--frames", type=option_type(parse_frames), default=None,
                    help="kick frames to render, e.g. 1,40-60,80 (default: where the motion peaks)")
     default_res = "x".join(map(str, RenderOptions().resolution))
-    r.add_argument("--resolution", type=_wrap(parse_resolution), default=None,
+    r.add_argument("--resolution", type=option_type(parse_resolution), default=None,
                    help=f"render size WIDTHxHEIGHT (default: {default_res})")
     add_options(r, RenderOptions)
     p.add_argument("--exclude", action="append", default=[], metavar="TAKE",
@@ -95,16 +79,6 @@ def average_options(args) -> AverageOptions:
     return AverageOptions.from_mapping(given)
 
 
-def _wrap(fn):
-    def parse(text):
-        try:
-            return fn(text)
-        except OptionError as exc:
-            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1])
-    parse.__name__ = fn.__name__
-    return parse
-
-
 def options_from_args(args):
     """``(AverageOptions, RenderOptions, render kinds or None, kick frames or None)``."""
     avg = average_options(args)
@@ -115,11 +89,8 @@ def options_from_args(args):
     return avg, render, args.render, args.frames
 
 
-# ---------------------------------------------------------------------------------- progress
-
-def progress_printer(quiet: bool, stream=None):
-    """A progress callback printing one line per event (and per averaging round)."""
-    stream = stream or sys.stderr
+def progress_printer(quiet: bool):
+    """A progress callback printing one line per event (and per averaging round) to stderr."""
     tracker = Tracker()
 
     def report(event):
@@ -129,12 +100,10 @@ def progress_printer(quiet: bool, stream=None):
         left = format_seconds(tracker.seconds_left())
         extra = f", total DTW cost {event.cost:.6f}" if event.cost is not None else ""
         when = f" ({tracker.elapsed():.1f} s{', about ' + left + ' left' if left else ''})"
-        print(f"[{PROG}] {event.text()}{extra}{when}", file=stream, flush=True)
+        print(f"[{PROG}] {event.text()}{extra}{when}", file=sys.stderr, flush=True)
 
     return report
 
-
-# ---------------------------------------------------------------------------------- numpy run
 
 def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quiet=False) -> int:
     """Average with the numpy core alone: BVH in, BVH + metrics + report out (one set)."""
@@ -163,11 +132,9 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
 
 
 def _blender_available() -> bool:
-    if "bpy" in sys.modules:
-        return True
     import importlib.util
 
-    return importlib.util.find_spec("bpy") is not None
+    return "bpy" in sys.modules or importlib.util.find_spec("bpy") is not None
 
 
 def main(argv=None) -> int:

@@ -13,26 +13,20 @@ output folder is checked first and changed only by a complete run.
 from __future__ import annotations
 
 import argparse
-import warnings
 from pathlib import Path
 
 from . import artifacts
-from .core.bvh import read_bvh
 from .core.options import CompareOptions, settings_of
-from .frontend import EXIT_CODES, PROG, Parser, UsageError, add_options, guarded, log
-from .inputs import collect_files, take_labels
+from .frontend import PROG, UsageError, add_options, command_parser, guarded, log
+from .inputs import collect_files, label_stem, take_labels
 from .outputs import OutputSet
 
 COMPARE_MEMBERS = (artifacts.COMPARE_JSON, artifacts.COMPARE_HTML)  # one take's set
 
 
 def build_parser() -> argparse.ArgumentParser:
-    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
-    p = Parser(
-        prog=f"{PROG} compare", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Compare new takes against an average: where, when and by how much each "
-                    "leaves the range the reference takes span.",
-        epilog=f"exit status:\n{codes}")
+    p = command_parser(f"{PROG} compare", "Compare new takes against an average: where, when and by how "
+                                          "much each leaves the range the reference takes span.")
     p.add_argument("reference", metavar="REFERENCE",
                    help="an averaging run's output folder, or its reference.npz")
     p.add_argument("inputs", nargs="+", metavar="NEW", help="BVH files, or folders of BVH files")
@@ -57,14 +51,14 @@ def compare_files(reference, paths, opts: CompareOptions, fps=None, quiet=False)
     """``[(label, Comparison)]`` for the BVH files ``paths`` against ``reference``."""
     from .core.compare import compare_take
     from .core.takes import take_from_bvh
+    from .file_run import read_noting
 
     out = []
     for path, label in zip(paths, take_labels(paths)):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            take = take_from_bvh(read_bvh(path, fps=fps), name=label)
-        for w in caught:
-            log(f"warning: {w.message}")
+        data, notes = read_noting(path, fps)
+        for note in notes:
+            log(f"warning: {note}")
+        take = take_from_bvh(data, name=label)
         missing = [b for b in reference.bone_names if b not in take.bones]
         if missing:
             raise UsageError(f"{path}: lacks the reference's bones {', '.join(missing[:8])}")
@@ -95,10 +89,8 @@ def run(args) -> int:
     several = len(paths) > 1
     labels = take_labels(paths)
     if several:  # one folder (and one set) per take
-        subs = [lab[:-4].replace("/", "_") if lab.lower().endswith(".bvh") else lab.replace("/", "_")
-                for lab in labels]
-        outs = [OutputSet(str(Path(args.output) / sub), paths + [ref_file], kind="compare",
-                          members=COMPARE_MEMBERS) for sub in subs]
+        outs = [OutputSet(str(Path(args.output) / label_stem(lab).replace("/", "_")), paths + [ref_file],
+                          kind="compare", members=COMPARE_MEMBERS) for lab in labels]
     else:
         outs = [OutputSet(args.output, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS)]
     for out in outs:

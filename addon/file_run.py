@@ -1,10 +1,5 @@
-"""Averaging BVH files with the core, the same way on every path (no ``bpy``).
-
-The numpy command line and the Blender batch both call :func:`read_checked` then
-:func:`average_read`: the files read by the core reader, the rules across them, the takes
-prepared (pose frames, one frame rate, headings) and averaged with every joint's translation.
-What they write and build from the result is theirs.
-"""
+"""Averaging BVH files with the core, the same way on every path (no ``bpy``): the numpy command
+line and the Blender batch both call :func:`read_checked` then :func:`average_read`."""
 
 from __future__ import annotations
 
@@ -29,15 +24,22 @@ class FileRun:
     warnings: list = field(default_factory=list)
 
 
+def read_noting(path, fps=None):
+    """``(read_bvh(path, fps=fps), [the messages of its warnings])``, the warnings not shown."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        data = read_bvh(path, fps=fps)
+    return data, [str(w.message) for w in caught]
+
+
 def read_checked(inputs, fps=None):
     """Every file read with the core reader: ``(datas, warnings)``. Raises ``BvhError`` naming
     the file, or :class:`InputFilesError` for a take whose skeleton differs from the first's."""
     datas, caught = [], []
     for path in inputs:
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            datas.append(read_bvh(path, fps=fps))
-        caught.extend(str(x.message) for x in w)
+        data, notes = read_noting(path, fps)
+        datas.append(data)
+        caught += notes
     names = datas[0].joint_names
     for path, d in zip(inputs[1:], datas[1:]):
         differs = skeleton_difference(names, d.joint_names)
@@ -52,7 +54,6 @@ def average_read(inputs, datas, caught, options, *, progress=None, log=None) -> 
     takes = [take_from_bvh(d, name=label) for d, label in zip(datas, take_labels(inputs))]
     prep, result = average_recordings(takes, options, progress=progress)
     notes = list(dict.fromkeys(list(caught) + list(result.warnings)))
-    for msg in notes:
-        if log is not None:
-            log(f"warning: {msg}")
+    for msg in notes if log is not None else ():
+        log(f"warning: {msg}")
     return FileRun(datas, prep, result, notes)
