@@ -1,22 +1,7 @@
-"""The files of an averaging run, written into one folder (no ``bpy``).
-
-Every front end writes the same set through these functions: the numpy command line, the
-Blender batch command and the sidebar button. The folder is normally the staging folder of an
-:class:`addon.outputs.OutputSet`, which moves the complete set into place.
-
-========================  ==========================================================
-``average.bvh``           the average on the lead take's skeleton (core writer)
-``average.blend``         Blender runs only: the scene with the takes and the average
-``metrics.json``          :meth:`AverageResult.to_metrics` plus the run's inputs
-``distances.csv``         takes x bones normalized DTW distances
-``report.html``           the offline report
-``reference.npz``         the average and its takes' spread, for comparing new takes
-``renders/``              Blender runs only: the rendered images (a folder)
-``compare.json``,         ``compare`` runs: one take against a reference
-``compare.html``
-========================  ==========================================================
-
-These names, :data:`SET_MEMBERS`, are all an output set may hold.
+"""The files of an averaging run, written into one folder (no ``bpy``), the same by every front
+end (numpy command line, Blender batch, sidebar button); the folder is normally an
+:class:`addon.outputs.OutputSet`'s staging folder. :data:`SET_MEMBERS` are all the names an output
+set may hold (what each is: docs/CLI.md).
 """
 
 from __future__ import annotations
@@ -41,26 +26,15 @@ SET_MEMBERS = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, REFERENCE
 FOLDER_MEMBERS = frozenset({RENDERS})  #: the members that are folders
 
 
-def write_metrics(folder, result, extra: dict | None = None) -> Path:
-    """``folder/metrics.json``: the result's metrics and ``extra`` (inputs, backend, warnings)."""
-    metrics = result.to_metrics()
-    metrics.update(extra or {})
-    path = Path(folder) / METRICS
-    write_text(path, json.dumps(metrics, indent=1))
-    return path
-
-
 def write_report_files(folder, result, extra: dict | None = None, images=None, orders=None) -> dict:
-    """``metrics.json``, ``distances.csv`` and ``report.html`` of ``result`` in ``folder``.
-
-    ``orders``: every bone's Euler order, for the report's Euler plots; ``images``: rendered
-    images to show in the report. Returns ``{"metrics": path, "report": path, "distances": path}``.
-    """
+    """``metrics.json`` (the result's metrics and ``extra``), ``distances.csv`` and ``report.html``
+    of ``result`` in ``folder``; ``orders``: every bone's Euler order, ``images``: rendered images
+    for the report. Returns ``{"metrics": path, "report": path, "distances": path}``."""
     from .report import write_report
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    metrics = write_metrics(folder, result, extra)
+    write_text(metrics := folder / METRICS, json.dumps({**result.to_metrics(), **(extra or {})}, indent=1))
     report = write_report(folder, result, images=images, orders=orders)
     return {"metrics": metrics, "report": Path(report), "distances": folder / DISTANCES}
 

@@ -1,18 +1,10 @@
-"""The input files of a run and the rules every front end applies to them (no ``bpy``).
-
-- Inputs are BVH files or folders of them (``*.bvh``, sorted by name), in the given order.
-- The same file given twice (also through another path, a symlink or a hardlink) is refused,
-  naming both: averaging a take with itself would only weight it twice.
-- A run needs at least two takes.
-- Take names are the files' names; when two names collide they carry the shortest part of the
-  path that tells them apart (``ShoriunRiu_1/mae_geri_right/sample0.bvh``).
-- Mismatched skeletons are refused naming the file and the joints that differ
-  (:func:`skeleton_difference`).
-"""
+"""The input files of a run and the rules every front end applies across them (no ``bpy``;
+the rules: docs/BAD_INPUT.md)."""
 
 from __future__ import annotations
 
 import os
+from collections import Counter
 from pathlib import Path
 
 
@@ -61,26 +53,22 @@ def collect_inputs(items) -> list:
 
 def take_labels(paths) -> list:
     """A unique name per path: the file name, with as many parent folders as it takes to be
-    unique."""
+    unique (paths that cannot be told apart, from different roots, get a number)."""
     parts = [Path(p).parts for p in paths]
     depth = [1] * len(parts)
     while True:
         labels = ["/".join(pp[-d:]) for pp, d in zip(parts, depth)]
-        counts = {}
-        for lab in labels:
-            counts[lab] = counts.get(lab, 0) + 1
+        counts = Counter(labels)
         clashes = [k for k, lab in enumerate(labels) if counts[lab] > 1 and depth[k] < len(parts[k])]
         if not clashes:
             break
         for k in clashes:
             depth[k] += 1
-    # identical relative paths that cannot be told apart (different roots) get a number
-    seen = {}
+    seen = Counter()
     out = []
     for lab in labels:
-        n = seen.get(lab, 0)
-        seen[lab] = n + 1
-        out.append(lab if n == 0 else f"{lab} ({n + 1})")
+        seen[lab] += 1
+        out.append(lab if seen[lab] == 1 else f"{lab} ({seen[lab]})")
     return out
 
 
@@ -91,14 +79,18 @@ def skeleton_difference(first_names, names) -> str | None:
         return None
     missing = [n for n in first_names if n not in names]
     extra = [n for n in names if n not in first_names]
-    detail = []
-    if missing:
-        detail.append(f"lacks {', '.join(missing[:8])}{' ...' if len(missing) > 8 else ''}")
-    if extra:
-        detail.append(f"has extra joints {', '.join(extra[:8])}{' ...' if len(extra) > 8 else ''}")
-    if not detail:
-        detail.append("has the same joints in another order")
-    return "; ".join(detail)
+    detail = [f"lacks {_few(missing)}"] if missing else []
+    detail += [f"has extra joints {_few(extra)}"] if extra else []
+    return "; ".join(detail) or "has the same joints in another order"
+
+
+def _few(names, most: int = 8) -> str:
+    return ", ".join(names[:most]) + (" ..." if len(names) > most else "")
+
+
+def label_stem(label: str) -> str:
+    """A take's label without ``.bvh``."""
+    return label[:-4] if label.lower().endswith(".bvh") else label
 
 
 def exclude(paths, names) -> list:
@@ -110,7 +102,7 @@ def exclude(paths, names) -> list:
     labels = take_labels(paths)
     keep, used = [], set()
     for p, label in zip(paths, labels):
-        keys = {label, Path(p).name, Path(p).stem, str(p), label[:-4] if label.lower().endswith(".bvh") else label}
+        keys = {label, Path(p).name, Path(p).stem, str(p), label_stem(label)}
         hit = [n for n in names if n in keys]
         used.update(hit)
         if not hit:
@@ -118,7 +110,7 @@ def exclude(paths, names) -> list:
     unknown = [n for n in names if n not in used]
     if unknown:
         raise InputFilesError(f"--exclude {unknown[0]}: no such take among the inputs "
-                              f"({', '.join(labels[:6])}{' ...' if len(labels) > 6 else ''})")
+                              f"({_few(labels, 6)})")
     if len(keep) < 2:
         raise InputFilesError(f"--exclude leaves {len(keep)} take{'s' if len(keep) != 1 else ''}; "
                               f"averaging needs at least two")
