@@ -4,7 +4,6 @@ angle to the average and its Euler curves against the reference takes' band, the
 per-bone table and the renders (linked relative to the page)."""
 from __future__ import annotations
 
-import os
 from itertools import groupby
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import numpy as np
 from ..core.atomic import write_text
 from .format import esc, finite
 from .groups import bone_group  # one reading of a bone's side and limb for both pages
-from .page import CSS as REPORT_CSS, document
+from .page import CSS as REPORT_CSS, document, page_link
 from .svg import Frame, colour, nice_ticks, svg_open
 
 PAGE = "compare.html"
@@ -53,7 +52,9 @@ def body_part(name: str) -> str:
     part, low = bone_group(str(name)), str(name).lower()
     if part.endswith((" arm", " leg")):
         return part
-    return "Head" if any(w in low for w in _HEAD) else "Spine" if any(w in low for w in _SPINE) else "Other"
+    if any(w in low for w in _HEAD):
+        return "Head"
+    return "Spine" if any(w in low for w in _SPINE) else "Other"
 
 
 def part_summaries(comparison) -> list:
@@ -100,10 +101,9 @@ def timing_sentences(timing) -> list:
                 for r in timing.get("tenths", []) if r["verdict"] != "as usual"]
     tot = timing.get("total")
     if tot:
-        verdict = {"as usual": "as long as", "slower": "longer than",
-                   "faster": "shorter than"}[tot["verdict"]]
-        out.append(f"The whole motion took {tot['take_s']:.2f} s, {verdict} the reference takes "
-                   f"({tot['reference_mean_s']:.2f} s +- {tot['reference_std_s']:.2f} s).")
+        verdict = {"as usual": "as long as", "slower": "longer than", "faster": "shorter than"}
+        out.append(f"The whole motion took {tot['take_s']:.2f} s, {verdict[tot['verdict']]} the "
+                   f"reference takes ({tot['reference_mean_s']:.2f} s +- {tot['reference_std_s']:.2f} s).")
     return out
 
 
@@ -271,8 +271,8 @@ def _timing_section(comparison) -> str:
         src = t.get("phase_source") or {}
         out.append(f'<h3>Phases of the kick</h3><p class="help">Found on the average\'s fastest end '
                    f'effector ({esc(src.get("effector"))}; up is {esc(src.get("up"))}): start, rise '
-                   f'(half way up), top speed, highest point, return (half way down), end.</p>')
-        out.append(_timing_table([r for r in t["phases"] if r["to_frame"] > r["from_frame"]], "phase"))
+                   f'(half way up), top speed, highest point, return (half way down), end.</p>'
+                   + _timing_table([r for r in t["phases"] if r["to_frame"] > r["from_frame"]], "phase"))
     elif t.get("phase_note"):
         out.append(f'<p class="help">No kick phases: {esc(t["phase_note"])}.</p>')
     return "".join(out) + f'<h3>Tenths of the motion</h3>{_timing_table(t["tenths"], "tenth")}</section>'
@@ -307,11 +307,7 @@ def _bone_sections(comparison, reference) -> str:
 def _images(images, out_dir: Path) -> str:
     figs = []
     for p in map(Path, images or []):
-        try:
-            src = os.path.relpath(p.resolve(), out_dir.resolve())
-        except ValueError:  # another drive on Windows
-            src = p.resolve().as_uri()
-        figs.append(f'<figure><img src="{esc(Path(src).as_posix())}" alt="{esc(p.name)}" loading="lazy">'
+        figs.append(f'<figure><img src="{esc(page_link(p, out_dir))}" alt="{esc(p.name)}" loading="lazy">'
                     f'<figcaption>{esc(p.name)}</figcaption></figure>')
     if not figs:
         return ""

@@ -51,12 +51,9 @@ class ReportData:
 
     @classmethod
     def from_result(cls, result: AverageResult, orders=None) -> "ReportData":
-        """The view of ``result``; ``orders``: the Euler order of every bone for the plots (one a
-        bone; "XYZ" for anything but the six Euler orders, and for all without ``orders``).
-
-        Raises TypeError when ``result`` is not an ``AverageResult``, ValueError (naming the
-        field) when its arrays do not agree with its take and bone names.
-        """
+        """The view of ``result``; ``orders``: one Euler order a bone ("XYZ" for anything else).
+        Raises TypeError for anything but an ``AverageResult``, ValueError (naming the field)
+        when its arrays do not agree with its take and bone names."""
         if not isinstance(result, AverageResult):
             raise TypeError(f"report: expected an AverageResult, got {type(result).__name__}")
         bones = [str(b) for b in result.bone_names]

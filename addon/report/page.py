@@ -3,6 +3,9 @@ fetched). The script only sorts tables (click a header, or ``report.html#sort=me
 Table 1 on load); without it every table reads in skeleton order."""
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 from .format import esc
 
 FOOTER = ('<footer>Numbers: distances x10<sup>-3</sup> with 3 decimals, DTW cost with 6 '
@@ -123,6 +126,14 @@ def guarded(fn, *args) -> str:
     except Exception as exc:  # noqa: BLE001  (any failure of one section)
         return (f'<section class="section-error"><p class="notice bad">This part of the report '
                 f'could not be drawn: {esc(type(exc).__name__)}: {esc(exc)}</p></section>')
+
+
+def page_link(path: Path, out_dir: Path) -> str:
+    """``path`` as linked from a page in ``out_dir``: relative (POSIX), a file URI on another drive."""
+    try:
+        return Path(os.path.relpath(path.resolve(), out_dir.resolve())).as_posix()
+    except ValueError:  # another drive on Windows
+        return path.resolve().as_uri()
 
 
 def document(title: str, subtitle: str, parts, css: str = CSS, tail: str = None) -> str:

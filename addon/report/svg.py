@@ -64,9 +64,7 @@ def nice_ticks(lo: float, hi: float, n: int = 5):
 def fmt_tick(v: float) -> str:
     if abs(v) < 1e-12:
         return "0"
-    if abs(v) >= 1000 or abs(v - round(v)) < 1e-9:
-        return f"{v:.0f}"
-    return f"{v:.3g}"
+    return f"{v:.0f}" if abs(v) >= 1000 or abs(v - round(v)) < 1e-9 else f"{v:.3g}"
 
 
 def coord(v: float) -> str:
@@ -127,9 +125,8 @@ class Frame:
         return "".join(out)
 
     def x_axis(self, xticks, xlabel="", define=None) -> str:
-        """The x grid lines, tick labels and axis label; with ``define``, a hidden definition of
-        id ``define`` for ``axes(x_ref=define)``, styled by attributes (CSS selectors do not
-        reach a ``<use>`` copy)."""
+        """The x grid lines, tick labels and axis label; with ``define``, a hidden definition of that
+        id for ``axes(x_ref=define)``, styled by attributes (CSS does not reach a ``<use>`` copy)."""
         bottom = self.height - self.mb
         xs = [coord(self.px(t)) for t in xticks]
         grid = [f'<line class="grid" x1="{x}" y1="{self.mt}" x2="{x}" y2="{bottom}" />' for x in xs]

@@ -58,8 +58,7 @@ def unbroken(y: np.ndarray, max_jump) -> list:
 def thin_lines(x, ys, max_points: int, max_jump: float) -> list:
     """Indices to draw of every line of ``ys`` (N, n) at ``x`` (n,): all when ``n <= max_points``,
     else about ``max_points``; N increasing int arrays (non-finite values kept: gaps stay)."""
-    x = np.asarray(x, dtype=float)
-    ys = np.asarray(ys, dtype=float)
+    x, ys = np.asarray(x, dtype=float), np.asarray(ys, dtype=float)
     n_lines, n = ys.shape
     if n <= max_points:
         return [np.arange(n) for _ in range(n_lines)]
@@ -67,9 +66,8 @@ def thin_lines(x, ys, max_points: int, max_jump: float) -> list:
     clean = np.isfinite(ys).all(axis=1) & (np.abs(np.diff(ys, axis=1)) <= max_jump).all(axis=1)
     out = [None] * n_lines
     rows = np.flatnonzero(clean)
-    if rows.size:
-        for r, keep in zip(rows, lttb(x, ys[rows], m)):
-            out[r] = _no_new_jumps(ys[r], keep, max_jump)
+    for r, keep in zip(rows, lttb(x, ys[rows], m)):
+        out[r] = _no_new_jumps(ys[r], keep, max_jump)
     for r in np.flatnonzero(~clean):
         y = ys[r]
         keep = [np.flatnonzero(~np.isfinite(y))]

@@ -47,8 +47,7 @@ def curves(smoothed, raw, resampled, orders) -> dict:
 
 def points_per_line(n_plots: int, n_takes: int) -> tuple:
     """``(take line, average line)`` point caps for ``n_plots`` plots of ``n_takes`` takes: about
-    ``POINT_BUDGET`` in all, an average twice a take, each within ``MIN_LINE_POINTS`` and
-    ``MAX_PLOT_POINTS``."""
+    ``POINT_BUDGET`` in all, an average twice a take, within [MIN_LINE_POINTS, MAX_PLOT_POINTS]."""
     take = POINT_BUDGET // max(n_plots * (n_takes + 4), 1)
     return tuple(max(MIN_LINE_POINTS, min(MAX_PLOT_POINTS, n)) for n in (take, 2 * take))
 

@@ -31,8 +31,7 @@ def feet(d: ReportData) -> str:
     height = len(rows) * ROW + 14
     parts.append(f'<text x="{LABEL}" y="{height - 2}" class="axlabel">0 s</text>'
                  f'<text x="{WIDTH - 10}" y="{height - 2}" class="axlabel" text-anchor="end">{end:.2f} s</text>')
-    ratio = d.feet["skating_ratio"]
-    slide = d.feet["slide_m_per_contact_frame"]
+    ratio, slide = d.feet["skating_ratio"], d.feet["slide_m_per_contact_frame"]
     more = f" (the first {MAX_FEET} of {len(names)} foot joints)" if len(names) > MAX_FEET else ""
     return (f'<section id="feet"><h2>Feet</h2><p>Skating ratio (frame pairs where a foot near its '
             f'floor moves faster than 0.5 m/s): average {ratio["average"]:.3f}, takes\' median '

@@ -5,8 +5,9 @@ import base64
 from pathlib import Path
 
 from ..format import esc
+from ..page import page_link
 
-IMAGE_INLINE_MAX = 1_500_000  # bytes; larger images are linked, relative to the page
+IMAGE_INLINE_MAX = 1_500_000  # bytes; larger images are linked (page.page_link)
 MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
         ".gif": "image/gif", ".webp": "image/webp", ".svg": "image/svg+xml"}
 
@@ -26,10 +27,7 @@ def images(out_dir: Path, paths) -> str:
             mime = MIME.get(full.suffix.lower(), "application/octet-stream")
             src = f"data:{mime};base64,{base64.b64encode(full.read_bytes()).decode('ascii')}"
         else:
-            try:
-                src = full.resolve().relative_to(out_dir.resolve()).as_posix()
-            except ValueError:
-                src = full.resolve().as_uri()
+            src = page_link(full, out_dir)
         figs.append(f'<figure><img src="{esc(src)}" alt="{caption}" loading="lazy" />'
                     f'<figcaption>{caption}</figcaption></figure>')
     if not figs:

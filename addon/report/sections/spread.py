@@ -54,8 +54,7 @@ def spread(d: ReportData) -> str:
             out.append(f'<rect x="{label_w + c * cw:.1f}" y="{y:.1f}" width="{cw + 0.05:.2f}" '
                        f'height="{ch:.1f}" fill="{colour(v / vmax)}"><title>{esc(bones[b])}, '
                        f'{frames}: {fmt_deg(v)}\u00b0</title></rect>')
-    ticks, _ = nice_ticks(0, max(L - 1, 1), 8)
-    for t in ticks:
+    for t in nice_ticks(0, max(L - 1, 1), 8)[0]:
         if 0 <= t <= L - 1 or L == 1:
             x = label_w + (t + 0.5) * plot_w / max(L, 1)
             out.append(f'<line class="grid" x1="{x:.1f}" y1="{18 + ch * B:.1f}" x2="{x:.1f}" '

@@ -34,8 +34,8 @@ def notices(d: ReportData) -> str:
 
 def _degrees(ident: str, v) -> str:
     """An angle of the summary: one decimal and a degree sign, the exact value in ``data-v``."""
-    unit = "&deg;" if finite(v) else ""
-    return f'<span class="num" id="{ident}" data-v="{data_value(v)}">{fmt_deg(v)}</span>{unit}'
+    return (f'<span class="num" id="{ident}" data-v="{data_value(v)}">{fmt_deg(v)}</span>'
+            f'{"&deg;" if finite(v) else ""}')
 
 
 def summary(d: ReportData) -> str:

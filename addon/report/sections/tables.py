@@ -10,24 +10,20 @@ from ..svg import TAKE_COLOURS, scale_max
 
 
 def table1(d: ReportData) -> str:
-    worst = d.worst
-    mmax = scale_max(d.bone_mean)
+    worst, mmax = d.worst, scale_max(d.bone_mean)
     groups = {b: g for g, idx in d.groups for b in idx}
     rows = []
-    for b in range(d.B):
-        m, s = d.bone_mean[b], d.bone_std[b]
+    for b, (name, m, s) in enumerate(zip(d.bones, d.bone_mean, d.bone_std)):
         cls = ' class="worst"' if b in worst else ""
-        badge = (f' <span class="badge">#{worst.index(b) + 1} worst</span>'
-                 if b in worst else "")
-        bar = inline_bar(d.bone_mean[b], mmax)
+        badge = f' <span class="badge">#{worst.index(b) + 1} worst</span>' if b in worst else ""
         group = esc(groups.get(b, "Other"))
         rows.append(
-            f'<tr{cls} data-bone="{esc(d.bones[b])}"><td class="num" data-v="{b}">{b + 1}</td>'
-            f'<td data-v="{esc(d.bones[b])}"><a href="#bone-{b}">{esc(d.bones[b])}</a>{badge}</td>'
+            f'<tr{cls} data-bone="{esc(name)}"><td class="num" data-v="{b}">{b + 1}</td>'
+            f'<td data-v="{esc(name)}"><a href="#bone-{b}">{esc(name)}</a>{badge}</td>'
             f'<td data-v="{group}" class="muted">{group}</td>'
-            f'<td class="num barcell mean" data-v="{data_value(m)}">{bar}<span class="v">'
-            f'{fmt_e3(m)}</span></td><td class="num std" data-v="{data_value(s)}">{fmt_e3(s)}'
-            '</td></tr>')
+            f'<td class="num barcell mean" data-v="{data_value(m)}">{inline_bar(m, mmax)}'
+            f'<span class="v">{fmt_e3(m)}</span></td><td class="num std" data-v="{data_value(s)}">'
+            f'{fmt_e3(s)}</td></tr>')
     return (
         '<section id="table1"><h2>Table 1 &middot; Distance of the average to the takes, per bone'
         '</h2><p class="help">Normalized DTW distance between the smoothed average and each '
