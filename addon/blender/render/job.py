@@ -49,7 +49,7 @@ def main(argv):
             print(f"AA-PROGRESS {_kind} {done} {total} {label}", flush=True)
 
         t = time.perf_counter()
-        result = mod.run(dict(job, kind=kind), progress)
+        result = mod.run(job, progress)
         result["seconds"] = round(time.perf_counter() - t, 3)
         manifest["kinds"][kind] = result
     Path(job["manifest"]).write_text(json.dumps(manifest, indent=1))
