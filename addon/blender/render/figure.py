@@ -1,10 +1,7 @@
-"""A renderable body for any armature: one skinned mesh per armature.
-
-Per bone a tapered cylinder, per joint a sphere, all sized from the bone lengths and the rig's
-overall size, in one mesh whose vertices belong at weight 1 to the vertex group of their bone and
-deform through an Armature modifier (one object per armature, fast to build and to evaluate).
-Gaps between a parent's head and a child's head (pelvis, shoulders in BVH rigs) get a link
-cylinder bound to the parent. A leaf bone called like a head gets a head-sized sphere.
+"""A renderable body for any armature: one mesh of a tapered cylinder per bone and a sphere per
+joint (a head-sized one for a leaf called like a head, a link cylinder over a gap to the parent),
+sized from the bone lengths and the rig's size, each part at weight 1 in its bone's vertex group
+and deformed by an Armature modifier.
 """
 from __future__ import annotations
 

@@ -10,12 +10,9 @@ from . import actors, figure, frame_rules, framing, png, stage
 
 
 def pick_frames(arm_obj, frames, tails):
-    """Where the motion peaks, for the fastest end effector (e.g. the kicking foot): start,
-    the rise (half way up to its highest point), its maximum speed, its highest point, the
-    return (half way down again) and the end. Frames closer than 3 apart are merged.
-    ``tails``: ``(F, B, 3)`` from ``actors.bone_trajectories`` over ``frames``.
-
-    Returns ``(frames, info)``; ``info`` names the effector and why each frame was chosen."""
+    """``(frames, info)``: the kick phases (``core.kick``) of the fastest end effector, frames
+    closer than 3 apart merged; ``tails`` ``(F, B, 3)`` from ``actors.bone_trajectories`` over
+    ``frames``; ``info`` names the effector and the frame of each phase."""
     f0, f1 = frames[0], frames[-1]
     names, traj = actors.effectors(arm_obj, tails)
     if not names or len(frames) < 3:

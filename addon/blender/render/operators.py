@@ -1,9 +1,6 @@
-"""Operators "Render Kick Frames" and "Render Turntable" (their settings are
-``scene.average_actions_render``, declared in ``blender/properties.py``).
-
-In the UI they are modal: a timer polls the render child (panel bar + status bar), Esc cancels
-it; in background mode (scripts, batch) they render synchronously. They render the average that
-``find_average`` finds with the takes and warping paths stored on it.
+"""Operators "Render Kick Frames" and "Render Turntable" (settings: ``scene.average_actions_render``)
+of the average ``find_average`` finds: modal in the UI (a timer polls the render child, Esc
+cancels it), synchronous in background mode; "Cancel Render" and "Open Renders Folder".
 """
 from __future__ import annotations
 

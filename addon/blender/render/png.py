@@ -1,7 +1,5 @@
-"""A small PNG reader/writer and a built-in bitmap font, numpy + stdlib only (no bpy, no PIL).
-
-Used for the contact sheet (composed with numpy) and by the tests to inspect renders.
-Arrays are ``(H, W, C)`` uint8, row 0 at the top, C = 3 (RGB) or 4 (RGBA).
+"""PNG writer and reader, bitmap font and contact sheet, numpy + stdlib only; arrays are
+``(H, W, C)`` uint8, row 0 at the top, C = 3 (RGB) or 4 (RGBA).
 """
 from __future__ import annotations
 

@@ -1,8 +1,6 @@
-"""Render in a child process, so that a missing GPU context (which aborts Blender's process
-instead of raising) or any crash becomes a clear ``RenderError`` in the caller; ``render`` and
-``start_render`` are the entries of the batch command and the panel.
-
-No bpy at import time: the batch command and the system tests import this from plain Python.
+"""Render in a child process, so that a missing GPU context (which aborts Blender's process) or
+any crash is a clear ``RenderError`` (``render``: the batch command's entry, ``start_render``:
+the panel's). No bpy at import time.
 """
 from __future__ import annotations
 

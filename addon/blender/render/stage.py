@@ -1,7 +1,5 @@
-"""The stage around the figures: engine settings, world, checker ground, light rig, camera.
-
-All sizes follow the motion's bounding box, evaluated through the depsgraph over all frames, so
-a rig in centimetres and one in metres frame the same way.
+"""The stage around the figures: engine settings, world, checker ground, light rig, camera, all
+sized from the motion's bounding box (a rig in centimetres frames like one in metres).
 """
 from __future__ import annotations
 
