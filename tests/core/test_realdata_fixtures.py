@@ -113,6 +113,30 @@ def test_skeleton_100_joints_60fps(data):
         assert len(finger_tips) == 18
 
 
+@pytest.mark.parametrize("name", ["walker_30fps", "skeleton_100_joints_60fps"])
+def test_the_walks_plant_each_foot_in_its_stance_and_swing_it_between(files, name):
+    from addon.core import feet as F
+    from addon.core.kinematics import world_positions
+
+    for path in files[name]:
+        take = take_from_bvh(read_bvh(path))
+        w = world_positions(take)[1 if name.startswith("skeleton") else 0:]  # after the T-pose
+        for side in ("Left", "Right"):
+            ankle, toe = (take.bones.index(side + n) for n in ("Foot", "ToeBase"))
+            height = w[:, ankle, 1]
+            planted = np.isclose(height, realdata.PLANT_Y, atol=1e-3)
+            pair = planted[1:] & planted[:-1]
+            assert 0.25 < planted.mean() < 0.5, path.name  # STANCE (0.36) of every cycle, 2 s or more
+            for j in (ankle, toe):  # the ankle and the toes stand still on the ground
+                slide = np.linalg.norm(np.diff(w[:, j][:, [0, 2]], axis=0), axis=-1)
+                assert slide[pair].max() < 1e-3, (path.name, take.bones[j])  # cm, the file's rounding
+            for s, e in F.runs(~planted):  # every swing lifts the ankle
+                if s > 0 and e < len(height) - 1:
+                    assert height[s:e + 1].max() > realdata.PLANT_Y + 0.9 * realdata.SWING_LIFT
+        g = F.ground_of(w, take.bones, take.parents, "Y")
+        assert F.skating(w, g, take.fps)["slide"] < 0.01  # m per contact frame: under 1 cm
+
+
 def test_opposite_directions(data):
     takes = data["opposite_directions"]
     assert len(takes) == 3
