@@ -3,7 +3,9 @@
 Per group (the two walk fixtures of tests/fixtures/realdata.py, then every karate group) the
 takes are averaged as the command line does (core.prepare.average_recordings) three ways: the
 aligned-frames translations (the --paper behaviour), the time map, and the time map with
---feet lock; the script prints
+--feet lock (the hips carrying the planted feet, then the legs turned within the distance
+budget); the walk fixtures plant each foot through its stance as recorded walks do; the
+script prints
 
 - skate: the skating ratio (core.feet.skating: frame pairs where a foot within 5 cm of its floor
   moves faster than 0.5 m/s, lengths scaled to hips 0.95 m above the feet) of the takes (median)
@@ -113,7 +115,8 @@ def main():
     groups = [("walker_30fps", realdata.walker_30fps(tmp / "w")),
               ("walk100_60fps (T-pose trimmed)", realdata.skeleton_100_joints_60fps(tmp / "h"))]
     groups += karate_groups()[: args.groups or None]
-    print(f"machine: {os.cpu_count()} cores, shared with other work while this ran")
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at the start "
+          "(shared with other work while this ran)")
     print("| group | skate takes / off / lock | slide cm takes / off / lock | root step raw aligned / "
           "time map | root step smoothed aligned / time map / lock | dist lock | knee step deg takes / off / lock |")
     print("| --- | --- | --- | --- | --- | --- | --- |")

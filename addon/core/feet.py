@@ -7,11 +7,12 @@ of its height over the motion) is under :data:`CONTACT_M` in both; it skates the
 horizontal speed exceeds :data:`SKATE_M_S`. Skating ratio = frame pairs where any foot skates /
 frame pairs; slide = the mean horizontal travel of a foot over its contact pairs.
 
-Locking (:func:`lock_feet`): in each contact interval a foot joint gets one target (its mean
-position over the interval); every leg (thigh, shin, the topmost foot joint: the ankle) is solved
-by analytic two-bone IK towards its ankle's target, the knee bending in the plane it bent in, the
-ankle's world rotation kept (the toes ride along), blended in and out over :data:`BLEND_S`; where
-a target is out of reach the hips come down by the shortfall, smoothly.
+Locking (:func:`lock_feet`): the hips first carry the locked feet's motion on the ground; then
+in each contact interval a foot joint gets one target (its mean position over the interval) and
+its foot one world rotation; every leg (thigh, shin, the topmost foot joint: the ankle) is solved
+by analytic two-bone IK towards its ankle's target, the knee bending in the plane it bent in,
+the corrections blended out over :data:`BLEND_S` around the interval; where a target is out of
+reach the hips come down by the shortfall, smoothly.
 
 Conventions: world positions ``(T, J, 3)`` from :mod:`kinematics`; ``up`` is ``"Y"`` or ``"Z"``.
 """
@@ -37,6 +38,7 @@ CONTACT_M = 0.05
 SKATE_M_S = 0.5
 MIN_CONTACT_S = 0.05
 HYSTERESIS = 1.5  # a contact ends when height or speed exceed this many times the thresholds
+JITTER = 3.0  # carrying the feet, the hips step at most this many times SKATE_M_S (or their own)
 BLEND_S = 0.1
 #: Turning the legs may make the average at most this much farther from its takes (mean
 #: normalized distance, relative); beyond it they turn part of the way.
@@ -138,12 +140,13 @@ def _min_length(mask, frames: int):
     return out
 
 
-def contacts(world, ground: Ground, fps: float) -> np.ndarray:
+def contacts(world, ground: Ground, fps: float, carried=None) -> np.ndarray:
     """``(T, F)`` bool: every foot joint's contacts, with hysteresis and a minimum length.
 
     A contact starts where the height is under :data:`CONTACT_M` and the horizontal speed
     under :data:`SKATE_M_S`, lasts while both stay under :data:`HYSTERESIS` times those (in
-    both directions of time), and counts when it lasts at least :data:`MIN_CONTACT_S`.
+    both directions of time), and counts when it lasts at least :data:`MIN_CONTACT_S`; where
+    ``carried (T, F)`` is, a height under :data:`HYSTERESIS` times the threshold suffices.
     """
     h = ground.heights(world)
     g = ground.horizontal(world)
@@ -151,6 +154,9 @@ def contacts(world, ground: Ground, fps: float) -> np.ndarray:
     speed = np.linalg.norm(np.gradient(g, axis=0), axis=-1) * fps if n_t > 1 else np.zeros_like(h)
     enter = (h < CONTACT_M) & (speed < SKATE_M_S)
     stay = (h < HYSTERESIS * CONTACT_M) & (speed < HYSTERESIS * SKATE_M_S)
+    if carried is not None:  # the takes' contacts hold through the average's jitter
+        held = carried & (h < HYSTERESIS * CONTACT_M)
+        enter, stay = enter | held, stay | held
     out = np.zeros((n_t, n_f), dtype=bool)
     for f in range(n_f):
         on = False
@@ -249,27 +255,75 @@ def _ramps(mask, blend: int):
 
 def _targets(world, mask, f, blend):
     """Weight ``(T,)`` and target ``(T, 3)`` of foot joint ``f``: per contact interval of
-    ``mask (T,)`` its mean position there, the weight 1 on the interval, blended out around it."""
+    ``mask (T,)`` its mean position there (weight 1); around it (the weight blending out) the
+    joint's own path moved by the interval's correction at its nearer end."""
     weight = np.zeros(len(mask))
     goal = np.zeros((len(mask), 3))
     for s, e, w in _ramps(mask, blend):
         better = w > weight
         weight[better] = w[better]
-        goal[better] = world[s:e + 1, f].mean(axis=0)
+        spot = world[s:e + 1, f].mean(axis=0)
+        ends = np.clip(np.arange(len(mask)), s, e)  # each frame's nearest frame of the interval
+        goal[better] = (world[:, f] + spot - world[ends, f])[better]
     return weight, goal
 
 
+def _planted(wq, mask, f, blend, strength):
+    """Weight ``(T,)`` and world rotation ``(T, 4)`` of foot joint ``f`` planted: per contact
+    interval of ``mask (T,)`` its mean world rotation there, the weight (times ``strength``)
+    1 on the interval, blended out around it."""
+    weight = np.zeros(len(mask))
+    goal = np.zeros((len(mask), 4))
+    goal[:, 0] = 1.0
+    for s, e, w in _ramps(mask, blend):
+        better = w > weight
+        weight[better] = w[better]
+        q = wq[s:e + 1, f] * np.where(wq[s:e + 1, f] @ wq[s, f] < 0, -1.0, 1.0)[:, None]
+        goal[better] = q.sum(axis=0) / np.linalg.norm(q.sum(axis=0))
+    return weight * strength, goal
+
+
+def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
+    """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach
+    (L,), planted foot rotation (:func:`_planted`) or None, (moves (L, 3), locked (L,)))``;
+    ``moves`` the motion of the joint locked in a pair of frames from the frame before (times
+    ``strength``), ``locked`` 1 where one is."""
+    column = {int(f): c for c, f in enumerate(feet)}
+    plans = []
+    for hip, knee, ankle, members in legs(parents, feet):
+        desired = world[:, ankle].copy()
+        remaining = np.ones(len(world))
+        moves, free = np.zeros((len(world), 3)), np.ones(len(world))  # pairs of frames
+        held = {f: _targets(world, foot_contacts[:, column[f]], f, blend) for f in members}
+        for f in members:  # the ankle first, then the joints below it where it is not locked
+            w_f, goal = held[f]
+            w_f = w_f * strength
+            implied = goal - (world[:, f] - world[:, ankle])  # the foot's world rotation kept
+            desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
+            remaining *= 1.0 - w_f
+            pair = foot_contacts[1:, column[f]] & foot_contacts[:-1, column[f]]
+            moves[1:] += (strength * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
+            free[1:] *= ~pair
+        if np.any(remaining < 1.0):
+            reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
+            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, _planted(wq, foot_contacts[:, column[ankle]], ankle, blend, strength) if ankle in column else None,
+                          (moves, 1.0 - free)))
+    return plans
+
+
 def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
-              turn=True, strength=1.0):
+              turn=True, strength=1.0, carry_limit=None):
     """The average's feet planted in their contact intervals.
 
-    Per leg (:func:`legs`) the ankle goes to its target; where the ankle is not in contact, a
-    foot joint below it that is (the toes) sets the ankle's target through the foot's world
-    rotation (kept); where both are, the foot pitches about the ankle so the first of them
-    stays on its target too. Where the roots may move, they first carry the locked feet's
-    mean slide on the ground (so one planted foot costs no rotation at all), then come down
-    where a leg is short; the hip joint and the knee joint turn by :func:`two_bone_ik` for the
-    rest.
+    Per leg (:func:`legs`) the ankle goes to its target (its mean position over the interval)
+    and the foot to its mean world rotation there; where the ankle is not in contact, a foot
+    joint below it that is (the toes) sets the ankle's target through the foot's world
+    rotation (kept). Around an interval the correction at its nearer end fades out over
+    :data:`BLEND_S`. Where the roots may move, they first carry the locked joints' motion on
+    the ground frame by frame (one planted foot stands still at no rotation; two share their
+    motion), the hips stepping at most ``carry_limit`` per frame (or their own largest step),
+    then come down where a leg is short; the hip joint and the knee joint turn by
+    :func:`two_bone_ik` for the rest.
 
     Parameters
     ----------
@@ -285,6 +339,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         leg is short).
     turn : solve the legs (False: the roots' move on the ground only).
     strength : share (0 to 1) of the way to the targets (the blend weights scaled).
+    carry_limit : the hips' largest step per frame (file units) when carrying the feet.
 
     Returns
     -------
@@ -296,39 +351,29 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     world, wq = forward_kinematics(parents, q, tr)
     up_vec = np.zeros(3)
     up_vec["XYZ".index(str(up).upper())] = 1.0
-    column = {int(f): c for c, f in enumerate(feet)}
     blend = int(round(BLEND_S * fps))
-    plans = []
-    for hip, knee, ankle, members in legs(parents, feet):
-        desired = world[:, ankle].copy()
-        remaining = np.ones(len(q))
-        held = {f: _targets(world, foot_contacts[:, column[f]], f, blend) for f in members}
-        for f in members:  # the ankle first, then the joints below it where it is not locked
-            w_f, goal = held[f]
-            w_f = w_f * strength
-            implied = goal - (world[:, f] - world[:, ankle])  # the foot's world rotation kept
-            desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
-            remaining *= 1.0 - w_f
-        if np.any(remaining < 1.0):
-            reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
-            toe = (members[1], *held[members[1]]) if len(members) > 1 and members[0] == ankle else None
-            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, held[members[0]][0], toe))
+    plans = _plans(world, wq, parents, foot_contacts, feet, blend, strength)
     if not plans:
         return q, tr
     drop = np.zeros(len(q))
     roots = [j for j, p in enumerate(parents) if p < 0]
     if root_moves:
-        # the hips carry the feet's shared slide on the ground: the legs turn only for the rest
-        weights = np.stack([plan[4] for plan in plans])  # (legs, L)
-        slide = np.stack([plan[3] - world[:, plan[2]] for plan in plans])  # (legs, L, 3)
-        shift = np.sum(weights[..., None] * slide, axis=0) / np.maximum(weights.sum(axis=0), 1.0)[:, None]
-        shift -= (shift @ up_vec)[:, None] * up_vec
-        # smoothed (a Gaussian of sigma = the blend) so the path does not step from foot to foot;
-        # the legs take up what is left
-        shift = smooth_positions(shift, 4 * max(blend, 1))
-        tr[:, roots] += shift[:, None]
-        world = world + shift[:, None]
-        for hip, _knee, _ankle, desired, _w, reach, _wa, _toe in (plans if turn else []):
+        count = np.sum([plan[7][1] for plan in plans], axis=0)  # legs locked in a pair of frames
+        step = -np.sum([plan[7][0] for plan in plans], axis=0) / np.maximum(count, 1.0)[:, None]
+        step -= (step @ up_vec)[:, None] * up_vec
+        if carry_limit is not None:  # the hips step at most so far (or as far as they did)
+            pelvis = world[:, parents[plans[0][0]]]
+            b = np.diff(pelvis, axis=0, prepend=pelvis[:1])
+            bb, bc, cc = np.sum(b * b, axis=-1), np.sum(b * step, axis=-1), np.sum(step * step, axis=-1)
+            most = np.maximum(max(carry_limit, float(np.sqrt(bb.max()))) ** 2, bb)
+            share = (np.sqrt(np.maximum(bc * bc - cc * (bb - most), 0.0)) - bc) / np.maximum(cc, 1e-300)
+            step *= np.clip(share, 0.0, 1.0)[:, None]
+        tr[:, roots] += np.cumsum(step, axis=0)[:, None]
+        if not turn:
+            return q, tr
+        world, wq = forward_kinematics(parents, q, tr)  # the targets where the carried feet are
+        plans = _plans(world, wq, parents, foot_contacts, feet, blend, strength)
+        for hip, _knee, _ankle, desired, _w, reach, _planted, _m in plans:
             drop = np.maximum(drop, ik.hip_drop(world[:, hip], desired, reach, up_vec))
         if np.any(drop > 0):
             # a running maximum over the blend, then a Gaussian inside it: smooth, never less
@@ -338,9 +383,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             drop = np.maximum(smooth_positions(held_drop[:, None], 2 * half)[:, 0], drop)
             tr[:, roots] -= drop[:, None, None] * up_vec
             world = world - drop[:, None, None] * up_vec
-    for hip, knee, ankle, desired, weight, _reach, w_ankle, toe in plans:
-        if not turn:
-            continue
+    for hip, knee, ankle, desired, weight, _reach, planted, _moves in (plans if turn else []):
         frames = np.flatnonzero((weight > 0) | (drop > 0))
         h, k, a = world[frames, hip], world[frames, knee], world[frames, ankle]
         normal = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
@@ -348,50 +391,16 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         hip_w = quat_multiply(matrix_to_quat(thigh), wq[frames, hip])
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
-        if toe is not None:  # both in contact: the foot pitches so the toe stays too
-            f, w_toe, goal = toe
-            ankle_w = quat_multiply(ik.swing(world[frames, f] - a, goal[frames] - reached,
-                                           w_toe[frames] * w_ankle[frames]), ankle_w)
+        if planted is not None:  # the foot's world rotation planted with the ankle
+            w_r, goal = planted
+            goal = goal[frames] * np.where(np.sum(goal[frames] * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
+            ankle_w = (1.0 - w_r[frames])[:, None] * ankle_w + w_r[frames][:, None] * goal
+            ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
         parent_w = wq[frames, parents[hip]] if parents[hip] >= 0 else None
         q[frames, hip] = hip_w if parent_w is None else quat_multiply(quat_conjugate(parent_w), hip_w)
         q[frames, knee] = quat_multiply(quat_conjugate(hip_w), knee_w)
         q[frames, ankle] = quat_multiply(quat_conjugate(knee_w), ankle_w)
     return make_continuous(q, axis=0), tr
-
-
-def sliding_contacts(avg_contacts, avg_world, avg_ground, take_worlds, take_grounds, alignment,
-                     feet, n_l: int) -> np.ndarray:
-    """``(n_l, F)`` the contacts of the average where its foot slides more than its takes'.
-
-    Per contact interval of the average and foot: its mean horizontal travel per frame there
-    against the median over the takes of theirs along the frames aligned to the interval (on
-    the foot's own warping path), each in metres at its own scale. Where the average's foot is
-    as steady as its takes', it moves like them and is left as it is.
-    """
-    from .resample import nearest_indices
-
-    take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
-    out = np.zeros_like(avg_contacts)
-    avg_xy = avg_ground.horizontal(avg_world)
-    xys = [g.horizontal(w) for w, g in zip(take_worlds, take_grounds)]
-    for f, joint in enumerate(feet):
-        travel = np.linalg.norm(np.diff(avg_xy[:, f], axis=0), axis=-1)
-        for s, e in runs(avg_contacts[:, f]):
-            if e == s:
-                continue
-            mine = travel[s:e].mean()
-            theirs = []
-            for k, xy in enumerate(xys):
-                sel = (take == k) & (i >= s) & (i <= e)
-                if bone is not None:
-                    sel &= bone == joint
-                own = nearest_indices(len(xy), n_l)[j[sel]]
-                a, b = int(own.min()), int(own.max())
-                if b > a:
-                    theirs.append(np.linalg.norm(np.diff(xy[a:b + 1, f], axis=0), axis=-1).mean())
-            if not theirs or mine > np.median(theirs):
-                out[s:e + 1, f] = True
-    return out
 
 
 def _strength(locked_with, average, distance, knee_limit, knee_step, rounds: int = 6) -> float:
@@ -440,7 +449,8 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
     alignment : dba.Alignment of the resampled takes to the average.
     parents, offsets : the skeleton ``(B,)``, ``(B, 3)``; names : ``(B,)`` bone names.
     fps : frame rate; up : "auto", "Y" or "Z" (auto: from hips to head, :func:`heading.up_axis`);
-    given : the foot-joints setting; lock : plant the average's feet (:func:`lock_feet`).
+    given : the foot-joints setting; lock : plant the average's feet (:func:`lock_feet`) in
+        its contacts (its own, and the takes' carried along the paths where it is low).
     distance : callable ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances of
         those bones to the takes, optional: with it the legs turn at most as far as keeps the
         mean distance within :data:`DISTANCE_BUDGET` of the unlocked average's.
@@ -466,20 +476,17 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
     n_l = average.shape[0]
     local = _local(offsets, n_l, average_positions, joints)
     before = forward_kinematics(parents, average, local)[0]
-    # carried along the paths, where the average's own foot is near its floor
-    low = Ground(before, feet, hips, up).heights(before) < HYSTERESIS * CONTACT_M
+    # the average's own contacts and those carried along the paths where its foot is low and slow
     carried = average_contacts(take_contacts, alignment, feet, [len(q) for q in takes], n_l, fps)
-    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
-    avg_contacts = np.stack([_min_length(carried[:, f] & low[:, f], frames) for f in range(len(feet))], axis=1)
+    avg_contacts = contacts(before, Ground(before, feet, hips, up), fps, carried)
     locked, strength = np.zeros_like(avg_contacts), 0.0
     if lock:
+        locked, limit = avg_contacts, None
         root_moves = all(r in joints for r, p in enumerate(parents) if p < 0)
-        if root_moves:  # the hips carry the feet's shared slide: no rotation changes
-            average, local = lock_feet(average, local, parents, avg_contacts, feet, up, fps, turn=False)
-            before = forward_kinematics(parents, average, local)[0]
-        # the legs turn for the feet that still slide more than their takes'
-        locked = sliding_contacts(avg_contacts, before, Ground(before, feet, hips, up), worlds, grounds,
-                                  alignment, feet, n_l)
+        if root_moves:  # the hips carry the locked feet first: no rotation changes
+            limit = JITTER * SKATE_M_S / fps / Ground(before, feet, hips, up).scale
+            average, local = lock_feet(average, local, parents, locked, feet, up, fps, turn=False,
+                                       carry_limit=limit)
         leg_list = legs(parents, feet)
 
         def knee_step(pose):
@@ -491,10 +498,11 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
             float(np.abs(np.diff(knee_angles(w, leg_list), axis=0)).max()) if len(w) > 1 and leg_list else 0.0
             for w in worlds])
         strength = _strength(
-            lambda a: lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a),
+            lambda a: lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
+                                carry_limit=limit),
             average, distance, knee_limit + 1e-9, knee_step)
         average, local = lock_feet(average, local, parents, locked, feet, up, fps, root_moves,
-                                   strength=strength)
+                                   strength=strength, carry_limit=limit)
         if average_positions is not None:
             average_positions = local[:, list(joints)]
     world = forward_kinematics(parents, average, local)[0]

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import axis_angle_to_quat
-
 #: Soft IK: a leg straightens smoothly over the last 2 % of its reach (no knee snapping straight)
 SOFT = 0.02
 
@@ -98,10 +96,3 @@ def hip_drop(hip, target, reach, up_vec):
     disc = b * b - c
     drop = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0.0)), -b)
     return np.where(c > 0, np.maximum(drop, 0.0), 0.0)
-
-
-def swing(u, v, weight):
-    """Quaternions ``(T, 4)``: ``weight`` of the shortest rotation taking direction ``u`` to ``v``."""
-    axis = np.cross(u, v)
-    angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(u * v, axis=-1)) * weight
-    return axis_angle_to_quat(np.concatenate([angle[:, None], axis], axis=-1))

@@ -94,6 +94,67 @@ def test_contacts_with_hysteresis_and_a_minimum_length():
     assert F.intervals(c, 60.0) == [[round(5 / 60, 6), round(17 / 60, 6)]]
 
 
+def test_carried_contacts_hold_through_the_average_s_jitter_near_the_floor():
+    q, tr, down = walk(slide=0.0)  # planted on frames 20..59
+    w, _ = world(q, tr)
+    w[40, 3:, 2] += 0.05  # one frame 5 cm off: 1.5 m/s either side at 60 fps
+    g = F.Ground(w, [3, 4], 0, "Y")
+    own = F.contacts(w, g, FPS)[:, 0]
+    assert own[20:39].all() and not own[39:42].any() and own[42:60].all()  # split by the jitter
+    held = F.contacts(w, g, FPS, carried=np.repeat(down[:, None], 2, axis=1))[:, 0]
+    assert held[20:60].all()  # the takes' contact holds it together
+    anywhere = F.contacts(w, g, FPS, carried=np.ones((len(w), 2), bool))[:, 0]
+    low = g.heights(w)[:, 0] < F.HYSTERESIS * F.CONTACT_M
+    assert not anywhere[~low].any()  # never where the foot is off the floor
+
+
+def test_the_hips_carry_a_lone_planted_foot_frame_by_frame():
+    q, tr, down = walk(slide=0.15)
+    contact = down[:, None] & np.array([[True, False]])
+    q2, tr2 = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, turn=False)
+    np.testing.assert_array_equal(q2, q)  # no rotation changes
+    w0, w2 = world(q, tr)[0], world(q2, tr2)[0]
+    ground = w2[20:60, 3][:, [0, 2]]
+    assert np.abs(ground - ground[0]).max() < 1e-12  # still on the ground through the interval
+    np.testing.assert_allclose(w2[:, 3, 1], w0[:, 3, 1])  # heights unchanged
+    shift = tr2[:, 0] - tr[:, 0]
+    assert np.all(shift[:21] == 0.0)  # before the contact nothing moved
+    np.testing.assert_allclose(shift[60:], np.repeat(shift[59:60], len(q) - 60, axis=0))  # no jump after
+
+
+def test_carrying_the_feet_the_hips_step_at_most_the_limit():
+    q, tr, down = walk(slide=1.2)  # the hips at 1.2 m/s throughout
+    tr[:, 3, 2] -= 2.0 * np.clip(np.arange(len(q)) - 20, 0, 39) / FPS  # the foot pushed back 2 m/s in contact
+    contact = down[:, None] & np.array([[True, False]])
+    own = np.linalg.norm(np.diff(world(q, tr)[0][:, 0], axis=0), axis=-1).max()
+    free = world(*F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, turn=False))[0]
+    assert np.linalg.norm(np.diff(free[:, 0], axis=0), axis=-1).max() > 1.3 * own  # the carry would outrun
+    limit = 1.1 * own
+    held = world(*F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, turn=False, carry_limit=limit))[0]
+    steps = np.linalg.norm(np.diff(held[:, 0], axis=0), axis=-1)
+    assert steps.max() <= limit + 1e-12 and steps.max() > limit - 1e-9  # up to the limit, not beyond
+    slide = np.linalg.norm(np.diff(held[20:60, 3][:, [0, 2]], axis=0), axis=-1)
+    before = np.linalg.norm(np.diff(world(q, tr)[0][20:60, 3][:, [0, 2]], axis=0), axis=-1)
+    assert slide.max() < 0.5 * before.max()  # the foot slides less than it did
+
+
+def test_locking_plants_the_foot_s_rotation_and_fades_the_correction_out():
+    q, tr, down = walk(slide=0.15)
+    q[:, 3] = quat_multiply(q[:, 3], rot([1, 0, 0], 0.3 * np.sin(np.arange(len(q)) / 10.0)))  # the foot rocks
+    w0, wq0 = world(q, tr)
+    contact = down[:, None] & np.array([[True, False]])
+    q2, tr2 = F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, root_moves=False)
+    w2, wq2 = world(q2, tr2)
+    assert np.degrees(quat_angle(wq2[20:60, 3], wq2[20:21, 3])).max() < 1e-5  # one rotation
+    toe = w2[20:60, 4]
+    assert np.abs(toe - toe.mean(axis=0)).max() < 1e-6 * LEG  # the toes stand still too
+    # after the interval the ankle is its own path moved by the end's correction, fading
+    fade = F._ramps(down, int(round(F.BLEND_S * FPS)))[0][2]
+    correction = w2[59, 3] - w0[59, 3]
+    for t in range(60, 66):
+        np.testing.assert_allclose(w2[t, 3] - w0[t, 3], fade[t] * correction, atol=1e-6 * LEG)
+
+
 def test_contacts_of_the_average_follow_most_takes_along_the_path():
     n, k = 10, 3
     i = np.tile(np.arange(n), k)
