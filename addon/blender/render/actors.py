@@ -12,14 +12,7 @@ from mathutils import Vector
 
 from .. import action_compat
 from . import figure, framing, stage
-
-
-def frame_range(obj) -> tuple[int, int]:
-    """The frames of ``obj``'s action (rounded), else the scene's."""
-    act = action_compat.active_action(obj)
-    if act is None:
-        return bpy.context.scene.frame_start, bpy.context.scene.frame_end
-    return tuple(int(round(f)) for f in act.frame_range)
+from .body import frame_range
 
 
 def aligned_take_frames(path, n_average: int, take_length: int, take_start: float):

@@ -41,11 +41,20 @@ def helper_mask(parents, rest_heads, rest_tails, heads, tails) -> np.ndarray:
     return no_length | still
 
 
+def frame_range(obj) -> tuple[int, int]:
+    """The frames of ``obj``'s action (rounded), else the scene's."""
+    import bpy
+    from ..action_compat import active_action
+    act = active_action(obj)
+    if act is None:
+        return bpy.context.scene.frame_start, bpy.context.scene.frame_end
+    return tuple(int(round(f)) for f in act.frame_range)
+
+
 def helper_bones(arm_obj) -> set:
     """Names of the bones of ``arm_obj`` that are not part of the figure (``helper_mask``),
     its pose sampled at about 40 frames over its action (else the scene's frames)."""
     import bpy
-    from .actors import frame_range
     bones = list(arm_obj.data.bones)
     if not bones:
         return set()
