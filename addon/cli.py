@@ -143,9 +143,10 @@ def main(argv=None) -> int:
         if "--" in sys.argv:  # inside Blender: our arguments follow "--"
             argv = sys.argv[sys.argv.index("--") + 1:]
     if argv and argv[0] == "compare":
-        from .compare_cli import main as compare_main
+        from . import compare_cli
 
-        return compare_main(argv[1:])
+        args = compare_cli.build_parser().parse_args(argv[1:])
+        return guarded(lambda: compare_cli.run(args))
     if argv and argv[0] == "dataset":
         from .dataset import build_parser as dataset_parser, run as run_dataset
 

@@ -1,13 +1,9 @@
-"""``average-actions compare``: hold new takes against an average (numpy only).
+"""``average-actions compare``: hold new takes against an average (numpy only; docs/COMPARE.md).
 
     python -m addon.cli compare REFERENCE NEW.bvh [NEW.bvh | FOLDER ...] -o OUT_DIR [options]
 
-``REFERENCE`` is an averaging run's output folder (its ``reference.npz``) or the file itself.
-Every new take is aligned to the average with the whole-body warp (``--mode per-bone``: every
-bone on its own, needs a reference measured per bone) and judged against the spread of the
-reference takes; ``OUT_DIR`` receives ``compare.json`` and ``compare.html`` (one sub-folder per
-take when there are several). Same errors, exit codes and safe outputs as averaging: the
-output folder is checked first and changed only by a complete run.
+``OUT_DIR`` receives ``compare.json`` and ``compare.html`` (one sub-folder per take when there are
+several), as one output set.
 """
 
 from __future__ import annotations
@@ -17,7 +13,7 @@ from pathlib import Path
 
 from . import artifacts
 from .core.options import CompareOptions, settings_of
-from .frontend import PROG, UsageError, add_options, command_parser, guarded, log
+from .frontend import PROG, UsageError, add_options, command_parser, log
 from .inputs import collect_files, label_stem, take_labels
 from .outputs import OutputSet
 
@@ -74,11 +70,6 @@ def compare_files(reference, paths, opts: CompareOptions, fps=None, quiet=False)
     return out
 
 
-def main(argv) -> int:
-    args = build_parser().parse_args(argv)
-    return guarded(lambda: run(args))
-
-
 def run(args) -> int:
     """One comparison run from parsed arguments; an exit status (errors raise)."""
     from .core.reference import ReferenceFileError, load_reference
@@ -88,11 +79,9 @@ def run(args) -> int:
     ref_file = reference_path(args.reference)
     several = len(paths) > 1
     labels = take_labels(paths)
-    if several:  # one folder (and one set) per take
-        outs = [OutputSet(str(Path(args.output) / label_stem(lab).replace("/", "_")), paths + [ref_file],
-                          kind="compare", members=COMPARE_MEMBERS) for lab in labels]
-    else:
-        outs = [OutputSet(args.output, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS)]
+    folders = ([str(Path(args.output) / label_stem(lab).replace("/", "_")) for lab in labels] if several
+               else [args.output])  # one folder (and one set) per take
+    outs = [OutputSet(f, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS) for f in folders]
     for out in outs:
         out.check()
     try:

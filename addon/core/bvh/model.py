@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+from contextlib import suppress
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,16 +38,12 @@ def quote(token, length: int | None = None, limit: int = QUOTE_CHARS) -> str:
         full = len(token) if length is None else int(length)
         prefix = token[: limit * 4]
         cut = full > len(prefix)
-        text = None
-        if cut:  # the prefix may end inside a UTF-8 character
-            for trim in range(4):
-                try:
-                    text = prefix[: len(prefix) - trim].decode("utf-8")
-                    break
-                except UnicodeDecodeError:
-                    pass
-        if text is None:
-            text = decode_text(prefix)
+        for trim in range(4 if cut else 1):  # a cut prefix may end inside a UTF-8 character
+            with suppress(UnicodeDecodeError):
+                text = prefix[: len(prefix) - trim].decode("utf-8")
+                break
+        else:
+            text = prefix.decode("latin-1")
         unit = "bytes"
     else:
         text = str(token)

@@ -378,9 +378,8 @@ class _Motion:
             if not counts:
                 return len(lines)
             if counts == {n}:
-                tokens = list(chain.from_iterable(splits))
                 try:
-                    values = np.array(list(map(float, tokens)), dtype=np.float64)
+                    values = np.array(list(map(float, chain.from_iterable(splits))), dtype=np.float64)
                 except ValueError:
                     values = None
                 if values is not None and bool(np.all(np.abs(values) <= MAX_ABS_VALUE)):
