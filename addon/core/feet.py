@@ -132,11 +132,13 @@ def skating(world, ground: Ground, fps: float) -> dict:
             "slide": float(travel[contact].sum() / n) if n else 0.0, "contact_pairs": n}
 
 
-def _min_length(mask, frames: int):
+def _min_length(mask, fps: float):
+    """``mask (T, F)`` without its runs shorter than :data:`MIN_CONTACT_S`."""
+    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
     out = np.zeros_like(mask)
-    for s, e in runs(mask):
-        if e - s + 1 >= frames:
-            out[s:e + 1] = True
+    for f in range(mask.shape[1]):
+        for s, e in runs(mask[:, f]):
+            out[s:e + 1, f] = e - s + 1 >= frames
     return out
 
 
@@ -165,8 +167,7 @@ def contacts(world, ground: Ground, fps: float, carried=None) -> np.ndarray:
             out[t, f] = on
         for t in range(n_t - 2, -1, -1):
             out[t, f] = out[t, f] or (out[t + 1, f] and stay[t, f])
-    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
-    return np.stack([_min_length(out[:, f], frames) for f in range(n_f)], axis=1) if n_f else out
+    return _min_length(out, fps)
 
 
 def intervals(mask, fps: float) -> list:
@@ -200,9 +201,7 @@ def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: flo
             share = np.bincount(i[sel], weights=hit, minlength=n_l) / np.maximum(
                 np.bincount(i[sel], minlength=n_l), 1)
             votes[:, f] += share >= 0.5
-    out = votes > 0.5 * len(take_contacts)
-    frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
-    return np.stack([_min_length(out[:, f], frames) for f in range(len(feet))], axis=1)
+    return _min_length(votes > 0.5 * len(take_contacts), fps)
 
 
 def legs(parents, feet) -> list:
@@ -253,39 +252,29 @@ def _ramps(mask, blend: int):
     return out
 
 
-def _targets(world, mask, f, blend):
-    """Weight ``(T,)`` and target ``(T, 3)`` of foot joint ``f``: per contact interval of
-    ``mask (T,)`` its mean position there (weight 1); around it (the weight blending out) the
-    joint's own path moved by the interval's correction at its nearer end."""
+def _targets(x, mask, blend, rotation=False):
+    """Weight ``(T,)`` and target ``(T, D)`` of one joint's positions ``x (T, 3)`` (or world
+    rotations ``(T, 4)``): per contact interval of ``mask (T,)`` their mean there (weight 1);
+    around it (the weight blending out) positions follow their own path moved by the
+    interval's correction at its nearer end, rotations keep the mean."""
     weight = np.zeros(len(mask))
-    goal = np.zeros((len(mask), 3))
+    goal = np.zeros_like(x)
     for s, e, w in _ramps(mask, blend):
         better = w > weight
         weight[better] = w[better]
-        spot = world[s:e + 1, f].mean(axis=0)
-        ends = np.clip(np.arange(len(mask)), s, e)  # each frame's nearest frame of the interval
-        goal[better] = (world[:, f] + spot - world[ends, f])[better]
+        if rotation:
+            q = np.sum(x[s:e + 1] * np.where(x[s:e + 1] @ x[s] < 0, -1.0, 1.0)[:, None], axis=0)
+            goal[better] = q / np.linalg.norm(q)
+        else:
+            ends = np.clip(np.arange(len(mask)), s, e)  # each frame's nearest frame of the interval
+            goal[better] = (x + x[s:e + 1].mean(axis=0) - x[ends])[better]
     return weight, goal
-
-
-def _planted(wq, mask, f, blend, strength):
-    """Weight ``(T,)`` and world rotation ``(T, 4)`` of foot joint ``f`` planted: per contact
-    interval of ``mask (T,)`` its mean world rotation there, the weight (times ``strength``)
-    1 on the interval, blended out around it."""
-    weight = np.zeros(len(mask))
-    goal = np.zeros((len(mask), 4))
-    goal[:, 0] = 1.0
-    for s, e, w in _ramps(mask, blend):
-        better = w > weight
-        weight[better] = w[better]
-        q = wq[s:e + 1, f] * np.where(wq[s:e + 1, f] @ wq[s, f] < 0, -1.0, 1.0)[:, None]
-        goal[better] = q.sum(axis=0) / np.linalg.norm(q.sum(axis=0))
-    return weight * strength, goal
 
 
 def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
     """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach
-    (L,), planted foot rotation (:func:`_planted`) or None, (moves (L, 3), locked (L,)))``;
+    (L,), the foot's planted rotation (weight, target: :func:`_targets`) or None, (moves (L, 3),
+    locked (L,)))``;
     ``moves`` the motion of the joint locked in a pair of frames from the frame before (times
     ``strength``), ``locked`` 1 where one is."""
     column = {int(f): c for c, f in enumerate(feet)}
@@ -294,7 +283,7 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
         desired = world[:, ankle].copy()
         remaining = np.ones(len(world))
         moves, free = np.zeros((len(world), 3)), np.ones(len(world))  # pairs of frames
-        held = {f: _targets(world, foot_contacts[:, column[f]], f, blend) for f in members}
+        held = {f: _targets(world[:, f], foot_contacts[:, column[f]], blend) for f in members}
         for f in members:  # the ankle first, then the joints below it where it is not locked
             w_f, goal = held[f]
             w_f = w_f * strength
@@ -306,7 +295,7 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
             free[1:] *= ~pair
         if np.any(remaining < 1.0):
             reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
-            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, _planted(wq, foot_contacts[:, column[ankle]], ankle, blend, strength) if ankle in column else None,
+            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, _targets(wq[:, ankle], foot_contacts[:, column[ankle]], blend, True) if ankle in column else None,
                           (moves, 1.0 - free)))
     return plans
 
@@ -392,9 +381,9 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
         if planted is not None:  # the foot's world rotation planted with the ankle
-            w_r, goal = planted
-            goal = goal[frames] * np.where(np.sum(goal[frames] * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
-            ankle_w = (1.0 - w_r[frames])[:, None] * ankle_w + w_r[frames][:, None] * goal
+            w_r, goal = planted[0][frames] * strength, planted[1][frames]
+            goal = goal * np.where(np.sum(goal * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
+            ankle_w = (1.0 - w_r)[:, None] * ankle_w + w_r[:, None] * goal
             ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
         parent_w = wq[frames, parents[hip]] if parents[hip] >= 0 else None
         q[frames, hip] = hip_w if parent_w is None else quat_multiply(quat_conjugate(parent_w), hip_w)
