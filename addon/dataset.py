@@ -370,8 +370,8 @@ def _result(future) -> dict:
 
 
 # A LocalCluster without the monitors a dashboard reads (the profiler every 10 ms, event-loop
-# ticks every 20 ms, system monitor, memory checks every 100 ms): on 2 cores they took 30-70 %
-# more CPU than the groups' own; the workers keep glibc's adaptive malloc (no trim threshold).
+# ticks every 20 ms, system monitor, memory checks every 100 ms): on 2 cores they made a run
+# cost 30-75 % more CPU than the local pool's; the workers keep glibc's adaptive malloc.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s", "distributed.admin.tick.cycle": "5s",
