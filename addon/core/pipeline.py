@@ -20,7 +20,7 @@ from .dba import align, dba
 from .feet import feet_of_run, foot_joints
 from .engine import Engine
 from .measures import bone_distances, measure
-from .options import AverageOptions, OptionError  # noqa: F401  (raised by validation)
+from .options import AverageOptions
 from .progress import emit
 from .resample import resample_nearest
 from .rotations import make_continuous
@@ -29,7 +29,6 @@ from .stillness import moving_bones
 from .takes import unit_quaternions
 from .timemap import average_along_time_maps, take_time_maps, time_map_window
 
-Cancelled = _dtw.Cancelled
 METRICS_SCHEMA_VERSION = 1
 
 
@@ -222,7 +221,7 @@ def average_takes(
         contacts and skating are then measured (``result.feet``) and with ``feet="lock"`` the
         average's feet planted (:mod:`feet`).
     progress : callable receiving :class:`progress.ProgressEvent` objects, optional.
-    should_stop : callable, optional; True cancels the run (it raises :class:`Cancelled`).
+    should_stop : callable, optional; True cancels the run (it raises :class:`dtw.Cancelled`).
     chunk_bytes : working memory of one chunk of alignment problems (:func:`dtw.dtw`).
 
     Raises
