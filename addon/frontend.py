@@ -117,23 +117,20 @@ def log(msg: str) -> None:
     print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
 
 
-def guarded(body, errors=()) -> int:
+def guarded(body) -> int:
     """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
-    unwinds like Ctrl-C; bad input or settings (``errors`` and the usual ones) print one line
-    and give 2; an interruption prints one line and gives 130."""
+    unwinds like Ctrl-C; bad input or settings print one line and give 2; an interruption prints
+    one line and gives 130."""
     import signal
     import threading
 
-    from .core.bvh import BvhError
-    from .inputs import InputFilesError
     from .outputs import OutputError
 
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
     try:
         return int(body())
-    except (UsageError, InputFilesError, BvhError, OptionError, OutputError, ValueError, OSError,
-            *errors) as exc:
+    except (UsageError, OutputError, ValueError, OSError) as exc:  # ValueError: BvhError, OptionError ...
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, Interrupted):

@@ -8,34 +8,10 @@ file as given, the line and, where one applies, the joint and channel, for examp
 rejected is in docs/BAD_INPUT.md.
 """
 
-from .model import (
-    DEFAULT_FPS,
-    MAX_ABS_VALUE,
-    MAX_FPS,
-    MAX_NAME_BYTES,
-    MIN_FPS,
-    POSITION_CHANNELS,
-    ROTATION_CHANNELS,
-    BvhData,
-    BvhError,
-    BvhJoint,
-    BvhWarning,
-)
+from .model import (DEFAULT_FPS, MAX_ABS_VALUE, MAX_FPS, MAX_NAME_BYTES, MIN_FPS, POSITION_CHANNELS,
+                    ROTATION_CHANNELS, BvhData, BvhError, BvhJoint, BvhWarning)
 from .reader import read_bvh
 from .writer import write_bvh
 
-__all__ = [
-    "BvhError",
-    "BvhWarning",
-    "BvhJoint",
-    "BvhData",
-    "read_bvh",
-    "write_bvh",
-    "DEFAULT_FPS",
-    "POSITION_CHANNELS",
-    "ROTATION_CHANNELS",
-    "MAX_ABS_VALUE",
-    "MIN_FPS",
-    "MAX_FPS",
-    "MAX_NAME_BYTES",
-]
+__all__ = ["BvhError", "BvhWarning", "BvhJoint", "BvhData", "read_bvh", "write_bvh", "DEFAULT_FPS",
+           "POSITION_CHANNELS", "ROTATION_CHANNELS", "MAX_ABS_VALUE", "MIN_FPS", "MAX_FPS", "MAX_NAME_BYTES"]

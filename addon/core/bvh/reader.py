@@ -67,7 +67,6 @@ class _Tokens:
         self._eof_line = 1
         self._gen = self._tokens(pos)
         self._peeked: _Tok | None = None
-        self._done = False
         self.motion_line: int | None = None
         self.motion_end: int | None = None
 
@@ -95,12 +94,9 @@ class _Tokens:
         self._eof_line = line - 1 if line > 1 and raw[-1] in (10, 13) else line
 
     def peek(self) -> _Tok | None:
-        token = self._peeked
-        if token is None and not self._done:
-            token = self._peeked = next(self._gen, None)
-            if token is None:
-                self._done = True
-        return token
+        if self._peeked is None:
+            self._peeked = next(self._gen, None)
+        return self._peeked
 
     def take(self) -> _Tok | None:
         token = self.peek()
@@ -110,9 +106,7 @@ class _Tokens:
     @property
     def end_line(self) -> int:
         """The line where the tokens ran out: MOTION's, or the file's last line."""
-        if self.motion_line is not None:
-            return self.motion_line
-        return self._eof_line
+        return self._eof_line if self.motion_line is None else self.motion_line
 
     @property
     def end_name(self) -> str:
