@@ -178,18 +178,10 @@ def _solve_x(q0, q1, q2, q3, x):
 
 
 def evaluate(co, left, right, x) -> np.ndarray:
-    """Blender's evaluation of Bezier F-curves at frames ``x (N,)``.
-
-    Parameters
-    ----------
-    co : ``(n, C, 2)`` keys (frame, value) of C curves with keys on the same frames (sorted).
-    left, right : ``(n, C, 2)`` their handles. Stored and computed in float32 as Blender does.
-
-    Returns
-    -------
-    ``(N, C)`` float64 values: a key's own value at its frame, the end keys' values beyond
-    them (constant extrapolation), else ``y(t)`` of the segment where ``x(t) = frame``.
-    """
+    """``(N, C)`` Blender's evaluation at frames ``x (N,)`` of C Bezier F-curves keyed on the same
+    (sorted) frames: keys ``co`` and handles ``left``, ``right`` ``(n, C, 2)`` (frame, value), in
+    float32 as Blender stores them. A key's own value at its frame, the end keys' beyond them
+    (constant extrapolation), else ``y(t)`` of the segment where ``x(t) = frame``."""
     f32 = np.float32
     co, left, right = (np.asarray(a, dtype=f32) for a in (co, left, right))
     x = np.asarray(x, dtype=f32)

@@ -50,20 +50,11 @@ def frame_steps(quats, positions=None):
 def detect_pose_frames(quats, positions, fps):
     """Leading and trailing rest-pose (T-pose) frames of a take (the rule of the module doc).
 
-    Parameters
-    ----------
-    quats : array ``(T, B, 4)``, local rotations.
-    positions : array ``(T, J, 3)`` or None, joint translations (a root that jumps from the
-        origin to the actor's place is a jump too).
-    fps : float, frames per second.
-
-    Returns
-    -------
-    n_lead, n_trail : int
-        Frames to drop at the start and at the end; never leaving fewer than two frames.
-    reason : str or None
-        e.g. ``"frame 0 is a rest pose (100 % of joints within 5 deg) followed by a jump of
-        8.5 deg (median step 0.31 deg)"``; None when nothing was found.
+    ``quats (T, B, 4)`` local rotations, ``positions (T, J, 3)`` or None joint translations (a
+    root jumping from the origin to the actor's place is a jump too), ``fps`` frames per second.
+    Returns ``(n_lead, n_trail, reason)``: the frames to drop at each end (never leaving fewer
+    than two) and one line, e.g. ``"frame 0 is a rest pose (100 % of joints within 5 deg)
+    followed by a jump of 8.5 deg (median step 0.31 deg)"``, or None when nothing was found.
     """
     q = np.asarray(quats, dtype=np.float64)
     n_t = q.shape[0]
