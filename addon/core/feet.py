@@ -1,20 +1,9 @@
 """Feet on the floor: contacts, the skating measure, and planting the average's feet.
 
-The measure (as used to evaluate motion synthesis): lengths are scaled so that the hips stand
-:data:`HIPS_HEIGHT_M` above the feet (median over the motion); a foot joint is in contact in a
-pair of frames when its height above its own floor (the :data:`FLOOR_PERCENTILE` th percentile
-of its height over the motion) is under :data:`CONTACT_M` in both; it skates there when its
-horizontal speed exceeds :data:`SKATE_M_S`. Skating ratio = frame pairs where any foot skates /
-frame pairs; slide = the mean horizontal travel of a foot over its contact pairs.
-
-Locking (:func:`lock_feet`): the hips first carry the locked feet's motion on the ground; then
-in each contact interval a foot joint gets one target (its mean position over the interval) and
-its foot one world rotation; every leg (thigh, shin, the topmost foot joint: the ankle) is solved
-by analytic two-bone IK towards its ankle's target, the knee bending in the plane it bent in,
-the corrections blended out over :data:`BLEND_S` around the interval; where a target is out of
-reach the hips come down by the shortfall, smoothly.
-
-Conventions: world positions ``(T, J, 3)`` from :mod:`kinematics`; ``up`` is ``"Y"`` or ``"Z"``.
+Lengths are scaled so the hips stand :data:`HIPS_HEIGHT_M` above the feet (median); a foot joint
+is in contact in a frame pair when it is under :data:`CONTACT_M` above its floor (the
+:data:`FLOOR_PERCENTILE` th percentile of its height) in both, and skates there when its
+horizontal speed exceeds :data:`SKATE_M_S`. World positions ``(T, J, 3)``; ``up`` "Y" or "Z".
 """
 
 from __future__ import annotations
@@ -46,8 +35,8 @@ DISTANCE_BUDGET = 0.02
 
 
 def foot_joints(names, given=None) -> list:
-    """Indices of the foot joints: those named in ``given`` (comma-separated text or a list),
-    else every joint whose name contains foot, toe, ankle or heel (any case)."""
+    """Indices of the joints named in ``given`` (comma-separated or a list), else of every joint
+    whose name contains a :data:`FOOT_WORDS` word (any case)."""
     names = [str(n) for n in names]
     if given:
         wanted = [w.strip() for w in (given.split(",") if isinstance(given, str) else given)]
@@ -61,8 +50,7 @@ def foot_joints(names, given=None) -> list:
 
 
 def hips_joint(names, parents, feet) -> int:
-    """The joint both legs hang from: the deepest common ancestor of the foot joints (the root
-    when there are none or no common one)."""
+    """The deepest common ancestor of the foot joints (the root without one)."""
     chains = []
     for f in feet:
         chain, j = [], int(f)
@@ -81,12 +69,8 @@ def hips_joint(names, parents, feet) -> int:
 
 
 class Ground:
-    """How one motion stands: up axis, scale to metres, every foot joint's floor.
-
-    ``world (T, J, 3)``, ``feet`` foot joint indices, ``hips`` the hips joint, ``up`` "Y"/"Z".
-    Attributes ``axis`` (index of up), ``scale`` (file units -> metres), ``floor`` ``(F,)``
-    (file units).
-    """
+    """How ``world (T, J, 3)`` stands: ``axis`` (index of up), ``scale`` (file units ->
+    metres), ``floor (F,)`` every foot joint's floor (file units)."""
 
     def __init__(self, world, feet, hips, up):
         self.axis = "XYZ".index(str(up).upper())
@@ -97,11 +81,11 @@ class Ground:
         self.floor = np.percentile(h[:, self.feet], FLOOR_PERCENTILE, axis=0) if self.feet else np.zeros(0)
 
     def heights(self, world) -> np.ndarray:
-        """``(T, F)`` every foot joint's height above its floor in metres."""
+        """``(T, F)`` heights above the floors in metres."""
         return (world[:, self.feet, self.axis] - self.floor) * self.scale
 
     def horizontal(self, world) -> np.ndarray:
-        """``(T, F, 2)`` every foot joint's ground position in metres."""
+        """``(T, F, 2)`` ground positions in metres."""
         keep = [a for a in range(3) if a != self.axis]
         return world[:, self.feet][:, :, keep] * self.scale
 
@@ -112,14 +96,8 @@ def ground_of(world, names, parents, up, given=None) -> Ground:
 
 
 def skating(world, ground: Ground, fps: float) -> dict:
-    """The skating measure of a motion ``world (T, J, 3)``.
-
-    Returns
-    -------
-    dict
-        ``ratio``: frame pairs where any foot skates / frame pairs; ``slide``: mean horizontal
-        travel (metres) of a foot per contact pair (0 without contacts); ``contact_pairs``.
-    """
+    """``{"ratio": frame pairs where a foot skates / frame pairs, "slide": mean horizontal
+    travel (m) per contact pair, "contact_pairs"}`` of ``world (T, J, 3)``."""
     h = ground.heights(world)
     g = ground.horizontal(world)
     if h.shape[0] < 2 or not ground.feet:
@@ -132,42 +110,30 @@ def skating(world, ground: Ground, fps: float) -> dict:
             "slide": float(travel[contact].sum() / n) if n else 0.0, "contact_pairs": n}
 
 
-def _min_length(mask, fps: float):
-    """``mask (T, F)`` without its runs shorter than :data:`MIN_CONTACT_S`."""
+def _kept_runs(mask, fps: float, seeds=None):
+    """``mask (T, F)`` without its runs shorter than :data:`MIN_CONTACT_S` (or holding no
+    ``seeds (T, F)``)."""
     frames = max(1, int(np.ceil(MIN_CONTACT_S * fps - 1e-9)))
     out = np.zeros_like(mask)
     for f in range(mask.shape[1]):
         for s, e in runs(mask[:, f]):
-            out[s:e + 1, f] = e - s + 1 >= frames
+            out[s:e + 1, f] = e - s + 1 >= frames and (seeds is None or seeds[s:e + 1, f].any())
     return out
 
 
 def contacts(world, ground: Ground, fps: float, carried=None) -> np.ndarray:
-    """``(T, F)`` bool: every foot joint's contacts, with hysteresis and a minimum length.
-
-    A contact starts where the height is under :data:`CONTACT_M` and the horizontal speed
-    under :data:`SKATE_M_S`, lasts while both stay under :data:`HYSTERESIS` times those (in
-    both directions of time), and counts when it lasts at least :data:`MIN_CONTACT_S`; where
-    ``carried (T, F)`` is, a height under :data:`HYSTERESIS` times the threshold suffices.
-    """
+    """``(T, F)`` bool contacts: the runs where height and horizontal speed stay under
+    :data:`HYSTERESIS` times :data:`CONTACT_M` and :data:`SKATE_M_S` that hold a frame under
+    both and last :data:`MIN_CONTACT_S`; where ``carried (T, F)`` is, the height suffices."""
     h = ground.heights(world)
     g = ground.horizontal(world)
-    n_t, n_f = h.shape
-    speed = np.linalg.norm(np.gradient(g, axis=0), axis=-1) * fps if n_t > 1 else np.zeros_like(h)
+    speed = np.linalg.norm(np.gradient(g, axis=0), axis=-1) * fps if len(h) > 1 else np.zeros_like(h)
     enter = (h < CONTACT_M) & (speed < SKATE_M_S)
     stay = (h < HYSTERESIS * CONTACT_M) & (speed < HYSTERESIS * SKATE_M_S)
     if carried is not None:  # the takes' contacts hold through the average's jitter
         held = carried & (h < HYSTERESIS * CONTACT_M)
         enter, stay = enter | held, stay | held
-    out = np.zeros((n_t, n_f), dtype=bool)
-    for f in range(n_f):
-        on = False
-        for t in range(n_t):
-            on = enter[t, f] or (on and stay[t, f])
-            out[t, f] = on
-        for t in range(n_t - 2, -1, -1):
-            out[t, f] = out[t, f] or (out[t + 1, f] and stay[t, f])
-    return _min_length(out, fps)
+    return _kept_runs(stay, fps, enter)
 
 
 def intervals(mask, fps: float) -> list:
@@ -176,18 +142,11 @@ def intervals(mask, fps: float) -> list:
 
 
 def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: float) -> np.ndarray:
-    """``(n_l, F)`` contacts of the average, carried along every foot's warping path.
+    """``(n_l, F)`` the takes' contacts carried along the warping paths: where more than half
+    of the takes have at least half of their aligned frames in contact.
 
-    An average frame is in contact where most takes' aligned frames are: per take, where at
-    least half of the frames aligned to it are; then where more than half of the takes are.
-
-    Parameters
-    ----------
-    take_contacts : list of K bool arrays ``(T_k, F)`` on the takes' own frames.
-    alignment : dba.Alignment of the takes resampled to ``n_l`` frames (per bone: the foot
-        joint's own bone's paths; whole body: the shared ones).
-    feet : ``(F,)`` the foot joints' bone indices.
-    lengths : ``(K,)`` the takes' own frame counts.
+    ``take_contacts`` K bool ``(T_k, F)`` on the takes' own frames (``lengths (K,)`` of them);
+    ``alignment`` dba.Alignment of the takes resampled to ``n_l``; ``feet (F,)`` bone indices.
     """
     from .resample import nearest_indices
 
@@ -201,13 +160,12 @@ def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: flo
             share = np.bincount(i[sel], weights=hit, minlength=n_l) / np.maximum(
                 np.bincount(i[sel], minlength=n_l), 1)
             votes[:, f] += share >= 0.5
-    return _min_length(votes > 0.5 * len(take_contacts), fps)
+    return _kept_runs(votes > 0.5 * len(take_contacts), fps)
 
 
 def legs(parents, feet) -> list:
     """``[(hip, knee, ankle, [ankle, its first foot joint below]), ...]``: every leg whose topmost
-    foot joint (the ankle) hangs from a knee that hangs from a hip (the thigh joint). The joints
-    below the first (more toes) ride along."""
+    foot joint (the ankle) hangs from a knee that hangs from a hip."""
     feet = set(int(f) for f in feet)
     tops = {}
     for f in sorted(feet):
@@ -226,7 +184,7 @@ def legs(parents, feet) -> list:
 
 
 def knee_angles(world, leg_list) -> np.ndarray:
-    """``(T, legs)`` the angle (radians) at every knee between the thigh and the shin."""
+    """``(T, legs)`` every knee's angle (radians) between thigh and shin."""
     out = []
     for hip, knee, ankle, _ in leg_list:
         u = world[:, hip] - world[:, knee]
@@ -236,30 +194,19 @@ def knee_angles(world, leg_list) -> np.ndarray:
     return np.stack(out, axis=1) if out else np.zeros((world.shape[0], 0))
 
 
-def _ramps(mask, blend: int):
-    """Per contact interval of ``mask (T,)``: ``(start, end, weight (T,))``, the weight 1 on the
-    interval and a smoothstep over ``blend`` frames on each side."""
-    n_t = mask.shape[0]
-    t = np.arange(n_t, dtype=np.float64)
-    out = []
-    for s, e in runs(mask):
-        if blend > 0:
-            x = np.clip(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend), 0.0, 1.0)
-            w = x * x * (3.0 - 2.0 * x)
-        else:
-            w = ((t >= s) & (t <= e)).astype(np.float64)
-        out.append((s, e, w))
-    return out
-
-
 def _targets(x, mask, blend, rotation=False):
-    """Weight ``(T,)`` and target ``(T, D)`` of one joint's positions ``x (T, 3)`` (or world
-    rotations ``(T, 4)``): per contact interval of ``mask (T,)`` their mean there (weight 1);
-    around it (the weight blending out) positions follow their own path moved by the
-    interval's correction at its nearer end, rotations keep the mean."""
+    """Weight ``(T,)`` and target ``(T, D)`` of positions ``x (T, 3)`` (or world rotations
+    ``(T, 4)``): per run of ``mask (T,)`` their mean there (weight 1, a smoothstep over ``blend``
+    frames each side); around it positions keep the correction at the run's nearer end."""
     weight = np.zeros(len(mask))
     goal = np.zeros_like(x)
-    for s, e, w in _ramps(mask, blend):
+    t = np.arange(len(mask), dtype=np.float64)
+    for s, e in runs(mask):
+        if blend > 0:
+            x01 = np.clip(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend), 0.0, 1.0)
+            w = x01 * x01 * (3.0 - 2.0 * x01)
+        else:
+            w = ((t >= s) & (t <= e)).astype(np.float64)
         better = w > weight
         weight[better] = w[better]
         if rotation:
@@ -272,11 +219,9 @@ def _targets(x, mask, blend, rotation=False):
 
 
 def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
-    """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach
-    (L,), the foot's planted rotation (weight, target: :func:`_targets`) or None, (moves (L, 3),
-    locked (L,)))``;
-    ``moves`` the motion of the joint locked in a pair of frames from the frame before (times
-    ``strength``), ``locked`` 1 where one is."""
+    """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach (L,),
+    planted rotation (:func:`_targets`) or None, (moves (L, 3), locked (L,)))``, ``moves`` the
+    step of the joint locked in a frame pair (times ``strength``), ``locked`` 1 where one is."""
     column = {int(f): c for c, f in enumerate(feet)}
     plans = []
     for hip, knee, ankle, members in legs(parents, feet):
@@ -302,38 +247,19 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
 
 def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
               turn=True, strength=1.0, carry_limit=None):
-    """The average's feet planted in their contact intervals.
+    """The average's feet planted in their contact intervals (new arrays returned).
 
-    Per leg (:func:`legs`) the ankle goes to its target (its mean position over the interval)
-    and the foot to its mean world rotation there; where the ankle is not in contact, a foot
-    joint below it that is (the toes) sets the ankle's target through the foot's world
-    rotation (kept). Around an interval the correction at its nearer end fades out over
-    :data:`BLEND_S`. Where the roots may move, they first carry the locked joints' motion on
-    the ground frame by frame (one planted foot stands still at no rotation; two share their
-    motion), the hips stepping at most ``carry_limit`` per frame (or their own largest step),
-    then come down where a leg is short; the hip joint and the knee joint turn by
-    :func:`two_bone_ik` for the rest.
+    Per leg (:func:`legs`) the ankle goes to its mean position over the interval (or where a
+    contacting toe puts it) and the foot to its mean world rotation, fading out over
+    :data:`BLEND_S`. If ``root_moves``, the roots first carry the locked joints' ground motion
+    (at most ``carry_limit`` file units per frame, or the hips' own largest step), then come
+    down where a leg is short; ``turn``: then the legs are solved by :func:`ik.two_bone_ik`.
 
     Parameters
     ----------
-    quats : array ``(L, B, 4)`` local rotations of the average.
-    translations : array ``(L, B, 3)`` local translations (position joints' averaged, the
-        others' offsets).
-    parents : ``(B,)`` parent indices (-1: root).
-    foot_contacts : bool array ``(L, F)`` the average's contacts (:func:`average_contacts`).
-    feet : ``(F,)`` foot joint indices (columns of ``foot_contacts``).
-    up : ``"Y"`` or ``"Z"``.
-    fps : frame rate (the blend of :data:`BLEND_S`).
-    root_moves : the roots' translations may move (on the ground with the feet, down where a
-        leg is short).
-    turn : solve the legs (False: the roots' move on the ground only).
-    strength : share (0 to 1) of the way to the targets (the blend weights scaled).
-    carry_limit : the hips' largest step per frame (file units) when carrying the feet.
-
-    Returns
-    -------
-    quats ``(L, B, 4)``, translations ``(L, B, 3)``: new arrays (every leg's hip, knee and
-    ankle joints' rotations and the roots' translations changed, nothing else).
+    quats, translations : ``(L, B, 4)``, ``(L, B, 3)`` local rotations and translations.
+    parents : ``(B,)``; foot_contacts : bool ``(L, F)``; feet : ``(F,)`` its columns' joints.
+    strength : share (0 to 1) of the way to the targets.
     """
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
@@ -367,8 +293,8 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         if np.any(drop > 0):
             # a running maximum over the blend, then a Gaussian inside it: smooth, never less
             half = max(blend, 1)
-            padded = np.pad(drop, half, mode="edge")
-            held_drop = np.max(np.stack([padded[o:o + len(drop)] for o in range(2 * half + 1)]), axis=0)
+            held_drop = np.lib.stride_tricks.sliding_window_view(
+                np.pad(drop, half, mode="edge"), 2 * half + 1).max(axis=1)
             drop = np.maximum(smooth_positions(held_drop[:, None], 2 * half)[:, 0], drop)
             tr[:, roots] -= drop[:, None, None] * up_vec
             world = world - drop[:, None, None] * up_vec
@@ -393,9 +319,8 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
 
 
 def _strength(locked_with, average, distance, knee_limit, knee_step, rounds: int = 6) -> float:
-    """The largest share (1, or found by bisection to 1/2**rounds) of the legs' turn that keeps
-    the mean normalized distance within :data:`DISTANCE_BUDGET` of ``average``'s (with
-    ``distance``) and no knee angle step (``knee_step(locked)``) above ``knee_limit``."""
+    """The largest share (1, or bisected to 1/2**rounds) of the legs' turn keeping the distance
+    within :data:`DISTANCE_BUDGET` of ``average``'s and ``knee_step(locked) <= knee_limit``."""
     full = locked_with(1.0)
     bones = np.flatnonzero(np.any(np.abs(full[0] - average) > 1e-12, axis=(0, 2)))
     if bones.size == 0:
@@ -432,22 +357,16 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
 
     Parameters
     ----------
-    takes : list of K arrays ``(T_k, B, 4)``; positions : list of ``(T_k, P, 3)`` or None.
-    joints : ``(P,)`` bone index of every position column.
-    average : ``(L, B, 4)``; average_positions : ``(L, P, 3)`` or None (smoothed).
+    takes : K arrays ``(T_k, B, 4)``; positions : K ``(T_k, P, 3)`` or None; joints : ``(P,)``.
+    average : ``(L, B, 4)``; average_positions : ``(L, P, 3)`` or None.
     alignment : dba.Alignment of the resampled takes to the average.
-    parents, offsets : the skeleton ``(B,)``, ``(B, 3)``; names : ``(B,)`` bone names.
-    fps : frame rate; up : "auto", "Y" or "Z" (auto: from hips to head, :func:`heading.up_axis`);
-    given : the foot-joints setting; lock : plant the average's feet (:func:`lock_feet`) in
-        its contacts (its own, and the takes' carried along the paths where it is low).
-    distance : callable ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances of
-        those bones to the takes, optional: with it the legs turn at most as far as keeps the
-        mean distance within :data:`DISTANCE_BUDGET` of the unlocked average's.
+    up : "auto", "Y" or "Z"; given : the foot-joints setting; lock : :func:`lock_feet`.
+    distance : optional ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances.
 
     Returns
     -------
-    average, average_positions : locked (or the inputs); info : dict for ``metrics.json``
-    (None when the skeleton has no foot joints).
+    average, average_positions (locked or the inputs), info for ``metrics.json`` (None
+    without foot joints).
     """
     from .heading import up_axis
 

@@ -149,7 +149,7 @@ def test_locking_plants_the_foot_s_rotation_and_fades_the_correction_out():
     toe = w2[20:60, 4]
     assert np.abs(toe - toe.mean(axis=0)).max() < 1e-6 * LEG  # the toes stand still too
     # after the interval the ankle is its own path moved by the end's correction, fading
-    fade = F._ramps(down, int(round(F.BLEND_S * FPS)))[0][2]
+    fade = F._targets(w0[:, 3], down, int(round(F.BLEND_S * FPS)))[0]  # the blend weight
     correction = w2[59, 3] - w0[59, 3]
     for t in range(60, 66):
         np.testing.assert_allclose(w2[t, 3] - w0[t, 3], fade[t] * correction, atol=1e-6 * LEG)
@@ -228,7 +228,7 @@ def test_locking_plants_the_foot_keeps_its_rotation_and_blends_continuously():
     assert np.linalg.norm(np.diff(w2[:, 3], axis=0), axis=-1).max() <= step0 + 1.5 / 6 * gap
     k2 = F.knee_angles(w2, F.legs(PARENTS, [3, 4]))
     assert np.degrees(np.abs(np.diff(k2, axis=0))).max() < 10.0 and np.all(k2 < np.pi)
-    weights = F._ramps(down, 6)[0][2]
+    weights = F._targets(w0[:, 3], down, 6)[0]
     assert weights.max() == 1.0 and np.abs(np.diff(weights)).max() <= 1.5 / 6
 
 
