@@ -38,10 +38,8 @@ class AverageResult:
 
     raw: np.ndarray  # (L, B, 4) DBA average before smoothing
     smoothed: np.ndarray  # (L, B, 4)
-    root_raw: np.ndarray | None  # (L, 3)
     root_smoothed: np.ndarray | None  # (L, 3)
     resampled: np.ndarray  # (K, L, B, 4) sign-aligned takes after resampling
-    root_resampled: np.ndarray | None  # (K, L, 3)
     bone_names: list
     take_names: list
     take_lengths: list
@@ -153,20 +151,6 @@ def _unit_takes(takes, bone_names, take_names):
     return arrays
 
 
-def _checked_positions(positions, arrays, joints, take_names):
-    if len(positions) != len(arrays):
-        raise ValueError(f"{len(positions)} position tracks for {len(arrays)} takes")
-    out = []
-    for p, a, name in zip(positions, arrays, take_names):
-        p = np.asarray(p, dtype=np.float64)
-        if p.shape != (a.shape[0], len(joints), 3):
-            raise ValueError(f"{name}: positions must be ({a.shape[0]}, {len(joints)}, 3), got {p.shape}")
-        if not np.all(np.isfinite(p)):
-            raise ValueError(f"{name}: positions contain NaN or infinite values")
-        out.append(p)
-    return out
-
-
 def agree_signs(takes):
     """Sign continuity along time, then every take's bones flipped to agree with the first take.
 
@@ -260,7 +244,14 @@ def average_takes(
     if positions is not None:
         if any(not 0 <= j < n_b for j in joints) or len(set(joints)) != len(joints):
             raise ValueError(f"position joints {joints} must be distinct bone indices below {n_b}")
-        positions = _checked_positions(positions, arrays, joints, take_names)
+        if len(positions) != len(arrays):
+            raise ValueError(f"{len(positions)} position tracks for {len(arrays)} takes")
+        positions = [np.asarray(p, dtype=np.float64) for p in positions]
+        for p, a, name in zip(positions, arrays, take_names):
+            if p.shape != (a.shape[0], len(joints), 3):
+                raise ValueError(f"{name}: positions must be ({a.shape[0]}, {len(joints)}, 3), got {p.shape}")
+            if not np.all(np.isfinite(p)):
+                raise ValueError(f"{name}: positions contain NaN or infinite values")
     lengths = [a.shape[0] for a in arrays]
     prepared = agree_signs(arrays)
     n_l = max(lengths)
@@ -308,10 +299,8 @@ def average_takes(
             names=bone_names, take_names=take_names, fps=fps, up=opts.up, given=opts.foot_joints,
             lock=opts.feet == "lock", distance=lambda avg, bones: bone_distances(
                 avg, resampled[:, :, bones], cost=opts.cost, band=opts.band, engine=engine)[0])
-    root_col = joints.index(root_index) if root_index in joints else None
-    root_raw = None if root_col is None or pos_avg is None else pos_avg[:, root_col].copy()
-    root_smoothed = None if root_col is None or pos_smoothed is None else pos_smoothed[:, root_col].copy()
-    root_res = None if root_col is None or pos_res is None else pos_res[:, :, root_col].copy()
+    root_smoothed = (None if root_index not in joints or pos_smoothed is None
+                     else pos_smoothed[:, joints.index(root_index)].copy())
     seconds["smoothing"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -351,8 +340,8 @@ def average_takes(
         "translation_timing": opts.translation_timing, "feet": opts.feet, "foot_joints": opts.foot_joints,
     }
     return AverageResult(
-        raw=raw, smoothed=smoothed, root_raw=root_raw, root_smoothed=root_smoothed,
-        resampled=resampled, root_resampled=root_res, bone_names=bone_names, take_names=take_names,
+        raw=raw, smoothed=smoothed, root_smoothed=root_smoothed, resampled=resampled,
+        bone_names=bone_names, take_names=take_names,
         take_lengths=lengths, frames=n_l, mode=opts.mode, iterations=res.iterations,
         converged=res.converged, cost_history=list(res.cost_history),
         normalized_distance=m.normalized_distance, normalized_distance_raw=nd_raw,
@@ -372,10 +361,9 @@ OUTLIER_FACTOR = 2.0
 def outlier_takes(distances, factor: float = OUTLIER_FACTOR) -> list:
     """Indices of the takes whose mean normalized distance to the average ``(K, B)`` is more
     than ``factor`` times the median take's (none with fewer than three takes)."""
-    d = np.asarray(distances, dtype=np.float64)
-    if d.ndim != 2 or d.shape[0] < 3:
+    if len(distances) < 3:
         return []
-    per_take = d.mean(axis=1)
+    per_take = np.mean(distances, axis=1)
     med = float(np.median(per_take))
     if not np.isfinite(med) or med <= 0:
         return []
