@@ -1,16 +1,10 @@
 """Compiled DBA update (numba): the next average straight from the warping paths.
 
-This module imports numba; :mod:`dtw` loads it beside :mod:`dtw_kernels` and only when the
-numba backend runs. The numpy update in :mod:`dba` (outer products gathered along the paths,
-summed with ``bincount``, a batched ``eigh``) is the reference.
-
-One thread per bone (``prange``). A bone's thread walks every take's path and sums, for every
-average frame, the 10 distinct entries of ``w q q^T`` of the take frames aligned to it, in the
-order of the numpy update (path steps from the end back to the start, then takes), so that both
-give the same matrices to the last bit. Every frame's matrix then gets the unit eigenvector of
-its largest eigenvalue from a cyclic Jacobi solver (Markley's average), with the sign rules of
-:func:`markley.average_from_matrices`: ``w > 0`` (the first component larger than ``1e-12`` in
-magnitude decides), then flipped to agree with the previous average.
+Imported by :mod:`dtw_backends` only when the numba backend runs; the numpy update in :mod:`dba`
+is the reference. One thread per bone sums ``w q q^T`` (10 entries) per average frame in the
+numpy update's order (path steps from the end, then takes), so both give the same matrices; a
+cyclic Jacobi solver gives the dominant eigenvector, with the signs of
+:func:`markley.average_from_matrices`.
 """
 
 from __future__ import annotations
@@ -102,14 +96,10 @@ def _signed(e, ref, use_ref):
 
 @njit(parallel=True, **_OPTS)
 def update_kernel(takes, path_i, path_j, path_valid, n_l, per_bone, per_take, reference, use_ref, out):
-    """The next average ``out (L, B, 4)`` of ``takes (K, T, B, 4)`` along the paths.
-
-    ``path_i``, ``path_j``, ``path_valid`` ``(S, P)``: the warping paths of :class:`dtw.DTWResult`
-    (average frame, take frame), problem ``p = b * K + k`` in per-bone mode, ``p = k`` (one path
-    for all bones) in whole-body mode. ``per_take``: every pair weighs one over the number of
-    frames of its take (and bone) aligned to its average frame. ``reference (L, B, 4)``: the signs
-    to agree with when ``use_ref``.
-    """
+    """The next average ``out (L, B, 4)`` of ``takes (K, T, B, 4)`` along the paths ``(S, P)`` of
+    :class:`dtw.DTWResult`: problem ``p = b * K + k`` when ``per_bone``, else ``p = k``.
+    ``per_take``: a pair weighs one over its take's frames aligned to its average frame.
+    ``reference (L, B, 4)``: the signs to agree with when ``use_ref``."""
     n_k = takes.shape[0]
     n_b = takes.shape[2]
     n_s = path_i.shape[0]
@@ -134,29 +124,17 @@ def update_kernel(takes, path_i, path_j, path_valid, n_l, per_bone, per_take, re
                 q2 = takes[k, j, b, 2]
                 q3 = takes[k, j, b, 3]
                 a = acc[i]
-                if per_take:
-                    w = 1.0 / cnt[k, i]
-                    a[0] += (q0 * q0) * w
-                    a[1] += (q0 * q1) * w
-                    a[2] += (q0 * q2) * w
-                    a[3] += (q0 * q3) * w
-                    a[4] += (q1 * q1) * w
-                    a[5] += (q1 * q2) * w
-                    a[6] += (q1 * q3) * w
-                    a[7] += (q2 * q2) * w
-                    a[8] += (q2 * q3) * w
-                    a[9] += (q3 * q3) * w
-                else:
-                    a[0] += q0 * q0
-                    a[1] += q0 * q1
-                    a[2] += q0 * q2
-                    a[3] += q0 * q3
-                    a[4] += q1 * q1
-                    a[5] += q1 * q2
-                    a[6] += q1 * q3
-                    a[7] += q2 * q2
-                    a[8] += q2 * q3
-                    a[9] += q3 * q3
+                w = 1.0 / cnt[k, i] if per_take else 1.0  # (q q) * 1.0 is exactly q q
+                a[0] += (q0 * q0) * w
+                a[1] += (q0 * q1) * w
+                a[2] += (q0 * q2) * w
+                a[3] += (q0 * q3) * w
+                a[4] += (q1 * q1) * w
+                a[5] += (q1 * q2) * w
+                a[6] += (q1 * q3) * w
+                a[7] += (q2 * q2) * w
+                a[8] += (q2 * q3) * w
+                a[9] += (q3 * q3) * w
         m = np.empty((4, 4))
         v = np.empty((4, 4))
         e = np.empty(4)
@@ -171,22 +149,12 @@ def update_kernel(takes, path_i, path_j, path_valid, n_l, per_bone, per_take, re
 @njit(**_OPTS)
 def _unpack(a, m):
     """The symmetric 4 x 4 matrix of its 10 upper entries (row by row)."""
-    m[0, 0] = a[0]
-    m[0, 1] = a[1]
-    m[0, 2] = a[2]
-    m[0, 3] = a[3]
-    m[1, 1] = a[4]
-    m[1, 2] = a[5]
-    m[1, 3] = a[6]
-    m[2, 2] = a[7]
-    m[2, 3] = a[8]
-    m[3, 3] = a[9]
-    m[1, 0] = a[1]
-    m[2, 0] = a[2]
-    m[3, 0] = a[3]
-    m[2, 1] = a[5]
-    m[3, 1] = a[6]
-    m[3, 2] = a[8]
+    n = 0
+    for r in range(4):
+        for c in range(r, 4):
+            m[r, c] = a[n]
+            m[c, r] = a[n]
+            n += 1
 
 
 @njit(parallel=True, **_OPTS)
