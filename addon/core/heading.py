@@ -22,8 +22,7 @@ import re
 
 import numpy as np
 
-from .kinematics import forward_kinematics, rest_positions, world_positions  # noqa: F401
-from .kinematics import local_translations as _take_positions
+from .kinematics import local_translations, rest_positions, world_positions
 from .rotations import make_continuous, quat_multiply, quat_to_matrix
 
 UP_AXES = ("Y", "Z")
@@ -110,13 +109,10 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
 
     Parameters
     ----------
-    template_or_offsets : Take or array ``(J, 3)``
-        The skeleton; with offsets, ``parents`` ``(J,)`` and ``names`` (to find hips and head).
+    template_or_offsets : Take or array ``(J, 3)`` (offsets: with ``parents`` ``(J,)`` and ``names``)
     positions : array ``(T, J, 3)`` or ``(J, 3)``, optional
-        World joint positions. Default: a Take's first 0.1 s as recorded, else the rest pose
-        (a skeleton whose offsets are Z up can be stood up in a Y-up world by its root rotation).
-    up : ``"auto"``, ``"Y"`` or ``"Z"``
-        Anything but ``"auto"`` is returned as it is (validated).
+        World joint positions; default a Take's first 0.1 s, else the rest pose.
+    up : ``"auto"``, ``"Y"`` or ``"Z"`` (anything but ``"auto"`` is returned, checked)
 
     Returns
     -------
@@ -180,7 +176,7 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
     extent, about 85 cm for a person).
     """
     if min_distance is None:
-        offsets = take.offsets if take.offsets is not None else _take_positions(take)[0]
+        offsets = take.offsets if take.offsets is not None else local_translations(take)[0]
         rest = rest_positions(take.parents, offsets)
         min_distance = TRAVEL_SHARE * float((rest.max(axis=0) - rest.min(axis=0)).max())
     p = world_positions(take)[:, _hips(list(take.bones))]
@@ -192,9 +188,7 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
 
 def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[str]:
     """One line for every take that faces or travels more than ``threshold_deg`` away from
-    the first take, e.g. ``"take walk_2 faces 178 deg away from the first take (walk_0)"``,
-    ``"take walk_2 travels the other way (178 deg from the first take, walk_0)"`` (beyond
-    135 deg; ``"travels 60 deg away from the first take (walk_0)"`` below)."""
+    the first take (``"take walk_2 faces 178 deg away from the first take (walk_0)"``)."""
     first = takes[0]
     h0 = initial_heading(first, up)
     d0 = travel_direction(first, up)
@@ -216,15 +210,14 @@ def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[st
 def rotate_about_up(take, angle: float, up, shift=None):
     """A copy of ``take`` turned by ``angle`` radians about the world up axis through the origin.
 
-    The roots' rotations are pre-multiplied by the turn and their positions turned, then
-    ``shift`` ``(3,)`` is added to them; new ``quats``, ``positions`` and ``root_positions``.
+    The roots' rotations and positions turned, then ``shift`` ``(3,)`` added to their positions.
     """
     up = _check_up(up)
     r = np.zeros(4)
     r[0], r[1 + "XYZ".index(up)] = math.cos(float(angle) / 2.0), math.sin(float(angle) / 2.0)
     m = quat_to_matrix(r)
     quats = np.array(take.quats, dtype=np.float64, copy=True)
-    positions = np.array(_take_positions(take), dtype=np.float64, copy=True)
+    positions = np.array(local_translations(take), dtype=np.float64, copy=True)
     shift = np.zeros(3) if shift is None else np.asarray(shift, dtype=np.float64).reshape(3)
     for j, par in enumerate(take.parents):
         if par < 0:

@@ -9,9 +9,10 @@ import pytest
 
 from addon.core.bvh import read_bvh
 from addon.core.heading import (
-    _lateral_pairs, align_heading, forward_kinematics, ground, heading_warnings, initial_heading,
+    _lateral_pairs, align_heading, ground, heading_warnings, initial_heading,
     rest_positions, rotate_about_up, travel_direction, up_axis, world_positions,
 )
+from addon.core.kinematics import forward_kinematics
 from addon.core.rotations import quat_multiply, quat_to_matrix
 from addon.core.takes import take_from_bvh
 from tests.fixtures import realdata

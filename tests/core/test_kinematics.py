@@ -29,7 +29,6 @@ def test_a_take_without_positions_uses_its_offsets_and_heading_uses_this_module(
     take = Take("t", ["Hips", "Head"], [-1, 0], q, None, 30.0, ["XYZ"] * 2, offsets=offsets)
     assert local_translations(take).shape == (3, 2, 3)
     np.testing.assert_allclose(world_positions(take, slice(0, 2))[:, 1], [[0, 3, 0]] * 2)
-    assert heading.forward_kinematics is kinematics.forward_kinematics
     assert heading.world_positions is kinematics.world_positions
     with pytest.raises(ValueError, match="neither positions nor offsets"):
         local_translations(Take("t", ["a"], [-1], q[:, :1], None, 30.0, ["XYZ"]))
