@@ -1,8 +1,5 @@
-"""Analytic two-bone IK for a leg (thigh, shin): the knee bending in the plane it bent in.
-
-Positions are world arrays ``(T, 3)``; rotations are ``(T, 3, 3)`` matrices applied on the left
-of the joints' world rotations.
-"""
+"""Analytic two-bone IK for a leg (thigh, shin): world positions ``(T, 3)``; rotations ``(T, 3,
+3)`` applied on the left of the joints' world rotations."""
 
 from __future__ import annotations
 
@@ -17,37 +14,33 @@ def unit(v):
 
 
 def basis(e1, n):
-    """Rotation matrices ``(T, 3, 3)`` with columns ``e1``, ``n`` (made orthogonal to ``e1``)
-    and ``e1 x n``."""
+    """``(T, 3, 3)`` with columns ``e1``, ``n`` (made orthogonal to ``e1``) and ``e1 x n``."""
     n = unit(n - np.sum(n * e1, axis=-1, keepdims=True) * e1)
     return np.stack([e1, n, np.cross(e1, n)], axis=-1)
 
 
 def soft_reach(hip, knee, ankle, soft: float = SOFT) -> np.ndarray:
-    """``(T,)`` how far from the hip the ankle is reached exactly: ``r (1 - soft)``, or the
-    ankle's distance now where the leg is straighter than that (a straight leg stays so)."""
+    """``(T,)`` the distance from the hip reached exactly: ``r (1 - soft)`` or, if more, the
+    ankle's now (at most the reach ``r``)."""
     reach = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1)
     return np.minimum(np.maximum(reach * (1.0 - soft), np.linalg.norm(ankle - hip, axis=-1)), reach)
 
 
 def two_bone_ik(hip, knee, ankle, target, normal, soft: float = SOFT):
-    """Analytic two-bone IK: the knee and ankle moved so the ankle reaches ``target``.
+    """The knee and ankle moved so the ankle reaches ``target`` (the hip fixed).
 
     Parameters
     ----------
-    hip, knee, ankle, target : arrays ``(T, 3)`` world positions (the hip fixed).
-    normal : array ``(T, 3)`` unit normal of the plane the leg bends in (``(ankle - hip) x
-        (knee - hip)`` normalized); the new plane is the one through the hip and the target
-        closest to it, so the knee bends the way it bent.
-    soft : share of the reach ``r`` over which the leg straightens smoothly: a target farther
-        than ``a = max(r (1 - soft), the ankle's distance now)`` is met at
-        ``r - s exp(-(d - a) / s)``, ``s = r - a`` (0: hard).
+    hip, knee, ankle, target : ``(T, 3)``.
+    normal : ``(T, 3)`` unit normal of the bending plane (:func:`bend_normals`); the new plane
+        is the one through hip and target closest to it.
+    soft : a target beyond ``a =`` :func:`soft_reach` is met at ``r - s exp(-(d - a) / s)``,
+        ``s = r - a`` (0: hard).
 
     Returns
     -------
-    thigh, shin : ndarrays ``(T, 3, 3)``: the world rotations to apply (left-multiply) to the
-        hip joint's and the knee joint's world rotations; ``reached`` ``(T, 3)``: where the
-        ankle ends (``target`` within ``a``, else short of it along the same line).
+    thigh, shin : ``(T, 3, 3)`` to left-multiply the hip's and knee's world rotations;
+    reached : ``(T, 3)`` where the ankle ends.
     """
     l1 = np.linalg.norm(knee - hip, axis=-1)
     l2 = np.linalg.norm(ankle - knee, axis=-1)
@@ -70,12 +63,8 @@ def two_bone_ik(hip, knee, ankle, target, normal, soft: float = SOFT):
 
 
 def bend_normals(hip, knee, ankle, thigh_rot):
-    """``(T, 3)`` unit normals of the legs' bending planes, ``(ankle - hip) x (knee - hip)``.
-
-    Their side is the one the knee bends to in the thigh's frame (``thigh_rot (T, 3, 3)`` the
-    hip joint's world rotation; the mean over the clearly bent frames), so a leg passing
-    through straight keeps its knee on its side; a straight leg takes that normal itself.
-    """
+    """``(T, 3)`` unit ``(ankle - hip) x (knee - hip)`` on the side the knee bends to in the
+    thigh's frame ``thigh_rot (T, 3, 3)`` (mean over the bent frames; a straight leg takes it)."""
     n = np.cross(ankle - hip, knee - hip)
     size = np.linalg.norm(n, axis=-1)
     sine = size / np.maximum(np.linalg.norm(ankle - hip, axis=-1) * np.linalg.norm(knee - hip, axis=-1), 1e-300)

@@ -1,10 +1,7 @@
 """Forward kinematics: world positions and rotations of every joint per frame.
 
-Conventions as in :class:`takes.Take`: quaternions ``(w, x, y, z)``, each joint's rotation in its
-parent's frame; a joint's translation is its position in its parent's frame (a root's: the
-world). A joint's world position is its parent's plus the parent's world rotation applied to
-its translation; its world rotation is the parent's times its own.
-"""
+As in :class:`takes.Take`: quaternions ``(w, x, y, z)``, rotations and translations in the
+parent's frame (a root's in the world)."""
 
 from __future__ import annotations
 
@@ -16,21 +13,10 @@ __all__ = ["forward_kinematics", "local_translations", "world_positions", "rest_
 
 
 def forward_kinematics(parents, quats, positions):
-    """World positions and rotations of every joint.
+    """World positions ``(T, J, 3)`` and rotations ``(T, J, 4)`` of every joint.
 
-    Parameters
-    ----------
-    parents : sequence of int, ``(J,)``
-        Parent index of every joint (-1 for a root); parents come before their children.
-    quats : array ``(T, J, 4)``
-        Local rotations (w, x, y, z).
-    positions : array ``(T, J, 3)`` or ``(J, 3)``
-        Local translations (the joint's position in its parent's frame).
-
-    Returns
-    -------
-    world_positions : ndarray ``(T, J, 3)``
-    world_rotations : ndarray ``(T, J, 4)``
+    ``parents (J,)`` (-1: a root; parents before children), ``quats (T, J, 4)`` local rotations,
+    ``positions (T, J, 3)`` or ``(J, 3)`` local translations.
     """
     q = np.asarray(quats, dtype=np.float64)
     if q.ndim != 3 or q.shape[-1] != 4:
@@ -60,8 +46,7 @@ def forward_kinematics(parents, quats, positions):
 
 
 def local_translations(take) -> np.ndarray:
-    """``(T, J, 3)`` every joint's translation in its parent's frame: the take's positions, or
-    its offsets (constant) for a take built without positions."""
+    """``(T, J, 3)`` the take's local translations: its positions, else its offsets."""
     if take.positions is not None:
         return np.asarray(take.positions, dtype=np.float64)
     if take.offsets is not None:

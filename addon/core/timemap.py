@@ -1,15 +1,8 @@
 """Translations averaged along every take's time map, so the average's path has no steps.
 
-The paper averages rotations only. Averaging a joint's translation as the mean of the take frames
-aligned to an average frame (what DBA does for rotations) makes the path jump: where a take stays
-on one frame for a stretch of the warp, its positions along the stretch average to the middle,
-and the next average frame takes the next one. Here every take gets a **time map**: the take
-time at which it reaches each average frame, from its warping path (the middle of every run
-where the path stays on one frame, linearly in between; per bone, the mean over the moving
-bones), smoothed by a Gaussian of :data:`SIGMA_SECONDS` (a positive kernel keeps it
-non-decreasing). Each take's translations are sampled there (linearly, on the take's own frames
-before resampling) and averaged over the takes. Smoothing the time map retimes; it does not blur
-the path, whose shape is every take's own."""
+A take's time map is the take time at which it reaches each average frame: from its warping
+path (a line through the middles of the runs on one take frame), smoothed by a Gaussian of
+:data:`SIGMA_SECONDS`. Each take's translations are sampled there linearly and averaged."""
 
 from __future__ import annotations
 
@@ -30,22 +23,11 @@ def time_map_window(fps) -> int:
 
 
 def time_map(i, j, n_avg: int) -> np.ndarray:
-    """The take time ``(n_avg,)`` at which a take reaches every average frame, non-decreasing.
+    """``(n_avg,)`` take frame (float) reached at every average frame, non-decreasing.
 
-    Parameters
-    ----------
-    i, j : int arrays ``(n,)``
-        One warping path: average frame ``i[s]`` aligned to take frame ``j[s]`` (both
-        non-decreasing, every average frame present).
-    n_avg : int
-        Frames of the average.
-
-    Returns
-    -------
-    ndarray ``(n_avg,)`` float64
-        In the take's frame units: the mean take frame of every average frame, the plateaus
-        (average frames on one take frame) replaced by a line through their middles.
-    """
+    ``i, j (n,)`` one warping path (average frame ``i[s]`` to take frame ``j[s]``, visiting
+    every average frame): the mean ``j`` per ``i``, plateaus replaced by a line through their
+    middles."""
     i = np.asarray(i, dtype=np.intp)
     j = np.asarray(j, dtype=np.float64)
     count = np.bincount(i, minlength=n_avg).astype(np.float64)
@@ -69,9 +51,8 @@ def sample_at(values, t) -> np.ndarray:
 
 
 def _smooth(tau, window: int) -> np.ndarray:
-    """``tau`` smoothed by the Gaussian ``window`` (:func:`smoothing.gaussian_window`), padded at
-    both ends along its overall slope: a straight map (identical takes) stays exactly itself,
-    and a steep end of the path (a take that runs on past the average's end) is flattened."""
+    """``tau`` smoothed by the Gaussian ``window``, padded along its overall slope (a straight map
+    stays itself)."""
     offsets, w = gaussian_window(window)
     if offsets.size == 1 or tau.size < 2:
         return tau
@@ -84,46 +65,24 @@ def _smooth(tau, window: int) -> np.ndarray:
 
 
 def take_time_maps(alignment, n_k: int, n_l: int, window: int = 0, bones=None) -> np.ndarray:
-    """Every take's time map ``(K, n_l)`` in its resampled frames (see :func:`time_map`).
+    """``(K, n_l)`` every take's time map (:func:`time_map`) in its resampled frames.
 
-    Parameters
-    ----------
-    alignment : dba.Alignment
-        The takes (resampled to ``n_l`` frames) aligned to the average, per bone or whole body.
-    n_k, n_l : takes and frames of the average.
-    window : the Gaussian window in frames (:func:`time_map_window`; 0 or 1: none).
-    bones : int indices, optional
-        Per-bone alignments: the bones whose time maps are averaged into the take's (default:
-        every bone). A bone that barely moves has an arbitrary path; the mean over the moving
-        bones is the take's consensus timing, non-decreasing as each of them is.
-    """
+    ``alignment`` dba.Alignment of the resampled takes; ``window`` :func:`time_map_window`
+    (0 or 1: none); ``bones`` per-bone alignments: the bones whose maps are averaged (default
+    every bone)."""
     take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
+    chosen = [None] if bone is None else np.unique(bone) if bones is None or len(bones) == 0 else bones
     out = np.empty((n_k, n_l))
     for k in range(n_k):
-        on_take = take == k
-        if bone is None:
-            tau = time_map(i[on_take], j[on_take], n_l)
-        else:
-            chosen = np.unique(bone) if bones is None or len(bones) == 0 else np.asarray(bones)
-            tau = np.mean([time_map(i[on_take & (bone == b)], j[on_take & (bone == b)], n_l)
-                           for b in chosen], axis=0)
-        out[k] = _smooth(tau, window)
+        on = [(take == k) if b is None else (take == k) & (bone == b) for b in chosen]
+        out[k] = _smooth(np.mean([time_map(i[s], j[s], n_l) for s in on], axis=0), window)
     return out
 
 
 def average_along_time_maps(time_maps, positions) -> np.ndarray:
-    """Translations ``(n_l, P, 3)`` averaged over the takes along their time maps.
-
-    Parameters
-    ----------
-    time_maps : array ``(K, n_l)``
-        :func:`take_time_maps`, in the takes' frames resampled to ``n_l``.
-    positions : list of K arrays ``(T_k, P, 3)``
-        Every take's translations on its own frames (before resampling); each is sampled
-        linearly at its time map, scaled from the resampled frames to its own.
-    """
-    time_maps = np.asarray(time_maps, dtype=np.float64)
-    n_l = time_maps.shape[1]
+    """``(n_l, P, 3)`` the mean of the takes' ``positions`` (K ``(T_k, P, 3)`` on their own
+    frames) sampled at ``time_maps (K, n_l)`` (:func:`take_time_maps`) scaled to those frames."""
+    n_l = len(time_maps[0])
     total = 0.0
     for tau, pos in zip(time_maps, positions):
         total = total + sample_at(pos, tau * ((pos.shape[0] - 1) / max(n_l - 1, 1)))

@@ -85,7 +85,7 @@ def test_identical_takes_give_back_their_path_to_the_ends():
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     root = np.stack([np.linspace(0, 3, n), np.sin(np.linspace(0, 4, n)), np.zeros(n)], axis=-1)
     res = average_takes([q, q, q], root_positions=[root] * 3, fps=30.0, window=0)
-    np.testing.assert_allclose(res.root_raw, root, atol=1e-12)
+    np.testing.assert_allclose(res.positions_raw[:, 0], root, atol=1e-12)
     line = np.linspace(2.0, 40.0, 30)
     np.testing.assert_allclose(take_time_maps(Alignment(np.zeros(1), 0.0, np.zeros(30, dtype=np.intp), None,
                                                         np.arange(30), np.arange(30)), 1, 30, 12)[0],
