@@ -30,34 +30,12 @@ SCHEMA_VERSION = 1
 
 @dataclass
 class Comparison:
-    """One take compared against a :class:`Reference`. L average frames, B bones.
+    """One take compared against a :class:`Reference`; L average frames, B bones.
 
-    Attributes
-    ----------
-    take : the take's name; bones : B bone names (the reference's order); mode : the warp.
-    fps : the rate the take was compared at (the reference's); take_fps : the take's own.
-    take_frames : frames of the take at ``fps``; duration_s : first to last frame.
-    deviation_deg : (L, B) angle between the average and the take frames aligned to each frame.
-    spreads : (L, B) that angle in spreads of the reference, ``z`` of the module docstring.
-    band_mean_deg, band_std_deg : (L, B) the reference's mean angle and its spread as used
-        (scaled by the new-take factor; the spread at least ``spread_floor_deg``).
-    beyond : (L, B) bool, beyond both thresholds; flagged : (L, B) bool, inside a flagged interval.
-    pct : (L,) every average frame as a percentage of the motion (0 to 100).
-    take_time_s : (L,) the take's own time at every average frame (whole-body warp).
-    take_time_bone_s : (L, B) the same along the warp the deviations used (per bone in per-bone
-        mode, else equal to ``take_time_s`` for every bone).
-    take_euler_deg : (L, B, 3) the take's Euler angles retimed onto the average frames, on the
-        Euler branch nearest the average's (reference ``euler_average_deg``).
-    bone_distance : (B,) the take's normalized per-bone DTW distance to the average.
-    bone_score : (B,) ``bone_distance`` over the reference takes' mean distance.
-    bone_percentile : (B,) percentage of reference takes closer to the average than the take.
-    intervals : {bone: [dict]} flagged intervals (``start_s``, ``end_s``: take times of the first
-        and last flagged frames; ``start_pct``, ``end_pct``; ``max_deg``; ``max_spreads``;
-        ``max_excess_deg``: the largest ``d - mean``; ``start_frame``, ``end_frame``: take frames
-        at ``fps``), in time order.
-    flagged_bones : bones with at least one interval, worst first (largest ``max_excess_deg``).
-    timing : dict, see :func:`timing_table`.
-    settings : the thresholds and options used.
+    ``deviation_deg``, ``spreads``, ``band_mean_deg``, ``band_std_deg``, ``beyond``, ``flagged``,
+    ``take_time_bone_s``: (L, B); ``pct``, ``take_time_s``: (L,); ``take_euler_deg``: (L, B, 3);
+    ``bone_distance``, ``bone_score``, ``bone_percentile``: (B,); ``intervals``: {bone: [dict]}
+    in time order; ``flagged_bones`` worst first. Their meanings: ``docs/COMPARE.md``.
     """
 
     take: str
@@ -137,9 +115,6 @@ class Comparison:
         return json.dumps(self.to_json(per_frame=per_frame), indent=1)
 
 
-# --------------------------------------------------------------------------- resampling
-
-
 def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:
     """Quaternions ``(T, B, 4)`` at ``fps_in`` resampled in time to ``fps_out`` (slerp between
     the two neighbouring frames); the first frame is kept, the last output frame is the last
@@ -155,17 +130,11 @@ def resample_rate(q, fps_in: float, fps_out: float) -> np.ndarray:
     return slerp(q[i0], q[i0 + 1], np.broadcast_to(f[:, None], (n_out, q.shape[1])))
 
 
-# --------------------------------------------------------------------------- timing
-
-
 def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
     """How long the take spends on every tenth of the motion and every kick phase.
 
-    ``take_time_s`` (L,): the take's own time at every average frame. Per stretch of average
-    frames: ``take_s``, the reference takes' ``reference_mean_s`` and ``reference_std_s``,
-    ``ratio`` (above 1: slower), ``slope`` (take seconds per second of the average) and
-    ``verdict`` ("slower" or "faster" beyond 2 standard deviations, 10 % and 2 frames, else
-    "as usual").
+    ``take_time_s`` (L,): the take's own time at every average frame. The rows' fields and the
+    verdict rule: ``docs/COMPARE.md`` (``compare.json``, ``timing``).
     """
     tt = np.asarray(take_time_s, dtype=np.float64)
     ref = reference.take_time_s
@@ -212,9 +181,6 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
     return out
 
 
-# --------------------------------------------------------------------------- comparing
-
-
 def _per_frame(values, i, n_l, reduce):
     """Per average frame ``i`` (0..L-1) the mean / min / max of ``values`` at the path steps."""
     counts = np.bincount(i, minlength=n_l)
@@ -239,14 +205,10 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         The take's rotations (w, x, y, z), bones in the reference's order, or named by
         ``bone_names`` (then picked by name, extra bones ignored).
     take_name : str, for the result and for error messages.
-    fps : float, the take's frame rate; another rate than the reference's is resampled to it
-        first (spherical interpolation); all times stay in seconds.
-    mode : "whole-body" (one warp for all bones) or "per-bone" (needs a reference built with
-        ``per_bone=True``).
+    fps : float, the take's frame rate (another than the reference's is resampled to it).
+    mode : "whole-body" or "per-bone" (needs a reference built with ``per_bone=True``).
     threshold_spreads, threshold_deg, min_seconds, spread_floor_deg : the settings of
-        :class:`options.CompareOptions` (checked there); a bone is beyond the normal range at
-        least ``threshold_spreads`` spreads out and more than ``threshold_deg`` degrees from the
-        average, flagged where it stays beyond ``min_seconds``; the smallest spread used.
+        :class:`options.CompareOptions` (checked there).
     cost, band : the DTW cost and Sakoe-Chiba band of the alignment.
     new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))``.
     """

@@ -59,29 +59,10 @@ class ReferenceFileError(ValueError):
 
 @dataclass
 class Reference:
-    """The average of K reference takes and their spread around it. L frames, B bones.
+    """The average of K reference takes and their spread around it; L frames, B bones.
 
-    Attributes
-    ----------
-    average : (L, B, 4) unit quaternions (w, x, y, z), the smoothed average, continuous in time.
-    fps : frames per second of the average (and of the reference takes).
-    bone_names, orders : B names and B Euler orders (Blender's ``rotation_mode`` strings).
-    take_names : the K reference takes; take_lengths : (K,) their original frame counts.
-    distances : (K, B) every reference take's normalized per-bone DTW distance to the average
-        (the paper's Table 1 and Fig. 9 data).
-    spread_mean_deg, spread_std_deg : (L, B) mean and standard deviation (ddof=1) over the
-        takes of each take's mean angle (degrees) between average frame ``i`` and the take
-        frames the whole-body warp aligns to it.
-    spread_mean_bone_deg, spread_std_bone_deg : (L, B) the same along per-bone warps, or None.
-    take_time_s : (K, L) the time in seconds, in every reference take's own clock, at which the
-        take passes average frame ``i`` (the mean of the original take frames aligned to it).
-    euler_average_deg : (L, B, 3) the average's Euler angles (X, Y, Z; every bone in its order).
-    euler_mean_deg, euler_std_deg : (L, B, 3) over the takes, retimed by their whole-body warps,
-        their Euler angles on the branch and turn nearest the average's.
-    root_positions : (L, 3) the averaged root path, or None.
-    joint_positions : (L, B, 3) every joint's position (forward kinematics), or None.
-    parents : (B,) parent indices (-1: root) or None; offsets : (B, 3) rest offsets or None.
-    settings : the averaging settings (dict, JSON-ready) plus ``per_bone`` (bool).
+    Every field is a key of ``reference.npz`` with the shape in :data:`KEYS` (meanings in
+    ``docs/COMPARE.md``); ``settings``: the averaging's settings plus ``per_bone`` (bool).
     """
 
     average: np.ndarray
@@ -117,9 +98,6 @@ class Reference:
         return int(self.distances.shape[0])
 
 
-# --------------------------------------------------------------------------- Euler display
-
-
 def _shift_near(curve: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """``curve`` (L, 3) with each component shifted by a whole turn to lie nearest ``ref``."""
     d = np.median(curve - ref, axis=0)
@@ -153,9 +131,6 @@ def _by_order(orders) -> list:
     return [(o, np.array([b for b, x in enumerate(orders) if x == o])) for o in sorted(set(orders))]
 
 
-# --------------------------------------------------------------------------- building
-
-
 def middle_frames(i, j, n_l: int) -> np.ndarray:
     """``(L,)`` per average frame the middle one of the take frames aligned to it by the path
     steps ``(i, j)`` (average frame, take frame)."""
@@ -184,15 +159,12 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
 
     Parameters
     ----------
-    result : AverageResult
-        ``smoothed`` (L, B, 4), ``resampled`` (K, L, B, 4), ``normalized_distance`` (K, B),
-        ``take_lengths`` (K,), ``bone_names``, ``take_names``, ``settings``, ``root_smoothed``.
+    result : AverageResult (``smoothed`` (L, B, 4), ``resampled`` (K, L, B, 4), ...)
     offsets, parents : (B, 3) rest offsets and (B,) parent indices (-1: root), optional; with
-        both, the joint positions by forward kinematics (the kick phases of the timing need them).
+        both, the joint positions by forward kinematics (the kick phases need them).
     orders : B Euler orders (Blender's ``rotation_mode``; "XYZ" when not given).
     fps : frame rate of the reference takes and of the average.
-    per_bone : also measure the spread along per-bone warps (``spread_*_bone_deg``), for
-        comparisons with ``mode="per-bone"``.
+    per_bone : also measure the spread along per-bone warps (``spread_*_bone_deg``).
     """
     fps = float(fps)
     avg = make_continuous(np.asarray(result.smoothed, dtype=np.float64), axis=0)
@@ -255,9 +227,6 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
     )
 
 
-# --------------------------------------------------------------------------- file
-
-
 def _json_value(v):
     """numpy scalars and arrays in the settings as plain JSON values."""
     if isinstance(v, np.generic):
@@ -293,8 +262,7 @@ def load_reference(path) -> Reference:
     Raises
     ------
     ReferenceFileError
-        One line naming the file (as given) and what is wrong: missing, not an ``.npz``, another
-        schema version, a missing key, or arrays whose shapes do not fit together.
+        One line naming the file (as given) and what is wrong.
     """
     name = os.fspath(path)
 
