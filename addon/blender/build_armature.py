@@ -67,36 +67,22 @@ def rest_tails(data: BvhData):
     head = np.empty((n, 3))
     for i, j in enumerate(joints):  # parents come before their children in a BVH
         head[i] = offsets[i] if j.parent < 0 else head[j.parent] + offsets[i]
-    tail = np.empty((n, 3))
-    tail_local = np.empty((n, 3))
-    for i, j in enumerate(joints):
-        if j.end_site is not None:
-            tail[i] = head[i] + j.end_site
-            tail_local[i] = offsets[i] + j.end_site
-        elif not j.children:
-            tail[i] = head[i]
-            tail_local[i] = offsets[i]
-        elif len(j.children) == 1:
-            tail[i] = head[j.children[0]]
-            tail_local[i] = offsets[i] + offsets[j.children[0]]
-        else:
-            tail[i] = head[j.children].mean(axis=0)
-            tail_local[i] = offsets[i] + offsets[j.children].mean(axis=0)
-        if np.linalg.norm(tail_local[i] - offsets[i]) <= ZERO_LENGTH:
-            tail_local[i, 1] += 0.1
-            tail[i, 1] += 0.1
-    return head, tail, tail_local
+    # the tail at the End Site, else at the mean of the children's heads (a leaf: at its head)
+    step = np.array([j.end_site if j.end_site is not None else
+                     offsets[j.children].mean(axis=0) if j.children else np.zeros(3) for j in joints],
+                    dtype=np.float64).reshape(n, 3)
+    step[np.linalg.norm(step, axis=1) <= ZERO_LENGTH, 1] += 0.1
+    return head, head + step, offsets + step
 
 
 def _edit_bones(obj, data: BvhData):
     """Make the edit bones; return the bone name of every joint (Blender may shorten names)."""
     arm = obj.data
     joints = data.joints
-    offsets = [np.asarray(j.offset, dtype=np.float64) for j in joints]
+    offsets = np.array([j.offset for j in joints], dtype=np.float64).reshape(-1, 3)
     head, tail, tail_local = rest_tails(data)
-    lengths = [float(np.linalg.norm(offsets[i] - tail_local[i])) for i in range(len(joints))]
-    nonzero = [v for v in lengths if v]
-    mean_length = sum(nonzero) / len(nonzero) if nonzero else 0.1
+    lengths = np.linalg.norm(offsets - tail_local, axis=1)
+    mean_length = float(lengths[lengths != 0].mean()) if lengths.any() else 0.1
 
     bones, zero_area, used = [], set(), set()
     for i, j in enumerate(joints):
@@ -104,13 +90,10 @@ def _edit_bones(obj, data: BvhData):
         used.add(bone.name)
         bone.head = Vector(head[i])
         bone.tail = Vector(tail[i])
-        if (bone.head - bone.tail).length < ZERO_LENGTH:
-            if j.parent >= 0:
-                ofs = Vector(offsets[j.parent] - tail_local[j.parent])
-                if ofs.length:
-                    bone.tail = bone.tail - ofs
-                else:
-                    bone.tail.y = bone.tail.y + mean_length
+        if (bone.head - bone.tail).length < ZERO_LENGTH:  # away from the parent, else along +Y
+            ofs = Vector(offsets[j.parent] - tail_local[j.parent]) if j.parent >= 0 else Vector()
+            if ofs.length:
+                bone.tail = bone.tail - ofs
             else:
                 bone.tail.y = bone.tail.y + mean_length
             zero_area.add(i)
@@ -170,15 +153,10 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, step: f
     return obj
 
 
-# BVH worlds are Y up, -Z forward; Blender's is Z up. The bones and the action keep the file's
-# own axes (so the average's BVH matches the numpy path), and the object is turned upright.
-VIEW_AXES = {"from_forward": "-Z", "from_up": "Y"}
-
-
-def take_armature(data, name, *, upright=True, frame_start=1, step=1.0):
-    """:func:`armature_from_bvh`, its object turned from the BVH's Y up to Z up when ``upright``."""
-    obj = armature_from_bvh(data, name, frame_start=frame_start, step=step)
-    if upright:
-        from bpy_extras.io_utils import axis_conversion
-        obj.matrix_world = axis_conversion(**VIEW_AXES).to_4x4() @ obj.matrix_world
+def take_armature(data, name, *, step=1.0):
+    """:func:`armature_from_bvh`, the object turned from the BVH's Y up, -Z forward to Blender's
+    Z up (the bones and the action keep the file's axes, as the numpy path reads them)."""
+    from bpy_extras.io_utils import axis_conversion
+    obj = armature_from_bvh(data, name, step=step)
+    obj.matrix_world = axis_conversion(from_forward="-Z", from_up="Y").to_4x4() @ obj.matrix_world
     return obj

@@ -87,7 +87,7 @@ def _prop_path(key: str) -> str:
     return f'["{bpy.utils.escape_identifier(key)}"]'
 
 
-def key_deviations(obj, action, frames, comparison, threshold) -> list:
+def key_deviations(obj, action, frames, comparison, threshold) -> None:
     """Key ``dev_threshold`` (a flat line), ``dev_<bone>`` (spreads) and ``deg_<bone>`` (degrees)
     on ``obj`` on ``frames``."""
     obj[THRESHOLD_PROP] = float(threshold)

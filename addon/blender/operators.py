@@ -12,6 +12,7 @@ import bpy
 
 from .. import core
 from ..core.options import OptionError
+from ..core.prepare import average_recordings
 from ..core.progress import Tracker
 from . import read_actions, run
 from .read_actions import InputError
@@ -87,7 +88,8 @@ def start_worker(inputs, options):
 
     def work():
         try:
-            state.result = run.compute(inputs, options, state.progress, state.should_stop)
+            state.result = average_recordings(inputs.takes, options, progress=state.progress,
+                                              should_stop=state.should_stop)
         except BaseException as exc:  # handed to the main thread
             state.error = exc
         finally:

@@ -135,13 +135,18 @@ CLASSES = (AverageActionsSettings, AverageActionsRenderSettings, AverageActionsC
 def register():
     bpy.types.Object.average_actions_use = BoolProperty(
         name="Use", default=True, description="Average this take (off: leave it out, as --exclude does)")
+    # declared so the Custom Properties panel leaves the long text out (reference_store.PROP)
+    bpy.types.Object.average_actions_reference = StringProperty(
+        name="Average Reference", default="", options={"HIDDEN"},
+        description="The average and its takes' spread, for Compare Take (base64 of reference.npz)")
     bpy.types.Scene.average_actions = bpy.props.PointerProperty(type=AverageActionsSettings)
     bpy.types.Scene.average_actions_render = bpy.props.PointerProperty(type=AverageActionsRenderSettings)
     bpy.types.Scene.average_actions_compare = bpy.props.PointerProperty(type=AverageActionsCompareSettings)
 
 
 def unregister():
-    for owner, name in ((bpy.types.Object, "average_actions_use"), (bpy.types.Scene, "average_actions_compare"),
+    for owner, name in ((bpy.types.Object, "average_actions_use"), (bpy.types.Object, "average_actions_reference"),
+                        (bpy.types.Scene, "average_actions_compare"),
                         (bpy.types.Scene, "average_actions_render"), (bpy.types.Scene, "average_actions")):
         if hasattr(owner, name):
             delattr(owner, name)

@@ -29,20 +29,6 @@ def _values(curves, static, frames):
     return out
 
 
-def write_curve(fc, co, left, right) -> None:
-    """Replace the keys of ``fc`` by Bezier keys ``co (n, 2)`` with ``FREE`` handles ``left,
-    right (n, 2)``."""
-    kp = fc.keyframe_points
-    kp.clear()
-    kp.add(len(co))
-    for name, arr in (("co", co), ("handle_left", left), ("handle_right", right)):
-        kp.foreach_set(name, np.ascontiguousarray(arr, dtype=np.float32).ravel())
-    kp.foreach_set("interpolation", [_enum("interpolation", "BEZIER")] * len(co))
-    for side in ("handle_left_type", "handle_right_type"):
-        kp.foreach_set(side, [_enum(side, "FREE")] * len(co))
-    fc.update()
-
-
 def reduce_keys(obj, error_deg, error_len, fixed=None) -> int:
     """Replace every bone's keys on ``obj`` (keyed on every frame) by the fewest keys
     :func:`core.keys.fit_bone` finds within ``error_deg`` and ``error_len`` (bone units).
@@ -63,9 +49,18 @@ def reduce_keys(obj, error_deg, error_len, fixed=None) -> int:
                                  fixed=(fixed or {}).get(pb.name, ()),
                                  error_deg=error_deg, error_len=error_len)
         channels = (rot if rot_values is not None else []) + (loc if loc_values is not None else [])
-        for fc, curve in zip(channels, core_keys.channel_curves(fit, frames)):
-            if fc is not None:
-                write_curve(fc, *curve)
+        for fc, (co, left, right) in zip(channels, core_keys.channel_curves(fit, frames)):
+            if fc is None:
+                continue
+            kp = fc.keyframe_points  # Bezier keys co (n, 2), FREE handles left, right (n, 2)
+            kp.clear()
+            kp.add(len(co))
+            for name, arr in (("co", co), ("handle_left", left), ("handle_right", right)):
+                kp.foreach_set(name, np.ascontiguousarray(arr, dtype=np.float32).ravel())
+            kp.foreach_set("interpolation", [_enum("interpolation", "BEZIER")] * len(co))
+            for side in ("handle_left_type", "handle_right_type"):
+                kp.foreach_set(side, [_enum(side, "FREE")] * len(co))
+            fc.update()
     return action_compat.keyframe_count(obj)
 
 

@@ -1,8 +1,8 @@
 """What an average keeps on its armature, saved with the .blend: the tag that marks it, its takes
 and warping paths (for the renders) and its reference (for Compare Take): the bytes of
-``reference.npz`` (:func:`addon.core.reference.save_reference`), base64 text in the declared
-string property ``average_actions_reference`` (declared, so the Custom Properties panel does
-not list a megabyte of text).
+``reference.npz`` (:func:`addon.core.reference.save_reference`) as base64 text in the string
+property :data:`PROP` (declared in ``properties``, so the Custom Properties panel does not list
+a megabyte of text).
 """
 import base64
 import binascii
@@ -13,7 +13,6 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-import bpy
 import numpy as np
 
 from ..core.reference import Reference, ReferenceFileError, build_reference, load_reference, save_reference
@@ -102,16 +101,3 @@ def load(obj) -> Reference:
         except (ReferenceFileError, zipfile.BadZipFile) as exc:
             reason = str(exc).split(": ", 1)[-1]
             raise ReferenceMissing(f"{obj.name}: its reference cannot be read ({reason}); {again}") from None
-
-
-def register():
-    # declared so the Custom Properties panel leaves the long text out (it lists only ID
-    # properties without a declaration, unless the Developer Extras are on)
-    bpy.types.Object.average_actions_reference = bpy.props.StringProperty(
-        name="Average Reference", default="", options={"HIDDEN"},
-        description="The average and its takes' spread, for Compare Take (base64 of reference.npz)")
-
-
-def unregister():
-    if hasattr(bpy.types.Object, "average_actions_reference"):
-        del bpy.types.Object.average_actions_reference

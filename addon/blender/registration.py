@@ -3,10 +3,10 @@ the menus come last (they draw the others' operators)."""
 import bpy
 from bpy.app.handlers import persistent
 
-from . import compare_ui, import_ui, operators, panel, properties, reference_store, report_ui
+from . import compare_ui, import_ui, operators, panel, properties, report_ui
 from .render import operators as render_operators
 
-MODULES = [properties, reference_store, operators, report_ui, compare_ui, import_ui, render_operators, panel]
+MODULES = [properties, operators, report_ui, compare_ui, import_ui, render_operators, panel]
 
 _registered = []
 

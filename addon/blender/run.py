@@ -30,11 +30,6 @@ def take_names(objects):
     return [o.name if a is None or a.name == o.name else f"{o.name}:{a.name}" for o, a in zip(objects, actions)]
 
 
-def compute(inputs, options: AverageOptions, progress=None, should_stop=None):
-    """``(Prepared, AverageResult)`` of read inputs; ``core.Cancelled`` when ``should_stop`` fires."""
-    return average_recordings(inputs.takes, options, progress=progress, should_stop=should_stop)
-
-
 @dataclass(frozen=True)
 class Figures:
     """The numbers people read: normalized distance (x 10^-3 in the UI) and degrees."""
@@ -200,5 +195,5 @@ def run_average(context, objects=None, options: AverageOptions | None = None, pr
     Raises ``InputError``, ``OptionError`` or ``core.Cancelled``, changing nothing in the file."""
     options = options or AverageOptions()
     arms, inputs = read(context, selected_armatures(context) if objects is None else objects)
-    computed = compute(inputs, options, progress, should_stop)
+    computed = average_recordings(inputs.takes, options, progress=progress, should_stop=should_stop)
     return finish(context, arms, inputs, computed, report_dir, options)

@@ -14,6 +14,7 @@ import blender_helpers as H  # noqa: E402
 from addon.blender import action_compat, import_ui, run  # noqa: E402
 from addon.core import keys  # noqa: E402
 from addon.core.options import AverageOptions  # noqa: E402
+from addon.core.prepare import average_recordings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 _PROPS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
@@ -60,7 +61,7 @@ def _both(context, objs, **kw):
     """The every-frame and the reduced average of one computation."""
     opts = AverageOptions(iterations=3, **kw)
     arms, inputs = run.read(context, objs)
-    computed = run.compute(inputs, opts)
+    computed = average_recordings(inputs.takes, opts)
     every = run.finish(context, arms, inputs, computed, options=opts).object
     reduced = run.finish(context, arms, inputs, computed, options=opts.replace(keys="reduced")).object
     return every, reduced, computed[1], inputs
