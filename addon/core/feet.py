@@ -8,6 +8,8 @@ horizontal speed exceeds :data:`SKATE_M_S`. World positions ``(T, J, 3)``; ``up`
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from . import ik
@@ -40,12 +42,9 @@ def foot_joints(names, given=None) -> list:
     names = [str(n) for n in names]
     if given:
         wanted = [w.strip() for w in (given.split(",") if isinstance(given, str) else given)]
-        out = []
-        for w in (w for w in wanted if w):
-            if w not in names:
-                raise ValueError(f"foot-joints: no joint named {w!r}")
-            out.append(names.index(w))
-        return sorted(set(out))
+        for w in (w for w in wanted if w and w not in names):
+            raise ValueError(f"foot-joints: no joint named {w!r}")
+        return sorted({names.index(w) for w in wanted if w})
     return [j for j, n in enumerate(names) if any(w in n.lower() for w in FOOT_WORDS)]
 
 
@@ -53,19 +52,12 @@ def hips_joint(names, parents, feet) -> int:
     """The deepest common ancestor of the foot joints (the root without one)."""
     chains = []
     for f in feet:
-        chain, j = [], int(f)
-        while j >= 0:
-            chain.append(j)
-            j = int(parents[j])
+        chain = [int(f)]
+        while int(parents[chain[-1]]) >= 0:
+            chain.append(int(parents[chain[-1]]))
         chains.append(chain[::-1])
-    if not chains:
-        return 0
-    common = 0
-    for level in zip(*chains):
-        if len(set(level)) > 1:
-            break
-        common = level[0]
-    return int(common) if common not in feet else int(parents[common])
+    common = ([0] + os.path.commonprefix(chains))[-1] if chains else 0
+    return common if common not in feet else int(parents[common])
 
 
 class Ground:
@@ -228,9 +220,8 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
         desired = world[:, ankle].copy()
         remaining = np.ones(len(world))
         moves, free = np.zeros((len(world), 3)), np.ones(len(world))  # pairs of frames
-        held = {f: _targets(world[:, f], foot_contacts[:, column[f]], blend) for f in members}
         for f in members:  # the ankle first, then the joints below it where it is not locked
-            w_f, goal = held[f]
+            w_f, goal = _targets(world[:, f], foot_contacts[:, column[f]], blend)
             w_f = w_f * strength
             implied = goal - (world[:, f] - world[:, ankle])  # the foot's world rotation kept
             desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
@@ -264,8 +255,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
     world, wq = forward_kinematics(parents, q, tr)
-    up_vec = np.zeros(3)
-    up_vec["XYZ".index(str(up).upper())] = 1.0
+    up_vec = np.eye(3)["XYZ".index(str(up).upper())]
     blend = int(round(BLEND_S * fps))
     plans = _plans(world, wq, parents, foot_contacts, feet, blend, strength)
     if not plans:
@@ -397,14 +387,12 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
                                        carry_limit=limit)
         leg_list = legs(parents, feet)
 
-        def knee_step(pose):
-            a = knee_angles(forward_kinematics(parents, pose[0], pose[1])[0], leg_list)
+        def knee_step(pose):  # the largest knee angle step of a pose (or of world positions)
+            a = knee_angles(pose if isinstance(pose, np.ndarray) else forward_kinematics(parents, *pose)[0], leg_list)
             return float(np.abs(np.diff(a, axis=0)).max()) if a.size and len(a) > 1 else 0.0
 
         # no knee angle step larger than the largest of any take (or of the average as it is)
-        knee_limit = max([knee_step((average, local))] + [
-            float(np.abs(np.diff(knee_angles(w, leg_list), axis=0)).max()) if len(w) > 1 and leg_list else 0.0
-            for w in worlds])
+        knee_limit = max(knee_step(p) for p in [(average, local), *worlds])
         strength = _strength(
             lambda a: lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
                                 carry_limit=limit),
