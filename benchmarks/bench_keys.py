@@ -43,6 +43,7 @@ ext.register()
 from ext.addon.blender import action_compat, import_ui, run
 from ext.addon.core import keys
 from ext.addon.core.options import AverageOptions
+from ext.addon.core.prepare import average_recordings
 
 PROPS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
 cfg = json.load(open(os.path.join(WORK, "groups.json")))
@@ -123,7 +124,7 @@ def group(g):
         assert not problems, problems
         opts = AverageOptions()
         arms, inputs = run.read(bpy.context, objs)
-        computed = run.compute(inputs, opts)
+        computed = average_recordings(inputs.takes, opts)
         every = run.finish(bpy.context, arms, inputs, computed, options=opts).object
         reduced = run.finish(bpy.context, arms, inputs, computed, options=opts.replace(keys="reduced")).object
     frames = frames_of(every)
