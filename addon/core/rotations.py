@@ -28,16 +28,9 @@ def _check_order(order: str) -> str:
     return o
 
 
-def _as_quat(q) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    if q.shape[-1:] != (4,):
-        raise ValueError(f"quaternions must have a last axis of 4 (w, x, y, z), got shape {q.shape}")
-    return q
-
-
 def normalize(q) -> np.ndarray:
     """Unit quaternions ``(..., 4)``; a zero quaternion is an error."""
-    q = _as_quat(q)
+    q = np.asarray(q, dtype=np.float64)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
         raise ValueError("cannot normalize a zero quaternion")
@@ -46,17 +39,15 @@ def normalize(q) -> np.ndarray:
 
 def quat_multiply(a, b) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), broadcast over leading axes."""
-    a = _as_quat(a)
-    b = _as_quat(b)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
     return np.stack((aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw), axis=-1)
 
 
 def quat_conjugate(q) -> np.ndarray:
     """The inverse of a unit quaternion."""
-    q = _as_quat(q).copy()
+    q = np.array(q, dtype=np.float64, copy=True)
     q[..., 1:] *= -1.0
     return q
 
@@ -73,10 +64,7 @@ def quat_to_matrix(q) -> np.ndarray:
 def matrix_to_quat(m) -> np.ndarray:
     """Unit quaternions ``(..., 4)`` of rotation matrices ``(..., 3, 3)`` (w >= 0)."""
     m = np.asarray(m, dtype=np.float64)
-    if m.shape[-2:] != (3, 3):
-        raise ValueError(f"rotation matrices must be (..., 3, 3), got shape {m.shape}")
-    # Build the symmetric 4x4 matrix whose dominant eigenvector is the quaternion (Bar-Itzhack);
-    # robust for every rotation, including 180 degrees.
+    # the symmetric 4x4 matrix whose dominant eigenvector is the quaternion (Bar-Itzhack)
     m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
@@ -91,10 +79,8 @@ def matrix_to_quat(m) -> np.ndarray:
 
 def canonical_sign(q) -> np.ndarray:
     """``q`` or ``-q``, whichever has ``w > 0`` (ties broken by the first non-zero component)."""
-    q = _as_quat(q)
-    # The first component whose magnitude is not negligible decides the sign.
-    significant = np.abs(q) > 1e-12
-    first = np.argmax(significant, axis=-1)
+    q = np.asarray(q, dtype=np.float64)
+    first = np.argmax(np.abs(q) > 1e-12, axis=-1)
     lead = np.take_along_axis(q, first[..., None], axis=-1)
     return np.where(lead < 0, -q, q)
 
@@ -103,8 +89,6 @@ def euler_to_quat(angles, order: str = "XYZ") -> np.ndarray:
     """Unit quaternions ``(..., 4)`` of Euler angles ``(..., 3)`` (radians, X/Y/Z components)."""
     o = _check_order(order)
     angles = np.asarray(angles, dtype=np.float64)
-    if angles.shape[-1:] != (3,):
-        raise ValueError(f"Euler angles must have a last axis of 3, got shape {angles.shape}")
     q = None
     for letter in o:  # first applied axis first; later ones multiply on the left
         ax = _AXIS[letter]
@@ -135,14 +119,12 @@ def _euler_from_matrix(m: np.ndarray, o: str) -> np.ndarray:
 def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0) -> np.ndarray:
     """Euler angles ``(..., 3)`` (radians) of quaternions ``(..., 4)``.
 
-    With ``continuous=False`` every angle set is the principal one (first and last angles in
-    (-pi, pi], the middle one in [-pi/2, pi/2]). With ``continuous=True`` (default) the angles
-    are made continuous along ``axis`` (time): for every frame, of the two Euler solutions of
-    the rotation and their 2*pi shifts, the one nearest to the previous frame's angles is chosen,
-    like Blender's ``to_euler(order, compat)``. No jump of 2*pi remains between frames.
+    ``continuous=False``: the principal angles (first and last in (-pi, pi], the middle one in
+    [-pi/2, pi/2]); ``continuous=True``: along ``axis`` every frame takes the solution nearest
+    the previous frame's, like Blender's ``to_euler(order, compat)``.
     """
     o = _check_order(order)
-    e = _euler_from_matrix(quat_to_matrix(_as_quat(q)), o)
+    e = _euler_from_matrix(quat_to_matrix(q), o)
     if not continuous or e.ndim < 2 or e.shape[axis if axis >= 0 else axis - 1] < 2:
         return e
     ax = axis if axis >= 0 else e.ndim - 1 + axis
@@ -171,8 +153,6 @@ def axis_angle_to_quat(aa) -> np.ndarray:
     """Unit quaternions of Blender axis-angle values ``(..., 4)`` = (angle, x, y, z); a zero
     axis gives the identity rotation (as Blender does)."""
     aa = np.asarray(aa, dtype=np.float64)
-    if aa.shape[-1:] != (4,):
-        raise ValueError(f"axis-angle values must be (angle, x, y, z), got shape {aa.shape}")
     n = np.linalg.norm(aa[..., 1:], axis=-1)
     half = aa[..., :1] / 2
     q = np.concatenate([np.cos(half), aa[..., 1:] / np.where(n > 1e-12, n, 1.0)[..., None] * np.sin(half)], axis=-1)
@@ -191,27 +171,23 @@ def quat_to_axis_angle(q) -> np.ndarray:
 
 
 def make_continuous(q, axis: int = 0) -> np.ndarray:
-    """Flip signs along ``axis`` so that neighbouring quaternions have a non-negative dot product.
-
-    ``q`` and ``-q`` are the same rotation; this picks, frame after frame, the sign nearest to the
-    previous frame, so curves and averages do not jump between the two covers.
-    """
-    q = _as_quat(q)
-    ax = axis if axis >= 0 else q.ndim + axis
-    if ax == q.ndim - 1:
+    """``q`` ``(..., 4)`` with signs flipped along ``axis`` so that neighbouring quaternions
+    have a non-negative dot product (``q`` and ``-q`` are one rotation)."""
+    q = np.asarray(q, dtype=np.float64)
+    if axis in (-1, q.ndim - 1):
         raise ValueError("the continuity axis cannot be the quaternion axis")
-    qm = np.moveaxis(q, ax, 0)
+    qm = np.moveaxis(q, axis, 0)
     if qm.shape[0] < 2:
         return q.copy()
     dots = np.sum(qm[1:] * qm[:-1], axis=-1)
     flips = np.where(dots < 0, -1.0, 1.0)
     signs = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
-    return np.moveaxis(qm * signs[..., None], 0, ax)
+    return np.moveaxis(qm * signs[..., None], 0, axis)
 
 
 def quat_angle(a, b) -> np.ndarray:
     """Angle (radians, in [0, pi]) of the rotation between unit quaternions ``a`` and ``b``."""
-    d = np.abs(np.sum(_as_quat(a) * _as_quat(b), axis=-1))
+    d = np.abs(np.sum(np.asarray(a, dtype=np.float64) * np.asarray(b, dtype=np.float64), axis=-1))
     return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
 
 
@@ -219,11 +195,7 @@ _BVH_ROT = {"XROTATION": "X", "YROTATION": "Y", "ZROTATION": "Z"}
 
 
 def bvh_channels_to_order(channels) -> str:
-    """The Euler order of a BVH joint's rotation channels, e.g. Z, Y, X -> ``"XYZ"``.
-
-    BVH applies the listed rotations from left to right to the frame (intrinsic), so the
-    first-listed axis is the last one applied in Blender's (extrinsic) naming.
-    """
+    """The Euler order of a BVH joint's rotation channels, read backwards (Z, Y, X -> ``"XYZ"``)."""
     letters = [_BVH_ROT[c.upper()] for c in channels if c.upper() in _BVH_ROT]
     if sorted(letters) != ["X", "Y", "Z"]:
         raise ValueError(f"BVH rotation channels must name X, Y and Z once each, got {list(channels)}")
