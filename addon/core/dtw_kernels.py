@@ -1,29 +1,14 @@
 """Compiled DTW kernels (numba): the recursion of :mod:`dtw` row by row, several problems at once.
 
-This module imports numba. :mod:`dtw_backends` imports it only when the numba backend is used,
-and falls back to :mod:`dtw_diagonals` when the import fails; nothing else imports it.
-
-Layout. Problems are processed in *blocks* of up to :data:`LANES` problems, one block per
-thread at a time (``prange`` over blocks). A block copies its problems' frames into
-frame-last arrays ``X (LANES, B, 4, L)`` and ``Y (LANES, B, 4, T)``, so that every row of the
-recursion is three loops over contiguous memory:
-
-1. per problem, the local costs ``C[j]`` of the row (summed over the channels in the same order
-   as the numpy code, so that both give the same floats) and ``A[j] = C[j] + min(D[i-1, j-1],
-   D[i-1, j])``: vectorized along the row;
-2. the recursion along the row, ``D[i, j] = min(A[j], C[j] + D[i, j-1])``, which equals
-   ``C[j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])`` exactly (rounding is monotone); its chain
-   is serial in ``j``, so the block's problems run interleaved in it;
-3. with paths: the step codes of the row, from ``D[i-1, .]`` and ``D[i, .]``, two bits a cell.
-
-Step codes (as in :mod:`dtw_diagonals`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
-``(i-1, j)``). Ties go to the diagonal, then to the step along ``y``: left is taken only when
-strictly below the diagonal, up only when strictly below both. Only the cells inside the band
-are stored, four to a byte, every row starting on a byte.
-
-Memory of a block: its steps (``LANES`` x the packed band bytes) and frame copies
-(``8 x LANES x B x 4 x (L + T)`` bytes, one lane only of a sequence shared by all problems);
-:func:`dtw_backends.numba_dtw` bounds the blocks in flight.
+Imported by :mod:`dtw_backends` only (the numpy backend :mod:`dtw_diagonals` is the fallback).
+Blocks of up to :data:`LANES` problems run one per thread (``prange``), their frames copied frame
+last, ``X (LANES, B, 4, L)``, ``Y (LANES, B, 4, T)``. A row is three passes: local costs ``C[j]``
+(channels summed in the numpy order, so both give the same floats) and ``A[j] = C[j] +
+min(D[i-1, j-1], D[i-1, j])``; the serial scan ``D[i, j] = min(A[j], C[j] + D[i, j-1])`` (equal
+to the usual recursion, rounding being monotone), the lanes interleaved; with paths, the step
+codes, two bits a cell, four to a byte, every row starting on a byte, band cells only.
+Step codes as in :mod:`dtw_diagonals`: 0 diagonal, 2 left, 1 or 3 up; ties go to the diagonal,
+then to the step along ``y``.
 """
 
 from __future__ import annotations
@@ -59,13 +44,9 @@ def _user_cache_dir():
 
 
 def prepare_cache(here: str = os.path.dirname(os.path.abspath(__file__)), config=_numba_config) -> bool:
-    """Make sure numba can cache the compiled kernels; False when it cannot (compile each run).
-
-    numba writes its cache to ``NUMBA_CACHE_DIR`` when set, else to ``__pycache__`` beside this
-    file when that is writable, else to its user-wide cache folder. When none of them is
-    writable (a read-only install and no writable home) and ``NUMBA_CACHE_DIR`` is not set,
-    the cache goes to a per-user folder in the temporary directory.
-    """
+    """Make sure numba can cache the kernels (False: compile each run): ``NUMBA_CACHE_DIR``,
+    ``__pycache__`` here or numba's user cache when writable, else (unless the user chose a
+    folder) a per-user folder in the temporary directory."""
     if config.CACHE_DIR and _writable(config.CACHE_DIR):
         return True
     if _writable(os.path.join(here, "__pycache__")):
@@ -104,11 +85,9 @@ def _frames_last(a, p0, nl):
 
 @njit(**_OPTS)
 def _block(x, y, p0, nl, upper, use_upper):
-    """The arrays of the block of problems ``p0 .. p0 + nl - 1``: its frames ``X (LANES, B, 4,
-    L)`` and ``Y (LANES, B, 4, T)`` (:func:`_frames_last`); the rows ``prev`` (row -1:
-    ``D(-1, -1) = 0``, else infinite) and ``cur``, the passes' ``C`` and ``A``, all
-    ``(LANES, T + ROW_PAD)``; the bounds ``ub (LANES,)`` (infinite without ``use_upper``) and
-    ``low (LANES,)`` for every row's least cost."""
+    """Block ``p0 .. p0 + nl - 1``: ``X``, ``Y`` (:func:`_frames_last`); rows ``prev`` (row -1)
+    and ``cur``, passes' ``C`` and ``A``, ``(LANES, T + ROW_PAD)``; bounds ``ub (LANES,)``
+    (infinite without ``use_upper``); every row's least cost ``low (LANES,)``."""
     width = y.shape[1] + ROW_PAD
     prev = np.full((LANES, width), np.inf)
     prev[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
@@ -141,20 +120,10 @@ def _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A):
             y1 = Y[yw, c, 1, a:b + 1]
             y2 = Y[yw, c, 2, a:b + 1]
             y3 = Y[yw, c, 3, a:b + 1]
-            if c == 0:
-                if use_abs:
-                    for k in range(n):
-                        cw[k] = abs(x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k])
-                else:
-                    for k in range(n):
-                        cw[k] = x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k]
-            else:
-                if use_abs:
-                    for k in range(n):
-                        cw[k] += abs(x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k])
-                else:
-                    for k in range(n):
-                        cw[k] += x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k]
+            for k in range(n):
+                d = x0 * y0[k] + x1 * y1[k] + x2 * y2[k] + x3 * y3[k]
+                d = abs(d) if use_abs else d
+                cw[k] = d if c == 0 else cw[k] + d
         for k in range(n):
             ck = f_ch - cw[k]
             cw[k] = ck
@@ -209,11 +178,8 @@ def _scan(C, A, cur, a, b, low, track):
 
 @njit(**_OPTS)
 def _codes(prev, cur, steps, nl, a, b, start):
-    """Pass 3: the step codes of the row's cells, four to a byte from ``steps[w, start]`` on.
-
-    Reads up to three cells past the row's end (padding of the row arrays); the codes of those
-    cells fill the last byte and are never read back.
-    """
+    """Pass 3: the row's step codes, four to a byte from ``steps[w, start]`` on (up to three
+    cells past the row's end fill the last byte, never read back)."""
     nq = (b - a + 4) // 4
     for w in range(nl):
         sw = steps[w, start:start + nq]
@@ -258,9 +224,8 @@ def _close(cur, b, next_b):
 
 @njit(**_OPTS)
 def _extend(X, Y, nl, i, j0, hi_i, use_abs, cur, ub):
-    """Row ``i`` past column ``j0 - 1`` (beyond the columns the previous row can reach): only
-    steps along the row, ``D[i, j] = C[i, j] + D[i, j-1]``, while some problem's ``D[i, j-1]``
-    is within its bound. Returns the last column computed (``j0 - 1`` for none)."""
+    """Row ``i`` from column ``j0`` by steps along it, ``D[i, j] = C[i, j] + D[i, j-1]``, while
+    some problem's ``D[i, j-1]`` is within its bound; returns the last column computed."""
     n_ch = X.shape[1]
     j = j0
     while j <= hi_i:
@@ -301,11 +266,8 @@ def _live(cur, nl, a, t, ub):
 
 @njit(inline="always", **_OPTS)
 def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A, ub, low):
-    """Row ``i`` pruned by the bounds ``ub``: from ``first`` (the previous row's first column
-    within a bound) to ``last + 1`` (its last, plus one), then along the row while a problem
-    stays within its bound (:func:`_extend`); the column after the row is closed. Returns the
-    row's first and last computed columns and its first and last columns within a bound
-    (``-1, -1`` for none)."""
+    """Row ``i`` pruned by ``ub``: columns ``first .. last + 1`` of the previous row's live ones,
+    then :func:`_extend`; returns the first and last computed and live columns (-1 for none)."""
     a = max(lo_i, first)
     b = min(hi_i, last + 1)
     _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, False)
@@ -319,20 +281,13 @@ def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A,
 @njit(parallel=True, **_OPTS)
 def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out_cost, out_i, out_j, out_v,
                  out_retry):
-    """Costs and warping paths of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
+    """Costs and paths of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
 
-    ``x (1 or P, L, B, 4)``, ``y (1 or P, T, B, 4)``; ``lo``, ``hi`` ``(L,)`` the band's columns
-    of every row; ``row_start (L + 1,)`` the first byte of every row's packed codes;
-    ``out_cost (P,)``, ``out_i``, ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed by the caller)
-    receive the costs and the paths from ``(L-1, T-1)`` back to ``(0, 0)``.
-
-    With ``use_upper``, ``upper (P,)`` bounds every problem's cost from above (the cost of any
-    path, e.g. last round's): a row is computed only from the first column where the previous
-    row is within a block problem's bound, to where neither the previous row nor steps along the
-    row can stay within it (PrunedDTW, Silva and Batista 2016). Every cell whose cost is within
-    the bound keeps its exact value and the optimal path runs through such cells only, so costs
-    and paths are those of the full recursion. A block whose bound turns out too low (no
-    column within it) is marked in ``out_retry`` and left to the caller.
+    ``x (1 or P, L, B, 4)``, ``y (1 or P, T, B, 4)``; ``lo``, ``hi`` ``(L,)`` the band;
+    ``row_start (L + 1,)`` every row's first byte of codes; ``out_cost (P,)`` and ``out_i``,
+    ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed) get the costs and paths from the end.
+    With ``use_upper``, rows skip the cells above ``upper (P,)`` (PrunedDTW, Silva and Batista
+    2016: same costs and paths); a block whose bound is too low is marked in ``out_retry``.
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
@@ -400,8 +355,7 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
 
 @njit(parallel=True, **_OPTS)
 def path_cost_kernel(x, y, path_i, path_j, path_valid, use_abs, out):
-    """The cost of every problem's given path ``(S, P)`` (e.g. last round's): an upper bound on
-    its DTW cost for :func:`paths_kernel`. ``x``, ``y`` as there."""
+    """``out (P,)``: the cost of every problem's path ``(S, P)``; ``x``, ``y`` as in :func:`paths_kernel`."""
     for p in prange(path_i.shape[1]):
         out[p] = _path_cost(x, y, path_i, path_j, path_valid, use_abs, np.int64(p))
 
@@ -428,14 +382,9 @@ def _path_cost(x, y, path_i, path_j, path_valid, use_abs, p):
 
 @njit(parallel=True, **_OPTS)
 def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, upper, use_upper, out_cost):
-    """Costs only, of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
-
-    With ``use_limit``, a problem stops as soon as the least accumulated cost of a row exceeds
-    ``limit[p]`` (every path crosses every row, and costs only grow along a path), and gets
-    ``+inf``; a block stops when all its problems have. With ``use_upper``, rows are pruned as
-    in :func:`paths_kernel` with the bounds ``upper[p]`` (which then include the limits), and a
-    problem whose cost exceeds its bound gets ``+inf``.
-    """
+    """Costs only, blocks as in :func:`paths_kernel`. A problem gets ``+inf`` once a row's least
+    cost exceeds ``limit[p]`` (``use_limit``), or when its cost exceeds ``upper[p]``, the bound
+    pruning its rows (``use_upper``, which then includes the limits)."""
     n_x = x.shape[1]
     n_y = y.shape[1]
     for blk in prange(bounds.shape[0] - 1):
