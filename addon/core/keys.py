@@ -28,10 +28,8 @@ _PULL = 1e-3  # how strongly a segment's handles are held towards the data's slo
 
 @dataclass
 class BoneKeys:
-    """The keys of one bone: ``index (n,)`` frame indices into the original frames, ``values
-    (n, C)`` of its C channels and the values of their handles, ``left`` and ``right`` (n, C)
-    (the handles' frames are a third of the way to the neighbouring keys); a channel in
-    ``constant`` needs one key only (:func:`channel_curves`)."""
+    """The keys of one bone: ``index (n,)`` frame indices, ``values (n, C)`` of its C channels
+    and their handles' values ``left``, ``right`` (n, C); a ``constant`` channel needs one key."""
 
     index: np.ndarray
     values: np.ndarray
@@ -255,12 +253,12 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
     parts = [np.asarray(p, dtype=np.float64) for p in (rotation, location) if p is not None]
     y = np.concatenate(parts, axis=1)
     n_l = len(x)
-    rot = None if rotation is None else np.asarray(rotation, dtype=np.float64)
-    quats = rotation_quats(rot, mode) if rot is not None else None
     loc = None if location is None else np.asarray(location, dtype=np.float64)
-    if rot is None:  # locations only: no rotation error to measure
+    if rotation is None:  # locations only: no rotation error to measure
         mode, quats = "QUATERNION", np.ones((n_l, 4)) * 0.5
         y = np.concatenate([np.full((n_l, 4), 0.5), y], axis=1)
+    else:
+        quats = rotation_quats(rotation, mode)
     m = np.gradient(y, x, axis=0) if n_l > 1 else np.zeros_like(y)
     stops = np.unique(np.r_[0, n_l - 1, np.asarray(list(fixed), dtype=np.int64)])
     stops = stops[(stops >= 0) & (stops < n_l)]
@@ -301,8 +299,7 @@ def centimetres(take) -> bool:
 
 
 def units_per_cm(take) -> float:
-    """Length units of ``take``'s bones in one centimetre: 1 for a centimetre skeleton, else
-    0.01 (metres)."""
+    """Length units of ``take``'s bones in one centimetre: 1 (centimetres) or 0.01 (metres)."""
     return 1.0 if centimetres(take) else 0.01
 
 
@@ -313,9 +310,9 @@ def contact_frames(result) -> dict:
     output is retimed (Tempo) or the skeleton is unknown."""
     from .feet import hips_joint
 
-    spans = ((getattr(result, "feet", None) or {}).get("contacts") or {}).get("average") or {}
-    parents = getattr(result, "parents", None)
-    if getattr(result, "played", None) is not None or not result.fps or parents is None:
+    spans = ((result.feet or {}).get("contacts") or {}).get("average") or {}
+    parents = result.parents
+    if result.played is not None or not result.fps or parents is None:
         return {}
     names = list(result.bone_names)
     feet = [names.index(n) for n in spans if n in names]

@@ -83,16 +83,13 @@ def prepare_takes(takes, options: AverageOptions | None = None) -> Prepared:
 
 def average_recordings(takes, options: AverageOptions, *, progress=None, should_stop=None):
     """``(Prepared, AverageResult)``: the takes (:class:`takes.Take`, the lead take first, one
-    skeleton, joint 0 the root) prepared (:func:`prepare_takes`), then averaged and measured
-    (:func:`pipeline.average_takes`) with every position joint's translation at ``prep.fps``;
-    the result's ``warnings`` start with the preparation's. ``options`` validated; ``progress``,
-    ``should_stop`` as for :func:`pipeline.average_takes`."""
+    skeleton) by :func:`prepare_takes` then :func:`pipeline.average_takes` (``progress``,
+    ``should_stop`` as there); the result's ``warnings`` start with the preparation's."""
     prep = prepare_takes(takes, options)
     joints = prep.position_joints
     result = average_takes([t.quats for t in prep.takes], options.replace(fps=prep.fps),
                            positions=[t.positions[:, joints] for t in prep.takes] if joints else None,
-                           position_joints=joints,
-                           fps=prep.fps, bone_names=list(takes[0].bones),
+                           position_joints=joints, fps=prep.fps, bone_names=list(takes[0].bones),
                            take_names=[t.name for t in prep.takes], progress=progress,
                            should_stop=should_stop, parents=list(takes[0].parents),
                            offsets=takes[0].offsets)

@@ -19,23 +19,13 @@ from .timebase import frame_rate
 
 @dataclass
 class Take:
-    """One recording. Shapes: T frames, B bones (= J joints of the BVH file).
+    """One recording; T frames, B bones (the file's joints), ``fps`` ``1 / frame time``.
 
-    Attributes
-    ----------
-    name : str; bones : ``(B,)`` joint names; parents : ``(B,)`` parent indices (-1: a root).
-    quats : ndarray ``(T, B, 4)``
-        Unit quaternions (w, x, y, z), each joint's rotation in its parent's frame, continuous
-        in time (neighbouring frames have a non-negative dot product).
-    root_positions : ndarray ``(T, 3)`` or None
-        ``positions[:, 0]`` when joint 0 has position channels, else None.
-    fps : float, ``1 / frame time``; orders : ``(B,)`` the Euler orders the rotations came in.
-    positions : ndarray ``(T, B, 3)`` or None
-        Every joint's translation in its parent's frame: its OFFSET with the values of its
-        position channels on their axes (constant for joints without); None only for takes
-        built by hand without positions.
-    position_joints : the joints with position channels in the file (ascending).
-    offsets : ndarray ``(B, 3)`` or None, every joint's OFFSET (rest translation).
+    ``quats`` (T, B, 4) unit quaternions, continuous in time; ``positions`` (T, B, 3) every
+    joint's translation in its parent's frame (its OFFSET with its position channels; None only
+    for takes built by hand); ``root_positions`` (T, 3) joint 0's when it has position channels,
+    else None; ``parents`` (B,) (-1: a root); ``orders`` (B,) the Euler orders the rotations came
+    in; ``position_joints`` the joints with position channels; ``offsets`` (B, 3) or None.
     """
 
     name: str
@@ -110,19 +100,11 @@ def unit_quaternions(quats, name: str, bone_names=None, min_frames: int = 1) -> 
 def bvh_from_average(template: BvhData, quats, positions=None, fps=None) -> BvhData:
     """A BVH file on ``template``'s skeleton that plays ``quats`` and ``positions``.
 
-    Parameters
-    ----------
-    template : BvhData
-        The skeleton (joints, channels and their order); every channel the average does not
-        carry keeps the template's first-frame value.
-    quats : array ``(L, J, 4)``
-        Every joint's rotation (w, x, y, z), written in its own channel order, the Euler
-        angles continuous in time.
-    positions : array ``(L, J, 3)``, optional
-        Joint translations in the parent's frame, for the position channels; a joint with NaN
-        values is not carried.
-    fps : float, optional
-        The result's rate: its frame time is ``1 / fps`` exactly (default: the template's).
+    ``template`` gives the skeleton and channels (a channel not carried keeps its first-frame
+    value); ``quats`` ``(L, J, 4)`` every joint's rotation, written in its channel order as
+    continuous Euler angles; ``positions`` ``(L, J, 3)``, optional, translations in the parent's
+    frame (a joint with NaN values is not carried); ``fps`` the result's rate (default the
+    template's; the frame time is ``1 / fps`` exactly).
     """
     quats = np.asarray(quats, dtype=np.float64)
     positions = None if positions is None else np.asarray(positions, dtype=np.float64)
