@@ -31,9 +31,7 @@ MIN_CONTACT_S = 0.05
 HYSTERESIS = 1.5  # a contact ends when height or speed exceed this many times the thresholds
 JITTER = 3.0  # carrying the feet, the hips step at most this many times SKATE_M_S (or their own)
 BLEND_S = 0.1
-#: Turning the legs may make the average at most this much farther from its takes (mean
-#: normalized distance, relative); beyond it they turn part of the way.
-DISTANCE_BUDGET = 0.02
+DISTANCE_BUDGET = 0.02  # the legs turn at most as far as the mean distance grows by this share
 
 
 def foot_joints(names, given=None) -> list:
@@ -177,13 +175,11 @@ def legs(parents, feet) -> list:
 
 def knee_angles(world, leg_list) -> np.ndarray:
     """``(T, legs)`` every knee's angle (radians) between thigh and shin."""
-    out = []
-    for hip, knee, ankle, _ in leg_list:
-        u = world[:, hip] - world[:, knee]
-        v = world[:, ankle] - world[:, knee]
-        c = np.sum(u * v, axis=-1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1), 1e-300)
-        out.append(np.arccos(np.clip(c, -1.0, 1.0)))
-    return np.stack(out, axis=1) if out else np.zeros((world.shape[0], 0))
+    hip, knee, ankle = (np.array([leg[n] for leg in leg_list], dtype=np.intp) for n in range(3))
+    u = world[:, hip] - world[:, knee]
+    v = world[:, ankle] - world[:, knee]
+    c = np.sum(u * v, axis=-1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1), 1e-300)
+    return np.arccos(np.clip(c, -1.0, 1.0))
 
 
 def _targets(x, mask, blend, rotation=False):
@@ -238,19 +234,14 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
 
 def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
               turn=True, strength=1.0, carry_limit=None):
-    """The average's feet planted in their contact intervals (new arrays returned).
+    """New ``quats (L, B, 4)``, ``translations (L, B, 3)`` (local) with the feet planted where
+    ``foot_contacts (L, F)`` (columns: joints ``feet``) are.
 
     Per leg (:func:`legs`) the ankle goes to its mean position over the interval (or where a
-    contacting toe puts it) and the foot to its mean world rotation, fading out over
-    :data:`BLEND_S`. If ``root_moves``, the roots first carry the locked joints' ground motion
-    (at most ``carry_limit`` file units per frame, or the hips' own largest step), then come
-    down where a leg is short; ``turn``: then the legs are solved by :func:`ik.two_bone_ik`.
-
-    Parameters
-    ----------
-    quats, translations : ``(L, B, 4)``, ``(L, B, 3)`` local rotations and translations.
-    parents : ``(B,)``; foot_contacts : bool ``(L, F)``; feet : ``(F,)`` its columns' joints.
-    strength : share (0 to 1) of the way to the targets.
+    contacting toe puts it) and the foot to its mean world rotation, ``strength`` (0 to 1) of
+    the way, fading out over :data:`BLEND_S`. If ``root_moves``, the roots first carry the
+    locked joints' ground motion (at most ``carry_limit`` file units per frame, or the hips' own
+    largest step), then come down where a leg is short; if ``turn``, :func:`ik.two_bone_ik`.
     """
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
@@ -290,9 +281,9 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             world = world - drop[:, None, None] * up_vec
     for hip, knee, ankle, desired, weight, _reach, planted, _moves in (plans if turn else []):
         frames = np.flatnonzero((weight > 0) | (drop > 0))
-        h, k, a = world[frames, hip], world[frames, knee], world[frames, ankle]
         normal = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
-        thigh, shin, reached = ik.two_bone_ik(h, k, a, desired[frames], normal)
+        thigh, shin, _ = ik.two_bone_ik(world[frames, hip], world[frames, knee], world[frames, ankle],
+                                        desired[frames], normal)
         hip_w = quat_multiply(matrix_to_quat(thigh), wq[frames, hip])
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
@@ -343,20 +334,12 @@ def _local(offsets, n_t, positions=None, joints=()):
 
 def feet_of_run(takes, positions, joints, average, average_positions, alignment, *, parents,
                 offsets, names, take_names, fps, up="auto", given=None, lock=False, distance=None):
-    """Contacts and skating of the takes and the average, and the average's feet locked.
+    """``average (L, B, 4)``, ``average_positions (L, P, 3)`` or None (locked if ``lock``) and
+    the contacts and skating of takes and average for ``metrics.json`` (None without feet).
 
-    Parameters
-    ----------
-    takes : K arrays ``(T_k, B, 4)``; positions : K ``(T_k, P, 3)`` or None; joints : ``(P,)``.
-    average : ``(L, B, 4)``; average_positions : ``(L, P, 3)`` or None.
-    alignment : dba.Alignment of the resampled takes to the average.
-    up : "auto", "Y" or "Z"; given : the foot-joints setting; lock : :func:`lock_feet`.
-    distance : optional ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances.
-
-    Returns
-    -------
-    average, average_positions (locked or the inputs), info for ``metrics.json`` (None
-    without foot joints).
+    ``takes`` K ``(T_k, B, 4)``, ``positions`` K ``(T_k, P, 3)`` or None of joints ``(P,)``;
+    ``up`` "auto", "Y" or "Z"; ``given`` the foot-joints setting; ``distance`` optional
+    ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances.
     """
     from .heading import up_axis
 
@@ -413,9 +396,7 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
         "joints": foot_names, "up": up, "legs_turned": round(float(strength), 6),
         "contacts": {"takes": {n: named(c) for n, c in zip(take_names, take_contacts)},
                      "average": named(avg_contacts), "locked": named(locked)},
-        "skating_ratio": {"takes": {n: m["ratio"] for n, m in zip(take_names, measured)},
-                          "average": own["ratio"]},
-        "slide_m_per_contact_frame": {"takes": {n: m["slide"] for n, m in zip(take_names, measured)},
-                                      "average": own["slide"]},
+        **{key: {"takes": {n: m[k] for n, m in zip(take_names, measured)}, "average": own[k]}
+           for key, k in (("skating_ratio", "ratio"), ("slide_m_per_contact_frame", "slide"))},
     }
     return average, average_positions, info

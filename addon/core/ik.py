@@ -27,20 +27,11 @@ def soft_reach(hip, knee, ankle, soft: float = SOFT) -> np.ndarray:
 
 
 def two_bone_ik(hip, knee, ankle, target, normal, soft: float = SOFT):
-    """The knee and ankle moved so the ankle reaches ``target`` (the hip fixed).
+    """``thigh, shin (T, 3, 3)`` (left-multiplying the hip's and knee's world rotations) and
+    ``reached (T, 3)``: the ankle moved towards ``target (T, 3)``, the hip fixed.
 
-    Parameters
-    ----------
-    hip, knee, ankle, target : ``(T, 3)``.
-    normal : ``(T, 3)`` unit normal of the bending plane (:func:`bend_normals`); the new plane
-        is the one through hip and target closest to it.
-    soft : a target beyond ``a =`` :func:`soft_reach` is met at ``r - s exp(-(d - a) / s)``,
-        ``s = r - a`` (0: hard).
-
-    Returns
-    -------
-    thigh, shin : ``(T, 3, 3)`` to left-multiply the hip's and knee's world rotations;
-    reached : ``(T, 3)`` where the ankle ends.
+    The knee bends in the plane through hip and target closest to ``normal`` (:func:`bend_normals`);
+    a target beyond ``a =`` :func:`soft_reach` is met at ``r - s exp(-(d - a) / s)``, ``s = r - a``.
     """
     l1 = np.linalg.norm(knee - hip, axis=-1)
     l2 = np.linalg.norm(ankle - knee, axis=-1)

@@ -66,6 +66,5 @@ def world_positions(take, frames=None) -> np.ndarray:
 def rest_positions(parents, offsets) -> np.ndarray:
     """World positions ``(J, 3)`` of the rest pose (every rotation the identity) from the offsets."""
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
-    ident = np.zeros((1, offsets.shape[0], 4))
-    ident[..., 0] = 1.0
+    ident = np.broadcast_to([1.0, 0.0, 0.0, 0.0], (1, offsets.shape[0], 4))
     return forward_kinematics(parents, ident, offsets)[0][0]

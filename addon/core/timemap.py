@@ -50,32 +50,25 @@ def sample_at(values, t) -> np.ndarray:
     return values[lo] * (1.0 - f) + values[hi] * f
 
 
-def _smooth(tau, window: int) -> np.ndarray:
-    """``tau`` smoothed by the Gaussian ``window``, padded along its overall slope (a straight map
-    stays itself)."""
-    offsets, w = gaussian_window(window)
-    if offsets.size == 1 or tau.size < 2:
-        return tau
-    half = int(offsets[-1])
-    slope = (tau[-1] - tau[0]) / (tau.size - 1)
-    steps = np.arange(1, half + 1) * slope
-    padded = np.concatenate([tau[0] - steps[::-1], tau, tau[-1] + steps])
-    # the maximum guards exact monotonicity against rounding
-    return np.maximum.accumulate(np.convolve(padded, w[::-1], mode="valid"))
-
-
 def take_time_maps(alignment, n_k: int, n_l: int, window: int = 0, bones=None) -> np.ndarray:
-    """``(K, n_l)`` every take's time map (:func:`time_map`) in its resampled frames.
+    """``(K, n_l)`` every take's time map (:func:`time_map`) in its resampled frames, smoothed
+    by the Gaussian ``window`` (:func:`time_map_window`) padded along its slope.
 
-    ``alignment`` dba.Alignment of the resampled takes; ``window`` :func:`time_map_window`
-    (0 or 1: none); ``bones`` per-bone alignments: the bones whose maps are averaged (default
-    every bone)."""
+    ``alignment`` dba.Alignment of the resampled takes; ``bones`` per-bone alignments: the bones
+    whose maps are averaged (default every bone)."""
     take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
     chosen = [None] if bone is None else np.unique(bone) if bones is None or len(bones) == 0 else bones
+    offsets, w = gaussian_window(window)
     out = np.empty((n_k, n_l))
     for k in range(n_k):
         on = [(take == k) if b is None else (take == k) & (bone == b) for b in chosen]
-        out[k] = _smooth(np.mean([time_map(i[s], j[s], n_l) for s in on], axis=0), window)
+        tau = np.mean([time_map(i[s], j[s], n_l) for s in on], axis=0)
+        if offsets.size > 1 and tau.size > 1:  # padded along the slope: a straight map stays
+            steps = np.arange(1, int(offsets[-1]) + 1) * ((tau[-1] - tau[0]) / (tau.size - 1))
+            padded = np.concatenate([tau[0] - steps[::-1], tau, tau[-1] + steps])
+            # the maximum guards exact monotonicity against rounding
+            tau = np.maximum.accumulate(np.convolve(padded, w[::-1], mode="valid"))
+        out[k] = tau
     return out
 
 

@@ -86,10 +86,8 @@ def test_identical_takes_give_back_their_path_to_the_ends():
     root = np.stack([np.linspace(0, 3, n), np.sin(np.linspace(0, 4, n)), np.zeros(n)], axis=-1)
     res = average_takes([q, q, q], root_positions=[root] * 3, fps=30.0, window=0)
     np.testing.assert_allclose(res.positions_raw[:, 0], root, atol=1e-12)
-    line = np.linspace(2.0, 40.0, 30)
     np.testing.assert_allclose(take_time_maps(Alignment(np.zeros(1), 0.0, np.zeros(30, dtype=np.intp), None,
                                                         np.arange(30), np.arange(30)), 1, 30, 12)[0],
                                np.arange(30.0), atol=1e-12)
-    from addon.core.timemap import _smooth
-
-    np.testing.assert_allclose(_smooth(line, 12), line, atol=1e-12)  # a straight map stays
+    slope = Alignment(np.zeros(1), 0.0, np.zeros(30, dtype=np.intp), None, np.arange(30), 2 + 2 * np.arange(30))
+    np.testing.assert_allclose(take_time_maps(slope, 1, 30, 12)[0], 2 + 2 * np.arange(30.0), atol=1e-12)  # stays
