@@ -1,17 +1,10 @@
 """The numpy DTW backend, the reference: one anti-diagonal at a time for every problem at once.
 
-The cells of anti-diagonal ``d = i + j`` depend only on the diagonals ``d - 1`` and ``d - 2``, so
-a diagonal is a handful of element-wise operations over all its cells of all problems, with the
-problems on the last (contiguous) axis; no Python loop runs over cells. The local costs are
-computed a block of a few diagonals at a time (never stored whole); the steps are stored as
-``int8``, one byte per cell of an ``(L + T - 1) x W`` layout (``W`` the widest diagonal inside
-the band: ``min(L, T)`` without one), for backtracking. Problems run in chunks bounded by
-``chunk_bytes``, in a thread pool when the chunks are long enough (numpy releases the GIL in its
-loops; shorter operations run faster on one thread).
-
+Diagonal ``d = i + j`` needs only diagonals ``d - 1`` and ``d - 2``: a few element-wise operations
+over its cells of all problems (problems last). Local costs are made a block of diagonals at a
+time; steps are kept as ``int8`` in an ``(L + T - 1) x W`` layout (``W`` the widest diagonal).
 Step codes (as in :mod:`dtw_kernels`): 0 diagonal, 2 left (from ``(i, j-1)``), 1 or 3 up (from
-``(i-1, j)``). Ties go to the diagonal, then to the step along ``y`` (the take), as in
-tslearn's ``dtw_path``.
+``(i-1, j)``); ties go to the diagonal, then to the step along ``y``, as in tslearn's ``dtw_path``.
 """
 
 from __future__ import annotations
@@ -26,18 +19,13 @@ THREAD_MIN_CELLS = 2**16
 
 
 def numpy_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads):
-    """The numpy backend of :func:`dtw.dtw`; arguments as for :func:`dtw_backends.numba_dtw`.
-
-    ``check()`` (raises to stop) is called about 16 times per chunk of problems. ``chunk_bytes``
-    bounds the chunks in flight (each its share with several threads): their int8 steps, frame
-    copies, recursion state and cost blocks (at most ``chunk_bytes / 8`` and 4 MiB each).
-    """
+    """The numpy backend of :func:`dtw.dtw`, arguments as for :func:`dtw_backends.numba_dtw`;
+    chunks of problems within ``chunk_bytes``, in a thread pool when long enough."""
     n_p, n_x, n_ch = x.shape[:3]
     n_y = y.shape[1]
     lo_d, hi_d = diagonal_ranges(lo, hi, n_y)
     width = int((hi_d - lo_d).max()) + 1
-    # one problem: its steps (with paths), its frames (float64, time-reversed and padded), the
-    # recursion state; the cost blocks come on top (at most 3 x block_bytes)
+    # one problem: steps, frames (reversed, padded), recursion state; cost blocks on top
     per_problem = ((n_x + n_y - 1) * width if paths else 0) + 32 * n_ch * (n_y + 3 * n_x) + 48 * (n_x + 1)
     workers = max(1, min(n_threads, n_p, (n_x * n_p) // THREAD_MIN_CELLS))
     budget = chunk_bytes // workers
@@ -63,23 +51,16 @@ def numpy_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads):
 
 
 def diagonal_ranges(lo, hi, n_y: int):
-    """``(L + T - 1,)`` first and last row of every anti-diagonal inside the band of rows
-    ``lo, hi`` ``(L,)`` (cell ``(i, d - i)`` is in it when ``i + lo[i] <= d <= i + hi[i]``;
-    both bounds increase with ``i``, so the rows form one range per diagonal)."""
+    """``(L + T - 1,)`` first and last row of every anti-diagonal inside the band ``lo, hi (L,)``
+    (both bounds grow with the row, so the rows form one range)."""
     rows = np.arange(lo.shape[0])
     d = np.arange(lo.shape[0] + n_y - 1)
     return np.searchsorted(rows + hi, d, side="left"), np.searchsorted(rows + lo, d, side="right") - 1
 
 
 class _DiagonalCosts:
-    """Local costs of blocks of anti-diagonals, problems last: ``block[k, r, p] = C[p, i, j]``
-    for the cell ``(i, j) = (r0 + r, d0 + k - i)`` of diagonal ``d0 + k``.
-
-    Along an anti-diagonal the frames ``y[d - i]`` run backwards, so over the reversed,
-    zero-padded ``y`` every diagonal of a block is a contiguous window: a block is a strided view
-    times ``x``, computed a few diagonals at a time so that it stays in cache. Cells outside the
-    matrix get meaningless values and are never read.
-    """
+    """Local costs of blocks of anti-diagonals: ``block[k, r, p] = C[p, r0 + r, d0 + k - r0 - r]``,
+    a strided view of the reversed, zero-padded ``y`` times ``x`` (cells outside are never read)."""
 
     def __init__(self, x, y, use_abs):
         self.n_x, self.n_y, self.n_ch, self.use_abs = x.shape[1], y.shape[1], x.shape[2], use_abs
@@ -106,13 +87,9 @@ class _DiagonalCosts:
 
 
 def accumulate(x, y, use_abs, lo_d, hi_d, with_steps, check, block_bytes=4 * 1024 * 1024):
-    """Accumulated costs and step codes of ``x (P, L, B, 4)`` and ``y (P, T, B, 4)``.
-
-    ``lo_d``, ``hi_d`` ``(L + T - 1,)``: every diagonal's first and last row in the band
-    (:func:`diagonal_ranges`). Returns the costs ``(P,)`` and, with ``with_steps``, the codes
-    ``(L + T - 1, W, P)`` int8 (else None): ``steps[d, r]`` is the code of the cell of row
-    ``lo_d[d] + r`` on diagonal ``d``; ``W`` is the widest diagonal's cells.
-    """
+    """Costs ``(P,)`` of ``x (P, L, B, 4)``, ``y (P, T, B, 4)`` in the band ``lo_d, hi_d``
+    (:func:`diagonal_ranges`) and, ``with_steps``, int8 codes ``(L + T - 1, W, P)`` (row
+    ``lo_d[d] + r`` of diagonal ``d`` at ``[d, r]``), else None."""
     n_p, n_x = x.shape[:2]
     n_d = lo_d.shape[0]
     costs = _DiagonalCosts(x, y, use_abs)
@@ -155,11 +132,9 @@ def accumulate(x, y, use_abs, lo_d, hi_d, with_steps, check, block_bytes=4 * 102
 
 
 def backtrack(steps, n_x: int, lo_d):
-    """``path_i``, ``path_j``, ``path_valid`` ``(L + T - 1, P)`` from the step codes of
-    :func:`accumulate`, from the end ``(L-1, T-1)`` back to ``(0, 0)``."""
+    """``path_i``, ``path_j``, ``path_valid`` ``(L + T - 1, P)`` from the end, of :func:`accumulate`'s codes."""
     n_d, width, n_p = steps.shape
-    out_i = np.zeros((n_d, n_p), dtype=np.int32)
-    out_j = np.zeros((n_d, n_p), dtype=np.int32)
+    out_i, out_j = np.zeros((2, n_d, n_p), dtype=np.int32)
     valid = np.zeros((n_d, n_p), dtype=bool)
     i = np.full(n_p, n_x - 1, dtype=np.intp)
     j = np.full(n_p, n_d - n_x, dtype=np.intp)
@@ -179,8 +154,7 @@ def backtrack(steps, n_x: int, lo_d):
 
 
 def numpy_path_costs(x, y, problems, i, j, use_abs, n_p: int) -> np.ndarray:
-    """``(P,)`` the sums of the local costs of the cells ``(problems, i, j)`` (flat arrays, the
-    steps of every path) of ``x``, ``y`` as in :func:`numpy_dtw`."""
+    """``(P,)`` sums of the local costs of the cells ``(problems, i, j)`` (flat arrays)."""
     d = np.sum(x[problems, i] * y[problems, j], axis=-1)  # (n, B)
     if use_abs:
         d = np.abs(d)
