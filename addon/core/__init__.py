@@ -1,13 +1,5 @@
-"""The numpy core of Average Actions (no ``bpy``, no ``mathutils``).
-
-The pipeline, one module a stage: ``rotations`` (Euler / axis-angle <-> quaternions),
-``bvh`` (read and write BVH files), ``takes`` (BVH <-> takes as arrays), ``resample``
-(nearest-neighbour to the longest take), ``dtw`` (batched DTW), ``markley`` (quaternion
-averaging), ``dba`` (DTW barycenter averaging), ``smoothing`` (Gaussian Markley smoothing),
-``measures`` (normalized DTW distances) and ``pipeline`` (:func:`average_takes`, all of it).
-``options`` declares every setting once, ``progress`` the progress events every stage emits,
-``engine`` how alignments run (backend, threads, memory, cancellation), ``medoid`` the start.
-"""
+"""The numpy core of Average Actions (no ``bpy``, no ``mathutils``); one module a stage, listed
+in ``docs/DEVELOPING.md``; :func:`average_takes` runs all of them."""
 
 from .dtw import Cancelled
 from .options import AverageOptions, OptionError, RenderOptions

@@ -35,6 +35,23 @@ def bone_statistics(values):
     return mean, (d.std(axis=0, ddof=1) if d.shape[0] > 1 else np.zeros_like(mean))
 
 
+def aligned_angles(average, takes, al, per_take: bool = False) -> np.ndarray:
+    """``(G, L, B)`` mean angle (degrees) between average frame ``i`` and the take frames the
+    alignment ``al`` gives it, per bone: per take (G = K) or over every take (G = 1)."""
+    n_l, n_b = average.shape[:2]
+    n_g = takes.shape[0] if per_take else 1
+    g = al.take if per_take else 0
+    if al.bone is None:  # every step aligns every bone
+        ang = quat_angle(average[al.i], takes[al.take, al.j]).ravel()
+        idx = ((g * n_l + al.i)[:, None] * n_b + np.arange(n_b)).ravel()
+    else:
+        ang = quat_angle(average[al.i, al.bone], takes[al.take, al.j, al.bone])
+        idx = (g * n_l + al.i) * n_b + al.bone
+    counts = np.bincount(idx, minlength=n_g * n_l * n_b)
+    sums = np.bincount(idx, weights=ang, minlength=n_g * n_l * n_b)
+    return np.degrees(sums / np.maximum(counts, 1)).reshape(n_g, n_l, n_b)
+
+
 def bone_distances(average, takes, *, cost="abs", band=None, engine: Engine | None = None, paths=False):
     """Per-bone normalized distances ``(K, B)`` of ``average`` to every take, their mean and
     standard deviation over the takes, and the per-bone alignment (with paths if asked)."""
@@ -62,14 +79,5 @@ def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone",
         sel = whole.take == k
         pair = np.stack([whole.i[sel], whole.j[sel]], axis=1)
         paths.append(pair[np.lexsort((pair[:, 1], pair[:, 0]))].astype(np.int64))
-    src = per_bone if spread_mode == "per-bone" else whole
-    if src.bone is not None:
-        ang = quat_angle(average[src.i, src.bone], takes[src.take, src.j, src.bone])
-        idx = src.i * n_b + src.bone
-    else:  # every step aligns every bone
-        ang = quat_angle(average[src.i], takes[src.take, src.j]).ravel()
-        idx = (src.i[:, None] * n_b + np.arange(n_b)).ravel()
-    sums = np.bincount(idx, weights=ang, minlength=n_l * n_b)
-    counts = np.bincount(idx, minlength=n_l * n_b)
-    spread = np.degrees(sums / np.maximum(counts, 1)).reshape(n_l, n_b)
+    spread = aligned_angles(average, takes, per_bone if spread_mode == "per-bone" else whole)[0]
     return Measures(nd, mean, std, wb, paths, spread)

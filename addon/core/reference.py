@@ -19,9 +19,9 @@ import numpy as np
 from . import kinematics
 from .atomic import replacing
 from .dba import align
-from .measures import bone_statistics
+from .measures import aligned_angles, bone_statistics
 from .resample import nearest_indices
-from .rotations import EULER_ORDERS, euler_alternative, make_continuous, quat_angle, quat_to_euler
+from .rotations import EULER_ORDERS, euler_alternative, make_continuous, quat_to_euler
 
 SCHEMA_VERSION = 1
 
@@ -140,19 +140,6 @@ def middle_frames(i, j, n_l: int) -> np.ndarray:
     return j_s[np.minimum(starts + np.bincount(i_s, minlength=n_l) // 2, len(j_s) - 1)]
 
 
-def _path_statistics(average, takes, al, n_k, n_l, n_b):
-    """Per take, average frame and bone: the mean angle (degrees) to the aligned take frames."""
-    if al.bone is None:  # every step aligns every bone
-        ang = quat_angle(average[al.i], takes[al.take, al.j]).ravel()
-        idx = ((al.take * n_l + al.i)[:, None] * n_b + np.arange(n_b)).ravel()
-    else:
-        ang = quat_angle(average[al.i, al.bone], takes[al.take, al.j, al.bone])
-        idx = (al.take * n_l + al.i) * n_b + al.bone
-    counts = np.bincount(idx, minlength=n_k * n_l * n_b)
-    sums = np.bincount(idx, weights=ang, minlength=n_k * n_l * n_b)
-    return np.degrees(sums / np.maximum(counts, 1)).reshape(n_k, n_l, n_b)
-
-
 def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
                     per_bone: bool = False) -> Reference:
     """The reference of an averaging run: the average and the spread of its takes around it.
@@ -187,12 +174,11 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
         joints = kinematics.forward_kinematics(par, avg, local)[0]
 
     whole = align(avg, takes, mode="whole-body", cost=cost, band=band)
-    per_take = _path_statistics(avg, takes, whole, n_k, n_l, n_b)  # (K, L, B)
-    mean, std = bone_statistics(per_take)
+    mean, std = bone_statistics(aligned_angles(avg, takes, whole, per_take=True))
     mean_b = std_b = None
     if per_bone:
         al = align(avg, takes, mode="per-bone", cost=cost, band=band)
-        mean_b, std_b = bone_statistics(_path_statistics(avg, takes, al, n_k, n_l, n_b))
+        mean_b, std_b = bone_statistics(aligned_angles(avg, takes, al, per_take=True))
 
     # every reference take's own clock at every average frame (mean of its aligned frames)
     take_time = np.empty((n_k, n_l))

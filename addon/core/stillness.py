@@ -16,14 +16,8 @@ from .rotations import quat_angle
 STILL_THRESHOLD_DEG = 1.0
 
 
-def bone_motion_deg(resampled) -> np.ndarray:
-    """``(B,)`` the largest angle (degrees) between any frame of any take ``(K, T, B, 4)``
-    and the first take's first frame."""
-    q = np.asarray(resampled, dtype=np.float64)
-    return np.degrees(quat_angle(q, q[None, None, 0, 0])).max(axis=(0, 1))
-
-
 def moving_bones(resampled, threshold_deg: float = STILL_THRESHOLD_DEG) -> np.ndarray:
     """``(B,)`` bool, True for the bones of the takes ``(K, L, B, 4)`` that move: some rotation,
     in some frame of some take, more than ``threshold_deg`` from the first take's first frame."""
-    return bone_motion_deg(resampled) > float(threshold_deg)
+    q = np.asarray(resampled, dtype=np.float64)
+    return np.degrees(quat_angle(q, q[None, None, 0, 0])).max(axis=(0, 1)) > float(threshold_deg)

@@ -5,7 +5,7 @@ import numpy as np
 from addon.core.bvh import read_bvh
 from addon.core.resample import resample_nearest
 from addon.core.rotations import euler_to_quat
-from addon.core.stillness import bone_motion_deg, moving_bones
+from addon.core.stillness import moving_bones
 from addon.core.takes import take_from_bvh
 from tests.fixtures import realdata
 
@@ -32,9 +32,8 @@ def test_the_100_joint_walks_have_33_still_joints(tmp_path):
     _, still_names = realdata._hundred_joints()
     assert sorted(np.array(takes[0].bones)[~moving]) == sorted(still_names)
     assert moving.sum() == 67
-    motion = bone_motion_deg(stacked)
-    assert motion[~moving].max() == 0.0
-    assert motion[moving].min() > 5.0  # far from the threshold either way
+    assert not moving_bones(stacked, 0.0)[~moving].any()  # the still bones do not move at all
+    assert moving_bones(stacked, 5.0)[moving].all()  # far from the threshold either way
 
 
 def test_the_static_root_of_the_walker_is_still(tmp_path):
@@ -68,4 +67,4 @@ def test_the_sign_of_a_quaternion_is_no_motion():
     q = rotations(np.full((2, 10, 1), 40.0))
     q[1, ::2] *= -1.0
     assert not moving_bones(q)[0]
-    assert bone_motion_deg(q)[0] < 1e-5
+    assert not moving_bones(q, 1e-5)[0]
