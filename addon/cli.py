@@ -164,12 +164,10 @@ def run(args) -> int:
     inputs = exclude(collect_inputs(args.inputs), args.exclude)
     out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
     out.check()
-    runner = args.runner
-    if runner == "auto":
-        runner = "blender" if _blender_available() else "numpy"
-    if runner == "blender":
-        if not _blender_available():
-            raise UsageError("--runner blender needs Blender or the bpy module")
+    blender = _blender_available()
+    if args.runner == "blender" and not blender:
+        raise UsageError("--runner blender needs Blender or the bpy module")
+    if blender and args.runner != "numpy":
         from .blender.batch import run_batch
 
         return int(run_batch(inputs, out, options, render=kinds, frames=frames,

@@ -21,9 +21,7 @@ def _fmt(value: float) -> str:
     if value == 0.0:
         return "0.0"
     text = repr(value)
-    if "e" in text or "E" in text:
-        text = np.format_float_positional(value, unique=True, trim="0")
-    return text
+    return np.format_float_positional(value, unique=True, trim="0") if "e" in text else text
 
 
 def _depth_first(path: str, joints: list[BvhJoint]) -> tuple[list[int], dict[int, list[int]]]:
