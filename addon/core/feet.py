@@ -156,20 +156,13 @@ def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: flo
 def legs(parents, feet) -> list:
     """``[(hip, knee, ankle, [ankle, its first foot joint below]), ...]``: every leg whose topmost
     foot joint (the ankle) hangs from a knee that hangs from a hip."""
-    feet = set(int(f) for f in feet)
-    tops = {}
-    for f in sorted(feet):
-        a = f
-        while int(parents[a]) in feet:
-            a = int(parents[a])
-        tops.setdefault(a, []).append(f)
+    feet = sorted(set(int(f) for f in feet))
     out = []
-    for a, members in sorted(tops.items()):
+    for a in (f for f in feet if int(parents[f]) not in feet):  # the topmost foot joints
         knee = int(parents[a])
         hip = int(parents[knee]) if knee >= 0 else -1
-        below = [f for f in members if int(parents[f]) == a][:1]  # the toes' first joint
         if knee >= 0 and hip >= 0:
-            out.append((hip, knee, a, ([a] if a in members else []) + below))
+            out.append((hip, knee, a, [a] + [f for f in feet if int(parents[f]) == a][:1]))
     return out
 
 
@@ -292,8 +285,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             goal = goal * np.where(np.sum(goal * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
             ankle_w = (1.0 - w_r)[:, None] * ankle_w + w_r[:, None] * goal
             ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
-        parent_w = wq[frames, parents[hip]] if parents[hip] >= 0 else None
-        q[frames, hip] = hip_w if parent_w is None else quat_multiply(quat_conjugate(parent_w), hip_w)
+        q[frames, hip] = hip_w if parents[hip] < 0 else quat_multiply(quat_conjugate(wq[frames, parents[hip]]), hip_w)
         q[frames, knee] = quat_multiply(quat_conjugate(hip_w), knee_w)
         q[frames, ankle] = quat_multiply(quat_conjugate(knee_w), ankle_w)
     return make_continuous(q, axis=0), tr
@@ -312,9 +304,8 @@ def _strength(locked_with, average, distance, knee_limit, knee_step, rounds: int
 
     def fits(a):
         locked = full if a == 1.0 else locked_with(a)
-        if knee_step(locked) > knee_limit:
-            return False
-        return distance is None or distance(locked[0][:, bones], bones).sum() - here <= limit
+        return knee_step(locked) <= knee_limit and (
+            distance is None or distance(locked[0][:, bones], bones).sum() - here <= limit)
 
     if fits(1.0):
         return 1.0

@@ -36,9 +36,9 @@ def forward_kinematics(parents, quats, positions):
         if par < 0:
             world_q[:, j] = q[:, j]
             world_p[:, j] = p[:, j]
+        elif par >= j:
+            raise ValueError(f"joint {j}'s parent {par} does not come before it")
         else:
-            if par >= j:
-                raise ValueError(f"joint {j}'s parent {par} does not come before it")
             world_q[:, j] = quat_multiply(world_q[:, par], q[:, j])
             m = quat_to_matrix(world_q[:, par])
             world_p[:, j] = world_p[:, par] + np.einsum("tij,tj->ti", m, p[:, j])

@@ -76,7 +76,5 @@ def average_along_time_maps(time_maps, positions) -> np.ndarray:
     """``(n_l, P, 3)`` the mean of the takes' ``positions`` (K ``(T_k, P, 3)`` on their own
     frames) sampled at ``time_maps (K, n_l)`` (:func:`take_time_maps`) scaled to those frames."""
     n_l = len(time_maps[0])
-    total = 0.0
-    for tau, pos in zip(time_maps, positions):
-        total = total + sample_at(pos, tau * ((pos.shape[0] - 1) / max(n_l - 1, 1)))
-    return total / len(positions)
+    return sum(sample_at(pos, tau * ((pos.shape[0] - 1) / max(n_l - 1, 1)))
+               for tau, pos in zip(time_maps, positions)) / len(positions)
