@@ -10,20 +10,11 @@ PHASES = ("start", "rise", "top speed", "highest point", "return", "end")
 
 
 def kick_indices(traj, height):
-    """The fastest effector and the frame indices of its kick.
-
-    Parameters
-    ----------
-    traj : array ``(L, E, 3)``, the end effectors' positions (L >= 3, E >= 1).
-    height : array ``(L, E)``, their heights along the vertical.
-
-    Returns
-    -------
-    e : int, the effector with the highest speed (moving average of ``L // 40`` frames).
-    frames : dict ``{"rise", "top speed", "highest point", "return": index}``: its fastest and
-        highest frames, the first frame up to then half way up from its start height, and the
-        first frame after the highest below half way down to its end height.
-    """
+    """``(e, frames)``: the fastest of the end effectors ``traj`` ``(L, E, 3)`` (L >= 3; speed
+    averaged over ``L // 40`` frames) and, by its heights ``height`` ``(L, E)``, the frames
+    ``{"rise", "top speed", "highest point", "return": index}``: its fastest and highest frames,
+    the first frame up to then half way up from its start height, and the first frame after the
+    highest below half way down to its end height."""
     traj = np.asarray(traj, dtype=np.float64)
     n_l = traj.shape[0]
     vel = np.linalg.norm(np.diff(traj, axis=0), axis=2)  # (L-1, E)
@@ -51,14 +42,9 @@ def vertical(positions) -> tuple:
 
 
 def kick_phases(positions, parents, names=None) -> dict:
-    """The kick's phases in joint positions ``(L, B, 3)``: the end effectors are the leaf joints
-    (no children), the vertical :func:`vertical`, the rule :func:`kick_indices`.
-
-    Returns
-    -------
-    dict : ``effector`` (name or index; None without leaves or with fewer than 3 frames),
-        ``up`` ("+Y", ...), ``frames`` {phase: frame} in :data:`PHASES` order.
-    """
+    """The kick's phases in joint positions ``(L, B, 3)`` (the leaf joints the effectors, the
+    vertical :func:`vertical`, the rule :func:`kick_indices`): ``effector`` (name or index; None
+    without leaves or with fewer than 3 frames), ``up`` ("+Y", ...), ``frames`` {phase: frame}."""
     p = np.asarray(positions, dtype=np.float64)
     n_l, n_b = p.shape[:2]
     par = np.asarray(parents, dtype=np.int64).reshape(-1)

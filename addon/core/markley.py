@@ -19,12 +19,8 @@ def outer_products(q) -> np.ndarray:
 
 
 def average_from_matrices(m, reference=None) -> np.ndarray:
-    """Dominant unit eigenvectors ``(..., 4)`` of symmetric matrices ``(..., 4, 4)``.
-
-    The sign is deterministic: the result has a non-negative dot product with ``reference``
-    (``(..., 4)``) where one is given and the dot product is not zero, else ``w > 0``
-    (see :func:`rotations.canonical_sign`).
-    """
+    """Dominant unit eigenvectors ``(..., 4)`` of symmetric matrices ``(..., 4, 4)``, signed to
+    a non-negative dot product with ``reference`` ``(..., 4)`` when given, else ``w > 0``."""
     m = np.asarray(m, dtype=np.float64)
     _, vecs = np.linalg.eigh(m)
     q = canonical_sign(vecs[..., :, -1])
@@ -35,22 +31,11 @@ def average_from_matrices(m, reference=None) -> np.ndarray:
 
 
 def markley_mean(q, weights=None, axis: int = -2, reference=None) -> np.ndarray:
-    """Weighted Markley average of quaternions along ``axis``.
+    """The weighted Markley average ``q.shape`` without ``axis`` of unit quaternions ``q``
+    ``(..., N, ..., 4)`` along ``axis`` (default: the one before the quaternion axis).
 
-    Parameters
-    ----------
-    q : array ``(..., N, ..., 4)``
-        Unit quaternions (w, x, y, z); ``axis`` indexes the ``N`` quaternions to average
-        (default: the axis just before the quaternion axis).
-    weights : array broadcastable to ``q.shape[:-1]``, optional
-        Non-negative weights (default: all ones).
-    reference : array, optional
-        Quaternions the result's sign is aligned to (see :func:`average_from_matrices`).
-
-    Returns
-    -------
-    array ``q.shape`` without ``axis``: the unit average quaternions (ValueError for negative
-    weights or weights summing to zero).
+    ``weights``: broadcastable to ``q.shape[:-1]``, non-negative, not summing to zero (default
+    ones); ``reference``: quaternions the result's sign agrees with (:func:`average_from_matrices`).
     """
     q = np.asarray(q, dtype=np.float64)
     if q.shape[-1:] != (4,):

@@ -1,11 +1,5 @@
-"""Frame rates: one common rate for takes recorded at different rates.
-
-Takes recorded at 30, 60 or 120 fps cannot be matched frame to frame: the pipeline first brings
-every take to one rate (:func:`common_rate`, :func:`resample_to_rate`); settings in seconds
-become frames at that rate (``options.AverageOptions.window_frames``).
-
-Conventions: quaternions ``(w, x, y, z)``, time on axis 0; positions in file units.
-"""
+"""Frame rates: takes recorded at different rates brought to one (:func:`common_rate`,
+:func:`resample_to_rate`). Quaternions ``(w, x, y, z)``, time on axis 0."""
 
 from __future__ import annotations
 
@@ -70,8 +64,7 @@ def resampled_length(n_frames: int, fps_in, fps_out) -> int:
 
 def slerp(q0, q1, u) -> np.ndarray:
     """Spherical linear interpolation ``(..., 4)`` of unit quaternions ``q0, q1 (..., 4)`` at
-    ``u (...)`` in [0, 1], elementwise (broadcast), on the shorter arc (``q1`` sign-flipped
-    where ``q0 . q1 < 0``), so sign-continuous with ``q0``."""
+    ``u (...)`` in [0, 1], broadcast, on the shorter arc (sign-continuous with ``q0``)."""
     q0 = np.asarray(q0, dtype=np.float64)
     q1 = np.asarray(q1, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)[..., None]
@@ -89,11 +82,9 @@ def slerp(q0, q1, u) -> np.ndarray:
 
 
 def resample_to_rate(quats, positions, fps_in, fps_out):
-    """A take at ``fps_in`` brought to ``fps_out`` (same duration): ``quats (T, B, 4)`` by SLERP
-    between the two nearest source frames, sign-continuous in time, and ``positions (T, ...)``
-    or None linearly, to ``N`` frames (:func:`resampled_length`). Output frame ``i`` is source
-    frame ``i * fps_in / fps_out`` (clamped to the last: no extrapolation); equal rates return
-    copies of the inputs."""
+    """A take at ``fps_in`` brought to ``fps_out`` (:func:`resampled_length` frames): ``quats
+    (T, B, 4)`` by SLERP, sign-continuous, and ``positions (T, ...)`` or None linearly; output
+    frame ``i`` is source frame ``i * fps_in / fps_out``, clamped to the last."""
     q = np.asarray(quats, dtype=np.float64)
     p = None if positions is None else np.asarray(positions, dtype=np.float64)
     n = q.shape[0]
