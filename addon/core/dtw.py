@@ -1,25 +1,12 @@
 """Dynamic time warping of quaternion sequences, batched over many problems.
 
-A *problem* is one pair of sequences ``x (L, B, 4)`` and ``y (T, B, 4)`` of unit quaternions
-over ``B`` channels (one bone, or every bone of a body). The local cost of matching frame ``i``
-of ``x`` with frame ``j`` of ``y`` is summed over the channels:
-
-- ``cost="abs"`` (default): ``sum_b 1 - |x_ib . y_jb|``, which is the same for ``q`` and ``-q``
-  (the same rotation), and is ``1 - cos(angle / 2)`` for the angle between the rotations;
-- ``cost="dot"``: ``sum_b 1 - x_ib . y_jb``, the paper's literal Eq. (1), which needs the inputs'
-  signs aligned beforehand.
-
-The accumulated cost follows the usual recursion with steps (1, 1), (1, 0) and (0, 1)::
-
-    D[i, j] = C[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])
-
-Two backends compute it with the same costs (to rounding) and the same paths (the same
-tie-breaking): ``"numba"``, compiled kernels row by row, threads over problems
-(:mod:`dtw_kernels`, driven by :mod:`dtw_backends`; they compile once per machine), and
-``"numpy"``, anti-diagonals over all problems at once (:mod:`dtw_diagonals`), always available, the
-reference. ``"auto"`` (the default) takes numba when it imports; see :func:`resolve_backend`,
-:func:`backend_status` and :func:`warm_up`. Memory stays bounded by ``chunk_bytes``: 10 takes
-x 19 bones x 4000 frames fit in well under 2 GB.
+A problem is a pair ``x (L, B, 4)``, ``y (T, B, 4)`` of unit quaternions over ``B`` channels; the
+local cost of frames ``i`` and ``j`` is ``sum_b 1 - |x_ib . y_jb|`` (``cost="abs"``, the same for
+``q`` and ``-q``) or ``sum_b 1 - x_ib . y_jb`` (``"dot"``, the paper's Eq. (1), signs aligned
+beforehand), accumulated as ``D[i, j] = C[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])``.
+Backends, same costs (to rounding) and paths: ``"numba"`` (:mod:`dtw_kernels`, rows, threads over
+problems) and ``"numpy"`` (:mod:`dtw_diagonals`, anti-diagonals, the reference); ``"auto"`` takes
+numba when it imports (:func:`resolve_backend`).
 """
 
 from __future__ import annotations
@@ -48,13 +35,9 @@ class Cancelled(Exception):
 
 @dataclass
 class DTWResult:
-    """Accumulated costs and warping paths of ``P`` problems.
-
-    ``cost``: ``(P,)`` accumulated cost ``D[L-1, T-1]`` of every problem.
-    ``path_i``, ``path_j``: ``(S, P)`` frame indices of ``x`` and ``y`` along every path, from the
-    end ``(L-1, T-1)`` back to ``(0, 0)``; ``path_valid`` ``(S, P)`` marks the steps that belong to
-    the path (paths have different lengths). ``None`` when paths were not asked for.
-    """
+    """``cost (P,)``: every problem's ``D[L-1, T-1]``; ``path_i``, ``path_j`` ``(S, P)``: frames of
+    ``x`` and ``y`` along every path from ``(L-1, T-1)`` back to ``(0, 0)``, ``path_valid (S, P)``
+    the steps on it (None without paths)."""
 
     cost: np.ndarray
     path_i: np.ndarray | None = None
@@ -79,11 +62,8 @@ class DTWResult:
 
 
 def band_radius(n_x: int, n_y: int, band: float | None) -> float | None:
-    """Sakoe-Chiba band half-width in frames for a band given as a fraction of the length.
-
-    The band follows the diagonal from (0, 0) to (L-1, T-1); it is widened so that a path always
-    exists. ``None`` or a fraction >= 1 means no band (``None``).
-    """
+    """Sakoe-Chiba half-width in frames along the diagonal for ``band``, a fraction of the
+    length, widened so that a path exists; None for no band (``None`` or >= 1)."""
     if band is None:
         return None
     band = float(band)
@@ -150,28 +130,18 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
     return_paths : bool
         Also backtrack the warping paths.
     chunk_bytes : int
-        Upper bound on the working memory in flight (numpy: chunks of problems, see
-        :func:`dtw_diagonals.numpy_dtw`; numba: blocks of problems, fewer threads when they would
-        not fit, see :func:`dtw_backends.numba_dtw`). A single problem is always processed.
+        Bound on the working memory in flight (a single problem always runs).
     should_stop : callable, optional
-        Polled between chunks (and, numpy, blocks of diagonals); returning True raises
-        :class:`Cancelled` (and every later poll of this call raises without asking again).
+        Polled between chunks; returning True raises :class:`Cancelled`.
     backend : ``"auto"``, ``"numba"`` or ``"numpy"``
         See :func:`resolve_backend`.
     threads : int
-        Threads to use, 0 for all cores. numba runs its blocks of problems on them; numpy runs
-        chunks of problems in a thread pool when they are long enough to gain from it.
+        Threads to use, 0 for all cores.
     abandon : float or array ``(P,)``, optional
-        Only with ``return_paths=False``. A problem whose cost exceeds its ``abandon`` value
-        gets ``+inf`` instead (on both backends); the numba backend stops it as soon as a row's
-        least accumulated cost exceeds the value.
+        Only with ``return_paths=False``: a cost above it is ``+inf`` (numba stops early).
     upper : float or array ``(P,)``, optional
-        An upper bound on every problem's cost, such as the cost of any path of it
-        (:func:`path_costs`). It changes no result, only the work: the numba backend skips the
-        cells whose accumulated cost exceeds it (none of them can be on the optimal path), and
-        a bound below a problem's cost costs the time of a second, full alignment of it. The
-        numpy backend computes every cell of a diagonal for all problems at once, where pruning
-        would save nothing, so it does not take the bound.
+        A bound on every cost, e.g. :func:`path_costs`; changes no result, only numba's work
+        (it skips cells above it; a bound below the cost costs a second, full alignment).
 
     Returns
     -------
@@ -205,11 +175,10 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
                 raise Cancelled()
 
         check()
-    res = DTWResult(np.zeros(n_p))
+    paths = None
     if return_paths:
-        shape = (n_x + n_y - 1, n_p)
-        res = DTWResult(res.cost, np.zeros(shape, np.int32), np.zeros(shape, np.int32), np.zeros(shape, bool))
-    paths = (res.path_i, res.path_j, res.path_valid) if return_paths else None
+        paths = tuple(np.zeros((n_x + n_y - 1, n_p), t) for t in (np.int32, np.int32, bool))
+    res = DTWResult(np.zeros(n_p), *(paths or ()))
     if n_p and name == "numba":
         numba_dtw(x, y, use_abs, lo, hi, res.cost, paths, chunk_bytes, check, n_threads, limit, bound)
     elif n_p:
@@ -220,8 +189,7 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
 
 
 def path_costs(x, y, res: DTWResult, *, cost: str = "abs", backend: str = "auto") -> np.ndarray:
-    """``(P,)`` the cost of every problem's path in ``res`` (with paths) for the sequences ``x``
-    and ``y`` (shapes as in :func:`dtw`): an upper bound on their DTW costs for ``upper``."""
+    """``(P,)`` the cost of every path in ``res`` for ``x``, ``y`` (as in :func:`dtw`): a bound for ``upper``."""
     x, y = _as_problems(x, "x"), _as_problems(y, "y")
     res._need_paths()
     use_abs = _use_abs(cost)
@@ -236,11 +204,8 @@ def normalized_distance(cost, n_x: int, n_y) -> np.ndarray:
 
 
 def warm_up(progress=None) -> float:
-    """Compile the numba kernels, or load them from numba's cache; seconds spent.
-
-    ``progress(message)`` is called with :data:`COMPILE_MESSAGE` just before a real compile (not
-    when the kernels come from the cache). Without numba there is nothing to do (0 seconds).
-    """
+    """Compile the numba kernels or load them from the cache; seconds spent. ``progress`` gets
+    :data:`COMPILE_MESSAGE` once, before a real compile (not for a cache load)."""
     t0 = time.perf_counter()
     status = backend_status()
     if not status["available"] or status["compiled"]:

@@ -1,9 +1,5 @@
-"""Which DTW backend runs, how to load and report the compiled one, and how to drive it.
-
-The compiled kernels (:mod:`dtw_kernels`, and the DBA update's :mod:`dba_kernels`) are imported
-here only, on first use, and only when numba imports; the reason is kept when it does not. The
-numpy backend (:mod:`dtw_diagonals`) needs nothing loaded. :mod:`dtw` is the public face of both.
-"""
+"""Which DTW backend runs, loading and reporting the compiled one (on first use, only when numba
+imports; the reason is kept when it does not), and driving its kernels. :mod:`dtw` is the API."""
 
 from __future__ import annotations
 
@@ -26,20 +22,16 @@ _kernel_state: dict = {}  # "module" (dtw_kernels or None), "update" (dba_kernel
 
 def load_kernels():
     """The compiled kernels' module, or None when numba cannot be used (the reason is kept)."""
-    if "module" in _kernel_state:
-        return _kernel_state["module"]
     with _kernel_lock:
         if "module" not in _kernel_state:
-            package = __name__.rsplit(".", 1)[0]
+            module = None
             try:
-                module = importlib.import_module(package + ".dtw_kernels")
-                _kernel_state["update"] = importlib.import_module(package + ".dba_kernels")
-                _kernel_state["reason"] = ""
+                kernels = importlib.import_module(__package__ + ".dtw_kernels")
+                _kernel_state["update"] = importlib.import_module(__package__ + ".dba_kernels")
+                module, _kernel_state["reason"] = kernels, ""
             except Exception as exc:  # numba missing, or too old/new for this numpy, or broken
-                text = str(exc).strip().splitlines()
-                detail = text[0] if text else type(exc).__name__
+                detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
                 _kernel_state["reason"] = detail if isinstance(exc, ImportError) else f"{type(exc).__name__}: {detail}"
-                module = None
             _kernel_state["module"] = module
     return _kernel_state["module"]
 
@@ -50,12 +42,8 @@ def update_kernels():
 
 
 def resolve_backend(backend: str = "auto") -> str:
-    """The backend that runs for ``backend``: ``"numba"`` or ``"numpy"``.
-
-    ``"auto"`` gives ``"numba"`` when numba imports (and the kernels load) and ``"numpy"``
-    otherwise. ``"numba"`` raises ``ValueError("backend: numba is not available (<reason>)")``
-    when it does not load.
-    """
+    """``"numba"`` or ``"numpy"``, the backend that runs for ``backend`` (``"auto"``: numba when
+    its kernels load); ValueError for ``"numba"`` when they do not, with the reason."""
     if backend not in BACKENDS:
         raise ValueError(f"backend: unknown DTW backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     if backend == "numpy":
@@ -68,15 +56,8 @@ def resolve_backend(backend: str = "auto") -> str:
 
 
 def backend_status() -> dict:
-    """What the numba backend can do here.
-
-    Returns
-    -------
-    dict
-        ``available`` (bool): the kernels load; ``version`` (str or None): numba's version when
-        it imports; ``reason`` (str): why numba is not available ("" when it is); ``compiled``
-        (bool): every kernel is compiled (or loaded from the cache) in this process.
-    """
+    """``available`` (the kernels load), ``version`` (numba's, or None), ``reason`` (why not
+    available, or "") and ``compiled`` (every kernel compiled or loaded in this process)."""
     module = load_kernels()
     try:
         import numba
@@ -92,8 +73,7 @@ def backend_status() -> dict:
 
 @contextlib.contextmanager
 def compile_events(started):
-    """Calls ``started()`` inside when numba starts compiling something (its event API), or
-    once at the start when numba has no such API (a compile cannot be told from a cache load)."""
+    """Calls ``started()`` inside when numba starts a compile (at once without its event API)."""
     try:
         from numba.core import event
     except Exception:
@@ -146,8 +126,7 @@ def resolve_threads(threads=0) -> int:
 
 
 def _kernel_input(a: np.ndarray) -> np.ndarray:
-    """``a`` as the kernels take it: C-contiguous, writable float64; a problem axis of stride 0
-    (one sequence broadcast to every problem) becomes a single problem."""
+    """``a`` C-contiguous and writable; a problem axis of stride 0 (broadcast) becomes one problem."""
     if a.shape[0] > 1 and a.strides[0] == 0:
         a = a[:1]
     if not a.flags.c_contiguous or not a.flags.writeable:
@@ -158,22 +137,11 @@ def _kernel_input(a: np.ndarray) -> np.ndarray:
 def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, limit=None, bound=None):
     """The compiled backend of :func:`dtw.dtw` (arguments checked there).
 
-    Parameters
-    ----------
-    x, y : float64 arrays ``(P, L, B, 4)``, ``(P, T, B, 4)``
-    use_abs : bool
-        The cost ``1 - |x.y|`` (else ``1 - x.y``).
-    lo, hi : int64 arrays ``(L,)``
-        The band's inclusive columns of every row.
-    out : array ``(P,)``; paths : three arrays ``(L + T - 1, P)`` or None
-        Receive the costs and the paths (``path_i``, ``path_j``, ``path_valid``, zeroed).
-    chunk_bytes, n_threads : int
-        Memory of the blocks of problems in flight (one per thread: packed steps, a quarter
-        byte per cell of the band, and frame copies), and threads.
-    check : callable or None
-        Raises to stop; called between kernel calls of about :data:`NUMBA_CALL_CELLS` per thread.
-    limit, bound : arrays ``(P,)``, optional
-        ``abandon`` (costs only) and ``upper`` of :func:`dtw.dtw`.
+    ``x (P, L, B, 4)``, ``y (P, T, B, 4)`` float64; ``use_abs``: cost ``1 - |x.y|`` (else
+    ``1 - x.y``); ``lo, hi (L,)``: every row's band columns; ``out (P,)`` and ``paths`` (three
+    zeroed ``(L + T - 1, P)`` or None) get the results; ``chunk_bytes`` bounds the blocks in
+    flight; ``check()`` raises to stop, between calls of :data:`NUMBA_CALL_CELLS` per thread;
+    ``limit``, ``bound (P,)``: ``abandon`` and ``upper`` of :func:`dtw.dtw`.
     """
     import numba
 
@@ -184,8 +152,8 @@ def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, 
     row_start = np.zeros(n_x + 1, dtype=np.int64)
     np.cumsum((hi - lo + 4) // 4, out=row_start[1:])
     xk, yk = _kernel_input(x), _kernel_input(y)
-    # memory of one block in flight: packed steps, frame copies, row arrays
     frames = (n_x if xk.shape[0] > 1 else -(-n_x // lanes)) + (n_y if yk.shape[0] > 1 else -(-n_y // lanes))
+    # one block in flight: packed steps, frame copies, row arrays
     per_block = lanes * ((int(row_start[-1]) if paths else 0) + 8 * (n_ch * 4 * frames + 4 * (n_y + kern.ROW_PAD)))
     threads = max(1, min(n_threads, numba.config.NUMBA_NUM_THREADS, chunk_bytes // per_block))
     # blocks: full blocks of LANES problems, or smaller ones so that every thread gets work
@@ -224,8 +192,7 @@ def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, 
 
 
 def numba_path_costs(x, y, path_i, path_j, path_valid, use_abs) -> np.ndarray:
-    """``(P,)`` the cost of every problem's path (arrays ``(S, P)``) for ``x``, ``y`` as in
-    :func:`numba_dtw`."""
+    """``(P,)`` the cost of every problem's path ``(S, P)`` for ``x``, ``y`` as in :func:`numba_dtw`."""
     out = np.empty(path_i.shape[1])
     load_kernels().path_cost_kernel(_kernel_input(x), _kernel_input(y), path_i, path_j, path_valid, use_abs, out)
     return out
