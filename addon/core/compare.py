@@ -18,11 +18,12 @@ import numpy as np
 from . import dtw as _dtw
 from .dba import MODES, align
 from .kick import PHASES, kick_phases
+from .measures import aligned_angles
 from .pipeline import agree_signs
 from .reference import Reference, euler_near, middle_frames
 from .resample import nearest_indices
 from .timebase import runs, slerp
-from .rotations import make_continuous, quat_angle
+from .rotations import make_continuous
 from .takes import unit_quaternions
 
 SCHEMA_VERSION = 1
@@ -62,7 +63,6 @@ class Comparison:
     timing: dict
     settings: dict = field(default_factory=dict)
     reference_takes: int = 0
-    schema_version: int = SCHEMA_VERSION
 
     @property
     def duration_s(self) -> float:
@@ -237,7 +237,8 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         raise ValueError("per-bone comparison needs a reference built with per_bone=True")
 
     work_fps = float(reference.fps)
-    if abs(fps - work_fps) > 1e-9 * work_fps:
+    resampled = abs(fps - work_fps) > 1e-9 * work_fps
+    if resampled:
         q = resample_rate(q, fps, work_fps)
     q = agree_signs([avg, q])[1]  # continuous, and with the average's signs (the "dot" cost needs them)
     n_t = q.shape[0]
@@ -248,15 +249,14 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     per_bone = align(avg, y[None], mode="per-bone", cost=cost, band=band)
     # the warp the deviations are measured along (the reference's spreads were measured so)
     dev_al = per_bone if mode == "per-bone" else None  # None: the whole-body warp, every bone
+    dev = aligned_angles(avg, y[None], whole if dev_al is None else dev_al)[0]
     bone_distance = _dtw.normalized_distance(per_bone.cost[0], n_l, n_l)
     ref_d = reference.distances
     ref_mean = ref_d.mean(axis=0)
     bone_score = np.where(ref_mean > 0, bone_distance / np.where(ref_mean > 0, ref_mean, 1.0), np.nan)
     bone_percentile = 100.0 * np.mean(ref_d < bone_distance[None, :], axis=0)
 
-    take_frame_wb = to_take[whole.j]
-    take_time = _per_frame(take_frame_wb, whole.i, n_l, "mean") / work_fps
-    dev = np.empty((n_l, n_b))
+    take_time = _per_frame(to_take[whole.j], whole.i, n_l, "mean") / work_fps
     t_first = np.empty((n_l, n_b), dtype=np.int64)
     t_last = np.empty((n_l, n_b), dtype=np.int64)
     t_bone = np.empty((n_l, n_b))
@@ -267,7 +267,6 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         else:
             sel = dev_al.bone == b
             i, j = dev_al.i[sel], dev_al.j[sel]
-        dev[:, b] = np.degrees(_per_frame(quat_angle(avg[i, b], y[j, b]), i, n_l, "mean"))
         tf = to_take[j]
         t_first[:, b] = _per_frame(tf, i, n_l, "min").astype(np.int64)
         t_last[:, b] = _per_frame(tf, i, n_l, "max").astype(np.int64)
@@ -329,14 +328,12 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         "mode": mode, "threshold_spreads": float(threshold_spreads), "threshold_deg": float(threshold_deg),
         "min_seconds": float(min_seconds), "spread_floor_deg": float(spread_floor_deg), "cost": cost,
         "band": None if band is None else float(band), "new_take_factor": round(factor, 6),
-        "resampled_from_fps": None if abs(fps - work_fps) <= 1e-9 * work_fps else fps,
+        "resampled_from_fps": fps if resampled else None,
     }
     return Comparison(
         take=str(take_name), bones=names, fps=work_fps, take_fps=fps, take_frames=int(n_t), mode=mode,
         deviation_deg=dev, spreads=z, band_mean_deg=band_mean, band_std_deg=band_std, beyond=beyond,
-        flagged=flagged, pct=pct, take_time_s=take_time,
-        take_time_bone_s=t_bone,
-        take_euler_deg=euler, bone_distance=bone_distance, bone_score=bone_score,
+        flagged=flagged, pct=pct, take_time_s=take_time, take_time_bone_s=t_bone, take_euler_deg=euler, bone_distance=bone_distance, bone_score=bone_score,
         bone_percentile=bone_percentile, intervals=intervals, flagged_bones=flagged_bones,
         timing=timing, settings=settings, reference_takes=n_k,
     )
