@@ -166,24 +166,10 @@ def agree_signs(takes):
     return out
 
 
-def average_takes(
-    takes,
-    options: AverageOptions | None = None,
-    *,
-    root_positions=None,
-    positions=None,
-    position_joints=None,
-    fps=None,
-    bone_names=None,
-    take_names=None,
-    root_index: int = 0,
-    parents=None,
-    offsets=None,
-    progress=None,
-    should_stop=None,
-    chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES,
-    **settings,
-) -> AverageResult:
+def average_takes(takes, options: AverageOptions | None = None, *, root_positions=None, positions=None,
+                  position_joints=None, fps=None, bone_names=None, take_names=None, root_index: int = 0,
+                  parents=None, offsets=None, progress=None, should_stop=None,
+                  chunk_bytes: int = _dtw.DEFAULT_CHUNK_BYTES, **settings) -> AverageResult:
     """Average several takes of one motion into one.
 
     Parameters
