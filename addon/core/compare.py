@@ -333,7 +333,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     return Comparison(
         take=str(take_name), bones=names, fps=work_fps, take_fps=fps, take_frames=int(n_t), mode=mode,
         deviation_deg=dev, spreads=z, band_mean_deg=band_mean, band_std_deg=band_std, beyond=beyond,
-        flagged=flagged, pct=pct, take_time_s=take_time, take_time_bone_s=t_bone, take_euler_deg=euler, bone_distance=bone_distance, bone_score=bone_score,
-        bone_percentile=bone_percentile, intervals=intervals, flagged_bones=flagged_bones,
-        timing=timing, settings=settings, reference_takes=n_k,
+        flagged=flagged, pct=pct, take_time_s=take_time, take_time_bone_s=t_bone, take_euler_deg=euler,
+        bone_distance=bone_distance, bone_score=bone_score, bone_percentile=bone_percentile,
+        intervals=intervals, flagged_bones=flagged_bones, timing=timing, settings=settings, reference_takes=n_k,
     )
