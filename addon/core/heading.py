@@ -125,7 +125,7 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
     if hasattr(obj, "quats"):  # a Take
         par, nms = list(obj.parents), list(obj.bones)
         if positions is None:
-            positions = world_positions(obj, slice(0, max(1, int(round(DEFAULT_SECONDS * float(obj.fps))))))
+            positions = world_positions(obj, slice(0, _n_frames(obj)))
     else:
         par, nms = list(parents), (list(names) if names is not None else [""] * len(obj))
         if positions is None:
@@ -140,19 +140,20 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
     return "Y" if s[1] >= s[2] else "Z"
 
 
-def _n_frames(take, seconds) -> int:
-    return max(1, min(take.n_frames, int(round(float(seconds) * float(take.fps)))))
+def _n_frames(take) -> int:
+    """The frames of a take's first (and last) ``DEFAULT_SECONDS``."""
+    return max(1, min(take.n_frames, int(round(DEFAULT_SECONDS * float(take.fps)))))
 
 
-def initial_heading(take, up, seconds: float = DEFAULT_SECONDS) -> float:
-    """The direction (radians, see the module doc) a take faces over its first ``seconds``.
+def initial_heading(take, up) -> float:
+    """The direction (radians, see the module doc) a take faces over its first 0.1 s.
 
     ``atan2`` of the ground projection of ``left x up``, ``left`` running from the shallowest
     Right/Left joint pair (e.g. ``RightUpLeg`` -> ``LeftUpLeg``) in world space; without such a
     pair, the root's own rotation about the up axis (swing-twist; 0 = the rest pose facing).
     """
     up = _check_up(up)
-    n = _n_frames(take, seconds)
+    n = _n_frames(take)
     pairs = _lateral_pairs(list(take.bones), list(take.parents))
     if pairs:
         left, right = pairs[0]
@@ -167,11 +168,11 @@ def initial_heading(take, up, seconds: float = DEFAULT_SECONDS) -> float:
     return float(math.atan2(np.sin(angles).sum(), np.cos(angles).sum()))
 
 
-def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECONDS):
+def travel_direction(take, up, min_distance=None):
     """The unit ground 2-vector ``(2,)`` a take travels in, or None when it stays in place.
 
     The hips' (Hips/Pelvis, else joint 0: a static root can carry a moving Hips child) world
-    displacement from the mean of the first to the mean of the last ``seconds``; staying in
+    displacement from the mean of the first to the mean of the last 0.1 s; staying in
     place is moving at most ``min_distance`` (file units; default half the skeleton's rest-pose
     extent, about 85 cm for a person).
     """
@@ -180,7 +181,7 @@ def travel_direction(take, up, min_distance=None, seconds: float = DEFAULT_SECON
         rest = rest_positions(take.parents, offsets)
         min_distance = TRAVEL_SHARE * float((rest.max(axis=0) - rest.min(axis=0)).max())
     p = world_positions(take)[:, _hips(list(take.bones))]
-    n = _n_frames(take, seconds)
+    n = _n_frames(take)
     d = ground(p[-n:].mean(axis=0) - p[:n].mean(axis=0), up)
     dist = float(np.linalg.norm(d))
     return None if dist <= float(min_distance) or dist == 0.0 else d / dist
@@ -228,24 +229,24 @@ def rotate_about_up(take, angle: float, up, shift=None):
                                root_positions=root)
 
 
-def align_heading(takes, up, seconds: float = DEFAULT_SECONDS) -> list:
+def align_heading(takes, up) -> list:
     """Every take turned about the up axis to the first take's :func:`initial_heading` and
-    shifted on the ground so its hips start (mean over the first ``seconds``) where the first
+    shifted on the ground so its hips start (mean over the first 0.1 s) where the first
     take's do; heights kept, the first take unchanged."""
     takes = list(takes)
     if not takes:
         return []
     first = takes[0]
-    h0 = initial_heading(first, up, seconds)
+    h0 = initial_heading(first, up)
     e1, e2 = _basis(up)
 
     def start(take):
-        return world_positions(take, slice(0, _n_frames(take, seconds)))[:, _hips(list(take.bones))].mean(axis=0)
+        return world_positions(take, slice(0, _n_frames(take)))[:, _hips(list(take.bones))].mean(axis=0)
 
     s0 = start(first)
     out = [first]
     for take in takes[1:]:
-        turned = rotate_about_up(take, h0 - initial_heading(take, up, seconds), up)
+        turned = rotate_about_up(take, h0 - initial_heading(take, up), up)
         delta = s0 - start(turned)
         delta = (delta @ e1) * e1 + (delta @ e2) * e2  # on the ground only
         out.append(rotate_about_up(turned, 0.0, up, shift=delta))
