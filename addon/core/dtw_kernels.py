@@ -187,20 +187,11 @@ def _codes(prev, cur, steps, nl, a, b, start):
         up = prev[w, a + 1:a + 1 + 4 * nq]
         lf = cur[w, a:a + 4 * nq]
         for q in range(nq):
-            k = 4 * q
-            g0 = dg[k]
-            g1 = dg[k + 1]
-            g2 = dg[k + 2]
-            g3 = dg[k + 3]
-            f0 = lf[k]
-            f1 = lf[k + 1]
-            f2 = lf[k + 2]
-            f3 = lf[k + 3]
-            s0 = (f0 < g0) * 2 + (up[k] < min(g0, f0))
-            s1 = (f1 < g1) * 2 + (up[k + 1] < min(g1, f1))
-            s2 = (f2 < g2) * 2 + (up[k + 2] < min(g2, f2))
-            s3 = (f3 < g3) * 2 + (up[k + 3] < min(g3, f3))
-            sw[q] = np.uint8(s0 | (s1 << 2) | (s2 << 4) | (s3 << 6))
+            byte = 0
+            for r in range(4):
+                k = 4 * q + r
+                byte |= ((lf[k] < dg[k]) * 2 + (up[k] < min(dg[k], lf[k]))) << (2 * r)
+            sw[q] = np.uint8(byte)
 
 
 @njit(inline="always", **_OPTS)
