@@ -1,7 +1,5 @@
 """The comparison page ``compare.html`` of one take against a reference (offline, no script):
-a summary by body part, a bones x time map of the deviation in spreads, per flagged bone its
-angle to the average and its Euler curves against the reference takes' band, the timing, a
-per-bone table and the renders (linked relative to the page)."""
+summary by body part, bones x time map, flagged bones' plots, timing, bone table, renders."""
 from __future__ import annotations
 
 from itertools import groupby
@@ -46,9 +44,8 @@ svg .avgline{stroke:#1d2430;stroke-width:1.6}svg circle.avgline{fill:#1d2430}
 
 
 def body_part(name: str) -> str:
-    """The body part of a bone by its name, one of :data:`PARTS`: an arm or a leg as the report
-    reads it (:func:`groups.bone_group`), else the head by neck and head words, the spine by hip,
-    spine and chest words, else "Other"."""
+    """One of :data:`PARTS`: an arm or leg as :func:`groups.bone_group` reads it, else the head,
+    the spine or "Other" by the words of the name."""
     part, low = bone_group(str(name)), str(name).lower()
     if part.endswith((" arm", " leg")):
         return part
@@ -69,11 +66,8 @@ def part_summaries(comparison) -> list:
         spans = []  # the union of the intervals (overlapping or touching)
         for sp in sorted((iv["start_s"], iv["end_s"], iv["max_deg"], iv["start_pct"], iv["end_pct"])
                          for iv in ivs):
-            if spans and sp[0] <= spans[-1][1] + 1e-9:
-                a = spans[-1]
-                spans[-1] = (a[0], max(a[1], sp[1]), max(a[2], sp[2]), min(a[3], sp[3]), max(a[4], sp[4]))
-            else:
-                spans.append(sp)
+            a = spans.pop() if spans and sp[0] <= spans[-1][1] + 1e-9 else sp
+            spans.append((a[0], max(a[1], sp[1]), max(a[2], sp[2]), min(a[3], sp[3]), max(a[4], sp[4])))
         worst = max(s[2] for s in spans)
         when = " and ".join(f"from {a:.2f} s to {b:.2f} s" for a, b, *_ in spans)
         pcts = ", ".join(f"{p0:.0f}-{p1:.0f} %" for *_, p0, p1 in spans)
@@ -87,20 +81,14 @@ def part_summaries(comparison) -> list:
 def timing_sentences(timing) -> list:
     """Plain sentences for the phases (or, without phases, the tenths) of unusual duration and
     for the whole motion."""
-    out = []
     phases = timing.get("phases") or []
-    for r in phases:
-        if r["verdict"] != "as usual" and r["to_frame"] > r["from_frame"]:
-            out.append(f"{r['verdict'].capitalize()} than the reference takes from {r['from']} to "
-                       f"{r['to']}: {r['take_s']:.2f} s against {r['reference_mean_s']:.2f} s "
-                       f"(+- {r['reference_std_s']:.2f} s).")
-    if not phases:
-        out += [f"{r['verdict'].capitalize()} than the reference takes from {r['from_pct']} % to "
-                f"{r['to_pct']} % of the motion: {r['take_s']:.2f} s against "
-                f"{r['reference_mean_s']:.2f} s."
-                for r in timing.get("tenths", []) if r["verdict"] != "as usual"]
-    tot = timing.get("total")
-    if tot:
+    out = [f"{r['verdict'].capitalize()} than the reference takes from {r['from']} to {r['to']}: "
+           f"{r['take_s']:.2f} s against {r['reference_mean_s']:.2f} s (+- {r['reference_std_s']:.2f} s)."
+           for r in phases if r["verdict"] != "as usual" and r["to_frame"] > r["from_frame"]]
+    out += [f"{r['verdict'].capitalize()} than the reference takes from {r['from_pct']} % to "
+            f"{r['to_pct']} % of the motion: {r['take_s']:.2f} s against {r['reference_mean_s']:.2f} s."
+            for r in ([] if phases else timing.get("tenths", [])) if r["verdict"] != "as usual"]
+    if tot := timing.get("total"):
         verdict = {"as usual": "as long as", "slower": "longer than", "faster": "shorter than"}
         out.append(f"The whole motion took {tot['take_s']:.2f} s, {verdict[tot['verdict']]} the "
                    f"reference takes ({tot['reference_mean_s']:.2f} s +- {tot['reference_std_s']:.2f} s).")
@@ -305,13 +293,9 @@ def _bone_sections(comparison, reference) -> str:
 
 
 def _images(images, out_dir: Path) -> str:
-    figs = []
-    for p in map(Path, images or []):
-        figs.append(f'<figure><img src="{esc(page_link(p, out_dir))}" alt="{esc(p.name)}" loading="lazy">'
-                    f'<figcaption>{esc(p.name)}</figcaption></figure>')
-    if not figs:
-        return ""
-    return f'<section id="images"><h2>Renders</h2><div class="gallery">{"".join(figs)}</div></section>'
+    figs = "".join(f'<figure><img src="{esc(page_link(p, out_dir))}" alt="{esc(p.name)}" loading="lazy">'
+                   f'<figcaption>{esc(p.name)}</figcaption></figure>' for p in map(Path, images or []))
+    return f'<section id="images"><h2>Renders</h2><div class="gallery">{figs}</div></section>' if figs else ""
 
 
 def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:

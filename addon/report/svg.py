@@ -9,20 +9,12 @@ import numpy as np
 from .format import esc, finite
 
 # Sequential colour scale, light (small) to dark red (large): "small is good" reads at a glance.
-_STOPS = (
-    (0.00, (255, 255, 217)),
-    (0.20, (254, 232, 152)),
-    (0.40, (254, 178, 76)),
-    (0.60, (252, 120, 52)),
-    (0.80, (222, 45, 38)),
-    (1.00, (140, 0, 38)),
-)
+_STOPS = ((0.00, (255, 255, 217)), (0.20, (254, 232, 152)), (0.40, (254, 178, 76)),
+          (0.60, (252, 120, 52)), (0.80, (222, 45, 38)), (1.00, (140, 0, 38)))
 
 # Light, distinct hues for the takes' thin lines.
-TAKE_COLOURS = (
-    "#8fb3d9", "#9fd3a0", "#d9b38f", "#c3a3d9", "#d99fb3",
-    "#9fd3d3", "#c9c98f", "#b3b3b3", "#a3bfe0", "#d3b0a0",
-)
+TAKE_COLOURS = ("#8fb3d9", "#9fd3a0", "#d9b38f", "#c3a3d9", "#d99fb3",
+                "#9fd3d3", "#c9c98f", "#b3b3b3", "#a3bfe0", "#d3b0a0")
 _ZERO = re.compile(r"(?<![^ ,])-?0\.0(?![^ ,])")  # a coordinate "0.0" or "-0.0"
 _POINT_ZERO = re.compile(r"\.0(?![^ ,])")  # a coordinate's trailing ".0"
 
@@ -69,8 +61,7 @@ def fmt_tick(v: float) -> str:
 
 def coord(v: float) -> str:
     """A pixel coordinate as written: one decimal, no trailing ".0", never "-0"."""
-    s = f"{v:.1f}"
-    return "0" if s in ("-0.0", "0.0") else (s[:-2] if s.endswith(".0") else s)
+    return _POINT_ZERO.sub("", _ZERO.sub("0", f"{v:.1f}"))
 
 
 def svg_open(cls: str, width, height, label: str, extra: str = "", ident: str = "") -> str:
