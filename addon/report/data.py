@@ -52,8 +52,7 @@ class ReportData:
     @classmethod
     def from_result(cls, result: AverageResult, orders=None) -> "ReportData":
         """The view of ``result``; ``orders``: one Euler order a bone ("XYZ" for anything else).
-        Raises TypeError for anything but an ``AverageResult``, ValueError (naming the field)
-        when its arrays do not agree with its take and bone names."""
+        TypeError for anything but an ``AverageResult``, ValueError naming a misshapen field."""
         if not isinstance(result, AverageResult):
             raise TypeError(f"report: expected an AverageResult, got {type(result).__name__}")
         bones = [str(b) for b in result.bone_names]
@@ -100,9 +99,6 @@ def deviations(spread_deg: np.ndarray) -> tuple:
     """``(per bone (B,), overall)`` means of the finite values of ``spread_deg`` (L, B), over the
     frames and over frames and bones; NaN / None where no value is finite."""
     ok = np.isfinite(spread_deg)
-    vals = np.where(ok, spread_deg, 0.0)
-    count = ok.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        per_bone = np.where(count > 0, vals.sum(axis=0) / np.maximum(count, 1), np.nan)
-    overall = float(vals.sum() / ok.sum()) if ok.any() else None
-    return per_bone, overall
+    vals, count = np.where(ok, spread_deg, 0.0), ok.sum(axis=0)
+    per_bone = np.where(count > 0, vals.sum(axis=0) / np.maximum(count, 1), np.nan)
+    return per_bone, (float(vals.sum() / ok.sum()) if ok.any() else None)

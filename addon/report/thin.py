@@ -1,18 +1,13 @@
 """Fewer points for long plot lines, keeping their shape: Largest-Triangle-Three-Buckets
-(Steinarsson 2013). Breaks (a non-finite value, a step over ``max_jump``) stay where they were:
-each unbroken run is thinned alone; points are put back where two kept neighbours differ by more
-than ``max_jump``, so thinning adds no jump."""
+(Steinarsson 2013), each unbroken run alone and adding no step over ``max_jump``."""
 from __future__ import annotations
 
 import numpy as np
 
 
 def lttb(x: np.ndarray, ys: np.ndarray, m: int) -> np.ndarray:
-    """LTTB indices of several lines sampled at the same ``x``.
-
-    ``x`` (n,) increasing, ``ys`` (N, n) finite floats, ``m`` points a line, ``3 <= m < n``; returns
-    (N, m) int64 increasing indices into ``x``, first ``0`` and last ``n - 1``.
-    """
+    """(N, m) int64 increasing LTTB indices (first 0, last n - 1) of the lines ``ys`` (N, n,
+    finite) at ``x`` (n,) increasing, ``3 <= m < n``."""
     n_lines, n = ys.shape
     if not 3 <= m < n:
         raise ValueError(f"lttb needs 3 <= m < n, got m={m}, n={n}")
@@ -34,8 +29,7 @@ def lttb(x: np.ndarray, ys: np.ndarray, m: int) -> np.ndarray:
 
 
 def _no_new_jumps(y: np.ndarray, keep, max_jump) -> np.ndarray:
-    """``keep`` with points put back wherever two kept neighbours differ by more than
-    ``max_jump``."""
+    """``keep`` with points put back where two kept neighbours differ by more than ``max_jump``."""
     keep, i = [int(k) for k in keep], 0
     while i < len(keep) - 1:
         a, b = keep[i], keep[i + 1]
