@@ -1,6 +1,5 @@
 """The offline HTML pages (standard library, numpy and ``addon.core`` only): ``write_report``
-(``html``: ``report.html`` from ``data``, ``sections/`` and ``page``, and ``distances.csv``),
-``compare_page`` and ``index_page``; ``format`` the number rules, ``svg`` the chart primitives."""
+(``html``), ``compare_page`` and ``index_page``; ``format`` the number rules, ``svg`` the charts."""
 from .groups import bone_group, group_bones
 from .html import write_report
 

@@ -119,8 +119,7 @@ document.documentElement.setAttribute('data-js','ready');
 
 
 def guarded(fn, *args) -> str:
-    """``fn(*args)``, or a notice in its place when it raises: one broken part must not lose
-    the whole report."""
+    """``fn(*args)``, or a notice in its place when it raises (one broken part loses no more)."""
     try:
         return fn(*args)
     except Exception as exc:  # noqa: BLE001  (any failure of one section)

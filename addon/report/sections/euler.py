@@ -1,8 +1,5 @@
-"""The paper's Figs. 2-7: every bone's X, Y and Z Euler angles of the takes, the raw DBA average
-and the smoothed average against the frames of the average, grouped by body part. Every curve is
-continuous in time; each take's and the raw average's on the Euler solution and whole turn
-nearest the smoothed average's, so two takes that differ only in that choice (the paper's
-signals 9 and 10) are drawn together."""
+"""The paper's Figs. 2-7: every bone's Euler angles of the takes, the raw and the smoothed average
+by body part; continuous curves, each on the branch and turn nearest the smoothed average's."""
 from __future__ import annotations
 
 import numpy as np
@@ -33,16 +30,15 @@ LEGEND = ('<div class="plotlegend"><span class="sw take"></span>takes (thin)'
 def curves(smoothed, raw, resampled, orders) -> dict:
     """``{"smoothed", "raw": (L, B, 3), "takes": (K, L, B, 3)}`` degrees of the quaternions
     ``smoothed`` and ``raw`` (L, B, 4) and ``resampled`` (K, L, B, 4); ``orders``: one a bone."""
-    raw, takes = np.asarray(raw, dtype=float), np.asarray(resampled, dtype=float)
     s = euler_curves(smoothed, orders)
-    out_r, out_t = np.zeros_like(s), np.zeros(takes.shape[:3] + (3,))
+    q = np.concatenate([np.asarray(raw, dtype=float)[None], np.asarray(resampled, dtype=float)])
+    out = np.zeros(q.shape[:3] + (3,))  # the raw average, then the takes
     for order in sorted(set(orders)):
         idx = [b for b, o in enumerate(orders) if o == order]
-        out_r[:, idx] = euler_near(raw[:, idx], s[:, idx], order)
-        t = np.moveaxis(takes[:, :, idx], 1, 0)  # every take and bone of the order: (L, K, nb, 4)
+        t = np.moveaxis(q[:, :, idx], 1, 0)  # every curve and bone of the order: (L, K + 1, nb, 4)
         ref = np.broadcast_to(s[:, idx][:, None], t.shape[:-1] + (3,))
-        out_t[:, :, idx] = np.moveaxis(euler_near(t, ref, order), 1, 0)
-    return {"smoothed": np.degrees(s), "raw": np.degrees(out_r), "takes": np.degrees(out_t)}
+        out[:, :, idx] = np.moveaxis(euler_near(t, ref, order), 1, 0)
+    return {"smoothed": np.degrees(s), "raw": np.degrees(out[0]), "takes": np.degrees(out[1:])}
 
 
 def points_per_line(n_plots: int, n_takes: int) -> tuple:

@@ -30,15 +30,13 @@ def column_means(sp: np.ndarray, ncol: int) -> list:
 def spread(d: ReportData) -> str:
     sp = d.spread_deg
     L, B = sp.shape
-    ncol = columns(L, B)
-    cols = column_means(sp, ncol)
-    vals = np.array([c[2] for c in cols]).T  # (B, ncol)
+    cols = column_means(sp, columns(L, B))
+    ncol, vals = len(cols), np.array([c[2] for c in cols]).T  # (B, ncol)
     vmax = scale_max(vals)
     bones = d.bones
     label_w = min(170, 14 + 7 * max([len(x) for x in bones] + [4]))
     plot_w = 1130 - label_w
-    cw = plot_w / ncol
-    ch = 16.0 if B <= 30 else 9.0
+    cw, ch = plot_w / ncol, 16.0 if B <= 30 else 9.0
     height = int(18 + ch * B + 28)
     fr = Frame(int(label_w + plot_w + 10), height, (0, max(L, 1)), (0, 1),
                margin=(label_w, 10, 18, 28))

@@ -11,13 +11,12 @@ MODE_TEXT = {"per-bone": "per-bone: every bone aligned in time on its own",
 
 
 def notices(d: ReportData) -> str:
-    plural = "s" if d.iterations != 1 else ""
     outliers = ", ".join(esc(d.takes[k]) for k in d.outliers)
     shown = [
         (not d.converged, "bad", "not-converged", '<strong>DBA did not converge.</strong> It stopped '
-         f'after {esc(d.iterations)} iteration{plural} while the DTW cost was still falling by more '
-         'than the tolerance. The average is usable, but may still change: run again with more '
-         'iterations (or a larger tolerance) to be sure.'),
+         f'after {esc(d.iterations)} iteration{"s" * (d.iterations != 1)} while the DTW cost was '
+         'still falling by more than the tolerance. The average is usable, but may still change: '
+         'run again with more iterations (or a larger tolerance) to be sure.'),
         (d.K == 1, "warn", "one-take", '<strong>Only one take.</strong> The average is that take '
          '(smoothed); distances only show the smoothing. Record more takes to see how consistent '
          'the performer is.'),
