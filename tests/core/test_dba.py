@@ -214,8 +214,8 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
     for mode in ("per-bone", "whole-body"):
         r = average_takes(takes, root_positions=roots, mode=mode, window=10, iterations=30)
         n_l = r.frames
-        assert r.root_raw.shape == (n_l, 3) and r.root_resampled.shape == (6, n_l, 3)
-        np.testing.assert_array_equal(r.root_resampled[longest], roots[longest])
+        root_raw = r.positions_raw[:, r.position_joints.index(0)]  # the root before smoothing
+        assert root_raw.shape == (n_l, 3) and n_l == len(roots[longest])
         u_fine = np.linspace(0, 1, 10 * (n_l - 1) + 1)
         q_fine, root_fine = template(u_fine)
         path = dtw(r.raw[None, :, 0], q_fine[None, :, 0]).paths()[0]
@@ -224,7 +224,7 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
         for i in range(n_l):
             sel = path[:, 0] == i
             where[i] = path[sel, 1][np.argmin(ang[sel])]
-        ours = np.linalg.norm(r.root_raw - root_fine[where], axis=1).mean()
+        ours = np.linalg.norm(root_raw - root_fine[where], axis=1).mean()
         copied = np.linalg.norm(roots[longest] - root_fine[where], axis=1).mean()
         # Tolerance 0.4 cm (mean). The root moves at most v = 40 * 1.5 / (n_l - 1) * 1.63 (max
         # warp slope) = 0.82 cm per frame. Each averaged position is the mean over the K = 6
@@ -237,7 +237,7 @@ def test_root_path_follows_the_takes_better_than_the_longest_take():
         assert ours < 0.3 * copied, (mode, ours, copied)
         # smoothing keeps the path (window 10) and the length
         assert r.root_smoothed.shape == (n_l, 3)
-        assert np.linalg.norm(r.root_smoothed - r.root_raw, axis=1).max() < 1.0
+        assert np.linalg.norm(r.root_smoothed - root_raw, axis=1).max() < 1.0
 
 
 def test_per_take_weighting_counts_every_take_once_per_frame():
