@@ -155,17 +155,3 @@ def _unpack(a, m):
             m[r, c] = a[n]
             m[c, r] = a[n]
             n += 1
-
-
-@njit(parallel=True, **_OPTS)
-def dominant_kernel(m, reference, use_ref, out):
-    """Markley's average of every matrix of ``m (N, 4, 4)`` into ``out (N, 4)`` (signs as in
-    :func:`update_kernel`; ``reference (N, 4)``)."""
-    for n in prange(m.shape[0]):
-        w = m[n].copy()
-        v = np.empty((4, 4))
-        e = np.empty(4)
-        _dominant(w, v, e)
-        _signed(e, reference[n], use_ref)
-        for c in range(4):
-            out[n, c] = e[c]

@@ -42,17 +42,26 @@ def clustered_takes(rng, n_k, n_t, n_b, spread=0.3):
     return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
+def dominant(kernels, frames, reference, use_ref):
+    """The update kernel's average of every bone's ``frames (N, K, 4)``, the K frames aligned to
+    one average frame (matrix ``sum_k q q^T``; the frames need not be unit)."""
+    n, k = frames.shape[:2]
+    step = np.zeros((1, n * k), np.int32)
+    out = np.empty((1, n, 4))
+    kernels.update_kernel(np.ascontiguousarray(frames.transpose(1, 0, 2)[:, None]), step, step,
+                          np.ones((1, n * k), bool), 1, True, False, np.asarray(reference)[None], use_ref, out)
+    return out[0]
+
+
 def test_jacobi_eigenvector_equals_eigh(kernels):
     rng = np.random.default_rng(3)
-    q = random_quats(rng, 500, 12)
-    w = rng.uniform(0.1, 2.0, size=(500, 12))
-    m = np.einsum("nk,nka,nkb->nab", w, q, q)
+    q = random_quats(rng, 500, 12) * np.sqrt(rng.uniform(0.1, 2.0, size=(500, 12, 1)))  # weights
     # make the dominant eigenvalue clearly separated for half of them (real averages are)
-    m[:250] += 5.0 * np.einsum("na,nb->nab", q[:250, 0], q[:250, 0])
+    q = np.concatenate([q, np.sqrt(5.0) * q[:, :1] * (np.arange(500) < 250)[:, None, None]], axis=1)
+    m = np.einsum("nka,nkb->nab", q, q)
     ref = rng.normal(size=(500, 4))
-    out = np.empty((500, 4))
     for use_ref in (True, False):
-        kernels.dominant_kernel(m, ref, use_ref, out)
+        out = dominant(kernels, q, ref, use_ref)
         expect = average_from_matrices(m, reference=ref if use_ref else None)
         vals = np.linalg.eigvalsh(m)
         gap = (vals[:, -1] - vals[:, -2]) / vals[:, -1]
@@ -68,17 +77,14 @@ def test_jacobi_eigenvector_equals_eigh(kernels):
 def test_sign_rules(kernels):
     rng = np.random.default_rng(4)
     q = random_quats(rng, 200, 6)
-    m = np.einsum("nka,nkb->nab", q, q)
-    out = np.empty((200, 4))
-    kernels.dominant_kernel(m, out, False, out)
+    out = dominant(kernels, q, q[:, 0], False)
     lead = out[np.arange(200), np.argmax(np.abs(out) > 1e-12, axis=1)]
     assert np.all(lead > 0)  # w > 0, or the first significant component
     ref = -out.copy()
-    kernels.dominant_kernel(m, ref, True, out)
+    out = dominant(kernels, q, ref, True)
     assert np.all(np.sum(out * ref, axis=1) >= 0)
     # a degenerate matrix (one quaternion with w = 0): the first significant component decides
-    m1 = np.einsum("a,b->ab", [0.0, -0.6, 0.8, 0.0], [0.0, -0.6, 0.8, 0.0])[None]
-    kernels.dominant_kernel(m1, m1[:, 0], False, out[:1])
+    out = dominant(kernels, np.array([[[0.0, -0.6, 0.8, 0.0]]]), np.zeros((1, 4)), False)
     np.testing.assert_allclose(out[0], [0.0, 0.6, -0.8, 0.0], atol=1e-15)
 
 
