@@ -55,12 +55,9 @@ def mark_average(obj) -> None:
 
 
 def bake_result(context, first, inputs, result, skip=0, keys=None):
-    """The averaged armature of ``result`` next to ``first`` (the lead take's object), selected
-    and active, the scene's frame range set to its action.
-
-    ``inputs``: the ``read_actions.Inputs`` of ``result``; keys from the lead's first frame
-    (after its ``skip`` trimmed frames), ``scene fps / average fps`` frames apart; ``keys``:
-    the options whose Keys setting applies (``reduce_keys.apply``)."""
+    """The averaged armature of ``result`` next to the lead take ``first``, selected and active,
+    keyed from the lead's first kept frame (after ``skip``) at the take's step; ``keys``: the
+    options whose Keys setting applies; ``inputs``: ``read_actions.Inputs``."""
     from .render.body import hide_helpers
     scene, view_layer = context.scene, context.view_layer
     base = f"{first.name}_average"

@@ -1,9 +1,5 @@
-"""Headless batch runs inside Blender (``addon/cli.py`` calls ``run_batch`` when ``bpy`` is
-importable): BVH takes read by the core reader, built as armatures
-(:func:`build_armature.take_armature`), averaged as the numpy path averages them, written as
-``average.blend``, ``average.bvh``, ``metrics.json`` and the report. Bad input is one line naming
-the file and exit status 2, as in the numpy path.
-"""
+"""Headless batch runs inside Blender (``cli.py`` with ``bpy``): averaged as the numpy path does,
+written as ``average.blend``, ``average.bvh``, ``metrics.json`` and the report."""
 import sys
 
 import bpy

@@ -1,10 +1,5 @@
-""""Import Takes...": many BVH files at once, each as its own armature, ready to average.
-
-Every file is read with the core's reader first: a bad file gets one line naming it and nothing
-is imported. Each armature is then built from that parse as the batch builds it
-(``build_armature.take_armature``), so a file averages the same from the panel and the command
-line; the new armatures are selected, the first one active (the lead take).
-"""
+""""Import Takes...": many BVH files, each its own armature built as the batch builds it; every
+file is read first, and one bad file imports nothing."""
 import warnings
 from pathlib import Path
 
@@ -52,11 +47,9 @@ def check_files(paths):
 
 
 def import_takes(context, paths, scale=0.0):
-    """``(objects, problems, note)``: ``paths`` checked, then imported (nothing with a problem).
-
-    ``scale``: the takes' object scale (0: 0.01 for centimetre skeletons, else 1). A scene without other animation
-    takes the takes' (highest) rate and the longest one's range; otherwise they are keyed in
-    scene time, so they play at their recorded speed either way; ``note`` says which."""
+    """``(objects, problems, note)``: ``paths`` checked, then imported (none on a problem);
+    ``scale``: object scale (0: 0.01 for centimetre skeletons, else 1). A scene without other
+    animation takes their rate and range, else they are keyed in scene time (``note``)."""
     from ..core.keys import centimetres
     from ..core.takes import take_from_bvh
     from ..core.timebase import nominal_rate

@@ -1,10 +1,5 @@
-"""The "Average Actions" operator and the takes' buttons (the run itself is ``run.py``).
-
-In background mode (scripts, the batch, redo) it runs ``run.run_average`` in ``execute``. In the
-UI it is modal: the core computes in a worker thread (numpy only, no ``bpy``), progress shows in
-the panel and the status bar, Esc cancels and leaves nothing behind, and the result is baked on
-the main thread.
-"""
+"""The "Average Actions" operator (modal in the UI: the core runs in a worker thread, Esc
+cancels; ``execute`` in background mode) and the takes' buttons."""
 import json
 import threading
 
@@ -39,8 +34,7 @@ class Job:
         return int(round(100 * self.factor))
 
     def text(self) -> str:
-        """The bar's text: ``"Averaging: round 12 of 100"``, the stage alone when that is too
-        long for the sidebar, ``"Cancelling..."`` once a stop was asked for."""
+        """The bar's text: the event's, its stage alone when too long for the sidebar."""
         event = self.tracker.last
         if self.stop or event is None:
             return "Cancelling..." if self.stop else "Starting..."
@@ -82,8 +76,8 @@ def _redraw(context):
 
 
 def start_worker(inputs, options):
-    """``(Job, thread)``: the core run on ``inputs`` in a daemon thread (numpy data only); the
-    result or the exception (``core.Cancelled`` after ``stop``) lands on the Job."""
+    """``(Job, thread)``: the core run on ``inputs`` in a daemon thread; its result or error
+    lands on the Job."""
     state = Job()
 
     def work():
@@ -260,8 +254,7 @@ def set_takes_hidden(context, average, hidden: bool) -> int:
 
 
 def line_up_takes(context, average) -> int:
-    """Place the takes of ``average`` beside it along world X, an armature's width apart (only
-    the objects move); return how many moved."""
+    """Place the takes of ``average`` beside it along world X; return how many moved."""
     takes = [o for o in takes_of(average) if o.name in context.view_layer.objects]
     step = 1.5 * max(max(max(o.dimensions) for o in [average] + takes), 0.5)
     base = average.matrix_world.translation

@@ -1,13 +1,7 @@
-"""Armatures as takes: the same :class:`addon.core.takes.Take` the BVH reader makes.
-
-A take is read at its own rate (``FPS_PROP``, recorded by Import Takes: at its keys' times),
-else on every scene frame of its action. Joint rotations are the pose bones' (any rotation
-mode) in armature axes, ``R_rest q R_rest^-1``; translations are the rest offsets plus
-``R_rest @ location`` (bones with location F-curves are position joints); motion keyed on the
-object moves the root, relative to its place at the first frame. Unkeyed channels keep the
-pose bone's value. A take Import Takes made whose keys and file are unchanged is read from its
-file (64-bit values; keys hold 32-bit floats).
-"""
+"""Armatures as :class:`addon.core.takes.Take`: at the take's own rate (``FPS_PROP``) or every
+scene frame; rotations ``R_rest q R_rest^-1`` in armature axes, translations offsets plus
+``R_rest @ location``; keys on the object move the root. An unchanged imported take is read
+from its file (64-bit values)."""
 import hashlib
 import os
 import warnings

@@ -1,7 +1,5 @@
-"""Keys: Reduced on an averaged armature: its every-frame keys replaced by :mod:`core.keys`' fit
-(the sidebar's bake and the batch's ``average.blend``). A bone's rotation and location channels
-are fitted together and written as Bezier keys with ``FREE`` handles.
-"""
+"""Keys: Reduced: an average's every-frame keys replaced by :mod:`core.keys`' fit, written as
+Bezier keys with ``FREE`` handles."""
 import bpy
 import numpy as np
 
@@ -30,11 +28,8 @@ def _values(curves, static, frames):
 
 
 def reduce_keys(obj, error_deg, error_len, fixed=None) -> int:
-    """Replace every bone's keys on ``obj`` (keyed on every frame) by the fewest keys
-    :func:`core.keys.fit_bone` finds within ``error_deg`` and ``error_len`` (bone units).
-
-    ``fixed``: ``{bone: indices of keyed frames that keep their keys}``. Returns the keyframe
-    points afterwards."""
+    """Replace every bone's keys on ``obj`` by :func:`core.keys.fit_bone`'s within ``error_deg``
+    and ``error_len``; ``fixed``: ``{bone: keyed frame indices kept}``; the key count after."""
     curves = action_compat.fcurve_map(obj)
     for pb in obj.pose.bones:
         prop, n_rot = rotation_path(pb.rotation_mode)

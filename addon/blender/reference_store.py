@@ -1,9 +1,5 @@
-"""What an average keeps on its armature, saved with the .blend: the tag that marks it, its takes
-and warping paths (for the renders) and its reference (for Compare Take): the bytes of
-``reference.npz`` (:func:`addon.core.reference.save_reference`) as base64 text in the string
-property :data:`PROP` (declared in ``properties``, so the Custom Properties panel does not list
-a megabyte of text).
-"""
+"""What an average keeps on its armature: its tag, its takes and warping paths (renders) and
+its reference (Compare Take), ``reference.npz`` as base64 text in :data:`PROP`."""
 import base64
 import binascii
 import dataclasses

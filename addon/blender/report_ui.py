@@ -1,9 +1,5 @@
-""""Open Report", "Open Folder" and the base of the other "Open" buttons.
-
-Blender's ``wm.url_open`` / ``wm.path_open`` return FINISHED whether or not anything opened, so
-these first check that the system has a browser or a file manager, else say where the file is;
-when they hand it over they say "asked the system to open", never "opened".
-"""
+""""Open Report", "Open Folder" and their base: Blender's ``wm.url_open``/``path_open`` report
+FINISHED even when nothing opened, so the system's browser or file manager is checked first."""
 import os
 import shutil
 import sys

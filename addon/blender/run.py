@@ -1,8 +1,5 @@
-"""One averaging run of the sidebar's button: read the armatures as takes (:mod:`read_actions`),
-run the one computation of every path (:func:`addon.core.prepare.average_recordings`) and
-``finish``: bake the result, keep its metadata on it, store the figures on the scene and write
-the report. ``compute`` touches no ``bpy`` data (the operator runs it in a worker thread).
-"""
+"""One run of the sidebar's button: read the armatures, average (``core.prepare``), and
+``finish``: bake, keep the metadata, store the figures, write the report."""
 import re
 import tempfile
 from collections import namedtuple
@@ -162,9 +159,8 @@ def finish(context, objects, inputs, computed, report_dir=None, options=None):
                  "inputs": list(result.take_names), "result_object": obj.name,
                  "warnings": list(outcome.warnings)}
         try:
-            written = artifacts.write_report_files(report_folder(report_dir, obj.name), result, extra,
-                                                   orders=inputs.takes[0].orders)
-            settings.last_report = str(written["report"])
+            settings.last_report = str(artifacts.write_report_files(
+                report_folder(report_dir, obj.name), result, extra, orders=inputs.takes[0].orders))
         except OSError as exc:
             outcome.warnings.append(f"the report could not be written: {exc}")
     return outcome

@@ -72,10 +72,8 @@ class Cast:
 
 def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None, *,
          layout: str = "overlay", take_starts=None):
-    """Build the shown copies and their figures, the takes' roots on the average's (ghosts,
-    or for ``layout="row"`` lighter colours); returns a ``Cast``. ``take_starts`` /
-    ``take_lengths``: where each take's averaged part starts in the scene and the scene frames it
-    spans plus one (default: its action's range)."""
+    """The ``Cast`` of shown copies and figures, the takes' roots on the average's;
+    ``take_starts``/``take_lengths``: each take's averaged part (default: its action's range)."""
     for name in [average_name, *take_names]:
         obj = bpy.data.objects.get(name)
         if obj is None or obj.type != "ARMATURE":
@@ -155,9 +153,8 @@ def _root_xy(obj):
 
 
 def motion_up(scene, arm_obj, frames) -> np.ndarray:
-    """The body's up direction in world space over ``frames``: from the feet to the head (bones
-    named so), snapped to the nearest world axis when within 25 degrees; +Z if unknown.
-    Renders stand the figures on a Z-up ground whatever axes the importer was given."""
+    """The body's world up over ``frames``, feet to head (bones named so), snapped to a world
+    axis within 25 degrees; +Z if unknown."""
     names = [n.lower() for n in arm_obj.pose.bones.keys()]
     head = [i for i, n in enumerate(names) if "head" in n and "end" not in n]
     feet = [i for i, n in enumerate(names) if any(w in n for w in ("foot", "toe", "ankle"))]
@@ -212,10 +209,8 @@ def fastest_path_xy(arm_obj, tails):
 
 
 def figure_motion(scene, cast, frames, samples: int = 60):
-    """What the framing needs of the average over ``frames``: ``(root, lo, hi, picked)``:
-    the world head ``(F, 3)`` of the bone its figure hangs from at every frame, and the
-    figure's boxes ``(S, 3)`` at the ``picked`` indices into ``frames`` (at most about
-    ``samples``)."""
+    """``(root (F, 3), lo (S, 3), hi (S, 3), picked)``: the average's body root per frame and its
+    figure's boxes at the ``picked`` indices (about ``samples``) into ``frames``."""
     arm = cast.average.armature
     name = body_root(arm, figure.hidden_of(cast.average.figure))
     picked = sorted({*range(0, len(frames), max(1, len(frames) // samples)), len(frames) - 1})

@@ -1,8 +1,5 @@
-"""A renderable body for any armature: one mesh of a tapered cylinder per bone and a sphere per
-joint (a head-sized one for a leaf called like a head, a link cylinder over a gap to the parent),
-sized from the bone lengths and the rig's size, each part at weight 1 in its bone's vertex group
-and deformed by an Armature modifier.
-"""
+"""A renderable body for any armature: a tapered cylinder per bone and a sphere per joint, one
+mesh deformed by an Armature modifier."""
 from __future__ import annotations
 
 import bmesh
@@ -51,10 +48,8 @@ def make_material(name: str, color, shaded=None):
 
 
 def build_figure(arm_obj, *, name: str, color=AVERAGE_COLOR, collection=None):
-    """Build the skinned body mesh of ``arm_obj`` and return its object (parented to the rig).
-
-    The bones that are not part of the figure (``body.helper_bones``) get no body; the object's
-    ``average_actions_hidden`` names them (comma-separated)."""
+    """The skinned body of ``arm_obj`` (parented to it); the helper bones get none and are named
+    in its ``average_actions_hidden`` (comma-separated)."""
     skip = helper_bones(arm_obj)
     bones = [b for b in arm_obj.data.bones if b.name not in skip]
     size = rig_size(arm_obj)

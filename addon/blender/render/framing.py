@@ -41,9 +41,8 @@ def smooth_track(points, fps: float) -> np.ndarray:
 
 
 def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
-    """The follow camera's target per frame ``(F, 3)``: the hips' (``root`` ``(F, 3)``)
-    horizontal path smoothed, at the median middle height of the figure's boxes ``(F, 3)``
-    (constant: the camera does not bob with the steps)."""
+    """``(F, 3)`` follow targets: the hips' (``root`` ``(F, 3)``) path smoothed, at the boxes'
+    median middle height (the camera does not bob with the steps)."""
     root = np.asarray(root, float)
     mid = 0.5 * (np.asarray(figure_lo, float)[:, 2] + np.asarray(figure_hi, float)[:, 2])
     out = np.empty_like(root)
@@ -74,9 +73,8 @@ def follow_distance(fov: float, aspect: float, figure_height: float) -> float:
 
 
 def _azimuth(xy, toward, turn: float, fallback: float) -> float:
-    """Azimuth (degrees) of the main direction of the points ``xy`` ``(F, 2)``, signed to point
-    along ``toward(centred points)``, turned by ``turn``; ``fallback`` when they do not spread
-    (or are None)."""
+    """Degrees of the main direction of ``xy`` ``(F, 2)`` (toward ``toward(centred xy)``) plus
+    ``turn``; ``fallback`` when they do not spread (or are None)."""
     if xy is None:
         return float(fallback)
     p = np.asarray(xy, float).reshape(-1, 2)
@@ -90,9 +88,8 @@ def _azimuth(xy, toward, turn: float, fallback: float) -> float:
 
 
 def motion_azimuth(xy) -> float:
-    """Azimuth (degrees) of the camera 60 degrees off the main horizontal motion ``xy``
-    ``(F, 2)`` (toward its farthest point), so the motion runs across the picture and slightly
-    toward the viewer; -60 without motion."""
+    """Camera azimuth (degrees) 60 off the main motion ``xy`` ``(F, 2)`` (toward its farthest
+    point); -60 without motion."""
     return _azimuth(xy, lambda p: p[int(np.argmax(np.linalg.norm(p, axis=1)))], 60.0, -60.0)
 
 

@@ -1,11 +1,6 @@
-"""Entry script of the render child: ``blender -b FILE --python job.py -- JOB.json`` or, with
-the bpy module, ``python job.py --blend FILE -- JOB.json``.
-
-It loads the ``addon`` folder two levels up as a package by file location (whatever the
-extension's package is called, also from a copy inside a chroot), runs each kind on a fresh load
-of the .blend, prints ``AA-PROGRESS kind done total label`` lines and writes the manifest JSON;
-a failure leaves through a traceback and a non-zero exit code.
-"""
+"""Entry of the render child (``blender -b FILE --python job.py -- JOB.json``, or ``python
+job.py --blend FILE -- JOB.json``): loads the addon by file location, runs each kind on a fresh
+load, prints ``AA-PROGRESS kind done total label`` lines and writes the manifest."""
 import importlib
 import importlib.util
 import json

@@ -100,9 +100,8 @@ class ChildRender:
 
     @staticmethod
     def _copy_package(dest: Path) -> Path:
-        """Copy what the render child imports (``blender/render/*.py``,
-        ``blender/action_compat.py`` and the numpy-only ``core/*.py`` modules, the packages'
-        ``__init__`` files empty) to ``dest``; return the job script."""
+        """Copy the modules the render child imports (``__init__`` files empty) to ``dest``;
+        return the job script."""
         addon = JOB_SCRIPT.parents[2]
         for src in [*JOB_SCRIPT.parent.glob("*.py"), addon / "blender" / "action_compat.py",
                     *(addon / "core").glob("*.py")]:
@@ -261,13 +260,9 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
 
 
 def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -> dict:
-    """Render kick frames and/or the turntable of ``average_obj`` (and ``take_objs`` aligned by
-    ``paths``, ``AverageResult.paths``) into ``out_dir/renders/`` (options: ``build_job``'s and
-    ``start_render``'s); ``progress(fraction, label)`` while the child runs.
-
-    Returns ``{"kick-frames": {"frames", "files", "contact_sheet", ...}, "turntable": {"files",
-    "mp4", ...}, "blender": version}`` with ``Path`` values; raises ``RenderError``.
-    """
+    """Render ``kinds`` of ``average_obj`` (``take_objs`` aligned by ``paths``) into
+    ``out_dir/renders/`` (options: ``build_job``'s); ``{kind: manifest, "blender", "log"}`` with
+    ``Path`` values; raises ``RenderError``."""
     child = start_render(out_dir, kinds, blend_path=blend_path, **options)
     manifest = child.wait(progress)
     if blend_path is None:
