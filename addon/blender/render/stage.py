@@ -1,6 +1,4 @@
-"""The stage around the figures: engine settings, world, checker ground, light rig, camera, all
-sized from the motion's bounding box (a rig in centimetres frames like one in metres).
-"""
+"""The stage around the figures (engine, world, ground, lights, camera), sized from the motion's box."""
 from __future__ import annotations
 
 import itertools
@@ -17,16 +15,6 @@ COLLECTION = "Average Actions Render"
 MARGIN = 1.08  # the camera fits the motion with this much room around it
 
 
-def engine_identifier(name: str) -> str:
-    """Map a product engine name to this Blender's identifier (EEVEE changed names twice)."""
-    n = (name or "WORKBENCH").upper()
-    if n in ("WORKBENCH", "BLENDER_WORKBENCH"):
-        return "BLENDER_WORKBENCH"
-    if n in ("EEVEE", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT"):
-        return "BLENDER_EEVEE_NEXT" if (4, 2, 0) <= bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"
-    return n if n == "CYCLES" else name  # a raw identifier fails loudly if this build lacks it
-
-
 def render_collection(scene):
     coll = bpy.data.collections.get(COLLECTION) or bpy.data.collections.new(COLLECTION)
     if coll.name not in scene.collection.children:
@@ -34,12 +22,23 @@ def render_collection(scene):
     return coll
 
 
+def image_format(scene, file_format: str):
+    """Set the render output's file format (PNG or FFMPEG); its image settings."""
+    img = scene.render.image_settings
+    if hasattr(img, "media_type"):  # Blender 5
+        img.media_type = "VIDEO" if file_format == "FFMPEG" else "IMAGE"
+    img.file_format = file_format
+    return img
+
+
 def setup_engine(scene, engine: str, resolution, samples: int | None = None,
                  fast: bool = False) -> str:
-    """Engine, resolution, PNG output and the look. ``samples``: Workbench anti-aliasing samples
-    (1: FXAA only), Cycles/EEVEE render samples; ``fast``: the Workbench default for many
-    frames (FXAA, at most 5 samples: shadows in software GL cost about 0.3 s per AA sample)."""
-    ident = engine_identifier(engine)
+    """Engine, resolution, PNG output and the look; ``samples``: Workbench AA (1: FXAA) or render
+    samples; ``fast``: Workbench at most 5 AA samples (software GL shadows cost per sample)."""
+    n = (engine or "WORKBENCH").upper()  # EEVEE changed names twice; a raw identifier fails loudly
+    ident = ("BLENDER_WORKBENCH" if n in ("WORKBENCH", "BLENDER_WORKBENCH") else
+             ("BLENDER_EEVEE_NEXT" if (4, 2, 0) <= bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE")
+             if n in ("EEVEE", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT") else n if n == "CYCLES" else engine)
     try:
         scene.render.engine = ident
     except TypeError as exc:
@@ -50,10 +49,7 @@ def setup_engine(scene, engine: str, resolution, samples: int | None = None,
     r.resolution_percentage = 100
     r.film_transparent = False
     r.use_stamp = False
-    img = r.image_settings
-    if hasattr(img, "media_type"):
-        img.media_type = "IMAGE"
-    img.file_format = "PNG"
+    img = image_format(scene, "PNG")
     img.color_mode = "RGB"
     img.color_depth = "8"
     img.compression = 15
@@ -108,9 +104,8 @@ def corners(scene, objs, frames) -> np.ndarray:
 
 
 def follow_camera(cam_data, aspect, motion, fps: float, to_camera_list):
-    """``(targets (F, 3), distance)`` of the follow camera: the hips' smoothed path and one
-    distance that shows the figure two thirds of the picture's height, and whole from every
-    direction in ``to_camera_list``; ``motion`` from ``actors.figure_motion``."""
+    """``(targets (F, 3), distance)`` of the follow camera, the figure whole from every view in
+    ``to_camera_list``; ``motion`` from ``actors.figure_motion``."""
     root, lo, hi, picked = motion
     track = framing.follow_track(root, *framing.per_frame(lo, hi, picked), fps)
     rel = np.concatenate([np.array(list(itertools.product(*zip(a, b)))) - t  # box corners
@@ -221,10 +216,8 @@ def output_folder(job, subdir: str, patterns) -> Path:
 
 
 def set_stage(scene, cast, job, fast: bool = False):
-    """Hide the scene's other objects (but the armatures) from the render, set the engine and
-    build the world, ground, lights and camera around the cast's figures over about 60 frames:
-    ``(engine identifier, camera, lo, hi, points)``, ``lo``/``hi`` ``(3,)`` the motion's box,
-    ``points`` ``(N, 3)`` the corners of its boxes (a tighter camera fit)."""
+    """Hide the other objects but armatures, set the engine, build the stage around the cast:
+    ``(engine, camera, lo (3,), hi (3,), points (N, 3))``, the motion's box and its corners."""
     coll = render_collection(scene)
     for obj in scene.objects:
         if obj.name not in coll.objects and obj.type != "ARMATURE":

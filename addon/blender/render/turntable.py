@@ -24,10 +24,7 @@ def encode_mp4(pngs, mp4_path: Path, fps: int, resolution) -> Path:
         for p in pngs[1:]:
             strip.elements.append(Path(p).name)
         sc.frame_start, sc.frame_end = 1, len(pngs)
-        img = sc.render.image_settings
-        if hasattr(img, "media_type"):
-            img.media_type = "VIDEO"
-        img.file_format = "FFMPEG"
+        stage.image_format(sc, "FFMPEG")
         ff = sc.render.ffmpeg
         ff.format = "MPEG4"
         ff.codec = "H264"
