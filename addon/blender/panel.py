@@ -1,11 +1,5 @@
 """The sidebar (3D Viewport > Sidebar > Average) and the menu entries (Object > Animation,
-File > Import, so that Blender's search finds the operators).
-
-A main panel (the takes, the button or the progress bar, the result) and sub-panels Settings,
-Advanced, Report, Compare and Render. The panels only draw; every text they draw comes from a
-function here (``take_rows``, ``summary_lines``, ``result_lines``) so the tests can measure it
-against the sidebar's default width.
-"""
+File > Import). The panels only draw; their texts come from functions here the tests measure."""
 import textwrap
 from collections import namedtuple
 from pathlib import Path
@@ -32,9 +26,8 @@ TakeRow = namedtuple("TakeRow", "name text icon lead ok use")  # a row of the ta
 
 
 def take_rows(context) -> list:
-    """The rows of the takes list: ``"kick_01  240 fr, 100 fps"`` per selected armature in take
-    order (the lead first), ``"kick_01: no action"`` when it cannot be used, and why a take the
-    last run found far from the others is marked."""
+    """The takes list's rows (the lead first): ``"kick_01  240 fr, 100 fps"``, or why a take
+    cannot be used or was far from the others."""
     fps = read_actions.scene_fps(context.scene)
     lead = next(iter(run.selected_armatures(context)), None)
     rows = []
@@ -95,8 +88,7 @@ def degrees_text(degrees: float, distance: float) -> str:
 
 
 def wrap(text: str, most: int = 6) -> list:
-    """``text`` in lines of at most :data:`WRAP_CHARS` characters, at most ``most`` lines (the
-    last ending in "..." when cut); the full text is in the report and the Info log."""
+    """``text`` in at most ``most`` lines of :data:`WRAP_CHARS` characters ("..." when cut)."""
     lines = textwrap.wrap(text, WRAP_CHARS, break_long_words=True) if text else []
     if len(lines) > most:
         lines = lines[:most]
@@ -275,15 +267,14 @@ def draw_render(layout, context):
     col.operator(render_operators.RENDER_OT_average_actions_open_renders.bl_idname, icon="FILE_FOLDER")
     if s.last_output:
         layout.label(text=Path(s.last_output).name, icon="FILE_FOLDER")
-        img = render_operators.contact_sheet_image()
+        img = bpy.data.images.get(render_operators.CONTACT_IMAGE)
         preview = getattr(img, "preview", None) if img is not None else None
         if preview is not None and preview.icon_id:
             layout.template_icon(icon_value=preview.icon_id, scale=8.0)
 
 
 def _panel(name, label, draw, closed=False):
-    """A panel of the sidebar (a sub-panel of the main one when ``name``) drawn by
-    ``draw(layout, context)``."""
+    """A sidebar panel (a sub-panel when ``name``) drawn by ``draw(layout, context)``."""
     idname = f"{PANEL_ID}_{name}" if name else PANEL_ID
     return type(idname, (bpy.types.Panel,), {
         "bl_idname": idname, "bl_label": label, "bl_space_type": "VIEW_3D", "bl_region_type": "UI",

@@ -1,7 +1,5 @@
-"""Operators "Render Kick Frames" and "Render Turntable" (settings: ``scene.average_actions_render``)
-of the average ``find_average`` finds: modal in the UI (a timer polls the render child, Esc
-cancels it), synchronous in background mode; "Cancel Render" and "Open Renders Folder".
-"""
+"""Render Kick Frames / Turntable of the last average (modal in the UI, polling the render
+child; synchronous in background mode), Cancel Render and Open Renders Folder."""
 from __future__ import annotations
 
 import json
@@ -21,8 +19,7 @@ _cancel_requested = False  # set by the Cancel button beside the render's bar
 
 
 def find_average(context):
-    """The average the render buttons would render (the last run's, else the active armature
-    when it carries the render data of an average), or None before any average exists."""
+    """The last run's average, else the active armature when it is one, or None."""
     aa = getattr(context.scene, "average_actions", None)
     last = aa is not None and getattr(aa, "has_result", False) and aa.last_object
     candidates = (bpy.data.objects.get(last) if last else None,
@@ -44,8 +41,7 @@ def output_dir(settings) -> Path:
 
 
 def options_for(settings, kind: str, context) -> dict:
-    """``runner.render``'s options for ``kind`` of ``find_average``'s average; without one of
-    its takes the others are retimed uniformly."""
+    """``runner.render``'s options for ``kind`` (a take missing: the others retimed uniformly)."""
     avg = find_average(context)
     data = json.loads(avg[PROP])
     takes = [bpy.data.objects[n] for n in data["takes"] if n in bpy.data.objects]
@@ -178,8 +174,7 @@ class RENDER_OT_average_actions_turntable(_RenderOperator, bpy.types.Operator):
 
 
 def show_contact_sheet(settings):
-    """Load the last kick-frames contact sheet as an image data-block (the Render panel shows
-    its preview, the Image Editor can open it); returns the image or None."""
+    """The last contact sheet loaded as the image :data:`CONTACT_IMAGE`, or None."""
     sheet = Path(settings.last_output) / "contact_sheet.png"
     if not settings.last_output or not sheet.is_file():
         return None
@@ -195,11 +190,6 @@ def show_contact_sheet(settings):
     except (AttributeError, RuntimeError):
         pass
     return img
-
-
-def contact_sheet_image():
-    """The contact sheet image loaded by the last render, or None."""
-    return bpy.data.images.get(CONTACT_IMAGE)
 
 
 class RENDER_OT_average_actions_cancel_render(bpy.types.Operator):
