@@ -41,10 +41,8 @@ def iter_fcurves(obj):
     action = active_action(obj)
     if action is None:
         return []
-    if not HAS_SLOTS:
-        return list(action.fcurves)
-    slot = obj.animation_data.action_slot or next(iter(action.slots), None)
-    return fcurves_for_slot(action, slot.identifier) if slot is not None else []
+    slot = (obj.animation_data.action_slot or next(iter(action.slots), None)) if HAS_SLOTS else None
+    return fcurves_for_slot(action, getattr(slot, "identifier", None))
 
 
 def fcurve_map(obj):

@@ -1,13 +1,7 @@
-""""Compare Take" and "Open Comparison": hold new takes against an averaged armature.
-
-Per selected take, against the selected average's reference (``reference_store``): writes
-``compare.json`` and ``compare.html`` into ``<report folder>/<take>_vs_<average>`` and adds
-``<take>_compare``, a copy at the average's place playing the take retimed to the average, its
-flagged bones coloured (:data:`FLAGGED_PALETTE`) and its properties ``dev_<bone>`` (spreads of
-the reference takes), ``deg_<bone>`` (degrees from the average) and ``dev_threshold`` keyed on
-every frame for the Graph Editor. Everything is checked and computed before anything is added;
-the take's own objects and actions are never modified; Ctrl+Z removes what was made.
-"""
+""""Compare Take" and "Open Comparison": each selected take against the selected average's
+reference: ``compare.json``/``compare.html`` in ``<report folder>/<take>_vs_<average>`` and
+``<take>_compare``, a retimed copy at the average's place, flagged bones coloured, ``dev_<bone>``,
+``deg_<bone>`` and ``dev_threshold`` keyed per frame. Nothing is added before all is computed."""
 import json
 from pathlib import Path
 
@@ -132,11 +126,9 @@ def compare_selected(context, options: CompareOptions, report_dir: str):
         compared.append((obj, take, comparison))
 
     # 2. the files (outside the .blend)
-    pages = []
-    for obj, _take, comparison in compared:
-        folder = run.report_folder(report_dir, f"{obj.name}_vs_{avg.name}")
-        written = artifacts.write_comparison(folder, comparison, reference)
-        pages.append(Path(written["page"]))
+    pages = [Path(artifacts.write_comparison(run.report_folder(report_dir, f"{obj.name}_vs_{avg.name}"),
+                                             comparison, reference))
+             for obj, _take, comparison in compared]
 
     # 3. the copies, their retimed actions and deviation curves
     made = []

@@ -103,34 +103,26 @@ def extremes(rel, names, fps: float, forward_xy=None):
     return _with_ends(chosen, labels, n, gap) + (names[j],)
 
 
-def contact_events(names, parents, positions, fps: float):
-    """``(indices, labels)`` of the feet's touch-downs and lift-offs by the core's contact rule
-    (``feet.contacts``), or None without contacts; ``positions`` ``(F, J, 3)`` world (z up),
-    ``parents`` their parent indices (-1 for a root)."""
+def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
+    """The frames of a motion without a kick: ``(indices, labels, rule)``: the feet's touch-downs
+    and lift-offs (``feet.contacts``, rule ``"contacts"``), else ``"extremes"``; ``positions``
+    ``(F, J, 3)`` the joints' world positions (z up), ``parents`` their parents (-1 for a root),
+    ``root`` ``(F, 3)`` the hips'."""
+    gap = max(1, int(round(GAP_SECONDS * fps)))
     pos = np.asarray(positions, float)
     ground = feet.ground_of(pos, names, parents, "Z")
-    if not ground.feet or len(pos) < 3:
-        return None
-    mask = feet.contacts(pos, ground, fps)
     events = []
-    for k, j in enumerate(ground.feet):
-        who = joint_label(names[j])
-        for start, end in runs(mask[:, k]):
-            if start > 0:
-                events.append((start, f"{who} down"))
-            if end + 1 < len(pos):
-                events.append((end + 1, f"{who} up"))
-    return [list(e) for e in zip(*sorted(events))] if events else None
-
-
-def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
-    """The frames of a motion without a kick: ``(indices, labels, rule)``, ``rule``
-    ``"contacts"`` or ``"extremes"``; ``positions`` ``(F, J, 3)`` the joints' world positions
-    (z up), ``root`` ``(F, 3)`` the hips'."""
-    gap = max(1, int(round(GAP_SECONDS * fps)))
-    events = contact_events(names, parents, positions, fps)
+    if ground.feet and len(pos) >= 3:
+        mask = feet.contacts(pos, ground, fps)
+        for k, j in enumerate(ground.feet):
+            who = joint_label(names[j])
+            for start, end in runs(mask[:, k]):
+                if start > 0:
+                    events.append((start, f"{who} down"))
+                if end + 1 < len(pos):
+                    events.append((end + 1, f"{who} up"))
     if events:
-        idx, labels = events
+        idx, labels = (list(e) for e in zip(*sorted(events)))
         keep = spaced(idx, [0.0] * len(idx), gap)   # ties: the earliest event of a cluster
         first = dict(zip(idx[::-1], labels[::-1]))
         keep, labels = _with_ends(keep, [first[i] for i in keep], len(positions), gap)
