@@ -101,13 +101,10 @@ def heatmap(comparison, width=940) -> str:
     z = np.asarray(comparison.spreads, dtype=float)
     n_l, n_b = z.shape
     thr = float(comparison.settings.get("threshold_spreads", 2.0)) or 2.0
-    levels = 16
+    left, top, row_h, levels = 112, 8, 14, 16
     qi = np.round(np.clip(np.nan_to_num(z, nan=0.0) / (2.0 * thr), 0.0, 1.0) * levels).astype(int)
-    left, top, row_h = 112, 8, 14
-    height = top + n_b * row_h + 40
-    cw = (width - left - 12) / max(n_l, 1)
-    tt = comparison.take_time_s
-    out = [svg_open("heat", width, height, "deviation in spreads, bones by time")]
+    cw, tt = (width - left - 12) / max(n_l, 1), comparison.take_time_s
+    out = [svg_open("heat", width, top + n_b * row_h + 40, "deviation in spreads, bones by time")]
     for b, name in enumerate(comparison.bones):
         y = top + b * row_h
         cls = ' class="flagname"' if name in comparison.intervals else ""
@@ -215,10 +212,8 @@ def _bone_table(comparison) -> str:
     for b, name in enumerate(comparison.bones):
         ivs = comparison.intervals.get(name, [])
         spans = "; ".join(f"{iv['start_s']:.2f}-{iv['end_s']:.2f} s ({iv['max_deg']:.0f} deg)" for iv in ivs)
-        score = comparison.bone_score[b]
-        cls = ' class="flagged"' if ivs else ""
-        rows.append(f"<tr{cls}><td>{esc(name)}</td>"
-                    f"<td class=muted>{esc(body_part(name))}</td>"
+        score, cls = comparison.bone_score[b], ' class="flagged"' if ivs else ""
+        rows.append(f"<tr{cls}><td>{esc(name)}</td><td class=muted>{esc(body_part(name))}</td>"
                     f"<td class=num>{f'{score:.2f}' if finite(score) else 'n/a'}</td>"
                     f"<td class=num>{comparison.bone_percentile[b]:.0f} %</td>"
                     f"<td class=num>{np.nanmax(comparison.deviation_deg[:, b]):.1f}</td>"

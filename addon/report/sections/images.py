@@ -24,8 +24,8 @@ def images(out_dir: Path, paths) -> str:
                         f'{esc(p.name)}</div><figcaption>{caption}</figcaption></figure>')
             continue
         if full.stat().st_size <= IMAGE_INLINE_MAX:
-            mime = MIME.get(full.suffix.lower(), "application/octet-stream")
-            src = f"data:{mime};base64,{base64.b64encode(full.read_bytes()).decode('ascii')}"
+            src = (f"data:{MIME.get(full.suffix.lower(), 'application/octet-stream')};base64,"
+                   f"{base64.b64encode(full.read_bytes()).decode('ascii')}")
         else:
             src = page_link(full, out_dir)
         figs.append(f'<figure><img src="{esc(src)}" alt="{caption}" loading="lazy" />'
