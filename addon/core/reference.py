@@ -1,11 +1,6 @@
-"""The reference a new take is compared against: the average and how far its takes stray from it.
-
-The spread: every reference take aligned to the smoothed average by one whole-body warp (the
-report's alignment); per average frame and bone, the mean and standard deviation over the takes
-of the angle between the average and the take frames aligned to it (:mod:`compare` uses them).
-Stored as ``reference.npz`` (``numpy.savez_compressed``, no pickles; keys and shapes in
-:data:`KEYS` and ``docs/COMPARE.md``).
-"""
+"""The reference a new take is compared against: the average and how far its takes stray from it,
+stored as ``reference.npz`` (``numpy.savez_compressed``, no pickles; keys and shapes in
+:data:`KEYS`; the method in ``docs/COMPARE.md``)."""
 
 from __future__ import annotations
 

@@ -1,10 +1,5 @@
-"""Takes as arrays: BVH motion <-> quaternions per frame and bone, and every joint's position.
-
-Conventions: quaternions ``(w, x, y, z)``, each bone's rotation in its parent's space (as BVH
-and Blender store them); positions in file units, in the parent joint's frame (a root's: the
-world); Euler orders are Blender's ``rotation_mode`` strings (BVH channels ``Zrotation
-Yrotation Xrotation`` are order ``"XYZ"``).
-"""
+"""Takes as arrays: BVH motion <-> quaternions per frame and bone, and every joint's position
+(file units, in the parent joint's frame; a root's: the world), as :class:`Take` states."""
 
 from __future__ import annotations
 
@@ -21,11 +16,12 @@ from .timebase import frame_rate
 class Take:
     """One recording; T frames, B bones (the file's joints), ``fps`` ``1 / frame time``.
 
-    ``quats`` (T, B, 4) unit quaternions, continuous in time; ``positions`` (T, B, 3) every
-    joint's translation in its parent's frame (its OFFSET with its position channels; None only
-    for takes built by hand); ``root_positions`` (T, 3) joint 0's when it has position channels,
-    else None; ``parents`` (B,) (-1: a root); ``orders`` (B,) the Euler orders the rotations came
-    in; ``position_joints`` the joints with position channels; ``offsets`` (B, 3) or None.
+    ``quats`` (T, B, 4) unit quaternions (w, x, y, z), each joint's rotation in its parent's
+    frame, continuous in time; ``positions`` (T, B, 3) every joint's translation in its parent's
+    frame (its OFFSET with its position channels; None only for takes built by hand);
+    ``root_positions`` (T, 3) joint 0's when it has position channels, else None; ``parents``
+    (B,) (-1: a root); ``orders`` (B,) the Euler orders the rotations came in;
+    ``position_joints`` the joints with position channels; ``offsets`` (B, 3) or None.
     """
 
     name: str
