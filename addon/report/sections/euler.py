@@ -63,10 +63,9 @@ def _plot(d: ReportData, b: int, axis: str, series, keep: list, xs: np.ndarray, 
            fr.axes([], ticks_y, ylabel=f"{axis} (\u00b0)", x_ref=X_AXIS_ID)]
     styles = [("take", d.takes[k], f' data-take="{k}" stroke="{TAKE_COLOURS[k % len(TAKE_COLOURS)]}"')
               for k in range(K)] + [("raw", "raw DBA average", ""), ("smooth", "smoothed average", "")]
-    for s, (cls, title, extra) in enumerate(styles):
-        out.append(fr.polylines(xs[keep[s]], series[s][keep[s]], cls, title, MAX_JUMP, extra))
-    out.append("</svg>")
-    return "".join(out)
+    out += [fr.polylines(xs[keep[s]], series[s][keep[s]], cls, title, MAX_JUMP, extra)
+            for s, (cls, title, extra) in enumerate(styles)]
+    return "".join(out) + "</svg>"
 
 
 def euler_section(d: ReportData) -> str:

@@ -33,8 +33,7 @@ def spread(d: ReportData) -> str:
     cols = column_means(sp, columns(L, B))
     ncol, vals = len(cols), np.array([c[2] for c in cols]).T  # (B, ncol)
     vmax = scale_max(vals)
-    bones = d.bones
-    label_w = min(170, 14 + 7 * max([len(x) for x in bones] + [4]))
+    label_w = min(170, 14 + 7 * max([len(x) for x in d.bones] + [4]))
     plot_w = 1130 - label_w
     cw, ch = plot_w / ncol, 16.0 if B <= 30 else 9.0
     height = int(18 + ch * B + 28)
@@ -45,12 +44,12 @@ def spread(d: ReportData) -> str:
     for b in range(B):
         y = 18 + b * ch
         out.append(f'<text class="rowlabel" x="{label_w - 6}" y="{y + ch / 2:.1f}" '
-                   f'text-anchor="end" dominant-baseline="middle">{esc(bones[b])}</text>')
+                   f'text-anchor="end" dominant-baseline="middle">{esc(d.bones[b])}</text>')
         for c, (a, e, _) in enumerate(cols):
             v = vals[b, c]
             frames = f"frame {a}" if a == e else f"frames {a}-{e}"
             out.append(f'<rect x="{label_w + c * cw:.1f}" y="{y:.1f}" width="{cw + 0.05:.2f}" '
-                       f'height="{ch:.1f}" fill="{colour(v / vmax)}"><title>{esc(bones[b])}, '
+                       f'height="{ch:.1f}" fill="{colour(v / vmax)}"><title>{esc(d.bones[b])}, '
                        f'{frames}: {fmt_deg(v)}\u00b0</title></rect>')
     for t in nice_ticks(0, max(L - 1, 1), 8)[0]:
         if 0 <= t <= L - 1 or L == 1:
@@ -63,7 +62,7 @@ def spread(d: ReportData) -> str:
     peak = ""
     if np.isfinite(sp).any():
         f_, b_ = np.unravel_index(int(np.argmax(np.where(np.isfinite(sp), sp, -np.inf))), sp.shape)
-        peak = (f'Largest spread: <strong>{esc(bones[b_])}</strong> at frame {f_} '
+        peak = (f'Largest spread: <strong>{esc(d.bones[b_])}</strong> at frame {f_} '
                 f'({fmt_deg(sp[f_, b_])}\u00b0).')
     legend = legend_bar(vmax, width=300, label="degrees", fmt=lambda v: f"{v:.1f}\u00b0",
                         gid="sp-grad")
