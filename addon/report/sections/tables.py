@@ -37,15 +37,13 @@ def table1(d: ReportData) -> str:
 
 
 def takes_table(d: ReportData) -> str:
-    rows = []
     wmax = scale_max(d.whole)
-    for k, (name, n, w) in enumerate(zip(d.takes, d.lengths, d.whole)):
-        rows.append(f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(name)}">'
-                    f'<span class="swatch" style="background:{TAKE_COLOURS[k % len(TAKE_COLOURS)]}">'
-                    f'</span><span class="name">{esc(name)}</span></td>'
-                    f'<td class="num" data-v="{n}">{n}</td>'
-                    f'<td class="num barcell" data-v="{data_value(w)}">'
-                    f'{inline_bar(w, wmax)}<span class="v">{fmt_e3(w)}</span></td></tr>')
+    rows = [f'<tr><td class="num" data-v="{k}">{k + 1}</td><td data-v="{esc(name)}">'
+            f'<span class="swatch" style="background:{TAKE_COLOURS[k % len(TAKE_COLOURS)]}">'
+            f'</span><span class="name">{esc(name)}</span></td><td class="num" data-v="{n}">{n}</td>'
+            f'<td class="num barcell" data-v="{data_value(w)}">'
+            f'{inline_bar(w, wmax)}<span class="v">{fmt_e3(w)}</span></td></tr>'
+            for k, (name, n, w) in enumerate(zip(d.takes, d.lengths, d.whole))]
     return ('<table class="sortable" id="takes-table"><thead><tr>'
             '<th data-key="index">#</th><th data-key="take">Take</th>'
             '<th data-key="frames">Frames</th>'
