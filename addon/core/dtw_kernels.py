@@ -75,11 +75,7 @@ def _frames_last(a, p0, nl):
     ``(LANES, B, 4, N)`` (one lane only of a sequence shared by every problem)."""
     out = np.zeros((LANES if a.shape[0] > 1 else 1, a.shape[2], 4, a.shape[1]))
     for w in range(min(nl, out.shape[0])):
-        pa = p0 + w if a.shape[0] > 1 else 0
-        for i in range(a.shape[1]):
-            for c in range(a.shape[2]):
-                for k in range(4):
-                    out[w, c, k, i] = a[pa, i, c, k]
+        out[w] = a[p0 + w if a.shape[0] > 1 else 0].transpose(1, 2, 0)
     return out
 
 
