@@ -295,14 +295,11 @@ def _images(images, out_dir: Path) -> str:
 
 def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:
     """Write ``out_dir/compare.html`` (the folder made when missing) and return its path.
-
     ``comparison``: an :class:`addon.core.compare.Comparison` against ``reference`` (an
     :class:`addon.core.reference.Reference`); ``title`` default "<take> against the average";
-    ``images``: render paths shown at the end, linked relative to ``out_dir``.
-    """
+    ``images``: render paths shown at the end, linked relative to ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    title = title or f"{comparison.take} against the average"
     s = comparison.settings
     resampled = (f"; resampled from {s['resampled_from_fps']:g} fps" if s.get("resampled_from_fps") else "")
     sub = (f"{comparison.take}: {comparison.take_frames} frames at {comparison.fps:g} fps "
@@ -322,4 +319,5 @@ def write_compare_page(out_dir, comparison, reference, title=None, images=None) 
              f'<div class="scroll">{_bone_table(comparison)}</div></section>')
     parts = [_summary(comparison), heat, _bone_sections(comparison, reference),
              _timing_section(comparison), table, _images(images, out)]
+    title = title or f"{comparison.take} against the average"
     return write_text(out / PAGE, document(title, sub, parts, css=CSS, tail=""))
