@@ -26,20 +26,19 @@ SET_MEMBERS = (AVERAGE_BVH, AVERAGE_BLEND, METRICS, DISTANCES, REPORT, REFERENCE
 FOLDER_MEMBERS = frozenset({RENDERS})  #: the members that are folders
 
 
-def write_report_files(folder, result, extra: dict | None = None, images=None, orders=None) -> dict:
+def write_report_files(folder, result, extra: dict | None = None, images=None, orders=None) -> Path:
     """``metrics.json`` (the result's metrics and ``extra``), ``distances.csv`` and ``report.html``
     of ``result`` in ``folder``; ``orders``: every bone's Euler order, ``images``: rendered images
-    for the report. Returns ``{"metrics": path, "report": path, "distances": path}``."""
+    for the report. Returns the report's path."""
     from .report import write_report
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    write_text(metrics := folder / METRICS, json.dumps({**result.to_metrics(), **(extra or {})}, indent=1))
-    report = write_report(folder, result, images=images, orders=orders)
-    return {"metrics": metrics, "report": Path(report), "distances": folder / DISTANCES}
+    write_text(folder / METRICS, json.dumps({**result.to_metrics(), **(extra or {})}, indent=1))
+    return Path(write_report(folder, result, images=images, orders=orders))
 
 
-def write_average_bvh(folder, template, result, *, fps=None) -> Path:
+def write_average_bvh(folder, template, result, *, fps=None) -> None:
     """``folder/average.bvh``: the smoothed average on ``template``'s skeleton (a ``BvhData``,
     normally the lead take's), every joint in its original channel order, the averaged joints'
     translations in their position channels, at ``fps`` (default: the template's rate)."""
@@ -48,22 +47,17 @@ def write_average_bvh(folder, template, result, *, fps=None) -> Path:
     from .core.takes import bvh_from_average
 
     positions = bone_positions_for_writing(result, len(template.joint_names))
-    data = bvh_from_average(template, result.output, positions=positions, fps=fps)
-    path = Path(folder) / AVERAGE_BVH
-    write_bvh(path, data)
-    return path
+    write_bvh(Path(folder) / AVERAGE_BVH, bvh_from_average(template, result.output, positions=positions, fps=fps))
 
 
-def write_reference(folder, result, take) -> Path:
+def write_reference(folder, result, take) -> None:
     """``folder/reference.npz``: the average and the spread of its takes (docs/COMPARE.md), on
     ``take``'s skeleton (a :class:`core.takes.Take`, normally the lead take)."""
     from .core.reference import build_reference, save_reference
 
     ref = build_reference(result, offsets=take.offsets, parents=take.parents, orders=take.orders,
                           fps=result.fps or take.fps)
-    path = Path(folder) / REFERENCE
-    save_reference(path, ref)
-    return path
+    save_reference(Path(folder) / REFERENCE, ref)
 
 
 def write_numpy_run(folder, inputs, run) -> None:
@@ -78,12 +72,11 @@ def write_numpy_run(folder, inputs, run) -> None:
     write_reference(folder, run.result, takes[0])
 
 
-def write_comparison(folder, comparison, reference, images=None) -> dict:
-    """``compare.json`` and ``compare.html`` of one compared take in ``folder``."""
+def write_comparison(folder, comparison, reference, images=None) -> Path:
+    """``compare.json`` and ``compare.html`` of one compared take in ``folder``; the page's path."""
     from .report.compare_page import write_compare_page
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     write_text(folder / COMPARE_JSON, comparison.to_json_text())
-    page = write_compare_page(folder, comparison, reference, images=images)
-    return {"json": folder / COMPARE_JSON, "page": Path(page)}
+    return Path(write_compare_page(folder, comparison, reference, images=images))

@@ -81,12 +81,10 @@ def average_options(args) -> AverageOptions:
 
 def options_from_args(args):
     """``(AverageOptions, RenderOptions, render kinds or None, kick frames or None)``."""
-    avg = average_options(args)
     values = {n: getattr(args, n) for n, (s, _d, _k) in settings_of(RenderOptions).items() if s.cli != ""}
     if args.resolution:
         values["width"], values["height"] = args.resolution
-    render = RenderOptions.from_mapping(values)
-    return avg, render, args.render, args.frames
+    return average_options(args), RenderOptions.from_mapping(values), args.render, args.frames
 
 
 def progress_printer(quiet: bool):
@@ -131,12 +129,6 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     return 0
 
 
-def _blender_available() -> bool:
-    import importlib.util
-
-    return "bpy" in sys.modules or importlib.util.find_spec("bpy") is not None
-
-
 def main(argv=None) -> int:
     if argv is None:
         argv = sys.argv[1:]
@@ -160,11 +152,13 @@ def main(argv=None) -> int:
 
 def run(args) -> int:
     """One averaging run from parsed arguments; an exit status (errors raise, see guarded)."""
+    import importlib.util
+
     options, render_options, kinds, frames = options_from_args(args)
     inputs = exclude(collect_inputs(args.inputs), args.exclude)
     out = OutputSet(args.output, inputs, estimate_bytes=estimate_bytes(inputs))
     out.check()
-    blender = _blender_available()
+    blender = "bpy" in sys.modules or importlib.util.find_spec("bpy") is not None
     if args.runner == "blender" and not blender:
         raise UsageError("--runner blender needs Blender or the bpy module")
     if blender and args.runner != "numpy":

@@ -85,14 +85,10 @@ def add_options(parser, options_cls) -> None:
         kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
         if s.choices:
             parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
-        elif kind == "bool":
-            if default:
-                flag = s.cli or "--no-" + name.replace("_", "-")
-                parser.add_argument(flag, dest=name, action="store_false",
-                                    help=f"do not {s.help} (default: do)".replace("%", "%%"))
-            else:
-                parser.add_argument(flag, dest=name, action="store_true",
-                                    help=f"{s.help} (default: off)".replace("%", "%%"))
+        elif kind == "bool":  # a flag that turns the default over
+            text = f"do not {s.help} (default: do)" if default else f"{s.help} (default: off)"
+            parser.add_argument(s.cli or "--" + "no-" * bool(default) + name.replace("_", "-"), dest=name,
+                                action="store_false" if default else "store_true", help=text.replace("%", "%%"))
         else:
             metavar = "N" if kind == "int" else "X"
             parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
