@@ -143,9 +143,8 @@ class BvhData:
         return [j.parent for j in self.joints]
 
     def joint_index(self, name: str) -> int:
-        for i, joint in enumerate(self.joints):
-            if joint.name == name:
-                return i
+        if name in (names := self.joint_names):
+            return names.index(name)
         raise KeyError(f"no joint named {name!r} (joints: {', '.join(self.joint_names)})")
 
     def _start(self, joint) -> tuple[int, int]:

@@ -14,6 +14,7 @@ import re
 import warnings as _warnings
 from itertools import chain
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,13 +47,10 @@ def _name(name: str) -> str:
     return quote(name, limit=40)
 
 
-class _Tok:
-    __slots__ = ("text", "line", "length")
-
-    def __init__(self, text: bytes, line: int, length: int):
-        self.text = text  # at most _TOKEN_CAP bytes
-        self.line = line
-        self.length = length  # full length in the file
+class _Tok(NamedTuple):
+    text: bytes  # at most _TOKEN_CAP bytes
+    line: int
+    length: int  # full length in the file
 
     def quoted(self) -> str:
         return quote(self.text, self.length)
@@ -176,12 +174,12 @@ def _joint_header(tok: _Tokens, keyword: _Tok, parent: int, first_line: dict) ->
     name_tokens = tok.rest_of_line(kline)
     if not name_tokens:
         raise tok.error(kline, f"{kind} without a joint name")
+    joined = b" ".join(t.text for t in name_tokens)
     name_bytes = sum(t.length for t in name_tokens) + len(name_tokens) - 1
     if name_bytes > MAX_NAME_BYTES:
-        shown = quote(b" ".join(t.text for t in name_tokens), name_bytes)
-        raise tok.error(kline, f"joint name {shown} is too long; at most {MAX_NAME_BYTES} "
+        raise tok.error(kline, f"joint name {quote(joined, name_bytes)} is too long; at most {MAX_NAME_BYTES} "
                                f"bytes are accepted")
-    name = decode_text(b" ".join(t.text for t in name_tokens))
+    name = decode_text(joined)
     shown = _name(name)
     if not name.isprintable() and any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name):
         raise tok.error(kline, f"joint name {shown} contains a control character")
