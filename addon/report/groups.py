@@ -52,10 +52,9 @@ def group_bones(names, parents=None) -> list:
         return p if 0 <= p < n and p != j else None
 
     for i in range(n):
-        chain, seen = [i], {i}  # i and its ancestors not grouped yet, nearest first
-        while (p := above(chain[-1])) is not None and groups[p] is None and p not in seen:
+        chain = [i]  # i and its ancestors not grouped yet, nearest first
+        while (p := above(chain[-1])) is not None and groups[p] is None and p not in chain:
             chain.append(p)
-            seen.add(p)
         for j in reversed(chain):
             p = above(j)
             up = None if p is None else groups[p]

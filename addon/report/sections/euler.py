@@ -69,14 +69,13 @@ def _plot(d: ReportData, b: int, axis: str, series, keep: list, xs: np.ndarray, 
 
 
 def euler_section(d: ReportData) -> str:
-    c = curves(d.smoothed, d.raw, d.resampled, d.orders)
-    sm, raw, tk, orders = c["smoothed"], c["raw"], c["takes"], d.orders
-    L, B = sm.shape[:2]
+    deg, (L, B) = curves(d.smoothed, d.raw, d.resampled, d.orders), d.smoothed.shape[:2]
     idx = np.arange(L)
     if L > MAX_PLOT_POINTS:  # evenly spread frames, first and last kept
         idx = np.unique(np.round(np.linspace(0, L - 1, MAX_PLOT_POINTS)).astype(int))
     # every line: (bone, axis, series) with the takes first, then the raw and smoothed average
-    lines = np.concatenate([tk[:, idx], raw[None, idx], sm[None, idx]]).transpose(2, 3, 0, 1)
+    lines = np.concatenate([deg["takes"][:, idx], deg["raw"][None, idx], deg["smoothed"][None, idx]])
+    lines = lines.transpose(2, 3, 0, 1)
     S, n = lines.shape[2:]
     take_cap, avg_cap = points_per_line(3 * B, S - 2)
     takes = thin_lines(idx, lines[:, :, :-2].reshape(-1, n), take_cap, max_jump=MAX_JUMP)
@@ -95,7 +94,7 @@ def euler_section(d: ReportData) -> str:
             name = d.bones[b]
             mark = ' <span class="badge">worst</span>' if b in worst else ""
             out.append(f'<div class="bone" id="bone-{b}" data-bone="{esc(name)}"><h4>'
-                       f'{esc(name)}{mark} <span class="muted">order {esc(orders[b])} '
+                       f'{esc(name)}{mark} <span class="muted">order {esc(d.orders[b])} '
                        f'&middot; mean <span data-v="{data_value(d.bone_mean[b])}">'
                        f'{fmt_e3(d.bone_mean[b])}</span> &plusmn; '
                        f'<span data-v="{data_value(d.bone_std[b])}">{fmt_e3(d.bone_std[b])}'
