@@ -34,49 +34,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def reference_path(given) -> Path:
-    path = Path(given)
-    if path.is_dir():
-        path = path / artifacts.REFERENCE
-    if not path.is_file():
-        raise UsageError(f"{given}: no reference.npz there (run an average first; every run writes one)")
-    return path
-
-
-def compare_files(reference, paths, opts: CompareOptions, fps=None, quiet=False):
-    """``[(label, Comparison)]`` for the BVH files ``paths`` against ``reference``."""
+def run(args) -> int:
+    """One comparison run from parsed arguments; an exit status (errors raise)."""
     from .core.compare import compare_take
+    from .core.reference import ReferenceFileError, load_reference
     from .core.takes import take_from_bvh
     from .file_run import read_noting
 
-    out = []
-    for path, label in zip(paths, take_labels(paths)):
-        data, notes = read_noting(path, fps)
-        for note in notes:
-            log(f"warning: {note}")
-        take = take_from_bvh(data, name=label)
-        missing = [b for b in reference.bone_names if b not in take.bones]
-        if missing:
-            raise UsageError(f"{path}: lacks the reference's bones {', '.join(missing[:8])}")
-        comparison = compare_take(
-            reference, take.quats, take_name=label, fps=take.fps, bone_names=take.bones,
-            mode=opts.compare_mode, threshold_spreads=opts.threshold_spreads,
-            threshold_deg=opts.threshold_deg, min_seconds=opts.min_seconds,
-            spread_floor_deg=opts.spread_floor_deg)
-        if not quiet:
-            flagged = ", ".join(comparison.flagged_bones[:5]) or "none"
-            log(f"{label}: flagged bones {flagged}")
-        out.append((label, comparison))
-    return out
-
-
-def run(args) -> int:
-    """One comparison run from parsed arguments; an exit status (errors raise)."""
-    from .core.reference import ReferenceFileError, load_reference
-
     opts = CompareOptions.from_mapping({n: getattr(args, n) for n in settings_of(CompareOptions)})
     paths = collect_files(args.inputs)
-    ref_file = reference_path(args.reference)
+    ref_file = Path(args.reference)
+    if ref_file.is_dir():
+        ref_file = ref_file / artifacts.REFERENCE
+    if not ref_file.is_file():
+        raise UsageError(f"{args.reference}: no reference.npz there (run an average first; every run writes one)")
     several = len(paths) > 1
     labels = take_labels(paths)
     folders = ([str(Path(args.output) / label_stem(lab).replace("/", "_")) for lab in labels] if several
@@ -88,8 +59,23 @@ def run(args) -> int:
         reference = load_reference(ref_file)
     except ReferenceFileError as exc:
         raise UsageError(str(exc))
-    results = compare_files(reference, paths, opts, fps=args.fps, quiet=args.quiet)
-    for out, (_label, comparison) in zip(outs, results):
+    results = []  # every take is compared before any set is written
+    for path, label in zip(paths, labels):
+        data, notes = read_noting(path, args.fps)
+        for note in notes:
+            log(f"warning: {note}")
+        take = take_from_bvh(data, name=label)
+        missing = [b for b in reference.bone_names if b not in take.bones]
+        if missing:
+            raise UsageError(f"{path}: lacks the reference's bones {', '.join(missing[:8])}")
+        results.append(compare_take(
+            reference, take.quats, take_name=label, fps=take.fps, bone_names=take.bones,
+            mode=opts.compare_mode, threshold_spreads=opts.threshold_spreads,
+            threshold_deg=opts.threshold_deg, min_seconds=opts.min_seconds,
+            spread_floor_deg=opts.spread_floor_deg))
+        if not args.quiet:
+            log(f"{label}: flagged bones {', '.join(results[-1].flagged_bones[:5]) or 'none'}")
+    for out, comparison in zip(outs, results):
         with out:
             for line in out.recovered:  # what a killed run left, repaired
                 log(line)

@@ -8,6 +8,7 @@ import os
 import shutil
 import stat
 import tempfile
+from contextlib import suppress
 from pathlib import Path
 
 _WORDS = {errno.ENOENT: "no such file or folder", errno.ENOTDIR: "a part of the path is not a folder",
@@ -54,10 +55,8 @@ def check_folder(given: str, out: Path | None, inputs, names, folder_names=(), e
         raise OutputError(f"output folder {given!r}", "empty name; name a folder (use . for the current folder)")
     stats = []
     for inp in inputs:
-        try:
+        with suppress(OSError, ValueError):  # missing inputs are reported by the reader
             stats.append((inp, os.stat(inp)))
-        except (OSError, ValueError):
-            pass  # missing inputs are reported by the reader
     try:
         st = os.stat(out)
     except (FileNotFoundError, NotADirectoryError):
