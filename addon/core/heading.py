@@ -169,13 +169,9 @@ def initial_heading(take, up) -> float:
 
 
 def travel_direction(take, up, min_distance=None):
-    """The unit ground 2-vector ``(2,)`` a take travels in, or None when it stays in place.
-
-    The hips' (Hips/Pelvis, else joint 0: a static root can carry a moving Hips child) world
-    displacement from the mean of the first to the mean of the last 0.1 s; staying in
-    place is moving at most ``min_distance`` (file units; default half the skeleton's rest-pose
-    extent, about 85 cm for a person).
-    """
+    """The unit ground 2-vector ``(2,)`` of the hips' (Hips/Pelvis, else joint 0) displacement
+    from the first to the last 0.1 s, or None within ``min_distance`` (file units; default half
+    the skeleton's rest-pose extent)."""
     if min_distance is None:
         offsets = take.offsets if take.offsets is not None else local_translations(take)[0]
         rest = rest_positions(take.parents, offsets)

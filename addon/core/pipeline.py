@@ -152,11 +152,8 @@ def _unit_takes(takes, bone_names, take_names):
 
 
 def agree_signs(takes):
-    """Sign continuity along time, then every take's bones flipped to agree with the first take.
-
-    Both leave the rotations unchanged (``q`` and ``-q`` are one rotation); they matter for the
-    paper's literal cost ``1 - q . p`` and for anything that blends quaternions linearly.
-    """
+    """Sign continuity along time, then every take's bones flipped to agree with the first take
+    (the same rotations; the paper's literal cost ``1 - q . p`` needs the signs)."""
     out = [make_continuous(t, axis=0) for t in takes]
     ref = out[0]
     for k in range(1, len(out)):
