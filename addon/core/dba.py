@@ -1,21 +1,8 @@
 """DTW barycenter averaging (DBA) of quaternion sequences (the paper's section 2.2).
 
-Every iteration aligns every take to the current average with DTW, collects for every frame of
-the average the take frames aligned to it, and replaces the frame by Markley's average of what
-it collected. Two ways to align:
-
-- ``"per-bone"`` (the paper): every bone of every take gets its own warping path;
-- ``"whole-body"``: one warping path per take from the cost summed over all bones, so all bones
-  of a take share one timing (the motion stays coordinated across the body).
-
-The collection step never loops over frames: the outer products ``q q^T`` of every take frame are
-computed once, gathered along all paths at once and summed per average frame with ``bincount``;
-the new average is one batched ``eigh``.
-
-Long takes: the first rounds can run on the takes at every 4th and 2nd frame (``levels``, see
-:func:`_by_levels`), and a bone whose own cost stops improving can keep its average and
-alignment while the others go on (``settle``); ``starts=None`` ("auto") spends further starts
-within a budget of aligned cells (``budget``, see :func:`_best_of_runs`).
+Every round aligns every take to the average with DTW (``"per-bone"``: a warping path per bone,
+the paper; ``"whole-body"``: one path per take from the cost summed over the bones) and replaces
+every frame of the average by Markley's average of the take frames aligned to it.
 """
 
 from __future__ import annotations
@@ -41,12 +28,10 @@ _EMPTY = np.zeros(0, dtype=np.intp)
 class Alignment:
     """All takes aligned to one average.
 
-    ``cost``: ``(K, B)`` per-bone accumulated DTW costs in per-bone mode, or ``(K,)`` whole-body
-    costs; ``total``: their sum; ``take``, ``bone`` (``None`` in whole-body mode), ``i`` (average
-    frame) and ``j`` (take frame): one entry per step of every warping path, unpacked on first
-    use from ``paths`` (the :class:`dtw.DTWResult`, problem ``b * K + k`` per bone) when given.
-    ``cells``: the work of computing it, in frame pairs times bones of the alignments computed
-    (the full grids, whatever the backend skipped; 0 for what was reused).
+    ``cost``: ``(K, B)`` per-bone or ``(K,)`` whole-body DTW costs; ``total``: their sum;
+    ``take``, ``bone`` (``None`` whole-body), ``i`` (average frame), ``j`` (take frame): one entry
+    per path step, unpacked on first use from ``paths`` (:class:`dtw.DTWResult`, problem
+    ``b * K + k`` per bone). ``cells``: frame pairs times bones computed (0 for reused ones).
     """
 
     def __init__(self, cost, total, take=None, bone=None, i=None, j=None, *, paths=None, per_bone=False,
@@ -89,24 +74,17 @@ class DBAResult:
     levels: list = field(default_factory=list)  # (shortening factor, rounds) of the coarse levels
 
 
-def _check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    return mode
-
-
 def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
           paths=True, previous: Alignment | None = None, unchanged=None) -> Alignment:
     """Align every take ``(K, T, B, 4)`` to ``average`` ``(L, B, 4)``.
 
-    With ``paths=False`` only the costs are computed (the path fields are empty). ``previous``:
-    an alignment of the same takes in the same mode (last round's), whose paths' costs against
-    ``average`` bound the new costs from above, so the compiled backend can skip the cells that
-    cannot be on a path (same results, less work). ``unchanged`` ``(B,)`` (per-bone mode, with
-    ``previous``): the bones whose average is exactly the one ``previous`` aligned to; their
-    costs and paths are ``previous``'s (DTW is deterministic) and are not computed again.
+    ``paths=False``: costs only. ``previous``: last round's alignment of the same takes and mode;
+    its paths' costs bound the new ones (the compiled backend skips cells, same results).
+    ``unchanged`` ``(B,)`` (per-bone, with ``previous``): bones whose average is the one
+    ``previous`` aligned to; their costs and paths are reused.
     """
-    _check_mode(mode)
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     engine = engine or Engine()
     takes = np.asarray(takes, dtype=np.float64)
     average = np.asarray(average, dtype=np.float64)
@@ -175,10 +153,8 @@ def _scatter_sum(index, values, size):
 
 
 def pair_weights(al: Alignment, n_l: int, n_k: int, weighting: str) -> np.ndarray | None:
-    """Weight of every aligned pair of ``al``: None for ``"per-pair"`` (every pair counts 1, the
-    paper's DBA), or for ``"per-take"`` one over the number of frames of the same take (and bone)
-    aligned to the same average frame, so that every take counts once per average frame however
-    long it lingers there."""
+    """Weight of every aligned pair of ``al``: None for ``"per-pair"`` (all 1, the paper), for
+    ``"per-take"`` one over the frames of the same take (and bone) aligned to the same frame."""
     if weighting == "per-pair":
         return None
     key = al.take * n_l + al.i
@@ -191,8 +167,7 @@ def pair_weights(al: Alignment, n_l: int, n_k: int, weighting: str) -> np.ndarra
 
 
 class _Updater:
-    """Turns an alignment into the next average: compiled (:mod:`dba_kernels`) when the engine
-    runs numba, else numpy, with the takes' outer products computed once."""
+    """Turns an alignment into the next average (:mod:`dba_kernels` under numba, else numpy)."""
 
     def __init__(self, takes, positions=None, position_joints=(), weighting="per-pair", engine=None):
         self.takes = takes
@@ -242,8 +217,7 @@ class _Updater:
         return out
 
     def position_average(self, al: Alignment, n_l: int):
-        """``(L, P, 3)``: every position joint's mean along its bone's paths (per-bone) or the
-        shared paths (whole-body), weighted as the rotations are."""
+        """``(L, P, 3)``: every position joint's mean along its bone's (or the shared) paths."""
         if self.positions is None:
             return None
         n_k = self.shape[0]
@@ -267,8 +241,7 @@ class _Updater:
 
 @dataclass
 class _Best:
-    """The lowest-cost average seen: its total cost against the (target) takes, the average, the
-    alignment its frames were collected along (None for the start) and the rounds that made it."""
+    """The lowest-cost average seen, the alignment that produced it (None: the start), its rounds."""
 
     total: float
     average: np.ndarray
@@ -277,9 +250,7 @@ class _Best:
 
 
 def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
-    """``count`` starting takes: ``first``, then the takes of the least total cost along the
-    diagonal (no warping) to the others, the first of equals first (deterministic and cheap:
-    no alignment)."""
+    """``count`` starting takes: ``first``, then those of least diagonal (unwarped) cost to the others."""
     if count <= 1 or len(takes) < 2:
         return [first]
     order = np.argsort(diagonal_costs(takes, cost=cost).sum(axis=1), kind="stable")
@@ -288,11 +259,9 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                   engine) -> DBAResult:
-    """DBA from ``opts.starts`` starting takes, each with the plain and the coarse-to-fine
-    schedules (``schedule="best"``) or with ``opts.schedule``. Per-bone mode keeps, bone by bone,
-    the average of the least cost against the takes (every bone is its own problem; the first
-    run of equals), whole-body mode the best whole run. The history is the first run's, then
-    the combination's cost; the first start is the one of ``opts.init`` (or ``initial_average``)."""
+    """DBA from ``opts.starts`` starts (auto: within ``opts.budget``), each with ``opts.schedule``
+    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run, whole-body
+    the best run. The history is the first run's, then the combination's cost."""
     takes = np.asarray(takes, dtype=np.float64)
     auto = opts.starts is None
     schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
@@ -372,11 +341,8 @@ def _start(takes, opts, lengths, progress, kw):
 
 def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                engine) -> DBAResult:
-    """DBA on the takes shortened to every 4th, then every 2nd frame (``opts.levels``: how many
-    levels, full length included), each level starting from the one before's average carried up
-    (:func:`carry_up`), the last one at full length from the start rule's take (or
-    ``initial_average``) carried through. Every level has ``opts.iterations`` rounds and the
-    tolerance; the history, rounds and stop reason are the full-length level's."""
+    """DBA on the takes at every 4th, then 2nd frame (``opts.levels`` levels with full length),
+    each starting from the one before's average carried up; the result is the full-length one's."""
     takes = np.asarray(takes, dtype=np.float64)
     kw = dict(mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
     factors = level_factors(opts.levels, takes.shape[1])
@@ -433,22 +399,12 @@ def dba(
     takes : array ``(K, L, B, 4)``
         Unit quaternions, every take's signs continuous along time.
     options : AverageOptions, optional
-        ``mode``, ``iterations``, ``tolerance``, ``init``, ``seed``, ``band``, ``cost`` and
-        ``schedule`` are used (see :class:`options.AverageOptions`). The run stops after
-        ``iterations`` rounds, or when the total DTW cost (all takes, all bones) falls by less
-        than ``tolerance`` relative from one round to the next (including when it rises);
-        ``tolerance=0`` runs every round. ``schedule="coarse-to-fine"`` first aligns to
-        Gaussian-smoothed takes for a share of the rounds (see :func:`coarse_to_fine_stages`);
-        ``cost_history`` entries of a coarse stage are costs against that stage's smoothed takes
-        (``history_window`` gives the window of every entry, 0 for the takes themselves) and the
-        tolerance applies to the last stage, on the takes themselves.
+        The averaging settings; the run stops after ``iterations`` rounds or once the total
+        cost falls by less than ``tolerance`` relative.
     lengths : list of int, optional
         Every take's original length (for ``init="longest"``).
     positions : array ``(K, L, P, 3)``, optional
-        Translations of ``P`` joints (``position_joints``: their bone indices), averaged along
-        each joint's bone paths (per-bone mode) or the shared paths (whole-body mode) of the
-        returned average, weighted per take or per pair like the rotations
-        (``options.weighting``).
+        Translations of the joints ``position_joints`` (bone indices), averaged along the paths.
     initial_average : array ``(L, B, 4)``, optional
         An explicit start instead of ``options.init``.
     progress : callable, optional
@@ -460,10 +416,9 @@ def dba(
 
     Returns
     -------
-    DBAResult with the average of the lowest total cost against the takes seen (DBA's cost
-    usually falls at every round but is not guaranteed to; every coarse stage's best average is
-    measured against the takes too), ``cost_history[k]`` the total cost after ``k`` updates and
-    ``best_iteration`` the number of updates that made the returned average.
+    DBAResult
+        The average of least total cost seen; ``cost_history[k]``: the cost after ``k`` updates
+        (coarse stages: against their smoothed takes, ``history_window``).
     """
     opts = (options or AverageOptions())
     if settings:
@@ -478,7 +433,6 @@ def dba(
         return _by_levels(takes, opts, lengths=lengths, positions=positions, position_joints=position_joints,
                           initial_average=initial_average, progress=progress, engine=engine)
     mode, iterations, tolerance = opts.mode, int(opts.iterations), float(opts.tolerance)
-    _check_mode(mode)
     takes = np.asarray(takes, dtype=np.float64)
     if takes.ndim != 4 or takes.shape[-1] != 4:
         raise ValueError(f"takes must be (K, L, B, 4), got {takes.shape}")
