@@ -1,13 +1,8 @@
-"""``average-actions dataset``: every group of takes of a dataset averaged in one resumable run.
+"""``dataset``: every group of takes of a dataset averaged in one resumable run (docs/DATASET.md).
 
-    python -m addon.cli dataset ROOT [ROOT ...] -o OUT [--group-pattern REGEX] [--workers N]
-                                [--scheduler ADDRESS|local [--send-files]] [--force] [--list]
-
-Groups are averaged in worker processes (or on a ``dask.distributed`` cluster) that return the
-set's bytes; this process alone writes ``OUT``, one group at a time, each through an
-:class:`~addon.outputs.OutputSet` whose manifest also holds the inputs, the settings and the
-index row, and rewrites the index (atomically) after every group. See docs/DATASET.md.
-"""
+Workers (processes or a ``dask.distributed`` cluster) return a group's set as bytes; this process
+alone writes ``OUT``, each group through an :class:`~addon.outputs.OutputSet` whose manifest also
+holds the inputs, the settings and the index row, and rewrites the index after every group."""
 
 from __future__ import annotations
 
@@ -29,11 +24,8 @@ from .core.options import settings_of
 from .frontend import PROG, Interrupted, Parser, UsageError, estimate_bytes, log
 from .outputs import OutputSet, _signals_held, is_complete, read_manifest, write_text
 
-INDEX_SCHEMA_VERSION = 1
-INDEX_JSON, INDEX_CSV, INDEX_HTML = "index.json", "index.csv", "index.html"
 COLUMNS = ("group", "status", "folder", "takes", "frames", "fps", "mean_distance", "mean_degrees",
            "worst_bone", "outlier_takes", "stop_reason", "seconds", "error")
-NUMBERS = COLUMNS[3:12]  # null for a failed group
 IGNORED_SETTINGS = ("threads",)  # change no result: not part of "the same settings"
 
 
@@ -79,8 +71,7 @@ def _positive(text):
 
 @dataclass
 class Group:
-    """``name``: the group's name (and folder under OUT); ``root``: the ROOT it came from as
-    given; ``files``: its BVH paths, sorted by name."""
+    """A group: its name (and folder under OUT), its ROOT as given, its BVH paths by name."""
 
     name: str
     root: str
@@ -88,9 +79,7 @@ class Group:
 
 
 def find_groups(roots, out, pattern=None) -> tuple:
-    """``(groups, ungrouped)``: the :class:`Group` list (sorted by name) and the BVH paths that
-    belong to no group. Nothing under ``out`` is scanned. Raises :class:`UsageError` for a
-    missing ROOT or two groups of one name."""
+    """``(groups sorted by name, BVH paths in no group)``; nothing under ``out`` is scanned."""
     out = os.path.realpath(out)
     groups, ungrouped, seen, visited = [], [], {}, set()
     for root in roots:
@@ -108,7 +97,10 @@ def find_groups(roots, out, pattern=None) -> tuple:
             files = sorted(here / n for n in names if n.lower().endswith(".bvh") and (here / n).is_file())
             rel = here.relative_to(base).as_posix()
             prefix = "" if rel == "." else rel
-            for key, members in _split(files, pattern).items():
+            split = {"": files} if pattern is None else {}  # "": the folder; None: unmatched
+            for f in files if pattern is not None else ():
+                split.setdefault((m := pattern.search(f.name)) and m.group("group") or None, []).append(f)
+            for key, members in split.items():
                 name = "/".join(x for x in (prefix, key) if x) or Path(os.path.abspath(base)).name
                 if key is None or len(members) < 2:
                     ungrouped.extend(members)
@@ -120,53 +112,13 @@ def find_groups(roots, out, pattern=None) -> tuple:
     return sorted(groups, key=lambda g: g.name), ungrouped
 
 
-def _split(files, pattern) -> dict:
-    """``{group key: files}``; key ``""`` for the folder itself, None for unmatched files."""
-    if pattern is None:
-        return {"": files} if files else {}
-    out = {}
-    for f in files:
-        m = pattern.search(f.name)
-        key = m.group("group") if m and m.group("group") else None
-        out.setdefault(key, []).append(f)
-    return out
-
-
-# ---------------------------------------------------------------------------------- records
-
-def file_record(files) -> list:
-    """``[{"name", "size", "sha256"}]`` of a group's files (names as in the group's folder)."""
-    out = []
-    for f in files:
-        with open(f, "rb") as fh:
-            digest = hashlib.file_digest(fh, "sha256").hexdigest()
-        out.append({"name": Path(f).name, "size": os.path.getsize(f), "sha256": digest})
-    return out
-
-
-def settings_record(options) -> dict:
-    """The settings that decide a group's result, as JSON values."""
-    values = {n: getattr(options, n) for n in settings_of(options) if n not in IGNORED_SETTINGS}
-    return json.loads(json.dumps(values, default=str))
-
-
-def stored_row(folder, inputs, settings) -> dict | None:
-    """The stored row of a group whose complete set in ``folder`` was made from the same
-    ``inputs`` (:func:`file_record`) and ``settings``; else None."""
-    m = read_manifest(folder) if is_complete(folder) else None
-    if not m or m.get("inputs") != inputs or m.get("settings") != settings or not isinstance(m.get("row"), dict):
-        return None
-    return m["row"]
-
-
 # ---------------------------------------------------------------------------------- one group
 
 _busy = _in_worker = False
 
 
 def _worker_init() -> None:
-    """In a worker process: Ctrl-C is the main process's to handle; SIGTERM (sent by it)
-    unwinds a running group and ends the worker."""
+    """Ctrl-C is the main process's; its SIGTERM unwinds a running group and ends the worker."""
     global _in_worker
     _in_worker = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -180,10 +132,8 @@ def _worker_sigterm(_signum, _frame):
 
 
 def average_group(task: dict) -> dict:
-    """Average one group into a temporary folder: ``{"row", "files": {name: bytes}, "average",
-    "outputs"}`` (seconds of the reading and averaging, and of writing the set), or
-    ``{"row"}`` with the error of a failed group. ``task``: ``name``, ``files`` (paths),
-    ``options``, and ``data`` (the files' bytes, or None to read the paths)."""
+    """``{"row", "files": {name: bytes}, "average", "outputs"}`` (the two steps' seconds), or
+    ``{"row"}`` with a failed group's error. ``task``: ``files``, ``options``, ``data`` (bytes)."""
     global _busy
     from . import artifacts
     from .file_run import average_read, read_checked
@@ -193,6 +143,7 @@ def average_group(task: dict) -> dict:
     start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="average-actions-group-"))
     files = [str(f) for f in task["files"]]
+    inside, parent = str(tmp / "in"), str(Path(files[0]).parent)  # shipped files' folder, shown as
     try:
         paths = files
         if task.get("data") is not None:  # shipped bytes: the same names in a folder of ours
@@ -202,9 +153,7 @@ def average_group(task: dict) -> dict:
                 Path(p).write_bytes(data)
         datas, caught = read_checked(paths, task["options"].fps)
         run = average_read(paths, datas, caught, task["options"])
-        if paths is not files:
-            inside = str(tmp / "in")
-            run.warnings = [w.replace(inside, str(Path(files[0]).parent)) for w in run.warnings]
+        run.warnings = [w.replace(inside, parent) for w in run.warnings]
         averaged = time.perf_counter()
         (tmp / "out").mkdir()
         artifacts.write_numpy_run(tmp / "out", files, run)
@@ -212,15 +161,15 @@ def average_group(task: dict) -> dict:
         m = json.loads(out["metrics.json"])  # the numbers as stored
         row = {"takes": len(m["takes"]), "frames": m["frames"], "fps": float(m["fps"]),
                "mean_distance": m["mean_distance"],
-               "mean_degrees": _number(deviations(run.result.spread_deg)[1]),
+               "mean_degrees": deviations(run.result.spread_deg)[1],
                "worst_bone": m["worst_bone"], "outlier_takes": m["outlier_takes"],
                "stop_reason": m["stop_reason"], "error": None}
         end = time.perf_counter()
         row["seconds"] = round(end - start, 3)
         return {"row": row, "files": out, "average": averaged - start, "outputs": end - averaged}
     except Exception as exc:  # a bad group is recorded; the others go on
-        text = str(exc).replace(str(tmp / "in"), str(Path(files[0]).parent)) if files else str(exc)
-        return {"row": {"error": " ".join(text.split()) or type(exc).__name__,
+        text = " ".join(str(exc).replace(inside, parent).split())
+        return {"row": {"error": text or type(exc).__name__,
                         "seconds": round(time.perf_counter() - start, 3)}}
     except Interrupted:
         if _in_worker:
@@ -229,10 +178,6 @@ def average_group(task: dict) -> dict:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
         _busy = False
-
-
-def _number(v):
-    return None if v is None or v != v else float(v)
 
 
 # ---------------------------------------------------------------------------------- the run
@@ -260,14 +205,16 @@ def run(args, options) -> int:
         options = options.replace(threads=max(1, cores // workers))
 
     out = Path(args.output)
-    settings = settings_record(options)
+    values = {n: getattr(options, n) for n in settings_of(options) if n not in IGNORED_SETTINGS}
+    settings = json.loads(json.dumps(values, default=str))
     index = Index(out, [g.name for g in groups])
     tasks = []
     for g in groups:
-        inputs = file_record(g.files)
-        row = None if args.force else stored_row(out / g.name, inputs, settings)
-        if row is not None:
-            index.add(g.name, dict(row, status="up to date"))
+        inputs = [{"name": Path(f).name, "size": os.path.getsize(f),
+                   "sha256": hashlib.sha256(Path(f).read_bytes()).hexdigest()} for f in g.files]
+        m = None if args.force or not is_complete(out / g.name) else read_manifest(out / g.name)
+        if m and m.get("inputs") == inputs and m.get("settings") == settings and isinstance(m.get("row"), dict):
+            index.add(g.name, dict(m["row"], status="up to date"))
             continue
         target = OutputSet(str(out / g.name), g.files, estimate_bytes=estimate_bytes(g.files))
         try:
@@ -320,7 +267,7 @@ def run(args, options) -> int:
     failed = [n for n, r in index.rows.items() if r["status"] == "failed"]
     if not args.quiet:
         log(f"wrote {out}: {_count(len(index.rows) - len(failed), 'group')} averaged or up to "
-            f"date, {len(failed)} failed; {out / INDEX_HTML}")
+            f"date, {len(failed)} failed; {out / 'index.html'}")
     return 4 if failed else 0
 
 
@@ -335,7 +282,7 @@ def _interrupted(index, out) -> str:
     parts += [f"{len(by[s])} {s}" for s in ("up to date", "failed") if s in by]
     rest = len(index.order) - len(index.rows)
     return (f"interrupted: {', '.join(parts)}; not averaged and left as they were: "
-            f"{_count(rest, 'group')}; {out / INDEX_JSON} lists the finished ones; "
+            f"{_count(rest, 'group')}; {out / 'index.json'} lists the finished ones; "
             "the same command goes on from there")
 
 
@@ -426,12 +373,9 @@ class Index:
         self.out, self.order, self.rows = out, list(names), {}
 
     def add(self, name, row) -> None:
-        full = {c: None for c in COLUMNS}
-        full.update({k: v for k, v in row.items() if k in full})
-        full.update(group=name, folder=name, outlier_takes=full["outlier_takes"] or [])
-        if full["status"] == "failed":
-            full.update({c: None for c in NUMBERS}, outlier_takes=[], seconds=row.get("seconds"))
-        self.rows[name] = full
+        full = dict.fromkeys(COLUMNS)  # a failed group's row has its error and seconds only
+        full.update((k, v) for k, v in row.items() if k in full)
+        self.rows[name] = dict(full, group=name, folder=name, outlier_takes=full["outlier_takes"] or [])
 
     def ordered(self) -> list:
         return [self.rows[n] for n in self.order if n in self.rows]
@@ -442,13 +386,10 @@ class Index:
         rows = self.ordered()
         self.out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(COLUMNS)
-        for r in rows:
-            w.writerow([";".join(r[c]) if c == "outlier_takes" else ("" if r[c] is None else r[c])
-                        for c in COLUMNS])
-        write_text(self.out / INDEX_CSV, buf.getvalue())
-        write_text(self.out / INDEX_HTML, index_html(rows))
+        w = csv.DictWriter(buf, COLUMNS, lineterminator="\n")  # None written as ""
+        w.writeheader()
+        w.writerows(dict(r, outlier_takes=";".join(r["outlier_takes"])) for r in rows)
+        write_text(self.out / "index.csv", buf.getvalue())
+        write_text(self.out / "index.html", index_html(rows))
         # the JSON last: a reader polling it finds the other two as new as it
-        write_text(self.out / INDEX_JSON, json.dumps(
-            {"schema_version": INDEX_SCHEMA_VERSION, "groups": rows}, indent=1) + "\n")
+        write_text(self.out / "index.json", json.dumps({"schema_version": 1, "groups": rows}, indent=1) + "\n")
