@@ -1,23 +1,11 @@
 """The take the average starts from (the medoid by default: the take closest to all others).
 
 The medoid needs the DTW cost of every pair of takes, ``K (K - 1) / 2`` alignments, costs only.
-With the numpy backend they are computed in one batch (the reference). With the compiled
-backend the search stops early where it can, and picks the same take:
-
-1. every take's cost along the diagonal (no warping) to the others, an upper bound of its DTW
-   cost, orders the candidates; the first one's costs to all others are computed in full, and
-   their sum is the best total so far;
-2. the other pairs follow in that order, in small batches. Every candidate keeps the sum of its
-   pair costs known so far (a lower bound of its total); a candidate whose bound exceeds the
-   best total cannot be the medoid. A pair whose two takes both cannot is skipped, and a pair is
-   abandoned inside the alignment (``dtw(..., abandon=...)``) as soon as its cost alone would
-   rule both out;
-3. a candidate whose costs are all known and whose total is below the best becomes the best.
-
-The pair costs that are computed are the same numbers as the batch computes, summed the same
-way, and bounds only rule a candidate out when they exceed the best total by more than a
-relative 1e-9, so near ties are settled by the same comparison as the full matrix's
-``argmin`` (the first of equal totals wins).
+The numpy backend computes them in one batch (the reference). The compiled backend searches
+the takes in the order of their diagonal (unwarped) costs: the first one's total is the best so
+far; every candidate's known pair costs bound its total from below, and a candidate whose bound
+exceeds the best (by a relative ``TIE_MARGIN``) is out. Pairs of two candidates out are skipped,
+or abandoned inside the alignment once their cost rules both out. Same take as the batch.
 """
 
 from __future__ import annotations
@@ -57,24 +45,6 @@ def _check(takes, mode):
     return takes
 
 
-def _pair_problems(takes, a, b, mode):
-    """DTW problems of the pairs ``(a[q], b[q])``: per bone ``(Q * B, T, 4)`` pair-major, or
-    whole body ``(Q, T, B, 4)``."""
-    n_t = takes.shape[1]
-    if mode == "per-bone":
-        x = takes[a].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
-        y = takes[b].transpose(0, 2, 1, 3).reshape(-1, n_t, 4)
-        return x, y
-    return takes[a], takes[b]
-
-
-def _pair_costs(problem_costs, n_pairs, mode):
-    """Pair totals from problem costs, summed over bones exactly as the full batch sums them."""
-    if mode == "per-bone":
-        return problem_costs.reshape(n_pairs, -1).sum(axis=1)
-    return problem_costs
-
-
 def _align_pairs(takes, a, b, mode, cost, band, engine, limit=None):
     """Total DTW cost of every pair ``(a[q], b[q])`` (``+inf`` above ``limit[q]``, if given),
     aligned in groups whose frame copies stay within half the engine's ``chunk_bytes``."""
@@ -85,17 +55,18 @@ def _align_pairs(takes, a, b, mode, cost, band, engine, limit=None):
     out = np.empty(a.size)
     for s in range(0, a.size, group):
         e = min(a.size, s + group)
-        x, y = _pair_problems(takes, a[s:e], b[s:e], mode)
+        x, y = takes[a[s:e]], takes[b[s:e]]
+        if mode == "per-bone":  # (Q * B, T, 4), pair-major
+            x, y = (z.transpose(0, 2, 1, 3).reshape(-1, n_t, 4) for z in (x, y))
         abandon = None if limit is None else np.repeat(limit[s:e], per)
         res = engine.dtw(x, y, cost=cost, band=band, return_paths=False, abandon=abandon,
                          upper=_diagonal_bounds(x, y, cost) if engine.name() == "numba" else None)
-        out[s:e] = _pair_costs(res.cost, e - s, mode)
+        out[s:e] = res.cost.reshape(e - s, -1).sum(axis=1) if mode == "per-bone" else res.cost
     return out
 
 
 def _diagonal_bounds(x, y, cost):
-    """Every problem's cost along the diagonal (takes of one length): an upper bound of its DTW
-    cost, which lets the compiled backend skip the cells that cannot be on the optimal path."""
+    """Every problem's cost along the diagonal (takes of one length): an upper bound of its DTW cost."""
     d = np.einsum("...c,...c->...", x, y)
     if cost == "abs":
         np.abs(d, out=d)
@@ -144,11 +115,8 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
            candidates=None) -> int:
     """Index of the take with the least total DTW cost to the others (the first of equals).
 
-    With the numpy backend: the full :func:`pairwise_costs` matrix. With numba: the early-
-    stopping search of the module docstring, same result. ``candidates``, if given: only these
-    takes can be the medoid (their totals are exact; the pairs of two others are never aligned),
-    the first is tried first. ``stats``, if given, receives ``pairs`` (all pairs), ``computed``
-    (pairs aligned, some of them abandoned part way), ``skipped`` and ``abandoned``.
+    ``candidates``: only these takes can be the medoid (the first is tried first). ``stats``
+    receives ``pairs``, ``computed`` (aligned, some abandoned part way), ``skipped``, ``abandoned``.
     """
     takes = _check(takes, mode)
     engine = _engine(engine, backend, threads)
@@ -262,15 +230,9 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
                  threads: int | None = None, start_band: float | None = None) -> int:
     """Index of the take the average starts from.
 
-    ``medoid``: the take with the least total DTW cost to the others (:func:`medoid`); for more
-    than ``START_TAKES`` takes or takes longer than ``START_FRAMES`` frames, the least among the
-    ``START_CANDIDATES`` takes closest to the others on the takes shortened to about
-    ``SHORT_FRAMES`` frames (:func:`shortlist`; a cheaper start that can pick another take);
-    ``longest``: the take with the most original frames (``lengths``; the first of equals);
-    ``first``: take 0; ``random``: a take drawn with ``numpy.random.default_rng(seed)``.
-    ``start_band``: a Sakoe-Chiba band for the medoid search only (a cheaper start on long
-    takes; it can pick another take), instead of ``band``. ``backend`` and ``threads``, when
-    given, replace the engine's.
+    ``medoid``: :func:`medoid` (many or long takes: among the :func:`shortlist` of
+    ``START_CANDIDATES``); ``longest``: most ``lengths``; ``first``: take 0; ``random``:
+    ``numpy.random.default_rng(seed)``. ``start_band``: the band of the medoid search only.
     """
     n_k = len(takes)
     if init not in INITS:
