@@ -67,8 +67,6 @@ def _positive(text):
     return int(text)
 
 
-# ---------------------------------------------------------------------------------- grouping
-
 @dataclass
 class Group:
     """A group: its name (and folder under OUT), its ROOT as given, its BVH paths by name."""
@@ -111,8 +109,6 @@ def find_groups(roots, out, pattern=None) -> tuple:
                 groups.append(Group(name, str(root), members))
     return sorted(groups, key=lambda g: g.name), ungrouped
 
-
-# ---------------------------------------------------------------------------------- one group
 
 _busy = _in_worker = False
 
@@ -179,8 +175,6 @@ def average_group(task: dict) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
         _busy = False
 
-
-# ---------------------------------------------------------------------------------- the run
 
 def _count(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
@@ -262,28 +256,22 @@ def run(args, options) -> int:
             _run_pool(tasks, finished, workers)
     except (KeyboardInterrupt, Interrupted):
         index.write()
-        log(_interrupted(index, out))
+        by = {}
+        for r in index.ordered():
+            by.setdefault(r["status"], []).append(r["group"])
+        done = by.get("done", [])
+        names = ", ".join(done[:10]) + (f" and {len(done) - 10} more" if len(done) > 10 else "")
+        parts = [f"{_count(len(done), 'group')} averaged and written" + (f" ({names})" if done else "")]
+        parts += [f"{len(by[s])} {s}" for s in ("up to date", "failed") if s in by]
+        log(f"interrupted: {', '.join(parts)}; not averaged and left as they were: "
+            f"{_count(len(index.order) - len(index.rows), 'group')}; {out / 'index.json'} lists the "
+            "finished ones; the same command goes on from there")
         raise
     failed = [n for n, r in index.rows.items() if r["status"] == "failed"]
     if not args.quiet:
         log(f"wrote {out}: {_count(len(index.rows) - len(failed), 'group')} averaged or up to "
             f"date, {len(failed)} failed; {out / 'index.html'}")
     return 4 if failed else 0
-
-
-def _interrupted(index, out) -> str:
-    """The line of a stopped run: the groups finished, and those left as they were."""
-    by = {}
-    for r in index.ordered():
-        by.setdefault(r["status"], []).append(r["group"])
-    done = by.get("done", [])
-    names = ", ".join(done[:10]) + (f" and {len(done) - 10} more" if len(done) > 10 else "")
-    parts = [f"{_count(len(done), 'group')} averaged and written" + (f" ({names})" if done else "")]
-    parts += [f"{len(by[s])} {s}" for s in ("up to date", "failed") if s in by]
-    rest = len(index.order) - len(index.rows)
-    return (f"interrupted: {', '.join(parts)}; not averaged and left as they were: "
-            f"{_count(rest, 'group')}; {out / 'index.json'} lists the finished ones; "
-            "the same command goes on from there")
 
 
 def _run_pool(tasks, finished, workers) -> None:
@@ -316,9 +304,8 @@ def _result(future) -> dict:
         return {"row": {"error": f"the worker averaging it ended: {' '.join(str(exc).split())}"}}
 
 
-# A LocalCluster without the monitors a dashboard reads (the profiler every 10 ms, event-loop
-# ticks every 20 ms, system monitor, memory checks every 100 ms): on 2 cores they made a run
-# cost 30-75 % more CPU than the local pool's; the workers keep glibc's adaptive malloc.
+# A LocalCluster without a dashboard's monitors (profiler 10 ms, ticks 20 ms, memory 100 ms): on 2
+# cores they cost 30-75 % more CPU than the local pool; the workers keep glibc's adaptive malloc.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s", "distributed.admin.tick.cycle": "5s",
@@ -362,8 +349,6 @@ def _run_dask(client, tasks, finished) -> None:
         if cluster is not None:
             cluster.close()
 
-
-# ---------------------------------------------------------------------------------- the index
 
 class Index:
     """``OUT/index.json``, ``index.csv`` and ``index.html``: one row per group (in group order)

@@ -1,6 +1,5 @@
-"""``index.html`` of a dataset run: one sortable row per group, each linking to its report, and a
-chart of the groups' consistency (mean normalized distance). Offline, like the report (its
-CSS and sort script, :mod:`.svg` for the chart)."""
+"""``index.html`` of a dataset run, offline like the report: one sortable row per group linking to
+its report, and a chart of the groups' mean normalized distance."""
 from __future__ import annotations
 
 from .format import NA, data_value, esc, finite, fmt_deg, fmt_e3, fmt_seconds
@@ -54,8 +53,7 @@ def chart(rows) -> str:
                    f'<rect class="bar" x="{LEFT}" y="{y}" width="{coord(w)}" height="{BAR}" '
                    f'fill="#2f6fdb"><title>{esc(r["group"])}: {fmt_e3(r["mean_distance"])}e-3'
                    f'</title></rect>')
-    out.append("</svg>")
-    return "".join(out)
+    return "".join(out) + "</svg>"
 
 
 def index_html(rows) -> str:
