@@ -1,18 +1,9 @@
 """Every setting of Average Actions, declared once.
 
-:class:`AverageOptions` holds the settings of an averaging run and :class:`RenderOptions` those
-of a render. Each field carries a :class:`Setting` in its metadata: its label, help text, unit,
-allowed values or range. The command line (``addon.cli`` builds its parser from them), the
-Blender properties (``addon.blender.properties`` builds its ``PropertyGroup`` from them), the
-core (``average_takes`` takes an ``AverageOptions``) and the README all read them from here, so
-a default, a range or a choice can only differ between front ends by a bug a test catches.
-
-Options travel as one object (like ``bpy_extras.anim_utils.BakeOptions``)::
-
-    opts = AverageOptions(mode="whole-body", window=5).validated()
-    result = average_takes(takes, opts)
-
-``validated()`` raises :class:`OptionError` naming the setting and its allowed values.
+Each field of :class:`AverageOptions`, :class:`RenderOptions` and :class:`CompareOptions` carries
+a :class:`Setting` (label, help, unit, choices or range) from which the command line, the Blender
+properties and docs/SETTINGS.md are built. ``validated()`` raises :class:`OptionError` naming the
+setting and its allowed values.
 """
 
 from __future__ import annotations
@@ -41,11 +32,9 @@ class OptionError(ValueError):
 class Setting:
     """How one option is shown and checked.
 
-    ``choices``: ``((value, label, description), ...)`` for a fixed set of values.
-    ``minimum`` / ``maximum``: inclusive bounds of a number (``exclusive_minimum`` makes the
-    lower bound strict). ``optional``: ``None`` is allowed (``none_label`` says what it means).
-    ``cli``: the long flag (default ``--name-with-dashes``; ``""`` keeps it off the command line);
-    ``panel``: shown in Blender's sidebar; ``advanced``: in its closed Advanced sub-panel.
+    ``choices``: ``((value, label, description), ...)``; ``minimum`` / ``maximum``: inclusive
+    bounds (``exclusive_minimum``: strict); ``optional``: ``None`` allowed (``none_label`` names
+    it); ``cli``: the flag (``""``: none); ``panel`` / ``advanced``: where the sidebar shows it.
     """
 
     label: str
@@ -95,11 +84,6 @@ def settings_of(cls_or_obj) -> dict:
     return out
 
 
-def _type_name(annotation) -> str:
-    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
-    return text.replace("| None", "").strip()
-
-
 def check_value(name: str, s: Setting, kind: str, value):
     """``value`` converted to the setting's type, or :class:`OptionError` naming ``name``."""
     label = name.replace("_", "-")
@@ -142,8 +126,7 @@ class _Options:
     """Shared behaviour of the option classes."""
 
     def window_frames(self, fps) -> int:
-        """The smoothing window in frames at ``fps`` (``window`` when given, else
-        ``window_seconds`` converted; at least 0)."""
+        """The smoothing window in frames at ``fps`` (``window``, else ``window_seconds`` converted)."""
         if getattr(self, "window", None) is not None:
             return int(self.window)
         return int(round(float(self.window_seconds) * float(fps or 100.0)))
@@ -152,7 +135,7 @@ class _Options:
         """A copy with every value checked and converted; raises :class:`OptionError`."""
         values = {}
         for name, (s, _default, kind) in settings_of(self).items():
-            values[name] = check_value(name, s, _type_name(kind), getattr(self, name))
+            values[name] = check_value(name, s, kind.replace("| None", "").strip(), getattr(self, name))
         return dataclasses.replace(self, **values)
 
     def replace(self, **changes):
@@ -172,10 +155,7 @@ class _Options:
 
 @dataclass(frozen=True)
 class AverageOptions(_Options):
-    """The settings of one averaging run (the paper's method by default).
-
-    :meth:`paper` gives the paper's exact settings (cost ``1 - q.p``, every frame pair counts,
-    10 frames of smoothing at any rate, no pose-frame trimming)."""
+    """The settings of one averaging run; :meth:`paper` gives the paper's exact settings."""
 
     @classmethod
     def paper(cls, **changes) -> "AverageOptions":
@@ -328,16 +308,6 @@ class AverageOptions(_Options):
         advanced=True)
 
 
-def _check_resolution(value):
-    try:
-        w, h = (int(v) for v in value)
-    except (TypeError, ValueError):
-        raise OptionError(f"resolution: expected WIDTHxHEIGHT such as 960x540, got {value!r}")
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise OptionError(f"resolution: {w}x{h} is out of range (16..8192 each)")
-    return (w, h)
-
-
 @dataclass(frozen=True)
 class RenderOptions(_Options):
     """The settings of a render of an average (kick frames, turntable)."""
@@ -386,16 +356,15 @@ def parse_resolution(text: str) -> tuple:
         parts = []
     if len(parts) != 2:
         raise OptionError(f"resolution: expected WIDTHxHEIGHT such as 960x540, got {text!r}")
-    return _check_resolution(parts)
+    w, h = parts
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise OptionError(f"resolution: {w}x{h} is out of range (16..8192 each)")
+    return (w, h)
 
 
 def parse_frames(text) -> list | None:
-    """Kick-frame numbers from ``"1, 40-60; 80"`` (commas or semicolons, ``a-b`` ranges).
-
-    Empty text gives ``None`` (the frames are chosen from the motion). Frames are whole numbers
-    >= 0 written in ASCII digits; the list is sorted without repeats. :class:`OptionError`
-    names ``frames`` otherwise.
-    """
+    """Sorted kick-frame numbers from ``"1, 40-60; 80"``; ``None`` for empty text (chosen from
+    the motion). :class:`OptionError` names ``frames``."""
     text = (text or "").replace(";", ",").strip()
     if not text:
         return None
@@ -442,8 +411,7 @@ RENDER_KIND_LABELS = {"kick-frames": "Kick Frames", "turntable": "Turntable"}
 
 @dataclass(frozen=True)
 class CompareOptions(_Options):
-    """The settings of comparing a new take against a reference (an averaged armature or a
-    ``reference.npz``)."""
+    """The settings of comparing a new take against a reference (armature or ``reference.npz``)."""
 
     compare_mode: str = setting(
         "whole-body", label="Timing", cli="--mode", choices=(
