@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .core.options import settings_of
 from .frontend import PROG, Interrupted, Parser, UsageError, estimate_bytes, log
-from .outputs import OutputSet, _signals_held, is_complete, read_manifest, write_text
+from .outputs import OutputSet, is_complete, read_manifest, signals_held, write_text
 
 COLUMNS = ("group", "status", "folder", "takes", "frames", "fps", "mean_distance", "mean_degrees",
            "worst_bone", "outlier_takes", "stop_reason", "seconds", "error")
@@ -230,7 +230,7 @@ def run(args, options) -> int:
 
     def finished(task, target, inputs, result):
         row = result["row"]
-        with _signals_held():  # a group is written and indexed whole, or not at all
+        with signals_held():  # a group is written and indexed whole, or not at all
             if row.get("error") is None:
                 try:
                     with target:

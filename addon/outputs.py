@@ -101,7 +101,7 @@ def _locked(path: Path) -> bool:
 
 
 @contextmanager
-def _signals_held():
+def signals_held():
     """Hold SIGINT/SIGTERM/SIGHUP/SIGQUIT (main thread): one that comes is raised afterwards, with
     the handler it had. (Python runs handlers in the main thread, whichever thread the signal
     reached, e.g. one of numpy's; a signal mask would hold it in the main thread only.)"""
@@ -192,7 +192,7 @@ class OutputSet:
             raise OutputError(self.given, "another run is writing into this folder")
         stage = out / STAGING
         if os.path.lexists(stage):
-            with _signals_held():
+            with signals_held():
                 self.recovered = [self._recover(stage)]
             self.check()  # the folder as repaired
         try:
@@ -294,7 +294,7 @@ class OutputSet:
         place): [names]}``. Raises :class:`OutputError` when the manifest or a rename failed (the
         previous set is back), ``ValueError`` when nothing, or a name that is no member, was staged."""
         out, new_dir, old_dir = self.out_dir, self.staging, self.out_dir / STAGING / _OLD
-        with _signals_held():
+        with signals_held():
             new = sorted(os.listdir(new_dir))
             strays = [n for n in new if n not in self.members]
             if strays or not new:
@@ -334,7 +334,7 @@ class OutputSet:
         """Leave the folder as before (the staging folder and the folders this run created go);
         nothing after a commit."""
         if self._state == "open":
-            with _signals_held():
+            with signals_held():
                 self._state = "aborted"
                 self._close()
 
