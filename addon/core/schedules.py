@@ -21,23 +21,14 @@ MIN_LEVEL_FRAMES = 128
 def coarse_to_fine_stages(iterations: int, n_frames: int) -> list:
     """The coarse stages ``[(window, iterations), ...]`` of a coarse-to-fine DBA run.
 
-    DBA is a local descent: from a given start, small differences in the first alignments can
-    settle in a worse fixed point. Aligning first to Gaussian-smoothed takes (windows of 1/7,
-    1/14 and 1/28 of the length, 15 % of the iterations each) removes the fine detail that
-    creates those poor fixed points; the remaining iterations then refine on the takes
-    themselves. It is a heuristic too: it can also settle in a worse fixed point than plain DBA,
-    for example when a fast movement comes out compressed in time. Runs with fewer than 7 iterations, or takes too short for a 3-frame window,
-    have no coarse stages.
+    Windows of ``COARSE_FRACTIONS`` of the length (at least 3 frames), ``COARSE_SHARE`` of the
+    iterations each, so that the first rounds see no fine detail to settle in a poor fixed point.
     """
     per = int(iterations * COARSE_SHARE)
-    stages = []
     if per < 1:
-        return stages
-    for f in COARSE_FRACTIONS:
-        w = min(COARSE_MAX_WINDOW, int(round(n_frames * f)))
-        if w >= 3:
-            stages.append((w, per))
-    return stages
+        return []
+    windows = (min(COARSE_MAX_WINDOW, int(round(n_frames * f))) for f in COARSE_FRACTIONS)
+    return [(w, per) for w in windows if w >= 3]
 
 
 def level_factors(levels: int, n_frames: int) -> list:

@@ -1,13 +1,8 @@
 """Gaussian smoothing of quaternion signals (the paper's section 2.3) and of positions.
 
-Every frame is replaced by Markley's weighted average of the frames in a window centred on it,
-with Gaussian weights. The window spans -2 to +2 standard deviations. The ends are padded with
-the end frames, so the length is kept and the first and last frames are smoothed too.
-
-A window of ``W`` frames: for odd ``W`` the taps sit at offsets ``-(W-1)/2 .. (W-1)/2``; for
-even ``W`` (the default 10) a centred window of ``W`` frames needs ``W + 1`` taps at offsets
-``-W/2 .. W/2`` with the two end taps at half weight, so the result has no half-frame lag.
-``W = 0`` or ``1`` turns smoothing off.
+Every frame becomes Markley's average of a centred window of ``W`` frames (the ends padded with
+the end frames) with Gaussian weights over -2 to +2 standard deviations. An even ``W`` has
+``W + 1`` taps, the two end ones at half weight (no half-frame lag); ``W`` 0 or 1: no smoothing.
 """
 
 from __future__ import annotations
@@ -26,28 +21,19 @@ def gaussian_window(window: int):
         raise ValueError(f"smoothing window must be >= 0 frames, got {window}")
     if window <= 1:
         return np.zeros(1, dtype=np.intp), np.ones(1)
-    if window % 2:
-        half = (window - 1) // 2
-        offsets = np.arange(-half, half + 1)
-        span = window - 1
-        ends = np.ones(offsets.size)
-    else:
-        half = window // 2
-        offsets = np.arange(-half, half + 1)
-        span = window
-        ends = np.ones(offsets.size)
+    half = window // 2
+    offsets = np.arange(-half, half + 1)
+    ends = np.ones(offsets.size)
+    if window % 2 == 0:
         ends[0] = ends[-1] = 0.5
-    sigma = span / 4.0
+    sigma = 2 * half / 4.0  # the span of the offsets over 4
     w = np.exp(-0.5 * (offsets / sigma) ** 2) * ends
     return offsets, w / w.sum()
 
 
 def _weighted_taps(signal, offsets, w, chunk_frames=None):
-    """``sum_k w[k] * signal[clip(t + offsets[k])]`` for every frame ``t`` of ``signal`` ``(T, ...)``
-    (edge padding), tap by tap over chunks of frames (``chunk_frames``, default about
-    ``CHUNK_VALUES`` values): the working memory is the padded signal and one chunk's product,
-    whatever the window, and every frame gets the same additions in the same order however it
-    is chunked."""
+    """``sum_k w[k] * signal[clip(t + offsets[k])]`` for every frame of ``signal`` ``(T, ...)``,
+    over chunks of ``chunk_frames`` frames (default about ``CHUNK_VALUES`` values; same sums)."""
     n = signal.shape[0]
     half = int(np.abs(offsets).max())
     padded = np.concatenate([np.repeat(signal[:1], half, axis=0), signal, np.repeat(signal[-1:], half, axis=0)])
@@ -65,11 +51,7 @@ def _weighted_taps(signal, offsets, w, chunk_frames=None):
 
 
 def smooth_quaternions(q, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
-    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (time on axis 0).
-
-    Memory stays a few copies of the signal's outer products whatever the window (the taps are
-    summed in chunks of ``chunk_frames`` frames); the result does not depend on the chunking.
-    """
+    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (the result does not depend on the chunking)."""
     q = np.asarray(q, dtype=np.float64)
     offsets, w = gaussian_window(window)
     if offsets.size == 1 or q.shape[0] < 2:
