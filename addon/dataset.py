@@ -69,10 +69,9 @@ def _positive(text):
 
 @dataclass
 class Group:
-    """A group: its name (and folder under OUT), its ROOT as given, its BVH paths by name."""
+    """A group: its name (and folder under OUT) and its BVH paths, sorted by name."""
 
     name: str
-    root: str
     files: list
 
 
@@ -93,20 +92,19 @@ def find_groups(roots, out, pattern=None) -> tuple:
             visited.add((st.st_dev, st.st_ino))
             dirs[:] = sorted(d for d in dirs if os.path.realpath(here / d) != out)
             files = sorted(here / n for n in names if n.lower().endswith(".bvh") and (here / n).is_file())
-            rel = here.relative_to(base).as_posix()
-            prefix = "" if rel == "." else rel
+            rel = here.relative_to(base).parts  # () for the ROOT itself
             split = {"": files} if pattern is None else {}  # "": the folder; None: unmatched
             for f in files if pattern is not None else ():
                 split.setdefault((m := pattern.search(f.name)) and m.group("group") or None, []).append(f)
             for key, members in split.items():
-                name = "/".join(x for x in (prefix, key) if x) or Path(os.path.abspath(base)).name
+                name = "/".join(x for x in (*rel, key) if x) or Path(os.path.abspath(base)).name
                 if key is None or len(members) < 2:
                     ungrouped.extend(members)
                     continue
                 if name in seen:
                     raise UsageError(f"group {name} is in two roots: {seen[name]} and {root}")
                 seen[name] = root
-                groups.append(Group(name, str(root), members))
+                groups.append(Group(name, members))
     return sorted(groups, key=lambda g: g.name), ungrouped
 
 
@@ -141,12 +139,10 @@ def average_group(task: dict) -> dict:
     files = [str(f) for f in task["files"]]
     inside, parent = str(tmp / "in"), str(Path(files[0]).parent)  # shipped files' folder, shown as
     try:
-        paths = files
-        if task.get("data") is not None:  # shipped bytes: the same names in a folder of ours
-            (tmp / "in").mkdir()
-            paths = [str(tmp / "in" / Path(f).name) for f in files]
-            for p, data in zip(paths, task["data"]):
-                Path(p).write_bytes(data)
+        paths = files if task.get("data") is None else [str(tmp / "in" / Path(f).name) for f in files]
+        for p, data in zip(paths, task.get("data") or ()):  # shipped bytes: the same names in ours
+            Path(p).parent.mkdir(exist_ok=True)
+            Path(p).write_bytes(data)
         datas, caught = read_checked(paths, task["options"].fps)
         run = average_read(paths, datas, caught, task["options"])
         run.warnings = [w.replace(inside, parent) for w in run.warnings]
@@ -156,8 +152,7 @@ def average_group(task: dict) -> dict:
         out = {n.name: n.read_bytes() for n in sorted((tmp / "out").iterdir())}
         m = json.loads(out["metrics.json"])  # the numbers as stored
         row = {"takes": len(m["takes"]), "frames": m["frames"], "fps": float(m["fps"]),
-               "mean_distance": m["mean_distance"],
-               "mean_degrees": deviations(run.result.spread_deg)[1],
+               "mean_distance": m["mean_distance"], "mean_degrees": deviations(run.result.spread_deg)[1],
                "worst_bone": m["worst_bone"], "outlier_takes": m["outlier_takes"],
                "stop_reason": m["stop_reason"], "error": None}
         end = time.perf_counter()
@@ -256,13 +251,12 @@ def run(args, options) -> int:
             _run_pool(tasks, finished, workers)
     except (KeyboardInterrupt, Interrupted):
         index.write()
-        by = {}
-        for r in index.ordered():
-            by.setdefault(r["status"], []).append(r["group"])
-        done = by.get("done", [])
+        rows = index.ordered()
+        done = [r["group"] for r in rows if r["status"] == "done"]
+        count = {s: sum(r["status"] == s for r in rows) for s in ("up to date", "failed")}
         names = ", ".join(done[:10]) + (f" and {len(done) - 10} more" if len(done) > 10 else "")
         parts = [f"{_count(len(done), 'group')} averaged and written" + (f" ({names})" if done else "")]
-        parts += [f"{len(by[s])} {s}" for s in ("up to date", "failed") if s in by]
+        parts += [f"{n} {s}" for s, n in count.items() if n]
         log(f"interrupted: {', '.join(parts)}; not averaged and left as they were: "
             f"{_count(len(index.order) - len(index.rows), 'group')}; {out / 'index.json'} lists the "
             "finished ones; the same command goes on from there")
@@ -351,8 +345,7 @@ def _run_dask(client, tasks, finished) -> None:
 
 
 class Index:
-    """``OUT/index.json``, ``index.csv`` and ``index.html``: one row per group (in group order)
-    that is done, up to date or failed."""
+    """``OUT/index.json``, ``.csv`` and ``.html``: a row per finished group, in group order."""
 
     def __init__(self, out: Path, names):
         self.out, self.order, self.rows = out, list(names), {}
