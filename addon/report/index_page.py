@@ -6,11 +6,10 @@ from .format import NA, data_value, esc, finite, fmt_deg, fmt_e3, fmt_seconds
 from .page import document
 from .svg import Frame, coord, fmt_tick, nice_ticks
 
-HEADERS = (("group", "group"), ("status", "status"), ("takes", "takes"), ("frames", "frames"),
-           ("fps", "fps"), ("mean_distance", "mean distance x10<sup>-3</sup>"),
-           ("mean_degrees", "mean deviation (&deg;)"), ("worst_bone", "worst bone"),
-           ("outlier_takes", "outlier takes"), ("stop_reason", "stop"), ("seconds", "seconds"),
-           ("error", "error"))
+HEADERS = ("group", "status", "takes", "frames", "fps", "mean_distance", "mean_degrees", "worst_bone",
+           "outlier_takes", "stop_reason", "seconds", "error")  # labelled by their key, spaced, but
+LABELS = {"mean_distance": "mean distance x10<sup>-3</sup>", "mean_degrees": "mean deviation (&deg;)",
+          "stop_reason": "stop"}
 BAR, GAP, LEFT, RIGHT = 16, 4, 220, 20  # chart: bar height, gap, label and right margins
 
 
@@ -36,8 +35,7 @@ def _cell(row, key) -> str:
 
 def chart(rows) -> str:
     """A horizontal bar per group of its mean normalized distance (x10^-3), worst first."""
-    shown = sorted((r for r in rows if finite(r.get("mean_distance"))),
-                   key=lambda r: -r["mean_distance"])
+    shown = sorted((r for r in rows if finite(r.get("mean_distance"))), key=lambda r: -r["mean_distance"])
     if not shown:
         return ""
     ticks, xlim = nice_ticks(0.0, max(r["mean_distance"] for r in shown) * 1e3, 5)
@@ -59,8 +57,8 @@ def chart(rows) -> str:
 def index_html(rows) -> str:
     """The whole page for the index rows (dicts with the ``index.json`` keys)."""
     failed = sum(r["status"] == "failed" for r in rows)
-    head = "".join(f'<th data-key="{k}">{label}</th>' for k, label in HEADERS)
-    body = "".join("<tr>" + "".join(_cell(r, k) for k, _ in HEADERS) + "</tr>" for r in rows)
+    head = "".join(f'<th data-key="{k}">{LABELS.get(k, k.replace("_", " "))}</th>' for k in HEADERS)
+    body = "".join("<tr>" + "".join(_cell(r, k) for k in HEADERS) + "</tr>" for r in rows)
     parts = ['<section><h2>Consistency of the groups</h2><p class="help">Mean normalized DTW '
              'distance of every group\'s takes to its average (lower: the takes agree more).</p>',
              chart(rows), '</section>',
