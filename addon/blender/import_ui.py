@@ -11,6 +11,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core import bvh as core_bvh
 from .bake import remove_created, select_only
 from .read_actions import FPS_PROP, KEYS_PROP, SOURCE_PROP, keys_digest, scene_fps
+from .report_ui import poll_reason
 
 
 def chosen_paths(directory: str, names, whole_folder: bool, filepath: str = "") -> list:
@@ -116,10 +117,8 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode")
-            return False
-        return context.scene is not None
+        return (poll_reason(cls, context.mode != "OBJECT" and "Switch to Object Mode")
+                and context.scene is not None)
 
     def execute(self, context):
         paths = chosen_paths(self.directory, [f.name for f in self.files], self.whole_folder,

@@ -144,15 +144,12 @@ def finish(context, objects, inputs, computed, report_dir=None, options=None):
              for s, t, (lead, trail) in zip(inputs.sources, inputs.takes, kept)]
     remember_result(obj, objects, result.paths, spans, starts)
     settings = context.scene.average_actions
-    for name, value in asdict(figures(result)).items():
+    last = dict(asdict(figures(result)), object=obj.name, iterations=int(result.iterations),
+                converged=bool(result.converged), takes=len(result.take_names),
+                frames=int(np.asarray(result.output).shape[0]), warning="\n".join(outcome.warnings))
+    for name, value in last.items():
         setattr(settings, f"last_{name}", value)
     settings.has_result = True
-    settings.last_object = obj.name
-    settings.last_iterations = int(result.iterations)
-    settings.last_converged = bool(result.converged)
-    settings.last_takes = len(result.take_names)
-    settings.last_frames = int(np.asarray(result.output).shape[0])
-    settings.last_warning = "\n".join(outcome.warnings)
     frame_in_view(context, list(objects) + [obj])
     if report_dir:
         extra = {"backend": "blender-panel", "blender": bpy.app.version_string,
