@@ -94,21 +94,18 @@ def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
     if mode == "per-bone" and paths and previous is not None and previous.paths is not None \
             and unchanged is not None and np.any(unchanged):
         return _align_changed(average, takes, np.asarray(unchanged, dtype=bool), cost, band, engine, previous)
-    if mode == "per-bone":
+    per_bone = mode == "per-bone"
+    if per_bone:
         # problem p = b * K + k: bone b of take k against bone b of the average
         x = np.broadcast_to(average.transpose(1, 0, 2)[:, None], (n_b, n_k, n_l, 4)).reshape(n_b * n_k, n_l, 4)
         y = takes.transpose(2, 0, 1, 3).reshape(n_b * n_k, n_t, 4)
-        res = engine.dtw(x, y, cost=cost, band=band, return_paths=paths, upper=_bounds(x, y, previous, cost, engine))
-        costs = res.cost.reshape(n_b, n_k).T.copy()
-        if not paths:
-            return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY, _EMPTY, _EMPTY, cells=cells)
-        return Alignment(costs, float(costs.sum()), paths=res, per_bone=True, cells=cells)
-    x = np.broadcast_to(average[None], (n_k, n_l, n_b, 4))
-    res = engine.dtw(x, takes, cost=cost, band=band, return_paths=paths,
-                     upper=_bounds(x, takes, previous, cost, engine))
+    else:
+        x, y = np.broadcast_to(average[None], (n_k, n_l, n_b, 4)), takes
+    res = engine.dtw(x, y, cost=cost, band=band, return_paths=paths, upper=_bounds(x, y, previous, cost, engine))
+    costs = res.cost.reshape(n_b, n_k).T.copy() if per_bone else res.cost.copy()
     if not paths:
-        return Alignment(res.cost.copy(), float(res.cost.sum()), _EMPTY, None, _EMPTY, _EMPTY, cells=cells)
-    return Alignment(res.cost.copy(), float(res.cost.sum()), paths=res, per_bone=False, cells=cells)
+        return Alignment(costs, float(costs.sum()), _EMPTY, _EMPTY if per_bone else None, _EMPTY, _EMPTY, cells=cells)
+    return Alignment(costs, float(costs.sum()), paths=res, per_bone=per_bone, cells=cells)
 
 
 def _align_changed(average, takes, unchanged, cost, band, engine, previous: Alignment) -> Alignment:
@@ -420,10 +417,7 @@ def dba(
         The average of least total cost seen; ``cost_history[k]``: the cost after ``k`` updates
         (coarse stages: against their smoothed takes, ``history_window``).
     """
-    opts = (options or AverageOptions())
-    if settings:
-        opts = opts.replace(**settings)
-    opts = opts.validated()
+    opts = (options or AverageOptions()).replace(**settings).validated()
     engine = engine or Engine()
     if opts.schedule == "best" or opts.starts is None or opts.starts > 1:
         return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
