@@ -168,8 +168,7 @@ class _Updater:
 
     def __init__(self, takes, positions=None, position_joints=(), weighting="per-pair", engine=None):
         self.takes = takes
-        n_k, n_t, n_b = takes.shape[:3]
-        self.shape = (n_k, n_t, n_b)
+        self.shape = takes.shape[:3]  # (K, T, B)
         self._outer = None
         self.positions = positions  # (K, T, P, 3) or None
         self.position_joints = list(position_joints)

@@ -122,15 +122,12 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     engine = _engine(engine, backend, threads)
     n_k = takes.shape[0]
     n_pairs = n_k * (n_k - 1) // 2
-    if n_k <= 2:
+    if n_k <= 2 or (engine.name() != "numba" and candidates is None):
         if stats is not None:
             stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
-        return 0
+        return 0 if n_k <= 2 else int(np.argmin(pairwise_costs(takes, mode=mode, cost=cost, band=band,
+                                                               engine=engine).sum(axis=1)))
     chosen = np.arange(n_k) if candidates is None else np.asarray(candidates, dtype=np.intp).ravel()
-    if engine.name() != "numba" and candidates is None:
-        if stats is not None:
-            stats.update(pairs=n_pairs, computed=n_pairs, skipped=0, abandoned=0)
-        return int(np.argmin(pairwise_costs(takes, mode=mode, cost=cost, band=band, engine=engine).sum(axis=1)))
     if engine.name() != "numba":
         rows = np.sort(chosen)
         a = np.repeat(rows, n_k - 1)

@@ -77,11 +77,8 @@ def setting(default, **kw) -> Any:
 
 def settings_of(cls_or_obj) -> dict:
     """``{name: (Setting, default, type)}`` of an options class, in declaration order."""
-    out = {}
-    for f in dataclasses.fields(cls_or_obj):
-        if "setting" in f.metadata:
-            out[f.name] = (f.metadata["setting"], f.default, f.type)
-    return out
+    return {f.name: (f.metadata["setting"], f.default, f.type)
+            for f in dataclasses.fields(cls_or_obj) if "setting" in f.metadata}
 
 
 def check_value(name: str, s: Setting, kind: str, value):
@@ -133,10 +130,9 @@ class _Options:
 
     def validated(self):
         """A copy with every value checked and converted; raises :class:`OptionError`."""
-        values = {}
-        for name, (s, _default, kind) in settings_of(self).items():
-            values[name] = check_value(name, s, kind.replace("| None", "").strip(), getattr(self, name))
-        return dataclasses.replace(self, **values)
+        return dataclasses.replace(self, **{
+            name: check_value(name, s, kind.replace("| None", "").strip(), getattr(self, name))
+            for name, (s, _default, kind) in settings_of(self).items()})
 
     def replace(self, **changes):
         """A copy with ``changes``; unknown names raise :class:`OptionError`."""
@@ -148,9 +144,7 @@ class _Options:
     @classmethod
     def from_mapping(cls, values=None, **more):
         """From a dict of settings (unknown names raise :class:`OptionError`), validated."""
-        merged = dict(values or {})
-        merged.update(more)
-        return cls().replace(**merged).validated()
+        return cls().replace(**{**(values or {}), **more}).validated()
 
 
 @dataclass(frozen=True)
