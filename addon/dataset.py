@@ -23,6 +23,7 @@ from pathlib import Path
 from .core.options import settings_of
 from .frontend import PROG, Interrupted, Parser, UsageError, estimate_bytes, log
 from .outputs import OutputSet, is_complete, read_manifest, signals_held, write_text
+from .report.index_page import index_html
 
 COLUMNS = ("group", "status", "folder", "takes", "frames", "fps", "mean_distance", "mean_degrees",
            "worst_bone", "outlier_takes", "stop_reason", "seconds", "error")
@@ -301,11 +302,10 @@ def _result(future) -> dict:
 # A LocalCluster without a dashboard's monitors (profiler 10 ms, ticks 20 ms, memory 100 ms): on 2
 # cores they cost 30-75 % more CPU than the local pool; the workers keep glibc's adaptive malloc.
 LOCAL_CLUSTER_CONFIG = {
-    "distributed.worker.profile.enabled": False,
+    "distributed.worker.profile.enabled": False, "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.tick.interval": "1s", "distributed.admin.tick.cycle": "5s",
     "distributed.admin.system-monitor.interval": "5s", "distributed.admin.system-monitor.disk": False,
     "distributed.admin.system-monitor.gil.enabled": False,
-    "distributed.worker.memory.monitor-interval": "1s",
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
@@ -314,9 +314,8 @@ def _client(address, workers):
         import dask
         from dask.distributed import Client, LocalCluster
     except ImportError as exc:
-        missing = "dask" if exc.name == "dask" else "distributed"
-        raise UsageError(f"--scheduler needs the package {missing} "
-                         "(pip install \"dask[distributed]\")")
+        raise UsageError(f"--scheduler needs the package {'dask' if exc.name == 'dask' else 'distributed'}"
+                         ' (pip install "dask[distributed]")')
     if address == "local":
         with dask.config.set(LOCAL_CLUSTER_CONFIG):  # read as the cluster and its workers start
             return Client(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -359,8 +358,6 @@ class Index:
         return [self.rows[n] for n in self.order if n in self.rows]
 
     def write(self) -> None:
-        from .report.index_page import index_html
-
         rows = self.ordered()
         self.out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
