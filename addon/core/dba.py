@@ -286,21 +286,15 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     left = opts.budget * runs[0].cells
     n_k, n_l, n_b = takes.shape[:3]
     round_cells = n_k * n_l * n_l * n_b * (1 + sum(1 / f ** 2 for f in level_factors(opts.levels, n_l)))
-    for s_index, start in enumerate(starts):
-        for sched in schedules:
-            if s_index == 0 and sched == schedules[0]:
-                continue  # the first run
-            rounds = int(opts.iterations)
-            if auto:
-                rounds = min(rounds, int(left // round_cells) - 1)  # the first alignment, then rounds
-                if rounds < 1:
-                    break
-            init = initial_average if s_index == 0 and first < 0 else takes[start]
-            runs.append(run(len(runs), sched, init, rounds))
-            left -= runs[-1].cells
-        else:
-            continue
-        break
+    for s_index, sched in [(s, sched) for s in range(len(starts)) for sched in schedules][1:]:  # after the first
+        rounds = int(opts.iterations)
+        if auto:
+            rounds = min(rounds, int(left // round_cells) - 1)  # the first alignment, then rounds
+            if rounds < 1:
+                break
+        init = initial_average if s_index == 0 and first < 0 else takes[starts[s_index]]
+        runs.append(run(len(runs), sched, init, rounds))
+        left -= runs[-1].cells
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     head = runs[0]
     if opts.mode == "per-bone":
