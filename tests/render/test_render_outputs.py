@@ -1,12 +1,11 @@
 """Kick frames, contact sheet and turntable rendered with Workbench at low resolution."""
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from addon.blender.render import png
+from tests.pngs import read_png
 from render_helpers import figure_mask, ghost_mask, mean_abs_diff
 
 
@@ -17,7 +16,7 @@ def test_kick_frames_exist_and_show_the_figure(kick_render):
     assert len(kick["files"]) >= 3
     for f in kick["files"]:
         assert Path(f).parent == folder and Path(f).name.startswith("frame_")
-        img = png.read_png(f)
+        img = read_png(f)
         assert img.shape[:2] == (120, 160)
         assert img[..., :3].std() > 12, f"{f} looks blank"
         share = figure_mask(img).mean()
@@ -42,7 +41,7 @@ def test_auto_frames_are_the_peaks(kick_render, scene_blend):
 
 def test_different_kick_frames_differ(kick_render):
     _, result = kick_render
-    imgs = [png.read_png(f) for f in result["kick-frames"]["files"]]
+    imgs = [read_png(f) for f in result["kick-frames"]["files"]]
     start, peak = imgs[0], imgs[len(imgs) // 2]
     assert mean_abs_diff(start, peak) > 1.0
     assert np.abs(figure_mask(start).astype(int) - figure_mask(peak)).sum() > 50
@@ -53,7 +52,7 @@ def test_contact_sheet_tiles_every_frame_with_its_number(kick_render):
     kick = result["kick-frames"]
     sheet_path = Path(kick["contact_sheet"])
     assert sheet_path == out / "renders" / "kick_frames" / "contact_sheet.png"
-    sheet = png.read_png(sheet_path)
+    sheet = read_png(sheet_path)
     n = len(kick["files"])
     cols = n if n <= 4 else (n + 1) // 2 if n <= 8 else 4
     rows = math.ceil(n / cols)
@@ -77,7 +76,7 @@ def test_turntable_frames_differ_and_the_orbit_closes(turntable_render):
     assert [Path(f).name for f in files] == [f"turntable_{i:04d}.png" for i in
                                              range(1, len(files) + 1)]
     assert all(Path(f).parent == folder for f in files)
-    imgs = [png.read_png(f) for f in files]
+    imgs = [read_png(f) for f in files]
     assert len(imgs) >= 12
     for a, b in zip(imgs, imgs[1:]):
         assert mean_abs_diff(a, b) > 0.3
@@ -97,7 +96,7 @@ def test_turntable_frames_differ_and_the_orbit_closes(turntable_render):
 
 def test_turntable_shows_average_and_ghosts(turntable_render):
     _, result, _ = turntable_render
-    imgs = [png.read_png(f) for f in result["turntable"]["files"]]
+    imgs = [read_png(f) for f in result["turntable"]["files"]]
     assert np.mean([figure_mask(i).mean() for i in imgs]) > 0.005
     assert np.mean([ghost_mask(i).mean() for i in imgs]) > 0.002
 
@@ -142,7 +141,7 @@ def test_row_layout_spreads_the_figures(scene_blend, tmp_path):
     res = runner.render(tmp_path, kinds="turntable", resolution=(128, 72), layout="row",
                      average_obj=names[0], take_objs=names[1:], blend_path=blend,
                      frame_step=n, mp4=False)
-    img = png.read_png(res["turntable"]["files"][0])
+    img = read_png(res["turntable"]["files"][0])
     fig, ghosts = figure_mask(img), ghost_mask(img)
     assert fig.mean() > 0.003 and ghosts.mean() > 0.003
     xs_fig, xs_ghost = np.nonzero(fig)[1], np.nonzero(ghosts)[1]
@@ -157,7 +156,7 @@ def test_cycles_cpu_option(scene_blend, tmp_path):
                      engine="CYCLES", samples=4, average_obj=names[0], blend_path=blend)
     kick = res["kick-frames"]
     assert kick["engine"] == "CYCLES"
-    img = png.read_png(kick["files"][0])
+    img = read_png(kick["files"][0])
     assert img.std() > 8 and figure_mask(img).mean() > 0.005
 
 

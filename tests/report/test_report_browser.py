@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from report_helpers import decode_png, make_result, parse_html
+from report_helpers import make_result, parse_html
+from tests.pngs import decode_png
 
 from addon.report import write_report
 

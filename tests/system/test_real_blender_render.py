@@ -20,7 +20,8 @@ CACHE = Path(os.environ.get("AVERAGE_ACTIONS_CACHE", Path.home() / ".cache" / "a
 ROOT = CACHE / "trixie"
 
 
-from addon.blender.render import png, runner  # noqa: E402  (no bpy: the host side of renders)
+from addon.blender.render import runner  # noqa: E402  (no bpy: the host side of renders)
+from tests.pngs import read_png  # noqa: E402
 
 BUILD_SCENE = """
 import sys, addon_utils, bpy
@@ -92,7 +93,7 @@ def test_kick_frames_and_turntable_with_real_blender(chroot_dir, chroot_scene):
     assert manifest["blender"].startswith("4.3")
     kick = manifest["kinds"]["kick-frames"]
     assert kick["engine"] == "BLENDER_WORKBENCH" and len(kick["files"]) >= 3
-    imgs = [png.read_png(f) for f in kick["files"]]
+    imgs = [read_png(f) for f in kick["files"]]
     for f, img in zip(kick["files"], imgs):
         assert Path(f).parent == out / "renders" / "kick_frames"
         assert img.shape[:2] == (120, 160) and img[..., :3].std() > 12
@@ -100,13 +101,13 @@ def test_kick_frames_and_turntable_with_real_blender(chroot_dir, chroot_scene):
         body = (px[..., 0] > px[..., 1] + 35) & (px[..., 0] > px[..., 2] + 70)
         assert 0.01 < body.mean() < 0.35
     assert np.abs(imgs[0].astype(int) - imgs[len(imgs) // 2]).mean() > 1.0
-    sheet = png.read_png(kick["contact_sheet"])
+    sheet = read_png(kick["contact_sheet"])
     n = len(imgs)
     cols = n if n <= 4 else (n + 1) // 2 if n <= 8 else 4
     assert sheet.shape[1] >= cols * 160 and sheet.shape[0] >= -(-n // cols) * 120
     tt = manifest["kinds"]["turntable"]
     assert len(tt["files"]) >= 5
-    frames = [png.read_png(f) for f in tt["files"]]
+    frames = [read_png(f) for f in tt["files"]]
     assert all(np.abs(a.astype(int) - b).mean() > 0.3 for a, b in zip(frames, frames[1:]))
     if tt["mp4"]:
         assert Path(tt["mp4"]).stat().st_size > 1000

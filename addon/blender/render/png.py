@@ -1,4 +1,4 @@
-"""PNG writer and reader, bitmap font and contact sheet, numpy + stdlib only; arrays are
+"""PNG writer, bitmap font and contact sheet, numpy + stdlib only; arrays are
 ``(H, W, C)`` uint8, row 0 at the top, C = 3 (RGB) or 4 (RGBA).
 """
 from __future__ import annotations
@@ -27,45 +27,6 @@ def write_png(path, pixels) -> Path:
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 6 if c == 4 else 2, 0, 0, 0)
     return write_bytes(path, _SIG + chunk(b"IHDR", ihdr)
                        + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
-
-
-def read_png(path) -> np.ndarray:
-    """Read an 8-bit, non-interlaced RGB/RGBA PNG into ``(H, W, C)`` uint8."""
-    data = Path(path).read_bytes()
-    if data[:8] != _SIG:
-        raise ValueError(f"{path}: not a PNG file")
-    chunks, pos = {}, 8
-    while pos < len(data):
-        n, tag = struct.unpack(">I4s", data[pos:pos + 8])
-        chunks.setdefault(tag, []).append(data[pos + 8:pos + 8 + n])
-        pos += 12 + n
-    if b"IHDR" not in chunks:
-        raise ValueError(f"{path}: no IHDR chunk")
-    w, h, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", chunks[b"IHDR"][0])
-    bpp = {2: 3, 6: 4}.get(ctype)  # bytes per pixel: RGB, RGBA
-    if bpp is None or depth != 8 or interlace:
-        raise ValueError(f"{path}: unsupported PNG (colour type {ctype}, depth {depth}, "
-                         f"interlace {interlace})")
-    raw = np.frombuffer(zlib.decompress(b"".join(chunks[b"IDAT"])), np.uint8).reshape(h, -1)
-    out = np.zeros((h + 1, w * bpp), np.int32)  # row 0: the zeros above the first row
-    for y, (ftype, line) in enumerate(zip(raw[:, 0], raw[:, 1:].astype(np.int32)), 1):
-        prev, cur = out[y - 1], out[y]
-        if ftype in (0, 2):
-            cur[:] = (line + prev * (ftype == 2)) & 0xFF
-        elif ftype == 1:
-            cur[:] = (np.cumsum(line.reshape(w, bpp), axis=0) & 0xFF).reshape(-1)
-        elif ftype in (3, 4):
-            for x in range(len(line)):  # sequential by nature; PNGs here are small
-                a, b, c = (cur[x - bpp], prev[x], prev[x - bpp]) if x >= bpp else (0, prev[x], 0)
-                if ftype == 3:
-                    p = (a + b) >> 1
-                else:
-                    pa, pb, pc = abs(b - c), abs(a - c), abs(a + b - 2 * c)
-                    p = a if (pa <= pb and pa <= pc) else (b if pb <= pc else c)
-                cur[x] = (line[x] + p) & 0xFF
-        else:
-            raise ValueError(f"{path}: bad filter type {ftype} on row {y - 1}")
-    return out[1:].astype(np.uint8).reshape(h, w, bpp)
 
 
 # The 5x7 font of the contact sheet's labels: per glyph its character, then its 7 rows top
