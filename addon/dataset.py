@@ -164,7 +164,8 @@ def average_group(task: dict) -> dict:
         return {"row": {"error": text or type(exc).__name__,
                         "seconds": round(time.perf_counter() - start, 3)}}
     except Interrupted:
-        if _in_worker:
+        if _in_worker:  # os._exit skips the finally below: remove the scratch folder first
+            shutil.rmtree(tmp, ignore_errors=True)
             os._exit(130)
         raise
     finally:

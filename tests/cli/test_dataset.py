@@ -230,7 +230,9 @@ def test_scheduler_without_dask_is_one_line_naming_the_package(tmp_path, capsys,
 def test_ctrl_c_leaves_finished_groups_complete_and_the_others_as_they_were(tmp_path, workers):
     root = make_dataset(tmp_path / "root", {f"g{k}": 2 for k in range(12)})
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    scratch = tmp_path / "scratch"  # the workers' temporary folders
+    scratch.mkdir()
+    env = dict(os.environ, PYTHONPATH=str(REPO), TMPDIR=str(scratch))
     proc = subprocess.Popen([sys.executable, "-m", "addon.cli", "dataset", str(root), "-o", str(out),
                              "--iterations", "20", "--tolerance", "0", "--workers", workers],
                             cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
@@ -257,3 +259,4 @@ def test_ctrl_c_leaves_finished_groups_complete_and_the_others_as_they_were(tmp_
             assert is_complete(folder)
         else:
             assert not folder.exists() or not any(folder.iterdir()), sorted(os.listdir(folder))
+    assert not [p.name for p in scratch.iterdir() if p.name.startswith("average-actions-group-")]
