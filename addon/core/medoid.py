@@ -28,9 +28,7 @@ SEARCH_BATCH_CELLS = 2e6  # cells per thread in one batch of the search (at leas
 
 def _engine(engine: Engine | None, backend, threads) -> Engine:
     engine = engine or Engine()
-    changes = {}
-    if backend is not None:
-        changes["backend"] = backend
+    changes = {} if backend is None else {"backend": backend}
     if threads is not None:
         changes["threads"] = int(threads)
     return dataclasses.replace(engine, **changes) if changes else engine
@@ -88,8 +86,7 @@ def pairwise_costs(takes, *, mode="per-bone", cost="abs", band=None, engine: Eng
     if a.size == 0:
         return out
     c = _align_pairs(takes, a, b, mode, cost, band, engine)
-    out[a, b] = c
-    out[b, a] = c
+    out[a, b] = out[b, a] = c
     return out
 
 
@@ -153,8 +150,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     lo = np.minimum(first, others)
     hi = np.maximum(first, others)  # pairs are always aligned lower take first, as the batch does
     c = _align_pairs(takes, lo, hi, mode, cost, band, engine)
-    matrix[lo, hi] = c
-    matrix[hi, lo] = c
+    matrix[lo, hi] = matrix[hi, lo] = c
     best_k, best = first, float(matrix[first].sum())
     bound = matrix[:, first].copy()
     bound[first] = 0.0
@@ -174,14 +170,6 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     def margin():
         return best + TIE_MARGIN * abs(best)
 
-    def finish(k):
-        nonlocal best_k, best
-        if dead[k] or known[k] != n_k - 1:
-            return
-        total = float(matrix[k].sum())
-        if total < best or (total == best and k < best_k):
-            best_k, best = k, total
-
     pos = 0
     while pos < len(rest):
         engine.check()
@@ -195,8 +183,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
             todo.append((min(u, v), max(u, v)))
         if not todo:
             break
-        a = np.array([p[0] for p in todo])
-        b = np.array([p[1] for p in todo])
+        a, b = np.array(todo).T
         # a pair may stop once its cost alone rules out both of its takes (those still in the race)
         limit = margin() - np.minimum(np.where(dead[a], np.inf, bound[a]), np.where(dead[b], np.inf, bound[b]))
         c = _align_pairs(takes, a, b, mode, cost, band, engine, limit)
@@ -212,10 +199,11 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
             bound[v] += c[q]
             known[u] += 1
             known[v] += 1
-        m = margin()
-        dead |= bound > m
+        dead |= bound > margin()
         for k in sorted({int(k) for pair in todo for k in pair}, key=lambda k: rank[k]):
-            finish(k)
+            total = float(matrix[k].sum())
+            if not dead[k] and known[k] == n_k - 1 and (total < best or (total == best and k < best_k)):
+                best_k, best = k, total
         dead |= bound > margin()
     if stats is not None:
         stats.update(pairs=n_pairs, computed=computed, skipped=skipped, abandoned=abandoned)
