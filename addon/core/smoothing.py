@@ -31,38 +31,30 @@ def gaussian_window(window: int):
     return offsets, w / w.sum()
 
 
-def _weighted_taps(signal, offsets, w, chunk_frames=None):
-    """``sum_k w[k] * signal[clip(t + offsets[k])]`` for every frame of ``signal`` ``(T, ...)``,
-    over chunks of ``chunk_frames`` frames (default about ``CHUNK_VALUES`` values; same sums)."""
-    n = signal.shape[0]
+def smooth_quaternions(q, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
+    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (the result does not depend on the chunking)."""
+    q = np.asarray(q, dtype=np.float64)
+    if gaussian_window(window)[0].size == 1 or q.shape[0] < 2:
+        return q.copy()
+    return average_from_matrices(smooth_positions(outer_products(q), window, chunk_frames=chunk_frames), reference=q)
+
+
+def smooth_positions(p, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
+    """Smoothed copy of a signal ``(T, ...)``: ``sum_k w[k] p[clip(t + offsets[k])]`` over chunks
+    of ``chunk_frames`` frames (default about ``CHUNK_VALUES`` values; the same sums)."""
+    p = np.asarray(p, dtype=np.float64)
+    offsets, w = gaussian_window(window)
+    n = p.shape[0]
+    if offsets.size == 1 or n < 2:
+        return p.copy()
     half = int(np.abs(offsets).max())
-    padded = np.concatenate([np.repeat(signal[:1], half, axis=0), signal, np.repeat(signal[-1:], half, axis=0)])
-    if chunk_frames is None:
-        chunk_frames = CHUNK_VALUES // max(1, signal[0].size)
-    chunk_frames = max(1, int(chunk_frames))
-    out = np.zeros(signal.shape)
+    padded = np.concatenate([np.repeat(p[:1], half, axis=0), p, np.repeat(p[-1:], half, axis=0)])
+    chunk_frames = max(1, int(CHUNK_VALUES // max(1, p[0].size) if chunk_frames is None else chunk_frames))
+    out = np.zeros(p.shape)
     for s in range(0, n, chunk_frames):
         e = min(n, s + chunk_frames)
-        acc, tap = out[s:e], np.empty((e - s,) + signal.shape[1:])
+        acc, tap = out[s:e], np.empty((e - s,) + p.shape[1:])
         for o, wk in zip(offsets, w):
             np.multiply(padded[s + o + half:e + o + half], wk, out=tap)
             acc += tap
     return out
-
-
-def smooth_quaternions(q, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
-    """Smoothed copy of a quaternion signal ``(T, ..., 4)`` (the result does not depend on the chunking)."""
-    q = np.asarray(q, dtype=np.float64)
-    offsets, w = gaussian_window(window)
-    if offsets.size == 1 or q.shape[0] < 2:
-        return q.copy()
-    return average_from_matrices(_weighted_taps(outer_products(q), offsets, w, chunk_frames), reference=q)
-
-
-def smooth_positions(p, window: int = 10, *, chunk_frames: int | None = None) -> np.ndarray:
-    """Smoothed copy of a position signal ``(T, ...)`` with the same Gaussian window."""
-    p = np.asarray(p, dtype=np.float64)
-    offsets, w = gaussian_window(window)
-    if offsets.size == 1 or p.shape[0] < 2:
-        return p.copy()
-    return _weighted_taps(p, offsets, w, chunk_frames)
