@@ -1,13 +1,12 @@
-"""Bake an ``AverageResult`` into a new armature: the lead take's armature data (rest pose),
-object transform and rotation modes, keyed on every frame as pose-bone values
-(:func:`read_actions.bvh_pose`), named ``<lead>_average`` and marked (``mark_average``).
-"""
+"""Bake an ``AverageResult`` into ``<lead>_average``: the lead take's armature, transform and
+rotation modes, keyed on every frame."""
 import bpy
 import numpy as np
 
 from ..core import rotations
+from ..core.prepare import bone_positions_for_writing
 from . import action_compat, reduce_keys
-from .read_actions import bvh_pose, rotation_path
+from .read_actions import bvh_pose, rotation_path, scene_fps
 
 AVERAGE_PALETTE = "THEME09"  # the bone colour that tells the average from its takes
 
@@ -55,9 +54,8 @@ def mark_average(obj) -> None:
 
 
 def bake_result(context, first, inputs, result, skip=0, keys=None):
-    """The averaged armature of ``result`` next to the lead take ``first``, selected and active,
-    keyed from the lead's first kept frame (after ``skip``) at the take's step; ``keys``: the
-    options whose Keys setting applies; ``inputs``: ``read_actions.Inputs``."""
+    """The averaged armature of ``result`` beside the lead take ``first``, selected and active,
+    keyed from the lead's first frame after ``skip``; ``keys``: options for ``reduce_keys``."""
     from .render.body import hide_helpers
     scene, view_layer = context.scene, context.view_layer
     base = f"{first.name}_average"
@@ -77,13 +75,10 @@ def bake_result(context, first, inputs, result, skip=0, keys=None):
         action = action_compat.ensure_action(obj, base)
         made.insert(1, action)
         quats = np.asarray(result.output, dtype=np.float64)
-        positions = None
-        if result.output_positions is not None:
-            positions = np.repeat(lead.offsets[None], len(quats), axis=0)
-            positions[:, result.position_joints] = result.output_positions
+        positions = bone_positions_for_writing(result, len(lead.bones))
         pose, loc = bvh_pose(obj, lead.bones, lead.parents, quats, positions)
         src = inputs.sources[0]
-        step = float(scene.render.fps / scene.render.fps_base) / float(result.fps or lead.fps)
+        step = scene_fps(scene) / float(result.fps or lead.fps)
         frames = src.start + src.step * skip + step * np.arange(len(quats))
         for b, bone in enumerate(lead.bones):
             pb = obj.pose.bones[bone]
