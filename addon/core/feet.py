@@ -13,7 +13,9 @@ import os
 import numpy as np
 
 from . import ik
+from .heading import up_axis
 from .kinematics import forward_kinematics
+from .resample import nearest_indices
 from .rotations import (make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
                         quat_to_matrix)
 from .smoothing import smooth_positions
@@ -132,14 +134,8 @@ def intervals(mask, fps: float) -> list:
 
 
 def average_contacts(take_contacts, alignment, feet, lengths, n_l: int, fps: float) -> np.ndarray:
-    """``(n_l, F)`` the takes' contacts carried along the warping paths: where more than half
-    of the takes have at least half of their aligned frames in contact.
-
-    ``take_contacts`` K bool ``(T_k, F)`` on the takes' own frames (``lengths (K,)`` of them);
-    ``alignment`` dba.Alignment of the takes resampled to ``n_l``; ``feet (F,)`` bone indices.
-    """
-    from .resample import nearest_indices
-
+    """``(n_l, F)`` where over half the takes (``take_contacts`` K bool ``(T_k, F)``, ``lengths
+    (K,)``) have half their frames aligned by ``alignment`` (dba.Alignment) in contact."""
     take, bone, i, j = alignment.take, alignment.bone, alignment.i, alignment.j
     votes = np.zeros((n_l, len(feet)))
     for k, c in enumerate(take_contacts):
@@ -176,9 +172,8 @@ def knee_angles(world, leg_list) -> np.ndarray:
 
 
 def _targets(x, mask, blend, rotation=False):
-    """Weight ``(T,)`` and target ``(T, D)`` of positions ``x (T, 3)`` (or world rotations
-    ``(T, 4)``): per run of ``mask (T,)`` their mean there (weight 1, a smoothstep over ``blend``
-    frames each side); around it positions keep the correction at the run's nearer end."""
+    """Weight ``(T,)`` and target ``(T, D)`` of ``x (T, 3)`` (or rotations ``(T, 4)``): each run
+    of ``mask (T,)`` its mean, smoothstepped over ``blend`` frames each side."""
     weight = np.zeros(len(mask))
     goal = np.zeros_like(x)
     t = np.arange(len(mask), dtype=np.float64)
@@ -227,14 +222,11 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
 
 def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
               turn=True, strength=1.0, carry_limit=None):
-    """New ``quats (L, B, 4)``, ``translations (L, B, 3)`` (local) with the feet planted where
-    ``foot_contacts (L, F)`` (columns: joints ``feet``) are.
+    """New local ``quats (L, B, 4)``, ``translations (L, B, 3)``, feet planted ``strength`` of
+    the way where ``foot_contacts (L, F)`` (joints ``feet``) are, fading over :data:`BLEND_S`.
 
-    Per leg (:func:`legs`) the ankle goes to its mean position over the interval (or where a
-    contacting toe puts it) and the foot to its mean world rotation, ``strength`` (0 to 1) of
-    the way, fading out over :data:`BLEND_S`. If ``root_moves``, the roots first carry the
-    locked joints' ground motion (at most ``carry_limit`` file units per frame, or the hips' own
-    largest step), then come down where a leg is short; if ``turn``, :func:`ik.two_bone_ik`.
+    If ``root_moves`` the roots carry the locked joints' ground motion (at most ``carry_limit``
+    file units a frame) and come down where a leg is short; if ``turn`` the legs turn by IK.
     """
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
@@ -326,14 +318,11 @@ def _local(offsets, n_t, positions=None, joints=()):
 def feet_of_run(takes, positions, joints, average, average_positions, alignment, *, parents,
                 offsets, names, take_names, fps, up="auto", given=None, lock=False, distance=None):
     """``average (L, B, 4)``, ``average_positions (L, P, 3)`` or None (locked if ``lock``) and
-    the contacts and skating of takes and average for ``metrics.json`` (None without feet).
+    the feet's ``metrics.json`` entry (None without feet).
 
     ``takes`` K ``(T_k, B, 4)``, ``positions`` K ``(T_k, P, 3)`` or None of joints ``(P,)``;
-    ``up`` "auto", "Y" or "Z"; ``given`` the foot-joints setting; ``distance`` optional
-    ``(average (L, b, 4), bones (b,)) -> (K, b)`` normalized distances.
+    ``distance`` optional ``(average (L, b, 4), bones (b,)) -> (K, b)``.
     """
-    from .heading import up_axis
-
     feet = foot_joints(names, given)
     if not feet:
         return average, average_positions, None
