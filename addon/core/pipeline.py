@@ -30,6 +30,7 @@ from .takes import unit_quaternions
 from .timemap import average_along_time_maps, take_time_maps, time_map_window
 
 METRICS_SCHEMA_VERSION = 1
+OUTLIER_FACTOR = 2.0
 
 
 @dataclass
@@ -171,22 +172,13 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
 
     Parameters
     ----------
-    takes : list of arrays ``(T_k, B, 4)``
-        Every take's rotations (w, x, y, z), bones in one order; lengths may differ, one rate.
-    options : AverageOptions, optional
-        The settings (the paper's method by default); keyword arguments named like its fields
-        override it (``average_takes(takes, mode="whole-body")``).
-    positions : list of arrays ``(T_k, P, 3)``, optional
-        Translations of the joints ``position_joints`` (P bone indices), averaged along each
-        joint's bone paths (per-bone) or the shared paths (whole-body).
-    root_positions : list of arrays ``(T_k, 3)``, optional
-        The same for the root bone alone (``position_joints=[root_index]``). Both are ignored
-        when ``options.root_translation`` is False.
-    fps : float, optional, the takes' rate (for the settings in seconds; default 100).
+    takes : list of arrays ``(T_k, B, 4)``, rotations (w, x, y, z) at one rate.
+    options : AverageOptions, optional (the paper's method); keyword ``settings`` override fields.
+    positions : list of ``(T_k, P, 3)``, translations of the bones ``position_joints``, optional.
+    root_positions : list of ``(T_k, 3)``, the root's alone; both ignored without root_translation.
+    fps : float, optional, the takes' rate (for the settings in seconds).
     bone_names, take_names : labels for the result and for error messages.
-    parents, offsets : ``(B,)`` parent indices and ``(B, 3)`` rest offsets, optional: the feet's
-        contacts and skating are then measured (``result.feet``) and with ``feet="lock"`` the
-        average's feet planted (:mod:`feet`).
+    parents, offsets : ``(B,)`` and ``(B, 3)``, optional: measure (and lock) the feet (:mod:`feet`).
     progress : callable receiving :class:`progress.ProgressEvent` objects, optional.
     should_stop : callable, optional; True cancels the run (it raises :class:`dtw.Cancelled`).
     chunk_bytes : working memory of one chunk of alignment problems (:func:`dtw.dtw`).
@@ -196,10 +188,7 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
     OptionError
         A setting out of range (the message names it); ``ValueError`` for malformed takes.
     """
-    opts = (options or AverageOptions())
-    if settings:
-        opts = opts.replace(**settings)
-    opts = opts.validated()
+    opts = (options or AverageOptions()).replace(**settings).validated()
     engine = Engine.from_options(opts, should_stop=should_stop, chunk_bytes=chunk_bytes)
     if not opts.root_translation:
         root_positions = positions = None
@@ -262,9 +251,10 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
               progress=progress, engine=engine)
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
+    kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     pos_avg, al = res.positions, None
     if pos_avg is not None and opts.translation_timing == "time-map":
-        al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
+        al = align(res.average, resampled, mode=opts.mode, **kw)
         maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving_bones(resampled)))
         pos_avg = average_along_time_maps(maps, positions)
 
@@ -276,19 +266,18 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
     feet = None
     if parents is not None and offsets is not None:
         if al is None:
-            al = align(res.average, resampled, mode=opts.mode, cost=opts.cost, band=opts.band, engine=engine)
+            al = align(res.average, resampled, mode=opts.mode, **kw)
         smoothed, pos_smoothed, feet = feet_of_run(
             arrays, positions, joints, smoothed, pos_smoothed, al, parents=list(parents), offsets=offsets,
             names=bone_names, take_names=take_names, fps=fps, up=opts.up, given=opts.foot_joints,
-            lock=opts.feet == "lock", distance=lambda avg, bones: bone_distances(
-                avg, resampled[:, :, bones], cost=opts.cost, band=opts.band, engine=engine)[0])
+            lock=opts.feet == "lock",
+            distance=lambda avg, bones: bone_distances(avg, resampled[:, :, bones], **kw)[0])
     root_smoothed = (None if root_index not in joints or pos_smoothed is None
                      else pos_smoothed[:, joints.index(root_index)].copy())
     seconds["smoothing"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     emit(progress, "measure", 0.0, "distances to every take")
-    kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     m = measure(smoothed, resampled, spread_mode=opts.mode, **kw)
     emit(progress, "measure", 0.7, "the unsmoothed average")
     # the raw average needs only its per-bone distances (Table 1 before smoothing)
@@ -301,10 +290,13 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
 
         played, played_pos, _src = retime_to_mean(smoothed, pos_smoothed, m.paths, lengths)
         played = make_continuous(played, axis=0)
-    outliers = outlier_takes(m.normalized_distance)
+    # outliers: takes more than OUTLIER_FACTOR times the median take's distance (from three takes on)
+    per_take = np.mean(m.normalized_distance, axis=1)
+    med = float(np.median(per_take))
+    outliers = ([int(k) for k in np.flatnonzero(per_take > OUTLIER_FACTOR * med)]
+                if len(per_take) >= 3 and np.isfinite(med) and med > 0 else [])
     for k in outliers:
-        warnings.append(f"{take_names[k]} is far from the other takes (distance "
-                        f"{float(np.mean(m.normalized_distance[k])) / float(np.median(np.mean(m.normalized_distance, axis=1))):.1f} x "
+        warnings.append(f"{take_names[k]} is far from the other takes (distance {per_take[k] / med:.1f} x "
                         f"the median take's); leave it out with --exclude if it is a failed take")
     seconds["total"] = sum(seconds.values())
 
@@ -336,18 +328,3 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
         moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
         played=played, played_positions=played_pos, feet=feet,
     )
-
-
-OUTLIER_FACTOR = 2.0
-
-
-def outlier_takes(distances, factor: float = OUTLIER_FACTOR) -> list:
-    """Indices of the takes whose mean normalized distance to the average ``(K, B)`` is more
-    than ``factor`` times the median take's (none with fewer than three takes)."""
-    if len(distances) < 3:
-        return []
-    per_take = np.mean(distances, axis=1)
-    med = float(np.median(per_take))
-    if not np.isfinite(med) or med <= 0:
-        return []
-    return [int(k) for k in np.nonzero(per_take > factor * med)[0]]
