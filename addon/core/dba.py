@@ -224,12 +224,10 @@ class _Updater:
                 take, i, j = al.take[sel], al.i[sel], al.j[sel]
             else:
                 take, i, j = al.take, al.i, al.j
-            sub = Alignment(al.cost, al.total, take, None, i, j)
-            w = pair_weights(sub, n_l, n_k, self.weighting)
-            vals = self.positions[take, j, c]
+            w = pair_weights(Alignment(al.cost, al.total, take, None, i, j), n_l, n_k, self.weighting)
             if w is None:
                 w = np.ones(len(i))
-            sums = _scatter_sum(i, vals * w[:, None], n_l)
+            sums = _scatter_sum(i, self.positions[take, j, c] * w[:, None], n_l)
             total = np.bincount(i, weights=w, minlength=n_l)
             out[:, c] = sums / total[:, None]
         return out
@@ -389,12 +387,11 @@ def dba(
     takes : array ``(K, L, B, 4)``
         Unit quaternions, every take's signs continuous along time.
     options : AverageOptions, optional
-        The averaging settings; the run stops after ``iterations`` rounds or once the total
-        cost falls by less than ``tolerance`` relative.
+        Stops after ``iterations`` rounds or a relative fall of the total cost below ``tolerance``.
     lengths : list of int, optional
         Every take's original length (for ``init="longest"``).
-    positions : array ``(K, L, P, 3)``, optional
-        Translations of the joints ``position_joints`` (bone indices), averaged along the paths.
+    positions, position_joints : array ``(K, L, P, 3)``, list of ``P`` bone indices, optional
+        Translations of those joints, averaged along the paths.
     initial_average : array ``(L, B, 4)``, optional
         An explicit start instead of ``options.init``.
     progress : callable, optional
@@ -490,10 +487,9 @@ def dba(
                 # the alignments alternate between two assignments: more rounds cannot help
                 converged, stop_reason = True, "cycle"
                 break
-            if tolerance > 0:
-                if previous <= 0 or (previous - al.total) < tolerance * previous:
-                    converged, stop_reason = True, "tolerance"
-                    break
+            if tolerance > 0 and (previous <= 0 or (previous - al.total) < tolerance * previous):
+                converged, stop_reason = True, "tolerance"
+                break
             if settle:
                 # a bone whose own cost fell by no more than the tolerance (or rose) has settled
                 old, new = before.cost.sum(axis=0), al.cost.sum(axis=0)
@@ -510,9 +506,8 @@ def dba(
     emit(progress, "average", 1.0, f"{done} rounds", step=done, steps=done)
     joints = None
     if pos is not None:
-        # the positions are collected along the same alignment as the rotations of the returned
-        # average (for an average from a coarse stage: the alignment to the smoothed takes,
-        # whose frames are the takes' own frames)
+        # collected along the alignment that produced the returned rotations (coarse stage: to the
+        # smoothed takes, whose frames are the takes' own)
         if best.rounds == 0 and start >= 0:
             joints = pos[start].copy()
         else:

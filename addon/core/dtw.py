@@ -62,8 +62,8 @@ class DTWResult:
 
 
 def band_radius(n_x: int, n_y: int, band: float | None) -> float | None:
-    """Sakoe-Chiba half-width in frames along the diagonal for ``band``, a fraction of the
-    length, widened so that a path exists; None for no band (``None`` or >= 1)."""
+    """Sakoe-Chiba half-width in frames for ``band`` (fraction of the length), widened so a path
+    exists; None for no band (``None`` or >= 1)."""
     if band is None:
         return None
     band = float(band)
@@ -119,29 +119,22 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
 
     Parameters
     ----------
-    x : array ``(P, L, 4)`` or ``(P, L, B, 4)``
-        First sequences (e.g. the average), unit quaternions (w, x, y, z).
-    y : array ``(P, T, 4)`` or ``(P, T, B, 4)``
-        Second sequences (e.g. the takes), same ``P`` and ``B``.
+    x, y : arrays ``(P, L, B, 4)`` and ``(P, T, B, 4)`` (or without ``B``)
+        Unit quaternions (w, x, y, z), e.g. the average and the takes.
     cost : ``"abs"`` or ``"dot"``
         Local cost, see the module docstring.
     band : float, optional
-        Sakoe-Chiba band as a fraction of the longer length (e.g. 0.1); ``None`` for none.
-    return_paths : bool
-        Also backtrack the warping paths.
+        Sakoe-Chiba band as a fraction of the longer length (e.g. 0.1).
     chunk_bytes : int
         Bound on the working memory in flight (a single problem always runs).
     should_stop : callable, optional
         Polled between chunks; returning True raises :class:`Cancelled`.
-    backend : ``"auto"``, ``"numba"`` or ``"numpy"``
-        See :func:`resolve_backend`.
-    threads : int
-        Threads to use, 0 for all cores.
+    backend, threads
+        See :func:`resolve_backend` and :func:`resolve_threads`.
     abandon : float or array ``(P,)``, optional
         Only with ``return_paths=False``: a cost above it is ``+inf`` (numba stops early).
     upper : float or array ``(P,)``, optional
-        A bound on every cost, e.g. :func:`path_costs`; changes no result, only numba's work
-        (it skips cells above it; a bound below the cost costs a second, full alignment).
+        A bound on every cost (e.g. :func:`path_costs`): numba skips cells above it, same results.
 
     Returns
     -------

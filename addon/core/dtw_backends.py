@@ -135,14 +135,9 @@ def _kernel_input(a: np.ndarray) -> np.ndarray:
 
 
 def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, limit=None, bound=None):
-    """The compiled backend of :func:`dtw.dtw` (arguments checked there).
-
-    ``x (P, L, B, 4)``, ``y (P, T, B, 4)`` float64; ``use_abs``: cost ``1 - |x.y|`` (else
-    ``1 - x.y``); ``lo, hi (L,)``: every row's band columns; ``out (P,)`` and ``paths`` (three
-    zeroed ``(L + T - 1, P)`` or None) get the results; ``chunk_bytes`` bounds the blocks in
-    flight; ``check()`` raises to stop, between calls of :data:`NUMBA_CALL_CELLS` per thread;
-    ``limit``, ``bound (P,)``: ``abandon`` and ``upper`` of :func:`dtw.dtw`.
-    """
+    """The compiled backend of :func:`dtw.dtw` (arguments checked there): ``lo, hi (L,)`` every
+    row's band columns; ``out (P,)`` and ``paths`` (three zeroed ``(L + T - 1, P)`` or None) get
+    the results; ``check()`` runs between calls of :data:`NUMBA_CALL_CELLS` per thread."""
     import numba
 
     kern = load_kernels()
