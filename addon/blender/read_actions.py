@@ -1,7 +1,5 @@
-"""Armatures as :class:`addon.core.takes.Take`: at the take's own rate (``FPS_PROP``) or every
-scene frame; rotations ``R_rest q R_rest^-1`` in armature axes, translations offsets plus
-``R_rest @ location``; keys on the object move the root. An unchanged imported take is read
-from its file (64-bit values)."""
+"""Armatures as :class:`addon.core.takes.Take` in armature axes: rotations ``R_rest q R_rest^-1``,
+translations ``offset + R_rest @ location``; keys on the object move the root."""
 import hashlib
 import os
 import warnings
@@ -48,8 +46,8 @@ def take_rate(obj, scene_fps: float) -> float:
 
 
 def sample_times(obj, scene_fps: float):
-    """``(times (T,), step)``: the scene frames of the take's own frames, ``step`` apart: its
-    keys' times when imported at a recorded rate, else every scene frame of its action."""
+    """``(times (T,), step)``: the scene frames of the take's own frames (its keys' times when
+    imported at a recorded rate, else every scene frame of its action)."""
     start, end = (float(v) for v in action_compat.active_action(obj).frame_range)
     step = float(scene_fps) / take_rate(obj, scene_fps)
     if obj.get(FPS_PROP):
@@ -99,8 +97,8 @@ def bone_quaternions(fcurves, pbone, times):
 
 
 def pose_rotations(obj, names, scene_fps: float):
-    """``(quats (T, B, 4), first frame)``: the pose-bone rotations of the bones ``names`` at the
-    take's own frames (what Compare Take holds against a reference), ``take_rate`` apart."""
+    """``(quats (T, B, 4), first frame)``: the pose-bone rotations of ``names`` at the take's
+    own frames."""
     times, _ = sample_times(obj, scene_fps)
     fcurves = action_compat.fcurve_map(obj)
     quats = [bone_quaternions(fcurves, obj.pose.bones[n], times) for n in names]
@@ -108,8 +106,8 @@ def pose_rotations(obj, names, scene_fps: float):
 
 
 def hierarchy_order(obj, names):
-    """``(names, parents)``: ``names`` with every parent before its children (depth first, in
-    the armature's order), each bone's parent the nearest ancestor among them (-1: a root)."""
+    """``(names, parents)``: ``names`` depth first, each bone's parent its nearest ancestor
+    among them (-1: a root)."""
     keep = set(names)
     bones = obj.data.bones
 
@@ -145,8 +143,8 @@ def rest(obj, names, parents):
 
 
 def bvh_pose(obj, names, parents, quats, positions=None):
-    """Pose-bone values of joint rotations ``(L, B, 4)`` and translations ``(L, B, 3)`` (the
-    inverse of the reading): ``R^-1 q R`` and ``R^T (position - offset)``."""
+    """Pose-bone values ``R^-1 q R`` and ``R^T (position - offset)`` of joint rotations
+    ``(L, B, 4)`` and translations ``(L, B, 3)``."""
     q_rest, rot, offsets = rest(obj, names, parents)
     pose = rotations.quat_multiply(rotations.quat_multiply(rotations.quat_conjugate(q_rest), quats), q_rest)
     loc = None if positions is None else np.einsum("bji,tbj->tbi", rot, positions - offsets)
@@ -154,8 +152,8 @@ def bvh_pose(obj, names, parents, quats, positions=None):
 
 
 def _object_motion(fcurves, obj, times):
-    """``(rotation (T, 4), translation (T, 3))`` of the object's keyed motion relative to its
-    place at the first time, in its own axes and units; None when the object is not keyed."""
+    """``(rotation (T, 4), translation (T, 3))`` of the object's keyed motion from its first
+    place, in its own axes and units; None when not keyed."""
     prop, count = rotation_path(obj.rotation_mode)
     vals, rot_keyed = _channels(fcurves, prop, getattr(obj, prop), count, times)
     loc, loc_keyed = _channels(fcurves, "location", obj.location, 3, times)
@@ -182,8 +180,8 @@ def keys_digest(obj) -> str:
 
 
 def _as_imported(obj, names, label):
-    """The take of an armature Import Takes made whose keys and file are unchanged: the file
-    read again, so the values are the file's (keys hold them as 32-bit floats), else None."""
+    """The take read again from its file (64-bit values) when Import Takes made ``obj`` and its
+    keys and file are unchanged, else None."""
     if not obj.get(KEYS_PROP) or len(names) != len(obj.data.bones) or keys_digest(obj) != obj[KEYS_PROP]:
         return None
     from ..core.bvh import read_bvh
@@ -200,8 +198,7 @@ def _as_imported(obj, names, label):
 
 
 def read_take(obj, names, scene_fps: float, label=None):
-    """``(Take, Source)`` of ``obj``'s active action for the bones ``names`` (hierarchy
-    order, see :func:`hierarchy_order`)."""
+    """``(Take, Source)`` of ``obj``'s active action for the bones ``names``."""
     names, parents = hierarchy_order(obj, names)
     times, step = sample_times(obj, scene_fps)
     imported = _as_imported(obj, names, label)
@@ -257,11 +254,10 @@ def validate_objects(objects):
 
 
 def common_bones(arms):
-    """``(names, warnings)``: the bones all armatures share, in the first's order; InputError
-    naming what is missing where when they do not share the first's root."""
+    """``(names, warnings)``: the bones all armatures share, in the first's order."""
     first = arms[0]
     first_names = [pb.name for pb in first.pose.bones]
-    sets = [set(pb.name for pb in o.pose.bones) for o in arms]
+    sets = [set(o.pose.bones.keys()) for o in arms]
     common = [n for n in first_names if all(n in s for s in sets)]
     problems = []
     for o, s in zip(arms[1:], sets[1:]):
@@ -285,8 +281,7 @@ def common_bones(arms):
 
 
 def read_inputs(objects, scene_fps: float, labels=None):
-    """Validate the armatures and read their takes (the lead first). Raise InputError on bad
-    input. ``labels``: the takes' names (default: the object names)."""
+    """Validate the armatures and read their takes (the lead first); ``labels``: their names."""
     arms = validate_objects(objects)
     common, warnings = common_bones(arms)
     read = [read_take(o, common, scene_fps, None if labels is None else labels[k])
