@@ -79,8 +79,7 @@ def part_summaries(comparison) -> list:
 
 
 def timing_sentences(timing) -> list:
-    """Plain sentences for the phases (or, without phases, the tenths) of unusual duration and
-    for the whole motion."""
+    """Plain sentences for the phases (else the tenths) of unusual duration and the whole motion."""
     phases = timing.get("phases") or []
     out = [f"{r['verdict'].capitalize()} than the reference takes from {r['from']} to {r['to']}: "
            f"{r['take_s']:.2f} s against {r['reference_mean_s']:.2f} s (+- {r['reference_std_s']:.2f} s)."
@@ -287,17 +286,11 @@ def _bone_sections(comparison, reference) -> str:
     return "".join(out) + "</section>"
 
 
-def _images(images, out_dir: Path) -> str:
-    figs = "".join(f'<figure><img src="{esc(page_link(p, out_dir))}" alt="{esc(p.name)}" loading="lazy">'
-                   f'<figcaption>{esc(p.name)}</figcaption></figure>' for p in map(Path, images or []))
-    return f'<section id="images"><h2>Renders</h2><div class="gallery">{figs}</div></section>' if figs else ""
-
-
 def write_compare_page(out_dir, comparison, reference, title=None, images=None) -> Path:
     """Write ``out_dir/compare.html`` (the folder made when missing) and return its path.
-    ``comparison``: an :class:`addon.core.compare.Comparison` against ``reference`` (an
-    :class:`addon.core.reference.Reference`); ``title`` default "<take> against the average";
-    ``images``: render paths shown at the end, linked relative to ``out_dir``."""
+
+    ``comparison``: a :class:`core.compare.Comparison` against ``reference`` (a
+    :class:`core.reference.Reference`); ``images``: render paths, linked relative to ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     s = comparison.settings
@@ -317,7 +310,10 @@ def write_compare_page(out_dir, comparison, reference, title=None, images=None) 
              'the share of reference takes nearer the average than this take (100 %: farther than '
              'all of them).</p>'
              f'<div class="scroll">{_bone_table(comparison)}</div></section>')
+    figs = "".join(f'<figure><img src="{esc(page_link(p, out))}" alt="{esc(p.name)}" loading="lazy">'
+                   f'<figcaption>{esc(p.name)}</figcaption></figure>' for p in map(Path, images or []))
+    renders = figs and f'<section id="images"><h2>Renders</h2><div class="gallery">{figs}</div></section>'
     parts = [_summary(comparison), heat, _bone_sections(comparison, reference),
-             _timing_section(comparison), table, _images(images, out)]
+             _timing_section(comparison), table, renders]
     title = title or f"{comparison.take} against the average"
     return write_text(out / PAGE, document(title, sub, parts, css=CSS, tail=""))
