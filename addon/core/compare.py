@@ -154,26 +154,17 @@ def timing_table(take_time_s, reference: Reference, phases=None) -> dict:
             "verdict": "slower" if take_s > mean + tol else ("faster" if take_s < mean - tol else "as usual"),
         }
 
-    tenths = []
-    bounds = np.round(np.linspace(0, n_l - 1, 11)).astype(int)
-    for n in range(10):
-        i0, i1 = int(bounds[n]), int(bounds[n + 1])
-        row = {"from_pct": 10 * n, "to_pct": 10 * (n + 1), "from_frame": i0, "to_frame": i1}
-        row.update(seg(i0, i1))
-        tenths.append(row)
+    bounds = [int(b) for b in np.round(np.linspace(0, n_l - 1, 11)).astype(int)]
+    tenths = [{"from_pct": 10 * n, "to_pct": 10 * (n + 1), "from_frame": i0, "to_frame": i1, **seg(i0, i1)}
+              for n, (i0, i1) in enumerate(zip(bounds, bounds[1:]))]
     out = {"total": seg(0, n_l - 1), "tenths": tenths, "phases": None, "phase_source": None}
     if phases is not None:
         marks = sorted(phases["frames"].items(), key=lambda kv: (kv[1], PHASES.index(kv[0])))
-        rows = []
-        for (a, i0), (b, i1) in zip(marks, marks[1:]):
-            if i1 <= i0:  # two phases on one frame (e.g. top speed at the return): no stretch
-                continue
-            row = {"from": a, "to": b, "from_frame": int(i0), "to_frame": int(i1),
-                   "from_pct": round(100.0 * i0 / max(n_l - 1, 1), 2),
-                   "to_pct": round(100.0 * i1 / max(n_l - 1, 1), 2)}
-            row.update(seg(int(i0), int(i1)))
-            rows.append(row)
-        out["phases"] = rows
+        # two phases on one frame (e.g. top speed at the return) make no stretch
+        out["phases"] = [{"from": a, "to": b, "from_frame": int(i0), "to_frame": int(i1),
+                          "from_pct": round(100.0 * i0 / max(n_l - 1, 1), 2),
+                          "to_pct": round(100.0 * i1 / max(n_l - 1, 1), 2), **seg(int(i0), int(i1))}
+                         for (a, i0), (b, i1) in zip(marks, marks[1:]) if i1 > i0]
         out["phase_source"] = {"effector": phases["effector"], "up": phases["up"],
                                "frames": {k: int(v) for k, v in phases["frames"].items()},
                                "take_s": {k: round(float(tt[int(v)]), 4)
@@ -201,14 +192,12 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     Parameters
     ----------
     reference : Reference
-    take_quats : (T, B, 4)
-        The take's rotations (w, x, y, z), bones in the reference's order, or named by
+    take_quats : (T, B, 4), rotations (w, x, y, z) in the reference's bone order or named by
         ``bone_names`` (then picked by name, extra bones ignored).
     take_name : str, for the result and for error messages.
-    fps : float, the take's frame rate (another than the reference's is resampled to it).
+    fps : float, the take's rate (resampled to the reference's when another).
     mode : "whole-body" or "per-bone" (needs a reference built with ``per_bone=True``).
-    threshold_spreads, threshold_deg, min_seconds, spread_floor_deg : the settings of
-        :class:`options.CompareOptions` (checked there).
+    threshold_spreads, threshold_deg, min_seconds, spread_floor_deg : :class:`options.CompareOptions`.
     cost, band : the DTW cost and Sakoe-Chiba band of the alignment.
     new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))``.
     """
