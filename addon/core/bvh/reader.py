@@ -12,6 +12,7 @@ import math
 import os
 import re
 import warnings as _warnings
+from functools import partial
 from itertools import chain
 from pathlib import Path
 from typing import NamedTuple
@@ -42,9 +43,7 @@ _CHUNK = 1 << 20
 _LIMIT = "1e6"  # MAX_ABS_VALUE as written in messages
 
 
-def _name(name: str) -> str:
-    """A joint name quoted for a message (at most 40 characters)."""
-    return quote(name, limit=40)
+_name = partial(quote, limit=40)  # a joint name quoted for a message
 
 
 class _Tok(NamedTuple):
@@ -60,7 +59,7 @@ class _Tokens:
     """Hierarchy tokens, read lazily; they end at a line whose first token is MOTION."""
 
     def __init__(self, path: str, raw: bytes, pos: int):
-        self.path = path
+        self.error = partial(BvhError, path)  # error(line, reason)
         self.raw = raw
         self._eof_line = 1
         self._gen = self._tokens(pos)
@@ -68,12 +67,8 @@ class _Tokens:
         self.motion_line: int | None = None
         self.motion_end: int | None = None
 
-    def error(self, line: int, reason: str) -> BvhError:
-        return BvhError(self.path, line, reason)
-
     def _tokens(self, pos: int):
-        """The tokens from ``pos``, counting lines (ends ``\\n``, ``\\r\\n``, ``\\r``), until a
-        line starting with MOTION."""
+        """The tokens from ``pos``, counting lines, until a line starting with MOTION."""
         raw = self.raw
         line, at_start = 1, True
         for match in _TOKEN_RE.finditer(raw, pos):
@@ -330,7 +325,7 @@ class _Motion:
     """Frame values into one ``(frames, channels)`` array, chunk by chunk."""
 
     def __init__(self, path: str, joints: list[BvhJoint], declared: int, remaining: int):
-        self.path = path
+        self.error = partial(BvhError, path)  # error(line, reason)
         self.joints = joints
         self.n = n = sum(len(j.channels) for j in joints)
         self.declared = declared
@@ -342,9 +337,6 @@ class _Motion:
         self.pending_line = 0
         self.pending_lines = 0
         self.spread: tuple[int, int, int] | None = None  # first frame over several lines
-
-    def error(self, line: int, reason: str) -> BvhError:
-        return BvhError(self.path, line, reason)
 
     def label(self, k: int) -> str:
         if k <= self.declared:
