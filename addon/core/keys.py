@@ -1,15 +1,10 @@
 """Few keys within a stated error: per bone the frames to key and the Bezier handles.
 
-Every channel of one bone (rotation and location) is keyed on the same frames: the first, the
-last, the fixed ones (the feet's contacts' starts and ends) and those chosen greedily (from a
-key, the farthest next key whose segment stays within the bounds); a channel that never changes
-gets one key. Every segment is a cubic Bezier with its handles a third of the way to the other
-key in time (so ``x(t)`` is linear), their values fitted by least squares to the frames between
-(held lightly towards the data's slope); the handles are ``FREE``. The bounds are checked on
-every frame with Blender's own evaluation (:func:`evaluate`, in float32, ``x(t) = frame``
-solved as Blender's ``findzero`` does); a failing segment is split at its worst frame.
-Errors: rotation, the angle between the evaluated (normalized) and the original rotation;
-location, the distance, in the channel's units.
+All channels of a bone share keys: the ends, the fixed frames (the feet's contacts) and, greedily,
+the farthest next key whose segment stays within the bounds (a constant channel gets one key).
+Segments are cubic Beziers, handles a third of the way in time (``x(t)`` linear), values fitted
+by least squares; the bounds (rotation angle, location distance) are checked on every frame with
+Blender's float32 evaluation (:func:`evaluate`), a failing segment split at its worst frame.
 """
 
 from __future__ import annotations
@@ -28,8 +23,7 @@ _PULL = 1e-3  # how strongly a segment's handles are held towards the data's slo
 
 @dataclass
 class BoneKeys:
-    """The keys of one bone: ``index (n,)`` frame indices, ``values (n, C)`` of its C channels
-    and their handles' values ``left``, ``right`` (n, C); a ``constant`` channel needs one key."""
+    """One bone's keys: frame ``index (n,)``, ``values``, handle values ``left``, ``right`` (n, C)."""
 
     index: np.ndarray
     values: np.ndarray
@@ -40,8 +34,7 @@ class BoneKeys:
 
 def rotation_quats(values, mode) -> np.ndarray:
     """Unit quaternions ``(..., 4)`` of channel values in Blender rotation ``mode``
-    (``"QUATERNION"`` (w, x, y, z), ``"AXIS_ANGLE"`` (angle, x, y, z) or an Euler order),
-    normalized as Blender does before using them."""
+    (``"QUATERNION"``, ``"AXIS_ANGLE"`` (angle, x, y, z) or an Euler order)."""
     values = np.asarray(values, dtype=np.float64)
     if mode == "QUATERNION":
         return normalize(values)
@@ -51,8 +44,7 @@ def rotation_quats(values, mode) -> np.ndarray:
 
 
 def angle_deg(a, b) -> np.ndarray:
-    """Degrees between unit quaternions ``a`` and ``b`` ``(..., 4)`` (either sign), accurate for
-    small angles (``2 atan2(|a - b|, |a + b|)`` with b's sign matched to a)."""
+    """Degrees between unit quaternions ``a``, ``b`` ``(..., 4)`` (either sign), accurate when small."""
     s = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -1.0, 1.0)
     d = np.linalg.norm(a - s * b, axis=-1)
     p = np.linalg.norm(a + s * b, axis=-1)
@@ -69,11 +61,9 @@ def _errors(fitted, rot, mode, loc):
 
 
 def _segment(y0, y1, w1, w2, t, inner, inside):
-    """Least-squares handle values of Bezier segments (handles a third of the way in x, so
-    ``x(t)`` is linear): ends ``y0, y1`` ``(..., C)``, the interior frames' values ``inner
-    (..., K, C)`` at parameters ``t (..., K)`` where ``inside (..., K)``; pulled lightly towards
-    ``w1, w2`` (the handles along the data's slopes), which they are without interior frames.
-    Returns ``(p1, p2, fitted)``: handle values ``(..., C)`` and the curve at ``t``."""
+    """``(p1, p2, fitted)``: least-squares handle values ``(..., C)`` of Bezier segments with
+    ends ``y0, y1 (..., C)`` through ``inner (..., K, C)`` at ``t (..., K)`` where ``inside``,
+    pulled lightly towards ``w1, w2``; ``fitted`` the curve at ``t``."""
     s = 1.0 - t
     b0, b1, b2, b3 = s ** 3, 3 * s * s * t, 3 * s * t * t, t ** 3
     b1m, b2m = b1 * inside, b2 * inside
@@ -91,8 +81,7 @@ def _segment(y0, y1, w1, w2, t, inner, inside):
 
 
 def _farthest(x, y, m, quats, mode, loc, i, limit, error_deg, error_len):
-    """The farthest ``j`` in ``(i, limit]`` whose segment ``i..j`` keeps every frame between
-    within the bounds (``i + 1`` always does: it has no frame between)."""
+    """The farthest ``j`` in ``(i, limit]`` whose segment ``i..j`` stays within the bounds."""
     span = _START_SPAN
     while True:
         j = np.arange(i + 1, min(i + span, limit) + 1)  # candidate ends (S,)
@@ -111,22 +100,6 @@ def _farthest(x, y, m, quats, mode, loc, i, limit, error_deg, error_len):
         if best < i + span or i + span >= limit:
             return best
         span *= 2
-
-
-def _bone_keys(x, y, m, index, constant) -> BoneKeys:
-    """The keys at ``index`` with every segment's handles fitted (:func:`_segment`)."""
-    n, c = len(index), y.shape[1]
-    left, right = y[index] - 0.0, y[index] + 0.0
-    for s in range(n - 1):
-        i, j = int(index[s]), int(index[s + 1])
-        h = x[j] - x[i]
-        t = (x[i + 1:j] - x[i]) / h
-        p1, p2, _ = _segment(y[i], y[j], y[i] + m[i] * h / 3, y[j] - m[j] * h / 3, t, y[i + 1:j],
-                             np.ones(len(t), dtype=bool))
-        right[s], left[s + 1] = p1, p2
-    if n > 1:  # the outer handles mirror the inner ones (constant extrapolation ignores them)
-        left[0], right[-1] = 2 * y[index[0]] - right[0], 2 * y[index[-1]] - left[-1]
-    return BoneKeys(index, y[index], left, right, constant.reshape(c))
 
 
 def _solve_x(q0, q1, q2, q3, x):
@@ -271,7 +244,15 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
     index = np.asarray(index, dtype=np.int64)
     constant = np.all(y == y[:1], axis=0)
     while True:  # check on Blender's evaluation, split failing segments at their worst frame
-        keys = _bone_keys(x, y, m, index, constant)
+        left, right = y[index] - 0.0, y[index] + 0.0
+        for s in range(len(index) - 1):
+            i, j = int(index[s]), int(index[s + 1])
+            h = x[j] - x[i]
+            right[s], left[s + 1], _ = _segment(y[i], y[j], y[i] + m[i] * h / 3, y[j] - m[j] * h / 3,
+                                                (x[i + 1:j] - x[i]) / h, y[i + 1:j], np.ones(j - i - 1, dtype=bool))
+        if len(index) > 1:  # the outer handles mirror the inner ones
+            left[0], right[-1] = 2 * y[index[0]] - right[0], 2 * y[index[-1]] - left[-1]
+        keys = BoneKeys(index, y[index], left, right, constant)
         deg, dist = _errors(evaluate(*curves(keys, x), x), quats, mode, loc)
         over = np.maximum(deg / error_deg, dist / error_len)
         worst = np.flatnonzero(over > 1.0)

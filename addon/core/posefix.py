@@ -99,9 +99,8 @@ def trim(take, start: int, end: int):
     if start == 0 and end == 0:
         return take
     cut = slice(int(start), take.n_frames - int(end))
-    return dataclasses.replace(
-        take,
-        quats=np.asarray(take.quats)[cut].copy(),
-        positions=None if take.positions is None else np.asarray(take.positions)[cut].copy(),
-        root_positions=None if take.root_positions is None else np.asarray(take.root_positions)[cut].copy(),
-    )
+
+    def part(a):
+        return None if a is None else np.asarray(a)[cut].copy()
+    return dataclasses.replace(take, quats=part(take.quats), positions=part(take.positions),
+                               root_positions=part(take.root_positions))
