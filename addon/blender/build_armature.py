@@ -1,13 +1,8 @@
-"""Build a Blender armature and its action from the core reader's parse of a BVH file.
-
-Every file the core reader accepts is built, read exactly as the numpy path reads it. The
-result matches Blender's BVH importer (``io_anim_bvh``) with ``rotate_mode="NATIVE"``, no axis
-conversion and ``use_fps_scale=False``: its edit bones (heads, tails, the lengthening of bones
-shorter than 0.001, connected children; several children's mean OFFSET as in Blender 4.5+),
-the rotation mode named by the channels in file order, LINEAR keys grouped by bone
-(``R_rest^-1 R R_rest`` rotations, ``R_rest^-1 (position - OFFSET)`` locations). Names longer
-than 63 bytes are cut at a character boundary and made unique with ``.001``... as Blender does.
-"""
+"""A Blender armature and its action from the core reader's parse of a BVH file, read back
+exactly as the numpy path reads it and built as Blender's BVH importer builds it
+(``rotate_mode="NATIVE"``, no axis conversion, ``use_fps_scale=False``; bone tails at the
+children's mean OFFSET as in Blender 4.5+); names cut to 63 bytes and made unique as Blender
+does."""
 from __future__ import annotations
 
 import math
@@ -25,20 +20,17 @@ from .bake import select_only, write_fcurve
 
 ZERO_LENGTH = 0.001
 MAX_NAME_BYTES = 63  # Blender's longest name (bones, objects, actions), in bytes of UTF-8
-_FPS_MAX = 32767  # Blender's range of ``RenderSettings.fps`` and ``fps_base``
-_FPS_BASE_RANGE = (1e-5, 1e6)
+_FPS_MAX = 32767  # Blender's range of ``RenderSettings.fps`` (``fps_base``: 1e-5 to 1e6)
 
 
 def scene_rate(fps):
-    """``(fps, fps_base)`` within Blender's ranges with ``fps / fps_base == fps``, for every
-    rate the core reader accepts."""
+    """``(fps, fps_base)`` within Blender's ranges with ``fps / fps_base == fps``."""
     fps = float(fps)
     if not math.isfinite(fps) or fps <= 0:
         raise ValueError(f"frame rate {fps!r} is not a positive number")
     whole = max(1, min(_FPS_MAX, int(round(fps))))
     base = whole / fps
-    lo, hi = _FPS_BASE_RANGE
-    if not lo <= base <= hi:
+    if not 1e-5 <= base <= 1e6:
         raise ValueError(f"frame rate {fps:g} fps is outside what Blender's scene can hold")
     return whole, base
 
@@ -102,8 +94,7 @@ def _edit_bones(obj, data: BvhData):
         if j.parent < 0:
             continue
         bones[i].parent = bones[j.parent]
-        has_loc = bool(data.position_channels(i))
-        if (not has_loc and j.parent not in zero_area
+        if (not data.position_channels(i) and j.parent not in zero_area
                 and Vector(tail_local[j.parent]) == Vector(offsets[i])):
             bones[i].use_connect = True
     return [b.name for b in bones]

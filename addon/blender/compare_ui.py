@@ -1,7 +1,6 @@
-""""Compare Take" and "Open Comparison": each selected take against the selected average's
-reference: ``compare.json``/``compare.html`` in ``<report folder>/<take>_vs_<average>`` and
-``<take>_compare``, a retimed copy at the average's place, flagged bones coloured, ``dev_<bone>``,
-``deg_<bone>`` and ``dev_threshold`` keyed per frame. Nothing is added before all is computed."""
+""""Compare Take" (each selected take against the selected average's reference: a page in
+``<report folder>/<take>_vs_<average>`` and a retimed copy ``<take>_compare`` with deviation
+curves) and "Open Comparison"."""
 import json
 from pathlib import Path
 
@@ -30,8 +29,8 @@ HINT_NO_REFERENCE = "The average has no reference"
 
 
 def selected_average(context):
-    """``(average, reason)``: the active object when it is an average, else the one selected
-    average; ``None`` and why (short, long) when there is none or more than one."""
+    """``(average, None)``: the active average, else the one selected; else ``(None, (short,
+    long))`` why not."""
     active = context.view_layer.objects.active
     if run.is_result(active):
         return active, None
@@ -62,8 +61,7 @@ def problem(context):
 
 
 def read_take(obj, reference, average_name, fps):
-    """``(quats (T, B, 4), first frame)``: the pose-bone rotations of ``obj``'s action for the
-    reference's bones; InputError naming the armature, action or bones."""
+    """``(quats (T, B, 4), first frame)`` of ``obj``'s action for the reference's bones."""
     action = read_actions.keyed_action(obj)
     missing = [n for n in reference.bone_names if n not in obj.pose.bones]
     if missing:
@@ -82,8 +80,7 @@ def _prop_path(key: str) -> str:
 
 
 def key_deviations(obj, action, frames, comparison, threshold) -> None:
-    """Key ``dev_threshold`` (a flat line), ``dev_<bone>`` (spreads) and ``deg_<bone>`` (degrees)
-    on ``obj`` on ``frames``."""
+    """Key ``dev_threshold``, ``dev_<bone>`` (spreads) and ``deg_<bone>`` (degrees) on ``frames``."""
     obj[THRESHOLD_PROP] = float(threshold)
     bake.write_fcurve(action, obj, _prop_path(THRESHOLD_PROP), 0, [frames[0], frames[-1]],
                       [float(threshold)] * 2, DEV_GROUP)
@@ -97,10 +94,8 @@ def key_deviations(obj, action, frames, comparison, threshold) -> None:
 
 
 def compare_selected(context, options: CompareOptions, report_dir: str):
-    """``[(take, copy, Comparison, page)]`` of every selected take against the selected average.
-
-    Raises InputError, OptionError, ``reference_store.ReferenceMissing``, ValueError or OSError
-    before anything is added; a failure while adding removes what was added."""
+    """``[(take, copy, Comparison, page)]`` of every selected take against the selected average;
+    on failure nothing is added."""
     avg, reason = selected_average(context)
     if avg is None:
         raise InputError(reason[1])
