@@ -76,8 +76,7 @@ def _redraw(context):
 
 
 def start_worker(inputs, options):
-    """``(Job, thread)``: the core run on ``inputs`` in a daemon thread; its result or error
-    lands on the Job."""
+    """``(Job, thread)``: the core run on ``inputs`` in a daemon thread, its outcome on the Job."""
     state = Job()
 
     def work():

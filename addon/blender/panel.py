@@ -26,8 +26,7 @@ TakeRow = namedtuple("TakeRow", "name text icon lead ok use")  # a row of the ta
 
 
 def take_rows(context) -> list:
-    """The takes list's rows (the lead first): ``"kick_01  240 fr, 100 fps"``, or why a take
-    cannot be used or was far from the others."""
+    """The takes list's rows (the lead first): ``"kick_01  240 fr, 100 fps"`` or what is wrong."""
     fps = read_actions.scene_fps(context.scene)
     lead = next(iter(run.selected_armatures(context)), None)
     rows = []
