@@ -118,16 +118,13 @@ def armature_from_bvh(data: BvhData, name: str, *, frame_start: int = 1, step: f
     finally:
         bpy.ops.object.mode_set(mode="OBJECT", toggle=False)
 
-    pose_bones = obj.pose.bones
-    for i, j in enumerate(data.joints):
-        rot = [c for c in j.channels if c.lower().endswith("rotation")]  # the importer's NATIVE mode:
-        pose_bones[bone_names[i]].rotation_mode = rotations.bvh_channels_to_order(rot)[::-1] if rot else "XYZ"
-
     action = action_compat.ensure_action(obj, name)
     frames = frame_start + float(step) * np.arange(data.n_frames, dtype=np.float64)
     for i, j in enumerate(data.joints):
         bname = bone_names[i]
-        pb = pose_bones[bname]
+        pb = obj.pose.bones[bname]
+        rot = [c for c in j.channels if c.lower().endswith("rotation")]  # the importer's NATIVE mode:
+        pb.rotation_mode = rotations.bvh_channels_to_order(rot)[::-1] if rot else "XYZ"
         rest = np.array(obj.data.bones[bname].matrix_local, dtype=np.float64)[:3, :3]
         if data.position_channels(i):
             loc = (take.positions[:, i] - take.offsets[i]) @ rest  # R_rest^T @ v per frame
