@@ -105,19 +105,14 @@ def ground(vectors, up) -> np.ndarray:
 
 
 def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up="auto") -> str:
-    """The world's up axis, ``"Y"`` or ``"Z"``, from the direction hips -> head.
+    """The up axis, ``"Y"`` or ``"Z"``, the hips -> head vector is most along (without a head:
+    the one the joints spread most along).
 
     Parameters
     ----------
-    template_or_offsets : Take or array ``(J, 3)`` (offsets: with ``parents`` ``(J,)`` and ``names``)
-    positions : array ``(T, J, 3)`` or ``(J, 3)``, optional
-        World joint positions; default a Take's first 0.1 s, else the rest pose.
-    up : ``"auto"``, ``"Y"`` or ``"Z"`` (anything but ``"auto"`` is returned, checked)
-
-    Returns
-    -------
-    str, the axis the hips (Hips/Pelvis, else joint 0) -> head (Head) vector is most along;
-    without a head, the axis along which the joints spread most.
+    template_or_offsets : Take, or offsets ``(J, 3)`` with ``parents (J,)`` and ``names``
+    positions : ``(T, J, 3)`` or ``(J, 3)`` world positions; default a Take's first 0.1 s, else the rest pose
+    up : ``"auto"``, or ``"Y"`` / ``"Z"`` (returned, checked)
     """
     if str(up).lower() != "auto":
         return _check_up(up)
@@ -141,17 +136,12 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
 
 
 def _n_frames(take) -> int:
-    """The frames of a take's first (and last) ``DEFAULT_SECONDS``."""
     return max(1, min(take.n_frames, int(round(DEFAULT_SECONDS * float(take.fps)))))
 
 
 def initial_heading(take, up) -> float:
-    """The direction (radians, see the module doc) a take faces over its first 0.1 s.
-
-    ``atan2`` of the ground projection of ``left x up``, ``left`` running from the shallowest
-    Right/Left joint pair (e.g. ``RightUpLeg`` -> ``LeftUpLeg``) in world space; without such a
-    pair, the root's own rotation about the up axis (swing-twist; 0 = the rest pose facing).
-    """
+    """The heading (radians, see the module doc) of ``left x up`` over a take's first 0.1 s,
+    ``left`` from the shallowest Right -> Left joint pair; without one, the root's twist about up."""
     up = _check_up(up)
     n = _n_frames(take)
     pairs = _lateral_pairs(list(take.bones), list(take.parents))
@@ -204,18 +194,16 @@ def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[st
     return out
 
 
-def rotate_about_up(take, angle: float, up, shift=None):
-    """A copy of ``take`` turned by ``angle`` radians about the world up axis through the origin.
-
-    The roots' rotations and positions turned, then ``shift`` ``(3,)`` added to their positions.
-    """
+def rotate_about_up(take, angle: float, up, shift=(0.0, 0.0, 0.0)):
+    """A copy of ``take``, its roots turned by ``angle`` radians about the up axis through the
+    origin, then moved by ``shift (3,)``."""
     up = _check_up(up)
     r = np.zeros(4)
     r[0], r[1 + "XYZ".index(up)] = math.cos(float(angle) / 2.0), math.sin(float(angle) / 2.0)
     m = quat_to_matrix(r)
     quats = np.array(take.quats, dtype=np.float64, copy=True)
     positions = np.array(local_translations(take), dtype=np.float64, copy=True)
-    shift = np.zeros(3) if shift is None else np.asarray(shift, dtype=np.float64).reshape(3)
+    shift = np.asarray(shift, dtype=np.float64).reshape(3)
     for j, par in enumerate(take.parents):
         if par < 0:
             quats[:, j] = quat_multiply(r, quats[:, j])

@@ -46,17 +46,13 @@ def take_from_bvh(data: BvhData, name: str | None = None) -> Take:
     ``positions`` every joint's OFFSET with its position channels' values on their axes (as BVH
     players do), ``root_positions`` joint 0's when it has position channels."""
     n = data.n_frames
-    quats = np.empty((n, len(data.joints), 4))
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (n, len(data.joints), 1))
     orders = []
-    for b, joint in enumerate(data.joints):
+    for b in range(len(data.joints)):
         channels = data.rotation_channels(b)
+        orders.append(bvh_channels_to_order(channels) if channels else "XYZ")
         if channels:
-            order = bvh_channels_to_order(channels)
-            quats[:, b] = euler_to_quat(np.radians(data.rotations_deg(b)), order)
-        else:
-            order = "XYZ"
-            quats[:, b] = (1.0, 0.0, 0.0, 0.0)
-        orders.append(order)
+            quats[:, b] = euler_to_quat(np.radians(data.rotations_deg(b)), orders[-1])
     offsets = np.array([j.offset for j in data.joints], dtype=np.float64).reshape(-1, 3)
     positions = np.repeat(offsets[None], n, axis=0)
     position_joints = [j for j in range(len(data.joints)) if data.position_channels(j)]
@@ -94,14 +90,9 @@ def unit_quaternions(quats, name: str, bone_names=None, min_frames: int = 1) -> 
 
 
 def bvh_from_average(template: BvhData, quats, positions=None, fps=None) -> BvhData:
-    """A BVH file on ``template``'s skeleton that plays ``quats`` and ``positions``.
-
-    ``template`` gives the skeleton and channels (a channel not carried keeps its first-frame
-    value); ``quats`` ``(L, J, 4)`` every joint's rotation, written in its channel order as
-    continuous Euler angles; ``positions`` ``(L, J, 3)``, optional, translations in the parent's
-    frame (a joint with NaN values is not carried); ``fps`` the result's rate (default the
-    template's; the frame time is ``1 / fps`` exactly).
-    """
+    """A BVH file on ``template``'s skeleton and channels playing ``quats (L, J, 4)`` as
+    continuous Euler angles and ``positions (L, J, 3)`` (optional; a joint with NaN is not
+    carried) at ``fps`` (default the template's); a channel not carried keeps its first value."""
     quats = np.asarray(quats, dtype=np.float64)
     positions = None if positions is None else np.asarray(positions, dtype=np.float64)
     n_l, n_b = quats.shape[:2]
