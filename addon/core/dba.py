@@ -182,10 +182,17 @@ class _Updater:
         return self._outer
 
     def average(self, al: Alignment, n_l: int, reference=None):
+        n_k, n_t, n_b = self.shape
         kernels = self.engine.update_kernels() if al.paths is not None else None
         if kernels is not None:
-            return self._compiled(kernels, al, n_l, reference)
-        n_k, n_t, n_b = self.shape
+            out = np.empty((n_l, n_b, 4))
+            use_ref = reference is not None
+            ref = np.ascontiguousarray(reference, dtype=np.float64) if use_ref else out
+            with _dtw.numba_threads(self.engine.thread_count()):
+                kernels.update_kernel(np.ascontiguousarray(self.takes, dtype=np.float64), al.paths.path_i,
+                                      al.paths.path_j, al.paths.path_valid, n_l, al.per_bone,
+                                      self.weighting == "per-take", ref, use_ref, out)
+            return out
         w = pair_weights(al, n_l, n_k, self.weighting)
         if al.bone is not None:
             vals = self.outer[al.take, al.j, al.bone]  # (n, 16)
@@ -199,18 +206,6 @@ class _Updater:
                 vals = vals * w[:, None]
             m = _scatter_sum(al.i, vals, n_l).reshape(n_l, n_b, 4, 4)
         return average_from_matrices(m, reference=reference)
-
-    def _compiled(self, kernels, al: Alignment, n_l: int, reference):
-        n_b = self.shape[2]
-        takes = np.ascontiguousarray(self.takes, dtype=np.float64)
-        out = np.empty((n_l, n_b, 4))
-        use_ref = reference is not None
-        ref = np.ascontiguousarray(reference, dtype=np.float64) if use_ref else out
-        res = al.paths
-        with _dtw.numba_threads(self.engine.thread_count()):
-            kernels.update_kernel(takes, res.path_i, res.path_j, res.path_valid, n_l, al.per_bone,
-                                  self.weighting == "per-take", ref, use_ref, out)
-        return out
 
     def position_average(self, al: Alignment, n_l: int):
         """``(L, P, 3)``: every position joint's mean along its bone's (or the shared) paths."""
