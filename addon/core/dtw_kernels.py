@@ -1,14 +1,11 @@
 """Compiled DTW kernels (numba): the recursion of :mod:`dtw` row by row, several problems at once.
 
-Imported by :mod:`dtw_backends` only (the numpy backend :mod:`dtw_diagonals` is the fallback).
-Blocks of up to :data:`LANES` problems run one per thread (``prange``), their frames copied frame
-last, ``X (LANES, B, 4, L)``, ``Y (LANES, B, 4, T)``. A row is three passes: local costs ``C[j]``
-(channels summed in the numpy order, so both give the same floats) and ``A[j] = C[j] +
-min(D[i-1, j-1], D[i-1, j])``; the serial scan ``D[i, j] = min(A[j], C[j] + D[i, j-1])`` (equal
-to the usual recursion, rounding being monotone), the lanes interleaved; with paths, the step
-codes, two bits a cell, four to a byte, every row starting on a byte, band cells only.
-Step codes as in :mod:`dtw_diagonals`: 0 diagonal, 2 left, 1 or 3 up; ties go to the diagonal,
-then to the step along ``y``.
+Blocks of up to :data:`LANES` problems run one per thread, frames last: ``X (LANES, B, 4, L)``,
+``Y (LANES, B, 4, T)``. A row is three passes: local costs ``C[j]`` (channels summed in the numpy
+order: the same floats) and ``A[j] = C[j] + min(D[i-1, j-1], D[i-1, j])``; the serial scan
+``D[i, j] = min(A[j], C[j] + D[i, j-1])`` (the usual recursion, rounding being monotone), the
+lanes interleaved; with paths, the step codes of :mod:`dtw_diagonals` (0 diagonal, 2 left, 1 or 3
+up; ties to the diagonal, then along ``y``), four to a byte, every row from a byte, band cells only.
 """
 
 from __future__ import annotations
@@ -44,9 +41,8 @@ def _user_cache_dir():
 
 
 def prepare_cache(here: str = os.path.dirname(os.path.abspath(__file__)), config=_numba_config) -> bool:
-    """Make sure numba can cache the kernels (False: compile each run): ``NUMBA_CACHE_DIR``,
-    ``__pycache__`` here or numba's user cache when writable, else (unless the user chose a
-    folder) a per-user folder in the temporary directory."""
+    """Let numba cache the kernels (False: it cannot) in ``NUMBA_CACHE_DIR``, ``__pycache__`` here or
+    numba's user cache when writable, else (unless the user chose a folder) the temporary directory."""
     if config.CACHE_DIR and _writable(config.CACHE_DIR):
         return True
     if _writable(os.path.join(here, "__pycache__")):
