@@ -98,24 +98,6 @@ def euler_to_quat(angles, order: str = "XYZ") -> np.ndarray:
     return q
 
 
-def _euler_from_matrix(m: np.ndarray, o: str) -> np.ndarray:
-    i, j, k = (_AXIS[c] for c in o)
-    even = (j - i) % 3 == 1
-    s = 1.0 if even else -1.0
-    sin_b = np.clip(-s * m[..., k, i], -1.0, 1.0)
-    b = np.arcsin(sin_b)
-    cos_b = np.hypot(m[..., i, i], m[..., j, i])
-    a = np.arctan2(s * m[..., k, j], m[..., k, k])
-    c = np.arctan2(s * m[..., j, i], m[..., i, i])
-    lock = cos_b < 1e-9
-    if np.any(lock):  # gimbal lock: put the whole rotation about the first axis
-        a = np.where(lock, np.arctan2(-s * m[..., j, k], m[..., j, j]), a)
-        c = np.where(lock, 0.0, c)
-    out = np.empty(m.shape[:-2] + (3,))
-    out[..., i], out[..., j], out[..., k] = a, b, c
-    return out
-
-
 def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0) -> np.ndarray:
     """Euler angles ``(..., 3)`` (radians) of quaternions ``(..., 4)``.
 
@@ -124,7 +106,19 @@ def quat_to_euler(q, order: str = "XYZ", continuous: bool = True, axis: int = 0)
     the previous frame's, like Blender's ``to_euler(order, compat)``.
     """
     o = _check_order(order)
-    e = _euler_from_matrix(quat_to_matrix(q), o)
+    m = quat_to_matrix(q)
+    i, j, k = (_AXIS[c] for c in o)
+    s = 1.0 if (j - i) % 3 == 1 else -1.0  # an even (cyclic) order or an odd one
+    b = np.arcsin(np.clip(-s * m[..., k, i], -1.0, 1.0))
+    cos_b = np.hypot(m[..., i, i], m[..., j, i])
+    a = np.arctan2(s * m[..., k, j], m[..., k, k])
+    c = np.arctan2(s * m[..., j, i], m[..., i, i])
+    lock = cos_b < 1e-9
+    if np.any(lock):  # gimbal lock: put the whole rotation about the first axis
+        a = np.where(lock, np.arctan2(-s * m[..., j, k], m[..., j, j]), a)
+        c = np.where(lock, 0.0, c)
+    e = np.empty(m.shape[:-2] + (3,))
+    e[..., i], e[..., j], e[..., k] = a, b, c
     if not continuous or e.ndim < 2 or e.shape[axis if axis >= 0 else axis - 1] < 2:
         return e
     ax = axis if axis >= 0 else e.ndim - 1 + axis
