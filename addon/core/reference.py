@@ -208,15 +208,6 @@ def build_reference(result, *, offsets=None, parents=None, orders=None, fps,
     )
 
 
-def _json_value(v):
-    """numpy scalars and arrays in the settings as plain JSON values."""
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return str(v)
-
-
 def save_reference(path, ref: Reference) -> str:
     """Write ``ref`` to ``path`` (a name ending in ``.npz``) with ``numpy.savez_compressed``,
     through a temporary file beside it. Returns the path written."""
@@ -227,7 +218,9 @@ def save_reference(path, ref: Reference) -> str:
     for key, (_, kind, _) in KEYS.items():
         value = SCHEMA_VERSION if key == "schema_version" else getattr(ref, key, None)
         if key == "settings_json":
-            arrays[key] = np.array(json.dumps(ref.settings, sort_keys=True, default=_json_value))
+            arrays[key] = np.array(json.dumps(  # numpy scalars and arrays as plain JSON values
+                ref.settings, sort_keys=True,
+                default=lambda v: v.tolist() if isinstance(v, (np.generic, np.ndarray)) else str(v)))
         elif kind == "U":
             arrays[key] = np.array([str(v) for v in value], dtype=str)
         elif value is not None:
