@@ -149,10 +149,8 @@ def _solve_x(q0, q1, q2, q3, x):
 
 
 def evaluate(co, left, right, x) -> np.ndarray:
-    """``(N, C)`` Blender's evaluation at frames ``x (N,)`` of C Bezier F-curves keyed on the same
-    (sorted) frames: keys ``co`` and handles ``left``, ``right`` ``(n, C, 2)`` (frame, value), in
-    float32 as Blender stores them. A key's own value at its frame, the end keys' beyond them
-    (constant extrapolation), else ``y(t)`` of the segment where ``x(t) = frame``."""
+    """``(N, C)`` Blender's float32 evaluation at frames ``x (N,)`` of C Bezier F-curves keyed on
+    the same sorted frames: keys ``co``, handles ``left``, ``right`` ``(n, C, 2)`` (frame, value)."""
     f32 = np.float32
     co, left, right = (np.asarray(a, dtype=f32) for a in (co, left, right))
     x = np.asarray(x, dtype=f32)
@@ -170,9 +168,7 @@ def evaluate(co, left, right, x) -> np.ndarray:
     c2 = f32(3) * (v1[..., 1] - f32(2) * v2[..., 1] + v3[..., 1])
     c3 = v4[..., 1] - v1[..., 1] + f32(3) * (v2[..., 1] - v3[..., 1])
     y = np.where(np.isnan(t), f32(0), c0 + t * c1 + t * t * c2 + t * t * t * c3)
-    flat = ((np.abs(v1[..., 1] - v4[..., 1]) < np.finfo(f32).eps)
-            & (np.abs(v2[..., 1] - v3[..., 1]) < np.finfo(f32).eps)
-            & (np.abs(v3[..., 1] - v4[..., 1]) < np.finfo(f32).eps))
+    flat = np.all(np.abs(np.stack([v1 - v4, v2 - v3, v3 - v4])[..., 1]) < np.finfo(f32).eps, axis=0)
     y = np.where(flat, v1[..., 1], y)
     y = np.where((x <= kx[0])[:, None], co[0, :, 1], y)
     y = np.where((x >= kx[-1])[:, None], co[-1, :, 1], y)
@@ -183,9 +179,7 @@ def evaluate(co, left, right, x) -> np.ndarray:
 
 
 def curves(keys: BoneKeys, x):
-    """``(co, left, right)``: ``(n, C, 2)`` (frame, value) keys and handles of ``keys`` at
-    original frames ``x (L,)`` (the first key's left and the last key's right handle mirror
-    their other one)."""
+    """``(co, left, right)``: ``(n, C, 2)`` (frame, value) keys and handles of ``keys`` on frames ``x (L,)``."""
     kx = np.asarray(x, dtype=np.float64)[keys.index]
     gap = np.diff(kx) / 3.0
     before = np.r_[gap[:1], gap] if len(gap) else np.ones(1)
@@ -268,9 +262,8 @@ def fit_bone(x, rotation, mode="QUATERNION", location=None, fixed=(), error_deg=
 
 
 def centimetres(take) -> bool:
-    """Whether ``take`` (a :class:`takes.Take`) is a centimetre skeleton (Import Takes' rule):
-    in the rest pose its feet (else its farthest joint) are more than 10 units from its hips,
-    measured along no axis, since a file's rest pose need not stand on its motion's up axis."""
+    """Whether ``take`` is a centimetre skeleton: in the rest pose its feet (else its farthest
+    joint) are more than 10 units from its hips (along no axis: rest poses need not stand up)."""
     from .feet import foot_joints
 
     rest = rest_positions(take.parents, take.offsets)
@@ -285,10 +278,8 @@ def units_per_cm(take) -> float:
 
 
 def contact_frames(result) -> dict:
-    """``{bone name: frame indices}`` of the output where each foot's contacts start and end
-    (``result.feet``, seconds at ``result.fps``), for the bones of that leg: the foot joint and
-    its parents below the joint both legs hang from (:func:`feet.hips_joint`). Empty when the
-    output is retimed (Tempo) or the skeleton is unknown."""
+    """``{bone name: frame indices}`` where each foot's contacts start and end, for the foot and
+    its parents below :func:`feet.hips_joint`; empty when retimed (Tempo) or without a skeleton."""
     from .feet import hips_joint
 
     spans = ((result.feet or {}).get("contacts") or {}).get("average") or {}

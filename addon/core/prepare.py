@@ -1,12 +1,9 @@
-"""Real recordings made ready for averaging, and averaged: :func:`average_recordings`, the one
-computation of every path (the numpy command line, the Blender batch, the sidebar).
+"""Real recordings made ready for averaging, and averaged (:func:`average_recordings`, the one
+computation of the command line, the Blender batch and the sidebar).
 
-:func:`prepare_takes` applies in order, each step saying in ``warnings`` what it changed:
-rest/T-pose frames at the ends trimmed (:mod:`posefix`; not with ``keep_pose_frames``); takes
-at other frame rates resampled by SLERP to the highest or ``resample_fps`` (:mod:`timebase`);
-takes that face or travel away from the lead take reported, and with ``align_heading`` turned
-to its heading and start (:mod:`heading`); the joints whose translation is averaged: those with
-position channels in every take.
+:func:`prepare_takes`, each step noted in ``warnings``: rest-pose end frames trimmed
+(:mod:`posefix`), other rates resampled by SLERP (:mod:`timebase`), headings checked or aligned
+(:mod:`heading`); translations averaged for joints with position channels in every take.
 """
 
 from __future__ import annotations
