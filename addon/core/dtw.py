@@ -76,16 +76,6 @@ def band_radius(n_x: int, n_y: int, band: float | None) -> float | None:
     return max(1.0, band * max(n_x, n_y), (slope + 1.0) / 2.0)
 
 
-def _band_limits(n_x: int, n_y: int, radius: float | None):
-    """``lo, hi`` int64 ``(L,)``: the inclusive columns allowed on every row (all without band)."""
-    if radius is None:
-        return np.zeros(n_x, dtype=np.int64), np.full(n_x, n_y - 1, dtype=np.int64)
-    centre = np.arange(n_x) * ((n_y - 1) / max(n_x - 1, 1))
-    lo = np.clip(np.ceil(centre - radius - 1e-9), 0, n_y - 1).astype(np.int64)
-    hi = np.clip(np.floor(centre + radius + 1e-9), 0, n_y - 1).astype(np.int64)
-    return lo, hi
-
-
 def _as_problems(a, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     if a.ndim == 3:  # (P, N, 4): one channel per problem
@@ -157,7 +147,12 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
     bound = None
     if upper is not None:  # a margin for a bound summed in another order than the recursion
         bound = _per_problem(upper, "upper", n_p) * (1.0 + 1e-9) + 1e-9
-    lo, hi = _band_limits(n_x, n_y, band_radius(n_x, n_y, band))
+    radius = band_radius(n_x, n_y, band)
+    lo, hi = np.zeros(n_x, dtype=np.int64), np.full(n_x, n_y - 1, dtype=np.int64)  # every row's columns
+    if radius is not None:
+        centre = np.arange(n_x) * ((n_y - 1) / max(n_x - 1, 1))
+        lo = np.clip(np.ceil(centre - radius - 1e-9), 0, n_y - 1).astype(np.int64)
+        hi = np.clip(np.floor(centre + radius + 1e-9), 0, n_y - 1).astype(np.int64)
     check = None
     if should_stop is not None:
         stopped = []

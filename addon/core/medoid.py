@@ -153,9 +153,7 @@ def medoid(takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | No
     matrix[lo, hi] = matrix[hi, lo] = c
     best_k, best = first, float(matrix[first].sum())
     bound = matrix[:, first].copy()
-    bound[first] = 0.0
-    known = np.zeros(n_k, dtype=np.intp)  # pairs known exactly, per candidate
-    known[others] = 1
+    known = np.ones(n_k, dtype=np.intp)  # pairs known exactly, per candidate
     known[first] = n_k - 1
     dead = np.zeros(n_k, dtype=bool)
     dead[order[len(chosen):]] = True  # not candidates
@@ -225,8 +223,7 @@ def initial_take(takes, init="medoid", *, lengths=None, seed=0, mode="per-bone",
     if init == "first" or n_k == 1:
         return 0
     if init == "longest":
-        lens = np.asarray(lengths if lengths is not None else [len(t) for t in takes])
-        return int(np.argmax(lens))
+        return int(np.argmax(lengths if lengths is not None else [len(t) for t in takes]))
     if init == "random":
         return int(np.random.default_rng(seed).integers(n_k))
     band = band if start_band is None else start_band
