@@ -65,13 +65,11 @@ def resampled_length(n_frames: int, fps_in, fps_out) -> int:
 def slerp(q0, q1, u) -> np.ndarray:
     """Spherical linear interpolation ``(..., 4)`` of unit quaternions ``q0, q1 (..., 4)`` at
     ``u (...)`` in [0, 1], broadcast, on the shorter arc (sign-continuous with ``q0``)."""
-    q0 = np.asarray(q0, dtype=np.float64)
-    q1 = np.asarray(q1, dtype=np.float64)
+    q0, q1 = np.asarray(q0, dtype=np.float64), np.asarray(q1, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)[..., None]
     d = np.sum(q0 * q1, axis=-1, keepdims=True)
     q1 = np.where(d < 0, -q1, q1)
-    d = np.clip(np.abs(d), 0.0, 1.0)
-    theta = np.arccos(d)
+    theta = np.arccos(np.clip(np.abs(d), 0.0, 1.0))
     sin_t = np.sin(theta)
     small = sin_t < 1e-9
     safe = np.where(small, 1.0, sin_t)
@@ -100,8 +98,7 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
     out_q = make_continuous(slerp(qc[i0], qc[i1], np.broadcast_to(u[:, None], (n_out, q.shape[1]))), axis=0)
     out_p = None
     if p is not None:
-        shape = (n_out,) + (1,) * (p.ndim - 1)
-        uu = u.reshape(shape)
+        uu = u.reshape((n_out,) + (1,) * (p.ndim - 1))
         out_p = (1.0 - uu) * p[i0] + uu * p[i1]
     return out_q, out_p
 
