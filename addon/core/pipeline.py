@@ -228,6 +228,7 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
     prepared = agree_signs(arrays)
     n_l = max(lengths)
     resampled = np.stack([resample_nearest(a, n_l) for a in prepared])
+    moving = moving_bones(resampled)
     pos_res = None if positions is None else np.stack([resample_nearest(p, n_l) for p in positions])
     warnings = []
     window = opts.window_frames(fps)
@@ -255,7 +256,7 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
     pos_avg, al = res.positions, None
     if pos_avg is not None and opts.translation_timing == "time-map":
         al = align(res.average, resampled, mode=opts.mode, **kw)
-        maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving_bones(resampled)))
+        maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving))
         pos_avg = average_along_time_maps(maps, positions)
 
     t0 = time.perf_counter()
@@ -325,6 +326,6 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
         seconds=seconds, settings=settings_out, initial_take=res.initial_take,
         positions_raw=pos_avg, positions_smoothed=pos_smoothed, position_joints=joints,
         fps=None if fps is None else float(fps), stop_reason=res.stop_reason,
-        moving=moving_bones(resampled), warnings=warnings, outlier_takes=outliers,
+        moving=moving, warnings=warnings, outlier_takes=outliers,
         played=played, played_positions=played_pos, feet=feet,
     )
