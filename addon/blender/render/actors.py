@@ -1,7 +1,5 @@
-"""The armatures a render shows: copies of the average and its takes (sharing their armature
-data) under offset empties, a take's copy playing a copy of its action retimed onto the
-average's frames through the warping path; the inputs are never modified.
-"""
+"""The armatures a render shows: copies of the average and its takes under offset empties, the
+takes' actions copied and retimed onto the average's frames; the inputs are never modified."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -16,8 +14,7 @@ from .body import frame_range
 
 
 def aligned_take_frames(path, n_average: int, take_length: int, take_start: float):
-    """``(n_average,)`` for each average frame i the take frame aligned to it: the mean of the
-    path's j for i, mapped from the resampled index (0..n_average-1) onto the take's frames."""
+    """``(n_average,)`` the take frame aligned to each average frame (mean of the path's j)."""
     n_average = max(int(n_average), 1)
     j = np.arange(n_average, dtype=float)
     if path is not None and len(path):
@@ -187,8 +184,7 @@ def bone_trajectories(scene, arm_obj, frames):
 
 
 def body_root(arm_obj, hidden=()) -> str | None:
-    """The bone the figure hangs from: the first bone shown whose parent is a root or hidden
-    (the hips under a static ``Root``)."""
+    """The first bone shown whose parent is a root or hidden (the hips under a static Root)."""
     return next((pb.name for pb in arm_obj.pose.bones if pb.name not in hidden
                  and (pb.parent is None or pb.parent.name in hidden)), None)
 

@@ -1,8 +1,5 @@
-"""Which bones are the body (the renders' figures and the baked armature's display): not a
-bone without a length of its own (near zero, or every child starts where it starts, like an
-importer's static ``Root`` at the hips), nor one that never moves in the armature's space while
-the figure does (a static root whose child carries the travel, a helper at the origin).
-"""
+"""Which bones are the body: not a bone without a length (or whose children all start where
+it starts), nor one that never moves while the figure does (a static root, a helper)."""
 from __future__ import annotations
 
 import numpy as np
@@ -12,17 +9,8 @@ LENGTH = 1e-3  # of the rig's size: a bone shorter than this has no length
 
 
 def helper_mask(parents, rest_heads, rest_tails, heads, tails) -> np.ndarray:
-    """``(B,)`` bool, True for the bones that are not part of the figure.
-
-    Parameters
-    ----------
-    parents : sequence of int, ``(B,)``
-        Parent index of each bone (-1 for a root).
-    rest_heads, rest_tails : array ``(B, 3)``
-        Rest positions in the armature's space.
-    heads, tails : array ``(F, B, 3)``
-        Posed positions in the armature's space over sampled frames.
-    """
+    """``(B,)`` bool, True for the helper bones; ``parents (B,)`` (-1 a root), rest
+    ``(B, 3)`` and posed ``(F, B, 3)`` heads and tails in the armature's space."""
     rh, rt = np.asarray(rest_heads, float), np.asarray(rest_tails, float)
     h, t = np.asarray(heads, float), np.asarray(tails, float)
     parents = np.asarray(parents)
@@ -52,8 +40,7 @@ def frame_range(obj) -> tuple[int, int]:
 
 
 def helper_bones(arm_obj) -> set:
-    """Names of the bones of ``arm_obj`` that are not part of the figure (``helper_mask``),
-    its pose sampled at about 40 frames over its action (else the scene's frames)."""
+    """Names of ``arm_obj``'s helper bones, its pose sampled at about 40 frames."""
     import bpy
     bones = list(arm_obj.data.bones)
     if not bones:
@@ -74,8 +61,7 @@ def helper_bones(arm_obj) -> set:
 
 
 def hide_helpers(arm_obj) -> set:
-    """Hide the bones of ``arm_obj`` that are not part of the figure in the viewport (bone
-    display only); returns their names."""
+    """Hide ``arm_obj``'s helper bones in the viewport; returns their names."""
     names = helper_bones(arm_obj)
     for name in names:
         arm_obj.data.bones[name].hide = True

@@ -1,9 +1,5 @@
-"""Which frames the stills show, and why (numpy only): a kick's phases
-(``kick_frames.pick_frames``) when the fastest end effector rises ``KICK_RISE`` of the figure's
-height, else the feet's touch-downs and lift-offs, else the turning points of the joint moving
-most relative to the hips, at least ``GAP_SECONDS`` apart; each with a label
-(``"left foot down"``, ``"right toe ahead"``, ``"highest"``).
-"""
+"""Which frames the stills show and their labels (numpy only): a kick's phases, else the feet's
+touch-downs and lift-offs, else the turning points of the joint moving most."""
 from __future__ import annotations
 
 import re
@@ -48,8 +44,7 @@ def joint_label(name: str) -> str:
 
 
 def spaced(candidates, scores, gap: int) -> list[int]:
-    """Indices from ``candidates`` (best ``scores`` first) at least ``gap`` apart; when more
-    than ``MOST`` remain, ``MOST`` of them spread evenly over time."""
+    """``candidates`` (best ``scores`` first) ``gap`` apart, at most ``MOST`` spread evenly."""
     kept: list[int] = []
     for i in np.argsort(-np.asarray(scores, float), kind="stable"):
         if all(abs(int(candidates[i]) - k) >= gap for k in kept):
@@ -71,11 +66,8 @@ def _with_ends(chosen, labels, n, gap):
 
 
 def extremes(rel, names, fps: float, forward_xy=None):
-    """Frames (indices) where the joint moving most relative to the hips turns back.
-
-    ``rel``: ``(F, J, 3)`` joint positions minus the hips' (z up); ``forward_xy``: the
-    direction of travel, if any (the labels then say ahead / behind). Returns
-    ``(indices, labels, joint name)``."""
+    """``(indices, labels, joint name)`` where the joint moving most in ``rel (F, J, 3)``
+    (minus the hips', z up) turns back; ``forward_xy`` the travel's direction or None."""
     rel = np.asarray(rel, float)
     n = len(rel)
     gap = max(1, int(round(GAP_SECONDS * fps)))
@@ -104,10 +96,8 @@ def extremes(rel, names, fps: float, forward_xy=None):
 
 
 def motion_frames(names, parents, positions, root, fps: float, forward_xy=None):
-    """The frames of a motion without a kick: ``(indices, labels, rule)``: the feet's touch-downs
-    and lift-offs (``feet.contacts``, rule ``"contacts"``), else ``"extremes"``; ``positions``
-    ``(F, J, 3)`` the joints' world positions (z up), ``parents`` their parents (-1 for a root),
-    ``root`` ``(F, 3)`` the hips'."""
+    """``(indices, labels, rule)``: the feet's touch-downs and lift-offs (rule ``"contacts"``),
+    else ``"extremes"``, of world ``positions (F, J, 3)`` (z up); ``root (F, 3)`` the hips'."""
     gap = max(1, int(round(GAP_SECONDS * fps)))
     pos = np.asarray(positions, float)
     ground = feet.ground_of(pos, names, parents, "Z")

@@ -1,8 +1,6 @@
-"""Where the camera looks (numpy only): ``fixed``, one camera fitted to the whole motion;
-``follow``, riding along the hips' smoothed path with the figure two thirds of the picture's
-height; ``path``, one wide shot across the root's travel; ``auto``, ``follow`` when the root
-travels more than the figure's height, else ``fixed``.
-"""
+"""Where the camera looks (numpy only): ``fixed`` (the whole motion), ``follow`` (along the
+hips' smoothed path), ``path`` (across the root's travel), ``auto`` (``follow`` when the root
+travels farther than the figure is tall, else ``fixed``)."""
 from __future__ import annotations
 
 import math
@@ -27,8 +25,7 @@ def choose(framing: str, root_xy, figure_height: float) -> str:
 
 
 def smooth_track(points, fps: float) -> np.ndarray:
-    """``(F, D)`` points smoothed along the frames by a Gaussian of ``SMOOTH_SECONDS`` (sigma);
-    the ends padded by odd reflection, so a straight walk stays exactly on its line."""
+    """``(F, D)`` points smoothed by a Gaussian of ``SMOOTH_SECONDS``, ends odd-reflected."""
     p = np.asarray(points, float)
     sigma = max(SMOOTH_SECONDS * float(fps), 1e-6)
     r = int(min(math.ceil(3 * sigma), len(p) - 1))
@@ -41,8 +38,7 @@ def smooth_track(points, fps: float) -> np.ndarray:
 
 
 def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
-    """``(F, 3)`` follow targets: the hips' (``root`` ``(F, 3)``) path smoothed, at the boxes'
-    median middle height (the camera does not bob with the steps)."""
+    """``(F, 3)`` the hips' path ``root (F, 3)`` smoothed, at the boxes' median middle height."""
     root = np.asarray(root, float)
     mid = 0.5 * (np.asarray(figure_lo, float)[:, 2] + np.asarray(figure_hi, float)[:, 2])
     out = np.empty_like(root)
@@ -52,29 +48,25 @@ def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
 
 
 def per_frame(lo, hi, picked):
-    """Boxes ``lo``/``hi`` ``(S, 3)`` sampled at the frame indices ``picked`` (increasing, the
-    last one the last frame), interpolated to every frame: ``(F, 3)`` each."""
+    """Boxes ``lo``/``hi`` ``(S, 3)`` at frames ``picked`` interpolated to ``(F, 3)`` each."""
     idx = np.arange(int(picked[-1]) + 1)
     return tuple(np.stack([np.interp(idx, picked, np.asarray(a)[:, k]) for k in range(3)], 1)
                  for a in (lo, hi))
 
 
 def half_tangents(fov: float, aspect: float):
-    """``(tan x, tan y)`` of half the horizontal and vertical view angles of a camera whose
-    ``fov`` spans the larger side of a picture ``aspect`` (width / height) wide."""
+    """``(tan x, tan y)`` of half the view angles; ``fov`` spans the larger side."""
     t = math.tan(fov / 2)
     return (t, t / aspect) if aspect >= 1 else (t * aspect, t)
 
 
 def follow_distance(fov: float, aspect: float, figure_height: float) -> float:
-    """Distance at which a figure ``figure_height`` tall fills ``FIGURE_SHARE`` of the
-    picture's height."""
+    """Distance at which ``figure_height`` fills ``FIGURE_SHARE`` of the picture's height."""
     return float(figure_height) / (2.0 * FIGURE_SHARE * half_tangents(fov, aspect)[1])
 
 
 def _azimuth(xy, toward, turn: float, fallback: float) -> float:
-    """Degrees of the main direction of ``xy`` ``(F, 2)`` (toward ``toward(centred xy)``) plus
-    ``turn``; ``fallback`` when they do not spread (or are None)."""
+    """Degrees of the main direction of ``xy (F, 2)`` plus ``turn``, else ``fallback``."""
     if xy is None:
         return float(fallback)
     p = np.asarray(xy, float).reshape(-1, 2)
@@ -88,12 +80,10 @@ def _azimuth(xy, toward, turn: float, fallback: float) -> float:
 
 
 def motion_azimuth(xy) -> float:
-    """Camera azimuth (degrees) 60 off the main motion ``xy`` ``(F, 2)`` (toward its farthest
-    point); -60 without motion."""
+    """Azimuth (degrees) 60 off the main motion ``xy (F, 2)``; -60 without motion."""
     return _azimuth(xy, lambda p: p[int(np.argmax(np.linalg.norm(p, axis=1)))], 60.0, -60.0)
 
 
 def across_azimuth(root_xy, fallback: float) -> float:
-    """Azimuth (degrees) looking across the root's travel (its main horizontal direction,
-    turned 90 degrees), or ``fallback`` when the root stays on one spot."""
+    """Azimuth (degrees) across the root's travel ``(F, 2)``, else ``fallback``."""
     return _azimuth(root_xy, lambda p: p[-1] - p[0], 90.0, fallback)

@@ -10,9 +10,8 @@ from . import actors, figure, frame_rules, framing, png, stage
 
 
 def pick_frames(arm_obj, frames, tails):
-    """``(frames, info)``: the kick phases (``core.kick``) of the fastest end effector, frames
-    closer than 3 apart merged; ``tails`` ``(F, B, 3)`` from ``actors.bone_trajectories`` over
-    ``frames``; ``info`` names the effector and the frame of each phase."""
+    """``(frames, info)``: the kick phases of the fastest end effector (``tails (F, B, 3)`` over
+    ``frames``), merged when closer than 3 frames; ``info`` names the effector and phases."""
     f0, f1 = frames[0], frames[-1]
     names, traj = actors.effectors(arm_obj, tails)
     if not names or len(frames) < 3:

@@ -1,7 +1,5 @@
-"""Render in a child process, so that a missing GPU context (which aborts Blender's process) or
-any crash is a clear ``RenderError`` (``render``: the batch command's entry, ``start_render``:
-the panel's). No bpy at import time.
-"""
+"""Render in a child process, so that a crash (or a missing GPU context) is a clear
+``RenderError``: ``render`` for the batch command, ``start_render`` for the panel. No bpy here."""
 from __future__ import annotations
 
 import json
@@ -34,8 +32,7 @@ class RenderCancelled(RenderError):
 
 
 def default_blender():
-    """The Blender to launch: ``[bpy.app.binary_path]`` when it is a real Blender executable,
-    else None (the PyPI bpy module: run ``sys.executable``)."""
+    """``[bpy.app.binary_path]`` if a real Blender executable, else None (the bpy module)."""
     try:
         import bpy
     except ImportError:
@@ -100,8 +97,7 @@ class ChildRender:
 
     @staticmethod
     def _copy_package(dest: Path) -> Path:
-        """Copy the modules the render child imports (``__init__`` files empty) to ``dest``;
-        return the job script."""
+        """Copy the modules the render child imports to ``dest``; return the job script."""
         addon = JOB_SCRIPT.parents[2]
         for src in [*JOB_SCRIPT.parent.glob("*.py"), addon / "blender" / "action_compat.py",
                     *(addon / "core").glob("*.py")]:
@@ -132,8 +128,7 @@ class ChildRender:
         job = dict(self.job, blend=self._child(self.blend_path),
                    out_dir=self._child(self.out_dir), manifest=self._child(self.manifest_path))
         job_json.write_text(json.dumps(job, indent=1, default=lambda a: a.tolist()))  # numpy
-        env = dict(os.environ)
-        env.setdefault("PYTHONUNBUFFERED", "1")
+        env = {"PYTHONUNBUFFERED": "1", **os.environ}
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
             self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
                                          env=env, start_new_session=True)

@@ -104,8 +104,7 @@ def corners(scene, objs, frames) -> np.ndarray:
 
 
 def follow_camera(cam_data, aspect, motion, fps: float, to_camera_list):
-    """``(targets (F, 3), distance)`` of the follow camera, the figure whole from every view in
-    ``to_camera_list``; ``motion`` from ``actors.figure_motion``."""
+    """``(targets (F, 3), distance)`` showing ``motion`` whole from every ``to_camera_list``."""
     root, lo, hi, picked = motion
     track = framing.follow_track(root, *framing.per_frame(lo, hi, picked), fps)
     rel = np.concatenate([np.array(list(itertools.product(*zip(a, b)))) - t  # box corners
@@ -136,8 +135,7 @@ def fit_distance(cam_data, aspect: float, points, center, to_camera) -> float:
 
 
 def frame_points(cam_data, aspect: float, points, to_camera):
-    """``(target, distance)`` of a camera looking along ``-to_camera`` that fits the ``points``
-    with the picture centred on their projection, not on their box's centre."""
+    """``(target, distance)`` fitting ``points`` centred on their projection along ``to_camera``."""
     target = (points.min(0) + points.max(0)) / 2
     right, up, back = _camera_axes(to_camera)
     for _ in range(3):
@@ -206,8 +204,7 @@ def add_lights(coll, lo, hi):
 
 
 def output_folder(job, subdir: str, patterns) -> Path:
-    """``out_dir/renders/subdir``, made, without the render's own earlier files (``patterns``);
-    nothing else is removed."""
+    """``out_dir/renders/subdir``, made, without earlier files matching ``patterns``."""
     out = Path(job["out_dir"]) / "renders" / subdir
     out.mkdir(parents=True, exist_ok=True)
     for f in (f for pattern in patterns for f in out.glob(pattern)):
