@@ -196,8 +196,7 @@ def _targets(x, mask, blend, rotation=False):
 
 def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
     """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach (L,),
-    planted rotation (:func:`_targets`) or None, (moves (L, 3), locked (L,)))``, ``moves`` the
-    step of the joint locked in a frame pair (times ``strength``), ``locked`` 1 where one is."""
+    planted rotation or None, (moves (L, 3), locked (L,)))``, the locked joints' steps."""
     column = {int(f): c for c, f in enumerate(feet)}
     plans = []
     for hip, knee, ankle, members in legs(parents, feet):
