@@ -74,10 +74,8 @@ def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone",
     nd, mean, std, per_bone = bone_distances(average, takes, paths=spread_mode == "per-bone", **kw)
     whole = align(average, takes, mode="whole-body", **kw)
     wb = _dtw.normalized_distance(whole.cost, n_l, n_t) / n_b
-    paths = []
-    for k in range(n_k):
-        sel = whole.take == k
-        pair = np.stack([whole.i[sel], whole.j[sel]], axis=1)
-        paths.append(pair[np.lexsort((pair[:, 1], pair[:, 0]))].astype(np.int64))
+    # every take's path sorted by (average frame, take frame)
+    pairs = np.stack([whole.i, whole.j], axis=1)[np.lexsort((whole.j, whole.i, whole.take))].astype(np.int64)
+    paths = np.split(pairs, np.cumsum(np.bincount(whole.take, minlength=n_k))[:-1])
     spread = aligned_angles(average, takes, per_bone if spread_mode == "per-bone" else whole)[0]
     return Measures(nd, mean, std, wb, paths, spread)
