@@ -163,9 +163,7 @@ def dtw(x, y, *, cost: str = "abs", band: float | None = None, return_paths: boo
                 raise Cancelled()
 
         check()
-    paths = None
-    if return_paths:
-        paths = tuple(np.zeros((n_x + n_y - 1, n_p), t) for t in (np.int32, np.int32, bool))
+    paths = tuple(np.zeros((n_x + n_y - 1, n_p), t) for t in (np.int32, np.int32, bool)) if return_paths else None
     res = DTWResult(np.zeros(n_p), *(paths or ()))
     if n_p and name == "numba":
         numba_dtw(x, y, use_abs, lo, hi, res.cost, paths, chunk_bytes, check, n_threads, limit, bound)
