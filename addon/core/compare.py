@@ -246,10 +246,8 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     bone_percentile = 100.0 * np.mean(ref_d < bone_distance[None, :], axis=0)
 
     take_time = _per_frame(to_take[whole.j], whole.i, n_l, "mean") / work_fps
-    t_first = np.empty((n_l, n_b), dtype=np.int64)
-    t_last = np.empty((n_l, n_b), dtype=np.int64)
+    t_first, t_last, mid = (np.empty((n_l, n_b), dtype=np.int64) for _ in range(3))
     t_bone = np.empty((n_l, n_b))
-    mid = np.empty((n_l, n_b), dtype=np.int64)
     for b in range(n_b):
         if dev_al is None:
             i, j = whole.i, whole.j
@@ -262,10 +260,8 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
         t_bone[:, b] = _per_frame(tf, i, n_l, "mean") / work_fps
         mid[:, b] = middle_frames(i, j, n_l)
 
-    if mode == "whole-body":
-        mean, std = reference.spread_mean_deg, reference.spread_std_deg
-    else:
-        mean, std = reference.spread_mean_bone_deg, reference.spread_std_bone_deg
+    mean, std = ((reference.spread_mean_deg, reference.spread_std_deg) if mode == "whole-body"
+                 else (reference.spread_mean_bone_deg, reference.spread_std_bone_deg))
     n_k = reference.n_takes
     factor = math.sqrt((n_k + 1) / (n_k - 1)) if (new_take_factor and n_k > 1) else 1.0
     band_mean = mean * factor
@@ -306,8 +302,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     phases = None
     if reference.joint_positions is not None and reference.parents is not None:
         phases = kick_phases(reference.joint_positions, reference.parents, names)
-        if phases["effector"] is None:
-            phases = None
+    phases = phases if phases is not None and phases["effector"] is not None else None
     timing = timing_table(take_time, reference, phases)
     if phases is None:
         timing["phase_note"] = ("the reference has no joint positions (build it with the skeleton's "
