@@ -6,6 +6,7 @@ import copy
 import os
 from contextlib import suppress
 from dataclasses import dataclass, field
+from functools import partialmethod
 
 import numpy as np
 
@@ -157,26 +158,21 @@ class BvhData:
         i, start = self._start(joint)
         return slice(start, start + len(self.joints[i].channels))
 
-    def rotation_channels(self, joint) -> list[str]:
-        """The joint's rotation channel names in file order, e.g. ``["Zrotation", ...]``."""
-        return [c for c in self.joints[self._start(joint)[0]].channels if c in ROTATION_CHANNELS]
-
-    def position_channels(self, joint) -> list[str]:
-        """The joint's position channel names in file order."""
-        return [c for c in self.joints[self._start(joint)[0]].channels if c in POSITION_CHANNELS]
+    def _channels(self, joint, kinds) -> list[str]:
+        """The joint's channel names among ``kinds``, in file order, e.g. ``["Zrotation", ...]``."""
+        return [c for c in self.joints[self._start(joint)[0]].channels if c in kinds]
 
     def _columns(self, joint, kinds) -> np.ndarray:
+        """Columns of ``motion`` of the joint's channels among ``kinds``, in file order."""
         i, start = self._start(joint)
         return np.array([start + k for k, c in enumerate(self.joints[i].channels) if c in kinds],
                         dtype=np.intp)
 
-    def rotation_columns(self, joint) -> np.ndarray:
-        """Columns of ``motion`` of the joint's rotation channels, in file order."""
-        return self._columns(joint, ROTATION_CHANNELS)
-
-    def position_columns(self, joint) -> np.ndarray:
-        """Columns of ``motion`` of the joint's position channels, in file order."""
-        return self._columns(joint, POSITION_CHANNELS)
+    # Of ``joint`` (an index or a name): its rotation or position channel names, or their columns.
+    rotation_channels = partialmethod(_channels, kinds=ROTATION_CHANNELS)
+    position_channels = partialmethod(_channels, kinds=POSITION_CHANNELS)
+    rotation_columns = partialmethod(_columns, kinds=ROTATION_CHANNELS)
+    position_columns = partialmethod(_columns, kinds=POSITION_CHANNELS)
 
     def rotations_deg(self, joint) -> np.ndarray:
         """``(n_frames, 3)`` rotations in degrees ordered X, Y, Z (not file order; the order they
