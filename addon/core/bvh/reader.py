@@ -12,6 +12,7 @@ import math
 import os
 import re
 import warnings as _warnings
+from contextlib import suppress
 from functools import partial
 from itertools import chain
 from pathlib import Path
@@ -304,8 +305,7 @@ def _shown(text: bytes, length: int) -> str:
 
 
 def _header_lines(raw: bytes, pos: int, line: int):
-    """The lines from ``pos`` (line number ``line``): ``(text, at most _LINE_CAP bytes; full
-    length; line number; position after its line end)``."""
+    """Per line from ``pos`` (number ``line``): ``(text cut at _LINE_CAP bytes, full length, number, next pos)``."""
     while pos < len(raw):
         match = _EOL_RE.search(raw, pos)
         end, after = (match.span() if match else (len(raw), len(raw)))
@@ -351,24 +351,20 @@ class _Motion:
         self.rows += k
 
     def chunk(self, chunk: bytes, first_line: int) -> int:
-        """Parse the complete lines of ``chunk``, the first being ``first_line``; returns the
-        number of lines it holds."""
+        """Parse the complete lines of ``chunk`` (the first is line ``first_line``); returns their count."""
         lines = chunk.splitlines()
         n = self.n
         if not self.pending and not chunk.translate(None, _MOTION_BYTES):
             splits = [ln.split() for ln in lines]
-            counts = set(map(len, splits))
-            counts.discard(0)
+            counts = set(map(len, splits)) - {0}
             if not counts:
                 return len(lines)
             if counts == {n}:
-                try:
+                with suppress(ValueError):  # a token float() refuses: the exact path names it
                     values = np.array(list(map(float, chain.from_iterable(splits))), dtype=np.float64)
-                except ValueError:
-                    values = None
-                if values is not None and bool(np.all(np.abs(values) <= MAX_ABS_VALUE)):
-                    self._store(values.reshape(-1, n))
-                    return len(lines)
+                    if bool(np.all(np.abs(values) <= MAX_ABS_VALUE)):
+                        self._store(values.reshape(-1, n))
+                        return len(lines)
         for offset, line in enumerate(lines):
             self._line(line, first_line + offset)
         return len(lines)
@@ -434,8 +430,7 @@ def _frame_time(path: str, text: bytes, length: int, line: int, fps, warn_list) 
     if problem is not None:
         raise BvhError(path, line, f"Frame Time: {problem}")
     if file_frame_time <= 0.0:
-        fallback = float(fps) if fps is not None else DEFAULT_FPS
-        source = "the given fps" if fps is not None else "the default"
+        fallback, source = (float(fps), "the given fps") if fps is not None else (DEFAULT_FPS, "the default")
         message = (f"{path}, line {line}: Frame Time is {quote(text, length)[1:-1]}, which is not "
                    f"a valid frame time; using {fallback:g} fps ({source})")
         warn_list.append(message)
@@ -481,9 +476,8 @@ def _parse_motion(path: str, raw: bytes, tok: _Tokens, joints: list[BvhJoint], f
     match, length, time_line, pos = header(_FRAME_TIME_RE, frames_line, "'Frame Time:' line after "
                                            "'Frames:'", "'Frame Time: <seconds>'")
     value = match.group(1)
-    frame_time, file_frame_time = _frame_time(
-        path, value, len(value) if length <= _LINE_CAP else length - match.start(1), time_line,
-        fps, warn_list)
+    frame_time, file_frame_time = _frame_time(path, value, len(value) if length <= _LINE_CAP else
+                                              length - match.start(1), time_line, fps, warn_list)
 
     lineno = time_line + 1
     motion = _Motion(path, joints, declared, len(raw) - pos)
