@@ -44,13 +44,11 @@ def read_manifest(out_dir) -> dict | None:
 
 
 def _sha256(path, fsync=False) -> str:
-    h = hashlib.sha256()
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
+        digest = hashlib.file_digest(f, "sha256").hexdigest()
         if fsync:  # the bytes are on disk before the manifest says so
             os.fsync(f.fileno())
-    return h.hexdigest()
+    return digest
 
 
 def _file_ok(path, info: dict, verify: bool) -> bool:
