@@ -82,8 +82,7 @@ def write_bvh(path, data: BvhData) -> None:
         raise BvhError(path_str, 0, "cannot write duplicate joint names")
     for joint in joints:
         name = joint.name
-        if (not name.strip() or name != name.strip() or "{" in name or "}" in name
-                or any(c in name for c in "\r\n")):
+        if not name.strip() or name != name.strip() or any(c in name for c in "{}\r\n"):
             raise BvhError(path_str, 0, f"invalid joint name {name!r}")
         for c in joint.channels:
             if c not in _CANONICAL_CHANNELS.values():
