@@ -40,12 +40,6 @@ class Job:
             return "Cancelling..." if self.stop else "Starting..."
         return event.text() if len(event.text()) <= PROGRESS_CHARS else event.label
 
-    def progress(self, event):
-        self.tracker.update(event)
-
-    def should_stop(self):
-        return self.stop
-
 
 def status_text(state) -> str:
     """The status bar's text while a run is going (it has the room for the detail)."""
@@ -81,8 +75,8 @@ def start_worker(inputs, options):
 
     def work():
         try:
-            state.result = average_recordings(inputs.takes, options, progress=state.progress,
-                                              should_stop=state.should_stop)
+            state.result = average_recordings(inputs.takes, options, progress=state.tracker.update,
+                                              should_stop=lambda: state.stop)
         except BaseException as exc:  # handed to the main thread
             state.error = exc
         finally:

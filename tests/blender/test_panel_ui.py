@@ -440,13 +440,13 @@ def test_progress_text_is_short_human_and_fills_the_bar(clean):
     state = operators.Job()
     assert state.text() == "Starting..."
     for stage in core_progress.STAGES:
-        state.progress(core_progress.ProgressEvent(stage, 0.5, "round 12 of 100", 12, 100, 3.871))
+        state.tracker.update(core_progress.ProgressEvent(stage, 0.5, "round 12 of 100", 12, 100, 3.871))
         text = state.text()
         assert core_progress.STAGES[stage][0] in text and "3.871" not in text and "cost" not in text
         assert "-" not in text.split(":")[0]
     # a run that settles early: the last round's event, then done -> the bar is full
     state = operators.Job()
-    state.progress(core_progress.ProgressEvent("average", 5 / 100, "round 5 of 100", 5, 100))
+    state.tracker.update(core_progress.ProgressEvent("average", 5 / 100, "round 5 of 100", 5, 100))
     assert state.factor < 1.0
     state.done = True
     assert state.factor == 1.0 and state.percent == 100
@@ -460,7 +460,7 @@ def test_progress_text_is_short_human_and_fills_the_bar(clean):
 def test_the_bar_has_a_cancel_button_that_stops_the_run(clean):
     _takes()
     state = operators.Job()
-    state.progress(core_progress.ProgressEvent("average", 0.3, "round 30 of 100", 30, 100))
+    state.tracker.update(core_progress.ProgressEvent("average", 0.3, "round 30 of 100", 30, 100))
     operators._set_current_run(state)
     try:
         drawn = draw_all(bpy.context)[panel.PANEL_ID]
@@ -469,7 +469,7 @@ def test_the_bar_has_a_cancel_button_that_stops_the_run(clean):
         cancel = [w for w in drawn if w.idname == operators.ANIM_OT_average_actions_cancel.bl_idname]
         assert len(cancel) == 1
         assert bpy.ops.anim.average_actions_cancel() == {"FINISHED"}
-        assert state.should_stop()
+        assert state.stop
         drawn = draw_all(bpy.context)[panel.PANEL_ID]
         assert [w.text for w in drawn if w.kind == "progress"] == ["Cancelling..."]
         assert not [w for w in drawn if w.idname == operators.ANIM_OT_average_actions_cancel.bl_idname]
@@ -487,7 +487,7 @@ def _progress_states():
                "measure": "the unsmoothed average", "read": "take 240 of 240"}
     for stage in core_progress.STAGES:
         st = operators.Job()
-        st.progress(core_progress.ProgressEvent(stage, 0.5, details.get(stage, "")))
+        st.tracker.update(core_progress.ProgressEvent(stage, 0.5, details.get(stage, "")))
         yield st
 
 

@@ -118,11 +118,11 @@ def test_failure_while_baking_leaves_nothing(clean, monkeypatch):
 def test_modal_run_state():
     """The progress state the modal operator and the panel share."""
     state = operators.Job()
-    state.progress(ProgressEvent("average", 0.3, "round 3 of 10", 3, 10))
+    state.tracker.update(ProgressEvent("average", 0.3, "round 3 of 10", 3, 10))
     assert 0.0 < state.factor < 1.0 and "round 3 of 10" in state.text()
-    assert not state.should_stop()
+    assert not state.stop
     state.stop = True
-    assert state.should_stop() and state.text() == "Cancelling..."
+    assert state.text() == "Cancelling..."
     assert np.isfinite(state.factor)
     state.done = True
     assert state.factor == 1.0  # a run that ends early fills the bar
