@@ -19,7 +19,7 @@ from . import dtw as _dtw
 from .dba import MODES, align
 from .kick import PHASES, kick_phases
 from .measures import aligned_angles
-from .pipeline import agree_signs
+from .pipeline import agree_signs, json_array
 from .reference import Reference, euler_near, middle_frames
 from .resample import nearest_indices
 from .timebase import runs, slerp
@@ -80,10 +80,6 @@ class Comparison:
             v = float(v)
             return round(v, nd) if math.isfinite(v) else None
 
-        def arr(a, nd=4):
-            a = np.round(np.asarray(a, dtype=np.float64), nd)
-            return np.where(np.isfinite(a), a, None).tolist()
-
         doc = {
             "schema_version": SCHEMA_VERSION,
             "take": self.take,
@@ -95,9 +91,9 @@ class Comparison:
             "mode": self.mode,
             "reference_takes": int(self.reference_takes),
             "settings": dict(self.settings),
-            "bone_distance": arr(self.bone_distance, 9),
-            "bone_score": arr(self.bone_score, 4),
-            "bone_percentile": arr(self.bone_percentile, 2),
+            "bone_distance": json_array(self.bone_distance, 9),
+            "bone_score": json_array(self.bone_score, 4),
+            "bone_percentile": json_array(self.bone_percentile, 2),
             "flagged_bones": list(self.flagged_bones),
             "intervals": {b: [[num(iv["start_s"], 4), num(iv["end_s"], 4), num(iv["max_deg"], 3)]
                               for iv in ivs] for b, ivs in self.intervals.items()},
@@ -107,7 +103,7 @@ class Comparison:
             "timing": self.timing,
         }
         if per_frame:
-            doc["per_frame"] = {k: arr(getattr(self, k), 4 if k == "take_time_s" else 3) for k in (
+            doc["per_frame"] = {k: json_array(getattr(self, k), 4 if k == "take_time_s" else 3) for k in (
                 "pct", "take_time_s", "deviation_deg", "spreads", "band_mean_deg", "band_std_deg")}
         return doc
 

@@ -33,6 +33,12 @@ METRICS_SCHEMA_VERSION = 1
 OUTLIER_FACTOR = 2.0
 
 
+def json_array(a, nd=12):
+    """``a`` (any shape) rounded to ``nd`` decimals as nested lists; JSON has no NaN or infinity: not finite is null."""
+    a = np.round(np.asarray(a, dtype=np.float64), nd)
+    return np.where(np.isfinite(a), a, None).tolist()
+
+
 @dataclass
 class AverageResult:
     """Everything one averaging run produced. Shapes: K takes, L frames, B bones."""
@@ -104,10 +110,6 @@ class AverageResult:
     def to_metrics(self) -> dict:
         """The JSON-ready ``metrics.json`` document."""
 
-        def arr(a):  # JSON has no NaN or infinity: a value that is not finite is written as null
-            a = np.round(np.asarray(a, dtype=np.float64), 12)
-            return np.where(np.isfinite(a), a, None).tolist()
-
         return {
             "schema_version": METRICS_SCHEMA_VERSION,
             "mode": self.mode,
@@ -118,19 +120,19 @@ class AverageResult:
             "iterations": int(self.iterations),
             "converged": bool(self.converged),
             "initial_take": int(self.initial_take),
-            **{k: arr(getattr(self, k)) for k in ("normalized_distance", "normalized_distance_raw", "bone_mean",
+            **{k: json_array(getattr(self, k)) for k in ("normalized_distance", "normalized_distance_raw", "bone_mean",
                                                   "bone_std", "bone_mean_raw", "bone_std_raw")},
             "worst_bone": self.worst_bone,
-            "mean_distance": arr(self.mean_distance),
-            "whole_body_distance": arr(self.whole_body_distance),
-            "cost_history": arr(self.cost_history),
+            "mean_distance": json_array(self.mean_distance),
+            "whole_body_distance": json_array(self.whole_body_distance),
+            "cost_history": json_array(self.cost_history),
             "cost_history_window": [int(w) for w in self.settings.get("history_window", [])],
             "paths": [np.asarray(p, dtype=np.int64).tolist() for p in self.paths],
             "seconds": {k: round(float(v), 6) for k, v in self.seconds.items()},
             "settings": dict(self.settings),
             "stop_reason": self.stop_reason,
             "moving_bones": None if self.moving is None else [bool(m) for m in self.moving],
-            "mean_distance_moving": arr(self.moving_mean_distance),
+            "mean_distance_moving": json_array(self.moving_mean_distance),
             "frame_rate": None if self.fps is None else round(float(self.fps), 6),
             "position_joints": [self.bone_names[j] for j in self.position_joints],
             "warnings_core": list(self.warnings),
