@@ -24,25 +24,17 @@ def choose(framing: str, root_xy, figure_height: float) -> str:
     return "follow" if travel(root_xy) > figure_height else "fixed"
 
 
-def smooth_track(points, fps: float) -> np.ndarray:
-    """``(F, D)`` points smoothed by a Gaussian of ``SMOOTH_SECONDS``, ends odd-reflected."""
-    p = np.asarray(points, float)
-    sigma = max(SMOOTH_SECONDS * float(fps), 1e-6)
-    r = int(min(math.ceil(3 * sigma), len(p) - 1))
-    if r < 1:
-        return p.copy()
-    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
-    k /= k.sum()
-    padded = np.pad(p, ((r, r), (0, 0)), mode="reflect", reflect_type="odd")
-    return np.stack([np.convolve(padded[:, d], k, mode="valid") for d in range(p.shape[1])], 1)
-
-
 def follow_track(root, figure_lo, figure_hi, fps: float) -> np.ndarray:
-    """``(F, 3)`` the hips' path ``root (F, 3)`` smoothed, at the boxes' median middle height."""
-    root = np.asarray(root, float)
+    """``(F, 3)`` the hips' path ``root (F, 3)`` smoothed by a Gaussian of ``SMOOTH_SECONDS``
+    (ends odd-reflected), at the boxes' median middle height."""
+    out = np.array(root, float)
+    sigma = max(SMOOTH_SECONDS * float(fps), 1e-6)
+    r = int(min(math.ceil(3 * sigma), len(out) - 1))
+    if r >= 1:
+        k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+        padded = np.pad(out[:, :2], ((r, r), (0, 0)), mode="reflect", reflect_type="odd")
+        out[:, :2] = np.apply_along_axis(np.convolve, 0, padded, k / k.sum(), mode="valid")
     mid = 0.5 * (np.asarray(figure_lo, float)[:, 2] + np.asarray(figure_hi, float)[:, 2])
-    out = np.empty_like(root)
-    out[:, :2] = smooth_track(root[:, :2], fps)
     out[:, 2] = float(np.median(mid))
     return out
 
