@@ -50,17 +50,7 @@ def status_text(state) -> str:
     return f"Average Actions: {detail} ({state.percent} %), Esc to cancel"
 
 
-_current_run = None
-
-
-def current_run():
-    """The run in progress (a :class:`Job`), or None."""
-    return _current_run
-
-
-def _set_current_run(job):
-    global _current_run
-    _current_run = job
+current_run = None  # the run in progress (a :class:`Job`), or None
 
 
 def _redraw(context):
@@ -95,7 +85,7 @@ class ANIM_OT_average_actions(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if _current_run is not None:
+        if current_run is not None:
             return poll_reason(cls, "An average is already running")
         if context.scene is None:
             return False
@@ -151,8 +141,9 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
         wm.modal_handler_add(self)
+        global current_run
         self._state, self._thread = start_worker(self._inputs, self._opts)
-        _set_current_run(self._state)
+        current_run = self._state
         return {"RUNNING_MODAL"}
 
     def _end(self, context):
@@ -163,7 +154,8 @@ class ANIM_OT_average_actions(bpy.types.Operator):
         wm.progress_end()
         if context.workspace is not None:
             context.workspace.status_text_set(None)
-        _set_current_run(None)
+        global current_run
+        current_run = None
         _redraw(context)
 
     def modal(self, context, event):
@@ -208,11 +200,11 @@ class ANIM_OT_average_actions_cancel(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return poll_reason(cls, "No average is running" if _current_run is None
-                           else "Already cancelling" if _current_run.stop else "")
+        return poll_reason(cls, "No average is running" if current_run is None
+                           else "Already cancelling" if current_run.stop else "")
 
     def execute(self, context):
-        _current_run.stop = True
+        current_run.stop = True
         _redraw(context)
         return {"FINISHED"}
 

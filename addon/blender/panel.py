@@ -160,7 +160,7 @@ def draw_main(layout, context):
     if left_out:
         col.label(text=left_out_text(left_out), icon="HIDE_ON")
     rows = [r for r in rows if r.use]
-    state = operators.current_run()
+    state = operators.current_run
     problem = ("" if state is not None else "Switch to Object Mode" if context.mode != "OBJECT"
                else HINT_SELECT if not rows else HINT_ONE_MORE if len(rows) == 1 else "")
     if problem:

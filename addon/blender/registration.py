@@ -13,7 +13,7 @@ _registered = []
 
 @persistent
 def _forget_run(*_args):
-    operators._set_current_run(None)
+    operators.current_run = None
 
 
 def register():

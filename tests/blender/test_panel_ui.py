@@ -262,12 +262,12 @@ def test_average_button_poll_gives_the_reason(clean):
     bpy.ops.object.mode_set(mode="POSE")
     assert "Switch to Object Mode" in _poll_message(op)
     bpy.ops.object.mode_set(mode="OBJECT")
-    operators._set_current_run(operators.Job())
+    operators.current_run = operators.Job()
     try:
         assert "already running" in _poll_message(op)
         assert bpy.ops.anim.average_actions_cancel.poll()
     finally:
-        operators._set_current_run(None)
+        operators.current_run = None
     assert "No average is running" in _poll_message(bpy.ops.anim.average_actions_cancel)
 
 
@@ -461,7 +461,7 @@ def test_the_bar_has_a_cancel_button_that_stops_the_run(clean):
     _takes()
     state = operators.Job()
     state.tracker.update(core_progress.ProgressEvent("average", 0.3, "round 30 of 100", 30, 100))
-    operators._set_current_run(state)
+    operators.current_run = state
     try:
         drawn = draw_all(bpy.context)[panel.PANEL_ID]
         bars = [w for w in drawn if w.kind == "progress"]
@@ -475,7 +475,7 @@ def test_the_bar_has_a_cancel_button_that_stops_the_run(clean):
         assert not [w for w in drawn if w.idname == operators.ANIM_OT_average_actions_cancel.bl_idname]
         assert not overflows(drawn)
     finally:
-        operators._set_current_run(None)
+        operators.current_run = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -515,11 +515,11 @@ def test_every_label_fits_the_default_sidebar_width(clean, tmp_path):
     warning = lines[lines.index("Worst: RightForeArm") + 2:]
     assert 2 <= len(warning) <= 6 and " ".join(warning) == s.last_warning
     for state in _progress_states():
-        operators._set_current_run(state)
+        operators.current_run = state
         try:
             bad += overflows(draw_all(bpy.context)[panel.PANEL_ID])
         finally:
-            operators._set_current_run(None)
+            operators.current_run = None
     rs = bpy.context.scene.average_actions_render
     for kind in ("kick-frames", "turntable"):
         rs.running, rs.progress = kind, 100

@@ -92,7 +92,7 @@ def test_cancel_leaves_nothing(clean):
     assert H.scene_state() == before_state
     assert H.fcurves_hash([a, b]) == before_hash
     assert not bpy.context.scene.average_actions.has_result
-    assert operators.current_run() is None
+    assert operators.current_run is None
 
 
 def test_failure_while_baking_leaves_nothing(clean, monkeypatch):

@@ -127,7 +127,7 @@ def _tick():
         state["phase"], state["t"] = "running", time.time()
         return 0.3
     if ph == "running":
-        run = operators.current_run()
+        run = operators.current_run
         if run is None:
             return done(False, "run ended before Esc")
         ev = run.tracker.last
@@ -141,7 +141,7 @@ def _tick():
         state["phase"], state["t"] = "cancelling", time.time()
         return 0.2
     if ph == "cancelling":
-        if operators.current_run() is not None:
+        if operators.current_run is not None:
             if time.time() - state["t"] > 120:
                 return done(False, "Esc did not cancel")
             return 0.2
@@ -156,7 +156,7 @@ def _tick():
         state["phase"], state["t"] = "second", time.time()
         return 0.2
     if ph == "second":
-        if operators.current_run() is not None:
+        if operators.current_run is not None:
             if time.time() - state["t"] > 300:
                 return done(False, "second run did not finish")
             return 0.2

@@ -119,7 +119,7 @@ def _tick():
         state["phase"], state["t"] = "running", time.time()
         return 0.5
     if ph == "running":
-        if operators.current_run() is not None:
+        if operators.current_run is not None:
             return 0.3 if time.time() - state["t"] < 300 else done(False, "the run did not finish")
         s = bpy.context.scene.average_actions
         avg = bpy.data.objects.get(s.last_object)
