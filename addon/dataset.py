@@ -332,8 +332,7 @@ def _run_dask(client, tasks, finished) -> None:
 
     futures = {}
     try:
-        for t in tasks:
-            futures[client.submit(average_group, t[0], pure=False)] = t
+        futures.update((client.submit(average_group, t[0], pure=False), t) for t in tasks)
         for f in as_completed(list(futures)):
             finished(*futures[f], _result(f))
     finally:

@@ -35,11 +35,8 @@ def read_noting(path, fps=None):
 def read_checked(inputs, fps=None):
     """Every file read with the core reader: ``(datas, warnings)``. Raises ``BvhError`` naming
     the file, or :class:`InputFilesError` for a take whose skeleton differs from the first's."""
-    datas, caught = [], []
-    for path in inputs:
-        data, notes = read_noting(path, fps)
-        datas.append(data)
-        caught += notes
+    datas, notes = zip(*(read_noting(path, fps) for path in inputs))
+    datas, caught = list(datas), [n for file_notes in notes for n in file_notes]
     names = datas[0].joint_names
     for path, d in zip(inputs[1:], datas[1:]):
         differs = skeleton_difference(names, d.joint_names)
