@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dtw as _dtw
-from .dba import MODES, align
+from .dba import align
 from .kick import PHASES, kick_phases
 from .measures import aligned_angles
 from .pipeline import agree_signs, json_array
@@ -197,10 +197,6 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     cost, band : the DTW cost and Sakoe-Chiba band of the alignment.
     new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))``.
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if float(spread_floor_deg) <= 0:
-        raise ValueError(f"spread_floor_deg must be > 0, got {spread_floor_deg}")
     fps = float(fps)
     if not math.isfinite(fps) or fps <= 0:
         raise ValueError(f"{take_name}: frame rate must be a positive number, got {fps}")

@@ -422,5 +422,5 @@ class CompareOptions(_Options):
         0.05, label="At Least", minimum=0.0, maximum=60.0, unit="s",
         help="a bone is flagged where it stays outside the range at least this long")
     spread_floor_deg: float = setting(
-        2.0, label="Spread Floor", minimum=0.0, maximum=90.0, unit="deg", advanced=True,
+        2.0, label="Spread Floor", minimum=0.0, exclusive_minimum=True, maximum=90.0, unit="deg", advanced=True,
         help="the smallest spread used, so that a still bone does not give huge scores")

@@ -20,6 +20,7 @@ from addon.core import average_takes
 from addon.core.bvh import read_bvh
 from addon.core.compare import compare_take, resample_rate
 from addon.core.kick import PHASES, kick_phases, vertical
+from addon.core.options import CompareOptions, OptionError
 from addon.core.kinematics import world_positions
 from addon.core.reference import build_reference
 from addon.core.rotations import axis_angle_to_quat, quat_angle, quat_multiply
@@ -387,10 +388,11 @@ def test_bad_input_names_the_take(sample):
         compare_take(ref, bad, take_name="kick.bvh", fps=100)
     with pytest.raises(ValueError, match="kick.bvh: frame rate must be a positive"):
         compare_take(ref, q, take_name="kick.bvh", fps=0)
-    with pytest.raises(ValueError, match="unknown mode"):
-        compare_take(ref, q, take_name="kick.bvh", fps=100, mode="per-joint")
-    with pytest.raises(ValueError, match="spread_floor_deg must be > 0"):
-        compare_take(ref, q, take_name="kick.bvh", fps=100, spread_floor_deg=0)
+    # the settings are checked by CompareOptions (the public boundary), not again by compare_take
+    with pytest.raises(OptionError, match="^compare-mode: .per-joint. is not one of"):
+        CompareOptions(compare_mode="per-joint").validated()
+    with pytest.raises(OptionError, match=r"^spread-floor-deg: 0 is out of range \(expected > 0"):
+        CompareOptions(spread_floor_deg=0).validated()
     with pytest.raises(ValueError, match="kick.bvh: needs at least 2 frames"):
         compare_take(ref, q[:1], take_name="kick.bvh", fps=100)
 
