@@ -22,7 +22,7 @@ from .measures import aligned_angles
 from .pipeline import agree_signs, json_array
 from .reference import Reference, euler_near, middle_frames
 from .resample import nearest_indices
-from .timebase import runs, slerp
+from .timebase import frame_rate, runs, slerp
 from .rotations import make_continuous
 from .takes import unit_quaternions
 
@@ -197,9 +197,7 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     cost, band : the DTW cost and Sakoe-Chiba band of the alignment.
     new_take_factor : scale the reference's spread by ``sqrt((K+1)/(K-1))``.
     """
-    fps = float(fps)
-    if not math.isfinite(fps) or fps <= 0:
-        raise ValueError(f"{take_name}: frame rate must be a positive number, got {fps}")
+    fps = frame_rate(fps, f"{take_name}: frame rate")
     avg = reference.average
     n_l, n_b = avg.shape[:2]
     names = list(reference.bone_names)
