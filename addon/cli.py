@@ -29,7 +29,7 @@ if __package__ in (None, ""):
     __package__ = "addon"
 
 from .frontend import (  # noqa: E402
-    PROG, UsageError, add_options, command_parser, estimate_bytes, guarded, log, option_type,
+    PROG, UsageError, add_options, command_parser, estimate_bytes, guarded, log, option_type, write_set,
 )
 from .core.options import (  # noqa: E402
     AverageOptions, RenderOptions, parse_frames, parse_render_kinds, parse_resolution, settings_of,
@@ -111,12 +111,7 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     datas, caught = read_checked(inputs, options.fps)
     averaged = average_read(inputs, datas, caught, options, progress=progress_printer(quiet), log=log)
     result, takes = averaged.result, averaged.prep.takes
-    with out:
-        for line in out.recovered:  # what a killed run left, repaired
-            log(line)
-        with out.writing():
-            artifacts.write_numpy_run(out.staging, inputs, averaged)
-        done = out.commit()
+    done = write_set(out, lambda staging: artifacts.write_numpy_run(staging, inputs, averaged))
     if render:
         log("warning: --render needs Blender; run the command in Blender to render")
     if done.get("replaced") and not quiet:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from . import artifacts
 from .core.options import CompareOptions, settings_of
-from .frontend import PROG, UsageError, add_options, command_parser, log
+from .frontend import PROG, UsageError, add_options, command_parser, log, write_set
 from .inputs import collect_files, label_stem, take_labels
 from .outputs import OutputSet
 
@@ -43,9 +43,8 @@ def run(args) -> int:
 
     opts = CompareOptions.from_mapping({n: getattr(args, n) for n in settings_of(CompareOptions)})
     paths = collect_files(args.inputs)
-    ref_file = Path(args.reference)
-    if ref_file.is_dir():
-        ref_file = ref_file / artifacts.REFERENCE
+    given = Path(args.reference)
+    ref_file = given / artifacts.REFERENCE if given.is_dir() else given
     if not ref_file.is_file():
         raise UsageError(f"{args.reference}: no reference.npz there (run an average first; every run writes one)")
     several = len(paths) > 1
@@ -76,12 +75,7 @@ def run(args) -> int:
         if not args.quiet:
             log(f"{label}: flagged bones {', '.join(results[-1].flagged_bones[:5]) or 'none'}")
     for out, comparison in zip(outs, results):
-        with out:
-            for line in out.recovered:  # what a killed run left, repaired
-                log(line)
-            with out.writing():
-                artifacts.write_comparison(out.staging, comparison, reference)
-            out.commit()
+        write_set(out, lambda staging: artifacts.write_comparison(staging, comparison, reference))
     if not args.quiet:
         log(f"compared {len(results)} take{'s' if several else ''} with {ref_file}; wrote {args.output}")
     return 0

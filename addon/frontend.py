@@ -110,6 +110,17 @@ def log(msg: str) -> None:
     print(f"[{PROG}] {msg}", file=sys.stderr, flush=True)
 
 
+def write_set(out, write):
+    """``write(out.staging)`` written as the output set ``out``; its commit's summary. Logs what a
+    killed run left there, repaired."""
+    with out:
+        for line in out.recovered:
+            log(line)
+        with out.writing():
+            write(out.staging)
+        return out.commit()
+
+
 def guarded(body) -> int:
     """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
     unwinds like Ctrl-C; bad input or settings print one line and give 2; an interruption prints
