@@ -240,14 +240,12 @@ def _end_site(tok: _Tokens, keyword: _Tok, joint: BvhJoint) -> None:
 
 
 def _parse_hierarchy(tok: _Tokens) -> list[BvhJoint]:
-    token = tok.take()
-    if token is None or token.text.upper() != b"HIERARCHY":
-        line, found = tok.found(token)
-        raise tok.error(line, f"missing HIERARCHY: the file must start with HIERARCHY, found {found}")
-    token = tok.peek()
-    if token is None or token.text.upper() != b"ROOT":
-        line, found = tok.found(token)
-        raise tok.error(line, f"missing ROOT after HIERARCHY, found {found}")
+    for word, step, missing in ((b"HIERARCHY", tok.take, "missing HIERARCHY: the file must start with HIERARCHY"),
+                                (b"ROOT", tok.peek, "missing ROOT after HIERARCHY")):
+        token = step()
+        if token is None or token.text.upper() != word:
+            line, found = tok.found(token)
+            raise tok.error(line, f"{missing}, found {found}")
 
     joints: list[BvhJoint] = []
     first_line: dict[str, int] = {}
