@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from addon.blender.render import png
+from tests.pngs import read_png
 
 
 def _fcurves(action):
@@ -159,11 +160,11 @@ def test_aligned_copies_leave_the_inputs_alone(fresh_scene):
     got = np.array(tuple(shown.pose.bones[bone].matrix_basis.to_quaternion()))
     assert min(np.abs(want - got).max(), np.abs(want + got).max()) < 1e-3
 
-def test_png_reader_matches_blender(kick_render):
+def test_the_tests_png_reader_matches_blender(kick_render):
     from addon.blender.render.kick_frames import image_pixels
     _, result = kick_render
     f = result["kick-frames"]["files"][0]
-    mine, theirs = png.read_png(f).astype(int), image_pixels(f).astype(int)
+    mine, theirs = read_png(f).astype(int), image_pixels(f).astype(int)
     assert np.abs(mine[..., :3] - theirs).max() <= 1
 
 
@@ -172,7 +173,7 @@ def test_png_roundtrip_and_font(tmp_path):
     img[..., 0] = np.arange(30)[None, :] * 8
     png.draw_label(img, "F 120", 1, 1, scale=1)
     path = png.write_png(tmp_path / "a.png", img)
-    back = png.read_png(path)
+    back = read_png(path)
     assert back.shape == (20, 30, 3) and np.array_equal(back, img)
     m = png.text_mask("0123456789", scale=2)
     assert m.shape == (14, (6 * 10 - 1) * 2) and m.any()
