@@ -42,7 +42,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     """Average the BVH files ``inputs`` into ``out_dir`` (a folder or a checked
     :class:`addon.outputs.OutputSet`); the exit status. Everything is written into the set's
     staging folder and moved into place at the end (an error leaves the folder as it was)."""
-    from ..inputs import InputFilesError, collect_inputs, take_labels
+    from ..inputs import InputFilesError, collect_inputs, label_stem, take_labels
     from ..outputs import OutputError, OutputSet
 
     options = options or AverageOptions()
@@ -90,8 +90,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         objects = []
         used = {o.name for o in bpy.data.objects}
         for src, data, label in zip(inputs, shown, labels):
-            stem = label[:-4] if label.lower().endswith(".bvh") else label
-            name = blender_name(stem.replace("/", "_") or "take", used)
+            name = blender_name(label_stem(label).replace("/", "_") or "take", used)
             used.add(name)
             try:
                 objects.append(take_armature(data, name))
