@@ -16,6 +16,8 @@ from .options import BACKENDS
 # with a stop callback: cell-channels per thread of one kernel call (the callback runs between)
 NUMBA_CALL_CELLS = 2**25
 
+# the kernel's path arguments when only costs are asked for
+_NO_PATHS = (np.zeros((0, 0), np.int32), np.zeros((0, 0), np.int32), np.zeros((0, 0), bool))
 _kernel_lock = threading.Lock()
 _kernel_state: dict = {}  # "module" (dtw_kernels or None), "update" (dba_kernels), "reason"
 
@@ -65,7 +67,7 @@ def backend_status() -> dict:
         version = str(numba.__version__)
     except Exception:
         version = None
-    kernels = [] if module is None else [module.paths_kernel, module.cost_kernel, module.path_cost_kernel,
+    kernels = [] if module is None else [module.dtw_kernel, module.path_cost_kernel,
                                          _kernel_state["update"].update_kernel]
     return {"available": module is not None, "version": version, "reason": _kernel_state["reason"],
             "compiled": bool(kernels) and all(k.signatures for k in kernels)}
@@ -169,10 +171,8 @@ def numba_dtw(x, y, use_abs, lo, hi, out, paths, chunk_bytes, check, n_threads, 
             if check is not None and b0 > 0:
                 check()
             blocks = np.ascontiguousarray(edges[b0 : min(n_blocks, b0 + per_call) + 1])
-            if paths:
-                kern.paths_kernel(xk, yk, lo, hi, row_start, use_abs, blocks, ub, use_bound, out, *paths, retry)
-            else:
-                kern.cost_kernel(xk, yk, lo, hi, use_abs, blocks, lim, use_limit, ub, use_bound, out)
+            kern.dtw_kernel(xk, yk, lo, hi, row_start, use_abs, blocks, lim, use_limit, ub, use_bound, out,
+                            bool(paths), *(paths or _NO_PATHS), retry)
     if use_bound and not paths:  # a cost above its bound but within the limit
         retry = np.isinf(out) & (bound < (lim if use_limit else np.inf))
     if retry.any():  # bounds below a problem's cost (not the cost of a path): those run in full

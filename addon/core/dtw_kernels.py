@@ -262,15 +262,17 @@ def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A,
 
 
 @njit(parallel=True, **_OPTS)
-def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out_cost, out_i, out_j, out_v,
-                 out_retry):
-    """Costs and paths of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
+def dtw_kernel(x, y, lo, hi, row_start, use_abs, bounds, limit, use_limit, upper, use_upper, out_cost, paths,
+               out_i, out_j, out_v, out_retry):
+    """Costs, and with ``paths`` the paths, of the problems of every block ``bounds[k] .. bounds[k+1] - 1``.
 
     ``x (1 or P, L, B, 4)``, ``y (1 or P, T, B, 4)``; ``lo``, ``hi`` ``(L,)`` the band;
     ``row_start (L + 1,)`` every row's first byte of codes; ``out_cost (P,)`` and ``out_i``,
-    ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed) get the costs and paths from the end.
-    With ``use_upper``, rows skip the cells above ``upper (P,)`` (PrunedDTW, Silva and Batista
-    2016: same costs and paths); a block whose bound is too low is marked in ``out_retry``.
+    ``out_j``, ``out_v`` ``(L + T - 1, P)`` (zeroed) get the costs and paths from the end. A
+    problem gets ``+inf`` once a row's least cost exceeds ``limit[p]`` (``use_limit``, costs
+    only). With ``use_upper``, rows skip the cells above ``upper (P,)`` (PrunedDTW, Silva and
+    Batista 2016: same costs and paths); a cost above it is ``+inf``, and with paths its block is
+    marked in ``out_retry``.
     """
     n_x = x.shape[1]
     n_y = y.shape[1]
@@ -278,46 +280,55 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
         X, Y, prev, cur, C, A, ub, low = _block(x, y, p0, nl, upper, use_upper)
-        steps = np.empty((LANES, row_start[n_x]), np.uint8)
+        steps = np.empty((LANES, row_start[n_x] if paths else 0), np.uint8)
+        alive = np.zeros(LANES, np.bool_)
+        alive[:nl] = True
+        n_alive = nl
         first = 0  # first column of the previous row within a bound (row -1: column -1)
         last = -1  # its last such column
-        t_prev = -1  # its last computed column
-        failed = False
+        t = -1  # its last computed column
         for i in range(n_x):
             if use_upper:
+                t_prev = t
                 a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
                                                  C, A, ub, low)
                 if first < 0:
-                    failed = True
+                    n_alive = 0
                     break
-                # the previous row beyond what it computed is out of every bound: the step
-                # codes of this row's extension read it
-                for w in range(LANES):
-                    for j in range(t_prev + 1, min(t + 4, n_y + ROW_PAD - 2)):
-                        prev[w, j + 1] = np.inf
-                # codes are packed four to a byte from the band's first column on
-                a4 = lo[i] + ((a - lo[i]) & ~3)
-                _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
-                t_prev = t
+                if paths:
+                    # the previous row beyond what it computed is out of every bound: the step
+                    # codes of this row's extension read it
+                    for w in range(LANES):
+                        for j in range(t_prev + 1, min(t + 4, n_y + ROW_PAD - 2)):
+                            prev[w, j + 1] = np.inf
+                    # codes are packed four to a byte from the band's first column on
+                    a4 = lo[i] + ((a - lo[i]) & ~3)
+                    _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
             else:
-                _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, False)
+                _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, use_limit)
                 _close(cur, hi[i], hi[i + 1] if i + 1 < n_x else hi[i])
-                _codes(prev, cur, steps, nl, lo[i], hi[i], row_start[i])
+                if paths:
+                    _codes(prev, cur, steps, nl, lo[i], hi[i], row_start[i])
+                for w in range(nl):
+                    if use_limit and alive[w] and low[w] > limit[p0 + w]:
+                        alive[w] = False
+                        n_alive -= 1
             if i == 0:  # column -1 of row -1 is closed once the codes of row 0 are made
                 prev[:, 0] = np.inf
             prev, cur = cur, prev
-        if use_upper and not failed:
-            failed = t_prev != n_y - 1  # the last row must reach the end cell
-            for w in range(nl):
-                if not prev[w, n_y] <= ub[w]:
-                    failed = True
-        if failed:
-            for w in range(nl):
-                out_retry[p0 + w] = True
+            if n_alive == 0:
+                break
+        failed = False
+        for w in range(nl):
+            done = alive[w] and n_alive > 0 and (not use_upper or (t == n_y - 1 and prev[w, n_y] <= ub[w]))
+            out_cost[p0 + w] = prev[w, n_y] if done else np.inf
+            failed = failed or not done
+        if failed and paths:
+            out_retry[p0:p0 + nl] = True
+        if failed or not paths:
             continue
         for w in range(nl):
             p = p0 + w
-            out_cost[p] = prev[w, n_y]
             i = n_x - 1
             j = n_y - 1
             s = 0
@@ -338,7 +349,7 @@ def paths_kernel(x, y, lo, hi, row_start, use_abs, bounds, upper, use_upper, out
 
 @njit(parallel=True, **_OPTS)
 def path_cost_kernel(x, y, path_i, path_j, path_valid, use_abs, out):
-    """``out (P,)``: the cost of every problem's path ``(S, P)``; ``x``, ``y`` as in :func:`paths_kernel`."""
+    """``out (P,)``: the cost of every problem's path ``(S, P)``; ``x``, ``y`` as in :func:`dtw_kernel`."""
     for p in prange(path_i.shape[1]):
         out[p] = _path_cost(x, y, path_i, path_j, path_valid, use_abs, np.int64(p))
 
@@ -361,46 +372,3 @@ def _path_cost(x, y, path_i, path_j, path_valid, use_abs, p):
             c += abs(d) if use_abs else d
         total += float(n_ch) - c
     return total
-
-
-@njit(parallel=True, **_OPTS)
-def cost_kernel(x, y, lo, hi, use_abs, bounds, limit, use_limit, upper, use_upper, out_cost):
-    """Costs only, blocks as in :func:`paths_kernel`. A problem gets ``+inf`` once a row's least
-    cost exceeds ``limit[p]`` (``use_limit``), or when its cost exceeds ``upper[p]``, the bound
-    pruning its rows (``use_upper``, which then includes the limits)."""
-    n_x = x.shape[1]
-    n_y = y.shape[1]
-    for blk in prange(bounds.shape[0] - 1):
-        p0 = bounds[blk]
-        nl = bounds[blk + 1] - p0
-        X, Y, prev, cur, C, A, ub, low = _block(x, y, p0, nl, upper, use_upper)
-        alive = np.zeros(LANES, np.bool_)
-        alive[:nl] = True
-        n_alive = nl
-        first = 0
-        last = -1
-        t = -1
-        for i in range(n_x):
-            if use_upper:
-                a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
-                                                 C, A, ub, low)
-                if first < 0:
-                    n_alive = 0
-            else:
-                _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, use_limit)
-                _close(cur, hi[i], hi[i + 1] if i + 1 < n_x else hi[i])
-                for w in range(nl):
-                    if use_limit and alive[w] and low[w] > limit[p0 + w]:
-                        alive[w] = False
-                        n_alive -= 1
-            if i == 0:
-                prev[:, 0] = np.inf
-            prev, cur = cur, prev
-            if n_alive == 0:
-                break
-        for w in range(nl):
-            if use_upper:
-                done = n_alive > 0 and t == n_y - 1 and prev[w, n_y] <= ub[w]
-                out_cost[p0 + w] = prev[w, n_y] if done else np.inf
-            else:
-                out_cost[p0 + w] = prev[w, n_y] if alive[w] else np.inf
