@@ -32,21 +32,6 @@ _MIN_ROT_STEP_DEG = 0.01
 _MIN_POS_STEP_SHARE = 1e-4
 
 
-def rest_share(quats, tolerance_deg: float = REST_TOLERANCE_DEG) -> np.ndarray:
-    """Share ``(T,)`` of the joints of ``quats (T, B, 4)`` within ``tolerance_deg`` of the identity."""
-    return np.mean(np.degrees(quat_angle(quats, np.array([1.0, 0.0, 0.0, 0.0]))) <= tolerance_deg, axis=1)
-
-
-def frame_steps(quats, positions=None):
-    """Frame-to-frame steps of ``quats (T, B, 4)`` and ``positions (T, J, 3)`` or None:
-    ``(T-1,)`` the mean angle over the joints (degrees) and ``(T-1,)`` or None the largest
-    distance any joint moves."""
-    q = np.asarray(quats, dtype=np.float64)
-    rot = np.degrees(quat_angle(q[1:], q[:-1])).mean(axis=1)
-    pos = None if positions is None else np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)
-    return rot, pos
-
-
 def detect_pose_frames(quats, positions, fps):
     """Leading and trailing rest-pose (T-pose) frames of a take (the rule of the module doc).
 
@@ -62,8 +47,10 @@ def detect_pose_frames(quats, positions, fps):
     if n_t < 3:
         return 0, 0, None
     p = None if positions is None else np.asarray(positions, dtype=np.float64)
-    rot, pos = frame_steps(q, p)
-    share = rest_share(q)
+    # every frame-to-frame step: the mean angle over the joints, the largest joint move
+    rot = np.degrees(quat_angle(q[1:], q[:-1])).mean(axis=1)
+    pos = None if p is None else np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1)
+    share = np.mean(np.degrees(quat_angle(q, np.array([1.0, 0.0, 0.0, 0.0]))) <= REST_TOLERANCE_DEG, axis=1)
     is_rest = share >= MIN_REST_SHARE
     limit = max(1, int(round(MAX_POSE_SECONDS * rate)))
     rot_floor = max(float(np.median(rot)), _MIN_ROT_STEP_DEG)

@@ -6,10 +6,8 @@ import numpy as np
 import pytest
 
 from addon.core.bvh import read_bvh
-from addon.core.posefix import (
-    MAX_POSE_SECONDS, detect_pose_frames, frame_steps, rest_share, trim,
-)
-from addon.core.rotations import euler_to_quat
+from addon.core.posefix import MAX_POSE_SECONDS, REST_TOLERANCE_DEG, detect_pose_frames, trim
+from addon.core.rotations import euler_to_quat, quat_angle
 from addon.core.takes import take_from_bvh
 from tests.data_paths import karate_dir
 from tests.fixtures import realdata
@@ -20,6 +18,11 @@ def sets(tmp_path_factory):
     root = tmp_path_factory.mktemp("realdata")
     return {name: [take_from_bvh(read_bvh(p), p.stem) for p in fn(root / name)]
             for name, fn in realdata.SETS.items()}
+
+
+def rest_share(quats):
+    """Share ``(T,)`` of the joints within the rule's tolerance of the identity (a BVH rest pose)."""
+    return np.mean(np.degrees(quat_angle(quats, np.array([1.0, 0.0, 0.0, 0.0]))) <= REST_TOLERANCE_DEG, axis=1)
 
 
 def moving_take(n=60, bones=20, seed=0):
@@ -65,7 +68,8 @@ def test_the_rule_is_met_by_the_figures_of_the_100_joint_walks(sets):
     """The margins the thresholds leave on the fixture (the figures in the module docstring)."""
     for take in sets["skeleton_100_joints_60fps"]:
         share = rest_share(take.quats)
-        rot, pos = frame_steps(take.quats, take.positions)
+        rot = np.degrees(quat_angle(take.quats[1:], take.quats[:-1])).mean(axis=1)  # mean over the joints
+        pos = np.linalg.norm(np.diff(take.positions, axis=0), axis=-1).max(axis=1)  # the joint moving most
         assert share[0] == 1.0
         assert share[1:].max() < 0.75  # walk frames: far from the 90 % of a rest pose
         assert rot[0] > 20 * np.median(rot)  # the T-pose jump: far above 5 x the median step
@@ -117,7 +121,7 @@ def test_a_jump_in_position_alone_counts():
     q = euler_to_quat(angles, "XYZ")
     _, p = moving_take(n=n, bones=bones)
     p[0, 0] = (0.0, 95.0, 0.0)  # frame 0 at the origin, then the actor's place
-    rot, _ = frame_steps(q, p)
+    rot = np.degrees(quat_angle(q[1:], q[:-1])).mean(axis=1)
     assert np.allclose(rot, rot[0])  # the rotation step is no jump
     lead, trail, reason = detect_pose_frames(q, p, 30.0)
     assert (lead, trail) == (1, 0)
