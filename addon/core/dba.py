@@ -72,6 +72,7 @@ class DBAResult:
     start_seconds: float = 0.0  # choosing the starting take (the medoid search)
     cells: int = 0  # work of the rounds: frame pairs x bones aligned (see Alignment.cells)
     levels: list = field(default_factory=list)  # (shortening factor, rounds) of the coarse levels
+    alignment: Alignment | None = None  # of ``average`` to the takes (None: several runs combined)
 
 
 def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
@@ -230,12 +231,14 @@ class _Updater:
 
 @dataclass
 class _Best:
-    """The lowest-cost average seen, the alignment that produced it (None: the start), its rounds."""
+    """The lowest-cost average seen, the alignment that produced it (None: the start), its rounds,
+    and its own alignment to the takes (``aligned``; None in a coarse stage)."""
 
     total: float
     average: np.ndarray
     producing: Alignment | None
     rounds: int
+    aligned: Alignment | None = None
 
 
 def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
@@ -435,7 +438,7 @@ def dba(
     cells = al.cells
     history = [al.total]
     history_window = [0]
-    best = _Best(al.total, average, None, 0)
+    best = _Best(al.total, average, None, 0, al)
     converged = False
     stop_reason = "iterations"
     done = 0
@@ -471,7 +474,7 @@ def dba(
                 average = new_average
                 continue
             if target_al.total < best.total:
-                best = _Best(target_al.total, new_average, producing, done)
+                best = _Best(target_al.total, new_average, producing, done, target_al)
             previous, before = al.total, al
             average, al = new_average, target_al
             scale = max(abs(previous), 1e-300)
@@ -497,7 +500,7 @@ def dba(
             average = stage_best.average
             al = align(average, takes, **kw)
             if al.total < best.total:
-                best = _Best(al.total, average, stage_best.producing, stage_best.rounds)
+                best = _Best(al.total, average, stage_best.producing, stage_best.rounds, al)
     emit(progress, "average", 1.0, f"{done} rounds", step=done, steps=done)
     joints = None
     if pos is not None:
@@ -506,7 +509,7 @@ def dba(
         if best.rounds == 0 and start >= 0:
             joints = pos[start].copy()
         else:
-            producing = best.producing if best.rounds else align(best.average, takes, **kw)
+            producing = best.producing if best.rounds else best.aligned
             joints = _Updater(takes, pos, position_joints, opts.weighting).position_average(producing, n_l)
     return DBAResult(best.average, joints, done, converged, history, start, best.rounds, stages,
-                     history_window, position_joints, stop_reason, start_seconds, cells)
+                     history_window, position_joints, stop_reason, start_seconds, cells, alignment=best.aligned)

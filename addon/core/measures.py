@@ -52,26 +52,31 @@ def aligned_angles(average, takes, al, per_take: bool = False) -> np.ndarray:
     return np.degrees(sums / np.maximum(counts, 1)).reshape(n_g, n_l, n_b)
 
 
-def bone_distances(average, takes, *, cost="abs", band=None, engine: Engine | None = None, paths=False):
+def bone_distances(average, takes, *, cost="abs", band=None, engine: Engine | None = None, paths=False,
+                   previous=None):
     """Per-bone normalized distances ``(K, B)`` of ``average`` to every take, their mean and
-    standard deviation over the takes, and the per-bone alignment (with paths if asked)."""
+    standard deviation over the takes, and the per-bone alignment (with paths if asked).
+    ``previous``: a per-bone alignment of a nearby average whose paths bound the costs (same results)."""
     takes = np.asarray(takes, dtype=np.float64)
-    al = align(average, takes, mode="per-bone", cost=cost, band=band, engine=engine, paths=paths)
+    al = align(average, takes, mode="per-bone", cost=cost, band=band, engine=engine, paths=paths,
+               previous=previous)
     nd = _dtw.normalized_distance(al.cost, len(average), takes.shape[1])
     mean, std = bone_statistics(nd)
     return nd, mean, std, al
 
 
 def measure(average, takes, *, cost="abs", band=None, spread_mode="per-bone",
-            engine: Engine | None = None) -> Measures:
-    """Distances of ``average`` ``(L, B, 4)`` to every take ``(K, T, B, 4)``."""
+            engine: Engine | None = None, previous=None) -> Measures:
+    """Distances of ``average`` ``(L, B, 4)`` to every take ``(K, T, B, 4)`` (``previous``: see
+    :func:`bone_distances`)."""
     average = np.asarray(average, dtype=np.float64)
     takes = np.asarray(takes, dtype=np.float64)
     n_k, n_t, n_b = takes.shape[:3]
     n_l = average.shape[0]
     kw = dict(cost=cost, band=band, engine=engine)
     # the per-bone paths are needed only for the spread of per-bone mode
-    nd, mean, std, per_bone = bone_distances(average, takes, paths=spread_mode == "per-bone", **kw)
+    nd, mean, std, per_bone = bone_distances(average, takes, paths=spread_mode == "per-bone",
+                                             previous=previous, **kw)
     whole = align(average, takes, mode="whole-body", **kw)
     wb = _dtw.normalized_distance(whole.cost, n_l, n_t) / n_b
     # every take's path sorted by (average frame, take frame)

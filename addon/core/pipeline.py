@@ -19,7 +19,7 @@ from . import dtw as _dtw
 from .dba import align, dba
 from .feet import feet_of_run, foot_joints
 from .engine import Engine
-from .measures import bone_distances, measure
+from .measures import bone_distances, bone_statistics, measure
 from .options import AverageOptions
 from .progress import emit
 from .resample import resample_nearest
@@ -255,9 +255,11 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
-    pos_avg, al = res.positions, None
-    if pos_avg is not None and opts.translation_timing == "time-map":
+    pos_avg, al = res.positions, res.alignment  # the time map and the feet follow its paths
+    time_map = pos_avg is not None and opts.translation_timing == "time-map"
+    if al is None and (time_map or (parents is not None and offsets is not None)):
         al = align(res.average, resampled, mode=opts.mode, **kw)
+    if time_map:
         maps = take_time_maps(al, len(positions), n_l, time_map_window(fps), np.flatnonzero(moving))
         pos_avg = average_along_time_maps(maps, positions)
 
@@ -268,8 +270,6 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
         [smooth_positions(pos_avg[:, c], window) for c in range(len(joints))], axis=1)
     feet = None
     if parents is not None and offsets is not None:
-        if al is None:
-            al = align(res.average, resampled, mode=opts.mode, **kw)
         smoothed, pos_smoothed, feet = feet_of_run(
             arrays, positions, joints, smoothed, pos_smoothed, al, parents=list(parents), offsets=offsets,
             names=bone_names, take_names=take_names, fps=fps, up=opts.up, given=opts.foot_joints,
@@ -281,10 +281,16 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
 
     t0 = time.perf_counter()
     emit(progress, "measure", 0.0, "distances to every take")
-    m = measure(smoothed, resampled, spread_mode=opts.mode, **kw)
+    per_bone = al if opts.mode == "per-bone" else None  # bounds the smoothed average's costs
+    m = measure(smoothed, resampled, spread_mode=opts.mode, previous=per_bone, **kw)
     emit(progress, "measure", 0.7, "the unsmoothed average")
-    # the raw average needs only its per-bone distances (Table 1 before smoothing)
-    nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, **kw)
+    # the raw average needs only its per-bone distances (Table 1 before smoothing): the costs of its
+    # own per-bone alignment where signs do not count or did not change
+    if per_bone is not None and (opts.cost == "abs" or np.array_equal(raw, res.average)):
+        nd_raw = _dtw.normalized_distance(per_bone.cost, n_l, n_l)
+        mean_raw, std_raw = bone_statistics(nd_raw)
+    else:
+        nd_raw, mean_raw, std_raw, _ = bone_distances(raw, resampled, **kw)
     emit(progress, "measure", 1.0)
     seconds["measures"] = time.perf_counter() - t0
     played = played_pos = None

@@ -243,3 +243,25 @@ def test_the_start_search_has_its_own_time(monkeypatch):
     assert r.seconds["total"] == pytest.approx(sum(v for k, v in r.seconds.items() if k != "total"))
     first = average_takes(takes, iterations=5, init="first")
     assert searches == [1] and "start" in first.seconds  # no search, its (near zero) time kept
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("mode,cost,levels", [("per-bone", "abs", 1), ("per-bone", "dot", 1),
+                                              ("whole-body", "abs", 1), ("per-bone", "abs", 3)])
+def test_measures_reuse_the_rounds_alignment_and_equal_fresh_ones(backend, mode, cost, levels):
+    """The raw average's distances come from the alignment of its last round and the smoothed
+    average's are bounded by it: both equal distances computed from scratch."""
+    from addon.core.measures import bone_distances, measure
+
+    if backend == "numba":
+        pytest.importorskip("numba")
+    from addon.core.engine import Engine
+
+    _, takes, _ = make_takes(seed=5, n_takes=5, n_bones=3, lengths=(250, 300) if levels > 1 else (60, 80))
+    r = average_takes(takes, mode=mode, cost=cost, levels=levels, window=5, backend=backend, iterations=6)
+    kw = dict(cost=cost, engine=Engine(backend=backend))
+    nd_raw = bone_distances(r.raw, r.resampled, **kw)[0]
+    fresh = measure(r.smoothed, r.resampled, spread_mode=mode, **kw)
+    np.testing.assert_allclose(r.normalized_distance_raw, nd_raw, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r.normalized_distance, fresh.normalized_distance, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r.spread_deg, fresh.spread_deg, rtol=1e-9, atol=1e-12)
