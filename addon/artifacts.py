@@ -38,16 +38,15 @@ def write_report_files(folder, result, extra: dict | None = None, images=None, o
     return Path(write_report(folder, result, images=images, orders=orders))
 
 
-def write_average_bvh(folder, template, result, *, fps=None) -> None:
-    """``folder/average.bvh``: the smoothed average on ``template``'s skeleton (a ``BvhData``,
-    normally the lead take's), every joint in its original channel order, the averaged joints'
-    translations in their position channels, at ``fps`` (default: the template's rate)."""
-    from .core.bvh import write_bvh
+def average_bvh(template, result, *, fps=None):
+    """The smoothed average as ``BvhData`` (``average.bvh``) on ``template``'s skeleton (a
+    ``BvhData``, normally the lead take's), every joint in its original channel order, the averaged
+    joints' translations in their position channels, at ``fps`` (default: the template's rate)."""
     from .core.prepare import bone_positions_for_writing
     from .core.takes import bvh_from_average
 
     positions = bone_positions_for_writing(result, len(template.joint_names))
-    write_bvh(Path(folder) / AVERAGE_BVH, bvh_from_average(template, result.output, positions=positions, fps=fps))
+    return bvh_from_average(template, result.output, positions=positions, fps=fps)
 
 
 def write_reference(folder, result, take) -> None:
@@ -64,10 +63,12 @@ def write_numpy_run(folder, inputs, run) -> None:
     """The numpy command line's set of ``run`` (a ``file_run.FileRun`` of the files ``inputs``)
     in ``folder``: ``average.bvh``, ``metrics.json``, ``distances.csv``, ``report.html`` and
     ``reference.npz``."""
+    from .core.bvh import write_bvh
+
     takes = run.prep.takes
     extra = {"backend": "numpy", "inputs": [str(p) for p in inputs], "fps": round(run.prep.fps, 6),
              "warnings": run.warnings}
-    write_average_bvh(folder, run.datas[0], run.result, fps=run.prep.fps)
+    write_bvh(Path(folder) / AVERAGE_BVH, average_bvh(run.datas[0], run.result, fps=run.prep.fps))
     write_report_files(folder, run.result, extra, orders=takes[0].orders)
     write_reference(folder, run.result, takes[0])
 

@@ -7,7 +7,6 @@ import bpy
 from .. import artifacts
 from ..core import bvh as core_bvh
 from ..core.options import AverageOptions, RenderOptions
-from ..core.prepare import bone_positions_for_writing
 from ..core.takes import bvh_from_average
 from ..file_run import average_read, read_checked
 from . import bake, reduce_keys, reference_store, run
@@ -75,9 +74,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
     result, prep, fps = averaged.result, averaged.prep, averaged.prep.fps
     # what was averaged, as BVH data: the prepared takes and the average, on their own skeletons
     shown = [bvh_from_average(d, t.quats, positions=t.positions, fps=fps) for d, t in zip(datas, prep.takes)]
-    average_data = bvh_from_average(datas[0], result.output,
-                                    positions=bone_positions_for_writing(result, len(datas[0].joint_names)),
-                                    fps=fps)
+    average_data = artifacts.average_bvh(datas[0], result, fps=fps)
 
     with out:
         for line in out.recovered:  # what a killed run left, repaired
@@ -124,7 +121,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         staging = out.staging
         blend = staging / artifacts.AVERAGE_BLEND
         with out.writing():
-            artifacts.write_average_bvh(staging, datas[0], result, fps=fps)
+            core_bvh.write_bvh(staging / artifacts.AVERAGE_BVH, average_data)
             artifacts.write_reference(staging, result, prep.takes[0])
             bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
