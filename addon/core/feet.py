@@ -16,13 +16,13 @@ from . import ik
 from .heading import up_axis
 from .kinematics import forward_kinematics
 from .resample import nearest_indices
-from .rotations import (make_continuous, matrix_to_quat, quat_conjugate, quat_multiply,
-                        quat_to_matrix)
+from .rotations import (axis_angle_to_quat, make_continuous, matrix_to_quat, quat_conjugate,
+                        quat_multiply, quat_to_matrix)
 from .smoothing import smooth_positions
 from .timebase import runs
 
 __all__ = ["FOOT_WORDS", "foot_joints", "hips_joint", "Ground", "ground_of", "skating",
-           "contacts", "intervals", "average_contacts", "lock_feet", "knee_angles", "legs"]
+           "contacts", "intervals", "average_contacts", "lock_feet", "limit_knees", "knee_angles", "legs"]
 
 FOOT_WORDS = ("foot", "toe", "ankle", "heel")
 HIPS_HEIGHT_M = 0.95
@@ -210,7 +210,7 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
             desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
             remaining *= 1.0 - w_f
             pair = foot_contacts[1:, column[f]] & foot_contacts[:-1, column[f]]
-            moves[1:] += (strength * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
+            moves[1:] += (strength[1:] * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
             free[1:] *= ~pair
         if np.any(remaining < 1.0):
             reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
@@ -229,6 +229,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     """
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
+    strength = np.broadcast_to(np.asarray(strength, dtype=np.float64), (len(q),))
     world, wq = forward_kinematics(parents, q, tr)
     up_vec = np.eye(3)["XYZ".index(str(up).upper())]
     blend = int(round(BLEND_S * fps))
@@ -272,7 +273,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
         if planted is not None:  # the foot's world rotation planted with the ankle
-            w_r, goal = planted[0][frames] * strength, planted[1][frames]
+            w_r, goal = planted[0][frames] * strength[frames], planted[1][frames]
             goal = goal * np.where(np.sum(goal * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
             ankle_w = (1.0 - w_r)[:, None] * ankle_w + w_r[:, None] * goal
             ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
@@ -282,21 +283,42 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     return make_continuous(q, axis=0), tr
 
 
-def _strength(locked_with, average, distance, knee_limit, knee_step, rounds: int = 6) -> float:
+def limit_knees(quats, translations, parents, leg_list, limit: float) -> np.ndarray:
+    """``quats (L, B, 4)`` with no knee angle step over ``limit`` (radians), only the knees
+    turned (in their bending plane): each knee's angles clipped to the limit frame by frame
+    forwards and backwards, the two averaged (``leg_list`` from :func:`legs`)."""
+    q = np.array(quats, dtype=np.float64, copy=True)
+    world, wq = forward_kinematics(parents, q, translations)
+    angles = knee_angles(world, leg_list)
+    ahead, back = angles.copy(), angles.copy()
+    for t in range(1, len(q)):
+        ahead[t] = np.clip(ahead[t], ahead[t - 1] - limit, ahead[t - 1] + limit)
+        back[-1 - t] = np.clip(back[-1 - t], back[-t] - limit, back[-t] + limit)
+    turn = 0.5 * (ahead + back) - angles  # a mean of two limited sequences is limited
+    for n, (hip, knee, ankle, _members) in enumerate(leg_list):
+        frames = np.flatnonzero(np.abs(turn[:, n]) > 1e-12)
+        side = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
+        u, v = world[frames, hip] - world[frames, knee], world[frames, ankle] - world[frames, knee]
+        # the shin turned about u x v opens the knee; a straight knee bends to its side
+        back = np.sum(side * np.cross(u, v), axis=-1) < -1e-3 * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+        axis = side * np.where(back, -1.0, 1.0)[:, None]
+        spin = axis_angle_to_quat(np.concatenate([turn[frames, n, None], axis], axis=-1))
+        q[frames, knee] = quat_multiply(quat_conjugate(wq[frames, hip]), quat_multiply(spin, wq[frames, knee]))
+    return make_continuous(q, axis=0)
+
+
+def _strength(locked_with, average, distance, rounds: int = 6) -> float:
     """The largest share (1, or bisected to 1/2**rounds) of the legs' turn keeping the distance
-    within :data:`DISTANCE_BUDGET` of ``average``'s and ``knee_step(locked) <= knee_limit``."""
+    within :data:`DISTANCE_BUDGET` of ``average``'s."""
     full = locked_with(1.0)
     bones = np.flatnonzero(np.any(np.abs(full[0] - average) > 1e-12, axis=(0, 2)))
-    if bones.size == 0:
+    if bones.size == 0 or distance is None:
         return 1.0
-    if distance is not None:
-        base = distance(average, np.arange(average.shape[1]))  # (K, B)
-        here, limit = base[:, bones].sum(), DISTANCE_BUDGET * base.sum()
+    base = distance(average, np.arange(average.shape[1]))  # (K, B)
+    here, limit = base[:, bones].sum(), DISTANCE_BUDGET * base.sum()
 
     def fits(a):
-        locked = full if a == 1.0 else locked_with(a)
-        return knee_step(locked) <= knee_limit and (
-            distance is None or distance(locked[0][:, bones], bones).sum() - here <= limit)
+        return distance((full if a == 1.0 else locked_with(a))[0][:, bones], bones).sum() - here <= limit
 
     if fits(1.0):
         return 1.0
@@ -348,19 +370,16 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
             average, local = lock_feet(average, local, parents, locked, feet, up, fps, turn=False,
                                        carry_limit=limit)
         leg_list = legs(parents, feet)
+        # no knee angle step larger than the largest of any take
+        knee_limit = max(np.abs(np.diff(knee_angles(w, leg_list), axis=0)).max(initial=0.0) for w in worlds)
 
-        def knee_step(pose):  # the largest knee angle step of a pose (or of world positions)
-            a = knee_angles(pose if isinstance(pose, np.ndarray) else forward_kinematics(parents, *pose)[0], leg_list)
-            return float(np.abs(np.diff(a, axis=0)).max()) if a.size and len(a) > 1 else 0.0
+        def locked_with(a):
+            q_a, local_a = lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
+                                     carry_limit=limit)
+            return limit_knees(q_a, local_a, parents, leg_list, knee_limit), local_a
 
-        # no knee angle step larger than the largest of any take (or of the average as it is)
-        knee_limit = max(knee_step(p) for p in [(average, local), *worlds])
-        strength = _strength(
-            lambda a: lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
-                                carry_limit=limit),
-            average, distance, knee_limit + 1e-9, knee_step)
-        average, local = lock_feet(average, local, parents, locked, feet, up, fps, root_moves,
-                                   strength=strength, carry_limit=limit)
+        strength = _strength(locked_with, average, distance)
+        average, local = locked_with(strength)
         if average_positions is not None:
             average_positions = local[:, list(joints)]
     world = forward_kinematics(parents, average, local)[0]

@@ -246,6 +246,28 @@ def test_the_hips_carry_most_of_a_lone_planted_foots_slide():
     assert step.max() < 1.5 * np.linalg.norm(np.diff(tr[:, 0], axis=0), axis=-1).max()  # no jumps
 
 
+def test_knee_steps_over_the_limit_are_spread_turning_only_the_knees():
+    q, tr, _down = walk(slide=0.0)
+    q[40, 2] = quat_multiply(q[40, 2], rot([1, 0, 0], 0.5))  # a one-frame spike: the knee bends 29 deg more
+    q[70:, 2] = rot([1, 0, 0], np.zeros(len(q) - 70))  # then snaps straight
+    w0, _ = world(q, tr)
+    legs = F.legs(PARENTS, [3, 4])
+    before = F.knee_angles(w0, legs)[:, 0]
+    limit = 0.1
+    assert np.abs(np.diff(before)).max() > 5 * limit
+    q2 = F.limit_knees(q, tr, PARENTS, legs, limit)
+    w2, _ = world(q2, tr)
+    after = F.knee_angles(w2, legs)[:, 0]
+    assert np.abs(np.diff(after)).max() <= limit + 1e-7  # arccos near a straight knee: 1e-8
+    np.testing.assert_allclose(q2[:, [0, 1, 3, 4]], q[:, [0, 1, 3, 4]], atol=1e-12)  # only the knee turned
+    np.testing.assert_allclose(w2[:, :3], w0[:, :3], atol=1e-12)  # the thigh stays
+    changed = np.flatnonzero(np.abs(after - before) > 1e-9)
+    assert set(changed) <= set(range(37, 44)) | set(range(60, 81))  # only around the spike and the snap
+    # the knee bends forward as it did, also where it was straight
+    side = np.cross(w0[:, 3] - w0[:, 1], w0[:, 2] - w0[:, 1])[:60].mean(axis=0)
+    assert np.all(np.cross(w2[:, 3] - w2[:, 1], w2[:, 2] - w2[:, 1])[changed] @ side > 0)
+
+
 def test_out_of_reach_the_hips_come_down_smoothly():
     q, tr, down = walk(slide=0.15, bob=0.06, knee_deg=8.0)  # nearly straight; the hips rise 6 cm
     contact = down[:, None] & np.array([[True, False]])
@@ -280,13 +302,16 @@ def _run(paths, **kw):
     return average_recordings(takes, AverageOptions(**kw).validated())
 
 
-def _hips_world(prep, quats, positions, joints):
-    t0 = prep.takes[0]
-    local = np.repeat(t0.offsets[None], len(quats), axis=0)
+def _world(prep, quats, positions, joints):
+    local = np.repeat(prep.takes[0].offsets[None], len(quats), axis=0)
     if positions is not None:
         local[:, joints] = positions
-    feet = F.foot_joints(t0.bones)
-    return forward_kinematics(t0.parents, quats, local)[0][:, F.hips_joint(t0.bones, t0.parents, feet)]
+    return forward_kinematics(prep.takes[0].parents, quats, local)[0]
+
+
+def _knee_step(prep, world):
+    t0 = prep.takes[0]
+    return np.abs(np.diff(F.knee_angles(world, F.legs(t0.parents, F.foot_joints(t0.bones))), axis=0)).max()
 
 
 def _step(p):
@@ -297,10 +322,15 @@ def _step(p):
 @pytest.mark.parametrize("name", ["walker_30fps", "walk100_60fps"])
 def test_on_the_walks_the_root_has_no_steps_and_locking_skates_less(walk_sets, name, backend):
     prep, res = _run(walk_sets[name], backend=backend, feet="lock")
-    takes = max(_step(_hips_world(prep, t.quats, t.positions[:, prep.position_joints], prep.position_joints))
-                for t in prep.takes)
-    assert _step(_hips_world(prep, res.raw, res.positions_raw, res.position_joints)) <= 1.5 * takes
-    assert _step(_hips_world(prep, res.smoothed, res.positions_smoothed, res.position_joints)) <= 1.2 * takes
+    t0 = prep.takes[0]
+    hips = F.hips_joint(t0.bones, t0.parents, F.foot_joints(t0.bones))
+    worlds = [_world(prep, t.quats, t.positions[:, prep.position_joints], prep.position_joints) for t in prep.takes]
+    takes = max(_step(w[:, hips]) for w in worlds)
+    assert _step(_world(prep, res.raw, res.positions_raw, res.position_joints)[:, hips]) <= 1.5 * takes
+    locked = _world(prep, res.smoothed, res.positions_smoothed, res.position_joints)
+    assert _step(locked[:, hips]) <= 1.2 * takes
+    # no knee angle step larger than the largest of any take
+    assert _knee_step(prep, locked) <= max(_knee_step(prep, w) for w in worlds) + 1e-9
     feet = json.loads(json.dumps(res.to_metrics()))["feet"]
     assert feet["up"] == "Y" and "LeftFoot" in feet["joints"]
     ratios = feet["skating_ratio"]
