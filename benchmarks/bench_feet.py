@@ -18,7 +18,7 @@ script prints
 - knee step: the largest frame-to-frame change of a knee angle (degrees): the takes' largest,
   the average's without and with locking.
 
-Usage: python benchmarks/bench_feet.py [--groups N] [--iterations N]
+Usage: python benchmarks/bench_feet.py [--groups N] [--iterations N] [--walks]
 """
 import argparse
 import os
@@ -110,11 +110,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--groups", type=int, default=0, help="first N karate groups only (0: all)")
     ap.add_argument("--iterations", type=int, default=100)
+    ap.add_argument("--walks", action="store_true", help="the walk fixtures only")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
     groups = [("walker_30fps", realdata.walker_30fps(tmp / "w")),
               ("walk100_60fps (T-pose trimmed)", realdata.skeleton_100_joints_60fps(tmp / "h"))]
-    groups += karate_groups()[: args.groups or None]
+    groups += [] if args.walks else karate_groups()[: args.groups or None]
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at the start "
           "(shared with other work while this ran)")
     print("| group | skate takes / off / lock | slide cm takes / off / lock | root step raw aligned / "

@@ -210,7 +210,7 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
             desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
             remaining *= 1.0 - w_f
             pair = foot_contacts[1:, column[f]] & foot_contacts[:-1, column[f]]
-            moves[1:] += (strength[1:] * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
+            moves[1:] += (strength * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
             free[1:] *= ~pair
         if np.any(remaining < 1.0):
             reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
@@ -229,7 +229,6 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     """
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
-    strength = np.broadcast_to(np.asarray(strength, dtype=np.float64), (len(q),))
     world, wq = forward_kinematics(parents, q, tr)
     up_vec = np.eye(3)["XYZ".index(str(up).upper())]
     blend = int(round(BLEND_S * fps))
@@ -273,7 +272,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
         if planted is not None:  # the foot's world rotation planted with the ankle
-            w_r, goal = planted[0][frames] * strength[frames], planted[1][frames]
+            w_r, goal = planted[0][frames] * strength, planted[1][frames]
             goal = goal * np.where(np.sum(goal * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
             ankle_w = (1.0 - w_r)[:, None] * ankle_w + w_r[:, None] * goal
             ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
