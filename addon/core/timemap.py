@@ -30,7 +30,10 @@ def time_map(i, j, n_avg: int) -> np.ndarray:
     middles."""
     i = np.asarray(i, dtype=np.intp)
     j = np.asarray(j, dtype=np.float64)
-    m = np.bincount(i, weights=j, minlength=n_avg) / np.bincount(i, minlength=n_avg)
+    count = np.bincount(i, minlength=n_avg).astype(np.float64)
+    if np.any(count == 0):
+        raise ValueError("a warping path must visit every frame of the average")
+    m = np.bincount(i, weights=j, minlength=n_avg) / count
     starts = np.flatnonzero(np.r_[True, np.diff(m) != 0])
     ends = np.r_[starts[1:], n_avg]
     anchor_i = 0.5 * (starts + ends - 1)
