@@ -2,8 +2,10 @@
 blender 4.3.2 in the trixie chroot made by tools/setup_env.sh) with Workbench through Mesa EGL.
 
 Runs from the core venv (no bpy): the scene is built by the chroot's Blender from a BVH, and the
-product's render runner launches that Blender as its child.
+product's render runner, run by the chroot's Python from a copy of ``addon/``, launches that
+Blender as its child.
 """
+import json
 import os
 import re
 import shutil
@@ -20,7 +22,6 @@ CACHE = Path(os.environ.get("AVERAGE_ACTIONS_CACHE", Path.home() / ".cache" / "a
 ROOT = CACHE / "trixie"
 
 
-from addon.blender.render import runner  # noqa: E402  (no bpy: the host side of renders)
 from tests.pngs import read_png  # noqa: E402
 
 BUILD_SCENE = """
@@ -32,6 +33,19 @@ bpy.ops.import_anim.bvh(filepath=bvh, frame_start=1, use_fps_scale=False,
                         update_scene_duration=True)
 bpy.ops.wm.save_as_mainfile(filepath=blend)
 print("ARMATURE", bpy.context.active_object.name)
+"""
+
+# the render runner (the host side of renders, no bpy) inside the chroot: its manifest or its error
+RUN_RENDER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from addon.blender.render import runner
+try:
+    child = runner.ChildRender(sys.argv[2], sys.argv[3], json.loads(sys.argv[4]), blender=["blender"])
+    manifest = child.start().wait()
+    print("RESULT " + json.dumps({"manifest": manifest}, default=str))
+except runner.RenderError as exc:
+    print("RESULT " + json.dumps({"error": str(exc), "returncode": exc.returncode}))
 """
 
 
@@ -61,6 +75,8 @@ def chroot_dir():
             subprocess.run(["mount", "--bind", f"/{m}", str(target)], check=True)
     work = ROOT / "tmp" / f"average_actions_render_{uuid.uuid4().hex[:8]}"
     work.mkdir(parents=True)
+    shutil.copytree(REPO / "addon", work / "src" / "addon", ignore=shutil.ignore_patterns("__pycache__"))
+    (work / "render.py").write_text(RUN_RENDER)
     yield work
     shutil.rmtree(work, ignore_errors=True)
 
@@ -83,13 +99,31 @@ def chroot_scene(chroot_dir):
     return chroot_dir / "scene.blend", name
 
 
+def inside(path) -> str:
+    return "/" + str(Path(path).relative_to(ROOT))
+
+
+def render_in_chroot(chroot_dir, blend, out, job) -> dict:
+    """The runner's result in the chroot: ``{"manifest"}`` (paths on the host) or
+    ``{"error", "returncode"}``."""
+    proc = subprocess.run(["chroot", str(ROOT), "python3", inside(chroot_dir / "render.py"),
+                           inside(chroot_dir / "src"), inside(blend), inside(out), json.dumps(job)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.split("RESULT ")[-1])
+    for m in result.get("manifest", {}).get("kinds", {}).values():
+        m["files"] = [ROOT / f.lstrip("/") for f in m["files"]]
+        for key in ("contact_sheet", "mp4"):
+            m[key] = m.get(key) and ROOT / m[key].lstrip("/")
+    return result
+
+
 def test_kick_frames_and_turntable_with_real_blender(chroot_dir, chroot_scene):
     blend, name = chroot_scene
     out = chroot_dir / "out"
     job = {"kinds": ["kick-frames", "turntable"], "engine": "WORKBENCH",
            "resolution": [160, 120], "average": name, "takes": [], "frame_step": 30}
-    child = runner.ChildRender(blend, out, job, blender=["blender"], chroot=ROOT).start()
-    manifest = child.wait()
+    manifest = render_in_chroot(chroot_dir, blend, out, job)["manifest"]
     assert manifest["blender"].startswith("4.3")
     kick = manifest["kinds"]["kick-frames"]
     assert kick["engine"] == "BLENDER_WORKBENCH" and len(kick["files"]) >= 3
@@ -117,7 +151,6 @@ def test_engine_failure_in_real_blender(chroot_dir, chroot_scene):
     blend, name = chroot_scene
     job = {"kinds": ["kick-frames"], "engine": "BLENDER_NOPE", "resolution": [32, 24],
            "average": name, "frames": [1]}
-    with pytest.raises(runner.RenderError, match="BLENDER_NOPE") as err:
-        runner.ChildRender(blend, chroot_dir / "bad", job, blender=["blender"],
-                           chroot=ROOT).start().wait()
-    assert err.value.returncode not in (0, None)
+    result = render_in_chroot(chroot_dir, blend, chroot_dir / "bad", job)
+    assert "BLENDER_NOPE" in result["error"]
+    assert result["returncode"] not in (0, None)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -14,7 +13,7 @@ from pathlib import Path
 from ...core.options import (ENGINES, LAYOUTS, RENDER_KINDS as KINDS, OptionError,
                              RenderOptions, parse_render_kinds, settings_of)
 
-JOB_SCRIPT = Path(__file__).with_name("job.py")
+JOB_SCRIPT = Path(__file__).resolve().with_name("job.py")
 FRAMINGS = settings_of(RenderOptions)["framing"][0].values
 
 
@@ -65,14 +64,12 @@ class ChildRender:
     """One render child: ``start()``, then ``poll()`` until it returns True, then ``result()``;
     or ``wait()``. ``progress`` is ``(kind, done, total, label)`` of the last report."""
 
-    def __init__(self, blend_path, out_dir, job: dict, *, blender=None, chroot=None,
-                 name="render"):
+    def __init__(self, blend_path, out_dir, job: dict, *, blender=None, name="render"):
         self.blend_path = Path(blend_path).resolve()
         self.out_dir = Path(out_dir).resolve()
         self.job = dict(job, kinds=normalize_kinds(job.get("kinds") or ["kick-frames"]))
         self.engine = self.job.get("engine", "WORKBENCH")
         self.blender = blender if blender is not None else default_blender()  # argv prefix
-        self.chroot = Path(chroot).resolve() if chroot else None
         self.name = name
         self.work = self.out_dir / "renders" / ".work"
         self.stdout_path = self.out_dir / "renders" / "logs" / f"{name}.stdout.log"
@@ -82,51 +79,20 @@ class ChildRender:
         self.progress = (self.job["kinds"][0], 0, 1, "starting")
         self._cancelled = False
 
-    def _child(self, p) -> str:
-        """``p`` as the child sees it (inside the chroot when there is one)."""
-        p = Path(p).resolve()
-        if self.chroot is None:
-            return str(p)
-        try:
-            return "/" + str(p.relative_to(self.chroot))
-        except ValueError:
-            raise RenderError(f"{p} is outside the chroot {self.chroot}") from None
-
-    def _host(self, p) -> Path:
-        return Path(p) if self.chroot is None else self.chroot / str(p).lstrip("/")
-
-    @staticmethod
-    def _copy_package(dest: Path) -> Path:
-        """Copy the modules the render child imports to ``dest``; return the job script."""
-        addon = JOB_SCRIPT.parents[2]
-        for src in [*JOB_SCRIPT.parent.glob("*.py"), addon / "blender" / "action_compat.py",
-                    *(addon / "core").glob("*.py")]:
-            (dest / src.relative_to(addon)).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / src.relative_to(addon))
-        for init in ("__init__.py", "blender/__init__.py", "core/__init__.py"):
-            (dest / init).write_text("")
-        return dest / "blender" / "render" / "job.py"
-
     def start(self) -> "ChildRender":
         if not self.blend_path.is_file():
             raise RenderError(f"no such .blend file: {self.blend_path}")
         self.stdout_path.parent.mkdir(parents=True, exist_ok=True)
         self.work.mkdir(parents=True, exist_ok=True)
         self.manifest_path.unlink(missing_ok=True)
-        script, job_json = JOB_SCRIPT, self.work / f"{self.name}.job.json"
-        if self.chroot is not None:  # the child cannot see the host's files: give it a copy
-            script = self._copy_package(self.work / "render_pkg")
+        job_json = self.work / f"{self.name}.job.json"
         if self.blender:
-            cmd = (["chroot", str(self.chroot)] if self.chroot else []) + list(self.blender) + [
-                "-b", self._child(self.blend_path), "--factory-startup", "--python-exit-code",
-                "1", "--python", self._child(script), "--", self._child(job_json)]
-        elif self.chroot is not None:
-            raise RenderError("a chroot render needs the Blender binary inside it")
+            cmd = list(self.blender) + ["-b", str(self.blend_path), "--factory-startup", "--python-exit-code",
+                                        "1", "--python", str(JOB_SCRIPT), "--", str(job_json)]
         else:
-            cmd = [sys.executable, str(script), "--blend", str(self.blend_path), "--",
-                   str(job_json)]
-        job = dict(self.job, blend=self._child(self.blend_path),
-                   out_dir=self._child(self.out_dir), manifest=self._child(self.manifest_path))
+            cmd = [sys.executable, str(JOB_SCRIPT), "--blend", str(self.blend_path), "--", str(job_json)]
+        job = dict(self.job, blend=str(self.blend_path), out_dir=str(self.out_dir),
+                   manifest=str(self.manifest_path))
         job_json.write_text(json.dumps(job, indent=1, default=lambda a: a.tolist()))  # numpy
         env = {"PYTHONUNBUFFERED": "1", **os.environ}
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
@@ -176,7 +142,7 @@ class ChildRender:
         return self.result()
 
     def result(self) -> dict:
-        """The manifest (host paths) of a finished child; raises ``RenderError`` otherwise."""
+        """The manifest (paths as ``Path``) of a finished child; raises ``RenderError`` otherwise."""
         rc = self.proc.returncode
         if self._cancelled:
             raise RenderCancelled(f"{self._what()} was cancelled", returncode=rc)
@@ -193,10 +159,10 @@ class ChildRender:
                 returncode=rc, stderr_tail=tail)
         manifest = json.loads(self.manifest_path.read_text())
         for m in manifest["kinds"].values():
-            m["files"] = [self._host(p) for p in m.get("files", [])]
+            m["files"] = [Path(p) for p in m.get("files", [])]
             for key in ("contact_sheet", "mp4"):
                 if m.get(key):
-                    m[key] = self._host(m[key])
+                    m[key] = Path(m[key])
             missing = [str(p) for p in m["files"] if not p.is_file() or p.stat().st_size == 0]
             if not m["files"] or missing:
                 raise RenderError(f"{self._what()}: the child reported success but "
@@ -239,8 +205,7 @@ def build_job(kinds, *, frames=None, resolution=RenderOptions().resolution, engi
     }, **extra)
 
 
-def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=None,
-                 **options) -> ChildRender:
+def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, **options) -> ChildRender:
     """Start a render child (the modal operator polls it); see ``render`` for the options.
     Without ``blend_path`` the open file is saved as a copy under ``out_dir/renders/.work``."""
     job = build_job(kinds, **options)
@@ -250,8 +215,7 @@ def start_render(out_dir, kinds=KINDS, *, blend_path=None, blender=None, chroot=
         blend_path.parent.mkdir(parents=True, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), copy=True, check_existing=False,
                                     compress=False, relative_remap=False)
-    return ChildRender(blend_path, out_dir, job, blender=blender, chroot=chroot,
-                       name="-".join(job["kinds"])).start()
+    return ChildRender(blend_path, out_dir, job, blender=blender, name="-".join(job["kinds"])).start()
 
 
 def render(out_dir, kinds=KINDS, *, blend_path=None, progress=None, **options) -> dict:
