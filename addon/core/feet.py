@@ -282,10 +282,11 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     return make_continuous(q, axis=0), tr
 
 
-def limit_knees(quats, translations, parents, leg_list, limit: float) -> np.ndarray:
+def limit_knees(quats, translations, parents, leg_list, limit: float, distance=None) -> np.ndarray:
     """``quats (L, B, 4)`` with no knee angle step over ``limit`` (radians), only the knees
     turned (in their bending plane): each knee's angles clipped to the limit frame by frame
-    forwards and backwards, the two averaged (``leg_list`` from :func:`legs`)."""
+    forwards, backwards, or the mean of the two, whichever ``distance`` (as in
+    :func:`feet_of_run`) finds closest to the takes (the mean without it)."""
     q = np.array(quats, dtype=np.float64, copy=True)
     world, wq = forward_kinematics(parents, q, translations)
     angles = knee_angles(world, leg_list)
@@ -293,16 +294,22 @@ def limit_knees(quats, translations, parents, leg_list, limit: float) -> np.ndar
     for t in range(1, len(q)):
         ahead[t] = np.clip(ahead[t], ahead[t - 1] - limit, ahead[t - 1] + limit)
         back[-1 - t] = np.clip(back[-1 - t], back[-t] - limit, back[-t] + limit)
-    turn = 0.5 * (ahead + back) - angles  # a mean of two limited sequences is limited
     for n, (hip, knee, ankle, _members) in enumerate(leg_list):
-        frames = np.flatnonzero(np.abs(turn[:, n]) > 1e-12)
+        turns = [0.5 * (ahead[:, n] + back[:, n]) - angles[:, n], ahead[:, n] - angles[:, n], back[:, n] - angles[:, n]]
+        frames = np.flatnonzero(np.abs(turns).max(axis=0) > 1e-12)  # a mean of limited steps is limited
+        if frames.size == 0:
+            continue
         side = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
         u, v = world[frames, hip] - world[frames, knee], world[frames, ankle] - world[frames, knee]
         # the shin turned about u x v opens the knee; a straight knee bends to its side
-        back = np.sum(side * np.cross(u, v), axis=-1) < -1e-3 * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
-        axis = side * np.where(back, -1.0, 1.0)[:, None]
-        spin = axis_angle_to_quat(np.concatenate([turn[frames, n, None], axis], axis=-1))
-        q[frames, knee] = quat_multiply(quat_conjugate(wq[frames, hip]), quat_multiply(spin, wq[frames, knee]))
+        flip = np.sum(side * np.cross(u, v), axis=-1) < -1e-3 * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+        axis = side * np.where(flip, -1.0, 1.0)[:, None]
+        options = []
+        for turn in turns:
+            spin = axis_angle_to_quat(np.concatenate([turn[frames, None], axis], axis=-1))
+            options.append(q[:, knee].copy())
+            options[-1][frames] = quat_multiply(quat_conjugate(wq[frames, hip]), quat_multiply(spin, wq[frames, knee]))
+        q[:, knee] = options[0] if distance is None else min(options, key=lambda o: distance(o[:, None], [knee]).sum())
     return make_continuous(q, axis=0)
 
 
@@ -375,7 +382,7 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
         def locked_with(a):
             q_a, local_a = lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
                                      carry_limit=limit)
-            return limit_knees(q_a, local_a, parents, leg_list, knee_limit), local_a
+            return limit_knees(q_a, local_a, parents, leg_list, knee_limit, distance), local_a
 
         strength = _strength(locked_with, average, distance)
         average, local = locked_with(strength)

@@ -266,6 +266,11 @@ def test_knee_steps_over_the_limit_are_spread_turning_only_the_knees():
     # the knee bends forward as it did, also where it was straight
     side = np.cross(w0[:, 3] - w0[:, 1], w0[:, 2] - w0[:, 1])[:60].mean(axis=0)
     assert np.all(np.cross(w2[:, 3] - w2[:, 1], w2[:, 2] - w2[:, 1])[changed] @ side > 0)
+    # with a distance, the clipping that stays closest: here any change from frame 70 on costs
+    late = F.limit_knees(q, tr, PARENTS, legs, limit, lambda o, b: np.abs(o[70:, 0] - q[70:, 2]).sum(keepdims=True)[None])
+    snap = F.knee_angles(world(late, tr)[0], legs)[:, 0]
+    assert np.abs(np.diff(snap)).max() <= limit + 1e-7 and np.abs(snap - before)[70:].max() < 1e-7
+    assert np.abs(snap - before)[63:70].min() > 0.1  # straightening before the snap instead
 
 
 def test_out_of_reach_the_hips_come_down_smoothly():
