@@ -8,8 +8,6 @@ horizontal speed exceeds :data:`SKATE_M_S`. World positions ``(T, J, 3)``; ``up`
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from . import ik
@@ -50,13 +48,9 @@ def foot_joints(names, given=None) -> list:
 
 def hips_joint(names, parents, feet) -> int:
     """The deepest common ancestor of the foot joints (the root without one)."""
-    chains = []
-    for f in feet:
-        chain = [int(f)]
-        while int(parents[chain[-1]]) >= 0:
-            chain.append(int(parents[chain[-1]]))
-        chains.append(chain[::-1])
-    common = ([0] + os.path.commonprefix(chains))[-1] if chains else 0
+    def line(j):  # j and its ancestors (parents come before their children)
+        return {j} | (line(int(parents[j])) if int(parents[j]) >= 0 else set())
+    common = max(set.intersection(*(line(int(f)) for f in feet)) if feet else (), default=0)
     return common if common not in feet else int(parents[common])
 
 
@@ -294,21 +288,19 @@ def limit_knees(quats, translations, parents, leg_list, limit: float, distance=N
     for t in range(1, len(q)):
         ahead[t] = np.clip(ahead[t], ahead[t - 1] - limit, ahead[t - 1] + limit)
         back[-1 - t] = np.clip(back[-1 - t], back[-t] - limit, back[-t] + limit)
+    turns = np.stack([0.5 * (ahead + back), ahead, back]) - angles  # a mean of limited steps is limited
     for n, (hip, knee, ankle, _members) in enumerate(leg_list):
-        turns = [0.5 * (ahead[:, n] + back[:, n]) - angles[:, n], ahead[:, n] - angles[:, n], back[:, n] - angles[:, n]]
-        frames = np.flatnonzero(np.abs(turns).max(axis=0) > 1e-12)  # a mean of limited steps is limited
+        frames = np.flatnonzero(np.abs(turns[:, :, n]).max(axis=0) > 1e-12)
         if frames.size == 0:
             continue
         side = ik.bend_normals(world[:, hip], world[:, knee], world[:, ankle], quat_to_matrix(wq[:, hip]))[frames]
         u, v = world[frames, hip] - world[frames, knee], world[frames, ankle] - world[frames, knee]
         # the shin turned about u x v opens the knee; a straight knee bends to its side
         flip = np.sum(side * np.cross(u, v), axis=-1) < -1e-3 * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
-        axis = side * np.where(flip, -1.0, 1.0)[:, None]
-        options = []
-        for turn in turns:
-            spin = axis_angle_to_quat(np.concatenate([turn[frames, None], axis], axis=-1))
-            options.append(q[:, knee].copy())
-            options[-1][frames] = quat_multiply(quat_conjugate(wq[frames, hip]), quat_multiply(spin, wq[frames, knee]))
+        axis = np.broadcast_to(side * np.where(flip, -1.0, 1.0)[:, None], (3,) + side.shape)
+        spin = axis_angle_to_quat(np.concatenate([turns[:, frames, n, None], axis], axis=-1))  # (3, F, 4)
+        options = np.repeat(q[None, :, knee], 3, axis=0)
+        options[:, frames] = quat_multiply(quat_conjugate(wq[frames, hip]), quat_multiply(spin, wq[frames, knee]))
         q[:, knee] = options[0] if distance is None else min(options, key=lambda o: distance(o[:, None], [knee]).sum())
     return make_continuous(q, axis=0)
 
