@@ -56,11 +56,8 @@ def local_translations(take) -> np.ndarray:
 
 def world_positions(take, frames=None) -> np.ndarray:
     """World positions ``(T', J, 3)`` of a :class:`takes.Take`'s joints at ``frames`` (default: all)."""
-    q = np.asarray(take.quats, dtype=np.float64)
-    p = local_translations(take)
-    if frames is not None:
-        q, p = q[frames], p[frames]
-    return forward_kinematics(take.parents, q, p)[0]
+    frames = slice(None) if frames is None else frames
+    return forward_kinematics(take.parents, np.asarray(take.quats, dtype=np.float64)[frames], local_translations(take)[frames])[0]
 
 
 def rest_positions(parents, offsets) -> np.ndarray:
