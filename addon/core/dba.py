@@ -20,6 +20,7 @@ from .options import MODES, AverageOptions
 from .progress import ProgressEvent, emit
 from .schedules import carry_up, coarse_to_fine_stages, level_factors  # noqa: F401  (public here too)
 from .smoothing import smooth_quaternions
+from .timebase import slerp
 
 AUTO_STARTS = 10  # the most starts --starts auto tries
 _EMPTY = np.zeros(0, dtype=np.intp)
@@ -241,6 +242,15 @@ class _Best:
     aligned: Alignment | None = None
 
 
+def _stepped(average, update, step: float) -> np.ndarray:
+    """Every frame of ``average`` ``(L, B, 4)`` moved ``step`` times as far as ``update`` moves it,
+    along the same arc (over-relaxation); frames the update leaves stay bit for bit."""
+    out = slerp(average, update, np.full(update.shape[:-1], step))
+    same = np.all(update == average, axis=-1)
+    out[same] = average[same]
+    return out
+
+
 def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
     """``count`` starting takes: ``first``, then those of least diagonal (unwarped) cost to the others."""
     if count <= 1 or len(takes) < 2:
@@ -457,6 +467,8 @@ def dba(
         for _ in range(n_iter):
             engine.check()
             new_average = updater.average(target_al, n_l, reference=average)
+            if opts.step != 1.0:
+                new_average = _stepped(average, new_average, float(opts.step))
             if settled.any():
                 new_average[:, settled] = average[:, settled]
             producing = target_al  # the alignment the new frames were collected along

@@ -155,7 +155,7 @@ class AverageOptions(_Options):
     def paper(cls, **changes) -> "AverageOptions":
         return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
                    align_heading=False, translation_timing="aligned-frames",
-                   feet="off", levels=1, settle=False).replace(**changes)
+                   feet="off", levels=1, settle=False, step=1.0).replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -231,6 +231,10 @@ class AverageOptions(_Options):
         True, label="Settled Bones Stop", advanced=True,
         help="a bone whose own fit improves by less than Stop Below keeps its average while the "
              "others go on (per-bone mode)")
+    step: float = setting(
+        1.0, label="Update Step", minimum=1.0, maximum=3.0, advanced=True,
+        help="how far a round moves every frame of the average: 1 to the mean of the frames aligned "
+             "to it (the paper), more beyond it along the same arc (over-relaxation: fewer rounds)")
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
     translation_timing: str = setting(

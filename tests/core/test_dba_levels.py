@@ -116,3 +116,43 @@ def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count
     for r in results[1:]:
         assert r.cells == results[0].cells and r.iterations == results[0].iterations
         np.testing.assert_allclose(r.average, results[0].average, atol=1e-12)
+
+
+def test_the_update_step_moves_every_frame_step_times_as_far_along_the_same_arc():
+    from addon.core.rotations import quat_angle
+
+    rng = np.random.default_rng(3)
+    average = from_rotvec(rng.normal(size=(50, 3, 3)))
+    update = DBA.slerp(average, from_rotvec(rng.normal(size=(50, 3, 3))), 0.05)
+    update[7, 1] = average[7, 1]
+    out = DBA._stepped(average, update, 1.5)
+    moving = np.ones((50, 3), dtype=bool)
+    moving[7, 1] = False
+    moved = quat_angle(average, update)[moving]
+    np.testing.assert_allclose(quat_angle(average, out)[moving], 1.5 * moved, rtol=1e-9)
+    np.testing.assert_allclose(quat_angle(update, out)[moving], 0.5 * moved, rtol=1e-9)
+    np.testing.assert_array_equal(out[7, 1], average[7, 1])
+    np.testing.assert_allclose(np.linalg.norm(out, axis=-1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_larger_update_step_reaches_and_keeps_the_plain_fixed_point(seed):
+    def same_rotations(a, b, atol):
+        np.testing.assert_allclose(a * np.sign(np.sum(a * b, axis=-1, keepdims=True)), b, atol=atol)
+
+    takes = fast_takes(seed)
+    plain = DBA.dba(takes, **EXACT)
+    assert plain.stop_reason == "unchanged"
+    stepped = DBA.dba(takes, **dict(EXACT, step=1.5))
+    assert stepped.iterations > 1
+    same_rotations(stepped.average, plain.average, 1e-6)
+    kept = DBA.dba(takes, **dict(EXACT, step=1.5), initial_average=plain.average)
+    same_rotations(kept.average, plain.average, 1e-12)
+
+
+def test_the_update_step_gives_the_same_average_on_every_backend_and_thread_count():
+    takes = warped_takes(2, n_takes=5, lengths=(70, 90), noise_deg=1.0)
+    results = [DBA.dba(takes, iterations=12, step=1.5, engine=e) for e in engines()]
+    for r in results[1:]:
+        np.testing.assert_allclose(r.average, results[0].average, atol=1e-9)
+        np.testing.assert_allclose(r.cost_history, results[0].cost_history, rtol=1e-9)
