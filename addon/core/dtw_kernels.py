@@ -76,21 +76,6 @@ def _frames_last(a, p0, nl):
 
 
 @njit(**_OPTS)
-def _block(x, y, p0, nl, upper, use_upper):
-    """Block ``p0 .. p0 + nl - 1``: ``X``, ``Y`` (:func:`_frames_last`); rows ``prev`` (row -1)
-    and ``cur``, passes' ``C`` and ``A``, ``(LANES, T + ROW_PAD)``; bounds ``ub (LANES,)``
-    (infinite without ``use_upper``); every row's least cost ``low (LANES,)``."""
-    width = y.shape[1] + ROW_PAD
-    prev = np.full((LANES, width), np.inf)
-    prev[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
-    ub = np.full(LANES, np.inf)
-    if use_upper:
-        ub[:nl] = upper[p0:p0 + nl]
-    return (_frames_last(x, p0, nl), _frames_last(y, p0, nl), prev, np.full((LANES, width), np.inf),
-            np.zeros((LANES, width)), np.zeros((LANES, width)), ub, np.zeros(LANES))
-
-
-@njit(**_OPTS)
 def _row_costs(X, Y, nl, i, a, b, use_abs, prev, C, A):
     """Pass 1 of row ``i`` over columns ``a .. b``: ``C`` local costs, ``A = C + min(diag, up)``."""
     n_ch = X.shape[1]
@@ -197,14 +182,6 @@ def _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, track):
         _scan(C, A, cur, a, b, low, track)
 
 
-@njit(inline="always", **_OPTS)
-def _close(cur, b, next_b):
-    """The columns ``b + 1 .. next_b`` of the row (the next row reads them) are infinite."""
-    for w in range(LANES):
-        for j in range(b + 1, next_b + 1):
-            cur[w, j + 1] = np.inf
-
-
 @njit(**_OPTS)
 def _extend(X, Y, nl, i, j0, hi_i, use_abs, cur, ub):
     """Row ``i`` from column ``j0`` by steps along it, ``D[i, j] = C[i, j] + D[i, j-1]``, while
@@ -279,7 +256,17 @@ def dtw_kernel(x, y, lo, hi, row_start, use_abs, bounds, limit, use_limit, upper
     for blk in prange(bounds.shape[0] - 1):
         p0 = bounds[blk]
         nl = bounds[blk + 1] - p0
-        X, Y, prev, cur, C, A, ub, low = _block(x, y, p0, nl, upper, use_upper)
+        X = _frames_last(x, p0, nl)
+        Y = _frames_last(y, p0, nl)
+        prev = np.full((LANES, n_y + ROW_PAD), np.inf)  # row i - 1 (first row -1)
+        prev[:, 0] = 0.0  # D(-1, -1) = 0 starts the recursion at (0, 0)
+        cur = np.full((LANES, n_y + ROW_PAD), np.inf)  # row i
+        C = np.zeros((LANES, n_y + ROW_PAD))  # the passes' local costs and A
+        A = np.zeros((LANES, n_y + ROW_PAD))
+        ub = np.full(LANES, np.inf)  # the bounds, infinite without use_upper
+        if use_upper:
+            ub[:nl] = upper[p0:p0 + nl]
+        low = np.zeros(LANES)  # every lane's least cost of the row
         steps = np.empty((LANES, row_start[n_x] if paths else 0), np.uint8)
         alive = np.zeros(LANES, np.bool_)
         alive[:nl] = True
@@ -306,7 +293,9 @@ def dtw_kernel(x, y, lo, hi, row_start, use_abs, bounds, limit, use_limit, upper
                     _codes(prev, cur, steps, nl, a4, t, row_start[i] + ((a4 - lo[i]) >> 2))
             else:
                 _row(X, Y, nl, i, lo[i], hi[i], use_abs, prev, cur, C, A, low, use_limit)
-                _close(cur, hi[i], hi[i + 1] if i + 1 < n_x else hi[i])
+                for w in range(LANES):  # columns past the row that the next row reads are closed
+                    for j in range(hi[i] + 1, (hi[i + 1] if i + 1 < n_x else hi[i]) + 1):
+                        cur[w, j + 1] = np.inf
                 if paths:
                     _codes(prev, cur, steps, nl, lo[i], hi[i], row_start[i])
                 for w in range(nl):
