@@ -1,7 +1,5 @@
 """Headless batch runs inside Blender (``cli.py`` with ``bpy``): averaged as the numpy path does,
 written as ``average.blend``, ``average.bvh``, ``metrics.json`` and the report."""
-import sys
-
 import bpy
 
 from .. import artifacts
@@ -9,6 +7,7 @@ from ..core import bvh as core_bvh
 from ..core.options import AverageOptions, RenderOptions
 from ..core.takes import bvh_from_average
 from ..file_run import average_read, read_checked
+from ..frontend import log
 from . import bake, reduce_keys, reference_store, run
 from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armature
 
@@ -32,10 +31,6 @@ def render_outputs(average, result, objects, out_dir, blend, kinds, frames, ro: 
     return 0, images or None
 
 
-def log(msg):
-    print(f"[average-actions] {msg}", file=sys.stderr, flush=True)
-
-
 def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=None, frames=None,
               render_options: RenderOptions | None = None, progress=None, quiet=False):
     """Average the BVH files ``inputs`` into ``out_dir`` (a folder or a checked
@@ -50,12 +45,8 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         inputs = collect_inputs(inputs)
         out = out_dir if isinstance(out_dir, OutputSet) else OutputSet(out_dir, inputs)
         out.check()
-    except (InputFilesError, OutputError) as exc:
-        log(f"error: {exc}")
-        return 2
-    try:
         datas, caught = read_checked(inputs, options.fps)
-    except (core_bvh.BvhError, InputFilesError) as exc:
+    except (core_bvh.BvhError, InputFilesError, OutputError) as exc:
         log(f"error: {exc}")
         return 2
     except (ValueError, OSError) as exc:
