@@ -81,20 +81,13 @@ def _lateral_pairs(names, parents):
     return [(i, j) for _, i, j in sorted(pairs)]
 
 
-def _check_up(up) -> str:
-    u = str(up).upper()
-    if u not in UP_AXES:
-        raise ValueError(f"up axis must be one of {', '.join(UP_AXES)} (or 'auto' where allowed), got {up!r}")
-    return u
-
-
 def up_vector(up) -> np.ndarray:
     """The unit vector ``(3,)`` of an up axis ``"Y"`` or ``"Z"``."""
-    return np.eye(3)["XYZ".index(_check_up(up))]
+    return np.eye(3)["XYZ".index(up)]
 
 
 def _basis(up):
-    return (np.eye(3)[2], np.eye(3)[0]) if _check_up(up) == "Y" else (np.eye(3)[0], np.eye(3)[1])
+    return (np.eye(3)[2], np.eye(3)[0]) if up == "Y" else (np.eye(3)[0], np.eye(3)[1])
 
 
 def ground(vectors, up) -> np.ndarray:
@@ -115,7 +108,9 @@ def up_axis(template_or_offsets, positions=None, *, parents=None, names=None, up
     up : ``"auto"``, or ``"Y"`` / ``"Z"`` (returned, checked)
     """
     if str(up).lower() != "auto":
-        return _check_up(up)
+        if str(up).upper() not in UP_AXES:
+            raise ValueError(f"up axis must be one of {', '.join(UP_AXES)} (or 'auto' where allowed), got {up!r}")
+        return str(up).upper()
     obj = template_or_offsets
     if hasattr(obj, "quats"):  # a Take
         par, nms = list(obj.parents), list(obj.bones)
@@ -142,7 +137,6 @@ def _n_frames(take) -> int:
 def initial_heading(take, up) -> float:
     """The heading (radians, see the module doc) of ``left x up`` over a take's first 0.1 s,
     ``left`` from the shallowest Right -> Left joint pair; without one, the root's twist about up."""
-    up = _check_up(up)
     n = _n_frames(take)
     pairs = _lateral_pairs(list(take.bones), list(take.parents))
     if pairs:
@@ -197,7 +191,6 @@ def heading_warnings(takes, up, threshold_deg: float = THRESHOLD_DEG) -> list[st
 def rotate_about_up(take, angle: float, up, shift=(0.0, 0.0, 0.0)):
     """A copy of ``take``, its roots turned by ``angle`` radians about the up axis through the
     origin, then moved by ``shift (3,)``."""
-    up = _check_up(up)
     r = np.zeros(4)
     r[0], r[1 + "XYZ".index(up)] = math.cos(float(angle) / 2.0), math.sin(float(angle) / 2.0)
     m = quat_to_matrix(r)
