@@ -224,20 +224,6 @@ def _live(cur, nl, a, t, ub):
     return first, last
 
 
-@njit(inline="always", **_OPTS)
-def _bounded_row(X, Y, nl, i, lo_i, hi_i, first, last, use_abs, prev, cur, C, A, ub, low):
-    """Row ``i`` pruned by ``ub``: columns ``first .. last + 1`` of the previous row's live ones,
-    then :func:`_extend`; returns the first and last computed and live columns (-1 for none)."""
-    a = max(lo_i, first)
-    b = min(hi_i, last + 1)
-    _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, False)
-    t = _extend(X, Y, nl, i, max(b + 1, a), hi_i, use_abs, cur, ub)
-    for w in range(LANES):
-        cur[w, t + 2] = np.inf
-    first, last = _live(cur, nl, a, t, ub)
-    return a, t, first, last
-
-
 @njit(parallel=True, **_OPTS)
 def dtw_kernel(x, y, lo, hi, row_start, use_abs, bounds, limit, use_limit, upper, use_upper, out_cost, paths,
                out_i, out_j, out_v, out_retry):
@@ -277,8 +263,14 @@ def dtw_kernel(x, y, lo, hi, row_start, use_abs, bounds, limit, use_limit, upper
         for i in range(n_x):
             if use_upper:
                 t_prev = t
-                a, t, first, last = _bounded_row(X, Y, nl, i, lo[i], hi[i], first, last, use_abs, prev, cur,
-                                                 C, A, ub, low)
+                # pruned by ub: the previous row's live columns and the next, then steps along the row
+                a = max(lo[i], first)
+                b = min(hi[i], last + 1)
+                _row(X, Y, nl, i, a, b, use_abs, prev, cur, C, A, low, False)
+                t = _extend(X, Y, nl, i, max(b + 1, a), hi[i], use_abs, cur, ub)
+                for w in range(LANES):
+                    cur[w, t + 2] = np.inf
+                first, last = _live(cur, nl, a, t, ub)  # -1 for none
                 if first < 0:
                     n_alive = 0
                     break
