@@ -106,7 +106,7 @@ def cast(scene, average_name: str, take_names=(), paths=None, take_lengths=None,
         length = float(take_lengths[k]) if take_lengths and take_lengths[k] else t1 - t0 + 1
         start = float(take_starts[k]) if take_starts else t0
         path = paths[k] if paths is not None and k < len(paths) else None
-        color = figure.take_color(k)
+        color = (*figure.TAKE_COLORS[k % len(figure.TAKE_COLORS)], figure.GHOST_ALPHA)
         if layout != "overlay":  # side by side: a lighter colour, not a ghost
             color = (*(0.55 * c + 0.45 for c in color[:3]), 1.0)
         act = retimed_action(src, np.arange(f0, f1 + 1, dtype=float),

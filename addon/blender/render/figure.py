@@ -18,10 +18,6 @@ GHOST_ALPHA = 0.35
 _TORSO = ("spine", "chest", "hips", "pelvis", "abdomen", "torso", "back", "waist")
 
 
-def take_color(index: int, alpha: float = GHOST_ALPHA):
-    return (*TAKE_COLORS[index % len(TAKE_COLORS)], alpha)
-
-
 def rig_size(arm_obj) -> float:
     """Extent of the rest skeleton (armature space): the diagonal of its bounding box."""
     pts = [p for b in arm_obj.data.bones for p in (b.head_local, b.tail_local)]
