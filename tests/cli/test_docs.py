@@ -67,3 +67,15 @@ def test_readme_is_short_and_shows_the_ci_test_command():
     assert len(readme.splitlines()) < 200
     command = re.search(r"^exec (.+)$", (ROOT / ".ci" / "run").read_text(encoding="utf-8"), re.M).group(1)
     assert command.strip() in readme
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the example calls Prepared.positions(), "
+                   "which prepare.py no longer has")
+def test_the_python_api_example_runs():
+    """docs/DEVELOPING.md's Python API example, as written, on three sample takes."""
+    text = (ROOT / "docs" / "DEVELOPING.md").read_text(encoding="utf-8")
+    code = re.search(r"^## Python API.*?^```python\n(.*?)^```", text, re.S | re.M).group(1)
+    paths = [str(p) for p in sorted((ROOT / "sample_bvh").glob("take_*.bvh"))[:3]]
+    scope = {"paths": paths, "print": lambda *a, **k: None}
+    exec(compile(code, "DEVELOPING.md", "exec"), scope)
+    assert scope["result"].smoothed.shape[1:] == (20, 4)
