@@ -75,13 +75,8 @@ def backend_status() -> dict:
 
 @contextlib.contextmanager
 def compile_events(started):
-    """Calls ``started()`` inside when numba starts a compile (at once without its event API)."""
-    try:
-        from numba.core import event
-    except Exception:
-        started()
-        yield
-        return
+    """Calls ``started()`` inside when numba starts a compile."""
+    from numba.core import event
 
     class Listener(event.Listener):
         def on_start(self, ev):
@@ -100,15 +95,13 @@ def numba_threads(n: int):
     import numba
 
     previous = numba.get_num_threads()
-    set_chunk = getattr(numba, "set_parallel_chunksize", None)
-    old_chunk = set_chunk(1) if set_chunk is not None else None
+    old_chunk = numba.set_parallel_chunksize(1)
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
     try:
         yield
     finally:
         numba.set_num_threads(previous)
-        if set_chunk is not None:
-            set_chunk(old_chunk)
+        numba.set_parallel_chunksize(old_chunk)
 
 
 def resolve_threads(threads=0) -> int:
