@@ -242,10 +242,11 @@ class _Best:
     aligned: Alignment | None = None
 
 
-def _stepped(average, update, step: float) -> np.ndarray:
-    """Every frame of ``average`` ``(L, B, 4)`` moved ``step`` times as far as ``update`` moves it,
-    along the same arc (over-relaxation); frames the update leaves stay bit for bit."""
-    out = slerp(average, update, np.full(update.shape[:-1], step))
+def _stepped(average, update, step) -> np.ndarray:
+    """Every frame of ``average`` ``(L, B, 4)`` moved ``step`` (a number or one per bone ``(B,)``)
+    times as far as ``update`` moves it, along the same arc (over-relaxation); frames the update
+    leaves stay bit for bit."""
+    out = slerp(average, update, np.broadcast_to(np.asarray(step, dtype=np.float64), update.shape[:-1]))
     same = np.all(update == average, axis=-1)
     out[same] = average[same]
     return out
@@ -454,6 +455,7 @@ def dba(
     done = 0
     settle = bool(opts.settle) and mode == "per-bone" and tolerance > 0  # tolerance 0: every round
     settled = np.zeros(takes.shape[2], dtype=bool)  # bones that keep their average and alignment
+    steps = np.full(takes.shape[2], float(opts.step))  # a bone whose cost rises goes on with 1
     for window, n_iter in stages:
         if n_iter <= 0:
             continue
@@ -467,8 +469,8 @@ def dba(
         for _ in range(n_iter):
             engine.check()
             new_average = updater.average(target_al, n_l, reference=average)
-            if opts.step != 1.0:
-                new_average = _stepped(average, new_average, float(opts.step))
+            if np.any(steps != 1.0):
+                new_average = _stepped(average, new_average, steps)
             if settled.any():
                 new_average[:, settled] = average[:, settled]
             producing = target_al  # the alignment the new frames were collected along
@@ -476,6 +478,10 @@ def dba(
             unchanged = np.all(new_average == average, axis=(0, 2)) if mode == "per-bone" else None
             target_al = align(new_average, target, previous=producing, unchanged=unchanged, **kw)
             cells += target_al.cells
+            rose = (target_al.cost.sum(axis=0) > producing.cost.sum(axis=0) if mode == "per-bone"
+                    else target_al.total > producing.total)
+            fell_back = rose & (steps != 1.0)  # overshot: the plain update from here, no stop
+            steps[rose] = 1.0
             history.append(target_al.total)
             history_window.append(window)
             emit(progress, "average", done / max(iterations, 1), f"round {done} of {iterations}",
@@ -497,13 +503,13 @@ def dba(
                 # the alignments alternate between two assignments: more rounds cannot help
                 converged, stop_reason = True, "cycle"
                 break
-            if tolerance > 0 and (previous <= 0 or (previous - al.total) < tolerance * previous):
+            if tolerance > 0 and not fell_back.any() and (previous <= 0 or (previous - al.total) < tolerance * previous):
                 converged, stop_reason = True, "tolerance"
                 break
             if settle:
                 # a bone whose own cost fell by no more than the tolerance (or rose) has settled
                 old, new = before.cost.sum(axis=0), al.cost.sum(axis=0)
-                settled |= (old - new) <= tolerance * old
+                settled |= ((old - new) <= tolerance * old) & ~fell_back
                 if settled.all():
                     converged, stop_reason = True, "tolerance"
                     break

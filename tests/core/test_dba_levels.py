@@ -102,7 +102,8 @@ def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
     takes = warped_takes(2, n_takes=6, lengths=(60, 70), noise_deg=2.0)
     first = DBA.dba(takes, **PLAIN)
     auto = DBA.dba(takes, **dict(PLAIN, starts=None))
-    assert first.cells < auto.cells <= 4.0 * first.cells
+    budget = DBA.AverageOptions().budget  # the first run, then the further ones within the budget
+    assert first.cells < auto.cells <= (1.0 + budget) * first.cells
     assert auto.iterations > first.iterations  # further runs were made
     cost = lambda r: DBA.align(r.average, takes).cost.sum(axis=0)  # noqa: E731
     assert np.all(cost(auto) <= cost(first))  # every bone keeps its closest fit
@@ -156,3 +157,15 @@ def test_the_update_step_gives_the_same_average_on_every_backend_and_thread_coun
     for r in results[1:]:
         np.testing.assert_allclose(r.average, results[0].average, atol=1e-9)
         np.testing.assert_allclose(r.cost_history, results[0].cost_history, rtol=1e-9)
+
+
+@pytest.mark.parametrize("settle", [False, True])
+def test_a_bone_that_overshoots_goes_on_with_the_plain_update_instead_of_stopping(settle):
+    # a step of 2.9 overshoots the diagonal mean by 1.9 times the way: the cost rises, and the run
+    # goes on with the paper's update (neither stopped by the tolerance nor the bone settled there)
+    takes = fast_takes(1)
+    plain = DBA.dba(takes, **EXACT)
+    res = DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=2.9))
+    assert any(b > a for a, b in zip(res.cost_history, res.cost_history[1:]))
+    np.testing.assert_allclose(res.average * np.sign(np.sum(res.average * plain.average, axis=-1, keepdims=True)),
+                               plain.average, atol=1e-6)
