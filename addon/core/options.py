@@ -219,7 +219,7 @@ class AverageOptions(_Options):
              "within Start Budget): the first by the start rule, then the takes closest to the "
              "others frame by frame; every bone keeps the closest fit (each start adds a run)")
     budget: float = setting(
-        3.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
+        7.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
         help="starts auto: the further runs share this many times the first run's work (aligned "
              "frame pairs, so the result never depends on the machine)")
     levels: int = setting(
