@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args) -> int:
     """One comparison run from parsed arguments; an exit status (errors raise)."""
     from .core.compare import compare_take
-    from .core.reference import ReferenceFileError, load_reference
+    from .core.reference import load_reference
     from .core.takes import take_from_bvh
     from .file_run import read_noting
 
@@ -54,10 +54,7 @@ def run(args) -> int:
     outs = [OutputSet(f, paths + [ref_file], kind="compare", members=COMPARE_MEMBERS) for f in folders]
     for out in outs:
         out.check()
-    try:
-        reference = load_reference(ref_file)
-    except ReferenceFileError as exc:
-        raise UsageError(str(exc))
+    reference = load_reference(ref_file)  # a ReferenceFileError is one line naming the file (exit 2)
     results = []  # every take is compared before any set is written
     for path, label in zip(paths, labels):
         data, notes = read_noting(path, args.fps)
