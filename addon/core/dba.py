@@ -263,8 +263,10 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                   engine) -> DBAResult:
     """DBA from ``opts.starts`` starts (auto: within ``opts.budget``), each with ``opts.schedule``
-    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run, whole-body
-    the best run. The history is the first run's, then the combination's cost."""
+    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run among the
+    runs of one start (the one whose runs fit best: bones from several starts would keep
+    different timings), whole-body the best run. The history and the stop are the first run's,
+    then the combination's cost."""
     takes = np.asarray(takes, dtype=np.float64)
     auto = opts.starts is None
     schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
@@ -286,6 +288,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                    initial_average=init, progress=relay, engine=engine)
 
     runs = [run(0, schedules[0], initial_average, opts.iterations)]
+    run_starts = [0]  # the start of every run
     first = runs[0].initial_take
     starts = [first] + (start_takes(takes, first, n_starts, opts.cost)[1:] if first >= 0 else [])
     # automatic starts: the further runs share opts.budget times the first run's work, each
@@ -301,13 +304,16 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                 break
         init = initial_average if s_index == 0 and first < 0 else takes[starts[s_index]]
         runs.append(run(len(runs), sched, init, rounds))
+        run_starts.append(s_index)
         left -= runs[-1].cells
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     head = runs[0]
     if opts.mode == "per-bone":
         costs = np.stack([align(r.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
                           for r in runs])  # (R, B)
-        pick = np.argmin(costs, axis=0)  # the first run of equals
+        of = np.asarray(run_starts)
+        fits = [costs[of == s].min(axis=0).sum() for s in range(max(run_starts) + 1)]
+        pick = np.argmin(np.where((of == int(np.argmin(fits)))[:, None], costs, np.inf), axis=0)  # first of equals
         bones = np.arange(pick.size)
         average = np.stack([r.average for r in runs])[pick, :, bones].transpose(1, 0, 2)
         pos = None
@@ -320,7 +326,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
         chosen = runs[int(np.argmin(totals))]
         average, pos, total = chosen.average, chosen.positions, float(min(totals))
     history = list(head.cost_history) + [total]
-    return DBAResult(average, pos, sum(r.iterations for r in runs), all(r.converged for r in runs),
+    return DBAResult(average, pos, sum(r.iterations for r in runs), head.converged,
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
                      list(head.history_window) + [0], head.position_joints, head.stop_reason,
                      head.start_seconds, sum(r.cells for r in runs), head.levels)

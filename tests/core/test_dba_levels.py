@@ -106,7 +106,26 @@ def test_automatic_starts_stay_within_the_budget_and_never_do_worse():
     assert first.cells < auto.cells <= (1.0 + budget) * first.cells
     assert auto.iterations > first.iterations  # further runs were made
     cost = lambda r: DBA.align(r.average, takes).cost.sum(axis=0)  # noqa: E731
-    assert np.all(cost(auto) <= cost(first))  # every bone keeps its closest fit
+    assert cost(auto).sum() <= cost(first).sum()  # the bones keep their closest fits of one start
+
+
+def test_several_starts_keep_the_bones_of_one_start_so_they_stay_in_step():
+    # bones from runs that began at different takes keep those takes' timings: the whole body
+    # then fits the takes several times worse (the sample takes: 10 x) though every bone fits better
+    from pathlib import Path
+
+    from addon.core import average_takes
+    from addon.core.bvh import read_bvh
+    from addon.core.takes import take_from_bvh
+
+    files = sorted((Path(__file__).resolve().parents[2] / "sample_bvh").glob("take_*.bvh"))
+    q = [take_from_bvh(read_bvh(f)).quats for f in files]
+    one = average_takes(q, fps=100)
+    auto = average_takes(q, fps=100, starts="auto")
+    assert auto.iterations > one.iterations
+    assert auto.bone_mean_raw.mean() <= one.bone_mean_raw.mean()
+    assert auto.whole_body_distance.mean() < 1.1 * one.whole_body_distance.mean()
+    assert auto.converged == one.converged and auto.stop_reason == one.stop_reason == "tolerance"
 
 
 def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count():
