@@ -53,7 +53,7 @@ def _help(s, default) -> str:
         text += "; " + ", ".join(f"{v}: {d[:1].lower() + d[1:]}" for v, _label, d in s.choices)
     shown = s.none_label if default is None else default
     unit = f" {s.unit}" if s.unit and not s.choices and default is not None else ""
-    bounds = [f"{op} {v:g}" for op, v in ((">" if s.exclusive_minimum else ">=", s.minimum), ("<=", s.maximum))
+    bounds = [f"{op} {v:.6g}" if isinstance(v, float) else f"{op} {v}" for op, v in ((">" if s.exclusive_minimum else ">=", s.minimum), ("<=", s.maximum))
               if v is not None and not s.choices]
     limits = f"; {' and '.join(bounds)}{f' {s.unit}' if s.unit else ''}" if bounds else ""
     return f"{text} (default: {shown}{unit}{limits})".replace("%", "%%")

@@ -229,8 +229,8 @@ class AverageOptions(_Options):
              "rounds at full length (1: full length only)")
     settle: bool = setting(
         True, label="Settled Bones Stop", advanced=True,
-        help="a bone whose own fit improves by less than Stop Below keeps its average while the "
-             "others go on (per-bone mode)")
+        help="stop aligning a bone whose own fit improves by less than the tolerance: it keeps its "
+             "average while the others go on (per-bone mode)")
     step: float = setting(
         1.0, label="Update Step", minimum=1.0, maximum=3.0, advanced=True,
         help="how far a round moves every frame of the average: 1 to the mean of the frames aligned "
@@ -280,7 +280,7 @@ class AverageOptions(_Options):
         "every", label="Keys", choices=(
             ("every", "Every Frame", "A key on every frame of every channel"),
             ("reduced", "Reduced", "Few keys per bone (all its channels on the same frames), "
-                                   "Bezier, within Key Angle and Key Distance on every frame"),
+                                   "Bezier, within the key angle and key distance on every frame"),
         ), help="how the averaged action is keyed in Blender (BVH output has every frame)")
     key_error_deg: float = setting(
         0.5, label="Key Angle", minimum=0.0, exclusive_minimum=True, maximum=90.0, unit="deg",
@@ -333,7 +333,7 @@ class RenderOptions(_Options):
     framing: str = setting(
         "auto", label="Framing", choices=(
             ("auto", "From the Motion", "Follow when the root travels more than the figure's "
-                                        "height, else Fixed"),
+                                        "height, else one fixed camera"),
             ("follow", "Follow", "The camera rides along the hips (smoothed), the figure about "
                                  "two thirds of the picture's height"),
             ("path", "Path", "One wide shot of the whole motion, looking across its travel"),
