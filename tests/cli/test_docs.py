@@ -69,8 +69,6 @@ def test_readme_is_short_and_shows_the_ci_test_command():
     assert command.strip() in readme
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the example calls Prepared.positions(), "
-                   "which prepare.py no longer has")
 def test_the_python_api_example_runs():
     """docs/DEVELOPING.md's Python API example, as written, on three sample takes."""
     text = (ROOT / "docs" / "DEVELOPING.md").read_text(encoding="utf-8")
