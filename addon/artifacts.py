@@ -50,12 +50,13 @@ def average_bvh(template, result, *, fps=None):
 
 
 def write_reference(folder, result, take) -> None:
-    """``folder/reference.npz``: the average and the spread of its takes (docs/COMPARE.md), on
+    """``folder/reference.npz``: the average and the spread of its takes along whole-body and
+    per-bone warps (docs/COMPARE.md, both compare modes), on
     ``take``'s skeleton (a :class:`core.takes.Take`, normally the lead take)."""
     from .core.reference import build_reference, save_reference
 
     ref = build_reference(result, offsets=take.offsets, parents=take.parents, orders=take.orders,
-                          fps=result.fps or take.fps)
+                          fps=result.fps or take.fps, per_bone=True)
     save_reference(Path(folder) / REFERENCE, ref)
 
 

@@ -213,7 +213,8 @@ def compare_take(reference: Reference, take_quats, *, take_name: str, fps: float
     if q.shape[1] != n_b:
         raise ValueError(f"{take_name}: has {q.shape[1]} bones, the reference has {n_b}")
     if mode == "per-bone" and reference.spread_mean_bone_deg is None:
-        raise ValueError("per-bone comparison needs a reference built with per_bone=True")
+        raise ValueError("this reference holds no per-bone spreads (written by an older version): "
+                         "average the takes again, or compare in whole-body mode")
 
     work_fps = float(reference.fps)
     resampled = abs(fps - work_fps) > 1e-9 * work_fps

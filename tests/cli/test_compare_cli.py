@@ -97,9 +97,6 @@ def test_a_bad_take_is_one_line(reference, tmp_path):
     assert not (tmp_path / "cmp").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the command line's reference.npz holds no "
-                   "per-bone spreads (artifacts.write_reference builds it without per_bone), so "
-                   "`compare --mode per-bone` is refused on every run's output")
 def test_per_bone_mode_compares_against_a_runs_reference(reference, tmp_path):
     proc = run_cli("compare", reference, TAKES[9], "-o", tmp_path / "cmp", "--mode", "per-bone", "--quiet")
     assert proc.returncode == 0, proc.stderr

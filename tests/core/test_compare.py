@@ -161,7 +161,7 @@ def test_per_bone_mode(sample):
     clean = compare_take(ref, t.quats, take_name="x", fps=t.fps, mode="per-bone")
     assert clean.flagged_bones == []
     no_per_bone = build_reference_without_per_bone(ref)
-    with pytest.raises(ValueError, match="per_bone=True"):
+    with pytest.raises(ValueError, match="holds no per-bone spreads"):
         compare_take(no_per_bone, q, take_name="x", fps=t.fps, mode="per-bone")
 
 
