@@ -103,7 +103,7 @@ def progress_printer(quiet: bool):
     return report
 
 
-def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quiet=False) -> int:
+def run_numpy(inputs, out: OutputSet, options: AverageOptions, quiet=False) -> int:
     """Average with the numpy core alone: BVH in, BVH + metrics + report out (one set)."""
     from . import artifacts
     from .file_run import average_read, read_checked
@@ -112,8 +112,6 @@ def run_numpy(inputs, out: OutputSet, options: AverageOptions, render=None, quie
     averaged = average_read(inputs, datas, caught, options, progress=progress_printer(quiet), log=log)
     result, takes = averaged.result, averaged.prep.takes
     done = write_set(out, lambda staging: artifacts.write_numpy_run(staging, inputs, averaged))
-    if render:
-        log("warning: --render needs Blender; run the command in Blender to render")
     if done.get("replaced") and not quiet:
         log(f"replaced the previous run's files in {out.given}: {', '.join(done['replaced'])}")
     if not quiet:
@@ -162,7 +160,9 @@ def run(args) -> int:
         return int(run_batch(inputs, out, options, render=kinds, frames=frames,
                              render_options=render_options, progress=progress_printer(args.quiet),
                              quiet=args.quiet))
-    return run_numpy(inputs, out, options, render=kinds, quiet=args.quiet)
+    if kinds:  # refused before any work
+        raise UsageError("--render needs Blender: run the command with blender -b --python addon/cli.py -- ...")
+    return run_numpy(inputs, out, options, quiet=args.quiet)
 
 if __name__ == "__main__":
     sys.exit(main())

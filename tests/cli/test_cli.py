@@ -157,3 +157,12 @@ def test_frame_time_zero_warns_and_falls_back(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "Frame Time" in proc.stderr
     assert read_bvh(tmp_path / "o" / "average.bvh").frame_time == pytest.approx(1 / 120)
+
+
+def test_render_without_blender_is_refused_before_any_work(tmp_path):
+    out = tmp_path / "out"
+    proc = run_cli(*map(str, TAKES[:3]), "-o", str(out), "--runner", "numpy", "--render", "kick-frames")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--render needs Blender" in lines[0], proc.stderr
+    assert not out.exists()
