@@ -1,7 +1,7 @@
 """Plain, coarse-to-fine, best-of-both, best-of-both from several starts (``--starts``, 3 by
 default: the first take, then the takes closest to the others along the diagonal) and the
-automatic starts (``starts="auto"`` with ``--budget``, 3 by default: further starts and both
-schedules within three times the first run's aligned cells) against
+automatic starts (``starts="auto"`` with ``--budget``, the product's by default: further starts and
+both schedules within that many times the first run's aligned cells) against
 tslearn's DBA, bone by bone, on every karate group (or the first N): tslearn and the first run
 of every variant start from the first take; the same sign-aligned and
 resampled quaternions, 100 rounds without early stopping, no smoothing; every average is
@@ -51,7 +51,7 @@ def main():
     ap.add_argument("--groups", type=int, default=0, help="only the first N groups (default: all)")
     ap.add_argument("--iterations", type=int, default=100, help="rounds of every run (default: 100)")
     ap.add_argument("--starts", type=int, default=3, help="starts of the several-starts variant (default: 3)")
-    ap.add_argument("--budget", type=float, default=3.0, help="work budget of the automatic starts (default: 3)")
+    ap.add_argument("--budget", type=float, default=None, help="work budget of the automatic starts (default: the product's)")
     ap.add_argument("--step", type=float, default=1.0, help="the rounds' update step (default: 1, the paper's)")
     ap.add_argument("--only", default=",".join(SCHEDULES), help=f"these variants (default: {','.join(SCHEDULES)})")
     args = ap.parse_args()
@@ -69,7 +69,7 @@ def main():
     seconds = {s: 0.0 for s in SCHEDULES}
     variants = {s: dict(schedule=s) for s in SCHEDULES[:3]}
     variants["starts"] = dict(schedule="best", starts=args.starts)
-    variants["auto"] = dict(schedule="plain", starts="auto", budget=args.budget)
+    variants["auto"] = dict(schedule="plain", starts="auto", **({} if args.budget is None else {"budget": args.budget}))
     for name, files in groups:
         takes = [take_from_bvh(read_bvh(f), name=f.name) for f in files]
         q = [t.quats for t in takes]

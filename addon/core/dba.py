@@ -263,10 +263,10 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                   engine) -> DBAResult:
     """DBA from ``opts.starts`` starts (auto: within ``opts.budget``), each with ``opts.schedule``
-    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run among the
-    runs of one start (the one whose runs fit best: bones from several starts would keep
-    different timings), whole-body the best run. The history and the stop are the first run's,
-    then the combination's cost."""
+    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run, every run
+    put on the first run's timeline first (bones from several starts would keep their starts'
+    timings), whole-body the best run. The history and the stop are the first run's, then the
+    combination's cost."""
     takes = np.asarray(takes, dtype=np.float64)
     auto = opts.starts is None
     schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
@@ -288,7 +288,6 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                    initial_average=init, progress=relay, engine=engine)
 
     runs = [run(0, schedules[0], initial_average, opts.iterations)]
-    run_starts = [0]  # the start of every run
     first = runs[0].initial_take
     starts = [first] + (start_takes(takes, first, n_starts, opts.cost)[1:] if first >= 0 else [])
     # automatic starts: the further runs share opts.budget times the first run's work, each
@@ -304,22 +303,24 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                 break
         init = initial_average if s_index == 0 and first < 0 else takes[starts[s_index]]
         runs.append(run(len(runs), sched, init, rounds))
-        run_starts.append(s_index)
         left -= runs[-1].cells
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     head = runs[0]
     if opts.mode == "per-bone":
-        costs = np.stack([align(r.average, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
-                          for r in runs])  # (R, B)
-        of = np.asarray(run_starts)
-        fits = [costs[of == s].min(axis=0).sum() for s in range(max(run_starts) + 1)]
-        pick = np.argmin(np.where((of == int(np.argmin(fits)))[:, None], costs, np.inf), axis=0)  # first of equals
+        # every run's average on the first run's timeline, so that bones picked from several
+        # runs stay in step; then every bone keeps its least-cost run (the first of equals)
+        times = [None] + [_timeline(head.average, r.average, opts.cost, engine) for r in runs[1:]]
+        averages = np.stack([r.average if t is None else _at(r.average, t) for r, t in zip(runs, times)])
+        costs = np.stack([align(a, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
+                          for a in averages])  # (R, B)
+        pick = np.argmin(costs, axis=0)
         bones = np.arange(pick.size)
-        average = np.stack([r.average for r in runs])[pick, :, bones].transpose(1, 0, 2)
+        average = averages[pick, :, bones].transpose(1, 0, 2)
         pos = None
         if head.positions is not None:
             cols = np.array([int(pick[j]) for j in head.position_joints], dtype=np.intp)
-            pos = np.stack([r.positions for r in runs])[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
+            moved = [r.positions if t is None else _at(r.positions, t, False) for r, t in zip(runs, times)]
+            pos = np.stack(moved)[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
         total = float(costs[pick, bones].sum())
     else:
         totals = [align(r.average, takes, mode="whole-body", paths=False, **kw).total for r in runs]
@@ -330,6 +331,23 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
                      list(head.history_window) + [0], head.position_joints, head.stop_reason,
                      head.start_seconds, sum(r.cells for r in runs), head.levels)
+
+
+def _timeline(lead, average, cost: str, engine: Engine) -> np.ndarray:
+    """``(L,)`` the time (a fractional frame) of ``average`` ``(L, B, 4)`` at every frame of
+    ``lead``: the mean of the frames a whole-body alignment of the two gives it."""
+    i, j = engine.dtw(lead[None], average[None], cost=cost).paths()[0].T
+    return np.bincount(i, weights=j, minlength=len(lead)) / np.bincount(i, minlength=len(lead))
+
+
+def _at(frames, t, rotations: bool = True) -> np.ndarray:
+    """``frames`` ``(L, C, 4)`` quaternions (slerp) or ``(L, C, 3)`` positions (linearly) at times ``t (L,)``."""
+    i0 = np.floor(t).astype(np.intp)
+    i1 = np.minimum(i0 + 1, len(frames) - 1)
+    u = (t - i0)[:, None]
+    if rotations:
+        return slerp(frames[i0], frames[i1], np.broadcast_to(u, frames.shape[:2]))
+    return frames[i0] + (frames[i1] - frames[i0]) * u[..., None]
 
 
 def _start(takes, opts, lengths, progress, kw):

@@ -64,8 +64,15 @@ def test_more_starts_are_never_worse_than_each_run(mode, schedule):
         return al.cost.sum(axis=0) if mode == "per-bone" else np.array([al.total])
 
     got = costs(many.average)
-    each = np.stack([costs(r.average) for r in singles])
-    np.testing.assert_allclose(got, each.min(axis=0), rtol=1e-12)  # the least of every run, bone by bone
+    if mode == "per-bone":  # every run on the first run's timeline, then the least, bone by bone
+        lead = singles[0].average
+        each = np.stack([costs(DBA._at(r.average, DBA._timeline(lead, r.average, "abs", Engine())))
+                         for r in singles[1:]])
+        each = np.concatenate([costs(lead)[None], each])
+    else:
+        each = np.stack([costs(r.average) for r in singles])
+    np.testing.assert_allclose(got, each.min(axis=0), rtol=1e-12)
+    assert np.all(got <= costs(singles[0].average) * (1 + 1e-12))  # never worse than the first run
     assert many.initial_take == 0
     assert many.iterations == sum(r.iterations for r in singles)
     assert many.cost_history[-1] == pytest.approx(float(got.sum()))
