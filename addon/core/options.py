@@ -217,7 +217,8 @@ class AverageOptions(_Options):
         none_label="auto", advanced=True,
         help="how many takes the averaging starts from, or auto (further starts and both schedules "
              "within Start Budget): the first by the start rule, then the takes closest to the "
-             "others frame by frame; every bone keeps the closest fit (each start adds a run)")
+             "others frame by frame; every bone keeps the closest fit, on the first run's timeline "
+             "(each start adds a run)")
     budget: float = setting(
         7.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
         help="starts auto: the further runs share this many times the first run's work (aligned "
