@@ -30,13 +30,14 @@ def chosen_paths(directory: str, names, whole_folder: bool, filepath: str = "") 
 
 
 def check_files(paths):
-    """Read every file with the core's reader. Returns ``(ready, problems)``: ``ready`` is
-    ``[(path, BvhData)]``, ``problems`` one line per bad file (path as given, line, reason)."""
-    ready, problems = [], []
+    """Read every file with the core's reader. Returns ``(ready, problems, cautions)``: ``ready``
+    is ``[(path, BvhData)]``, ``problems`` one line per bad file (path as given, line, reason),
+    ``cautions`` the reader's warnings about the good ones (``Frame Time: 0.0``, ...)."""
+    ready, problems, cautions = [], [], []
     for p in paths:
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", core_bvh.BvhWarning)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", core_bvh.BvhWarning)
                 data = core_bvh.read_bvh(str(p))
         except core_bvh.BvhError as exc:
             problems.append(str(exc))
@@ -44,19 +45,21 @@ def check_files(paths):
             problems.append(f"{p}: {exc.strerror or exc}")
         else:
             ready.append((p, data))
-    return ready, problems
+            cautions += [str(w.message) for w in caught if issubclass(w.category, core_bvh.BvhWarning)]
+    return ready, problems, cautions
 
 
-def import_takes(context, paths, scale=0.0):
+def import_takes(context, paths, scale=0.0, warn=None):
     """``(objects, problems, note)``: ``paths`` checked, then imported (none on a problem);
-    ``scale``: object scale (0: 0.01 for centimetre skeletons, else 1). A scene without other
-    animation takes their rate and range, else they are keyed in scene time (``note``)."""
+    ``scale``: object scale (0: 0.01 for centimetre skeletons, else 1); ``warn`` gets the reader's
+    warnings, one line each. A scene without other animation takes their rate and range, else
+    they are keyed in scene time (``note``)."""
     from ..core.keys import centimetres
     from ..core.takes import take_from_bvh
     from ..core.timebase import nominal_rate
     from .build_armature import blender_name, scene_rate, take_armature
 
-    ready, problems = check_files(paths)
+    ready, problems, cautions = check_files(paths)
     if problems:
         n = len(problems)
         tail = ("nothing was imported" if n == 1
@@ -82,6 +85,8 @@ def import_takes(context, paths, scale=0.0):
         obj[SOURCE_PROP] = str(path)
         obj[KEYS_PROP] = keys_digest(obj)
         made.append(obj)
+    for line in cautions if warn is not None else ():
+        warn(line)
     select_only(context, made, made[0])
     last = max(1 + (d.n_frames - 1) * fps / r for (_p, d), r in zip(ready, rates))
     if own:
@@ -127,12 +132,14 @@ class ANIM_OT_average_actions_import_takes(bpy.types.Operator, ImportHelper):
             where = self.directory or self.filepath or "the chosen folder"
             self.report({"ERROR"}, f"No .bvh files chosen in {where}")
             return {"CANCELLED"}
-        made, problems, note = import_takes(context, paths, self.scale)
+        made, problems, note = import_takes(context, paths, self.scale,
+                                            warn=lambda line: self.report({"WARNING"}, line))
         for line in problems:
             self.report({"ERROR"}, line)
         if problems:
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Imported {len(made)} takes; '{made[0].name}' leads; {note}")
+        self.report({"INFO"}, f"Imported {len(made)} take{'' if len(made) == 1 else 's'}; "
+                              f"'{made[0].name}' leads; {note}")
         return {"FINISHED"}
 
 

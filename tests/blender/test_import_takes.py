@@ -46,3 +46,14 @@ def test_the_panel_shows_the_smoothing_in_frames_at_the_takes_rate(clean, tmp_pa
     assert panel.smoothing_frames_text(s, bpy.context) == "= 3 frames at 30 fps"
     s.window_seconds = 0.0
     assert panel.smoothing_frames_text(s, bpy.context) == "= no smoothing"
+
+
+def test_the_readers_warnings_reach_the_user_one_line_per_file(clean, tmp_path):
+    text = BASE.read_text()
+    bad = tmp_path / "zero_frame_time.bvh"
+    bad.write_text(text.replace(next(line for line in text.splitlines() if line.startswith("Frame Time")),
+                                "Frame Time: 0.0"))
+    said = []
+    made, problems, _note = import_ui.import_takes(bpy.context, [BASE, bad], warn=said.append)
+    assert problems == [] and len(made) == 2
+    assert len(said) == 1 and str(bad) in said[0] and "Frame Time" in said[0], said
