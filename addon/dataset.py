@@ -239,7 +239,7 @@ def run(args, options) -> int:
             row = dict(row, status="failed" if row.get("error") else "done")
             index.add(task["name"], row)
             index.write()
-        if not args.quiet:
+        if not args.quiet or row["error"]:  # a failed group is said even with --quiet
             what = row["error"] or f"mean distance {row['mean_distance'] * 1e3:.3f}e-3"
             log(f"[{len(index.rows)}/{len(groups)}] {task['name']}: {row['status']} ({what})")
 
@@ -264,7 +264,7 @@ def run(args, options) -> int:
             "finished ones; the same command goes on from there")
         raise
     failed = [n for n, r in index.rows.items() if r["status"] == "failed"]
-    if not args.quiet:
+    if not args.quiet or failed:
         log(f"wrote {out}: {_count(len(index.rows) - len(failed), 'group')} averaged or up to "
             f"date, {len(failed)} failed; {out / 'index.html'}")
     return 4 if failed else 0

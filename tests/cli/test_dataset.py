@@ -260,3 +260,13 @@ def test_ctrl_c_leaves_finished_groups_complete_and_the_others_as_they_were(tmp_
         else:
             assert not folder.exists() or not any(folder.iterdir()), sorted(os.listdir(folder))
     assert not [p.name for p in scratch.iterdir() if p.name.startswith("average-actions-group-")]
+
+
+def test_a_failed_group_is_said_even_with_quiet(tmp_path, capsys):
+    root = make_dataset(tmp_path / "root", {"a": 2, "b": 2})
+    (root / "b" / "take1.bvh").write_text("not a motion file\n")
+    assert run(root, "-o", tmp_path / "out", *FAST, "--workers", "1") == 4
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2, lines  # the failed group, then the summary; nothing about the good one
+    assert "b: failed" in lines[0] and str(root / "b" / "take1.bvh") in lines[0]
+    assert "1 failed" in lines[1]
