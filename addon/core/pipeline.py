@@ -322,6 +322,9 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
         "history_window": [int(w) for w in res.history_window],
         "alignment_backend": engine.name(), "threads": int(opts.threads),
         "translation_timing": opts.translation_timing, "feet": opts.feet, "foot_joints": opts.foot_joints,
+        "root_translation": bool(opts.root_translation), "keep_pose_frames": bool(opts.keep_pose_frames),
+        "align_heading": bool(opts.align_heading), "up": opts.up,
+        "resample_fps": None if opts.resample_fps is None else float(opts.resample_fps),
     }
     return AverageResult(
         raw=raw, smoothed=smoothed, root_smoothed=root_smoothed, resampled=resampled,

@@ -166,3 +166,11 @@ def test_render_without_blender_is_refused_before_any_work(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--render needs Blender" in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_metrics_record_every_setting_that_shapes_the_average(tmp_path):
+    out = tmp_path / "out"
+    assert run_cli(*map(str, TAKES[:3]), "-o", str(out), "--quiet", "--paper", "--iterations", "3").returncode == 0
+    settings = json.loads((out / "metrics.json").read_text())["settings"]
+    assert settings["keep_pose_frames"] is True and settings["align_heading"] is False  # --paper's
+    assert settings["root_translation"] is True and settings["up"] == "auto" and settings["resample_fps"] is None
