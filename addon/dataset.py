@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog=f"{PROG} dataset", description="Average every group of takes of a dataset "
                "(exit status 4: some groups failed; see OUT/index.json).")
     p.add_argument("roots", nargs="+", metavar="ROOT", help="folders holding the groups' folders")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="folder for the results")
+    p.add_argument("-o", "--output", metavar="OUT", help="folder for the results (needed but with --list)")
     p.add_argument("--group-pattern", type=_pattern, metavar="REGEX",
                    help="group the files of a folder by the named group (?P<group>...) of their "
                         r"names, e.g. '(?P<group>.+)_\d+\.bvh$' (default: one group per folder)")
@@ -78,7 +78,7 @@ class Group:
 
 def find_groups(roots, out, pattern=None) -> tuple:
     """``(groups sorted by name, BVH paths in no group)``; nothing under ``out`` is scanned."""
-    out = os.path.realpath(out)
+    out = None if out is None else os.path.realpath(out)
     groups, ungrouped, seen, visited = [], [], {}, set()
     for root in roots:
         base = Path(root)
@@ -179,6 +179,8 @@ def _count(n: int, word: str) -> str:
 
 def run(args, options) -> int:
     """The dataset run of parsed arguments and their averaging ``options``; an exit status."""
+    if args.output is None and not args.list:
+        raise UsageError("-o/--output is needed: the folder for the results")
     groups, ungrouped = find_groups(args.roots, args.output, args.group_pattern)
     if args.list:
         for g in groups:

@@ -115,6 +115,8 @@ def test_list_prints_the_groups_and_writes_nothing(tmp_path, capsys):
     assert lines[0].startswith("a\t2 takes") and lines[1].startswith("b\t3 takes")
     assert lines[2] == f"not grouped\t{root / 'c' / 'take0.bvh'}"
     assert not (tmp_path / "out").exists()
+    assert run(root, "--list") == 0 and capsys.readouterr().out.splitlines() == lines  # no -o needed
+    assert run(root) == 2 and "-o/--output is needed" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------ running
