@@ -20,7 +20,7 @@ from .options import MODES, AverageOptions
 from .progress import ProgressEvent, emit
 from .schedules import carry_up, coarse_to_fine_stages, level_factors  # noqa: F401  (public here too)
 from .smoothing import smooth_quaternions
-from .timebase import slerp
+from .timebase import at_times, slerp
 
 AUTO_STARTS = 10  # the most starts --starts auto tries
 _EMPTY = np.zeros(0, dtype=np.intp)
@@ -309,8 +309,9 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     if opts.mode == "per-bone":
         # every run's average on the first run's timeline, so that bones picked from several
         # runs stay in step; then every bone keeps its least-cost run (the first of equals)
-        times = [None] + [_timeline(head.average, r.average, opts.cost, engine) for r in runs[1:]]
-        averages = np.stack([r.average if t is None else _at(r.average, t) for r, t in zip(runs, times)])
+        moved = [(head.average, head.positions)] + [
+            at_times(r.average, _timeline(head.average, r.average, opts.cost, engine), r.positions) for r in runs[1:]]
+        averages = np.stack([q for q, _p in moved])
         costs = np.stack([align(a, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
                           for a in averages])  # (R, B)
         pick = np.argmin(costs, axis=0)
@@ -319,8 +320,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
         pos = None
         if head.positions is not None:
             cols = np.array([int(pick[j]) for j in head.position_joints], dtype=np.intp)
-            moved = [r.positions if t is None else _at(r.positions, t, False) for r, t in zip(runs, times)]
-            pos = np.stack(moved)[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
+            pos = np.stack([p for _q, p in moved])[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
         total = float(costs[pick, bones].sum())
     else:
         totals = [align(r.average, takes, mode="whole-body", paths=False, **kw).total for r in runs]
@@ -338,16 +338,6 @@ def _timeline(lead, average, cost: str, engine: Engine) -> np.ndarray:
     ``lead``: the mean of the frames a whole-body alignment of the two gives it."""
     i, j = engine.dtw(lead[None], average[None], cost=cost).paths()[0].T
     return np.bincount(i, weights=j, minlength=len(lead)) / np.bincount(i, minlength=len(lead))
-
-
-def _at(frames, t, rotations: bool = True) -> np.ndarray:
-    """``frames`` ``(L, C, 4)`` quaternions (slerp) or ``(L, C, 3)`` positions (linearly) at times ``t (L,)``."""
-    i0 = np.floor(t).astype(np.intp)
-    i1 = np.minimum(i0 + 1, len(frames) - 1)
-    u = (t - i0)[:, None]
-    if rotations:
-        return slerp(frames[i0], frames[i1], np.broadcast_to(u, frames.shape[:2]))
-    return frames[i0] + (frames[i1] - frames[i0]) * u[..., None]
 
 
 def _start(takes, opts, lengths, progress, kw):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rotations import make_continuous
-from .timebase import slerp
+from .timebase import at_times
 
 # coarse-to-fine: smoothing windows of the coarse stages as fractions of the length, and the
 # share of the iterations each coarse stage gets (the rest run on the takes themselves)
@@ -41,7 +41,4 @@ def carry_up(average, n_frames: int, factor: int = 2) -> np.ndarray:
     """An average ``(L, B, 4)`` of takes shortened to every ``factor``-th frame brought to the
     ``n_frames`` frames of the longer takes: frame ``t`` is the slerp at ``t / factor``."""
     a = make_continuous(np.asarray(average, dtype=np.float64), axis=0)
-    t = np.minimum(np.arange(n_frames) / factor, len(a) - 1)
-    i0 = np.floor(t).astype(np.intp)
-    i1 = np.minimum(i0 + 1, len(a) - 1)
-    return slerp(a[i0], a[i1], np.broadcast_to((t - i0)[:, None], (n_frames, a.shape[1])))
+    return at_times(a, np.minimum(np.arange(n_frames) / factor, len(a) - 1))[0]

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from .rotations import make_continuous
+from .timemap import sample_at
 
 #: Two rates closer than this (relative) are the same rate (files round their frame time).
 RATE_TOLERANCE = 1e-4
@@ -91,16 +92,19 @@ def resample_to_rate(quats, positions, fps_in, fps_out):
     if same_rate(fps_in, fps_out) or n == 1:
         return q.copy(), None if p is None else p.copy()
     t = np.minimum(np.arange(n_out) * (fps_in / fps_out), n - 1)
+    out_q, out_p = at_times(make_continuous(q, axis=0), t, p)
+    return make_continuous(out_q, axis=0), out_p
+
+
+def at_times(quats, t, positions=None):
+    """``(quats, positions)`` at fractional frames ``t (N,)`` in ``[0, T - 1]``: ``quats (T, B, 4)``
+    by SLERP between the two nearest frames, ``positions (T, ...)`` (or None) linearly."""
+    n = len(quats)
     i0 = np.minimum(np.floor(t).astype(np.intp), n - 1)
     i1 = np.minimum(i0 + 1, n - 1)
     u = t - i0
-    qc = make_continuous(q, axis=0)
-    out_q = make_continuous(slerp(qc[i0], qc[i1], np.broadcast_to(u[:, None], (n_out, q.shape[1]))), axis=0)
-    out_p = None
-    if p is not None:
-        uu = u.reshape((n_out,) + (1,) * (p.ndim - 1))
-        out_p = (1.0 - uu) * p[i0] + uu * p[i1]
-    return out_q, out_p
+    out_q = slerp(quats[i0], quats[i1], np.broadcast_to(u[:, None], (len(t), quats.shape[1])))
+    return out_q, None if positions is None else sample_at(positions, t)
 
 
 def runs(mask) -> list:

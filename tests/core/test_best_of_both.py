@@ -5,6 +5,7 @@ import pytest
 
 from addon.core import average_takes, dba as DBA
 from addon.core.engine import Engine
+from addon.core.timebase import at_times
 
 from test_dba import warped_takes
 
@@ -66,7 +67,7 @@ def test_more_starts_are_never_worse_than_each_run(mode, schedule):
     got = costs(many.average)
     if mode == "per-bone":  # every run on the first run's timeline, then the least, bone by bone
         lead = singles[0].average
-        each = np.stack([costs(DBA._at(r.average, DBA._timeline(lead, r.average, "abs", Engine())))
+        each = np.stack([costs(at_times(r.average, DBA._timeline(lead, r.average, "abs", Engine()))[0])
                          for r in singles[1:]])
         each = np.concatenate([costs(lead)[None], each])
     else:
