@@ -492,10 +492,9 @@ def dba(
             unchanged = np.all(new_average == average, axis=(0, 2)) if mode == "per-bone" else None
             target_al = align(new_average, target, previous=producing, unchanged=unchanged, **kw)
             cells += target_al.cells
-            rose = (target_al.cost.sum(axis=0) > producing.cost.sum(axis=0) if mode == "per-bone"
-                    else target_al.total > producing.total)
-            fell_back = rose & (steps != 1.0)  # overshot: the plain update from here, no stop
-            steps[rose] = 1.0
+            old, new = producing.cost.sum(axis=0), target_al.cost.sum(axis=0)  # per bone (whole body: total)
+            fell_back = (new > old) & (steps != 1.0)  # overshot: the plain update from here, no stop
+            steps[new > old] = 1.0
             history.append(target_al.total)
             history_window.append(window)
             emit(progress, "average", done / max(iterations, 1), f"round {done} of {iterations}",
@@ -507,7 +506,7 @@ def dba(
                 continue
             if target_al.total < best.total:
                 best = _Best(target_al.total, new_average, producing, done, target_al)
-            previous, before = al.total, al
+            previous = al.total
             average, al = new_average, target_al
             scale = max(abs(previous), 1e-300)
             if abs(previous - al.total) <= 1e-12 * scale:
@@ -522,7 +521,6 @@ def dba(
                 break
             if settle:
                 # a bone whose own cost fell by no more than the tolerance (or rose) has settled
-                old, new = before.cost.sum(axis=0), al.cost.sum(axis=0)
                 settled |= ((old - new) <= tolerance * old) & ~fell_back
                 if settled.all():
                     converged, stop_reason = True, "tolerance"
