@@ -165,18 +165,28 @@ def knee_angles(world, leg_list) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def _targets(x, mask, blend, rotation=False):
-    """Weight ``(T,)`` and target ``(T, D)`` of ``x (T, 3)`` (or rotations ``(T, 4)``): each run
-    of ``mask (T,)`` its mean, smoothstepped over ``blend`` frames each side."""
-    weight = np.zeros(len(mask))
+def _targets(x, mask, blend, rotation=False, share=None):
+    """Weights and target ``(T, D)`` of ``x (T, 3)`` (or rotations ``(T, 4)``): each run of
+    ``mask (T,)`` its mean. ``outer (T,)`` is the run's ``share (T,)`` (1 without) on the run,
+    smoothstepped to 0 over ``blend`` frames each side of it; ``inner (T,)`` smoothsteps over
+    ``blend`` frames inside it (0 at its ends), for heights: a lifting foot is never held low
+    beside its contact."""
+    weight, inner = np.zeros(len(mask)), np.zeros(len(mask))
     goal = np.zeros_like(x)
     t = np.arange(len(mask), dtype=np.float64)
+
+    def smoothstep(v):
+        v = np.clip(v, 0.0, 1.0)
+        return v * v * (3.0 - 2.0 * v)
+
     for s, e in runs(mask):
+        a = 1.0 if share is None else float(share[s])
         if blend > 0:
-            x01 = np.clip(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend), 0.0, 1.0)
-            w = x01 * x01 * (3.0 - 2.0 * x01)
+            w = a * smoothstep(np.minimum((t - (s - blend)) / blend, ((e + blend) - t) / blend))
+            inner = np.maximum(inner, a * smoothstep(np.minimum(t - s, e - t) / blend))
         else:
-            w = ((t >= s) & (t <= e)).astype(np.float64)
+            w = a * ((t >= s) & (t <= e)).astype(np.float64)
+            inner = np.maximum(inner, w)
         better = w > weight
         weight[better] = w[better]
         if rotation:
@@ -185,30 +195,35 @@ def _targets(x, mask, blend, rotation=False):
         else:
             ends = np.clip(np.arange(len(mask)), s, e)  # each frame's nearest frame of the interval
             goal[better] = (x + x[s:e + 1].mean(axis=0) - x[ends])[better]
-    return weight, goal
+    return weight, goal, inner
 
 
-def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
+def _plans(world, wq, parents, foot_contacts, feet, blend, share, axis):
     """Per leg with a locked joint: ``(hip, knee, ankle, desired (L, 3), weight (L,), reach (L,),
-    planted rotation or None, (moves (L, 3), locked (L,)))``, the locked joints' steps."""
+    planted rotation or None, (moves (L, 3), locked (L,)))``, the locked joints' steps;
+    ``share (L, F)`` how far each contact interval is locked."""
     column = {int(f): c for c, f in enumerate(feet)}
     plans = []
     for hip, knee, ankle, members in legs(parents, feet):
         desired = world[:, ankle].copy()
-        remaining = np.ones(len(world))
+        remaining = np.ones((len(world), 3))
         moves, free = np.zeros((len(world), 3)), np.ones(len(world))  # pairs of frames
         for f in members:  # the ankle first, then the joints below it where it is not locked
-            w_f, goal = _targets(world[:, f], foot_contacts[:, column[f]], blend)
-            w_f = w_f * strength
+            c = column[f]
+            w_f, goal, inner = _targets(world[:, f], foot_contacts[:, c], blend, share=share[:, c])
+            w_f = np.repeat(w_f[:, None], 3, axis=1)  # (L, 3): heights by the inner weight
+            w_f[:, axis] = inner
             implied = goal - (world[:, f] - world[:, ankle])  # the foot's world rotation kept
-            desired += (w_f * remaining)[:, None] * (implied - world[:, ankle])
+            desired += w_f * remaining * (implied - world[:, ankle])
             remaining *= 1.0 - w_f
-            pair = foot_contacts[1:, column[f]] & foot_contacts[:-1, column[f]]
-            moves[1:] += (strength * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
+            pair = foot_contacts[1:, c] & foot_contacts[:-1, c]
+            moves[1:] += (share[1:, c] * pair * free[1:])[:, None] * np.diff(world[:, f], axis=0)
             free[1:] *= ~pair
         if np.any(remaining < 1.0):
             reach = ik.soft_reach(world[:, hip], world[:, knee], world[:, ankle])
-            plans.append((hip, knee, ankle, desired, 1.0 - remaining, reach, _targets(wq[:, ankle], foot_contacts[:, column[ankle]], blend, True) if ankle in column else None,
+            planted = None if ankle not in column else _targets(
+                wq[:, ankle], foot_contacts[:, column[ankle]], blend, True, share[:, column[ankle]])
+            plans.append((hip, knee, ankle, desired, (1.0 - remaining).max(axis=1), reach, planted,
                           (moves, 1.0 - free)))
     return plans
 
@@ -216,7 +231,8 @@ def _plans(world, wq, parents, foot_contacts, feet, blend, strength):
 def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float, root_moves=True,
               turn=True, strength=1.0, carry_limit=None):
     """New local ``quats (L, B, 4)``, ``translations (L, B, 3)``, feet planted ``strength`` of
-    the way where ``foot_contacts (L, F)`` (joints ``feet``) are, fading over :data:`BLEND_S`.
+    the way where ``foot_contacts (L, F)`` (joints ``feet``) are, fading over :data:`BLEND_S`;
+    ``strength``: one share for all, or ``(L, F)`` each contact interval's (read at its start).
 
     If ``root_moves`` the roots carry the locked joints' ground motion (at most ``carry_limit``
     file units a frame) and come down where a leg is short; if ``turn`` the legs turn by IK.
@@ -226,7 +242,8 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     world, wq = forward_kinematics(parents, q, tr)
     up_vec = np.eye(3)["XYZ".index(str(up).upper())]
     blend = int(round(BLEND_S * fps))
-    plans = _plans(world, wq, parents, foot_contacts, feet, blend, strength)
+    share = np.broadcast_to(np.asarray(strength, dtype=np.float64), np.shape(foot_contacts))
+    plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, "XYZ".index(str(up).upper()))
     if not plans:
         return q, tr
     drop = np.zeros(len(q))
@@ -240,13 +257,13 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
             b = np.diff(pelvis, axis=0, prepend=pelvis[:1])
             bb, bc, cc = np.sum(b * b, axis=-1), np.sum(b * step, axis=-1), np.sum(step * step, axis=-1)
             most = np.maximum(max(carry_limit, float(np.sqrt(bb.max()))) ** 2, bb)
-            share = (np.sqrt(np.maximum(bc * bc - cc * (bb - most), 0.0)) - bc) / np.maximum(cc, 1e-300)
-            step *= np.clip(share, 0.0, 1.0)[:, None]
+            fit = (np.sqrt(np.maximum(bc * bc - cc * (bb - most), 0.0)) - bc) / np.maximum(cc, 1e-300)
+            step *= np.clip(fit, 0.0, 1.0)[:, None]
         tr[:, roots] += np.cumsum(step, axis=0)[:, None]
         if not turn:
             return q, tr
         world, wq = forward_kinematics(parents, q, tr)  # the targets where the carried feet are
-        plans = _plans(world, wq, parents, foot_contacts, feet, blend, strength)
+        plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, "XYZ".index(str(up).upper()))
         for hip, _knee, _ankle, desired, _w, reach, _planted, _m in plans:
             drop = np.maximum(drop, ik.hip_drop(world[:, hip], desired, reach, up_vec))
         if np.any(drop > 0):
@@ -266,7 +283,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         knee_w = quat_multiply(matrix_to_quat(shin), wq[frames, knee])
         ankle_w = wq[frames, ankle]
         if planted is not None:  # the foot's world rotation planted with the ankle
-            w_r, goal = planted[0][frames] * strength, planted[1][frames]
+            w_r, goal = planted[0][frames], planted[1][frames]
             goal = goal * np.where(np.sum(goal * ankle_w, axis=-1) < 0, -1.0, 1.0)[:, None]
             ankle_w = (1.0 - w_r)[:, None] * ankle_w + w_r[:, None] * goal
             ankle_w /= np.linalg.norm(ankle_w, axis=-1, keepdims=True)
@@ -305,26 +322,50 @@ def limit_knees(quats, translations, parents, leg_list, limit: float, distance=N
     return make_continuous(q, axis=0)
 
 
-def _strength(locked_with, average, distance, rounds: int = 6) -> float:
-    """The largest share (1, or bisected to 1/2**rounds) of the legs' turn keeping the distance
-    within :data:`DISTANCE_BUDGET` of ``average``'s."""
-    full = locked_with(1.0)
+def _shares(locked_with, average, distance, locked, slide, rounds: int = 8) -> np.ndarray:
+    """``(L, F)`` how far each contact interval of ``locked (L, F)`` is locked, keeping the
+    distance within :data:`DISTANCE_BUDGET` of ``average``'s: all fully if they fit; else each
+    interval's share in proportion to the slide it removes (``slide (L, F)``, per frame) over
+    the distance it adds alone, at the largest scale that fits (bisected ``rounds`` times).
+
+    The distance grows about as the square of the shares, so these shares remove the most
+    slide for the budget; the few intervals that slide most for their cost are locked fully."""
+    ones = locked.astype(np.float64)
+    full = locked_with(ones)
     bones = np.flatnonzero(np.any(np.abs(full[0] - average) > 1e-12, axis=(0, 2)))
     if bones.size == 0 or distance is None:
-        return 1.0
+        return ones
     base = distance(average, np.arange(average.shape[1]))  # (K, B)
     here, limit = base[:, bones].sum(), DISTANCE_BUDGET * base.sum()
 
-    def fits(a):
-        return distance((full if a == 1.0 else locked_with(a))[0][:, bones], bones).sum() - here <= limit
+    def growth(share):
+        return distance((full if share is ones else locked_with(share))[0][:, bones], bones).sum() - here
 
-    if fits(1.0):
-        return 1.0
-    lo, hi = 0.0, 1.0
+    if growth(ones) <= limit:
+        return ones
+    units = [(c, s, e) for c in range(locked.shape[1]) for s, e in runs(locked[:, c])]
+
+    def at(scale):  # every interval's share at this scale
+        share = np.zeros_like(ones)
+        for (c, s, e), r in ratio.items():
+            share[s:e + 1, c] = min(1.0, scale * r)
+        return share
+
+    ratio = {}
+    for c, s, e in units:
+        alone = np.zeros_like(ones)
+        alone[s:e + 1, c] = 1.0
+        ratio[(c, s, e)] = float(slide[s:e + 1, c].sum()) / max(growth(alone), 1e-300)
+    useful = [r for r in ratio.values() if r > 0]
+    if not useful:
+        return np.zeros_like(ones)
+    lo, hi = 0.0, 1.0 / max(useful)  # hi: the best interval locked fully
+    while hi * min(useful) < 1.0 and growth(at(hi)) <= limit:
+        lo, hi = hi, 2.0 * hi
     for _ in range(rounds):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
-    return lo
+        lo, hi = (mid, hi) if growth(at(mid)) <= limit else (lo, mid)
+    return at(lo)
 
 
 def _local(offsets, n_t, positions=None, joints=()):
@@ -371,13 +412,16 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
         # no knee angle step larger than the largest of any take
         knee_limit = max(np.abs(np.diff(knee_angles(w, leg_list), axis=0)).max(initial=0.0) for w in worlds)
 
-        def locked_with(a):
-            q_a, local_a = lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=a,
+        def locked_with(share):
+            q_a, local_a = lock_feet(average, local, parents, locked, feet, up, fps, root_moves, strength=share,
                                      carry_limit=limit)
             return limit_knees(q_a, local_a, parents, leg_list, knee_limit, distance), local_a
 
-        strength = _strength(locked_with, average, distance)
-        average, local = locked_with(strength)
+        carried_world = forward_kinematics(parents, average, local)[0]
+        travel = np.linalg.norm(np.diff(Ground(carried_world, feet, hips, up).horizontal(carried_world), axis=0), axis=-1)
+        share = _shares(locked_with, average, distance, locked, np.vstack([np.zeros((1, len(feet))), travel]))
+        strength = float(share[locked].mean()) if locked.any() else 0.0
+        average, local = locked_with(share)
         if average_positions is not None:
             average_positions = local[:, list(joints)]
     world = forward_kinematics(parents, average, local)[0]

@@ -282,7 +282,70 @@ def test_out_of_reach_the_hips_come_down_smoothly():
     assert drop.max() > 0.01 and drop.min() >= 0
     assert np.abs(np.diff(drop, 2)).max() < 0.1 * drop.max()  # smooth
     spot = w2[20:60, 3]
-    assert np.abs(spot - spot.mean(axis=0)).max() < 1e-6 * LEG
+    assert np.abs(spot - spot.mean(axis=0))[:, [0, 2]].max() < 1e-6 * LEG  # on one spot
+    # its height: planted inside the interval, its own at the ends (it rises with the hips here)
+    blend = int(round(F.BLEND_S * FPS))
+    w0 = world(q, tr)[0]
+    inner = spot[blend:-blend, 1]
+    assert np.abs(inner - inner.mean()).max() < 1e-6 * LEG
+    np.testing.assert_allclose(w2[[20, 59], 3, 1], w0[[20, 59], 3, 1], atol=1e-6 * LEG)
+    assert np.abs(np.diff(spot[:, 1])).max() < 2.0 / blend * np.abs(w0[20:60, 3, 1] - inner.mean()).max()
+
+
+def test_the_distance_budget_goes_to_the_intervals_that_slide_most_for_their_cost():
+    # four contact intervals on two feet; locking one alone adds `cost` times its share squared
+    # to the distance (as turning a leg does), and it slides `slide` per frame
+    n = 40
+    locked = np.zeros((n, 2), dtype=bool)
+    spans = {(0, 2, 9): (1.0, 0.01), (0, 20, 29): (4.0, 0.01), (1, 5, 14): (1.0, 0.0), (1, 25, 34): (0.5, 0.02)}
+    cost_of, slide = np.zeros((n, 2)), np.zeros((n, 2))
+    for (c, a, b), (cost, per_frame) in spans.items():
+        locked[a:b + 1, c] = True
+        cost_of[a:b + 1, c] = cost / (b - a + 1)
+        slide[a:b + 1, c] = per_frame
+    average = np.zeros((n, 2, 4))
+    average[..., 0] = 1.0
+    base = 10.0
+
+    def locked_with(share):
+        out = average.copy()
+        out[:, 0, 1] = np.sum(cost_of * share ** 2, axis=1)  # carries the added distance per frame
+        return out, None
+
+    def distance(avg, bones, each=base / 2):  # (K = 1, b): bone 0 grows
+        return np.array([[each + (avg[:, n, 1].sum() if b == 0 else 0.0) for n, b in enumerate(bones)]])
+
+    share = F._shares(locked_with, average, distance, locked, slide)
+    grown = float(np.sum(cost_of * share ** 2))
+    budget = F.DISTANCE_BUDGET * base
+    assert grown <= budget and grown > 0.95 * budget  # the budget spent, not exceeded
+    got = {u: share[u[1], u[0]] for u in spans}
+    assert all(np.all(share[a:b + 1, c] == got[(c, a, b)]) for c, a, b in spans)  # one share an interval
+    assert got[(1, 5, 14)] == 0.0  # it does not slide
+    ratio = {u: spans[u][1] * (u[2] - u[1] + 1) / spans[u][0] for u in spans}
+    for u, v in ((0, 2, 9), (0, 20, 29)), ((1, 25, 34), (0, 2, 9)):
+        assert got[u] / got[v] == pytest.approx(ratio[u] / ratio[v], rel=1e-9)
+    assert np.all(share[~locked] == 0.0)
+    assert np.all(F._shares(locked_with, average, distance, locked, slide) == share)
+    # a budget that holds everything locks every interval fully
+    roomy = lambda avg, bones: distance(avg, bones, each=1e6)  # noqa: E731
+    assert np.all(F._shares(locked_with, average, roomy, locked, slide) == locked)
+
+
+def test_a_lifting_foot_is_never_held_lower_beside_its_contact():
+    # the foot leaves the floor right after its contact: the blends move it along the floor
+    # only, so it is never held low where it already lifts (it would skate there)
+    q, tr, down = walk(slide=0.15)
+    w0 = world(q, tr)[0]
+    contact = down[:, None] & np.array([[True, False]])
+    w2 = world(*F.lock_feet(q, tr, PARENTS, contact, [3, 4], "Y", FPS, root_moves=False))[0]
+    blend = int(round(F.BLEND_S * FPS))
+    around = np.r_[20 - blend:20, 60:60 + blend]
+    np.testing.assert_allclose(w2[around, 3, 1], w0[around, 3, 1], atol=1e-6 * LEG)
+    assert np.abs(w2[around, 3][:, [0, 2]] - w0[around, 3][:, [0, 2]]).max() > 0.01  # moved along the floor
+    w, goal, inner = F._targets(w0[:, 3], down, blend)
+    assert inner[[20, 59]].max() == 0.0 and inner[20 + blend:60 - blend].min() == 1.0
+    assert np.all(inner <= w) and np.abs(np.diff(inner)).max() <= 1.5 / blend
 
 
 
