@@ -23,6 +23,8 @@ from .smoothing import smooth_quaternions
 from .timebase import at_times, slerp
 
 AUTO_STARTS = 10  # the most starts --starts auto tries
+STEP_GROWTH = 1.3  # a bone's update step grows by this factor every round its fit improves
+ROUNDING = 1e-14  # an update moving no quaternion component of a bone further is rounding
 _EMPTY = np.zeros(0, dtype=np.intp)
 
 
@@ -359,8 +361,8 @@ def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_aver
     factors = level_factors(opts.levels, takes.shape[1])
     plain = opts.replace(levels=1)
     start, start_seconds = -1, 0.0
-    if initial_average is None:
-        start, start_seconds = _start(takes, opts, lengths, progress, kw)
+    if initial_average is None:  # the medoid of the takes the first rounds align
+        start, start_seconds = _start(takes[:, ::factors[0]] if factors else takes, opts, lengths, progress, kw)
         initial_average = takes[start]
     average = np.asarray(initial_average, dtype=np.float64)
     if average.shape != takes.shape[1:]:
@@ -469,7 +471,9 @@ def dba(
     done = 0
     settle = bool(opts.settle) and mode == "per-bone" and tolerance > 0  # tolerance 0: every round
     settled = np.zeros(takes.shape[2], dtype=bool)  # bones that keep their average and alignment
-    steps = np.full(takes.shape[2], float(opts.step))  # a bone whose cost rises goes on with 1
+    # every bone's update step (over-relaxation): 1 (the paper's update) at first and after a
+    # round its cost rose, growing by STEP_GROWTH, up to opts.step, every round its cost fell
+    steps = np.ones(takes.shape[2])
     for window, n_iter in stages:
         if n_iter <= 0:
             continue
@@ -489,12 +493,13 @@ def dba(
                 new_average[:, settled] = average[:, settled]
             producing = target_al  # the alignment the new frames were collected along
             done += 1
-            unchanged = np.all(new_average == average, axis=(0, 2)) if mode == "per-bone" else None
+            # bones moved by rounding only (the backends round differently) keep their alignment
+            unchanged = np.all(np.abs(new_average - average) <= ROUNDING, axis=(0, 2)) if mode == "per-bone" else None
             target_al = align(new_average, target, previous=producing, unchanged=unchanged, **kw)
             cells += target_al.cells
             old, new = producing.cost.sum(axis=0), target_al.cost.sum(axis=0)  # per bone (whole body: total)
             fell_back = (new > old) & (steps != 1.0)  # overshot: the plain update from here, no stop
-            steps[new > old] = 1.0
+            steps = np.where(new < old, np.minimum(steps * STEP_GROWTH, opts.step), 1.0)
             history.append(target_al.total)
             history_window.append(window)
             emit(progress, "average", done / max(iterations, 1), f"round {done} of {iterations}",

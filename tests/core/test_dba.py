@@ -1,6 +1,5 @@
 """Tests of DTW barycenter averaging (addon/core/dba.py) and its use by average_takes."""
 
-import inspect
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from addon.core.rotations import quat_angle, quat_multiply
 
 # The paper's DBA (every iteration aligns the takes to the average); other schedules, where the
 # core offers them, are not what the stopping-rule tests below describe.
-PLAIN = {"schedule": "plain"} if "schedule" in inspect.signature(DBA.dba).parameters else {}
+PLAIN = {"schedule": "plain", "step": 1.0}  # the paper's rounds
 
 
 def from_rotvec(rv):

@@ -160,15 +160,19 @@ def test_unchanged_bones_reuse_last_rounds_alignment():
 
 
 def test_bounded_dba_equals_unbounded(kernels, monkeypatch):
-    """The DBA loop's bounds (last round's paths) and reuse change no cost of any round."""
+    """The DBA loop's bounds (last round's paths) change no cost of any round; reusing the
+    alignment of bones their update moved by rounding only changes costs by rounding."""
     import addon.core.dba as dba_module
 
     takes, _ = karate_takes(n_takes=6)
     kw = dict(iterations=25, tolerance=0, init="first")
     bounded = dba(takes, engine=NUMBA, **kw)
     monkeypatch.setattr(dba_module, "_bounds", lambda *a, **k: None)
+    unbounded = dba(takes, engine=NUMBA, **kw)
+    assert bounded.cost_history == unbounded.cost_history
+    np.testing.assert_array_equal(bounded.average, unbounded.average)
     monkeypatch.setattr(dba_module, "_align_changed", lambda average, takes, unchanged, cost, band, engine, previous:
                         align(average, takes, cost=cost, band=band, engine=engine))
     plain = dba(takes, engine=NUMBA, **kw)
-    assert bounded.cost_history == plain.cost_history
-    np.testing.assert_array_equal(bounded.average, plain.average)
+    np.testing.assert_allclose(plain.cost_history, bounded.cost_history, rtol=1e-12)
+    np.testing.assert_allclose(plain.average, bounded.average, atol=1e-12)

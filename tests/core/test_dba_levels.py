@@ -12,7 +12,7 @@ from tests.core.test_dba import from_rotvec, warped_takes
 from tests.data_paths import require
 
 STATUS = D.backend_status()
-PLAIN = dict(schedule="plain", tolerance=0.0, iterations=60, levels=1, settle=False)
+PLAIN = dict(schedule="plain", tolerance=0.0, iterations=60, levels=1, settle=False, step=1.0)  # the paper's
 EXACT = dict(PLAIN, tolerance=1e-12)  # stops at a fixed point; bones settle at theirs
 
 
@@ -30,6 +30,20 @@ def engines():
     if STATUS["available"]:
         out += [Engine("numba", threads=1), Engine("numba", threads=2)]
     return out
+
+
+def test_with_levels_the_start_is_the_medoid_of_the_takes_the_first_level_aligns(monkeypatch):
+    takes = fast_takes(0, n=520, n_takes=5)  # 520 frames: levels at 1/4 (130) and 1/2 (260)
+    seen = []
+    medoid_of = DBA.initial_take
+    monkeypatch.setattr(DBA, "initial_take", lambda t, *a, **k: seen.append(np.shape(t)) or medoid_of(t, *a, **k))
+    res = DBA.dba(takes, **dict(PLAIN, levels=3, iterations=3))
+    assert [f for f, _n in res.levels] == [4, 2]
+    assert seen == [(5, 130, 2, 4)]
+    assert res.initial_take == medoid_of(takes[:, ::4])
+    seen.clear()
+    DBA.dba(takes, **dict(PLAIN, levels=1, iterations=3))
+    assert seen == [takes.shape]  # without levels: the takes themselves
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -130,7 +144,7 @@ def test_several_starts_keep_the_bones_of_one_start_so_they_stay_in_step():
 
 def test_automatic_starts_give_the_same_result_on_every_backend_and_thread_count():
     takes = warped_takes(4, n_takes=6, lengths=(50, 60), noise_deg=2.0)
-    results = [DBA.dba(takes, **dict(PLAIN, starts="auto", budget=2.0), engine=e) for e in engines()]
+    results = [DBA.dba(takes, **dict(PLAIN, starts="auto", budget=2.0, step=2.0), engine=e) for e in engines()]
     if len(results) == 1:
         require("NUMBA", False, f"numba does not import here: {STATUS['reason']}")
     for r in results[1:]:
@@ -179,12 +193,26 @@ def test_the_update_step_gives_the_same_average_on_every_backend_and_thread_coun
 
 
 @pytest.mark.parametrize("settle", [False, True])
-def test_a_bone_that_overshoots_goes_on_with_the_plain_update_instead_of_stopping(settle):
-    # a step of 2.9 overshoots the diagonal mean by 1.9 times the way: the cost rises, and the run
-    # goes on with the paper's update (neither stopped by the tolerance nor the bone settled there)
-    takes = fast_takes(1)
-    plain = DBA.dba(takes, **EXACT)
-    res = DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=2.9))
-    assert any(b > a for a, b in zip(res.cost_history, res.cost_history[1:]))
-    np.testing.assert_allclose(res.average * np.sign(np.sum(res.average * plain.average, axis=-1, keepdims=True)),
-                               plain.average, atol=1e-6)
+def test_a_bone_s_step_grows_while_its_fit_improves_and_starts_again_at_one_after_an_overshoot(settle, monkeypatch):
+    # warped takes: the steps grow by STEP_GROWTH every round the cost falls (up to the
+    # setting), an overshoot raises the cost, and the run goes on from the paper's update
+    # (neither stopped by the tolerance nor the bones settled there)
+    takes = warped_takes(0, n_takes=6, n_bones=3, lengths=(60, 80), noise_deg=2.0)
+    seen = []
+    stepped = DBA._stepped
+    monkeypatch.setattr(DBA, "_stepped", lambda a, u, step: seen.append(np.array(step)) or stepped(a, u, step))
+    res = DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=3.0))
+    history = res.cost_history
+    rise = next(k for k, (a, b) in enumerate(zip(history, history[1:])) if b > a)  # round rise + 1 rose
+    growth = DBA.STEP_GROWTH ** np.arange(1, rise + 1)
+    np.testing.assert_allclose([s_.max() for s_ in seen[:rise]], np.minimum(growth, 3.0), rtol=1e-12)
+    assert res.iterations > rise + 2  # it went on: a round of step 1, then growing again
+    np.testing.assert_allclose(seen[rise], DBA.STEP_GROWTH)  # the round after step 1
+    assert res.best_iteration != rise + 1 and min(history) == pytest.approx(history[res.best_iteration])
+    # capped at the setting; step 1 is the paper's update (no step taken)
+    seen.clear()
+    DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=1.5))
+    assert max(s_.max() for s_ in seen) == 1.5 and seen[0].max() == DBA.STEP_GROWTH
+    seen.clear()
+    DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=1.0))
+    assert seen == []
