@@ -10,6 +10,7 @@ measured the same way (normalized DTW distance, cost 1 - |q.p|, mean over the ta
 Prints per group the mean and the worst bone's ratio to tslearn for each schedule, then a
 summary with the seconds of every variant (the machine: see the first line).
 Usage: python benchmarks/bench_starts.py [--groups N] [--iterations N] [--starts N] [--budget X] [--step S]
+(``--step 1``: the paper's update; the default is the product's)
 """
 import argparse
 import os
@@ -52,7 +53,7 @@ def main():
     ap.add_argument("--iterations", type=int, default=100, help="rounds of every run (default: 100)")
     ap.add_argument("--starts", type=int, default=3, help="starts of the several-starts variant (default: 3)")
     ap.add_argument("--budget", type=float, default=None, help="work budget of the automatic starts (default: the product's)")
-    ap.add_argument("--step", type=float, default=1.0, help="the rounds' update step (default: 1, the paper's)")
+    ap.add_argument("--step", type=float, default=None, help="the rounds' largest update step (default: the product's)")
     ap.add_argument("--only", default=",".join(SCHEDULES), help=f"these variants (default: {','.join(SCHEDULES)})")
     args = ap.parse_args()
     chosen = [s for s in SCHEDULES if s in args.only.split(",")]
@@ -77,7 +78,8 @@ def main():
         for s in chosen:
             t0 = time.perf_counter()
             res[s] = average_takes(q, iterations=args.iterations, tolerance=0, window=0, init="first",
-                                   levels=1, settle=False, step=args.step, **variants[s])
+                                   levels=1, settle=False, **({} if args.step is None else {"step": args.step}),
+                                   **variants[s])
             secs[s] = time.perf_counter() - t0
             seconds[s] += secs[s]
         theirs = tslearn_per_bone(res[chosen[0]].resampled, args.iterations)

@@ -155,7 +155,7 @@ class AverageOptions(_Options):
     def paper(cls, **changes) -> "AverageOptions":
         return cls(cost="dot", weighting="per-pair", window=10, keep_pose_frames=True,
                    align_heading=False, translation_timing="aligned-frames",
-                   feet="off", levels=1, settle=False, step=1.0).replace(**changes)
+                   feet="off", levels=1, settle=False, step=1.0, tolerance=1e-5).replace(**changes)
 
     mode: str = setting(
         "per-bone", label="Mode", choices=(
@@ -167,7 +167,7 @@ class AverageOptions(_Options):
         help="most averaging rounds; each aligns every take to the average and re-averages "
              "(0: the starting take itself)")
     tolerance: float = setting(
-        1e-5, label="Stop Below", minimum=0.0, maximum=1.0,
+        1e-4, label="Stop Below", minimum=0.0, maximum=1.0,
         help="stop once a round improves the fit by less than this fraction (0: run every round)")
     window_seconds: float = setting(
         0.1, label="Smoothing", minimum=0.0, maximum=60.0, unit="s",
@@ -233,9 +233,11 @@ class AverageOptions(_Options):
         help="stop aligning a bone whose own fit improves by less than the tolerance: it keeps its "
              "average while the others go on (per-bone mode)")
     step: float = setting(
-        1.0, label="Update Step", minimum=1.0, maximum=3.0, advanced=True,
-        help="how far a round moves every frame of the average: 1 to the mean of the frames aligned "
-             "to it (the paper), more beyond it along the same arc (over-relaxation: fewer rounds)")
+        2.0, label="Largest Update Step", minimum=1.0, maximum=3.0, advanced=True,
+        help="how far a round may move a bone's frames: 1 to the mean of the frames aligned to each "
+             "(the paper); above 1 a bone whose fit keeps improving moves further each round, up to "
+             "this many times its update along the same arc, and starts again at 1 when its fit "
+             "worsens (adaptive over-relaxation: fewer rounds)")
     root_translation: bool = setting(
         True, label="Translation", help="average and key the joints' locations (the root's path)")
     translation_timing: str = setting(

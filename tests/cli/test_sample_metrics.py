@@ -20,6 +20,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 STORED = Path(__file__).with_name("data") / "sample_metrics_v1.json"
+# the rounds as version 1 ran them: the update step and the tolerance defaults changed since
+# (docs/PERFORMANCE.md, "Fewer rounds"); --paper keeps these two as well
+PAPER_ROUNDS = ("--step", "1", "--tolerance", "1e-5")
 SETTLED_COSTS = [3.870945976638, 3.870920222485]  # the last two of the 25 (version 1: ...808237, ...054084)
 
 
@@ -46,7 +49,7 @@ def test_sample_metrics_equal_version_1(tmp_path):
     out = tmp_path / "out"
     takes = sorted(str(p) for p in (REPO / "sample_bvh").glob("take_*.bvh"))
     proc = subprocess.run([sys.executable, "-m", "addon.cli", *takes, "-o", str(out), "--quiet",
-                           "--runner", "numpy"], cwd=REPO, capture_output=True, text=True, timeout=600)
+                           "--runner", "numpy", *PAPER_ROUNDS], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     new = json.loads((out / "metrics.json").read_text())
     old = json.loads(STORED.read_text())

@@ -449,6 +449,9 @@ def test_another_technique_is_flagged_on_the_kicking_leg(performer, side, yoko_g
         c = compare_take(ref, t.quats, take_name=t.name, fps=100.0)
         assert thigh in c.flagged_bones, (t.name, c.flagged_bones)
         assert max(iv["max_deg"] for iv in c.intervals[thigh]) > 30.0
-        kicking = [b for b in c.flagged_bones[:4] if b.startswith(side.capitalize()) and
-                   any(w in b for w in ("Thigh", "Leg", "Foot"))]
-        assert kicking, c.flagged_bones
+        # tens of degrees beyond the takes' spread on the kicking leg (its rank among the bones
+        # is no measure: the standing leg and the arms differ too, and on ShoriunRiu_2's second
+        # take ranks 3 to 6 lie within 1.5 degrees, their order changing with the rounds)
+        kicking = [iv["max_excess_deg"] for b in c.flagged_bones if b.startswith(side.capitalize()) and
+                   any(w in b for w in ("Thigh", "Leg", "Foot")) for iv in c.intervals[b]]
+        assert max(kicking, default=0.0) > 25.0, c.flagged_bones
