@@ -124,7 +124,7 @@ def write_set(out, write):
 def guarded(body) -> int:
     """Run ``body()`` (which returns an exit status) the way every command line does: SIGTERM
     unwinds like Ctrl-C; bad input or settings print one line and give 2; an interruption prints
-    one line and gives 130."""
+    one line and gives 130; a closed output pipe prints nothing and gives 141, as for SIGPIPE."""
     import signal
     import threading
 
@@ -134,6 +134,9 @@ def guarded(body) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
     try:
         return int(body())
+    except BrokenPipeError:  # the reader of the output left (``... --list | head``): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more to flush at exit
+        return 141  # 128 + SIGPIPE, as a shell reports a tool its pipe stopped
     except (UsageError, OutputError, ValueError, OSError) as exc:  # ValueError: BvhError, OptionError ...
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

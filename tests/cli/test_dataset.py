@@ -108,6 +108,19 @@ def test_one_name_from_two_roots_is_an_error_naming_both(tmp_path, capsys):
     assert "group kick" in err and str(one) in err and str(two) in err and "\n" not in err
 
 
+def test_a_closed_output_pipe_stops_quietly(tmp_path):
+    # `dataset --list | head -1`: the reader is gone before the list is written
+    root = make_dataset(tmp_path / "root", {"a": 2, "b": 2})
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "addon.cli", "dataset", str(root), "--list"], cwd=REPO,
+                              stdout=write, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write)
+    assert proc.returncode == 141 and proc.stderr == ""
+
+
 def test_list_prints_the_groups_and_writes_nothing(tmp_path, capsys):
     root = make_dataset(tmp_path / "root", {"a": 2, "b": 3, "c": 1})
     assert run(root, "-o", tmp_path / "out", "--list") == 0
