@@ -240,10 +240,11 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
     q = np.array(quats, dtype=np.float64, copy=True)
     tr = np.array(translations, dtype=np.float64, copy=True)
     world, wq = forward_kinematics(parents, q, tr)
-    up_vec = np.eye(3)["XYZ".index(str(up).upper())]
+    axis = "XYZ".index(str(up).upper())
+    up_vec = np.eye(3)[axis]
     blend = int(round(BLEND_S * fps))
     share = np.broadcast_to(np.asarray(strength, dtype=np.float64), np.shape(foot_contacts))
-    plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, "XYZ".index(str(up).upper()))
+    plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, axis)
     if not plans:
         return q, tr
     drop = np.zeros(len(q))
@@ -263,7 +264,7 @@ def lock_feet(quats, translations, parents, foot_contacts, feet, up, fps: float,
         if not turn:
             return q, tr
         world, wq = forward_kinematics(parents, q, tr)  # the targets where the carried feet are
-        plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, "XYZ".index(str(up).upper()))
+        plans = _plans(world, wq, parents, foot_contacts, feet, blend, share, axis)
         for hip, _knee, _ankle, desired, _w, reach, _planted, _m in plans:
             drop = np.maximum(drop, ik.hip_drop(world[:, hip], desired, reach, up_vec))
         if np.any(drop > 0):
@@ -417,9 +418,10 @@ def feet_of_run(takes, positions, joints, average, average_positions, alignment,
                                      carry_limit=limit)
             return limit_knees(q_a, local_a, parents, leg_list, knee_limit, distance), local_a
 
-        carried_world = forward_kinematics(parents, average, local)[0]
-        travel = np.linalg.norm(np.diff(Ground(carried_world, feet, hips, up).horizontal(carried_world), axis=0), axis=-1)
-        share = _shares(locked_with, average, distance, locked, np.vstack([np.zeros((1, len(feet))), travel]))
+        placed = forward_kinematics(parents, average, local)[0]  # each foot's slide per frame
+        ground = Ground(placed, feet, hips, up).horizontal(placed)
+        slide = np.linalg.norm(np.diff(ground, axis=0, prepend=ground[:1]), axis=-1)
+        share = _shares(locked_with, average, distance, locked, slide)
         strength = float(share[locked].mean()) if locked.any() else 0.0
         average, local = locked_with(share)
         if average_positions is not None:
