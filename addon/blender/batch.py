@@ -1,5 +1,9 @@
 """Headless batch runs inside Blender (``cli.py`` with ``bpy``): averaged as the numpy path does,
 written as ``average.blend``, ``average.bvh``, ``metrics.json`` and the report."""
+import contextlib
+import os
+import sys
+
 import bpy
 
 from .. import artifacts
@@ -10,6 +14,32 @@ from ..file_run import average_read, read_checked
 from ..frontend import log
 from . import bake, reduce_keys, reference_store, run
 from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armature
+
+
+@contextlib.contextmanager
+def _quiet_stdout(quiet: bool):
+    """Blender's own lines on standard output (``Info: Saved copy as ...``) left out if ``quiet``."""
+    if not quiet:
+        yield
+        return
+    import ctypes
+
+    flush_c = getattr(ctypes.CDLL(None), "fflush", None) if os.name == "posix" else None
+    sys.stdout.flush()
+    if flush_c is not None:
+        flush_c(None)  # Blender prints through C's buffered stdout
+    kept, kept_py = os.dup(1), sys.stdout
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            sys.stdout = null  # where it goes through Python
+            yield
+    finally:
+        if flush_c is not None:
+            flush_c(None)
+        sys.stdout = kept_py
+        os.dup2(kept, 1)
+        os.close(kept)
 
 
 def render_outputs(average, result, objects, out_dir, blend, kinds, frames, ro: RenderOptions):
@@ -114,7 +144,8 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         with out.writing():
             core_bvh.write_bvh(staging / artifacts.AVERAGE_BVH, average_data)
             artifacts.write_reference(staging, result, prep.takes[0])
-            bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
+            with _quiet_stdout(quiet):
+                bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
         if render:
             status, images = render_outputs(average, result, objects, staging, blend, render, frames,

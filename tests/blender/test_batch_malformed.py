@@ -146,3 +146,14 @@ def test_accepted_file_is_averaged(clean, tmp_path, capfd, name, data):
     status, errors = _batch([odd, partner], out, capfd)
     assert (status, errors) == (0, [])
     _check_average(out, odd, [f"a/{name}.bvh", f"b/{name}.bvh"])
+
+
+def test_quiet_leaves_out_blender_s_own_lines(tmp_path, capfd):
+    capfd.readouterr()
+    assert batch.run_batch([GOOD, OTHER], tmp_path / "quiet", OPTIONS, quiet=True) == 0
+    quiet = capfd.readouterr()
+    assert (tmp_path / "quiet" / "average.blend").is_file()
+    assert "Saved" not in quiet.out and len(quiet.err.splitlines()) == 1  # what it wrote, only
+    assert batch.run_batch([GOOD, OTHER], tmp_path / "loud", OPTIONS) == 0
+    loud = capfd.readouterr()
+    assert "wrote average.blend" in loud.err and "averaged 2 takes" in loud.err
