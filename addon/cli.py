@@ -66,17 +66,18 @@ def add_averaging(p) -> None:
     g = p.add_argument_group("averaging")
     g.add_argument("--paper", action="store_true",
                    help="the paper's exact method: cost 1-q.p, every frame pair counts, 10 frames of "
-                        "smoothing, pose frames kept (other options given still apply)")
-    add_options(g, AverageOptions)
+                        "smoothing, pose frames kept, the aligned frames' translations, the plain "
+                        "rounds (--levels 1 --no-settle --step 1 --tolerance 1e-5), feet off; the "
+                        "other options given still apply")
+    add_options(g, AverageOptions, given_only=True)
 
 
 def average_options(args) -> AverageOptions:
-    """The averaging settings of parsed arguments (``--paper`` fills those not given)."""
-    given = {n: getattr(args, n) for n in settings_of(AverageOptions)}
-    if getattr(args, "paper", False):
-        paper, default = AverageOptions.paper(), AverageOptions()
-        given = {n: (getattr(paper, n) if v == getattr(default, n) else v) for n, v in given.items()}
-    return AverageOptions.from_mapping(given)
+    """The averaging settings of parsed arguments: those given, the others the defaults (with
+    ``--paper`` the paper's)."""
+    given = {n: getattr(args, n) for n in settings_of(AverageOptions) if hasattr(args, n)}
+    base = AverageOptions.paper() if getattr(args, "paper", False) else AverageOptions()
+    return base.replace(**given).validated()
 
 
 def options_from_args(args):

@@ -73,22 +73,25 @@ def command_parser(prog: str, description: str) -> Parser:
                   epilog=f"exit status:\n{codes}")
 
 
-def add_options(parser, options_cls) -> None:
-    """One argument per setting of ``options_cls`` that has a command-line flag."""
+def add_options(parser, options_cls, given_only=False) -> None:
+    """One argument per setting of ``options_cls`` that has a command-line flag; ``given_only``:
+    the parsed arguments hold only the settings given (the others are not set at all)."""
     for name, (s, default, kind) in settings_of(options_cls).items():
         if s.cli == "":
             continue
         flag = s.cli or "--" + name.replace("_", "-")
         kind = (kind if isinstance(kind, str) else kind.__name__).replace("| None", "").strip()
+        absent = argparse.SUPPRESS if given_only else default
         if s.choices:
-            parser.add_argument(flag, dest=name, choices=s.values, default=default, help=_help(s, default))
+            parser.add_argument(flag, dest=name, choices=s.values, default=absent, help=_help(s, default))
         elif kind == "bool":  # a flag that turns the default over
             text = f"do not {s.help} (default: do)" if default else f"{s.help} (default: off)"
             parser.add_argument(s.cli or "--" + "no-" * bool(default) + name.replace("_", "-"), dest=name,
-                                action="store_false" if default else "store_true", help=text.replace("%", "%%"))
+                                action="store_false" if default else "store_true", default=absent,
+                                help=text.replace("%", "%%"))
         else:
             metavar = "N" if kind == "int" else "X"
-            parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=default,
+            parser.add_argument(flag, dest=name, type=_arg_type(name, s, kind), default=absent,
                                 metavar=metavar, help=_help(s, default))
 
 

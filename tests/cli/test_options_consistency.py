@@ -1,6 +1,8 @@
 """Every setting is declared once: the command line shows the core's defaults, choices and
 ranges (the Blender properties are checked against the same declarations in
 tests/blender/test_properties.py)."""
+import argparse
+
 import pytest
 
 from addon import cli
@@ -18,7 +20,9 @@ def test_defaults_and_choices_come_from_the_options():
             if s.cli == "":
                 continue
             a = actions[name]
-            assert a.default == default, name
+            # the averaging settings are set only where given (--paper fills the others); their
+            # defaults come from AverageOptions itself (test_paper_flag_gives_the_papers_settings)
+            assert a.default == (argparse.SUPPRESS if cls is AverageOptions else default), name
             if s.choices:
                 assert tuple(a.choices) == s.values, name
             if isinstance(default, bool):
@@ -75,6 +79,23 @@ def test_paper_flag_gives_the_papers_settings(tmp_path):
     assert cli.options_from_args(args)[0] == AverageOptions.paper().validated()
     args = cli.build_parser().parse_args(["a.bvh", "b.bvh", "-o", str(tmp_path), "--paper", "--iterations", "7"])
     assert cli.options_from_args(args)[0] == AverageOptions.paper(iterations=7).validated()
+    # an option given keeps its value even where it is the usual default (here all of them are)
+    usual = AverageOptions()
+    given = ["--step", str(usual.step), "--tolerance", str(usual.tolerance), "--cost", usual.cost,
+             "--levels", str(usual.levels), "--window-seconds", str(usual.window_seconds)]
+    for argv in (["--paper", *given], [*given, "--paper"]):
+        args = cli.build_parser().parse_args(["a.bvh", "b.bvh", "-o", str(tmp_path), *argv])
+        assert cli.options_from_args(args)[0] == AverageOptions.paper(
+            step=usual.step, tolerance=usual.tolerance, cost=usual.cost, levels=usual.levels,
+            window_seconds=usual.window_seconds).validated()
+    from addon.dataset import build_parser as dataset_parser
+
+    parser = dataset_parser()
+    cli.add_averaging(parser)
+    args = parser.parse_args(["root", "-o", str(tmp_path), "--paper", "--cost", usual.cost])
+    assert cli.average_options(args) == AverageOptions.paper(cost=usual.cost).validated()
+    args = parser.parse_args(["root", "-o", str(tmp_path)])
+    assert cli.average_options(args) == usual.validated()
 
 
 def test_settings_doc_shows_the_settings_as_declared():
