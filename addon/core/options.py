@@ -233,7 +233,7 @@ class AverageOptions(_Options):
         help="stop aligning a bone whose own fit improves by less than the tolerance: it keeps its "
              "average while the others go on (per-bone mode)")
     step: float = setting(
-        2.0, label="Largest Update Step", minimum=1.0, maximum=3.0, advanced=True,
+        2.0, label="Max Step", minimum=1.0, maximum=3.0, advanced=True,
         help="how far a round may move a bone's frames: 1 to the mean of the frames aligned to each "
              "(the paper); above 1 a bone whose fit keeps improving moves further each round, up to "
              "this many times its update along the same arc, and starts again at 1 when its fit "

@@ -128,8 +128,10 @@ def test_sample_metrics_through_the_sidebar(clean):
     made, problems, _note = import_ui.import_takes(bpy.context, files)
     assert problems == []
     H.select(made, active=made[0])
-    # as the command line test runs it (--no-settle: settled bones move the last costs by 1.7e-7)
-    outcome = run.run_average(bpy.context, None, AverageOptions(backend="numpy", settle=False))
+    # as the command line test runs it: the rounds version 1 ran (--step 1 --tolerance 1e-5) and
+    # --no-settle (settled bones move the last costs by 1.7e-7)
+    outcome = run.run_average(bpy.context, None, AverageOptions(backend="numpy", settle=False, step=1.0,
+                                                                tolerance=1e-5))
     old = json.loads(STORED.read_text())
     # the runner's own entries: the takes are named after their objects here
     for key in ("seconds", "inputs", "takes", "backend"):
