@@ -17,11 +17,8 @@ from .build_armature import MAX_NAME_BYTES, blender_name, scene_rate, take_armat
 
 
 @contextlib.contextmanager
-def _quiet_stdout(quiet: bool):
-    """Blender's own lines on standard output (``Info: Saved copy as ...``) left out if ``quiet``."""
-    if not quiet:
-        yield
-        return
+def _silenced_stdout():
+    """Standard output dropped inside, Blender's own lines too (``Info: Saved copy as ...``)."""
     import ctypes
 
     flush_c = getattr(ctypes.CDLL(None), "fflush", None) if os.name == "posix" else None
@@ -144,7 +141,7 @@ def run_batch(inputs, out_dir, options: AverageOptions | None = None, *, render=
         with out.writing():
             core_bvh.write_bvh(staging / artifacts.AVERAGE_BVH, average_data)
             artifacts.write_reference(staging, result, prep.takes[0])
-            with _quiet_stdout(quiet):
+            with _silenced_stdout() if quiet else contextlib.nullcontext():
                 bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False, copy=True)
         status, images = 0, None
         if render:
