@@ -14,6 +14,7 @@ import numpy as np
 
 from . import dtw as _dtw
 from .engine import Engine
+from .euclidean import ROUNDS as EUCLIDEAN_ROUNDS, euclidean_dba
 from .markley import average_from_matrices, outer_products
 from .medoid import diagonal_costs, initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
 from .options import MODES, AverageOptions
@@ -264,8 +265,9 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
                   engine) -> DBAResult:
-    """DBA from ``opts.starts`` starts (auto: within ``opts.budget``), each with ``opts.schedule``
-    or both schedules (``"best"``); per-bone mode keeps every bone's least-cost run, every run
+    """DBA from ``opts.starts`` starts (auto: within ``opts.budget``, the second run from the first
+    start's Euclidean barycenter, :mod:`euclidean`), each with ``opts.schedule`` or both schedules
+    (``"best"``); per-bone mode keeps every bone's least-cost run, every run
     put on the first run's timeline first (bones from several starts would keep their starts'
     timings), whole-body the best run. The history and the stop are the first run's, then the
     combination's cost."""
@@ -297,14 +299,27 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
     left = opts.budget * runs[0].cells
     n_k, n_l, n_b = takes.shape[:3]
     round_cells = n_k * n_l * n_l * n_b * (1 + sum(1 / f ** 2 for f in level_factors(opts.levels, n_l)))
-    for s_index, sched in [(s, sched) for s in range(len(starts)) for sched in schedules][1:]:  # after the first
+    first_average = initial_average if first < 0 else takes[first]
+    # auto: first the first start's Euclidean barycenter (tslearn's DBA), then the other starts
+    later = ([("euclidean", "plain")] if auto else []) + [(s, sched) for s in range(len(starts))
+                                                          for sched in schedules][1:]
+    for s_index, sched in later:  # after the first
         rounds = int(opts.iterations)
         if auto:
             rounds = min(rounds, int(left // round_cells) - 1)  # the first alignment, then rounds
+            if s_index == "euclidean":
+                rounds -= EUCLIDEAN_ROUNDS
             if rounds < 1:
                 break
-        init = initial_average if s_index == 0 and first < 0 else takes[starts[s_index]]
-        runs.append(run(len(runs), sched, init, rounds))
+        if s_index == "euclidean":
+            emit(progress, "average", 1 / n_runs, f"run {len(runs) + 1}: Euclidean barycenter")
+            init, cells = euclidean_dba(takes, first_average, EUCLIDEAN_ROUNDS, mode=opts.mode, band=opts.band,
+                                        engine=engine)
+            runs.append(run(len(runs), sched, init, rounds))
+            runs[-1].cells += cells
+        else:
+            init = first_average if s_index == 0 else takes[starts[s_index]]
+            runs.append(run(len(runs), sched, init, rounds))
         left -= runs[-1].cells
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)
     head = runs[0]

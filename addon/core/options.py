@@ -215,10 +215,11 @@ class AverageOptions(_Options):
     starts: int | None = setting(
         1, label="Starts", minimum=0, exclusive_minimum=True, maximum=10, optional=True,
         none_label="auto", advanced=True,
-        help="how many takes the averaging starts from, or auto (further starts and both schedules "
-             "within Start Budget): the first by the start rule, then the takes closest to the "
-             "others frame by frame; every bone keeps the closest fit, on the first run's timeline "
-             "(each start adds a run)")
+        help="how many takes the averaging starts from, or auto (within Start Budget: a run from "
+             "the first start's Euclidean barycenter, tslearn's DBA, then further starts and both "
+             "schedules): the first by the start rule, then the takes closest to the others frame "
+             "by frame; every bone keeps the closest fit, on the first run's timeline (each start "
+             "adds a run)")
     budget: float = setting(
         7.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
         help="starts auto: the further runs share this many times the first run's work (aligned "

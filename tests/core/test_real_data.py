@@ -36,31 +36,41 @@ def _tslearn_dba():
     return dtw_barycenter_averaging
 
 
-@pytest.fixture(scope="module")
-def comparison():
-    folder = karate_dir() / "ShoriunRiu_1" / "mae_geri_right"
-    tslearn_dba = _tslearn_dba()
+def _group(name):
+    folder = karate_dir() / "ShoriunRiu_1" / name
     files = sorted(folder.glob("sample*.bvh"))
     assert len(files) == 10, f"expected 10 takes in {folder}, found {len(files)}"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # every karate file says "Frame Time: 0.0"
-        takes = [take_from_bvh(read_bvh(f), f.stem) for f in files]
-    result = average_takes(
-        [t.quats for t in takes], mode="per-bone", iterations=ITERATIONS, tolerance=0, window=0,
-        init="first", bone_names=takes[0].bones, take_names=[t.name for t in takes],
-        schedule="coarse-to-fine",
-    )
-    n_k, n_l, n_b = result.resampled.shape[:3]
+        return [take_from_bvh(read_bvh(f), f.stem) for f in files]
+
+
+def _tslearn_per_bone(resampled):
+    """tslearn's distance per bone, from the first take, measured as ours are."""
+    tslearn_dba = _tslearn_dba()
+    n_k, n_l, n_b = resampled.shape[:3]
     theirs = np.empty(n_b)
     for b in range(n_b):
-        series = np.ascontiguousarray(result.resampled[:, :, b])  # (K, L, 4)
+        series = np.ascontiguousarray(resampled[:, :, b])  # (K, L, 4)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             bary = tslearn_dba(series, init_barycenter=series[0].copy(), max_iter=ITERATIONS, tol=-1)
         bary = bary / np.linalg.norm(bary, axis=-1, keepdims=True)
         cost = dtw(np.broadcast_to(bary, (n_k, n_l, 4)), series, cost="abs", return_paths=False).cost
         theirs[b] = normalized_distance(cost, n_l, n_l).mean()
-    return takes, result, theirs
+    return theirs
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    _tslearn_dba()
+    takes = _group("mae_geri_right")
+    result = average_takes(
+        [t.quats for t in takes], mode="per-bone", iterations=ITERATIONS, tolerance=0, window=0,
+        init="first", bone_names=takes[0].bones, take_names=[t.name for t in takes],
+        schedule="coarse-to-fine",
+    )
+    return takes, result, _tslearn_per_bone(result.resampled)
 
 
 def test_run_settings_are_honoured(comparison):
@@ -106,3 +116,15 @@ def test_plain_dba_is_close_to_tslearn(comparison):
     # a defect (started from tslearn's average, plain DBA stays there)
     assert ratio.mean() <= 1.005, ratio
     assert ratio.max() <= 1.03, dict(zip(plain.bone_names, np.round(ratio, 3)))
+
+
+def test_automatic_starts_bring_every_bone_of_the_hardest_group_to_tslearns_distance():
+    """ShoriunRiu_1/empi_left: the automatic starts before their run from the Euclidean barycenter
+    left a bone 8 % worse than tslearn (measured: 1.081); with it, 0.999."""
+    _tslearn_dba()
+    takes = _group("empi_left")
+    auto = average_takes([t.quats for t in takes], iterations=ITERATIONS, tolerance=0, window=0, init="first",
+                         levels=1, settle=False, starts="auto", bone_names=takes[0].bones)
+    ratio = auto.bone_mean / _tslearn_per_bone(auto.resampled)
+    assert ratio.max() <= 1.02, dict(zip(auto.bone_names, np.round(ratio, 3)))
+    assert ratio.mean() <= 0.97, ratio
