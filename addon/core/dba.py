@@ -264,7 +264,7 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 
 
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
-                  engine) -> DBAResult:
+                  engine, take_names=None) -> DBAResult:
     """DBA from ``opts.starts`` starts (auto: within ``opts.budget``, the second run from the first
     start's Euclidean barycenter, :mod:`euclidean`), each with ``opts.schedule`` or both schedules
     (``"best"``); per-bone mode keeps every bone's least-cost run, every run
@@ -289,7 +289,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                 progress(event)
         return dba(takes, opts.replace(schedule=schedule, starts=1, iterations=iterations),
                    lengths=lengths, positions=positions, position_joints=position_joints,
-                   initial_average=init, progress=relay, engine=engine)
+                   initial_average=init, progress=relay, engine=engine, take_names=take_names)
 
     runs = [run(0, schedules[0], initial_average, opts.iterations)]
     first = runs[0].initial_take
@@ -357,18 +357,19 @@ def _timeline(lead, average, cost: str, engine: Engine) -> np.ndarray:
     return np.bincount(i, weights=j, minlength=len(lead)) / np.bincount(i, minlength=len(lead))
 
 
-def _start(takes, opts, lengths, progress, kw):
-    """``(index, seconds)``: the starting take by ``opts.init`` and the time its search took."""
+def _start(takes, opts, lengths, progress, kw, take_names=None):
+    """``(index, seconds)``: the starting take by ``opts.init`` and the time its search took
+    (the progress names it by ``take_names``, else by its number from 1)."""
     emit(progress, "start", 0.0, f"comparing {len(takes)} takes" if opts.init == "medoid" else "")
     t0 = time.perf_counter()
     start = initial_take(takes, opts.init, lengths=lengths, seed=opts.seed, **kw)
     seconds = time.perf_counter() - t0
-    emit(progress, "start", 1.0, f"take {start + 1}")
+    emit(progress, "start", 1.0, f"take {start + 1}" if take_names is None else str(take_names[start]))
     return start, seconds
 
 
 def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
-               engine) -> DBAResult:
+               engine, take_names=None) -> DBAResult:
     """DBA on the takes at every 4th, then 2nd frame (``opts.levels`` levels with full length),
     each starting from the one before's average carried up; the result is the full-length one's."""
     takes = np.asarray(takes, dtype=np.float64)
@@ -377,7 +378,8 @@ def _by_levels(takes, opts, *, lengths, positions, position_joints, initial_aver
     plain = opts.replace(levels=1)
     start, start_seconds = -1, 0.0
     if initial_average is None:  # the medoid of the takes the first rounds align
-        start, start_seconds = _start(takes[:, ::factors[0]] if factors else takes, opts, lengths, progress, kw)
+        start, start_seconds = _start(takes[:, ::factors[0]] if factors else takes, opts, lengths, progress, kw,
+                                      take_names)
         initial_average = takes[start]
     average = np.asarray(initial_average, dtype=np.float64)
     if average.shape != takes.shape[1:]:
@@ -418,6 +420,7 @@ def dba(
     initial_average=None,
     progress=None,
     engine: Engine | None = None,
+    take_names=None,
     **settings,
 ) -> DBAResult:
     """DBA of takes already resampled to one length.
@@ -438,6 +441,8 @@ def dba(
         Receives :class:`progress.ProgressEvent` objects (stages ``start`` and ``average``).
     engine : Engine, optional
         Backend, threads, memory and cancellation of the alignments.
+    take_names : list of str, optional
+        The takes' names, for the progress message naming the start.
     **settings
         Fields of :class:`options.AverageOptions` overriding ``options`` (``iterations=12``).
 
@@ -452,10 +457,10 @@ def dba(
     if opts.schedule == "best" or opts.starts is None or opts.starts > 1:
         return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
                              position_joints=position_joints, initial_average=initial_average,
-                             progress=progress, engine=engine)
+                             progress=progress, engine=engine, take_names=take_names)
     if opts.levels > 1:
         return _by_levels(takes, opts, lengths=lengths, positions=positions, position_joints=position_joints,
-                          initial_average=initial_average, progress=progress, engine=engine)
+                          initial_average=initial_average, progress=progress, engine=engine, take_names=take_names)
     mode, iterations, tolerance = opts.mode, int(opts.iterations), float(opts.tolerance)
     takes = np.asarray(takes, dtype=np.float64)
     if takes.ndim != 4 or takes.shape[-1] != 4:
@@ -463,7 +468,7 @@ def dba(
     n_l = takes.shape[1]
     kw = dict(mode=mode, cost=opts.cost, band=opts.band, engine=engine)
     if initial_average is None:
-        start, start_seconds = _start(takes, opts, lengths, progress, kw)
+        start, start_seconds = _start(takes, opts, lengths, progress, kw, take_names)
         average = takes[start].copy()
     else:
         start, start_seconds = -1, 0.0

@@ -251,7 +251,7 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
 
     t0 = time.perf_counter()
     res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,
-              progress=progress, engine=engine)
+              progress=progress, engine=engine, take_names=take_names)
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)

@@ -195,6 +195,11 @@ def test_progress_and_cancel():
     assert stages[0] in ("compile", "start") and stages[-1] == "measure" and calls[-1].fraction == 1.0
     assert "start" in stages
     assert all(0.0 <= e.fraction <= 1.0 for e in calls)
+    # the chosen start is named as metrics.json names it: by its take's name
+    named = []
+    r = average_takes(takes, iterations=2, take_names=["walk_a", "walk_b", "walk_c"], progress=named.append)
+    chosen = [e.message for e in named if e.stage == "start" and e.fraction == 1.0]
+    assert chosen == [["walk_a", "walk_b", "walk_c"][r.initial_take]]
     with pytest.raises(Cancelled):
         average_takes(takes, iterations=4, should_stop=lambda: True)
     count = []
