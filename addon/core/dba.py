@@ -77,6 +77,7 @@ class DBAResult:
     cells: int = 0  # work of the rounds: frame pairs x bones aligned (see Alignment.cells)
     levels: list = field(default_factory=list)  # (shortening factor, rounds) of the coarse levels
     alignment: Alignment | None = None  # of ``average`` to the takes (None: several runs combined)
+    runs: int = 1  # the runs combined (several starts or schedules)
 
 
 def align(average, takes, *, mode="per-bone", cost="abs", band=None, engine: Engine | None = None,
@@ -264,16 +265,19 @@ def start_takes(takes, first: int, count: int, cost: str = "abs") -> list:
 
 
 def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_average, progress,
-                  engine, take_names=None) -> DBAResult:
+                  engine, take_names=None, smoothing=0) -> DBAResult:
     """DBA from ``opts.starts`` starts (auto: within ``opts.budget``, the second run from the first
     start's Euclidean barycenter, :mod:`euclidean`), each with ``opts.schedule`` or both schedules
-    (``"best"``); per-bone mode keeps every bone's least-cost run, every run
-    put on the first run's timeline first (bones from several starts would keep their starts'
-    timings), whole-body the best run. The history and the stop are the first run's, then the
+    (``"best"``; auto: ``opts.schedule`` first); per-bone mode keeps every bone's least-cost run,
+    every run put on the first run's timeline first (bones from several starts would keep their
+    starts' timings), whole-body the best run, the costs those of the averages smoothed by
+    ``smoothing`` frames (the result's). The history and the stop are the first run's, then the
     combination's cost."""
     takes = np.asarray(takes, dtype=np.float64)
     auto = opts.starts is None
     schedules = ("plain", "coarse-to-fine") if opts.schedule == "best" or auto else (opts.schedule,)
+    if auto and opts.schedule == "coarse-to-fine":
+        schedules = schedules[::-1]
     n_starts = min(AUTO_STARTS, len(takes)) if auto else max(1, int(opts.starts))
     n_runs = len(schedules) * n_starts if not auto else int(np.ceil(1 + opts.budget))
 
@@ -305,10 +309,10 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
                                                           for sched in schedules][1:]
     for s_index, sched in later:  # after the first
         rounds = int(opts.iterations)
-        if auto:
-            rounds = min(rounds, int(left // round_cells) - 1)  # the first alignment, then rounds
-            if s_index == "euclidean":
-                rounds -= EUCLIDEAN_ROUNDS
+        if auto:  # the first alignment, then rounds (after the Euclidean ones)
+            rounds = min(rounds, int(left // round_cells) - 1 - (EUCLIDEAN_ROUNDS if s_index == "euclidean" else 0))
+            if rounds < 1 and s_index == "euclidean":
+                continue  # a start from a take may still fit
             if rounds < 1:
                 break
         if s_index == "euclidean":
@@ -329,7 +333,7 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
         moved = [(head.average, head.positions)] + [
             at_times(r.average, _timeline(head.average, r.average, opts.cost, engine), r.positions) for r in runs[1:]]
         averages = np.stack([q for q, _p in moved])
-        costs = np.stack([align(a, takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
+        costs = np.stack([align(_smoothed(a, smoothing), takes, mode="per-bone", paths=False, **kw).cost.sum(axis=0)
                           for a in averages])  # (R, B)
         pick = np.argmin(costs, axis=0)
         bones = np.arange(pick.size)
@@ -340,14 +344,22 @@ def _best_of_runs(takes, opts, *, lengths, positions, position_joints, initial_a
             pos = np.stack([p for _q, p in moved])[cols, :, np.arange(cols.size)].transpose(1, 0, 2)
         total = float(costs[pick, bones].sum())
     else:
-        totals = [align(r.average, takes, mode="whole-body", paths=False, **kw).total for r in runs]
+        totals = [align(_smoothed(r.average, smoothing), takes, mode="whole-body", paths=False, **kw).total
+                  for r in runs]
         chosen = runs[int(np.argmin(totals))]
         average, pos, total = chosen.average, chosen.positions, float(min(totals))
+    if smoothing:  # the history's costs are of unsmoothed averages
+        total = align(average, takes, mode=opts.mode, paths=False, **kw).total
     history = list(head.cost_history) + [total]
     return DBAResult(average, pos, sum(r.iterations for r in runs), head.converged,
                      history, head.initial_take, head.best_iteration, [st for r in runs for st in r.stages],
                      list(head.history_window) + [0], head.position_joints, head.stop_reason,
-                     head.start_seconds, sum(r.cells for r in runs), head.levels)
+                     head.start_seconds, sum(r.cells for r in runs), head.levels, runs=len(runs))
+
+
+def _smoothed(average, window: int):
+    """``average`` as the result reports it: smoothed over ``window`` frames (0: as it is)."""
+    return smooth_quaternions(average, window) if window else average
 
 
 def _timeline(lead, average, cost: str, engine: Engine) -> np.ndarray:
@@ -421,6 +433,7 @@ def dba(
     progress=None,
     engine: Engine | None = None,
     take_names=None,
+    smoothing: int = 0,
     **settings,
 ) -> DBAResult:
     """DBA of takes already resampled to one length.
@@ -443,6 +456,9 @@ def dba(
         Backend, threads, memory and cancellation of the alignments.
     take_names : list of str, optional
         The takes' names, for the progress message naming the start.
+    smoothing : int, optional
+        Frames of the smoothing the result gets afterwards: several runs (starts, schedules) are
+        compared smoothed by it, as the result's distances are measured (0: unsmoothed).
     **settings
         Fields of :class:`options.AverageOptions` overriding ``options`` (``iterations=12``).
 
@@ -457,7 +473,7 @@ def dba(
     if opts.schedule == "best" or opts.starts is None or opts.starts > 1:
         return _best_of_runs(takes, opts, lengths=lengths, positions=positions,
                              position_joints=position_joints, initial_average=initial_average,
-                             progress=progress, engine=engine, take_names=take_names)
+                             progress=progress, engine=engine, take_names=take_names, smoothing=smoothing)
     if opts.levels > 1:
         return _by_levels(takes, opts, lengths=lengths, positions=positions, position_joints=position_joints,
                           initial_average=initial_average, progress=progress, engine=engine, take_names=take_names)
@@ -556,7 +572,7 @@ def dba(
             al = align(average, takes, **kw)
             if al.total < best.total:
                 best = _Best(al.total, average, stage_best.producing, stage_best.rounds, al)
-    emit(progress, "average", 1.0, f"{done} rounds", step=done, steps=done)
+    emit(progress, "average", 1.0, f"{done} round{'s' if done != 1 else ''}", step=done, steps=done)
     joints = None
     if pos is not None:
         # collected along the alignment that produced the returned rotations (coarse stage: to the

@@ -251,7 +251,10 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
 
     t0 = time.perf_counter()
     res = dba(resampled, opts, lengths=lengths, positions=pos_res, position_joints=joints,
-              progress=progress, engine=engine, take_names=take_names)
+              progress=progress, engine=engine, take_names=take_names, smoothing=window)
+    if opts.starts is None and res.runs == 1 and len(resampled) > 1:
+        warnings.append(f"starts auto: a budget of {opts.budget:g} times the first run's work fits no further "
+                        f"run; the result is the first run's (raise the budget)")
     seconds["start"] = res.start_seconds  # choosing the starting take (the medoid search)
     seconds["dba"] = time.perf_counter() - t0 - res.start_seconds
     kw = dict(cost=opts.cost, band=opts.band, engine=engine)

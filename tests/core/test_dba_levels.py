@@ -137,7 +137,9 @@ def test_several_starts_keep_the_bones_of_one_start_so_they_stay_in_step():
     one = average_takes(q, fps=100)
     auto = average_takes(q, fps=100, starts="auto")
     assert auto.iterations > one.iterations
-    assert auto.bone_mean_raw.mean() <= one.bone_mean_raw.mean()
+    # every bone keeps its closest run as the result reports it (smoothed): never farther than one start's
+    assert np.all(auto.bone_mean <= one.bone_mean * (1 + 1e-9)), auto.bone_mean / one.bone_mean
+    assert auto.bone_mean.mean() < one.bone_mean.mean()
     assert auto.whole_body_distance.mean() < 1.1 * one.whole_body_distance.mean()
     assert auto.converged == one.converged and auto.stop_reason == one.stop_reason == "tolerance"
 
@@ -216,3 +218,15 @@ def test_a_bone_s_step_grows_while_its_fit_improves_and_starts_again_at_one_afte
     seen.clear()
     DBA.dba(takes, **dict(EXACT, tolerance=1e-9, settle=settle, step=1.0))
     assert seen == []
+
+
+def test_automatic_starts_run_the_chosen_schedule_first():
+    takes = warped_takes(6, n_takes=4, lengths=(40, 50), noise_deg=2.0)
+    for schedule, first in (("plain", "plain"), ("coarse-to-fine", "coarse-to-fine"), ("best", "plain")):
+        seen = []
+        DBA.dba(takes, **dict(PLAIN, iterations=12, schedule=schedule, starts=None),
+                progress=lambda e: seen.append(e.message))
+        assert next(m for m in seen if m.startswith("run 1 ")).startswith(f"run 1 ({first})"), schedule
+        one = DBA.dba(takes, **dict(PLAIN, iterations=12, schedule=first))
+        auto_first = [m for m in seen if m.startswith("run 1 (")]
+        assert auto_first[-1].endswith(f"{one.iterations} round{'s' if one.iterations != 1 else ''}")

@@ -90,12 +90,29 @@ def test_automatic_starts_run_second_from_the_first_starts_euclidean_barycenter(
     assert len(seen) == 1 and fixed.iterations > first.iterations  # a fixed number of starts has no such run
 
 
-def test_a_budget_too_small_for_the_euclidean_rounds_skips_that_run(monkeypatch):
+def test_a_budget_too_small_for_the_euclidean_run_leaves_it_out_not_the_other_starts(monkeypatch):
     takes = warped_takes(16, n_takes=4, lengths=(40, 50), noise_deg=2.0)
     calls = []
     monkeypatch.setattr(DBA, "euclidean_dba", lambda *a, **k: calls.append(1))
     first = DBA.dba(takes, **PLAIN)
-    # a budget of fewer rounds than the Euclidean ones: no further run at all
+    # a budget of fewer rounds than the Euclidean ones: a start from another take still runs
     budget = (DBA.EUCLIDEAN_ROUNDS / 2) * np.prod(takes.shape[:3]) * takes.shape[1] / first.cells
     auto = DBA.dba(takes, **dict(PLAIN, starts=None, budget=budget))
-    assert not calls and auto.cells == first.cells
+    assert not calls and auto.runs > 1 and first.cells < auto.cells <= (1 + budget) * first.cells
+    monkeypatch.undo()
+    # runs of no more rounds than the Euclidean ones: those do not count in the rounds, only in the work
+    few = DBA.dba(takes, **dict(PLAIN, starts=None, iterations=DBA.EUCLIDEAN_ROUNDS))
+    assert few.runs > 2  # the Euclidean run and starts from takes
+    # a budget that fits nothing: the first run alone
+    alone = DBA.dba(takes, **dict(PLAIN, starts=None, budget=1e-6))
+    assert alone.runs == 1 and alone.cells == first.cells
+    np.testing.assert_array_equal(alone.average, first.average)
+
+
+def test_an_automatic_start_that_fits_no_further_run_says_so():
+    from addon.core import average_takes
+
+    takes = warped_takes(17, n_takes=3, lengths=(40, 50), noise_deg=2.0)
+    r = average_takes(list(takes), starts="auto", budget=1e-6, window=0)
+    assert any("fits no further run" in w and "1e-06" in w for w in r.warnings), r.warnings
+    assert not any("fits no further run" in w for w in average_takes(list(takes), starts="auto", window=0).warnings)
