@@ -39,6 +39,8 @@ def table(cls) -> str:
     for name, (s, default, kind) in settings_of(cls).items():
         other = "text" if str(kind).startswith("str") else "on / off"
         allowed = ", ".join(f"`{v}`" for v in s.values) if s.choices else (s.describe_range() or other)
+        if s.optional and s.none_label and default is not None and s.describe_range():  # a word to give
+            allowed += f", or `{s.none_label}`"
         unit = f" {s.unit}" if s.unit and not s.choices and default is not None and not isinstance(default, bool) else ""
         panel = (s.label + (" (Advanced)" if s.advanced else "")) if s.panel else "-"
         rows.append(f"| {_flag(name, s, default) or name} | {panel} | {_default(s, default)}{unit} | "

@@ -215,15 +215,17 @@ class AverageOptions(_Options):
     starts: int | None = setting(
         1, label="Starts", minimum=0, exclusive_minimum=True, maximum=10, optional=True,
         none_label="auto", advanced=True,
-        help="how many takes the averaging starts from, or auto (within Start Budget: a run from "
-             "the first start's Euclidean barycenter, tslearn's DBA, then further starts and both "
-             "schedules): the first by the start rule, then the takes closest to the others frame "
-             "by frame; every bone keeps the closest fit, on the first run's timeline (each start "
-             "adds a run)")
+        help="how many takes the averaging starts from, or auto: within the start budget, a run from "
+             "the mean of the aligned frames as plain 4-vectors (the Euclidean barycenter of Petitjean's "
+             "DBA), then further starts and both schedules (the chosen one first). The starts: the "
+             "first by the start rule, then the takes closest to the others frame by frame; per bone "
+             "every bone keeps its closest run as smoothed, on the first run's timeline, whole-body "
+             "the closest run (each start adds a run)")
     budget: float = setting(
         7.0, label="Start Budget", minimum=0.0, exclusive_minimum=True, maximum=100.0, advanced=True,
-        help="starts auto: the further runs share this many times the first run's work (aligned "
-             "frame pairs, so the result never depends on the machine)")
+        help="starts auto: the further runs, the Euclidean barycenter's rounds among them, share this "
+             "many times the first run's work (aligned frame pairs, so the result never depends on "
+             "the machine)")
     levels: int = setting(
         3, label="Levels", minimum=1, maximum=4, advanced=True,
         help="first rounds on the takes shortened to 1/4 and 1/2 of their frames (each level at "
