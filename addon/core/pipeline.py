@@ -320,7 +320,7 @@ def average_takes(takes, options: AverageOptions | None = None, *, root_position
         "root_index": int(root_index), "schedule": opts.schedule,
         "starts": "auto" if opts.starts is None else int(opts.starts), "budget": float(opts.budget),
         "levels": int(opts.levels), "level_rounds": [[int(f), int(n)] for f, n in res.levels],
-        "settle": bool(opts.settle), "step": float(opts.step), "cells": int(res.cells),
+        "settle": bool(opts.settle), "step": float(opts.step), "cells": int(res.cells), "runs": int(res.runs),
         "stages": [[int(w), int(n)] for w, n in res.stages],
         "history_window": [int(w) for w in res.history_window],
         "alignment_backend": engine.name(), "threads": int(opts.threads),

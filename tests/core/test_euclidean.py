@@ -115,4 +115,5 @@ def test_an_automatic_start_that_fits_no_further_run_says_so():
     takes = warped_takes(17, n_takes=3, lengths=(40, 50), noise_deg=2.0)
     r = average_takes(list(takes), starts="auto", budget=1e-6, window=0)
     assert any("fits no further run" in w and "1e-06" in w for w in r.warnings), r.warnings
+    assert r.settings["runs"] == 1 and average_takes(list(takes), window=0, starts=2).settings["runs"] == 2
     assert not any("fits no further run" in w for w in average_takes(list(takes), starts="auto", window=0).warnings)
