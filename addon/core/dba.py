@@ -15,7 +15,7 @@ import numpy as np
 from . import dtw as _dtw
 from .engine import Engine
 from .euclidean import ROUNDS as EUCLIDEAN_ROUNDS, euclidean_dba
-from .markley import average_from_matrices, outer_products
+from .markley import average_from_matrices, outer_products, scatter_sum
 from .medoid import diagonal_costs, initial_take, pairwise_costs  # noqa: F401  (pairwise_costs: public here too)
 from .options import MODES, AverageOptions
 from .progress import ProgressEvent, emit
@@ -147,14 +147,6 @@ def _bounds(x, y, previous: Alignment | None, cost: str, engine: Engine):
     return engine.path_costs(x, y, previous.paths, cost=cost)
 
 
-def _scatter_sum(index, values, size):
-    """Sum of the rows of ``values`` ``(n, F)`` per ``index`` in ``[0, size)``: ``(size, F)``."""
-    out = np.empty((size, values.shape[1]))
-    for f in range(values.shape[1]):
-        out[:, f] = np.bincount(index, weights=values[:, f], minlength=size)
-    return out
-
-
 def pair_weights(al: Alignment, n_l: int, n_k: int, weighting: str) -> np.ndarray | None:
     """Weight of every aligned pair of ``al``: None for ``"per-pair"`` (all 1, the paper), for
     ``"per-take"`` one over the frames of the same take (and bone) aligned to the same frame."""
@@ -204,13 +196,13 @@ class _Updater:
             vals = self.outer[al.take, al.j, al.bone]  # (n, 16)
             if w is not None:
                 vals = vals * w[:, None]
-            m = _scatter_sum(al.bone * n_l + al.i, vals, n_b * n_l).reshape(n_b, n_l, 4, 4)
+            m = scatter_sum(al.bone * n_l + al.i, vals, n_b * n_l).reshape(n_b, n_l, 4, 4)
             m = m.transpose(1, 0, 2, 3)
         else:
             vals = self.outer[al.take, al.j].reshape(-1, n_b * 16)
             if w is not None:
                 vals = vals * w[:, None]
-            m = _scatter_sum(al.i, vals, n_l).reshape(n_l, n_b, 4, 4)
+            m = scatter_sum(al.i, vals, n_l).reshape(n_l, n_b, 4, 4)
         return average_from_matrices(m, reference=reference)
 
     def position_average(self, al: Alignment, n_l: int):
@@ -228,7 +220,7 @@ class _Updater:
             w = pair_weights(Alignment(al.cost, al.total, take, None, i, j), n_l, n_k, self.weighting)
             if w is None:
                 w = np.ones(len(i))
-            sums = _scatter_sum(i, self.positions[take, j, c] * w[:, None], n_l)
+            sums = scatter_sum(i, self.positions[take, j, c] * w[:, None], n_l)
             total = np.bincount(i, weights=w, minlength=n_l)
             out[:, c] = sums / total[:, None]
         return out

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .engine import Engine
+from .markley import scatter_sum
 
 ROUNDS = 10  # the rounds of this DBA before the paper's rounds go on from its average
 
@@ -70,8 +71,7 @@ def euclidean_dba(takes, average, rounds: int = ROUNDS, *, mode="per-bone", band
         rows = i if bone is None else bone * n_l + i
         size = n_l if bone is None else n_b * n_l
         counts = np.bincount(rows, minlength=size)
-        mean = np.stack([np.bincount(rows, weights=v, minlength=size)
-                         for v in vals.reshape(len(rows), -1).T], axis=-1) / counts[:, None]
+        mean = scatter_sum(rows, vals.reshape(len(rows), -1), size) / counts[:, None]
         a = mean.reshape(n_l, n_b, 4) if bone is None else mean.reshape(n_b, n_l, 4).transpose(1, 0, 2)
     norms = np.linalg.norm(a, axis=-1, keepdims=True)
     start = np.asarray(average, dtype=np.float64)

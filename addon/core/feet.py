@@ -166,8 +166,8 @@ def knee_angles(world, leg_list) -> np.ndarray:
 
 
 def _targets(x, mask, blend, rotation=False, share=None):
-    """Weights and target ``(T, D)`` of ``x (T, 3)`` (or rotations ``(T, 4)``): each run of
-    ``mask (T,)`` its mean. ``outer (T,)`` is the run's ``share (T,)`` (1 without) on the run,
+    """``(weight, goal, inner)`` of ``x (T, 3)`` (or rotations ``(T, 4)``): ``goal (T, D)`` each run
+    of ``mask (T,)`` its mean. ``weight (T,)`` is the run's ``share (T,)`` (1 without) on the run,
     smoothstepped to 0 over ``blend`` frames each side of it; ``inner (T,)`` smoothsteps over
     ``blend`` frames inside it (0 at its ends), for heights: a lifting foot is never held low
     beside its contact."""

@@ -12,6 +12,15 @@ import numpy as np
 from .rotations import canonical_sign
 
 
+def scatter_sum(index, values, size) -> np.ndarray:
+    """Sum of the rows of ``values`` ``(n, F)`` per ``index`` in ``[0, size)``: ``(size, F)`` (the
+    sums of aligned frames that averages are made of)."""
+    out = np.empty((size, values.shape[1]))
+    for f in range(values.shape[1]):
+        out[:, f] = np.bincount(index, weights=values[:, f], minlength=size)
+    return out
+
+
 def outer_products(q) -> np.ndarray:
     """``q q^T`` for every quaternion: ``(..., 4)`` -> ``(..., 4, 4)``."""
     q = np.asarray(q, dtype=np.float64)
